@@ -1,0 +1,27 @@
+# Quick start: `make tui` (learn a bundled maze, live) and `make test` (the whole test suite).
+# Both create .venv and install tmaze into it on first use.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup tui test bench clean
+
+$(BIN)/tmaze: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e ".[test,cluster]"
+	touch $@
+
+setup: $(BIN)/tmaze
+
+tui: setup
+	$(BIN)/tmaze tui mazes/maze21.txt
+
+test: setup
+	$(BIN)/python -m pytest
+
+bench: setup
+	$(BIN)/tmaze bench
+
+clean:
+	rm -rf $(VENV) build *.egg-info
