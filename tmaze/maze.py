@@ -1,13 +1,46 @@
 """Mazes: the grid, its start and goal, reading and writing maze files.
 
-(The foundation issue fills in the full file-format documentation and parsing here.)
-
+The maze
+--------
 A maze is an H x W grid of cells, 0 = wall, 1 = free. A free cell is a state; the actions are up, down,
-left and right, and only moves into free cells exist (moves off the grid are walls). Start defaults to
-(1, 1); the goal defaults to (H-2, W-2), stepping diagonally up-left until free, as the paper's code does.
+left and right, and only moves into free cells exist. Free cells on the edge are allowed: moves off the
+grid are walls. Cells are (row, column), 0-based, row 0 at the top.
+
+Start defaults to (1, 1); the goal defaults to (H-2, W-2), stepping diagonally up-left until a free cell
+is found, as the paper's code does. Both can be set (`--start-cell R,C`, `--goal-cell R,C`, or the S and
+G markers of the ASCII format; an option wins over a marker). Start and goal must be distinct free cells.
+
+Rewards and termination
+-----------------------
+Entering the goal gives reward 100, every other move 0. An episode ends when the agent enters the goal,
+or after `max_moves` moves. The update is Q(s,a) = r + gamma * max_a' Q(s',a') (the paper's eq. 2,
+learning rate 1; eq. 1 with alpha < 1), the max over the actions still available at s'.
+
+File formats
+------------
+Both formats are UTF-8 text, one maze row per line; "\\r\\n" line ends are accepted; blank (or
+whitespace-only) lines at the end are ignored; an empty line inside the maze is an error. All rows must
+have the same number of cells. Line N of the file holds grid row N-1.
+
+* paper: the format of the paper's code, what `numpy.savetxt(path, grid, fmt="%d", delimiter="\\t")`
+  writes: cells `0` (wall) and `1` (free) separated by tabs. Spaces, commas or no separator at all are
+  read too: every `0`/`1` character is one cell and separators are ignored. Start and goal are not
+  stored: they take the defaults unless given.
+* ascii: `#` wall, space or `.` free, `S` start, `G` or `E` goal (at most one of each). Every character
+  is a cell, spaces included, so the rows must have equal length *including trailing spaces*. The
+  writer therefore never ends a line in a space: a free cell at the end of a row is written `.`, so an
+  editor that strips trailing whitespace cannot change the maze.
+
+Detection: a file is read as paper when it contains a `0` or `1` and no `#`; otherwise as ascii.
+`fmt="paper"|"ascii"` (the CLI's `--format`) overrides it.
+
+The writer's default is the paper format (byte for byte what numpy.savetxt writes, a newline after every
+row); `fmt="ascii"` writes the ASCII art with S and G. Bad input raises MazeError with one line
+"FILE:LINE: problem".
 """
 
 import hashlib
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +48,10 @@ import numpy as np
 from tmaze.errors import TmazeError
 
 Cell = tuple[int, int]
+
+FORMATS = ("paper", "ascii")
+DEFAULT_MAX_CELLS = 16_777_216
+"""Largest maze read by default (4096 x 4096): a guard against feeding in a huge or wrong file."""
 
 
 class MazeError(TmazeError):
@@ -68,20 +105,206 @@ def from_grid(grid, start: Cell | None = None, goal: Cell | None = None,
     if g.ndim != 2 or g.shape[0] < 1 or g.shape[1] < 1:
         raise MazeError(f"{source}: a maze is a non-empty 2-D grid")
     if not g.any():
-        raise MazeError(f"{source}: the maze has no free cell")
+        raise MazeError(f"{source}:1: the maze has no free cell")
     start = (1, 1) if start is None else (int(start[0]), int(start[1]))
     if goal is None:
         goal = default_goal(g)
         if goal is None:
-            raise MazeError(f"{source}: no free cell on the diagonal up-left of (H-2, W-2) "
-                            "for the default goal; give --goal-cell R,C")
+            raise MazeError(f"{source}:{max(g.shape[0] - 1, 1)}: no free cell on the diagonal up-left "
+                            "of (H-2, W-2) for the default goal; give --goal-cell R,C")
     goal = (int(goal[0]), int(goal[1]))
     for name, (r, c) in (("start", start), ("goal", goal)):
         if not (0 <= r < g.shape[0] and 0 <= c < g.shape[1]):
             raise MazeError(f"{source}: {name} ({r},{c}) is outside the {g.shape[0]}x{g.shape[1]} grid")
         if not g[r, c]:
-            raise MazeError(f"{source}: {name} ({r},{c}) is on a wall")
+            raise MazeError(f"{source}:{r + 1}: {name} ({r},{c}) is on a wall")
     if start == goal:
-        raise MazeError(f"{source}: start and goal are the same cell ({start[0]},{start[1]})")
+        raise MazeError(f"{source}:{start[0] + 1}: start and goal are the same cell "
+                        f"({start[0]},{start[1]})")
     g.setflags(write=False)
     return Maze(grid=g, start=start, goal=goal, source=source)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Reading
+
+_NL, _CR, _TAB, _SPACE, _COMMA = 10, 13, 9, 32, 44
+_ASCII_FREE = b" .SGE"
+
+
+def _byte_table(chars: bytes) -> np.ndarray:
+    t = np.zeros(256, dtype=bool)
+    t[list(chars)] = True
+    return t
+
+
+_PAPER_CELL = _byte_table(b"01")
+_PAPER_OK = _byte_table(b"01\t ,\n")
+_ASCII_OK = _byte_table(b"#" + _ASCII_FREE + b"\n")
+_ASCII_FREE_T = _byte_table(_ASCII_FREE)
+_BLANK = _byte_table(b" \t,")
+
+
+def _line_of(data: bytes, pos: int) -> int:
+    """1-based line number of byte offset `pos`."""
+    return data.count(b"\n", 0, pos) + 1
+
+
+def _unknown_char(data: bytes, pos: int, allowed: str, source: str, fmt: str) -> MazeError:
+    """The error for the byte at `pos`: names line, column (in characters) and the character."""
+    line_start = data.rfind(b"\n", 0, pos) + 1
+    line_end = data.find(b"\n", pos)
+    line = data[line_start:len(data) if line_end < 0 else line_end].decode("utf-8")
+    col = len(data[line_start:pos].decode("utf-8"))  # characters before it
+    ch = line[col]
+    return MazeError(f"{source}:{_line_of(data, pos)}: unknown character {ch!r} in column {col + 1} "
+                     f"({fmt} format allows {allowed})")
+
+
+def detect_format(data: bytes) -> str:
+    """'paper' when the text has a 0 or 1 and no '#', else 'ascii' (see the module docstring)."""
+    if b"#" not in data and (b"0" in data or b"1" in data):
+        return "paper"
+    return "ascii"
+
+
+def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
+          goal: Cell | None = None, max_cells: int = DEFAULT_MAX_CELLS,
+          source: str = "<string>") -> Maze:
+    """Parse a maze from text (str or raw bytes). `fmt` None/'auto' detects; see the module docstring."""
+    data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
+    if fmt in (None, "auto"):
+        fmt = None
+    elif fmt not in FORMATS:
+        raise MazeError(f"unknown maze format {fmt!r} (choose auto, paper or ascii)")
+    if not data.strip():
+        raise MazeError(f"{source}:1: empty file: no maze rows")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise MazeError(f"{source}:{_line_of(data, e.start)}: not UTF-8 text "
+                        f"(byte 0x{data[e.start]:02x}); is this a maze file?") from None
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise MazeError(f"{source}:{_line_of(data, nul)}: binary data (NUL byte); is this a maze file?")
+    if data.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark, as some editors write
+        data = data[3:]
+    data = data.replace(b"\r\n", b"\n")
+    if data.endswith(b"\r"):
+        data = data[:-1]
+    fmt = fmt or detect_format(data)
+
+    arr = np.frombuffer(data, dtype=np.uint8)
+    ok = (_PAPER_OK if fmt == "paper" else _ASCII_OK)[arr]
+    if not ok.all():
+        allowed = "0, 1, tab, space, comma" if fmt == "paper" else "'#', ' ', '.', 'S', 'G', 'E'"
+        raise _unknown_char(data, int(np.argmin(ok)), allowed, source, fmt)
+
+    # Line structure: byte offsets of each line's start and end (end excludes the newline).
+    nl = np.flatnonzero(arr == _NL)
+    starts = np.concatenate([[0], nl + 1])
+    ends = np.concatenate([nl, [arr.size]])
+    if fmt == "paper":
+        is_cell = _PAPER_CELL[arr]
+        line_id = np.cumsum(arr == _NL)  # line index (0-based) of every byte
+        counts = np.bincount(line_id[is_cell], minlength=starts.size)
+        blank = counts == 0
+    else:
+        counts = ends - starts
+        # Whitespace-only lines count as blank only at the end (inside, spaces are free cells).
+        non_space = np.bincount(np.cumsum(arr == _NL)[(arr != _SPACE) & (arr != _NL)],
+                                minlength=starts.size)
+        blank = non_space == 0
+    nonblank = np.flatnonzero(~blank)
+    n_rows = int(nonblank[-1]) + 1  # trailing blank lines are dropped
+    inner_blank = np.flatnonzero(counts[:n_rows] == 0)
+    if inner_blank.size:
+        raise MazeError(f"{source}:{inner_blank[0] + 1}: empty line inside the maze")
+    counts = counts[:n_rows]
+    width = int(counts[0])
+    ragged = np.flatnonzero(counts != width)
+    if ragged.size:
+        i = int(ragged[0])
+        hint = ""
+        if fmt == "ascii":
+            hint = " (ASCII rows count every character, trailing spaces too)"
+        raise MazeError(f"{source}:{i + 1}: ragged rows: line {i + 1} has {counts[i]} cells, "
+                        f"line 1 has {width}{hint}")
+    if n_rows * width > max_cells:
+        raise MazeError(f"{source}:{max_cells // width + 1}: the maze has {n_rows}x{width} = "
+                        f"{n_rows * width} cells, more than --max-cells {max_cells}")
+
+    markers: dict[str, Cell] = {}
+    if fmt == "paper":
+        grid = (arr[is_cell] - ord("0")).astype(np.uint8).reshape(n_rows, width)
+    else:
+        body = arr[: int(ends[n_rows - 1])]
+        body = body[body != _NL].reshape(n_rows, width)
+        grid = _ASCII_FREE_T[body].astype(np.uint8)
+        for name, chars in (("S", b"S"), ("G", b"GE")):
+            hits = np.argwhere(np.isin(body, list(chars)))
+            if len(hits) > 1:
+                (r0, c0), (r1, c1) = hits[0], hits[1]
+                what = "S" if name == "S" else "goal (G or E)"
+                raise MazeError(f"{source}:{r1 + 1}: a second {what} marker in column {c1 + 1} "
+                                f"(the first is on line {r0 + 1}, column {c0 + 1})")
+            if len(hits) == 1:
+                markers[name] = (int(hits[0][0]), int(hits[0][1]))
+    if start is None:
+        start = markers.get("S")
+    if goal is None:
+        goal = markers.get("G")
+    return from_grid(grid, start=start, goal=goal, source=source)
+
+
+def load(path, fmt: str | None = None, start: Cell | None = None, goal: Cell | None = None,
+         max_cells: int = DEFAULT_MAX_CELLS) -> Maze:
+    """Read a maze file (see the module docstring); MazeError on any problem, naming file and line."""
+    source = os.fspath(path)
+    if os.path.isdir(source):
+        raise MazeError(f"{source}: is a directory, not a maze file")
+    try:
+        with open(source, "rb") as f:
+            # Even the most verbose format ("1, " per cell) needs < 8 bytes a cell: refuse to slurp
+            # a file that is certainly too large.
+            size = os.fstat(f.fileno()).st_size
+            if size > 8 * max_cells + 1024 * 1024:
+                raise MazeError(f"{source}:1: file of {size} bytes holds more than --max-cells "
+                                f"{max_cells} cells")
+            data = f.read()
+    except FileNotFoundError:
+        raise MazeError(f"{source}: no such file") from None
+    except OSError as e:
+        raise MazeError(f"{source}: cannot read: {e.strerror or e}") from None
+    return loads(data, fmt=fmt, start=start, goal=goal, max_cells=max_cells, source=source)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Writing
+
+
+def dumps(maze: Maze, fmt: str = "paper") -> str:
+    """The maze as text: 'paper' (exactly numpy.savetxt(fmt='%d', delimiter='\\t')) or 'ascii'."""
+    g = np.asarray(maze.grid, dtype=np.uint8)
+    h, w = g.shape
+    if fmt == "paper":
+        out = np.full((h, 2 * w), _TAB, dtype=np.uint8)
+        out[:, 0::2] = g + ord("0")
+        out[:, -1] = _NL
+    elif fmt == "ascii":
+        out = np.full((h, w + 1), _NL, dtype=np.uint8)
+        cells = np.where(g != 0, _SPACE, ord("#")).astype(np.uint8)
+        cells[:, -1][g[:, -1] != 0] = ord(".")  # no trailing spaces (see the module docstring)
+        cells[maze.start] = ord("S")
+        cells[maze.goal] = ord("G")
+        out[:, :w] = cells
+    else:
+        raise MazeError(f"unknown maze format {fmt!r} (choose paper or ascii)")
+    return out.tobytes().decode("ascii")
+
+
+def save(maze: Maze, path, fmt: str = "paper") -> None:
+    """Write the maze to `path` atomically (a temporary file beside it, then os.replace)."""
+    from tmaze.io import atomic_write
+
+    atomic_write(path, dumps(maze, fmt))

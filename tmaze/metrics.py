@@ -1,0 +1,163 @@
+"""Reference metrics: BFS distances to the goal, shortest path, reachability, maze shape; the greedy path.
+
+Pure numpy/scipy (no taichi): these are the ground truth that optimality and coverage are measured
+against. Moves follow tmaze.maze: up/down/left/right into free cells; off the grid is wall.
+"""
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components, shortest_path
+
+from tmaze.maze import Cell, Maze
+
+
+def _free_graph(grid: np.ndarray):
+    """The free cells as an undirected graph: (index of each cell, -1 for walls; CSR adjacency)."""
+    free = np.asarray(grid) != 0
+    h, w = free.shape
+    n = int(free.sum())
+    index = np.full((h, w), -1, dtype=np.int64)
+    index[free] = np.arange(n)
+    # Edges between horizontally and vertically adjacent free cells, each stored both ways.
+    right = free[:, :-1] & free[:, 1:]
+    down = free[:-1, :] & free[1:, :]
+    a = np.concatenate([index[:, :-1][right], index[:-1, :][down]])
+    b = np.concatenate([index[:, 1:][right], index[1:, :][down]])
+    rows = np.concatenate([a, b])
+    cols = np.concatenate([b, a])
+    adj = csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n, n))
+    return index, adj
+
+
+def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
+    """Moves from every cell to `goal` (int32, shape of grid); -1 for walls and cells that cannot reach it."""
+    index, adj = _free_graph(grid)
+    out = np.full(index.shape, -1, dtype=np.int32)
+    g = int(index[goal])
+    if g < 0:
+        return out
+    # Unweighted shortest paths from one source: scipy runs this in C (Dijkstra on unit weights).
+    dist = shortest_path(adj, method="D", unweighted=True, directed=False, indices=g)
+    ok = np.isfinite(dist)
+    d = np.full(dist.shape, -1, dtype=np.int32)
+    d[ok] = dist[ok].astype(np.int32)
+    free = index >= 0
+    out[free] = d[index[free]]
+    return out
+
+
+def shortest_path_length(maze: Maze) -> int | None:
+    """Moves on a shortest path from the maze's start to its goal; None when there is none."""
+    d = int(bfs_distances(maze.grid, maze.goal)[maze.start])
+    return None if d < 0 else d
+
+
+def reachable_mask(maze: Maze) -> np.ndarray:
+    """bool (H, W): free cells from which the goal can be reached (the goal included)."""
+    return bfs_distances(maze.grid, maze.goal) >= 0
+
+
+def reachable_pct(maze: Maze) -> float:
+    """% of free cells other than the goal that can reach the goal (100.0 when there are none)."""
+    others = maze.free_cells - 1
+    if others <= 0:
+        return 100.0
+    return 100.0 * (int(reachable_mask(maze).sum()) - 1) / others
+
+
+def free_neighbours(grid: np.ndarray) -> np.ndarray:
+    """int (H, W): number of free 4-neighbours of each cell (off the grid counts as wall)."""
+    f = np.pad(np.asarray(grid) != 0, 1).astype(np.int8)
+    return f[:-2, 1:-1] + f[2:, 1:-1] + f[1:-1, :-2] + f[1:-1, 2:]
+
+
+def dead_ends(grid: np.ndarray) -> int:
+    """Free cells with exactly one free neighbour."""
+    free = np.asarray(grid) != 0
+    return int(np.count_nonzero(free & (free_neighbours(grid) == 1)))
+
+
+def edge_count(grid: np.ndarray) -> int:
+    """Pairs of adjacent free cells (the edges of the maze graph)."""
+    free = np.asarray(grid) != 0
+    return int(np.count_nonzero(free[:, :-1] & free[:, 1:]) + np.count_nonzero(free[:-1] & free[1:]))
+
+
+def is_connected(grid: np.ndarray) -> bool:
+    """True when every free cell can reach every other (and there is at least one)."""
+    _, adj = _free_graph(grid)
+    if adj.shape[0] == 0:
+        return False
+    n, _ = connected_components(adj, directed=False)
+    return n == 1
+
+
+def is_perfect(grid: np.ndarray) -> bool:
+    """A perfect maze is a tree: free cells connected and edges == free cells - 1 (no loops)."""
+    free = int(np.count_nonzero(grid))
+    return free > 0 and edge_count(grid) == free - 1 and is_connected(grid)
+
+
+# --- greedy policy (lead) ---
+# A greedy policy is given as `actions`: for every cell index s = r * W + c, the action (0 up, 1 down,
+# 2 left, 3 right) of largest learned value among the available ones, or -1 where no available action
+# has a value yet. A greedy path follows these actions and ends at the goal or at a cell without one.
+
+_DR = np.array([-1, 1, 0, 0])
+_DC = np.array([0, 0, -1, 1])
+
+
+def greedy_actions(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Per cell, the first action of highest score among those in `mask` with a finite score.
+
+    score: (cells, 4) float, higher is better, -inf where nothing is learned; mask: (cells,) uint8
+    bits of the available actions. Returns int8 (cells,), -1 where no available action has a value.
+    """
+    bits = (mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1
+    masked = np.where(bits.astype(bool), score, -np.inf)
+    best = np.argmax(masked, axis=1).astype(np.int8)  # argmax takes the first of equal values
+    best[~np.isfinite(masked.max(axis=1))] = -1
+    return best
+
+
+def successors(actions: np.ndarray, width: int) -> np.ndarray:
+    """Cell reached by each cell's greedy action; the cell itself where it has none."""
+    cells = np.arange(actions.size)
+    step = np.array([-width, width, -1, 1])
+    return np.where(actions >= 0, cells + step[np.maximum(actions, 0)], cells)
+
+
+def greedy_path(actions: np.ndarray, width: int, start: int, goal: int, max_moves: int) -> list:
+    """Cells of the greedy path from `start` (start included), at most `max_moves` moves; it ends at
+    the goal when the policy leads there."""
+    path = [start]
+    s = start
+    seen = {start}
+    while s != goal and len(path) <= max_moves:
+        a = int(actions[s])
+        if a < 0:
+            break
+        s += (-width, width, -1, 1)[a]
+        if s in seen:  # a cycle never reaches the goal
+            break
+        seen.add(s)
+        path.append(s)
+    return path
+
+
+def covered_by_walk(actions: np.ndarray, width: int, goal: int) -> np.ndarray:
+    """bool (cells,): the greedy path from the cell reaches the goal (pointer doubling: O(n log n),
+    no per-cell Python loop)."""
+    nxt = successors(actions, width)
+    nxt[goal] = goal
+    for _ in range(max(1, int(np.ceil(np.log2(actions.size + 1))))):
+        nxt = nxt[nxt]
+    return nxt == goal
+
+
+def coverage_pct(covered: np.ndarray, grid: np.ndarray, goal: int) -> float:
+    """% of free cells other than the goal that are covered."""
+    free = np.asarray(grid, dtype=bool).ravel().copy()
+    free[goal] = False
+    n = int(free.sum())
+    return 100.0 * int(np.count_nonzero(covered & free)) / n if n else 0.0
