@@ -7,11 +7,18 @@ steps by asking for one, and cancels with `cancel()` (the generator then ends af
 When `run()` is exhausted, `result()` holds the final Result.
 """
 
-from dataclasses import asdict, dataclass, field, fields, replace
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
+from tmaze import metrics
+from tmaze.engine import (MOVES, NEXT_EPISODE, PRUNED, STOP, UNKNOWN, Engine,
+                          initial_mask)
 from tmaze.errors import TmazeError
+from tmaze.maze import Maze
 
 HEURISTICS = ("default", "greedy", "deadend", "greedy-deadend")
 STARTS = ("fixed", "varied")
@@ -199,17 +206,226 @@ class Result:
         return record
 
 
-__all__ = ["LearnConfig", "PRESETS", "make_config", "validate", "Snapshot", "Progress", "Result",
-           "Learner", "replace"]
+STOP_REASONS = ("budget", "greedy", "solved", "optimal", "covered", "time_limit", "cancelled")
+
+
+def resolved_threads(config: LearnConfig) -> int:
+    return config.threads or os.cpu_count() or 1
 
 
 class Learner:
-    """Learns one maze with one config. Construct, iterate `run()`, read `result()`.
+    """Learns one maze with one config: construct, iterate `run()`, then read `result()`.
 
-    Interface (implementation lands with the engine issue):
-      Learner(maze, config)
-      run(chunk_s=0.05, coverage=False, snapshot=False) -> Iterator[Progress]   (last one has done=True)
-      cancel()            ask run() to stop after the current chunk (stop_reason "cancelled")
-      result() -> Result  after run() is exhausted (partial if cancelled)
-      policy() -> Policy  numpy copies of the learned Q / moves-to-goal and mask (tmaze.policy)
+    The Taichi engine is created when `run()` starts, on the thread that iterates it.
     """
+
+    def __init__(self, maze: Maze, config: LearnConfig):
+        validate(config)
+        self.maze = maze
+        self.config = config
+        self.threads = resolved_threads(config)
+        self._engine = None
+        self._cancelled = False
+        self._result: Result | None = None
+        self._grid = np.asarray(maze.grid)
+        w = maze.width
+        self._start = maze.start[0] * w + maze.start[1]
+        self._goal = maze.goal[0] * w + maze.goal[1]
+        self._shortest = metrics.shortest_path_length(maze)
+        self._learning_time_s = 0.0
+        self._compile_time_s = 0.0
+
+    # -- driving -------------------------------------------------------------------------------
+
+    def cancel(self) -> None:
+        """Stop after the current chunk; the result is then partial (stop_reason "cancelled")."""
+        self._cancelled = True
+
+    def run(self, chunk_s: float = 0.05, coverage: bool = False,
+            snapshot: bool = False) -> Iterator[Progress]:
+        """Learn, yielding a Progress after every chunk of about `chunk_s` seconds; the last one has
+        done=True and `result()` is then set."""
+        c = self.config
+        t0 = time.perf_counter()
+        engine = Engine(
+            self._grid, self._start, self._goal, agents=c.agents, threads=self.threads,
+            seed=c.seed, episodes=c.episodes, max_moves=c.max_moves, gamma=c.gamma, alpha=c.alpha,
+            reward=c.reward, eps_min=c.eps_min, eps_max=c.eps_max, decay=c.decay,
+            deadend=c.deadend, greedy=c.greedy, varied=c.start == "varied",
+            tie_first=c.tie_break == "first", replay=c.replay != "off",
+            respawn=c.replay == "respawn", trail_length=c.trail_length)
+        engine.run_chunk(0)  # compiles (or loads from Taichi's cache); moves nothing
+        self._engine = engine
+        self._compile_time_s = time.perf_counter() - t0
+
+        moves_per_agent = max(1, 20_000 // c.agents)  # first chunk small; then sized by wall time
+        while True:
+            t = time.perf_counter()
+            moves_before = engine.counter(MOVES)
+            engine.run_chunk(moves_per_agent)
+            kernel_s = time.perf_counter() - t
+            moved = engine.counter(MOVES) - moves_before
+            if moved > 0 and kernel_s > 0:
+                rate = moved / kernel_s
+                moves_per_agent = int(np.clip(rate * chunk_s / c.agents, 1, 2**40))
+            reason = self._stop_reason(engine)
+            self._learning_time_s += time.perf_counter() - t
+            progress = self._progress(engine, coverage or reason is not None, snapshot,
+                                      done=reason is not None)
+            if reason is not None:
+                self._result = self._make_result(engine, reason)
+                yield progress
+                return
+            yield progress
+
+    def result(self) -> Result:
+        if self._result is None:
+            raise RuntimeError("result() before run() finished")
+        return self._result
+
+    # -- reading the learned state ---------------------------------------------------------------
+
+    def _stop_reason(self, engine) -> str | None:
+        c = self.config
+        if engine.counter(STOP):
+            return "greedy"
+        if engine.finished:
+            return "budget"
+        if c.until == "solved" and self._solved(engine):
+            return "solved"
+        if c.until == "optimal" and self._path_length(engine) == self._shortest:
+            return "optimal"
+        if c.until == "covered" and self._coverage_pct(engine) >= 100.0:
+            return "covered"
+        if c.time_limit_s and self._learning_time_s >= c.time_limit_s:
+            return "time_limit"
+        if self._cancelled:
+            return "cancelled"
+        return None
+
+    def _scores(self, engine) -> np.ndarray:
+        """(cells, 4) float: higher is better, -inf where nothing is learned."""
+        return scores(engine.value, engine.exact)
+
+    def _actions(self, engine) -> np.ndarray:
+        return metrics.greedy_actions(self._scores(engine), engine.mask)
+
+    def _solved(self, engine) -> bool:
+        s = self._start
+        return bool(np.isfinite(self._scores_at(engine, s)).any())
+
+    def _scores_at(self, engine, s) -> np.ndarray:
+        bits = (int(engine.mask[s]) >> np.arange(4)) & 1
+        row = scores(engine.value[4 * s:4 * s + 4], engine.exact)
+        return np.where(bits.astype(bool), row, -np.inf)
+
+    def _greedy_path(self, engine) -> list:
+        return metrics.greedy_path(self._actions(engine), self.maze.width, self._start,
+                                   self._goal, self.maze.free_cells)
+
+    def _path_length(self, engine) -> int | None:
+        if not self._solved(engine):
+            return None
+        path = self._greedy_path(engine)
+        return len(path) - 1 if path[-1] == self._goal else None
+
+    def _covered(self, engine) -> np.ndarray:
+        if engine.exact:
+            # each greedy step goes to a strictly smaller D: a cell reaches the goal exactly when
+            # one of its available actions has a value
+            return np.isfinite(self._masked_scores(engine)).any(axis=1)
+        return metrics.covered_by_walk(self._actions(engine), self.maze.width, self._goal)
+
+    def _masked_scores(self, engine) -> np.ndarray:
+        bits = ((engine.mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1).astype(bool)
+        return np.where(bits, self._scores(engine), -np.inf)
+
+    def _coverage_pct(self, engine) -> float:
+        return metrics.coverage_pct(self._covered(engine), self._grid, self._goal)
+
+    def _progress(self, engine, coverage: bool, snapshot: bool, done: bool) -> Progress:
+        c = self.config
+        moves = engine.counter(MOVES)
+        t = self._learning_time_s
+        return Progress(
+            episode=min(engine.counter(NEXT_EPISODE), c.episodes),
+            episodes_total=c.episodes, moves=moves, elapsed_s=t,
+            moves_per_s=moves / t if t > 0 else 0.0, epsilon=engine.epsilon(),
+            solved=self._solved(engine), pruned_actions=engine.counter(PRUNED),
+            coverage_pct=self._coverage_pct(engine) if coverage else None,
+            path_length=self._path_length(engine) if coverage else None,
+            snapshot=self._snapshot(engine) if snapshot else None, done=done)
+
+    def _snapshot(self, engine) -> Snapshot:
+        h, w = self.maze.height, self.maze.width
+        cells = engine.agent_cells()
+        best = self._masked_scores(engine).max(axis=1)
+        return Snapshot(
+            agents=np.stack([cells // w, cells % w], axis=1).astype(np.int32),
+            value=q_from_scores(best, engine.exact, self.config).reshape(h, w),
+            mask=engine.mask.reshape(h, w).copy(),
+            pruned=pruned_cells(self._grid, engine.mask),
+            greedy_path=[(s // w, s % w) for s in self._greedy_path(engine)])
+
+    def _make_result(self, engine, reason: str) -> Result:
+        c = self.config
+        moves = engine.counter(MOVES)
+        t = self._learning_time_s
+        path_length = self._path_length(engine)
+        return Result(
+            episodes=min(engine.counter(NEXT_EPISODE), c.episodes),
+            moves=moves, learning_time_s=t, compile_time_s=self._compile_time_s,
+            moves_per_s=moves / t if t > 0 else 0.0, solved=path_length is not None,
+            path_length=path_length, shortest_path_length=self._shortest,
+            optimal=path_length is not None and path_length == self._shortest,
+            coverage_pct=self._coverage_pct(engine),
+            pruned_actions=engine.counter(PRUNED), stop_reason=reason,
+            config=c, threads=self.threads)
+
+    def policy(self):
+        """The learned policy as numpy copies (see tmaze.policy)."""
+        from tmaze.policy import Policy
+
+        if self._engine is None:
+            raise RuntimeError("policy() before run() started")
+        e = self._engine
+        h, w = self.maze.height, self.maze.width
+        return Policy(value=e.value.reshape(h, w, 4).copy(), mask=e.mask.reshape(h, w).copy(),
+                      exact=e.exact, maze_digest=self.maze.digest(), config=self.config)
+
+    def q_values(self) -> np.ndarray:
+        """(H, W, 4) float64 Q of every action (0 where unknown or unavailable)."""
+        e = self._engine
+        h, w = self.maze.height, self.maze.width
+        bits = ((e.mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1).astype(bool)
+        q = q_from_scores(np.where(bits, self._scores(e), -np.inf), e.exact, self.config)
+        return q.reshape(h, w, 4)
+
+
+def scores(value: np.ndarray, exact: bool) -> np.ndarray:
+    """Engine values as (cells, 4) float scores, higher is better, -inf where nothing is learned."""
+    v = value.reshape(-1, 4)
+    if exact:
+        return np.where(v < UNKNOWN, -v.astype(np.float64), -np.inf)
+    return np.where(v > 0, v, -np.inf)
+
+
+def q_from_scores(score: np.ndarray, exact: bool, config: LearnConfig) -> np.ndarray:
+    """Q values from scores: reward * gamma^D in exact mode; 0 where nothing is learned."""
+    finite = np.isfinite(score)
+    if exact:
+        d = np.where(finite, -score, 0.0)
+        return np.where(finite, config.reward * np.power(config.gamma, d), 0.0)
+    return np.where(finite, score, 0.0)
+
+
+def pruned_cells(grid: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool: cells some action into which was removed by dead-end pruning."""
+    h, w = grid.shape
+    removed = (initial_mask(grid) & ~mask).reshape(h, w)
+    out = np.zeros((h, w), bool)
+    out[:-1, :] |= (removed[1:, :] & 1).astype(bool)     # up from the row below
+    out[1:, :] |= (removed[:-1, :] & 2).astype(bool)     # down from the row above
+    out[:, :-1] |= (removed[:, 1:] & 4).astype(bool)     # left from the column right
+    out[:, 1:] |= (removed[:, :-1] & 8).astype(bool)     # right from the column left
+    return out

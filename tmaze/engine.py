@@ -1,0 +1,406 @@
+"""Taichi kernels: many epsilon-greedy agents over one shared, masked Q field. The only module that
+imports taichi, and only when an Engine is made, so the CLI, parsing and metrics start instantly.
+
+Representation (cell index s = r * W + c; action a: 0 up, 1 down, 2 left, 3 right; opposite = a ^ 1):
+  mask[s]        u8, bit a set while action a exists (it leads into a free cell and was not pruned)
+  value[4s + a]  exact mode (learning rate 1): i32 D = moves to the goal after taking a, UNKNOWN if not
+                 learned; Q = reward * gamma^D exactly, so a larger Q is a smaller D and the Bellman
+                 update max is an atomic min. Float mode (alpha < 1): f64 Q itself (eq. 1).
+  Values of removed actions are never read (every max looks at the mask first).
+Every array is a numpy array owned by the Engine and passed to the kernels (zero-copy on the CPU);
+callers get copies.
+"""
+
+import contextlib
+import io
+import os
+
+import numpy as np
+
+UNKNOWN = np.int32(2**30)
+"""D of an action whose value is not learned yet (Q = 0)."""
+
+# agent_i32 columns
+POS, PREV, PHASE, TRAIL_HEAD, TRAIL_LEN = range(5)
+# agent phases
+NEEDS_EPISODE, IN_EPISODE, FINISHED = 0, 1, 2
+# agent_i64 columns
+EP_MOVES, EPISODE = range(2)
+# counters
+NEXT_EPISODE, MOVES, EPISODES_ENDED, PRUNED, STOP, AT_MAX_MOVES, REACHED_GOAL = range(7)
+N_COUNTERS = 8
+
+# A parallel range-for of fewer than ~1024 iterations runs on one thread (CPU block size >= 512), so
+# the worker loop runs over n_workers * BLOCK iterations and only every BLOCK-th one does work.
+BLOCK = 512
+
+_ti = None
+_kernels = None
+_threads = None
+
+
+def _taichi(threads: int):
+    """Import and init Taichi once per process (again only if the thread count changes)."""
+    global _ti, _kernels, _threads
+    if _ti is None:
+        os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+        os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+        import taichi
+
+        _ti = taichi
+    if _threads != threads:
+        if _threads is not None:
+            _ti.reset()
+        # ti.init prints "[Taichi] Starting on arch" with a bare print: keep stdout clean for --json.
+        with contextlib.redirect_stdout(io.StringIO()):
+            _ti.init(arch=_ti.cpu, cpu_max_num_threads=threads, default_ip=_ti.i32, default_fp=_ti.f64,
+                     log_level=_ti.ERROR)
+        _threads = threads
+        _kernels = _build_kernels(_ti)
+    return _kernels
+
+
+def _build_kernels(ti):
+    """Define the kernels (they need taichi imported, hence a function)."""
+    i32, i64, u8, u64, f64 = ti.i32, ti.i64, ti.u8, ti.u64, ti.f64
+    nd = ti.types.ndarray
+    BIG = 2**30
+
+    @ti.func
+    def next_random(rng: ti.template(), i):
+        """splitmix64: a counter-based stream per agent, the same on any machine."""
+        z = rng[i] + u64(0x9E3779B97F4A7C15)
+        rng[i] = z
+        z = (z ^ (z >> u64(30))) * u64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> u64(27))) * u64(0x94D049BB133111EB)
+        return z ^ (z >> u64(31))
+
+    @ti.func
+    def nth_action(bits, n):
+        """The n-th (0-based) set bit of a 4-bit action mask."""
+        out = -1
+        k = n
+        for a in ti.static(range(4)):
+            if (bits >> a) & 1:
+                if k == 0:
+                    out = a
+                k -= 1
+        return out
+
+    @ti.func
+    def popcount4(bits):
+        return (bits & 1) + ((bits >> 1) & 1) + ((bits >> 2) & 1) + ((bits >> 3) & 1)
+
+    @ti.func
+    def uniform_index(bits32, n):
+        """Uniform in [0, n) from 32 random bits (multiply-shift)."""
+        return ti.cast((bits32 * ti.cast(n, u64)) >> u64(32), i32)
+
+    @ti.func
+    def best_value(value: ti.template(), mask: ti.template(), s, exact: ti.template()):
+        """max Q over the actions available at s: min D (UNKNOWN if none) or max Q (0 if none)."""
+        bits = ti.cast(mask[s], i32)
+        if ti.static(exact):
+            best = BIG
+            for a in ti.static(range(4)):
+                if (bits >> a) & 1:
+                    best = ti.min(best, value[4 * s + a])
+            return best
+        else:
+            best = 0.0
+            for a in ti.static(range(4)):
+                if (bits >> a) & 1:
+                    best = ti.max(best, value[4 * s + a])
+            return best
+
+    @ti.func
+    def greedy_action(value: ti.template(), s, bits, bits32, exact: ti.template(),
+                      tie_first: ti.template()):
+        """argmax Q over the available actions; ties at random (or the first, as the paper's code)."""
+        ties = 0
+        if ti.static(exact):
+            best = BIG + 1
+            for a in ti.static(range(4)):
+                if (bits >> a) & 1:
+                    v = value[4 * s + a]
+                    if v < best:
+                        best = v
+                        ties = 1 << a
+                    elif v == best:
+                        ties |= 1 << a
+        else:
+            best = -1.0
+            for a in ti.static(range(4)):
+                if (bits >> a) & 1:
+                    v = value[4 * s + a]
+                    if v > best:
+                        best = v
+                        ties = 1 << a
+                    elif v == best:
+                        ties |= 1 << a
+        choice = 0
+        if ti.static(tie_first):
+            choice = nth_action(ties, 0)
+        else:
+            choice = nth_action(ties, uniform_index(bits32, popcount4(ties)))
+        return choice
+
+    @ti.func
+    def claim_episode(i, agent_i32: ti.template(), agent_i64: ti.template(),
+                      agent_eps: ti.template(), rng: ti.template(), counters: ti.template(),
+                      starts: ti.template(), start_cell, episodes, eps_min, eps_max, decay,
+                      varied: ti.template()):
+        """Give agent i the next global episode (an atomic counter: the budget is exact for any N)."""
+        e = i64(episodes)
+        if counters[STOP] == 0:
+            e = ti.atomic_add(counters[NEXT_EPISODE], i64(1))
+        if e < episodes:
+            agent_i32[i, PHASE] = IN_EPISODE
+            agent_i64[i, EPISODE] = e
+            agent_i64[i, EP_MOVES] = 0
+            agent_i32[i, PREV] = -1
+            agent_i32[i, TRAIL_LEN] = 0
+            eps = eps_min + (eps_max - eps_min) * ti.exp(-decay * ti.cast(e, f64))
+            agent_eps[i] = eps
+            if ti.static(varied):
+                r = next_random(rng, i)
+                agent_i32[i, POS] = starts[uniform_index(r >> u64(32), starts.shape[0])]
+            else:
+                agent_i32[i, POS] = start_cell
+        else:
+            agent_i32[i, PHASE] = FINISHED
+
+    @ti.func
+    def replay_trail(i, s, value: ti.template(), mask: ti.template(), trail: ti.template(),
+                     agent_i32: ti.template()):
+        """Walk agent i's recorded moves backwards from s, improving D while it improves. Exact for
+        learning rate 1: each recorded move really happened, so each is a plain Bellman update."""
+        K = trail.shape[1]
+        head = agent_i32[i, TRAIL_HEAD]
+        n = agent_i32[i, TRAIL_LEN]
+        nxt = s
+        j = n - 1
+        while j >= 0:
+            code = trail[i, (head + j) % K]
+            sj = code >> 2
+            aj = code & 3
+            target = best_value(value, mask, nxt, True) + 1
+            if target < value[4 * sj + aj]:
+                ti.atomic_min(value[4 * sj + aj], target)
+                nxt = sj
+                j -= 1
+            else:
+                j = -1
+        agent_i32[i, TRAIL_HEAD] = 0
+        agent_i32[i, TRAIL_LEN] = 0
+
+    @ti.kernel
+    def run_chunk(value: nd(), mask: nd(dtype=u8, ndim=1), starts: nd(dtype=i32, ndim=1),
+                  agent_i32: nd(dtype=i32, ndim=2), agent_i64: nd(dtype=i64, ndim=2),
+                  agent_eps: nd(dtype=f64, ndim=1), rng: nd(dtype=u64, ndim=1),
+                  trail: nd(dtype=i32, ndim=2), counters: nd(dtype=i64, ndim=1),
+                  n_workers: i32, budget: i64, episodes: i64, max_moves: i64,
+                  start_cell: i32, goal_cell: i32, width: i32,
+                  gamma: f64, alpha: f64, reward: f64, eps_min: f64, eps_max: f64, decay: f64,
+                  exact: ti.template(), deadend: ti.template(), greedy: ti.template(),
+                  varied: ti.template(), tie_first: ti.template(), replay: ti.template(),
+                  respawn: ti.template()):
+        n_agents = agent_i32.shape[0]
+        for w in range(n_workers * BLOCK):
+            if w % BLOCK == 0:
+                worker = w // BLOCK
+                i = worker
+                while i < n_agents:
+                    moves = i64(0)
+                    while moves < budget and agent_i32[i, PHASE] != FINISHED:
+                        if agent_i32[i, PHASE] == NEEDS_EPISODE:
+                            claim_episode(i, agent_i32, agent_i64, agent_eps, rng, counters,
+                                          starts, start_cell, episodes, eps_min, eps_max, decay,
+                                          varied)
+                            continue
+                        if counters[STOP] != 0:
+                            # greedy stop: episodes still in flight are abandoned
+                            agent_i32[i, PHASE] = FINISHED
+                            continue
+                        s = agent_i32[i, POS]
+                        prev = agent_i32[i, PREV]
+                        bits = ti.cast(mask[s], i32)
+                        ended = False
+                        if bits == 0:
+                            ended = True  # a cell with no way out: the episode cannot go on
+                        else:
+                            r = next_random(rng, i)
+                            low = r & u64(0xFFFFFFFF)
+                            a = 0
+                            # epsilon-greedy: explore with probability epsilon (top 32 bits)
+                            if ti.cast(r >> u64(32), f64) < agent_eps[i] * 4294967296.0:
+                                a = nth_action(bits, uniform_index(low, popcount4(bits)))
+                            else:
+                                a = greedy_action(value, s, bits, low, exact, tie_first)
+                            d = 0
+                            if a == 0:
+                                d = -width
+                            elif a == 1:
+                                d = width
+                            elif a == 2:
+                                d = -1
+                            else:
+                                d = 1
+                            s2 = s + d
+                            moves += 1
+                            k = agent_i64[i, EP_MOVES] + 1
+                            agent_i64[i, EP_MOVES] = k
+                            pruned = False
+                            if ti.static(deadend):
+                                # s -> s2 goes straight back to where the agent came from, and s's
+                                # only action is this very one: s is a dead end, cut s2 -> s. Testing
+                                # "only action == a" (not "one action left") stays right when another
+                                # agent prunes s concurrently; masks only ever lose bits.
+                                if s2 == prev and bits == (1 << a) and s2 != goal_cell:
+                                    back = 1 << (a ^ 1)
+                                    old = ti.atomic_and(mask[s2], ti.cast(~back & 15, u8))
+                                    if ti.cast(old, i32) & back:
+                                        ti.atomic_add(counters[PRUNED], i64(1))
+                                    pruned = True
+                                    if ti.static(replay):
+                                        # drop s2 -> s from the trail: it stays a walk of real moves
+                                        if agent_i32[i, TRAIL_LEN] > 0:
+                                            agent_i32[i, TRAIL_LEN] -= 1
+                            if not pruned:
+                                if ti.static(exact):
+                                    target = 0
+                                    if s2 != goal_cell:
+                                        target = best_value(value, mask, s2, True)
+                                        if target < BIG:
+                                            target += 1
+                                    if target < value[4 * s + a]:
+                                        # racing agents: min keeps the best, never loses a value
+                                        ti.atomic_min(value[4 * s + a], target)
+                                    if ti.static(replay):
+                                        if target < BIG:
+                                            replay_trail(i, s, value, mask, trail, agent_i32)
+                                            if ti.static(respawn):
+                                                if s2 != goal_cell:
+                                                    ended = True
+                                        else:
+                                            K = trail.shape[1]
+                                            n = agent_i32[i, TRAIL_LEN]
+                                            head = agent_i32[i, TRAIL_HEAD]
+                                            trail[i, (head + n) % K] = (s << 2) | a
+                                            if n < K:
+                                                agent_i32[i, TRAIL_LEN] = n + 1
+                                            else:
+                                                agent_i32[i, TRAIL_HEAD] = (head + 1) % K
+                                else:
+                                    r2 = 0.0
+                                    future = 0.0
+                                    if s2 == goal_cell:
+                                        r2 = reward
+                                    else:
+                                        future = best_value(value, mask, s2, False)
+                                    q = value[4 * s + a]
+                                    q_new = q + alpha * (r2 + gamma * future - q)
+                                    # values only grow toward the fixed point: max is the update
+                                    ti.atomic_max(value[4 * s + a], q_new)
+                            agent_i32[i, PREV] = s
+                            agent_i32[i, POS] = s2
+                            if s2 == goal_cell:
+                                ended = True
+                                ti.atomic_add(counters[REACHED_GOAL], i64(1))
+                            elif k >= max_moves:
+                                ended = True
+                                ti.atomic_add(counters[AT_MAX_MOVES], i64(1))
+                        if ended:
+                            ti.atomic_add(counters[EPISODES_ENDED], i64(1))
+                            agent_i32[i, PHASE] = NEEDS_EPISODE
+                            if ti.static(greedy):
+                                # greedy heuristic: stop once Q(start) has a value
+                                known = False
+                                if ti.static(exact):
+                                    known = best_value(value, mask, start_cell, True) < BIG
+                                else:
+                                    known = best_value(value, mask, start_cell, False) > 0.0
+                                if known:
+                                    counters[STOP] = 1
+                    ti.atomic_add(counters[MOVES], moves)
+                    i += n_workers
+
+    return {"run_chunk": run_chunk}
+
+
+class Engine:
+    """The Taichi side of one learning run: arrays, kernels, and chunked stepping.
+
+    grid: (H, W) uint8, 1 = free; start, goal: cell indices r * W + c; starts: cells an episode may
+    start from when `varied` (free cells but the goal). Flags are compile-time: each combination is
+    compiled once per process (and cached on disk by Taichi).
+    """
+
+    def __init__(self, grid, start, goal, *, agents, threads, seed, episodes, max_moves, gamma,
+                 alpha, reward, eps_min, eps_max, decay, deadend, greedy, varied, tie_first,
+                 replay, respawn, trail_length):
+        self._kernels = _taichi(threads)
+        h, w = grid.shape
+        self.width = w
+        self.exact = alpha == 1.0
+        free = np.asarray(grid, dtype=bool).ravel()
+        self.mask = initial_mask(grid)
+        self.value = (np.full(4 * h * w, UNKNOWN, np.int32) if self.exact
+                      else np.zeros(4 * h * w, np.float64))
+        self.starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
+        self.agent_i32 = np.zeros((agents, 5), np.int32)
+        self.agent_i32[:, POS] = start
+        self.agent_i64 = np.zeros((agents, 2), np.int64)
+        self.agent_eps = np.zeros(agents, np.float64)
+        # agent i's stream starts at a splitmix64 hash of (seed, i): independent per agent
+        self.rng = _agent_seeds(seed, agents)
+        self.trail = np.zeros((agents, trail_length if replay else 1), np.int32)
+        self.counters = np.zeros(N_COUNTERS, np.int64)
+        self.n_workers = max(1, min(agents, threads))
+        self._scalars = (episodes, max_moves, start, goal, w, gamma, alpha, reward, eps_min,
+                         eps_max, decay)
+        self._flags = (self.exact, deadend, greedy, varied, tie_first, replay, respawn)
+
+    def run_chunk(self, moves_per_agent: int) -> None:
+        """Advance every agent by up to `moves_per_agent` moves (0 compiles and does nothing)."""
+        self._kernels["run_chunk"](
+            self.value, self.mask, self.starts, self.agent_i32, self.agent_i64, self.agent_eps,
+            self.rng, self.trail, self.counters, self.n_workers, int(moves_per_agent),
+            *self._scalars, *self._flags)
+
+    def counter(self, index: int) -> int:
+        return int(self.counters[index])
+
+    @property
+    def finished(self) -> bool:
+        """No agent has an episode left to run."""
+        return bool(np.all(self.agent_i32[:, PHASE] == FINISHED))
+
+    def epsilon(self) -> float:
+        """Epsilon of the newest running episode (eps_max before any)."""
+        running = self.agent_i32[:, PHASE] == IN_EPISODE
+        return float(self.agent_eps[running].min()) if running.any() else float(self._scalars[8])
+
+    def agent_cells(self) -> np.ndarray:
+        """Cell indices of the agents in an episode."""
+        return self.agent_i32[self.agent_i32[:, PHASE] == IN_EPISODE, POS].copy()
+
+
+def initial_mask(grid) -> np.ndarray:
+    """Bit a of cell s set when action a leads into a free cell (off-grid is wall)."""
+    free = np.asarray(grid, dtype=bool)
+    padded = np.pad(free, 1)
+    up, down = padded[:-2, 1:-1], padded[2:, 1:-1]
+    left, right = padded[1:-1, :-2], padded[1:-1, 2:]
+    bits = up * 1 | down * 2 | left * 4 | right * 8
+    return np.where(free, bits, 0).astype(np.uint8).ravel()
+
+
+def _agent_seeds(seed: int, agents: int) -> np.ndarray:
+    """splitmix64 of (seed, agent index): a distinct, reproducible stream start per agent."""
+    with np.errstate(over="ignore"):
+        x = (np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15)
+             + np.arange(agents, dtype=np.uint64) * np.uint64(0xD1B54A32D192ED03))
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return x ^ (x >> np.uint64(31))
