@@ -161,6 +161,13 @@ def _unknown_char(data: bytes, pos: int, allowed: str, source: str, fmt: str) ->
                      f"({fmt} format allows {allowed})")
 
 
+def _per_line(mask: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """How many True bytes of `mask` each line [start, end) holds (vectorised prefix sums)."""
+    prefix = np.zeros(mask.size + 1, dtype=np.int64)
+    np.cumsum(mask, out=prefix[1:])
+    return prefix[ends] - prefix[starts]
+
+
 def detect_format(data: bytes) -> str:
     """'paper' when the text has a 0 or 1 and no '#', else 'ascii' (see the module docstring)."""
     if b"#" not in data and (b"0" in data or b"1" in data):
@@ -206,15 +213,12 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
     ends = np.concatenate([nl, [arr.size]])
     if fmt == "paper":
         is_cell = _PAPER_CELL[arr]
-        line_id = np.cumsum(arr == _NL)  # line index (0-based) of every byte
-        counts = np.bincount(line_id[is_cell], minlength=starts.size)
+        counts = _per_line(is_cell, starts, ends)
         blank = counts == 0
     else:
         counts = ends - starts
         # Whitespace-only lines count as blank only at the end (inside, spaces are free cells).
-        non_space = np.bincount(np.cumsum(arr == _NL)[(arr != _SPACE) & (arr != _NL)],
-                                minlength=starts.size)
-        blank = non_space == 0
+        blank = _per_line((arr != _SPACE) & (arr != _NL), starts, ends) == 0
     nonblank = np.flatnonzero(~blank)
     n_rows = int(nonblank[-1]) + 1  # trailing blank lines are dropped
     inner_blank = np.flatnonzero(counts[:n_rows] == 0)
