@@ -213,11 +213,253 @@ def cmd_generate(args) -> int:
 
 
 # ----------------------------------------------------------------------------------------------------
+# Learning options (shared by train, tui, bench)
+
+
+def nonneg_float(text: str) -> float:
+    """argparse type for a number >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, not {text!r}")
+    return value
+
+
+def add_learn_arguments(parser: argparse.ArgumentParser) -> None:
+    """Every LearnConfig option; unset ones keep the preset's (or the paper's Table I) value."""
+    from tmaze.learn import HEURISTICS, PRESETS, REPLAYS, STARTS, TIE_BREAKS, UNTILS, LearnConfig
+
+    d = LearnConfig()
+    g = parser.add_argument_group("learning options (defaults: the paper's Table I)")
+    g.add_argument("--preset", choices=tuple(PRESETS), default=None,
+                   help="table1: 10000 episodes, 100000 max moves, decay 0.0005; table2: 5000, "
+                        "50000, 0.001 (other options override it)")
+    g.add_argument("--heuristic", choices=HEURISTICS, default=None,
+                   help=f"greedy stops once Q(start) > 0; deadend prunes dead ends (default: {d.heuristic})")
+    g.add_argument("--start", choices=STARTS, default=None,
+                   help=f"episode start: the start cell, or a random free cell (default: {d.start})")
+    g.add_argument("--episodes", type=int, default=None, help=f"episode budget (default: {d.episodes})")
+    g.add_argument("--max-moves", type=int, default=None,
+                   help=f"moves after which an episode gives up (default: {d.max_moves})")
+    g.add_argument("--gamma", type=float, default=None, help=f"discount (default: {d.gamma})")
+    g.add_argument("--eps-max", type=float, default=None, help=f"epsilon at episode 0 (default: {d.eps_max})")
+    g.add_argument("--eps-min", type=float, default=None, help=f"epsilon floor (default: {d.eps_min})")
+    g.add_argument("--decay", type=float, default=None,
+                   help=f"epsilon = eps_min + (eps_max - eps_min) * exp(-decay * episode) (default: {d.decay})")
+    g.add_argument("--alpha", type=float, default=None,
+                   help="learning rate; 1 = the paper's eq. 2, learned exactly (default: 1)")
+    g.add_argument("--reward", type=float, default=None, help=f"reward at the goal (default: {d.reward:g})")
+    g.add_argument("--agents", type=positive_int, default=None,
+                   help=f"agents learning in parallel over one Q table (default: {d.agents})")
+    g.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
+    g.add_argument("--seed", type=int, default=None, help=f"random seed (default: {d.seed})")
+    g.add_argument("--tie-break", choices=TIE_BREAKS, default=None,
+                   help="among equal Q values: random, or first as the paper's code (default: random)")
+    g.add_argument("--until", choices=UNTILS, default=None,
+                   help="also stop when the greedy path exists (solved), is shortest (optimal), or "
+                        "every cell reaches the goal (covered) (default: budget only)")
+    g.add_argument("--time-limit", type=nonneg_float, default=None, metavar="SECONDS",
+                   help="stop after this much learning time (default: none)")
+    g.add_argument("--replay", nargs="?", const="trail", choices=REPLAYS, default=None,
+                   help="replay an agent's recent moves backwards on reaching a valued cell "
+                        "(exact; for big mazes); `--replay respawn` also ends the episode there")
+    g.add_argument("--trail-length", type=positive_int, default=None,
+                   help=f"moves an agent remembers for --replay (default: {d.trail_length})")
+
+
+def config_from_args(args: argparse.Namespace):
+    """The LearnConfig of add_learn_arguments' options (TmazeError on an impossible combination)."""
+    from tmaze.learn import make_config
+
+    return make_config(
+        args.preset, heuristic=args.heuristic, start=args.start, episodes=args.episodes,
+        max_moves=args.max_moves, gamma=args.gamma, eps_max=args.eps_max, eps_min=args.eps_min,
+        decay=args.decay, alpha=args.alpha, reward=args.reward, agents=args.agents,
+        threads=args.threads, seed=args.seed, tie_break=args.tie_break, until=args.until,
+        time_limit_s=args.time_limit, replay=args.replay, trail_length=args.trail_length)
+
+
+# ----------------------------------------------------------------------------------------------------
+# train
+
+
+def add_train_parser(subparsers) -> None:
+    p = make_subparser(
+        subparsers, "train", help="learn a maze headless; summary or --json result",
+        description="Learn a maze with tabular Q-learning: many agents step in parallel Taichi "
+                    "kernels over one shared Q table. Prints a summary (or one JSON object with "
+                    "--json), progress on stderr (a bar on a terminal, plain lines in a log). "
+                    "Ctrl-C stops cleanly, reports the partial result and exits 130.",
+        examples="""
+  tmaze train mazes/maze21.txt
+  tmaze train mazes/maze55.txt --heuristic greedy-deadend --json
+  tmaze train mazes/maze41.txt --preset table2 --start varied --until covered
+  tmaze train big.txt --start varied --heuristic deadend --replay --until covered
+  tmaze train mazes/maze21.txt --save policy.npz && tmaze solve mazes/maze21.txt --policy policy.npz
+""")
+    add_maze_arguments(p)
+    add_learn_arguments(p)
+    o = p.add_argument_group("output")
+    o.add_argument("--json", action="store_true",
+                   help="print one JSON object on stdout (DESIGN's result names) and nothing else")
+    o.add_argument("--save", metavar="FILE", help="save the learned policy (.npz) for `tmaze solve`")
+    o.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args) -> int:
+    import signal
+
+    from tmaze import policy as policies
+    from tmaze.learn import Learner
+    from tmaze.progress import ProgressLine
+    from tmaze.record import make_record
+
+    maze = load_maze(args)
+    config = config_from_args(args)
+    if config.start == "fixed" and _start_cannot_reach_goal(maze):
+        raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
+    learner = Learner(maze, config)
+    bar = ProgressLine("learning", quiet=args.quiet)
+
+    def interrupted(signum, frame):
+        # first Ctrl-C: stop after the running chunk and report; a second one aborts at once
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        learner.cancel()
+
+    previous = signal.signal(signal.SIGINT, interrupted)
+    try:
+        for p in learner.run(chunk_s=0.1):
+            bar.update(p.episode / max(1, p.episodes_total),
+                       f"episode {p.episode}/{p.episodes_total}  {p.moves:,} moves  "
+                       f"{p.moves_per_s / 1e6:.1f} M moves/s  eps {p.epsilon:.3f}  "
+                       f"{'solved' if p.solved else 'not solved'}", force=p.done)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        bar.close()
+    result = learner.result()
+    if args.save:
+        policies.save(learner.policy(), args.save)
+    if args.json:
+        print(json.dumps(make_record(maze, result)))
+    else:
+        print(train_summary(maze, result, saved=args.save))
+    return 130 if result.stop_reason == "cancelled" else 0
+
+
+def _start_cannot_reach_goal(maze) -> bool:
+    from tmaze import metrics
+
+    return metrics.shortest_path_length(maze) is None
+
+
+def train_summary(maze, result, saved: str | None = None) -> str:
+    """The human summary of a learning run."""
+    c = result.config
+    if result.solved:
+        verdict = "optimal" if result.optimal else f"{result.path_length - result.shortest_path_length} longer than shortest"
+        greedy = f"{result.path_length} moves (shortest {result.shortest_path_length}): {verdict}"
+    else:
+        greedy = f"does not reach the goal (shortest path {result.shortest_path_length})"
+    rows = [
+        ("maze", f"{maze.source} ({maze.height} x {maze.width}, {maze.free_cells} free cells)"),
+        ("config", f"{c.heuristic} heuristic, {c.start} start, {c.agents} agents, "
+                   f"{result.threads} threads, seed {c.seed}"
+                   + (f", replay {c.replay}" if c.replay != "off" else "")),
+        ("stopped", f"{result.stop_reason} after {result.episodes} of {c.episodes} episodes"),
+        ("moves", f"{result.moves:,} in {result.learning_time_s:.3f} s "
+                  f"({result.moves_per_s / 1e6:.1f} M moves/s; compile {result.compile_time_s:.2f} s)"),
+        ("greedy path", greedy),
+        ("coverage", f"{result.coverage_pct:.1f} % of free cells reach the goal greedily"),
+        ("pruned", f"{result.pruned_actions} actions"),
+    ]
+    if saved:
+        rows.append(("policy", f"saved to {saved}"))
+    return "\n".join(f"{k + ':':13}{v}" for k, v in rows)
+
+
+# ----------------------------------------------------------------------------------------------------
+# solve
+
+
+def add_solve_parser(subparsers) -> None:
+    p = make_subparser(
+        subparsers, "solve", help="draw a saved policy's greedy path on the maze",
+        description="Follow a policy saved by `tmaze train --save` greedily from the start (or "
+                    "--from R,C) and draw the path on the maze: colours on a terminal, plain "
+                    "characters otherwise. Exit 0 when the path reaches the goal, 1 when not.",
+        examples="""
+  tmaze train mazes/maze21.txt --save p.npz -q && tmaze solve mazes/maze21.txt --policy p.npz
+  tmaze solve mazes/maze21.txt --policy p.npz --from 5,9 --json
+""")
+    add_maze_arguments(p)
+    p.add_argument("--policy", required=True, metavar="FILE", help="policy file from `tmaze train --save`")
+    p.add_argument("--from", dest="from_cell", type=parse_cell, metavar="R,C", default=None,
+                   help="start the path here (default: the maze's start)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the drawing")
+    p.add_argument("--color", choices=("auto", "always", "never"), default="auto",
+                   help="colour the drawing (default: auto, on a terminal)")
+    p.set_defaults(func=cmd_solve)
+
+
+def cmd_solve(args) -> int:
+    from tmaze import metrics
+    from tmaze import policy as policies
+
+    maze = load_maze(args)
+    policy = policies.load(args.policy, maze)
+    start = args.from_cell or maze.start
+    r, c = start
+    if not (0 <= r < maze.height and 0 <= c < maze.width) or not maze.grid[r, c]:
+        raise TmazeError(f"--from {r},{c} is not a free cell of the {maze.height}x{maze.width} maze")
+    path = policy.path(maze, start)
+    reached = path[-1] == maze.goal
+    dist = metrics.bfs_distances(maze.grid, maze.goal)
+    shortest = int(dist[r, c]) if dist[r, c] >= 0 else None
+    length = len(path) - 1 if reached else None
+    if args.json:
+        print(json.dumps({"from": list(start), "goal": list(maze.goal), "reached": reached,
+                          "path_length": length, "shortest_path_length": shortest,
+                          "optimal": reached and length == shortest,
+                          "path": [list(p) for p in path]}))
+    else:
+        color = args.color == "always" or (args.color == "auto" and sys.stdout.isatty())
+        print(draw_path(maze, path, color))
+        if reached:
+            verdict = "optimal" if length == shortest else f"{length - shortest} longer than shortest"
+            print(f"path: {length} moves from {r},{c} to the goal (shortest {shortest}): {verdict}")
+        else:
+            print(f"path: stops after {len(path) - 1} moves without reaching the goal "
+                  f"(shortest {shortest if shortest is not None else 'none'})")
+    return 0 if reached else 1
+
+
+def draw_path(maze, path, color: bool) -> str:
+    """The maze as text: # wall, . free, * path, S start, G goal; colours when asked."""
+    import numpy as np
+
+    chars = np.where(maze.grid.astype(bool), ".", "#").astype("<U1")
+    for r, c in path:
+        chars[r, c] = "*"
+    chars[path[0]] = "S"
+    chars[maze.goal] = "G"
+    if not color:
+        return "\n".join("".join(row) for row in chars)
+    paint = {"#": "\x1b[90m#\x1b[0m", ".": " ", "*": "\x1b[1;33m*\x1b[0m",
+             "S": "\x1b[1;32mS\x1b[0m", "G": "\x1b[1;31mG\x1b[0m"}
+    return "\n".join("".join(paint[ch] for ch in row) for row in chars)
+
+
+# ----------------------------------------------------------------------------------------------------
 # Registration: one add_<cmd>_parser per command, in the order --help lists them.
 
 COMMANDS = [
     add_info_parser,
     add_generate_parser,
+    add_train_parser,
+    add_solve_parser,
 ]
 
 
