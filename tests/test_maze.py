@@ -107,6 +107,7 @@ def test_save_writes_atomically_and_reads_back(tmp_path, maze7):
     assert os.listdir(tmp_path) == ["out.txt"]  # no temporary file left beside it
 
 
+@pytest.mark.slow
 def test_reading_a_4096_square_file_is_vectorised(tmp_path):
     # Not a timing test (benchmarks measure speed): it proves a big file parses at all, quickly
     # enough to sit in the unit tests, which a per-character Python loop could not.

@@ -1,0 +1,102 @@
+"""BFS reference metrics against brute force on small random grids."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from tmaze import metrics
+from tmaze.generate import generate
+from tmaze.maze import from_grid
+
+
+def neighbours(grid, r, c):
+    h, w = grid.shape
+    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        if 0 <= r + dr < h and 0 <= c + dc < w and grid[r + dr, c + dc]:
+            yield r + dr, c + dc
+
+
+def brute_distances(grid, goal):
+    """Relax d(s) = 1 + min d(neighbour) until nothing changes (Bellman-Ford, no queue)."""
+    h, w = grid.shape
+    inf = h * w + 1
+    d = [[inf] * w for _ in range(h)]
+    d[goal[0]][goal[1]] = 0
+    changed = True
+    while changed:
+        changed = False
+        for r in range(h):
+            for c in range(w):
+                if grid[r, c] and (r, c) != goal:
+                    best = min((d[a][b] + 1 for a, b in neighbours(grid, r, c)), default=inf)
+                    if best < d[r][c]:
+                        d[r][c], changed = best, True
+    out = np.array(d, dtype=np.int64)
+    out[out >= inf] = -1
+    out[grid == 0] = -1
+    return out
+
+
+grids = arrays(np.uint8, st.tuples(st.integers(1, 9), st.integers(1, 9)), elements=st.integers(0, 1))
+
+
+@settings(max_examples=300, deadline=None)
+@given(grids, st.data())
+def test_bfs_matches_brute_force(grid, data):
+    free = np.argwhere(grid)
+    if len(free) == 0:
+        goal = (0, 0)  # on a wall: nothing reaches it
+    else:
+        goal = tuple(int(x) for x in free[data.draw(st.integers(0, len(free) - 1))])
+    d = metrics.bfs_distances(grid, goal)
+    assert d.dtype == np.int32 and d.shape == grid.shape
+    assert np.array_equal(d, brute_distances(grid, goal) if grid[goal] else -np.ones_like(d))
+
+
+@settings(max_examples=200, deadline=None)
+@given(grids)
+def test_shape_metrics_match_brute_force(grid):
+    free = [tuple(x) for x in np.argwhere(grid)]
+    nb = {cell: list(neighbours(grid, *cell)) for cell in free}
+    assert metrics.dead_ends(grid) == sum(len(v) == 1 for v in nb.values())
+    edges = sum(len(v) for v in nb.values()) // 2
+    assert metrics.edge_count(grid) == edges
+    # Connected by flood fill.
+    seen = set()
+    if free:
+        stack = [free[0]]
+        while stack:
+            cell = stack.pop()
+            if cell not in seen:
+                seen.add(cell)
+                stack.extend(nb[cell])
+    connected = bool(free) and len(seen) == len(free)
+    assert metrics.is_connected(grid) == connected
+    assert metrics.is_perfect(grid) == (connected and edges == len(free) - 1)
+
+
+def test_path_length_and_reachability_on_a_split_maze():
+    grid = np.array([
+        [1, 1, 1, 0, 1],
+        [0, 0, 1, 0, 1],
+        [1, 1, 1, 0, 1],
+    ], dtype=np.uint8)
+    m = from_grid(grid, start=(0, 0), goal=(2, 0))
+    assert metrics.shortest_path_length(m) == 6
+    assert metrics.reachable_mask(m).sum() == 7  # the left part, goal included
+    assert metrics.reachable_pct(m) == pytest.approx(100 * 6 / 9)
+    cut = from_grid(grid, start=(0, 4), goal=(2, 0))
+    assert metrics.shortest_path_length(cut) is None
+
+
+def test_bfs_on_a_big_perfect_maze_is_consistent():
+    # 1001 x 1001: every free cell reaches the goal; neighbours' distances differ by exactly 1 (a tree).
+    m = generate(1001, 1001, kind="perfect", seed=2)
+    d = metrics.bfs_distances(m.grid, m.goal)
+    assert (d[m.grid == 1] >= 0).all() and (d[m.grid == 0] == -1).all()
+    assert metrics.reachable_pct(m) == 100.0
+    both = (d[:, :-1] >= 0) & (d[:, 1:] >= 0)
+    assert (np.abs(d[:, :-1] - d[:, 1:])[both] == 1).all()
+    assert metrics.shortest_path_length(m) == d[m.start]
