@@ -1,0 +1,101 @@
+"""Modal screens: the help screen (keys and colours) and a one-line path prompt (open, save)."""
+
+from rich.table import Table
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical, VerticalScroll
+from textual.screen import ModalScreen
+from textual.widgets import Input, Label, Static
+
+from tui.maze_view import COLORS, FREE, GOAL, HEAT0, HEAT_COLORS, PATH, PRUNED, START, WALL, AGENT
+
+LEGEND = [
+    (COLORS[WALL], "#", "wall"),
+    (COLORS[FREE], " ", "free cell, no value yet"),
+    (COLORS[PRUNED], "~", "dead end pruned (dimmed)"),
+    (HEAT_COLORS[0], ".", "value heat map: far from the goal ..."),
+    (HEAT_COLORS[-1], ".", "... near the goal (max Q per cell)"),
+    (COLORS[PATH], "o", "greedy path from the start"),
+    (COLORS[AGENT], "@", "an agent"),
+    (COLORS[START], "S", "start"),
+    (COLORS[GOAL], "G", "goal"),
+]
+assert HEAT0 > PRUNED
+
+
+class HelpScreen(ModalScreen[None]):
+    """Every key binding of the app, the colour legend, and what the numbers mean."""
+
+    BINDINGS = [Binding("escape,q,question_mark", "dismiss", "Close")]
+
+    DEFAULT_CSS = """
+    HelpScreen { align: center middle; }
+    HelpScreen > VerticalScroll {
+        width: 76; max-height: 90%; height: auto;
+        border: thick $primary; background: $surface; padding: 0 1;
+    }
+    """
+
+    def __init__(self, bindings: list[tuple[str, str]]) -> None:
+        super().__init__()
+        self.keys = bindings
+
+    def compose(self) -> ComposeResult:
+        keys = Table.grid(padding=(0, 2))
+        keys.add_column(style="bold #ff9f1c")
+        keys.add_column()
+        for key, text in self.keys:
+            keys.add_row(key, text)
+        legend = Table.grid(padding=(0, 2))
+        legend.add_column()
+        legend.add_column()
+        for color, char, text in LEGEND:
+            legend.add_row(Text(f" {char} ", style=f"on {color}" if char != "." else f"black on {color}"),
+                           text)
+        with VerticalScroll():
+            yield Static(Text("tmaze tui: Q-learning agents learning a maze, live", style="bold"))
+            yield Static(Text("\nKeys (also in the command palette, ctrl+p)", style="bold"))
+            yield Static(keys)
+            yield Static(Text("\nColours (ASCII mode: the characters)", style="bold"))
+            yield Static(legend)
+            yield Static(Text(
+                "\ncoverage: % of free cells other than the goal from which the greedy path "
+                "reaches the goal. With a fixed start the agents learn mostly the cells near their "
+                "route, so coverage stays partial; with a varied start every episode starts at a random "
+                "cell and coverage tends to 100 %. "
+                "optimum: the BFS shortest path length. Restarting (r, h, v, n, open) discards what "
+                "was learned.\nPress escape to close."))
+
+    def action_dismiss(self) -> None:  # type: ignore[override]
+        self.dismiss(None)
+
+
+class PathPrompt(ModalScreen[str | None]):
+    """Ask for a file path; dismisses with the path, or None on escape."""
+
+    BINDINGS = [Binding("escape", "cancel", "Cancel")]
+
+    DEFAULT_CSS = """
+    PathPrompt { align: center middle; }
+    PathPrompt > Vertical {
+        width: 70; height: auto; border: thick $primary; background: $surface; padding: 0 1;
+    }
+    """
+
+    def __init__(self, title: str, value: str = "") -> None:
+        super().__init__()
+        self.title_text = title
+        self.value = value
+
+    def compose(self) -> ComposeResult:
+        with Vertical():
+            yield Label(self.title_text)
+            yield Input(value=self.value, id="path")
+            yield Label("enter: ok · escape: cancel", classes="hint")
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        self.dismiss(event.value.strip() or None)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
