@@ -151,9 +151,11 @@ class RunSpec:
 
 
 def plan(experiments=("heuristics", "init"), sizes=None, repeats=5, seed=0, overrides=None,
-         mazes_dir=None, kind="paper") -> list[RunSpec]:
+         mazes_dir=None, kind="paper", preset=None) -> list[RunSpec]:
     """Every run of a sweep, in the order they run: experiment, size, repeat, variant (so whole
-    rows finish first and an interrupted sweep has complete rows)."""
+    rows finish first and an interrupted sweep has complete rows). `preset` replaces each
+    experiment's own (table1 / table2); `overrides` are LearnConfig values on top of it, except
+    what a variant sets (the experiment varies that)."""
     from tmaze.learn import make_config
 
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
@@ -178,7 +180,7 @@ def plan(experiments=("heuristics", "init"), sizes=None, repeats=5, seed=0, over
                     values.update(overrides)
                     values.update(v.overrides)  # the variant is what the experiment varies
                     values["seed"] = learn_seed(seed, key, repeat)
-                    config = make_config(exp.preset, **values)
+                    config = make_config(preset or exp.preset, **values)
                     specs.append(RunSpec(
                         experiment=name, variant=v.name, row=row, size=size, repeat=repeat,
                         config=config, path=path, kind=kind,
@@ -273,38 +275,6 @@ def _spec_extra(spec: RunSpec) -> dict:
                 size=spec.size, repeat=spec.repeat)
 
 
-class ProgressLine:
-    """Progress on stderr: one updating line on a TTY, plain lines every `interval_s` otherwise."""
-
-    def __init__(self, stream=None, interval_s=5.0, enabled=True):
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.interval_s = interval_s if not self.tty else 0.1
-        self.enabled = enabled
-        self.last = -math.inf
-        self.width = 0
-
-    def update(self, text: str, force: bool = False) -> None:
-        """Show `text`; `force` redraws a TTY line at once (a log still gets one line per interval)."""
-        now = time.monotonic()
-        if not self.enabled or ((not force or not self.tty) and now - self.last < self.interval_s):
-            return
-        self.last = now
-        if self.tty:
-            text = text[:200]
-            self.stream.write("\r" + text + " " * max(0, self.width - len(text)))
-            self.width = len(text)
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled and self.tty and self.width:
-            self.stream.write("\r" + " " * self.width + "\r")
-            self.stream.flush()
-        self.width = 0
-
-
 @dataclass
 class SweepResult:
     records: list
@@ -324,8 +294,10 @@ def sweep(specs, runner=None, progress=None, reference_cap=None, reference_modul
 
     `runner(maze, config, on_progress) -> Result` defaults to learn_tmaze; `reference_cap` (moves)
     also runs each spec through the numpy reference, capped."""
+    from tmaze.progress import ProgressLine
+
     runner = runner or learn_tmaze
-    progress = progress or ProgressLine(enabled=False)
+    progress = progress or ProgressLine("bench", quiet=True)
     if reference_cap is not None and reference_module is None:
         reference_module = _load_reference()
     records = []
@@ -339,7 +311,7 @@ def sweep(specs, runner=None, progress=None, reference_cap=None, reference_modul
         left = ""
         if done_work > 0:
             left = f", ~{elapsed * (total_work - done_work) / done_work:.0f} s left"
-        return (f"[{i + 1}/{len(specs)}] {spec.experiment} {spec.variant} size {spec.row} "
+        return (f"run {i + 1}/{len(specs)}: {spec.experiment} {spec.variant} size {spec.row} "
                 f"repeat {spec.repeat + 1}{extra} ({elapsed:.0f} s{left})")
 
     try:
@@ -350,17 +322,18 @@ def sweep(specs, runner=None, progress=None, reference_cap=None, reference_modul
                 maze = make_maze(spec)
                 mazes[key] = (maze, _maze_meta(spec, maze))
             maze, meta = mazes[key]
-            progress.update(status(i, spec), force=True)
+            progress.update(done_work / total_work, status(i, spec), force=i == 0)
 
             def on_progress(p, i=i, spec=spec):
                 frac = p.episode / p.episodes_total if p.episodes_total else 0
-                progress.update(status(i, spec, f", episode {p.episode} ({100 * frac:.0f} %)"))
+                progress.update(done_work / total_work,
+                                status(i, spec, f", episode {p.episode} ({100 * frac:.0f} %)"))
 
             result = runner(maze, spec.config, on_progress)
             records.append(rec.make_record(maze, result, maze_meta=meta, impl="tmaze",
                                            **_spec_extra(spec)))
             if reference_cap is not None:
-                progress.update(status(i, spec, ", numpy reference"), force=True)
+                progress.update(done_work / total_work, status(i, spec, ", numpy reference"))
                 records.append(reference_record(spec, maze, meta, reference_cap, reference_module))
             done_work += _work(spec)
     except KeyboardInterrupt:
@@ -519,16 +492,23 @@ def render_tables(records) -> str:
 # Plots
 
 
-def ascii_plot(series, width=60, height=14, title="", ylabel="", xlabel="size") -> str:
+def ascii_plot(series, width=60, height=14, title="", ylabel="", xlabel="size", from_zero=True,
+               ymax=None) -> str:
     """A plain-character plot: `series` = [(label, marker, xs, ys)]; lines of '.', points as markers
-    ('*' where two series meet). Linear axes from 0, as the paper's figures."""
+    ('*' where two series meet). Linear axes, y from 0 as the paper's figures (or, with
+    from_zero=False, from just below the lowest point), up to `ymax` or the highest point."""
     pts = [(x, y) for _, _, xs, ys in series for x, y in zip(xs, ys) if np.isfinite(y)]
     if not pts:
         return ""
     xmin = min(p[0] for p in pts)
     xmax = max(p[0] for p in pts)
-    ymax = max(p[1] for p in pts)
-    ymin = 0.0 if min(p[1] for p in pts) >= 0 else min(p[1] for p in pts)
+    lo = min(p[1] for p in pts)
+    ymax = max(p[1] for p in pts) if ymax is None else ymax
+    if from_zero:
+        ymin = min(0.0, lo)
+    else:  # zoom in, as the paper's coverage axis: a margin below the lowest point
+        ymin = lo - max(0.05 * (ymax - lo), 1e-9)
+        ymin = math.floor(ymin) if ymax - ymin > 5 else ymin
     if ymax <= ymin:
         ymax = ymin + 1.0
     if xmax == xmin:
@@ -621,7 +601,8 @@ def render_plots(records, width=60, height=14) -> str:
         if has_cov:
             blocks.append(ascii_plot(series("coverage_pct"), width, height,
                                      title=f"{title}: coverage vs size (median)",
-                                     ylabel="coverage [%]", xlabel="maze size (width = height)"))
+                                     ylabel="coverage [%]", xlabel="maze size (width = height)",
+                                     from_zero=False, ymax=100.0))
     blocks = [b for b in blocks if b]
     return "\n\n".join(blocks) + ("\n" if blocks else "")
 
@@ -632,14 +613,16 @@ def render_plots(records, width=60, height=14) -> str:
 
 def run_command(experiments, sizes=None, repeats=5, seed=0, overrides=None, mazes_dir=None,
                 kind="paper", json_path=None, csv_path=None, reference_cap=None, plot=True,
-                quiet=False, out=None, runner=None) -> int:
+                quiet=False, out=None, runner=None, preset=None) -> int:
     """`tmaze bench`: plan, sweep with progress, write files, print tables and plots.
     Returns the exit status (130 after a Ctrl-C, with the finished runs kept)."""
     out = out or sys.stdout
     specs = plan(experiments, sizes=sizes, repeats=repeats, seed=seed, overrides=overrides,
-                 mazes_dir=mazes_dir, kind=kind)
+                 mazes_dir=mazes_dir, kind=kind, preset=preset)
     reference_module = _load_reference() if reference_cap is not None else None
-    progress = ProgressLine(enabled=not quiet)
+    from tmaze.progress import ProgressLine
+
+    progress = ProgressLine("bench", quiet=quiet)
     t0 = time.monotonic()
     result = sweep(specs, runner=runner, progress=progress, reference_cap=reference_cap,
                    reference_module=reference_module)
@@ -657,8 +640,8 @@ def run_command(experiments, sizes=None, repeats=5, seed=0, overrides=None, maze
     status = f"{finished} of {result.runs_planned} runs in {wall_s:.1f} s"
     tm = [r for r in records if r.get("impl") == "tmaze"]
     if tm:
-        status += (f"; learning {sum(r['learning_time_s'] for r in tm):.1f} s, compile "
-                   f"{sum(r['compile_time_s'] for r in tm):.1f} s")
+        status += (f"; learning {sum(r['learning_time_s'] for r in tm):.3f} s, compile and set-up "
+                   f"{sum(r['compile_time_s'] for r in tm):.2f} s")
     if result.interrupted:
         print(f"tmaze: interrupted: kept {status}", file=sys.stderr)
         return 130
