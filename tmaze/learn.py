@@ -246,6 +246,7 @@ class Learner:
         """Learn, yielding a Progress after every chunk of about `chunk_s` seconds; the last one has
         done=True and `result()` is then set."""
         c = self.config
+        self.chunk_s = chunk_s  # the TUI changes it between chunks (its speed keys)
         t0 = time.perf_counter()
         engine = Engine(
             self._grid, self._start, self._goal, agents=c.agents, threads=self.threads,
@@ -267,7 +268,7 @@ class Learner:
             moved = engine.counter(MOVES) - moves_before
             if moved > 0 and kernel_s > 0:
                 rate = moved / kernel_s
-                moves_per_agent = int(np.clip(rate * chunk_s / c.agents, 1, 2**40))
+                moves_per_agent = int(np.clip(rate * self.chunk_s / c.agents, 1, 2**40))
             reason = self._stop_reason(engine)
             self._learning_time_s += time.perf_counter() - t
             progress = self._progress(engine, coverage or reason is not None, snapshot,
