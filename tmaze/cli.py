@@ -137,7 +137,7 @@ def maze_info(maze) -> dict:
         "start": list(maze.start),
         "goal": list(maze.goal),
         "shortest_path_length": spl,
-        "reachable_pct": round(metrics.reachable_pct(maze), 3),
+        "reachable_pct": metrics.reachable_pct(maze),
         "perfect": metrics.is_perfect(maze.grid),
         "digest": maze.digest(),
     }

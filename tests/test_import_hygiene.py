@@ -1,0 +1,71 @@
+"""The core never imports its UI, and only tmaze/engine.py imports taichi (so the CLI starts fast)."""
+
+import re
+import subprocess
+import sys
+
+from conftest import ROOT
+
+CHECK = """
+import sys
+{code}
+heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('taichi', 'textual', 'tui'))
+print(','.join(heavy))
+"""
+
+
+def imported_heavy(code: str) -> str:
+    out = subprocess.run([sys.executable, "-c", CHECK.format(code=code)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
+def test_core_modules_pull_in_neither_taichi_nor_textual():
+    assert imported_heavy("import tmaze.maze, tmaze.metrics, tmaze.generate, tmaze.io, tmaze.cli") == ""
+
+
+def test_help_and_version_do_not_import_taichi():
+    code = """
+import contextlib, io
+from tmaze.cli import build_parser, main
+parser = build_parser()  # every command's parser, as `tmaze --help` builds them
+names = next(a for a in parser._actions if a.dest == 'command').choices
+for argv in [['--help'], ['--version']] + [[name, '--help'] for name in names]:
+    with contextlib.redirect_stdout(io.StringIO()):
+        try:
+            main(argv)
+        except SystemExit:
+            pass
+"""
+    assert imported_heavy(code) == ""
+
+
+def test_info_and_generate_do_not_import_taichi():
+    code = """
+import io, contextlib
+from tmaze.cli import main
+with contextlib.redirect_stdout(io.StringIO()):
+    assert main(['info', 'mazes/maze21.txt']) == 0
+    assert main(['generate', '21']) == 0
+"""
+    assert imported_heavy(code) == ""
+
+
+IMPORT = re.compile(r"^\s*(?:import|from)\s+([\w.]+)", re.MULTILINE)
+
+
+def imports_of(path) -> set[str]:
+    return {m.split(".")[0] for m in IMPORT.findall(path.read_text())}
+
+
+def test_nothing_under_tmaze_imports_textual_or_tui():
+    offenders = [p.name for p in sorted((ROOT / "tmaze").rglob("*.py"))
+                 if imports_of(p) & {"textual", "tui"}]
+    assert offenders == []
+
+
+def test_only_engine_imports_taichi():
+    offenders = [p.name for p in sorted((ROOT / "tmaze").rglob("*.py"))
+                 if "taichi" in imports_of(p) and p.name != "engine.py"]
+    assert offenders == []
