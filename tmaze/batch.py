@@ -480,20 +480,15 @@ def _parse_line(raw: bytes):
     return record if isinstance(record, dict) else None
 
 
-def read_results(path, repair: bool = False) -> tuple[list[dict], bool]:
-    """Records of a results file, and whether its last line was torn (a crash mid-write).
-
-    A torn last line (no newline at the end, or not JSON, e.g. zeros after a power loss) is dropped;
-    with `repair` the file is rewritten atomically without it. A bad line elsewhere, or a line without
-    job_id, raises TmazeError "FILE:LINE: problem"."""
-    from tmaze.io import atomic_write
-
+def _read_lines(path, require_job_id: bool = True) -> tuple[list, list, list, bool]:
+    """(line numbers, raw lines, records) of a JSONL results file without its torn tail, and
+    whether there was one. Missing file: nothing."""
     path = os.fspath(path)
     try:
         with open(path, "rb") as f:
             data = f.read()
     except FileNotFoundError:
-        return [], False
+        return [], [], [], False
     except OSError as e:
         raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
     lines = data.split(b"\n")
@@ -504,7 +499,7 @@ def read_results(path, repair: bool = False) -> tuple[list[dict], bool]:
     if complete and _parse_line(complete[-1]) is None:
         complete.pop()
         torn = True
-    records, keep = [], []
+    numbers, keep, records = [], [], []
     for lineno, raw in enumerate(complete, 1):
         if not raw.strip():
             continue
@@ -512,13 +507,74 @@ def read_results(path, repair: bool = False) -> tuple[list[dict], bool]:
         if record is None:
             raise TmazeError(f"{path}:{lineno}: not a JSON record (the file is not a tmaze batch "
                              "results file, or was edited)")
-        if not isinstance(record.get("job_id"), str):
+        if require_job_id and not isinstance(record.get("job_id"), str):
             raise TmazeError(f"{path}:{lineno}: not a batch record (no job_id)")
-        records.append(record)
+        numbers.append(lineno)
         keep.append(raw)
-    if repair and (torn or len(keep) != len(lines) - 1):
+        records.append(record)
+    return numbers, keep, records, torn
+
+
+def read_results(path, repair: bool = False) -> tuple[list[dict], bool]:
+    """Records of a results file, and whether its last line was torn (a crash mid-write).
+
+    A torn last line (no newline at the end, or not JSON, e.g. zeros after a power loss) is dropped;
+    with `repair` the file is rewritten atomically without it. A bad line elsewhere, or a line without
+    job_id, raises TmazeError "FILE:LINE: problem"."""
+    from tmaze.io import atomic_write
+
+    _, keep, records, torn = _read_lines(path)
+    if repair and torn:
         atomic_write(path, b"".join(r + b"\n" for r in keep))
     return records, torn
+
+
+def read_report(paths) -> tuple[list[dict], list[dict], list[str]]:
+    """(finished records, failed records, notes) of results files for `tmaze report`: JSONL of
+    `tmaze batch` (a torn last line is skipped, not repaired) or the JSON / JSONL of `tmaze bench
+    --json`. Finished records are validated against the schema: "FILE:LINE: problem"."""
+    from tmaze.record import RecordError, read_records, validate_record
+
+    ok, failed, notes = [], [], []
+    for path in paths:
+        path = os.fspath(path)
+        try:
+            with open(path, "rb") as f:
+                head = f.read(4096).lstrip()
+        except OSError as e:
+            raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
+        if head.startswith(b"["):  # a JSON array (tmaze bench --json out.json)
+            items = list(enumerate(read_records(path, validate=False), 1))
+        else:
+            numbers, _, records, torn = _read_lines(path, require_job_id=False)
+            items = list(zip(numbers, records))
+            if torn:
+                notes.append(f"{path}: skipped a torn last line (a job cut off mid-write)")
+        for lineno, record in items:
+            if record.get("status") == "failed":
+                failed.append(record)
+                continue
+            try:
+                validate_record(record)
+            except RecordError as e:
+                raise TmazeError(f"{path}:{lineno}: {e}") from None
+            ok.append(record)
+    return ok, failed, notes
+
+
+def list_jobs(spec: Spec, records=()) -> list[str]:
+    """`--dry-run` lines, tab-separated: job_id, state (todo, done, failed), maze, the crossed
+    config values, seed."""
+    state = {}
+    for r in records:
+        state[r["job_id"]] = "failed" if r.get("status") == "failed" else "done"
+    out = []
+    for job in spec.jobs:
+        varied = " ".join(f"{k}={v}" for k, v in job.varied.items()) or "-"
+        maze = job.maze_meta.get("path") or job.maze.source
+        out.append("\t".join([job.job_id, state.get(job.job_id, "todo"), maze, varied,
+                              f"seed={job.config.seed}"]))
+    return out
 
 
 class ResultsFile:
@@ -833,15 +889,18 @@ def _clock(seconds: float) -> str:
 class Reporter:
     """Progress on stderr: one plain line per finished job in a log, a redrawn bar on a terminal."""
 
-    def __init__(self, total: int, stream=None, tty: bool | None = None):
+    def __init__(self, total: int, stream=None, tty: bool | None = None, quiet: bool = False):
         self.total = total
+        self.quiet = quiet
         self.done = 0
         self.failed = 0
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty() if tty is None else tty
         self.t0 = time.monotonic()
 
-    def line(self, text: str) -> None:
+    def line(self, text: str, always: bool = False) -> None:
+        if self.quiet and not always:
+            return
         if self.tty:
             self.stream.write("\r\033[K")
         self.stream.write(f"tmaze batch: {text}\n")
@@ -856,7 +915,7 @@ class Reporter:
         return text
 
     def _bar(self) -> None:
-        if not self.tty or not self.total:
+        if self.quiet or not self.tty or not self.total:
             return
         width = 30
         filled = width * self.done // self.total
@@ -874,18 +933,22 @@ class Reporter:
                     f"{'solved' if record.get('solved') else 'not solved'}")
         else:
             what = f"FAILED: {record.get('error')}"
-        if self.tty:
+        if self.tty or self.quiet:
             if not ok:  # on a terminal, only failures get a line of their own
-                self.line(f"{job.job_id} {job.describe()}: {what}")
-            else:
+                self.line(f"{job.job_id} {job.describe()}: {what}", always=True)
+            elif not self.quiet:
                 self.stream.write("\r\033[K")
                 self._bar()
         else:
             self.line(f"job {self.done} of {self.total} {job.job_id} {job.describe()}: {what} "
                       f"| {self._timing()}")
 
+    def start(self, total: int) -> None:
+        self.total = total
+        self.t0 = time.monotonic()
+
     def finish(self) -> None:
-        if self.tty:
+        if self.tty and not self.quiet:
             self.stream.write("\n")
             self.stream.flush()
 
@@ -928,6 +991,7 @@ def run_sweep(spec: Spec, workers: int = 1, scheduler: str | None = None, retry_
         summary = Summary(total=len(spec.jobs), skipped=len(spec.jobs) - len(todo))
         summary.failed = sum(r.get("status") == "failed" and r["job_id"] in ids for r in records)
         reporter = reporter or Reporter(len(todo))
+        reporter.start(len(todo))
         reporter.line(f"{len(spec.jobs)} jobs, {summary.skipped} already in {spec.output}, "
                       f"{len(todo)} to run ({where})")
         if foreign:
