@@ -5,14 +5,17 @@ against. Moves follow tmaze.maze: up/down/left/right into free cells; off the gr
 """
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components, shortest_path
 
 from tmaze.maze import Cell, Maze
+
+# scipy is imported inside the functions that need it: it costs ~0.1 s, and `tmaze --help` (whose
+# parsers import tmaze.learn, which imports this module) must start fast.
 
 
 def _free_graph(grid: np.ndarray):
     """The free cells as an undirected graph: (index of each cell, -1 for walls; CSR adjacency)."""
+    from scipy.sparse import csr_matrix
+
     free = np.asarray(grid) != 0
     h, w = free.shape
     n = int(free.sum())
@@ -31,6 +34,8 @@ def _free_graph(grid: np.ndarray):
 
 def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
     """Moves from every cell to `goal` (int32, shape of grid); -1 for walls and cells that cannot reach it."""
+    from scipy.sparse.csgraph import shortest_path
+
     index, adj = _free_graph(grid)
     out = np.full(index.shape, -1, dtype=np.int32)
     g = int(index[goal])
@@ -85,6 +90,8 @@ def edge_count(grid: np.ndarray) -> int:
 
 def is_connected(grid: np.ndarray) -> bool:
     """True when every free cell can reach every other (and there is at least one)."""
+    from scipy.sparse.csgraph import connected_components
+
     _, adj = _free_graph(grid)
     if adj.shape[0] == 0:
         return False
