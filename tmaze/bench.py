@@ -69,8 +69,9 @@ EXPERIMENTS = {
         preset="table2",
         sizes=tuple(range(10, 56, 5)),
         variants=(
-            Variant("fixed", dict(heuristic="default", start="fixed"), "F"),
-            Variant("varied", dict(heuristic="default", start="varied"), "V"),
+            # the default heuristic unless --heuristic says otherwise (the paper does not name one)
+            Variant("fixed", dict(start="fixed"), "F"),
+            Variant("varied", dict(start="varied"), "V"),
         ),
         coverage=True,
     ),

@@ -1,0 +1,292 @@
+"""tmaze bench: size parsing, planning, a tiny real sweep (tables, records, plot), interruption, the
+numpy reference (and its converged Q against BFS)."""
+
+import importlib.util
+import io
+import json
+
+import numpy as np
+import pytest
+
+from tmaze import bench
+from tmaze import record as rec
+from tmaze.cli import main
+from tmaze.errors import TmazeError
+from tmaze.maze import load
+from tmaze.metrics import bfs_distances
+
+from conftest import DATA, ROOT
+
+
+def _reference():
+    spec = importlib.util.spec_from_file_location("reference_numpy", ROOT / "bench" / "reference_numpy.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+# ---------------------------------------------------------------------------------- sizes
+
+
+@pytest.mark.parametrize("text, sizes", [
+    ("7:9", [7, 8, 9]),
+    ("10:55:5", list(range(10, 56, 5))),
+    ("7:77:10", [7, 17, 27, 37, 47, 57, 67, 77]),
+    ("7,11,21", [7, 11, 21]),
+    (" 21 ", [21]),
+    ("9:9", [9]),
+])
+def test_parse_sizes(text, sizes):
+    assert bench.parse_sizes(text) == sizes
+
+
+@pytest.mark.parametrize("text, message", [
+    ("10:", "bad sizes '10:': expected A:B, A:B:STEP or a list"),
+    ("55:10", "the range is empty"),
+    ("a:b", "bad sizes 'a:b'"),
+    ("0:5", r"mazes are at least 5x5 \(got 0\)"),
+    ("5:10:0", "STEP must be >= 1"),
+    ("7,,9", "bad sizes"),
+    ("1:2:3:4", "bad sizes"),
+    ("", "bad sizes"),
+])
+def test_parse_sizes_errors(text, message):
+    with pytest.raises(TmazeError, match=message):
+        bench.parse_sizes(text)
+
+
+def test_cli_bad_sizes_exit_2(capsys):
+    assert main(["bench", "--sizes", "55:10", "-q"]) == 2
+    assert "tmaze: error: sizes '55:10'" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------- plan
+
+
+def test_plan_paper_sizes_and_order():
+    specs = bench.plan(("heuristics", "init"), repeats=5)
+    heur = [s for s in specs if s.experiment == "heuristics"]
+    init = [s for s in specs if s.experiment == "init"]
+    assert sorted({s.size for s in heur}) == [7, 17, 27, 37, 47, 57, 67, 77]
+    assert sorted({s.size for s in init}) == list(range(10, 56, 5))
+    assert len(heur) == 8 * 5 * 4 and len(init) == 10 * 5 * 2
+    # Table I vs Table II, first-index ties as the paper's code
+    assert {s.config.episodes for s in heur} == {10000} and {s.config.episodes for s in init} == {5000}
+    assert {s.config.tie_break for s in specs} == {"first"}
+    assert {s.config.heuristic for s in heur} == set(bench.EXPERIMENTS["heuristics"].variants[i].name
+                                                       for i in range(4))
+    assert {s.config.start for s in init} == {"fixed", "varied"}
+    # the variants of one (size, repeat) follow each other and share the maze and the learning seed
+    first = heur[:4]
+    assert len({(s.size, s.repeat, s.maze_seed, s.config.seed) for s in first}) == 1
+
+
+def test_plan_seeds_are_deterministic_and_distinct():
+    a = bench.plan(("init",), sizes=[10, 11], repeats=3, seed=4)
+    b = bench.plan(("init",), sizes=[10, 11], repeats=3, seed=4)
+    c = bench.plan(("init",), sizes=[10, 11], repeats=3, seed=5)
+    assert [(s.maze_seed, s.config.seed) for s in a] == [(s.maze_seed, s.config.seed) for s in b]
+    assert len({s.maze_seed for s in a}) == 6  # one maze per size and repeat
+    assert {s.maze_seed for s in a}.isdisjoint({s.maze_seed for s in c})
+    # a known value pins the derivation (the same mazes on every machine)
+    assert bench.maze_seed(0, 21, 0) == bench.derive_seed("tmaze-bench-maze", 0, 21, 0)
+    assert 0 <= bench.maze_seed(0, 21, 0) < 2**31
+
+
+def test_plan_overrides_and_variants():
+    specs = bench.plan(("heuristics", "init"), sizes=[9], repeats=1,
+                       overrides=dict(episodes=7, agents=3, heuristic="deadend", start="varied"))
+    assert {s.config.episodes for s in specs} == {7} and {s.config.agents for s in specs} == {3}
+    heur = {s.variant: s.config for s in specs if s.experiment == "heuristics"}
+    assert heur["greedy"].heuristic == "greedy" and heur["greedy"].start == "fixed"  # variant wins
+    init = {s.variant: s.config for s in specs if s.experiment == "init"}
+    assert init["fixed"].heuristic == "deadend" and init["fixed"].start == "fixed"
+    with pytest.raises(TmazeError, match="unknown experiment"):
+        bench.plan(("figure9",))
+
+
+def test_plan_mazes_dir(tmp_path):
+    for name in ("maze7x7.txt", "maze11x11.txt"):
+        (tmp_path / name).write_bytes((DATA / name).read_bytes())
+    specs = bench.plan(("init",), repeats=2, mazes_dir=tmp_path)
+    assert [s.row for s in specs[:4]] == ["maze11x11.txt"] * 4
+    assert {s.size for s in specs} == {7, 11} and {s.path is not None for s in specs} == {True}
+    (tmp_path / "bad.txt").write_text("0 1 x\n")
+    with pytest.raises(TmazeError, match="bad.txt"):
+        bench.plan(("init",), mazes_dir=tmp_path)
+
+
+# ---------------------------------------------------------------------------------- tiny sweep
+
+
+TINY = ["bench", "--sizes", "7:9", "--repeats", "1", "--episodes", "30", "--max-moves", "2000",
+        "--agents", "2", "-q"]
+
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory):
+    """One real sweep (both experiments, sizes 7..9, one repeat, 30 episodes) through the CLI."""
+    folder = tmp_path_factory.mktemp("tiny")
+    out = io.StringIO()
+    import contextlib
+
+    with contextlib.redirect_stdout(out):
+        code = main(TINY + ["--json", str(folder / "runs.json"), "--csv", str(folder / "runs.csv")])
+    return code, out.getvalue(), folder
+
+
+def test_tiny_sweep_table_shape(tiny_sweep):
+    code, text, _ = tiny_sweep
+    assert code == 0
+    assert "Figure 3: heuristics" in text and "Figure 4: fixed vs varied start" in text
+    header = next(line for line in text.splitlines() if line.startswith("size |") and "default" in line)
+    assert [c.strip() for c in header.split("|")] == ["size", "default", "greedy", "deadend",
+                                                      "greedy-deadend"]
+    # learning-time table of Figure 3: three rows 7, 8, 9, each with four numeric cells
+    lines = text.splitlines()
+    start = lines.index(header) + 2
+    rows = lines[start:start + 3]
+    assert [r.split("|")[0].strip() for r in rows] == ["7", "8", "9"]
+    for r in rows:
+        cells = [c.strip() for c in r.split("|")[1:]]
+        assert len(cells) == 4 and all(float(c) >= 0 for c in cells)
+    assert "coverage [%" in text
+    assert "18 of 18 runs" in text  # 3 sizes x 4 heuristics + 3 sizes x 2 starts
+
+
+def test_tiny_sweep_records_validate(tiny_sweep):
+    _, _, folder = tiny_sweep
+    records = rec.read_records(folder / "runs.json")  # validates every record
+    assert len(records) == 3 * 4 + 3 * 2
+    for r in records:
+        rec.validate_record(r)
+        assert r["config"]["episodes"] == 30 and r["config"]["agents"] == 2
+        assert r["maze"]["generator"] == "paper" and r["maze"]["height"] == r["size"]
+        assert r["impl"] == "tmaze" and r["experiment"] in ("heuristics", "init")
+        assert r["episodes"] <= 30
+    greedy = [r for r in records if r["variant"] == "greedy"]
+    assert all(r["episodes"] < 30 or not r["solved"] for r in greedy)  # greedy stops early
+    # the same maze for every variant of a size
+    by_size = {}
+    for r in records:
+        by_size.setdefault((r["experiment"], r["size"]), set()).add(r["maze"]["digest"])
+    assert all(len(d) == 1 for d in by_size.values())
+    csv_lines = (folder / "runs.csv").read_text().splitlines()
+    assert len(csv_lines) == 1 + len(records) and "config.heuristic" in csv_lines[0]
+
+
+def test_tiny_sweep_plot(tiny_sweep):
+    _, text, folder = tiny_sweep
+    assert "learning time vs size" in text and "coverage vs size" in text
+    assert "D default  G greedy  X deadend  + greedy-deadend" in text
+    # report redraws the same tables and plots from the file alone
+    records = rec.read_records(folder / "runs.json")
+    assert bench.render_tables(records) in text
+    assert bench.render_plots(records) in text
+
+
+def test_interrupted_sweep_keeps_finished_runs(tmp_path, capsys):
+    calls = []
+
+    def runner(maze, config, on_progress):
+        calls.append(config)
+        if len(calls) == 4:
+            raise KeyboardInterrupt
+        return bench.learn_tmaze(maze, config, on_progress)
+
+    out = io.StringIO()
+    code = bench.run_command(("heuristics",), sizes=[7, 9], repeats=1, quiet=True,
+                             overrides=dict(episodes=20, max_moves=1000, agents=1),
+                             json_path=tmp_path / "runs.jsonl", csv_path=tmp_path / "runs.csv",
+                             out=out, runner=runner)
+    assert code == 130
+    records = rec.read_records(tmp_path / "runs.jsonl")
+    assert [r["variant"] for r in records] == ["default", "greedy", "deadend"]
+    assert "interrupted: kept 3 of 8 runs" in capsys.readouterr().err
+    text = out.getvalue()
+    assert "learning time" in text and "greedy-deadend" not in text.split("learning time")[1].split("\n")[1]
+
+
+def test_reference_side_by_side_marks_capped_rows():
+    out = io.StringIO()
+    code = bench.run_command(("heuristics",), sizes=[7], repeats=1, quiet=True, plot=False,
+                             overrides=dict(episodes=50, max_moves=5000, agents=1),
+                             reference_cap=300, out=out)
+    text = out.getvalue()
+    assert code == 0
+    assert "numpy reference" in text
+    ref_line = text.split("numpy reference")[1].splitlines()[3]
+    assert ref_line.split("|")[0].strip() == "7"
+    cells = [c.strip() for c in ref_line.split("|")[1:]]
+    assert len(cells) == 4 and all(" x" in c for c in cells)
+    assert any(c.startswith(">") for c in cells)  # 300 moves cannot finish 50 default episodes
+    assert "capped reference runs" in text
+
+
+# ---------------------------------------------------------------------------------- plot
+
+
+def test_ascii_plot_places_points():
+    text = bench.ascii_plot([("a", "A", [10, 20], [0.0, 1.0]), ("b", "B", [10, 20], [1.0, 1.0])],
+                            width=21, height=5, ylabel="t")
+    lines = text.splitlines()
+    grid = [line.split("|", 1)[1] if "|" in line else None for line in lines]
+    plot = [g for g in grid if g is not None]
+    assert len(plot) == 5
+    assert plot[0].startswith("B") and plot[0].rstrip().endswith("*")  # both at (20, 1): a clash
+    assert plot[4].startswith("A")
+    assert "A a  B b" in lines[-1]
+    assert bench.ascii_plot([]) == ""
+
+
+def test_render_from_hand_built_records(maze7):
+    from tmaze.learn import Result, make_config
+
+    records = []
+    for variant, t in (("fixed", 0.5), ("varied", 0.25)):
+        for repeat, scale in enumerate((1.0, 2.0, 3.0)):
+            config = make_config("table2", start=variant)
+            result = Result(episodes=5000, moves=1000, learning_time_s=t * scale, compile_time_s=0.1,
+                            moves_per_s=2000.0, solved=True, path_length=12, shortest_path_length=12,
+                            optimal=repeat != 2, coverage_pct=90.0 + repeat, pruned_actions=0,
+                            stop_reason="budget", config=config, threads=1)
+            records.append(rec.make_record(maze7, result, experiment="init", variant=variant,
+                                           size=7, row="7", repeat=repeat, impl="tmaze"))
+    text = bench.render_tables(records)
+    assert "1.00 ±0.50" in text and "0.500 ±0.250" in text  # median ±half range
+    assert "91.0" in text  # median coverage
+    assert "5000 / 2k / 3/3 / 2/3" in text
+    assert "coverage vs size" in bench.render_plots(records)
+
+
+# ---------------------------------------------------------------------------------- numpy reference
+
+
+@pytest.mark.parametrize("name", ["maze7x7.txt", "maze11x11.txt", "maze15x15MultiSol.txt"])
+def test_reference_converges_to_bfs_values(name):
+    ref = _reference()
+    from tmaze.learn import make_config
+
+    maze = load(DATA / name)
+    out = ref.learn(maze, make_config("table2", start="varied", episodes=1500, max_moves=2000, seed=1))
+    d = bfs_distances(maze.grid, maze.goal)
+    q, mask = out["q"], out["mask"]
+    for a, (dr, dc) in enumerate(zip(ref.DR, ref.DC)):
+        for r, c in np.argwhere(mask[..., a]):
+            if (r, c) == tuple(maze.goal):
+                continue  # the agent never acts from the goal
+            assert q[r, c, a] == pytest.approx(100 * 0.9 ** d[r + dr, c + dc], rel=1e-12)
+    assert out["coverage_pct"] == 100.0 and out["solved"] and not out["capped"]
+    assert out["path_length"] == d[maze.start]
+
+
+def test_reference_deadend_prunes_branches_and_caps():
+    ref = _reference()
+    from tmaze.learn import make_config
+
+    maze = load(DATA / "maze7x7.txt")
+    out = ref.learn(maze, make_config("table1", heuristic="deadend", episodes=200, seed=2))
+    assert out["pruned_actions"] > 0 and out["solved"]
+    capped = ref.learn(maze, make_config("table1", episodes=200, seed=2), move_cap=25)
+    assert capped["capped"] and capped["moves"] == 25
+    json.dumps({k: v for k, v in capped.items() if k not in ("q", "mask")})
