@@ -53,15 +53,21 @@ with contextlib.redirect_stdout(io.StringIO()):
 
 
 IMPORT = re.compile(r"^\s*(?:import|from)\s+([\w.]+)", re.MULTILINE)
+TOP_LEVEL_IMPORT = re.compile(r"^(?:import|from)\s+([\w.]+)", re.MULTILINE)
 
 
-def imports_of(path) -> set[str]:
-    return {m.split(".")[0] for m in IMPORT.findall(path.read_text())}
+def imports_of(path, pattern=IMPORT) -> set[str]:
+    return {m.split(".")[0] for m in pattern.findall(path.read_text())}
 
 
 def test_nothing_under_tmaze_imports_textual_or_tui():
-    offenders = [p.name for p in sorted((ROOT / "tmaze").rglob("*.py"))
-                 if imports_of(p) & {"textual", "tui"}]
+    # The library never imports its UI. The one exception is cli.py, a front end like tui/ itself:
+    # `tmaze tui` may import tui inside its cmd_ function, never at module level.
+    offenders = []
+    for p in sorted((ROOT / "tmaze").rglob("*.py")):
+        pattern = TOP_LEVEL_IMPORT if p.name == "cli.py" else IMPORT
+        if imports_of(p, pattern) & {"textual", "tui"}:
+            offenders.append(p.name)
     assert offenders == []
 
 
