@@ -7,6 +7,7 @@ one still queued (`can_replace`). A Taichi kernel holds the GIL while it runs, s
 the worker sleeps a little between them for the UI thread to draw and read keys.
 """
 
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -30,17 +31,30 @@ from tui.help import HelpScreen, PathPrompt
 from tui.maze_view import MazeView
 from tui.widgets import SeriesPlot, Stats, si
 
+# Textual replaces sys.stdout while it runs; taichi, imported later by the worker, would then log
+# "Graphical python shell detected" onto the screen and buffer kernel prints. Off before that import.
+os.environ.setdefault("TI_ENABLE_PYBUF", "0")
+
 SPEEDS = [
-    # (chunk budget s, pause between chunks s, label)
-    (0.002, 0.25, "slow motion"),
-    (0.002, 0.05, "slower"),
-    (0.005, 0.01, "slow"),
-    (0.01, 0.002, "medium"),
-    (0.02, 0.001, "fast"),
-    (0.03, 0.001, "faster"),
-    (0.05, 0.001, "fastest (UI may lag)"),
+    # (chunk budget s, pause after each chunk s): the learner sizes a chunk's moves by wall time,
+    # at least one move per agent, so the tiny budgets are slow motion.
+    (1e-6, 0.2),
+    (1e-5, 0.05),
+    (1e-4, 0.02),
+    (0.001, 0.005),
+    (0.005, 0.002),
+    (0.02, 0.001),
+    (0.03, 0.001),
+    (0.05, 0.001),
 ]
-DEFAULT_SPEED = 4
+DEFAULT_SPEED = 5
+
+
+def speed_text(level: int) -> str:
+    chunk_s, pause_s = SPEEDS[level]
+    chunk = f"{chunk_s * 1e3:g} ms" if chunk_s >= 1e-3 else f"{chunk_s * 1e6:g} µs"
+    text = f"{level + 1}/{len(SPEEDS)}: {chunk} chunks"
+    return text + (f" + {pause_s * 1e3:g} ms pause" if pause_s > 0.002 else "")
 
 
 class Frame(Message):
@@ -352,13 +366,24 @@ class TmazeApp(App):
         text.append("\n")
         row("heuristic", c.heuristic)
         row("start", c.start)
-        row("agents", str(c.agents))
-        row("speed", f"{SPEEDS[self.speed][2]} ({SPEEDS[self.speed][0] * 1000:g} ms chunks)")
+        agents = self.learner.config.agents if self.learner is not None else c.agents
+        row("agents", str(agents) if agents else "auto")
+        row("speed", speed_text(self.speed))
         row("maze", Path(self.maze.source).name if "/" in self.maze.source else self.maze.source)
         if r:
             row("stopped", r.stop_reason)
         text.rstrip()
         return text
+
+    def summary(self) -> str:
+        """One line about the last finished run (printed by `tmaze tui` after the screen closes)."""
+        r = self.result
+        if r is None:
+            return f"{self.maze.source}: no finished run"
+        path = "no path" if r.path_length is None else f"path {r.path_length}"
+        return (f"{self.maze.source}: {r.stop_reason} after {r.episodes} episodes, {r.moves} moves, "
+                f"{path} (optimum {r.shortest_path_length}), coverage {r.coverage_pct:.1f} %, "
+                f"{r.pruned_actions} pruned actions ({self.config.heuristic}, {self.config.start} start)")
 
     def status_text(self) -> Text:
         styles = {"running": "bold #4ac16d", "paused": "bold #ff9f1c", "done": "bold #00e5ff",
