@@ -493,9 +493,9 @@ def _read_lines(path, require_job_id: bool = True) -> tuple[list, list, list, bo
         raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
     lines = data.split(b"\n")
     complete, tail = lines[:-1], lines[-1]  # tail: bytes after the last newline
-    torn = bool(tail.strip(b"\0 \t\r"))
+    torn = bool(tail.strip())
     while complete and not complete[-1].strip(b"\0 \t\r"):
-        complete.pop()  # blank or zero-filled trailing lines
+        torn |= b"\0" in complete.pop()  # zero-filled blocks after a power loss
     if complete and _parse_line(complete[-1]) is None:
         complete.pop()
         torn = True
