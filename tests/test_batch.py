@@ -299,6 +299,20 @@ def test_failed_job_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert not [r for r in lines(spec.output) if r["status"] == "failed"]
 
 
+def test_cli_exit_status_1_when_a_job_failed(tmp_path, capsys, monkeypatch):
+    path = write_spec(tmp_path, SPEC)
+    (tmp_path / "out").mkdir()
+    real = batch.run_payload
+    monkeypatch.setattr(batch, "run_payload", lambda p, s=None: (
+        flaky_run_job(p, s) if p["config"]["seed"] else real(p, s)))
+    assert main(["batch", str(path), "-q"]) == 1
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.count("FAILED: RuntimeError: boom for seed 1") == 6  # failures show even with -q
+    assert "job 1 of" not in err
+    assert "12 jobs run, 0 already recorded, 6 failed, of 12" in err
+
+
 def test_stop_keeps_finished_jobs_and_resume_runs_the_rest_once(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     (tmp_path / "out").mkdir()

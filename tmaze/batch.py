@@ -977,8 +977,12 @@ def pending_jobs(jobs, records) -> list:
 
 
 def run_sweep(spec: Spec, workers: int = 1, scheduler: str | None = None, retry_failed=False,
-              run_job=run_payload, stop: Stop | None = None, reporter=None) -> Summary:
-    """Run the spec's jobs not yet in its results file, appending each record as it finishes."""
+              run_job=None, stop: Stop | None = None, reporter=None) -> Summary:
+    """Run the spec's jobs not yet in its results file, appending each record as it finishes.
+
+    `run_job(payload, should_stop) -> record` defaults to run_payload (a module-level function:
+    pool and Dask workers import it by name)."""
+    run_job = run_job or run_payload
     stop = stop or Stop()
     ids = {j.job_id for j in spec.jobs}
     with ResultsFile(spec.output) as results, stop.on_signals():
