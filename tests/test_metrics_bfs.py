@@ -100,3 +100,11 @@ def test_bfs_on_a_big_perfect_maze_is_consistent():
     both = (d[:, :-1] >= 0) & (d[:, 1:] >= 0)
     assert (np.abs(d[:, :-1] - d[:, 1:])[both] == 1).all()
     assert metrics.shortest_path_length(m) == d[m.start]
+
+
+def test_precomputed_distances_give_the_same_answers():
+    m = generate(21, 21, kind="paper", seed=9)
+    d = metrics.bfs_distances(m.grid, m.goal)
+    assert metrics.shortest_path_length(m, d) == metrics.shortest_path_length(m) == d[m.start]
+    assert metrics.reachable_pct(m, d) == metrics.reachable_pct(m) == 100.0
+    assert np.array_equal(metrics.reachable_mask(m, d), m.grid == 1)

@@ -126,7 +126,8 @@ def maze_info(maze) -> dict:
     """The facts `tmaze info` reports, as JSON-ready values."""
     from tmaze import metrics
 
-    spl = metrics.shortest_path_length(maze)
+    dist = metrics.bfs_distances(maze.grid, maze.goal)  # once: the slow part on a big maze
+    spl = metrics.shortest_path_length(maze, dist)
     return {
         "maze": maze.source,
         "height": maze.height,
@@ -137,7 +138,7 @@ def maze_info(maze) -> dict:
         "start": list(maze.start),
         "goal": list(maze.goal),
         "shortest_path_length": spl,
-        "reachable_pct": metrics.reachable_pct(maze),
+        "reachable_pct": metrics.reachable_pct(maze, dist),
         "perfect": metrics.is_perfect(maze.grid),
         "digest": maze.digest(),
     }
@@ -474,8 +475,10 @@ def add_bench_parser(subparsers) -> None:
   tmaze bench --experiment heuristics --sizes 7,17,27 --repeats 1 --reference
   tmaze bench --mazes mazes/ --repeats 3 --agents 1 --threads 1
 """)
-    p.add_argument("--experiment", choices=("heuristics", "init", "all"), default="all",
-                   help="which figure to reproduce (default: all)")
+    p.add_argument("--experiment", choices=("heuristics", "init", "all", "scale"), default="all",
+                   help="which figure to reproduce; all = heuristics and init (default); scale "
+                        "(not the paper): seconds to full coverage of big perfect mazes, with and "
+                        "without replay")
     p.add_argument("--sizes", metavar="SIZES", default=None,
                    help="A:B (every size), A:B:STEP or a list 7,11,21 (default: the paper's, "
                         "7:77:10 for heuristics and 10:55:5 for init)")
@@ -483,8 +486,12 @@ def add_bench_parser(subparsers) -> None:
                    help="runs per size and variant, each on its own maze (default: 5, as the paper)")
     p.add_argument("--mazes", metavar="DIR", default=None,
                    help="learn the maze files of DIR instead of generated mazes (rows = files)")
-    p.add_argument("--kind", choices=("paper", "perfect"), default="paper",
-                   help="generator of the mazes (default: paper, what made the paper's figures)")
+    p.add_argument("--kind", choices=("paper", "perfect"), default=None,
+                   help="generator of the mazes (default: paper, what made the paper's figures; "
+                        "perfect for scale)")
+    p.add_argument("--same-maze", action="store_true",
+                   help="learn one maze per size --repeats times, as the paper did (default: a "
+                        "maze per size and repeat)")
     add_learn_arguments(p)
     o = p.add_argument_group("output")
     o.add_argument("--json", metavar="FILE", default=None,
@@ -504,7 +511,7 @@ def add_bench_parser(subparsers) -> None:
 def cmd_bench(args) -> int:
     from tmaze import bench
 
-    experiments = ("heuristics", "init") if args.experiment == "all" else (args.experiment,)
+    experiments = bench.PAPER_EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     sizes = bench.parse_sizes(args.sizes) if args.sizes is not None else None
     if args.mazes is not None and sizes is not None:
         raise TmazeError("--sizes and --mazes exclude each other (the files have their sizes)")
@@ -518,7 +525,7 @@ def cmd_bench(args) -> int:
         experiments, sizes=sizes, repeats=args.repeats, seed=args.seed or 0, preset=args.preset,
         overrides=overrides, mazes_dir=args.mazes, kind=args.kind, json_path=args.json,
         csv_path=args.csv, reference_cap=args.reference_cap if args.reference else None,
-        plot=args.plot, quiet=args.quiet)
+        plot=args.plot, quiet=args.quiet, same_maze=args.same_maze)
 
 
 # ----------------------------------------------------------------------------------------------------

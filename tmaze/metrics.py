@@ -19,55 +19,74 @@ def _free_graph(grid: np.ndarray):
     free = np.asarray(grid) != 0
     h, w = free.shape
     n = int(free.sum())
-    index = np.full((h, w), -1, dtype=np.int64)
-    index[free] = np.arange(n)
-    # Edges between horizontally and vertically adjacent free cells, each stored both ways.
-    right = free[:, :-1] & free[:, 1:]
-    down = free[:-1, :] & free[1:, :]
-    a = np.concatenate([index[:, :-1][right], index[:-1, :][down]])
-    b = np.concatenate([index[:, 1:][right], index[1:, :][down]])
-    rows = np.concatenate([a, b])
-    cols = np.concatenate([b, a])
-    adj = csr_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(n, n))
-    return index, adj
+    index = np.full((h + 2, w + 2), -1, dtype=np.int32)  # a wall ring: off the grid is wall
+    index[1:-1, 1:-1][free] = np.arange(n, dtype=np.int32)
+    # Row k of `nbrs` lists free cell k's neighbours (up, left, right, down; -1 = none). Built
+    # straight into CSR form (no sort), which matters at 10 M cells.
+    nbrs = np.stack([index[:-2, 1:-1][free], index[1:-1, :-2][free],
+                     index[1:-1, 2:][free], index[2:, 1:-1][free]], axis=1)
+    has = nbrs >= 0
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(has.sum(axis=1), out=indptr[1:])
+    indices = nbrs[has]
+    adj = csr_matrix((np.ones(indices.size, dtype=np.int8), indices, indptr), shape=(n, n))
+    return index[1:-1, 1:-1], adj
 
 
 def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
     """Moves from every cell to `goal` (int32, shape of grid); -1 for walls and cells that cannot reach it."""
-    from scipy.sparse.csgraph import shortest_path
+    from scipy.sparse.csgraph import breadth_first_order
 
     index, adj = _free_graph(grid)
     out = np.full(index.shape, -1, dtype=np.int32)
     g = int(index[goal])
     if g < 0:
         return out
-    # Unweighted shortest paths from one source: scipy runs this in C (Dijkstra on unit weights).
-    dist = shortest_path(adj, method="D", unweighted=True, directed=False, indices=g)
-    ok = np.isfinite(dist)
-    d = np.full(dist.shape, -1, dtype=np.int32)
-    d[ok] = dist[ok].astype(np.int32)
+    # The BFS tree from the goal, in C; a cell's distance is its depth in that tree. Depths by pointer
+    # jumping: each round adds the ancestor's partial depth and doubles the jump, so log2(depth)
+    # vectorised rounds instead of a Python loop over cells (paths can be 100,000 moves long).
+    # directed=True: adj already holds both directions, and scipy would otherwise symmetrise it again.
+    order, pred = breadth_first_order(adj, g, directed=True, return_predecessors=True)
+    up = pred[order].astype(np.int64)  # parent of each reached cell; the goal has none (< 0)
+    pos = np.full(adj.shape[0], -1, dtype=np.int64)
+    pos[order] = np.arange(order.size)  # cell -> its slot in `order`
+    jump = np.where(up >= 0, pos[np.maximum(up, 0)], -1)  # slot of the parent, -1 for the goal
+    depth = (jump >= 0).astype(np.int64)
+    live = np.flatnonzero(jump >= 0)
+    while live.size:
+        target = jump[live]
+        depth[live] += depth[target]
+        jump[live] = jump[target]
+        live = live[jump[live] >= 0]
+    dist = np.full(adj.shape[0], -1, dtype=np.int32)
+    dist[order] = depth
     free = index >= 0
-    out[free] = d[index[free]]
+    out[free] = dist[index[free]]
     return out
 
 
-def shortest_path_length(maze: Maze) -> int | None:
-    """Moves on a shortest path from the maze's start to its goal; None when there is none."""
-    d = int(bfs_distances(maze.grid, maze.goal)[maze.start])
-    return None if d < 0 else d
+def shortest_path_length(maze: Maze, distances: np.ndarray | None = None) -> int | None:
+    """Moves on a shortest path from the maze's start to its goal; None when there is none.
+
+    `distances`: bfs_distances(maze.grid, maze.goal) if already computed (saves a BFS).
+    """
+    d = bfs_distances(maze.grid, maze.goal) if distances is None else distances
+    steps = int(d[maze.start])
+    return None if steps < 0 else steps
 
 
-def reachable_mask(maze: Maze) -> np.ndarray:
+def reachable_mask(maze: Maze, distances: np.ndarray | None = None) -> np.ndarray:
     """bool (H, W): free cells from which the goal can be reached (the goal included)."""
-    return bfs_distances(maze.grid, maze.goal) >= 0
+    d = bfs_distances(maze.grid, maze.goal) if distances is None else distances
+    return d >= 0
 
 
-def reachable_pct(maze: Maze) -> float:
+def reachable_pct(maze: Maze, distances: np.ndarray | None = None) -> float:
     """% of free cells other than the goal that can reach the goal (100.0 when there are none)."""
     others = maze.free_cells - 1
     if others <= 0:
         return 100.0
-    return 100.0 * (int(reachable_mask(maze).sum()) - 1) / others
+    return 100.0 * (int(reachable_mask(maze, distances).sum()) - 1) / others
 
 
 def free_neighbours(grid: np.ndarray) -> np.ndarray:
@@ -95,7 +114,7 @@ def is_connected(grid: np.ndarray) -> bool:
     _, adj = _free_graph(grid)
     if adj.shape[0] == 0:
         return False
-    n, _ = connected_components(adj, directed=False)
+    n, _ = connected_components(adj, directed=True, connection="strong")  # adj is symmetric
     return n == 1
 
 
