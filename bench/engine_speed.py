@@ -16,7 +16,8 @@ too. Each round runs every configuration once, tmaze and C interleaved, so machi
 the tables show medians over --repeats rounds.
 
 `--scale` runs the scale benchmark instead (issue 7 hook): seconds to full coverage of perfect mazes
-of growing size with and without replay, next to scale_replay.c (see tmaze/bench.py scale_*).
+of growing size with and without replay (tmaze/bench.py's `scale` experiment), next to
+scale_replay.c in the same run: `bench/engine_speed.py --scale --scale-sizes 101,201,401 --repeats 1`.
 """
 
 import argparse
@@ -250,15 +251,37 @@ def main(argv=None) -> int:
 
 
 def scale_main(a) -> int:
+    """Seconds to full coverage vs size: tmaze's `scale` experiment (plain vs replay) and
+    scale_replay.c (REPLAY 0 and 2, same agents and epsilon) in the same run."""
     from tmaze import bench
 
     sizes = [int(x) for x in a.scale_sizes.split(",")]
-    records = bench.scale_sweep(sizes, repeats=a.repeats, with_c=not a.no_c)
-    print(bench.render_scale(records))
+    specs = bench.plan(("scale",), sizes=sizes, repeats=a.repeats)
+    agents, eps = specs[0].config.agents, specs[0].config.eps_max
+    from tmaze.progress import ProgressLine
+
+    result = bench.sweep(specs, progress=ProgressLine("scale"))
+    print(bench.render_tables(result.records))
+    c_runs = []
+    if not a.no_c:
+        problem = c_reference.available()
+        if problem:
+            print(f"engine_speed: the C reference is missing: {problem}", file=sys.stderr)
+        else:
+            rows = []
+            for n in sizes:
+                for replay in (0, 2):
+                    r = c_reference.run_scale(n, replay, agents, eps)
+                    c_runs.append(r)
+                    rows.append(f"{n:>6} | {replay:>6} | {r['sec']:>8.2f} | {r['moves'] / 1e6:>9.1f} | "
+                                f"{r['coverage']:>8.2f} | {r['mps']:>7.1f}")
+            print(f"scale_replay.c ({agents} agents, eps {eps}; one thread; gives up at 120 s)")
+            print("  size | replay |  time[s] | moves [M] | cover[%] | M mv/s")
+            print("\n".join(rows))
     if a.json:
         from tmaze.io import atomic_write
 
-        atomic_write(a.json, json.dumps(records, indent=1) + "\n")
+        atomic_write(a.json, json.dumps(dict(tmaze=result.records, c=c_runs), indent=1) + "\n")
     return 0
 
 

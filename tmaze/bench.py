@@ -48,6 +48,10 @@ class Experiment:
     variants: tuple
     coverage: bool = False
     """Report coverage % (the figure plots it)."""
+    kind: str = "paper"
+    """Generator of its mazes (unless the user names one)."""
+    base: dict = field(default_factory=dict)
+    """LearnConfig values on top of the preset, below the user's overrides."""
 
 
 EXPERIMENTS = {
@@ -75,7 +79,27 @@ EXPERIMENTS = {
         ),
         coverage=True,
     ),
+    # Not the paper: how far tabular learning scales (seconds to 100 % coverage of a perfect maze),
+    # plain one-step updates vs trail replay. Not part of `all`: its big mazes take minutes.
+    "scale": Experiment(
+        name="scale",
+        title="Scale: seconds to full coverage, perfect mazes, varied start, dead-end pruning",
+        preset="table1",
+        sizes=(101, 201, 401, 601, 1001),
+        variants=(
+            Variant("plain", dict(replay="off"), "P"),
+            Variant("replay", dict(replay="respawn"), "R"),
+        ),
+        coverage=True,
+        kind="perfect",
+        base=dict(heuristic="deadend", start="varied", until="covered", episodes=2_000_000_000,
+                  max_moves=100_000, eps_max=0.2, eps_min=0.2, decay=0.0, agents=256,
+                  tie_break="random", time_limit_s=120.0),
+    ),
 }
+
+PAPER_EXPERIMENTS = ("heuristics", "init")
+"""What `--experiment all` runs."""
 
 BASE = dict(tie_break="first")
 """What every experiment sets on top of its preset: first-index ties, as the paper's code."""
@@ -151,12 +175,14 @@ class RunSpec:
         return (self.path, self.kind, self.size, self.maze_seed)
 
 
-def plan(experiments=("heuristics", "init"), sizes=None, repeats=5, seed=0, overrides=None,
-         mazes_dir=None, kind="paper", preset=None) -> list[RunSpec]:
+def plan(experiments=PAPER_EXPERIMENTS, sizes=None, repeats=5, seed=0, overrides=None,
+         mazes_dir=None, kind=None, preset=None, same_maze=False) -> list[RunSpec]:
     """Every run of a sweep, in the order they run: experiment, size, repeat, variant (so whole
     rows finish first and an interrupted sweep has complete rows). `preset` replaces each
     experiment's own (table1 / table2); `overrides` are LearnConfig values on top of it, except
-    what a variant sets (the experiment varies that)."""
+    what a variant sets (the experiment varies that). `kind` replaces the experiments' generator;
+    `same_maze` learns one maze per size `repeats` times (the paper's protocol) instead of a maze
+    per size and repeat."""
     from tmaze.learn import make_config
 
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
@@ -178,14 +204,16 @@ def plan(experiments=("heuristics", "init"), sizes=None, repeats=5, seed=0, over
                 key = row if path else size
                 for v in exp.variants:
                     values = dict(BASE)
+                    values.update(exp.base)
                     values.update(overrides)
                     values.update(v.overrides)  # the variant is what the experiment varies
                     values["seed"] = learn_seed(seed, key, repeat)
                     config = make_config(preset or exp.preset, **values)
                     specs.append(RunSpec(
                         experiment=name, variant=v.name, row=row, size=size, repeat=repeat,
-                        config=config, path=path, kind=kind,
-                        maze_seed=None if path else maze_seed(seed, size, repeat)))
+                        config=config, path=path, kind=kind or exp.kind,
+                        maze_seed=None if path else maze_seed(seed, size,
+                                                              0 if same_maze else repeat)))
     return specs
 
 
@@ -613,13 +641,13 @@ def render_plots(records, width=60, height=14) -> str:
 
 
 def run_command(experiments, sizes=None, repeats=5, seed=0, overrides=None, mazes_dir=None,
-                kind="paper", json_path=None, csv_path=None, reference_cap=None, plot=True,
-                quiet=False, out=None, runner=None, preset=None) -> int:
+                kind=None, json_path=None, csv_path=None, reference_cap=None, plot=True,
+                quiet=False, out=None, runner=None, preset=None, same_maze=False) -> int:
     """`tmaze bench`: plan, sweep with progress, write files, print tables and plots.
     Returns the exit status (130 after a Ctrl-C, with the finished runs kept)."""
     out = out or sys.stdout
     specs = plan(experiments, sizes=sizes, repeats=repeats, seed=seed, overrides=overrides,
-                 mazes_dir=mazes_dir, kind=kind, preset=preset)
+                 mazes_dir=mazes_dir, kind=kind, preset=preset, same_maze=same_maze)
     reference_module = _load_reference() if reference_cap is not None else None
     from tmaze.progress import ProgressLine
 
