@@ -464,3 +464,11 @@ def test_nothing_in_tmaze_batch_imports_dask_until_asked():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert out.stdout.strip() == "[]"
+
+
+def test_the_example_spec_is_valid():
+    spec = batch.load_spec(ROOT / "bench" / "sweep-example.toml")
+    assert len(spec.jobs) == 8 * 4 * 5  # sizes 7..77 step 10, four heuristics, five repeats
+    assert spec.output == str(ROOT / "bench" / "sweep-example.jsonl")
+    assert {j.experiment for j in spec.jobs} == {"heuristics"}
+    assert {j.variant for j in spec.jobs} == {"default", "greedy", "deadend", "greedy-deadend"}

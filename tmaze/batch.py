@@ -594,8 +594,10 @@ class ResultsFile:
         from tmaze.io import atomic_write
 
         folder = os.path.dirname(os.path.abspath(self.path))
-        if not os.path.isdir(folder):
-            raise TmazeError(f"{self.path}: no such folder {folder}")
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError as e:
+            raise TmazeError(f"{self.path}: cannot create its folder: {e.strerror or e}") from None
         self._take_lock()
         records, torn = read_results(self.path, repair=True)
         if torn:
