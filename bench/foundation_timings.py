@@ -30,9 +30,11 @@ def main() -> None:
     repeat = ap.parse_args().repeat
     metrics.bfs_distances(np.ones((3, 3)), (1, 1))  # import scipy.sparse.csgraph outside the timings
     for kind in ("perfect", "paper"):
-        print(f"generate 1001x1001 {kind:8}{best_of(repeat, lambda k=kind: generate(1001, 1001, kind=k)):8.3f} s")
+        seconds = best_of(repeat, lambda k=kind: generate(1001, 1001, kind=k))
+        print(f"generate 1001x1001 {kind:8}{seconds:8.3f} s")
     perfect = generate(1001, 1001, kind="perfect")
-    print(f"bfs_distances 1001x1001 perfect{best_of(repeat, lambda: metrics.bfs_distances(perfect.grid, perfect.goal)):8.3f} s")
+    seconds = best_of(repeat, lambda: metrics.bfs_distances(perfect.grid, perfect.goal))
+    print(f"bfs_distances 1001x1001 perfect{seconds:8.3f} s")
     grid = (np.random.default_rng(0).random((4096, 4096)) < 0.6).astype(np.uint8)
     grid[1, 1] = grid[4094, 4094] = 1
     big = from_grid(grid)
@@ -40,7 +42,8 @@ def main() -> None:
         for fmt in ("paper", "ascii"):
             path = Path(tmp) / f"big-{fmt}.txt"
             path.write_text(dumps(big, fmt))
-            print(f"load 4096x4096 {fmt:13}{best_of(repeat, lambda p=path: load(p)):8.3f} s")
+            seconds = best_of(repeat, lambda p=path: load(p))
+            print(f"load 4096x4096 {fmt:13}{seconds:8.3f} s")
 
 
 if __name__ == "__main__":
