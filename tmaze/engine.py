@@ -29,10 +29,13 @@ EP_MOVES, EPISODE = range(2)
 # counters
 NEXT_EPISODE, MOVES, EPISODES_ENDED, PRUNED, STOP, AT_MAX_MOVES, REACHED_GOAL = range(7)
 N_COUNTERS = 8
+STRIDE = 8
+"""Counters sit 64 bytes apart: the stop flag is read every move, the others written often."""
 
-# A parallel range-for of fewer than ~1024 iterations runs on one thread (CPU block size >= 512), so
+# A parallel range-for of fewer than ~1024 iterations runs on one thread (CPU block size >= 512; with
+# 512 per worker two workers often shared one thread, measured), so
 # the worker loop runs over n_workers * BLOCK iterations and only every BLOCK-th one does work.
-BLOCK = 512
+BLOCK = 1024
 
 _ti = None
 _kernels = None
@@ -67,10 +70,8 @@ def _build_kernels(ti):
     BIG = 2**30
 
     @ti.func
-    def next_random(rng: ti.template(), i):
-        """splitmix64: a counter-based stream per agent, the same on any machine."""
-        z = rng[i] + u64(0x9E3779B97F4A7C15)
-        rng[i] = z
+    def mix64(z):
+        """splitmix64 output function: agent streams are z, z + GOLDEN, z + 2 GOLDEN, ... hashed."""
         z = (z ^ (z >> u64(30))) * u64(0xBF58476D1CE4E5B9)
         z = (z ^ (z >> u64(27))) * u64(0x94D049BB133111EB)
         return z ^ (z >> u64(31))
@@ -146,42 +147,18 @@ def _build_kernels(ti):
         return choice
 
     @ti.func
-    def claim_episode(i, agent_i32: ti.template(), agent_i64: ti.template(),
-                      agent_eps: ti.template(), rng: ti.template(), counters: ti.template(),
-                      starts: ti.template(), start_cell, episodes, eps_min, eps_max, decay,
-                      varied: ti.template()):
-        """Give agent i the next global episode (an atomic counter: the budget is exact for any N)."""
-        e = i64(episodes)
-        if counters[STOP] == 0:
-            e = ti.atomic_add(counters[NEXT_EPISODE], i64(1))
-        if e < episodes:
-            agent_i32[i, PHASE] = IN_EPISODE
-            agent_i64[i, EPISODE] = e
-            agent_i64[i, EP_MOVES] = 0
-            agent_i32[i, PREV] = -1
-            agent_i32[i, TRAIL_LEN] = 0
-            eps = eps_min + (eps_max - eps_min) * ti.exp(-decay * ti.cast(e, f64))
-            agent_eps[i] = eps
-            if ti.static(varied):
-                r = next_random(rng, i)
-                agent_i32[i, POS] = starts[uniform_index(r >> u64(32), starts.shape[0])]
-            else:
-                agent_i32[i, POS] = start_cell
-        else:
-            agent_i32[i, PHASE] = FINISHED
-
-    @ti.func
-    def replay_trail(i, s, value: ti.template(), mask: ti.template(), trail: ti.template(),
-                     agent_i32: ti.template()):
-        """Walk agent i's recorded moves backwards from s, improving D while it improves. Exact for
+    def replay_trail(i, s, head, n, value: ti.template(), mask: ti.template(),
+                     trail: ti.template()):
+        """Walk agent i's n recorded moves backwards from s, improving D while it improves. Exact for
         learning rate 1: each recorded move really happened, so each is a plain Bellman update."""
         K = trail.shape[1]
-        head = agent_i32[i, TRAIL_HEAD]
-        n = agent_i32[i, TRAIL_LEN]
         nxt = s
         j = n - 1
         while j >= 0:
-            code = trail[i, (head + j) % K]
+            slot = head + j
+            if slot >= K:
+                slot -= K
+            code = trail[i, slot]
             sj = code >> 2
             aj = code & 3
             target = best_value(value, mask, nxt, True) + 1
@@ -191,8 +168,6 @@ def _build_kernels(ti):
                 j -= 1
             else:
                 j = -1
-        agent_i32[i, TRAIL_HEAD] = 0
-        agent_i32[i, TRAIL_LEN] = 0
 
     @ti.kernel
     def run_chunk(value: nd(), mask: nd(dtype=u8, ndim=1), starts: nd(dtype=i32, ndim=1),
@@ -206,50 +181,77 @@ def _build_kernels(ti):
                   varied: ti.template(), tie_first: ti.template(), replay: ti.template(),
                   respawn: ti.template()):
         n_agents = agent_i32.shape[0]
+        K = trail.shape[1]
         for w in range(n_workers * BLOCK):
             if w % BLOCK == 0:
-                worker = w // BLOCK
-                i = worker
+                i = w // BLOCK
                 while i < n_agents:
+                    # an agent's state lives in registers for the chunk: agents of other threads
+                    # share cache lines of these arrays, and per-move writes there would thrash
+                    phase = agent_i32[i, PHASE]
+                    s = agent_i32[i, POS]
+                    prev = agent_i32[i, PREV]
+                    head = agent_i32[i, TRAIL_HEAD]
+                    tlen = agent_i32[i, TRAIL_LEN]
+                    k = agent_i64[i, EP_MOVES]
+                    e = agent_i64[i, EPISODE]
+                    eps = agent_eps[i]
+                    z = rng[i]
+                    thr = ti.cast(eps * 4294967296.0, u64)
                     moves = i64(0)
-                    while moves < budget and agent_i32[i, PHASE] != FINISHED:
-                        if agent_i32[i, PHASE] == NEEDS_EPISODE:
-                            claim_episode(i, agent_i32, agent_i64, agent_eps, rng, counters,
-                                          starts, start_cell, episodes, eps_min, eps_max, decay,
-                                          varied)
+                    ended_count = i64(0)
+                    reached_count = i64(0)
+                    maxed_count = i64(0)
+                    while moves < budget and phase != FINISHED:
+                        if phase == NEEDS_EPISODE:
+                            # the next global episode: an atomic counter keeps the budget exact
+                            e = i64(episodes)
+                            if counters[STOP * STRIDE] == 0:
+                                e = ti.atomic_add(counters[NEXT_EPISODE * STRIDE], i64(1))
+                            if e < episodes:
+                                phase = IN_EPISODE
+                                k = 0
+                                prev = -1
+                                head = 0
+                                tlen = 0
+                                eps = eps_min + (eps_max - eps_min) * ti.exp(-decay * ti.cast(e, f64))
+                                thr = ti.cast(eps * 4294967296.0, u64)
+                                if ti.static(varied):
+                                    z += u64(0x9E3779B97F4A7C15)
+                                    r0 = mix64(z)
+                                    s = starts[uniform_index(r0 >> u64(32), starts.shape[0])]
+                                else:
+                                    s = start_cell
+                            else:
+                                phase = FINISHED
                             continue
-                        if counters[STOP] != 0:
-                            # greedy stop: episodes still in flight are abandoned
-                            agent_i32[i, PHASE] = FINISHED
+                        if counters[STOP * STRIDE] != 0:
+                            phase = FINISHED  # greedy stop: episodes still in flight are abandoned
                             continue
-                        s = agent_i32[i, POS]
-                        prev = agent_i32[i, PREV]
                         bits = ti.cast(mask[s], i32)
                         ended = False
                         if bits == 0:
                             ended = True  # a cell with no way out: the episode cannot go on
                         else:
-                            r = next_random(rng, i)
+                            z += u64(0x9E3779B97F4A7C15)
+                            r = mix64(z)
                             low = r & u64(0xFFFFFFFF)
                             a = 0
                             # epsilon-greedy: explore with probability epsilon (top 32 bits)
-                            if ti.cast(r >> u64(32), f64) < agent_eps[i] * 4294967296.0:
+                            if (r >> u64(32)) < thr:
                                 a = nth_action(bits, uniform_index(low, popcount4(bits)))
                             else:
                                 a = greedy_action(value, s, bits, low, exact, tie_first)
-                            d = 0
+                            d = 1
                             if a == 0:
                                 d = -width
                             elif a == 1:
                                 d = width
                             elif a == 2:
                                 d = -1
-                            else:
-                                d = 1
                             s2 = s + d
                             moves += 1
-                            k = agent_i64[i, EP_MOVES] + 1
-                            agent_i64[i, EP_MOVES] = k
+                            k += 1
                             pruned = False
                             if ti.static(deadend):
                                 # s -> s2 goes straight back to where the agent came from, and s's
@@ -260,12 +262,12 @@ def _build_kernels(ti):
                                     back = 1 << (a ^ 1)
                                     old = ti.atomic_and(mask[s2], ti.cast(~back & 15, u8))
                                     if ti.cast(old, i32) & back:
-                                        ti.atomic_add(counters[PRUNED], i64(1))
+                                        ti.atomic_add(counters[PRUNED * STRIDE], i64(1))
                                     pruned = True
                                     if ti.static(replay):
                                         # drop s2 -> s from the trail: it stays a walk of real moves
-                                        if agent_i32[i, TRAIL_LEN] > 0:
-                                            agent_i32[i, TRAIL_LEN] -= 1
+                                        if tlen > 0:
+                                            tlen -= 1
                             if not pruned:
                                 if ti.static(exact):
                                     target = 0
@@ -278,19 +280,22 @@ def _build_kernels(ti):
                                         ti.atomic_min(value[4 * s + a], target)
                                     if ti.static(replay):
                                         if target < BIG:
-                                            replay_trail(i, s, value, mask, trail, agent_i32)
+                                            replay_trail(i, s, head, tlen, value, mask, trail)
+                                            head = 0
+                                            tlen = 0
                                             if ti.static(respawn):
-                                                if s2 != goal_cell:
-                                                    ended = True
+                                                ended = True
                                         else:
-                                            K = trail.shape[1]
-                                            n = agent_i32[i, TRAIL_LEN]
-                                            head = agent_i32[i, TRAIL_HEAD]
-                                            trail[i, (head + n) % K] = (s << 2) | a
-                                            if n < K:
-                                                agent_i32[i, TRAIL_LEN] = n + 1
-                                            else:
-                                                agent_i32[i, TRAIL_HEAD] = (head + 1) % K
+                                            slot = head + tlen
+                                            if slot >= K:
+                                                slot -= K
+                                            trail[i, slot] = (s << 2) | a
+                                            if tlen < K:
+                                                tlen += 1
+                                            else:  # full: forget the oldest
+                                                head += 1
+                                                if head == K:
+                                                    head = 0
                                 else:
                                     r2 = 0.0
                                     future = 0.0
@@ -300,19 +305,20 @@ def _build_kernels(ti):
                                         future = best_value(value, mask, s2, False)
                                     q = value[4 * s + a]
                                     q_new = q + alpha * (r2 + gamma * future - q)
-                                    # values only grow toward the fixed point: max is the update
-                                    ti.atomic_max(value[4 * s + a], q_new)
-                            agent_i32[i, PREV] = s
-                            agent_i32[i, POS] = s2
+                                    if q_new > q:
+                                        # values only grow toward the fixed point: max is the update
+                                        ti.atomic_max(value[4 * s + a], q_new)
+                            prev = s
+                            s = s2
                             if s2 == goal_cell:
                                 ended = True
-                                ti.atomic_add(counters[REACHED_GOAL], i64(1))
+                                reached_count += 1
                             elif k >= max_moves:
                                 ended = True
-                                ti.atomic_add(counters[AT_MAX_MOVES], i64(1))
+                                maxed_count += 1
                         if ended:
-                            ti.atomic_add(counters[EPISODES_ENDED], i64(1))
-                            agent_i32[i, PHASE] = NEEDS_EPISODE
+                            ended_count += 1
+                            phase = NEEDS_EPISODE
                             if ti.static(greedy):
                                 # greedy heuristic: stop once Q(start) has a value
                                 known = False
@@ -321,11 +327,33 @@ def _build_kernels(ti):
                                 else:
                                     known = best_value(value, mask, start_cell, False) > 0.0
                                 if known:
-                                    counters[STOP] = 1
-                    ti.atomic_add(counters[MOVES], moves)
+                                    counters[STOP * STRIDE] = 1
+                    agent_i32[i, PHASE] = phase
+                    agent_i32[i, POS] = s
+                    agent_i32[i, PREV] = prev
+                    agent_i32[i, TRAIL_HEAD] = head
+                    agent_i32[i, TRAIL_LEN] = tlen
+                    agent_i64[i, EP_MOVES] = k
+                    agent_i64[i, EPISODE] = e
+                    agent_eps[i] = eps
+                    rng[i] = z
+                    ti.atomic_add(counters[MOVES * STRIDE], moves)
+                    ti.atomic_add(counters[EPISODES_ENDED * STRIDE], ended_count)
+                    ti.atomic_add(counters[REACHED_GOAL * STRIDE], reached_count)
+                    ti.atomic_add(counters[AT_MAX_MOVES * STRIDE], maxed_count)
                     i += n_workers
 
-    return {"run_chunk": run_chunk}
+    @ti.kernel
+    def count_valued(value: nd(dtype=i32, ndim=1), mask: nd(dtype=u8, ndim=1), goal_cell: i32) -> i64:
+        """Cells other than the goal with a learned available action (exact mode): in exact mode
+        these are exactly the cells whose greedy path reaches the goal."""
+        n = i64(0)
+        for s in range(mask.shape[0]):
+            if s != goal_cell and best_value(value, mask, s, True) < BIG:
+                n += 1
+        return n
+
+    return {"run_chunk": run_chunk, "count_valued": count_valued}
 
 
 class Engine:
@@ -355,7 +383,7 @@ class Engine:
         # agent i's stream starts at a splitmix64 hash of (seed, i): independent per agent
         self.rng = _agent_seeds(seed, agents)
         self.trail = np.zeros((agents, trail_length if replay else 1), np.int32)
-        self.counters = np.zeros(N_COUNTERS, np.int64)
+        self.counters = np.zeros(N_COUNTERS * STRIDE, np.int64)
         self.n_workers = max(1, min(agents, threads))
         self._scalars = (episodes, max_moves, start, goal, w, gamma, alpha, reward, eps_min,
                          eps_max, decay)
@@ -368,8 +396,12 @@ class Engine:
             self.rng, self.trail, self.counters, self.n_workers, int(moves_per_agent),
             *self._scalars, *self._flags)
 
+    def valued_cells(self) -> int:
+        """Exact mode: how many cells but the goal have a learned available action."""
+        return int(self._kernels["count_valued"](self.value, self.mask, self._scalars[3]))
+
     def counter(self, index: int) -> int:
-        return int(self.counters[index])
+        return int(self.counters[index * STRIDE])
 
     @property
     def finished(self) -> bool:

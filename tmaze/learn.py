@@ -10,7 +10,7 @@ When `run()` is exhausted, `result()` holds the final Result.
 import os
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -51,8 +51,9 @@ class LearnConfig:
     """default, greedy (stop once Q(start) > 0), deadend (prune dead ends), greedy-deadend."""
     start: str = "fixed"
     """fixed: every episode starts at the maze's start; varied: uniform over free cells but the goal."""
-    agents: int = 8
-    """Independent agents stepping in parallel over the one shared Q field."""
+    agents: int = 0
+    """Independent agents stepping in parallel over the one shared Q field; 0 = two per thread
+    (measured: full speed on every thread at nearly the work of one agent)."""
     threads: int = 0
     """CPU threads for the kernels; 0 = all cores."""
     seed: int = 0
@@ -124,7 +125,7 @@ def validate(config: LearnConfig) -> None:
         (c.decay >= 0.0, "decay must be >= 0"),
         (0.0 < c.alpha <= 1.0, "alpha must be in (0, 1]"),
         (c.reward > 0.0, "reward must be > 0"),
-        (c.agents >= 1, "agents must be >= 1"),
+        (c.agents >= 0, "agents must be >= 0 (0 = two per thread)"),
         (c.threads >= 0, "threads must be >= 0 (0 = all cores)"),
         (c.seed >= 0, "seed must be >= 0"),
         (c.time_limit_s >= 0.0, "time-limit must be >= 0"),
@@ -209,8 +210,11 @@ class Result:
 STOP_REASONS = ("budget", "greedy", "solved", "optimal", "covered", "time_limit", "cancelled")
 
 
-def resolved_threads(config: LearnConfig) -> int:
-    return config.threads or os.cpu_count() or 1
+def resolve(config: LearnConfig) -> LearnConfig:
+    """The config with automatic values made concrete: threads 0 = all cores, agents 0 = two per
+    thread. Results carry this one, so a run can be repeated elsewhere."""
+    threads = config.threads or os.cpu_count() or 1
+    return replace(config, threads=threads, agents=config.agents or 2 * threads)
 
 
 class Learner:
@@ -222,8 +226,8 @@ class Learner:
     def __init__(self, maze: Maze, config: LearnConfig):
         validate(config)
         self.maze = maze
-        self.config = config
-        self.threads = resolved_threads(config)
+        self.config = resolve(config)
+        self.threads = self.config.threads
         self._engine = None
         self._cancelled = False
         self._result: Result | None = None
@@ -246,7 +250,9 @@ class Learner:
         """Learn, yielding a Progress after every chunk of about `chunk_s` seconds; the last one has
         done=True and `result()` is then set."""
         c = self.config
-        self.chunk_s = chunk_s  # the TUI changes it between chunks (its speed keys)
+        # The TUI changes these between chunks: its speed keys, and coverage and snapshots only
+        # when a frame is due (a snapshot of a 201x201 maze costs about 10 ms).
+        self.chunk_s, self.want_coverage, self.want_snapshot = chunk_s, coverage, snapshot
         t0 = time.perf_counter()
         engine = Engine(
             self._grid, self._start, self._goal, agents=c.agents, threads=self.threads,
@@ -271,7 +277,8 @@ class Learner:
                 moves_per_agent = int(np.clip(rate * self.chunk_s / c.agents, 1, 2**40))
             reason = self._stop_reason(engine)
             self._learning_time_s += time.perf_counter() - t
-            progress = self._progress(engine, coverage or reason is not None, snapshot,
+            progress = self._progress(engine, self.want_coverage or reason is not None,
+                                      self.want_snapshot or (snapshot and reason is not None),
                                       done=reason is not None)
             if reason is not None:
                 self._result = self._make_result(engine, reason)
@@ -342,6 +349,8 @@ class Learner:
         return np.where(bits, self._scores(engine), -np.inf)
 
     def _coverage_pct(self, engine) -> float:
+        if engine.exact:  # the same as _covered's count, in a parallel kernel (big mazes)
+            return 100.0 * engine.valued_cells() / (self.maze.free_cells - 1)
         return metrics.coverage_pct(self._covered(engine), self._grid, self._goal)
 
     def _progress(self, engine, coverage: bool, snapshot: bool, done: bool) -> Progress:
