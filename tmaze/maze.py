@@ -163,7 +163,8 @@ def _unknown_char(data: bytes, pos: int, allowed: str, source: str, fmt: str) ->
 
 def _per_line(mask: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
     """How many True bytes of `mask` each line [start, end) holds (vectorised prefix sums)."""
-    prefix = np.zeros(mask.size + 1, dtype=np.int64)
+    # int32 when it fits: the prefix array is as long as the file, and 8-byte sums cost memory time.
+    prefix = np.zeros(mask.size + 1, dtype=np.int32 if mask.size < 2**31 - 1 else np.int64)
     np.cumsum(mask, out=prefix[1:])
     return prefix[ends] - prefix[starts]
 
