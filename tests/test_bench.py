@@ -248,13 +248,13 @@ def test_render_from_hand_built_records(maze7):
             config = make_config("table2", start=variant)
             result = Result(episodes=5000, moves=1000, learning_time_s=t * scale, compile_time_s=0.1,
                             moves_per_s=2000.0, solved=True, path_length=12, shortest_path_length=12,
-                            optimal=repeat != 2, coverage_pct=90.0 + repeat, pruned_actions=0,
+                            optimal=repeat != 2, coverage_pct=(80.0, 81.0, 92.0)[repeat], pruned_actions=0,
                             stop_reason="budget", config=config, threads=1)
             records.append(rec.make_record(maze7, result, experiment="init", variant=variant,
                                            size=7, row="7", repeat=repeat, impl="tmaze"))
     text = bench.render_tables(records)
     assert "1.00 ±0.50" in text and "0.500 ±0.250" in text  # median ±half range
-    assert "91.0" in text  # median coverage
+    assert "81.0 (84.3)" in text  # median (mean) coverage
     assert "5000 / 2k / 3/3 / 2/3" in text
     assert "coverage vs size" in bench.render_plots(records)
 

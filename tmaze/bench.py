@@ -472,9 +472,16 @@ def render_tables(records) -> str:
                             grid(lambda rs: _time_cell(rs) if rs else "-")))
         if (known and known.coverage) or any(r["config"]["start"] == "varied" for r in tm):
             lines.append("")
-            lines.append("coverage [% of free cells whose greedy path reaches the goal], median")
-            lines.append(_table(["size"] + variants, grid(
-                lambda rs: f"{_median([r['coverage_pct'] for r in rs]):.1f}" if rs else "-")))
+            lines.append("coverage [% of free cells whose greedy path reaches the goal], median "
+                         "(mean, as the paper averages)")
+
+            def cov(rs):
+                if not rs:
+                    return "-"
+                c = [r["coverage_pct"] for r in rs]
+                return f"{_median(c):.1f}" + (f" ({float(np.mean(c)):.1f})" if len(c) > 1 else "")
+
+            lines.append(_table(["size"] + variants, grid(cov)))
         lines.append("")
         lines.append("episodes run (median) / moves per s (median) / solved / optimal")
 
