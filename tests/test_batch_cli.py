@@ -155,6 +155,28 @@ def test_sigkill_mid_write_then_resume_runs_each_job_exactly_once(tmp_path):
 
 
 @pytest.mark.timeout(90)
+def test_dropped_ssh_session_stops_like_a_hangup(tmp_path):
+    """`ssh host tmaze batch ...` without a terminal: when the connection drops, stderr's reader is
+    gone (EPIPE, no SIGHUP). The sweep stops as on SIGHUP, keeping what finished."""
+    spec = make_spec(tmp_path)
+    results = tmp_path / "results.jsonl"
+    proc = headless(["batch", spec])
+    try:
+        while b"job 1 of" not in proc.stderr.readline():
+            assert proc.poll() is None
+        proc.stderr.close()  # the session is gone
+        proc.wait(timeout=60)
+    finally:
+        kill_group(proc)
+    assert proc.returncode == 129
+    done = recorded(results)
+    assert 1 <= len(done) < JOBS and results.read_text().endswith("\n")
+    code, _, err = run_headless(["batch", spec])
+    assert code == 0, err
+    assert_every_job_once(spec, results)
+
+
+@pytest.mark.timeout(90)
 def test_headless_run_logs_plain_lines_and_keeps_stdout_clean(tmp_path):
     """stdin closed, no TTY, TERM=dumb: plain progress lines on stderr, nothing on stdout."""
     text = '[mazes]\nfiles = ["m7.txt"]\n[config]\nepisodes = 20\nagents = [1, 2]\nthreads = 1\n'

@@ -62,8 +62,8 @@ CHUNK_S = 0.25
 """Wall seconds per learning chunk: how long a stop request may wait for the running chunk."""
 
 SIGNAL_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
-if hasattr(signal, "SIGHUP"):
-    SIGNAL_EXIT[signal.SIGHUP] = 129
+SIGNAL_HUP = getattr(signal, "SIGHUP", signal.SIGTERM)
+SIGNAL_EXIT[SIGNAL_HUP] = 128 + SIGNAL_HUP
 
 
 class Abandoned(Exception):
@@ -587,6 +587,8 @@ class ResultsFile:
         self.path = os.fspath(path)
         self._file = None
         self._lock = None
+        self.torn = False
+        """Whether open() dropped a torn last line."""
 
     def open(self, drop_failed_ids=()) -> list[dict]:
         """Lock, repair, and read. Records whose job_id is in `drop_failed_ids` and that failed are
@@ -599,10 +601,7 @@ class ResultsFile:
         except OSError as e:
             raise TmazeError(f"{self.path}: cannot create its folder: {e.strerror or e}") from None
         self._take_lock()
-        records, torn = read_results(self.path, repair=True)
-        if torn:
-            print(f"tmaze batch: {self.path}: dropped a torn last line (a job cut off mid-write)",
-                  file=sys.stderr)
+        records, self.torn = read_results(self.path, repair=True)
         drop = set(drop_failed_ids)
         if drop and any(r.get("status") == "failed" and r["job_id"] in drop for r in records):
             records = [r for r in records
@@ -813,7 +812,9 @@ def run_pool(jobs, stop: Stop, workers: int, run_job=run_payload, threads: int |
                 # chunk, with nothing recorded, and the pool's shutdown waits for that.
                 stop_event.set()
         if broken:
-            print("tmaze batch: a worker process died; starting the pool again", file=sys.stderr)
+            with contextlib.suppress(OSError):
+                print("tmaze batch: a worker process died; starting the pool again",
+                      file=sys.stderr)
 
 
 _PROCESS_LOCK = threading.Lock()
@@ -889,7 +890,11 @@ def _clock(seconds: float) -> str:
 
 
 class Reporter:
-    """Progress on stderr: one plain line per finished job in a log, a redrawn bar on a terminal."""
+    """Progress on stderr: one plain line per finished job in a log, a redrawn bar on a terminal.
+
+    When the stream breaks (the SSH session that read it is gone: EPIPE), the reporter goes silent,
+    points the stream's descriptor at /dev/null and calls `on_broken()`: run_sweep then stops as
+    on SIGHUP."""
 
     def __init__(self, total: int, stream=None, tty: bool | None = None, quiet: bool = False):
         self.total = total
@@ -899,15 +904,26 @@ class Reporter:
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty() if tty is None else tty
         self.t0 = time.monotonic()
+        self.broken = False
+        self.on_broken = None
+
+    def _write(self, text: str) -> None:
+        if self.broken:
+            return
+        try:
+            self.stream.write(text)
+            self.stream.flush()
+        except OSError:
+            self.broken = True
+            with contextlib.suppress(Exception):
+                os.dup2(os.open(os.devnull, os.O_WRONLY), self.stream.fileno())
+            if self.on_broken is not None:
+                self.on_broken()
 
     def line(self, text: str, always: bool = False) -> None:
         if self.quiet and not always:
             return
-        if self.tty:
-            self.stream.write("\r\033[K")
-        self.stream.write(f"tmaze batch: {text}\n")
-        self._bar()
-        self.stream.flush()
+        self._write(("\r\033[K" if self.tty else "") + f"tmaze batch: {text}\n" + self._bar())
 
     def _timing(self) -> str:
         elapsed = time.monotonic() - self.t0
@@ -916,15 +932,14 @@ class Reporter:
             text += f", about {_clock(elapsed / self.done * (self.total - self.done))} left"
         return text
 
-    def _bar(self) -> None:
+    def _bar(self) -> str:
         if self.quiet or not self.tty or not self.total:
-            return
+            return ""
         width = 30
         filled = width * self.done // self.total
         failed = f", {self.failed} failed" if self.failed else ""
-        self.stream.write(f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total}"
-                          f"{failed}  {self._timing()}")
-        self.stream.flush()
+        return (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total}{failed}  "
+                f"{self._timing()}")
 
     def job_done(self, job: Job, record: dict) -> None:
         self.done += 1
@@ -939,8 +954,7 @@ class Reporter:
             if not ok:  # on a terminal, only failures get a line of their own
                 self.line(f"{job.job_id} {job.describe()}: {what}", always=True)
             elif not self.quiet:
-                self.stream.write("\r\033[K")
-                self._bar()
+                self._write("\r\033[K" + self._bar())
         else:
             self.line(f"job {self.done} of {self.total} {job.job_id} {job.describe()}: {what} "
                       f"| {self._timing()}")
@@ -951,8 +965,7 @@ class Reporter:
 
     def finish(self) -> None:
         if self.tty and not self.quiet:
-            self.stream.write("\n")
-            self.stream.flush()
+            self._write("\n")
 
 
 @dataclass
@@ -998,8 +1011,12 @@ def run_sweep(spec: Spec, workers: int = 1, scheduler: str | None = None, retry_
         summary.failed = sum(r.get("status") == "failed" and r["job_id"] in ids for r in records)
         reporter = reporter or Reporter(len(todo))
         reporter.start(len(todo))
+        if getattr(reporter, "on_broken", False) is None:  # a dropped SSH session is a hang-up
+            reporter.on_broken = lambda: stop.set(SIGNAL_HUP)
         reporter.line(f"{len(spec.jobs)} jobs, {summary.skipped} already in {spec.output}, "
                       f"{len(todo)} to run ({where})")
+        if results.torn:
+            reporter.line(f"{spec.output}: dropped a torn last line (a job cut off mid-write)")
         if foreign:
             reporter.line(f"note: {spec.output} also holds {foreign} records of jobs not in this spec")
         if scheduler:
