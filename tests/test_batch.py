@@ -49,7 +49,7 @@ def ids(path) -> list[str]:
     return [r["job_id"] for r in lines(path)]
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Specs and jobs
 
 
@@ -191,7 +191,7 @@ def test_dry_run_lists_jobs_on_stdout(tmp_path, capsys):
     assert not (tmp_path / "out" / "results.jsonl").exists()  # a dry run writes nothing
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # The results file
 
 
@@ -239,7 +239,7 @@ def test_one_writer_at_a_time(tmp_path):
         assert again.open() == []
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Running sweeps
 
 
@@ -265,7 +265,7 @@ def test_real_sweep_in_process_writes_valid_records_once(tmp_path):
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 0, 0)
     records = lines(spec.output)
     assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
-    for r, job in zip(records, spec.jobs):
+    for r, job in zip(records, spec.jobs, strict=True):
         validate_record(r)
         assert r["status"] == "ok" and r["job_id"] == job.job_id
         assert r["maze"]["digest"] == job.maze.digest() and r["seed"] == job.config.seed
@@ -390,7 +390,7 @@ def batch_payload_threads(job, threads):
     return job.payload(threads)["config"]["threads"]
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Progress
 
 
@@ -410,10 +410,11 @@ def test_progress_plain_lines_in_a_log_and_a_bar_on_a_terminal(tmp_path):
     term = io.StringIO()
     r = batch.Reporter(2, stream=term, tty=True)
     r.job_done(job, {"status": "ok", "learning_time_s": 0.5, "solved": True})
-    assert "\r" in term.getvalue() and "1/2" in term.getvalue() and "job 1 of" not in term.getvalue()
+    shown = term.getvalue()
+    assert "\r" in shown and "1/2" in shown and "job 1 of" not in shown
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # tmaze report
 
 

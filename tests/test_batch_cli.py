@@ -105,7 +105,8 @@ def assert_every_job_once(spec_path: Path, results: Path) -> None:
     (signal.SIGTERM, False, 1, 143),  # kill PID
     (signal.SIGHUP, True, 1, 129),    # the SSH connection dropped
 ], ids=["SIGINT-workers", "SIGTERM", "SIGHUP"])
-def test_signal_stops_after_what_finished_and_rerun_completes(tmp_path, sig, group, workers, status):
+def test_signal_stops_after_what_finished_and_rerun_completes(tmp_path, sig, group, workers,
+                                                            status):
     spec = make_spec(tmp_path)
     results = tmp_path / "results.jsonl"
     proc = headless(["batch", spec, "--workers", workers])
@@ -189,7 +190,7 @@ def test_headless_run_logs_plain_lines_and_keeps_stdout_clean(tmp_path):
     assert_every_job_once(spec, tmp_path / "sweep.jsonl")
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Dask
 
 

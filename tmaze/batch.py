@@ -3,34 +3,36 @@
 A spec names mazes (files, globs, generated sizes), a learning config in which a list means "cross
 these values", and repeats (learner seeds):
 
-    name = "heuristics"             # groups the records in `tmaze report` (default: the file's stem)
-    output = "results.jsonl"        # relative to the spec's folder; -o overrides it
-    repeats = 3                     # learner seeds 0, 1, 2 (or seeds = [4, 7])
+    name = "heuristics"           # groups the records in `tmaze report` (default: the file's stem)
+    output = "results.jsonl"      # relative to the spec's folder; -o overrides it
+    repeats = 3                   # learner seeds 0, 1, 2 (or seeds = [4, 7])
     [mazes]
     files = ["mazes/maze21.txt", "mazes/more/*.txt"]
-    generate = { sizes = "10:55:5", kind = "paper" }     # maze seed 0 for every size unless seed = ...
-    [config]                        # LearnConfig fields, and preset
+    generate = { sizes = "10:55:5", kind = "paper" }   # maze seed 0 for each size unless seed = ..
+    [config]                      # LearnConfig fields, and preset
     preset = "table1"
     heuristic = ["default", "deadend"]
 
-Jobs = mazes x the cross product of the config lists x seeds. A job's `job_id` hashes the maze digest
-(its grid, start and goal, not its file name) and the full resolved LearnConfig, learner seed included,
-so the same spec always names the same jobs. The thread count an executor picks is not part of it.
+Jobs = mazes x the cross product of the config lists x seeds. A job's `job_id` hashes the maze
+digest (its grid, start and goal, not its file name) and the full resolved LearnConfig, learner seed
+included, so the same spec always names the same jobs. The thread count an executor picks is not
+part of it.
 
 Seeds: the spec's seeds become LearnConfig.seed. A generated maze's seed is the generate table's
-`seed` (default 0; a list gives several mazes per size), the same for every config and repeat, so every
-config is compared on the same mazes and repeats vary only the learner.
+`seed` (default 0; a list gives several mazes per size), the same for every config and repeat, so
+every config is compared on the same mazes and repeats vary only the learner.
 
-Results: `ResultsFile` appends one line per finished job (flush + fsync), so a crash loses at most the
-running jobs. On opening it drops a torn last line (rewriting the file atomically) and reports the
-job_ids already recorded: those are skipped. A failed job is a line {"job_id", "status": "failed",
-"error", ...}; the sweep goes on.
+Results: `ResultsFile` appends one line per finished job (flush + fsync), so a crash loses at most
+the running jobs. On opening it drops a torn last line (rewriting the file atomically) and reports
+the job_ids already recorded: those are skipped. A failed job is a line {"job_id", "status":
+"failed", "error", ...}; the sweep goes on.
 
 Executors, all driven by `run_sweep`: serial in this process; a local pool of `workers` processes
 (spawned, each with its own Taichi, threads split among them); a Dask distributed cluster (imported
-lazily; jobs travel as plain payloads: maze grid, start, goal and a config dict, never engine objects).
-The submitting process alone writes the results file. SIGINT, SIGTERM and SIGHUP stop the sweep: the
-running jobs are abandoned (nothing half-done is written) and what finished stays recorded.
+lazily; jobs travel as plain payloads: maze grid, start, goal and a config dict, never engine
+objects). The submitting process alone writes the results file. SIGINT, SIGTERM and SIGHUP stop the
+sweep: the running jobs are abandoned (nothing half-done is written) and what finished stays
+recorded.
 """
 
 import contextlib
@@ -67,10 +69,10 @@ SIGNAL_EXIT[SIGNAL_HUP] = 128 + SIGNAL_HUP
 
 
 class Abandoned(Exception):
-    """A job stopped before its end because the sweep was asked to stop; nothing is recorded for it."""
+    """A job stopped before its end because the sweep was asked to stop; nothing is recorded."""
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Spec: parsing and validation
 
 
@@ -219,7 +221,7 @@ def _seeds(path, spec: dict) -> list[int]:
 
 def _config_axes(path, table) -> list[tuple[str, list]]:
     """[config] as (key, values) pairs in the spec's order; a scalar is a one-value list."""
-    from tmaze.learn import LearnConfig, PRESETS
+    from tmaze.learn import PRESETS, LearnConfig
 
     if not isinstance(table, dict):
         _fail(path, "config", "must be a table of LearnConfig fields")
@@ -251,7 +253,7 @@ def _config_axes(path, table) -> list[tuple[str, list]]:
 
 
 def _configs(path, table, seeds) -> list[tuple[dict, object]]:
-    """Every (varied values, LearnConfig) of the cross product, seeds last; bad values name the key."""
+    """Every (varied values, LearnConfig) of the cross product, seeds last; errors name the key."""
     from tmaze.learn import make_config
 
     axes = _config_axes(path, table or {})
@@ -269,10 +271,10 @@ def _configs(path, table, seeds) -> list[tuple[dict, object]]:
     out = []
     names = [k for k, _ in axes]
     for combo in itertools.product(*(v for _, v in axes)):
-        values = dict(zip(names, combo))
+        values = dict(zip(names, combo, strict=True))
         preset = values.get("preset")
         overrides = {k: v for k, v in values.items() if k != "preset"}
-        varied = {k: v for (k, vs), v in zip(axes, combo) if len(vs) > 1}
+        varied = {k: v for (k, vs), v in zip(axes, combo, strict=True) if len(vs) > 1}
         for seed in seeds:
             try:
                 config = make_config(preset, **overrides, seed=seed)
@@ -408,7 +410,7 @@ def parse_spec(spec: dict, path="<spec>", output=None) -> Spec:
     return Spec(path=path, output=output, jobs=jobs)
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Running one job (in this process, a pool worker or a Dask worker)
 
 
@@ -468,7 +470,7 @@ def _call(run_job, payload, should_stop):
         return failed_record(payload, e)
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # The results file
 
 
@@ -519,8 +521,8 @@ def read_results(path, repair: bool = False) -> tuple[list[dict], bool]:
     """Records of a results file, and whether its last line was torn (a crash mid-write).
 
     A torn last line (no newline at the end, or not JSON, e.g. zeros after a power loss) is dropped;
-    with `repair` the file is rewritten atomically without it. A bad line elsewhere, or a line without
-    job_id, raises TmazeError "FILE:LINE: problem"."""
+    with `repair` the file is rewritten atomically without it. A bad line elsewhere, or a line
+    without job_id, raises TmazeError "FILE:LINE: problem"."""
     from tmaze.io import atomic_write
 
     _, keep, records, torn = _read_lines(path)
@@ -547,7 +549,7 @@ def read_report(paths) -> tuple[list[dict], list[dict], list[str]]:
             items = list(enumerate(read_records(path, validate=False), 1))
         else:
             numbers, _, records, torn = _read_lines(path, require_job_id=False)
-            items = list(zip(numbers, records))
+            items = list(zip(numbers, records, strict=True))
             if torn:
                 notes.append(f"{path}: skipped a torn last line (a job cut off mid-write)")
         for lineno, record in items:
@@ -665,7 +667,7 @@ def _fsync_dir(folder: str) -> None:
             os.close(fd)
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Stopping on signals
 
 
@@ -708,7 +710,7 @@ class Stop:
                 signal.signal(sig, h)
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Executors: each yields (job, record) as jobs finish, and returns early once stop is set.
 
 
@@ -880,7 +882,7 @@ def run_dask(jobs, stop: Stop, scheduler: str, run_job=run_payload, connect_time
             client.close(timeout=5)
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # The sweep
 
 
@@ -1018,7 +1020,8 @@ def run_sweep(spec: Spec, workers: int = 1, scheduler: str | None = None, retry_
         if results.torn:
             reporter.line(f"{spec.output}: dropped a torn last line (a job cut off mid-write)")
         if foreign:
-            reporter.line(f"note: {spec.output} also holds {foreign} records of jobs not in this spec")
+            reporter.line(f"note: {spec.output} also holds {foreign} records of jobs not in "
+                          "this spec")
         if scheduler:
             stream = run_dask(todo, stop, scheduler, run_job=run_job)
         elif workers > 1:

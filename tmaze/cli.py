@@ -537,16 +537,18 @@ def add_batch_parser(subparsers) -> None:
         subparsers, "batch", help="run a sweep spec unattended: resumable, safe to interrupt",
         description="Run every job of a sweep spec (TOML, or JSON when named *.json): mazes x the "
                     "cross product of the [config] lists x repeats. Each finished job appends one "
-                    "JSON line to the results file, fsynced, so a crash loses at most the running "
-                    "jobs; running the same command again skips the jobs already recorded. Progress "
-                    "goes to stderr (a bar on a terminal, plain lines in a log), nothing to stdout. "
+                    "JSON line to the results file, fsynced, so a crash loses at most the "
+                    "running jobs; running the same command again skips the jobs already "
+                    "recorded. Progress goes to stderr (a bar on a terminal, plain lines in a "
+                    "log), nothing to stdout. "
                     "SIGINT, SIGTERM and SIGHUP stop after writing what finished (exit 130, 143, "
                     "129); exit 1 when some job failed, 0 when all succeeded.",
         examples="""
   tmaze batch bench/sweep-example.toml --dry-run
   tmaze batch sweep.toml -o results.jsonl
   nohup tmaze batch sweep.toml --workers 2 > batch.log 2>&1 &
-  ssh lab 'tmaze batch sweep.toml -o results.jsonl'; scp lab:results.jsonl .; tmaze report results.jsonl
+  ssh lab 'tmaze batch sweep.toml -o results.jsonl' && scp lab:results.jsonl .
+  tmaze report results.jsonl
   tmaze batch sweep.toml --scheduler tcp://10.0.0.5:8786
 """)
     p.add_argument("spec", metavar="SPEC", help="sweep spec file (TOML; JSON when named *.json)")
@@ -604,9 +606,9 @@ def cmd_batch(args) -> int:
 def add_report_parser(subparsers) -> None:
     p = make_subparser(
         subparsers, "report", help="tables and plots of results files (tmaze batch, bench --json)",
-        description="Print the tables and plots of `tmaze bench` from results files: the JSON lines "
-                    "of `tmaze batch` (so a sweep run elsewhere is read here) or the output of "
-                    "`tmaze bench --json`. Failed jobs are counted on stderr, not tabulated.",
+        description="Print the tables and plots of `tmaze bench` from results files: the JSON "
+                    "lines of `tmaze batch` (so a sweep run elsewhere is read here) or the output "
+                    "of `tmaze bench --json`. Failed jobs are counted on stderr, not tabulated.",
         examples="""
   tmaze report results.jsonl
   tmaze report lab1.jsonl lab2.jsonl --no-plot
@@ -670,7 +672,7 @@ def add_tui_parser(subparsers) -> None:
                    help="seed of the generated maze (default: 0; `n` counts up from it)")
     t.add_argument("--paused", action="store_true", help="open paused (space starts learning)")
     t.add_argument("--speed", type=int, default=None, metavar="LEVEL",
-                   help="initial speed level, 1 (slow motion) to 8 (largest chunks); default 6")
+                   help="initial speed level, 1 (slow motion) to 8 (50 ms chunks); default: 7 (20 ms chunks)")
     t.add_argument("--fps", type=float, default=15.0, help="frame rate cap (default: 15)")
     t.add_argument("--ascii", action="store_true",
                    help="draw the maze with plain characters (# wall, o path, @ agent, S, G)")
