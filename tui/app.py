@@ -42,12 +42,12 @@ SPEEDS = [
     (1e-5, 0.05),
     (1e-4, 0.02),
     (0.001, 0.005),
-    (0.005, 0.002),
+    (0.005, 0.001),
+    (0.01, 0.001),
     (0.02, 0.001),
-    (0.03, 0.001),
     (0.05, 0.001),
 ]
-DEFAULT_SPEED = 5
+DEFAULT_SPEED = 6
 
 
 def speed_text(level: int) -> str:
@@ -143,6 +143,10 @@ class TmazeApp(App):
                  autostart: bool = True, fps: float = 15.0, speed: int = DEFAULT_SPEED,
                  show_timings: bool = True, kind: str = "perfect", maze_seed: int = 0,
                  learner_factory: Callable | None = None) -> None:
+        """ascii: plain characters for the maze; autostart: learn at once (else paused); fps: frame
+        rate cap; speed: index into SPEEDS; show_timings=False hides everything that depends on
+        wall time (elapsed, moves/s, the plots) for deterministic screenshots; kind, maze_seed: the
+        generator of `n`; learner_factory(maze, config) -> a Learner (tests may wrap it)."""
         super().__init__()
         self.maze = maze
         self.config = config
@@ -173,21 +177,27 @@ class TmazeApp(App):
 
     # -- layout ------------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
-        yield MazeView(self.maze, ascii=self.ascii, id="maze")
+        # Kept as attributes: a frame may arrive while a modal screen (help, prompt) is on top,
+        # where the app's query_one would search the modal.
+        self.view = MazeView(self.maze, ascii=self.ascii, id="maze")
+        self.bar = ProgressBar(total=max(self.config.episodes, 1), show_eta=False, id="bar")
+        self.stats = Stats(id="stats")
+        self.status = Static(id="status")
+        self.plots = {}
+        if self.show_timings:  # the plots are over wall time: not in a deterministic screen
+            self.plots = {"coverage": SeriesPlot("coverage %", y_max=100.0, unit=" %",
+                                                 id="coverage-plot"),
+                          "length": SeriesPlot("moves per episode", id="length-plot")}
+        yield self.view
         with Vertical(id="side"):
-            yield Static(id="status")
-            yield ProgressBar(total=max(self.config.episodes, 1), show_eta=False, id="bar")
-            yield Stats(id="stats")
-            yield SeriesPlot("coverage %", y_max=100.0, unit=" %", id="coverage-plot")
-            yield SeriesPlot("moves per episode", id="length-plot")
+            yield self.status
+            yield self.bar
+            yield self.stats
+            yield from self.plots.values()
         yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
         self.start_learning()
-
-    @property
-    def view(self) -> MazeView:
-        return self.query_one("#maze", MazeView)
 
     def get_system_commands(self, screen):
         yield from super().get_system_commands(screen)
@@ -217,9 +227,9 @@ class TmazeApp(App):
         self.state = "running" if self._go_flag.is_set() else "paused"
         if self.is_mounted:
             self.view.set_maze(self.maze)
-            self.query_one("#bar", ProgressBar).update(total=max(self.config.episodes, 1), progress=0)
-            self.query_one("#coverage-plot", SeriesPlot).clear()
-            self.query_one("#length-plot", SeriesPlot).clear()
+            self.bar.update(total=max(self.config.episodes, 1), progress=0)
+            for plot in self.plots.values():
+                plot.clear()
         self._wake_flag.set()
         self._learn(self.maze, self.config, self.generation)
         self.refresh_stats()
@@ -250,32 +260,34 @@ class TmazeApp(App):
                 self.call_from_thread(self._set_shortest, generation, shortest)
                 learner = self.learner_factory(maze, config)  # on this thread (TAICHI.md)
                 self.learner = learner
-                chunk_s = SPEEDS[self.speed][0]
-                events = learner.run(chunk_s=chunk_s, coverage=True, snapshot=True)
+                events = learner.run(chunk_s=SPEEDS[self.speed][0], coverage=True, snapshot=True)
                 frame_s = 1.0 / self.fps
                 last_post = 0.0
-                pending = None
+                pending = None  # the newest progress not shown yet
                 while True:
+                    if pending is not None and not self._go_flag.is_set():
+                        self.post_message(Frame(generation, pending))  # show where it paused
+                        pending = None
                     go, single = self._go(worker)
                     if not go:
                         learner.cancel()
                         return
-                    self._set_chunk(learner, SPEEDS[self.speed][0])
+                    chunk_s, pause_s = SPEEDS[self.speed]
+                    # Coverage and a snapshot cost milliseconds: only for chunks that end a frame.
+                    due = single or time.monotonic() + chunk_s >= last_post + frame_s
+                    self._steer(learner, chunk_s, due)
                     try:
                         progress = next(events)
                     except StopIteration:
                         break
-                    now = time.monotonic()
-                    pending = progress
-                    if progress.done or single or not self._go_flag.is_set() \
-                            or now - last_post >= frame_s:
+                    if due or progress.done:
                         self.post_message(Frame(generation, progress))
-                        last_post, pending = now, None
+                        last_post, pending = time.monotonic(), None
+                    else:
+                        pending = progress
                     if progress.done:
                         break
-                    time.sleep(SPEEDS[self.speed][1])  # the UI thread gets the GIL
-                if pending is not None:
-                    self.post_message(Frame(generation, pending))
+                    time.sleep(pause_s)  # the UI thread gets the GIL
                 if not worker.is_cancelled:
                     self.post_message(Finished(generation, learner.result()))
             except Exception as error:  # noqa: BLE001 - shown as a notification, never a crash
@@ -285,10 +297,11 @@ class TmazeApp(App):
                     events.close()
 
     @staticmethod
-    def _set_chunk(learner, chunk_s: float) -> None:
-        """Speed changes reach a running learner if it reads `chunk_s` between chunks."""
-        if hasattr(learner, "chunk_s"):
-            learner.chunk_s = chunk_s
+    def _steer(learner, chunk_s: float, frame_due: bool) -> None:
+        """Settings the Learner reads between chunks: the chunk budget (speed keys), and whether
+        the next Progress carries coverage and a snapshot."""
+        learner.chunk_s = chunk_s
+        learner.want_coverage = learner.want_snapshot = frame_due
 
     def _set_shortest(self, generation: int, shortest: int | None) -> None:
         if generation == self.generation:
@@ -304,13 +317,14 @@ class TmazeApp(App):
         self.frames += 1
         if p.snapshot is not None:
             self.view.update_snapshot(p.snapshot)
-        self.query_one("#bar", ProgressBar).update(total=max(p.episodes_total, 1), progress=p.episode)
-        if p.coverage_pct is not None:
-            self.query_one("#coverage-plot", SeriesPlot).append(p.coverage_pct)
-        ended = p.episode - self._last_episode
-        if ended > 0:
-            self.query_one("#length-plot", SeriesPlot).append((p.moves - self._last_moves) / ended)
-            self._last_episode, self._last_moves = p.episode, p.moves
+        self.bar.update(total=max(p.episodes_total, 1), progress=p.episode)
+        if self.show_timings:
+            if p.coverage_pct is not None:
+                self.plots["coverage"].append(p.coverage_pct)
+            ended = p.episode - self._last_episode
+            if ended > 0:  # mean length of the episodes started since the last frame
+                self.plots["length"].append((p.moves - self._last_moves) / ended)
+                self._last_episode, self._last_moves = p.episode, p.moves
         self.refresh_stats()
 
     def on_finished(self, message: Finished) -> None:
@@ -395,8 +409,8 @@ class TmazeApp(App):
     def refresh_stats(self) -> None:
         if not self.is_mounted:
             return
-        self.query_one("#stats", Stats).update(self.stats_text())
-        self.query_one("#status", Static).update(self.status_text())
+        self.stats.update(self.stats_text())
+        self.status.update(self.status_text())
 
     # -- actions -----------------------------------------------------------------------------------
     def action_toggle_run(self) -> None:
