@@ -290,3 +290,59 @@ def test_reference_deadend_prunes_branches_and_caps():
     capped = ref.learn(maze, make_config("table1", episodes=200, seed=2), move_cap=25)
     assert capped["capped"] and capped["moves"] == 25
     json.dumps({k: v for k, v in capped.items() if k not in ("q", "mask")})
+
+
+# ---------------------------------------------------------------------------------- bench/ scripts
+
+
+def _script(name):
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        spec = importlib.util.spec_from_file_location(name, ROOT / "bench" / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+    finally:
+        sys.path.remove(str(ROOT / "bench"))
+
+
+def test_c_reference_says_when_missing(tmp_path, monkeypatch):
+    cref = _script("c_reference")
+    monkeypatch.setenv("TMAZE_SHARED", str(tmp_path))
+    monkeypatch.setenv("TMAZE_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(cref.CReferenceMissing, match="C reference not found: .* lacks qref.c"):
+        cref.build("qref")
+    assert "TMAZE_SHARED" in cref.available()
+
+
+def test_c_reference_runs_and_agrees_with_bfs(tmp_path):
+    cref = _script("c_reference")
+    if cref.available():
+        pytest.skip(f"C reference unavailable: {cref.available()}")
+    from tmaze.learn import make_config
+
+    maze = load(DATA / "maze11x11.txt")
+    spl = int(bfs_distances(maze.grid, maze.goal)[maze.start])
+    out = cref.run_qref(DATA / "maze11x11.txt", make_config("table1", episodes=2000, seed=3))
+    assert out["episodes"] == 2000 and out["moves"] > 0 and out["shortest_path_length"] == spl
+    assert out["solved"] and out["optimal"] and out["path_length"] == spl
+    par = cref.run_qref(DATA / "maze11x11.txt", make_config("table1", episodes=2000), threads=2, agents=4)
+    assert par["threads"] == 2 and par["agents"] == 4 and par["episodes"] == 2000
+
+
+def test_engine_speed_worker_runs_a_job(tmp_path):
+    import subprocess
+    import sys
+
+    job = [dict(id="w|tmaze t1 a1", maze=str(DATA / "maze7x7.txt"),
+                config=dict(heuristic="deadend", episodes=50, threads=1, agents=1, seed=0))]
+    path = tmp_path / "jobs.json"
+    path.write_text(json.dumps(job))
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "engine_speed.py"), "--worker", str(path)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    (line,) = [x for x in proc.stdout.splitlines() if x.startswith("{")]
+    r = json.loads(line)
+    assert r["id"] == "w|tmaze t1 a1" and r["episodes"] == 50 and r["moves"] > 0 and r["threads"] == 1
