@@ -259,7 +259,8 @@ def learn_tmaze(maze, config, on_progress=None):
 
     learner = Learner(maze, config)
     try:
-        for p in learner.run(chunk_s=0.5):
+        # with --until covered, progress is coverage (episodes are no measure there)
+        for p in learner.run(chunk_s=0.5, coverage=config.until == "covered"):
             if on_progress is not None:
                 on_progress(p)
     except KeyboardInterrupt:
@@ -354,9 +355,12 @@ def sweep(specs, runner=None, progress=None, reference_cap=None, reference_modul
             progress.update(done_work / total_work, status(i, spec), force=i == 0)
 
             def on_progress(p, i=i, spec=spec):
-                frac = p.episode / p.episodes_total if p.episodes_total else 0
-                progress.update(done_work / total_work,
-                                status(i, spec, f", episode {p.episode} ({100 * frac:.0f} %)"))
+                if p.coverage_pct is not None and spec.config.until == "covered":
+                    what = f", coverage {p.coverage_pct:.1f} %"
+                else:
+                    frac = p.episode / p.episodes_total if p.episodes_total else 0
+                    what = f", episode {p.episode} ({100 * frac:.0f} %)"
+                progress.update(done_work / total_work, status(i, spec, what))
 
             result = runner(maze, spec.config, on_progress)
             records.append(rec.make_record(maze, result, maze_meta=meta, impl="tmaze",
