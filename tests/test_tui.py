@@ -64,6 +64,10 @@ def test_cell_codes_layers_and_priorities():
     assert plain[1, 2] == plain[1, 3] == plain[1, 4] == mv.FREE
     heat_only = mv.cell_codes(maze, snap, path=False, agents=False)
     assert heat_only[1, 2] == mv.HEAT0 < heat_only[1, 3] < heat_only[1, 4]
+    # a pruned cell with a value keeps its heat level, dimmed
+    value[3, 3] = 100 * 0.9**4
+    dim = mv.cell_codes(maze, snapshot_of(maze, value, pruned=[(3, 3)]))
+    assert dim[3, 3] == mv.DIM_HEAT0 and dim[1, 2] == mv.HEAT0 + 2
 
 
 def test_heat_levels_are_linear_in_moves_to_goal():

@@ -8,12 +8,12 @@ from textual.containers import Vertical, VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label, Static
 
-from tui.maze_view import COLORS, FREE, GOAL, HEAT0, HEAT_COLORS, PATH, PRUNED, START, WALL, AGENT
+from tui.maze_view import AGENT, COLORS, FREE, GOAL, HEAT_COLORS, PATH, PRUNED, START, WALL
 
 LEGEND = [
     (COLORS[WALL], "#", "wall"),
     (COLORS[FREE], " ", "free cell, no value yet"),
-    (COLORS[PRUNED], "~", "dead end pruned (dimmed)"),
+    (COLORS[PRUNED], "~", "cut off by dead-end pruning (dimmed; with a value: dimmed heat)"),
     (HEAT_COLORS[0], ".", "value heat map: far from the goal ..."),
     (HEAT_COLORS[-1], ".", "... near the goal (max Q per cell)"),
     (COLORS[PATH], "o", "greedy path from the start"),
@@ -21,7 +21,6 @@ LEGEND = [
     (COLORS[START], "S", "start"),
     (COLORS[GOAL], "G", "goal"),
 ]
-assert HEAT0 > PRUNED
 
 
 class HelpScreen(ModalScreen[None]):

@@ -23,9 +23,13 @@ from tmaze.maze import Maze
 # Cell codes, ordered by priority: a downscaled pixel shows the largest code of its block.
 WALL = 0
 PRUNED = 1
+"""Cut off by dead-end pruning, no value: dimmed."""
 FREE = 2
-HEAT0 = 3
 HEAT_LEVELS = 8
+DIM_HEAT0 = 3
+"""Pruned cells with a value: the heat scale, dimmed (dead-end pruning peels whole branches, even the
+start's corridor, and those cells keep their values)."""
+HEAT0 = DIM_HEAT0 + HEAT_LEVELS
 PATH = HEAT0 + HEAT_LEVELS
 AGENT = PATH + 1
 START = AGENT + 1
@@ -36,14 +40,24 @@ CODES = BLANK + 1
 
 # Viridis-like heat scale, far from the goal (dark) to near it (bright).
 HEAT_COLORS = ["#440154", "#46327e", "#365c8d", "#277f8e", "#1fa187", "#4ac16d", "#a0da39", "#fde725"]
+WALL_COLOR = "#14141c"
+
+
+def dimmed(color: str, keep: float = 0.45) -> str:
+    """The colour mixed toward the wall colour."""
+    a, b = Color.parse(color).triplet, Color.parse(WALL_COLOR).triplet
+    return "#" + "".join(f"{round(x * keep + y * (1 - keep)):02x}" for x, y in zip(a, b))
+
+
 COLORS = (
-    ["#14141c", "#2c2e3e", "#6b7089"]
+    [WALL_COLOR, "#2c2e3e", "#6b7089"]
+    + [dimmed(c) for c in HEAT_COLORS]
     + HEAT_COLORS
     + ["#ff3e7f", "#ffffff", "#00e5ff", "#ff9f1c", None]
 )
 assert len(COLORS) == CODES and len(HEAT_COLORS) == HEAT_LEVELS
 
-ASCII_CHARS = "#~ " + "." * HEAT_LEVELS + "o@SG "
+ASCII_CHARS = "#~ " + "~" * HEAT_LEVELS + "." * HEAT_LEVELS + "o@SG "
 """One character per code in the ASCII mode (heat shows only as "has a value": '.')."""
 assert len(ASCII_CHARS) == CODES
 
@@ -55,9 +69,12 @@ def cell_codes(maze: Maze, snapshot: Snapshot | None, *, heat: bool = True, path
     """The (H, W) uint8 code of every cell for one frame."""
     codes = np.where(maze.grid != 0, FREE, WALL).astype(np.uint8)
     if snapshot is not None:
+        pruned = snapshot.pruned & (maze.grid != 0)
         if heat:
             codes[...] = np.maximum(codes, heat_codes(snapshot.value, maze.grid))
-        codes[snapshot.pruned & (maze.grid != 0)] = PRUNED
+        hot = codes >= HEAT0
+        codes[pruned & ~hot] = PRUNED
+        codes[pruned & hot] -= HEAT_LEVELS  # the dimmed heat colour
         if path and len(snapshot.greedy_path):
             cells = np.asarray(snapshot.greedy_path, dtype=np.intp).reshape(-1, 2)
             codes[cells[:, 0], cells[:, 1]] = PATH
@@ -208,9 +225,10 @@ class MazeView(Widget):
         style = self._styles.get(pair)
         if style is None:
             if self.ascii:
-                color = COLORS[pair] or COLORS[WALL]
-                style = Style(color="#000000" if pair >= HEAT0 + 5 else "#ffffff",
-                              bgcolor=Color.parse(color))
+                background = Color.parse(COLORS[pair] or WALL_COLOR)
+                r, g, b = background.triplet
+                light = 0.299 * r + 0.587 * g + 0.114 * b > 140
+                style = Style(color="#000000" if light else "#ffffff", bgcolor=background)
             else:
                 top, bottom = COLORS[pair // CODES], COLORS[pair % CODES]
                 style = Style(color=top, bgcolor=bottom)

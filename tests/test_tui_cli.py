@@ -1,0 +1,99 @@
+"""`tmaze tui` from the command line: refusal without a terminal, bad input before the screen
+opens, and a smoke test of the installed command in a real terminal (tmux)."""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import DATA, ROOT
+from tmaze.cli import main
+
+TMAZE = str(Path(sys.executable).with_name("tmaze"))
+
+
+def test_refuses_without_a_terminal(capsys):
+    # Under pytest stdout is captured, not a TTY: exactly `ssh host tmaze tui` without -t.
+    assert main(["tui", str(DATA / "maze7x7.txt")]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.startswith("tmaze: error: ") and err.count("\n") == 1
+    assert "ssh -t" in err and "tmaze train" in err
+
+
+def test_installed_command_in_a_pipe_writes_no_escape_codes():
+    run = subprocess.run([TMAZE, "tui"], capture_output=True, text=True, timeout=60,
+                         stdin=subprocess.DEVNULL)
+    assert run.returncode == 2
+    assert run.stdout == ""
+    assert "\x1b" not in run.stderr and "ssh -t" in run.stderr
+
+
+@pytest.mark.parametrize("content", ["#####\n#S x#\n#####\n", "0\t1\n1\t0\t1\n"])
+def test_bad_maze_file_gives_the_same_error_as_other_commands(write_maze, capsys, content):
+    path = str(write_maze(content))
+    assert main(["info", path]) == 2
+    expected = capsys.readouterr().err
+    assert main(["tui", path]) == 2
+    assert capsys.readouterr().err == expected
+    assert expected.startswith(f"tmaze: error: {path}:") and expected.count("\n") == 1
+
+
+def test_impossible_options_are_refused_before_the_screen(capsys):
+    assert main(["tui", "--heuristic", "greedy", "--start", "varied"]) == 2
+    assert "fixed start" in capsys.readouterr().err
+
+
+# -- a real terminal -------------------------------------------------------------------------------
+
+def screen(tmux, target) -> str:
+    return subprocess.run([*tmux, "capture-pane", "-p", "-t", target], capture_output=True,
+                          text=True, timeout=10).stdout
+
+
+def wait_screen(tmux, target, predicate, what, timeout_s=30.0) -> str:
+    deadline = time.monotonic() + timeout_s
+    while True:
+        text = screen(tmux, target)
+        if predicate(text):
+            return text
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}; screen:\n{text}")
+        time.sleep(0.2)
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None,
+                    reason="tmux is not installed (Debian package tmux; .ci/run installs it)")
+def test_installed_tui_in_tmux(tmp_path):
+    tmux = ["tmux", "-L", f"tmaze-test-{os.getpid()}", "-f", "/dev/null"]
+    exit_file = tmp_path / "exit"
+    command = (f"{TMAZE} tui {DATA / 'maze15x15.txt'} --ascii --heuristic deadend "
+               f"--episodes 3000 --agents 2 --threads 1; echo $? > {exit_file}; sleep 30")
+    env = {**os.environ, "TERM": "xterm-256color"}
+    try:
+        subprocess.run([*tmux, "new-session", "-d", "-s", "t", "-x", "120", "-y", "40", command],
+                       check=True, timeout=20, env=env, cwd=ROOT)
+        text = wait_screen(tmux, "t", lambda s: "done" in s and "coverage" in s, "the run to end")
+        lines = text.splitlines()
+        rows = [line for line in lines if re.search(r"#[# ~.o@SG]{13}#", line)]
+        assert len(rows) == 15, text  # the 15x15 maze, one ASCII row per maze row
+        assert "#S" in rows[1] and "G#" in rows[-2], text
+        coverage = next(line for line in lines if "coverage" in line)
+        assert "%" in coverage, text
+        assert "3000 / 3000" in text
+        assert "space Run/Pause" in text and "q Quit" in text
+        subprocess.run([*tmux, "send-keys", "-t", "t", "q"], check=True, timeout=10)
+        deadline = time.monotonic() + 20
+        while not exit_file.exists() or not exit_file.read_text().strip():
+            assert time.monotonic() < deadline, "q did not quit: " + screen(tmux, "t")
+            time.sleep(0.1)
+        assert exit_file.read_text().strip() == "0"
+        after = screen(tmux, "t")
+        assert "coverage" in after and "after 3000 episodes" in after  # the summary line
+    finally:
+        subprocess.run([*tmux, "kill-server"], capture_output=True, timeout=10)
