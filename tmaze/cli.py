@@ -690,10 +690,6 @@ def cmd_tui(args) -> int:
     config = config_from_args(args)
     if config.start == "fixed" and _start_cannot_reach_goal(maze):
         raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
-    if not (sys.stdout.isatty() and sys.stdin.isatty()):
-        # Textual would write escape codes into the pipe and exit 0.
-        raise TmazeError("tmaze tui needs a terminal (stdin and stdout are not both a TTY): "
-                         "use ssh -t, or tmaze train for headless runs")
     from tui.app import DEFAULT_SPEED, SPEEDS, make_app
 
     speed = DEFAULT_SPEED if args.speed is None else args.speed - 1
@@ -701,6 +697,10 @@ def cmd_tui(args) -> int:
         raise TmazeError(f"--speed must be 1..{len(SPEEDS)}")
     if not args.fps > 0:
         raise TmazeError("--fps must be > 0")
+    if not (sys.stdout.isatty() and sys.stdin.isatty()):
+        # Textual would write escape codes into the pipe and exit 0.
+        raise TmazeError("tmaze tui needs a terminal (stdin and stdout are not both a TTY): "
+                         "use ssh -t, or tmaze train for headless runs")
     app = make_app(maze, config, ascii=args.ascii, autostart=not args.paused, speed=speed,
                    fps=args.fps, kind=args.kind, maze_seed=args.maze_seed)
     app.run()
