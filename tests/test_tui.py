@@ -370,3 +370,13 @@ async def test_big_maze_is_scaled_down_and_says_so():
         rows = [app.view.render_line(y) for y in range(app.view.content_size.height)]
         assert all(strip.cell_length == app.view.content_size.width for strip in rows)
 
+
+
+@sync
+async def test_command_palette_lists_the_actions():
+    app = make_app(maze7(), tiny_config(), autostart=False)
+    async with app.run_test(size=SIZE):
+        titles = {command.title for command in app.get_system_commands(app.screen)}
+        for binding in app.BINDINGS:
+            if binding.action != "quit":
+                assert binding.description in titles, binding.description

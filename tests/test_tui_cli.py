@@ -97,3 +97,49 @@ def test_installed_tui_in_tmux(tmp_path):
         assert "coverage" in after and "after 3000 episodes" in after  # the summary line
     finally:
         subprocess.run([*tmux, "kill-server"], capture_output=True, timeout=10)
+
+
+@pytest.fixture
+def captured_app(monkeypatch):
+    """Pretend to have a terminal and capture the app `tmaze tui` would run."""
+    import tui.app
+
+    seen = {}
+
+    def fake_run(app, *args, **kwargs):
+        seen["app"] = app
+
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)
+    monkeypatch.setattr(sys.stdin, "isatty", lambda: True, raising=False)
+    monkeypatch.setattr(tui.app.TmazeApp, "run", fake_run)
+    return seen
+
+
+def test_training_options_reach_the_app(captured_app):
+    argv = ["tui", str(DATA / "maze15x15.txt"), "--heuristic", "greedy-deadend", "--start", "fixed",
+            "--agents", "64", "--episodes", "123", "--gamma", "0.8", "--ascii", "--paused",
+            "--speed", "2"]
+    assert main(argv) == 0
+    app = captured_app["app"]
+    c = app.config
+    assert (c.heuristic, c.start, c.agents, c.episodes, c.gamma) == ("greedy-deadend", "fixed", 64,
+                                                                     123, 0.8)
+    assert app.ascii and not app._go_flag.is_set() and app.speed == 1
+    assert app.maze.height == 15
+
+
+def test_without_a_maze_a_generated_one(captured_app):
+    assert main(["tui", "--size", "25x31", "--kind", "paper", "--maze-seed", "4"]) == 0
+    app = captured_app["app"]
+    assert (app.maze.height, app.maze.width, app.kind, app.maze_seed) == (25, 31, "paper", 4)
+    assert main(["tui"]) == 0
+    assert captured_app["app"].maze.height == 21
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--speed", "9"], "--speed must be 1..8"),
+    (["--fps", "0"], "--fps must be > 0"),
+])
+def test_bad_tui_options(capsys, argv, message):
+    assert main(["tui", *argv]) == 2
+    assert message in capsys.readouterr().err
