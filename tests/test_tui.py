@@ -380,3 +380,14 @@ async def test_command_palette_lists_the_actions():
         for binding in app.BINDINGS:
             if binding.action != "quit":
                 assert binding.description in titles, binding.description
+
+
+@sync
+async def test_until_covered_without_budget_shows_coverage_on_the_bar():
+    config = tiny_config(episodes=10**12, until="covered", start="varied")
+    app = make_app(maze7(), config, fps=50)
+    async with app.run_test(size=SIZE) as pilot:
+        await wait_for(pilot, app, lambda: app.state == "done", "coverage to reach 100 %")
+        assert app.result.stop_reason == "covered" and app.result.coverage_pct == 100.0
+        assert app.bar.total == 100 and app.bar.progress == 100.0
+        assert "(until covered)" in str(app.stats.render())

@@ -48,6 +48,8 @@ SPEEDS = [
     (0.05, 0.001),
 ]
 DEFAULT_SPEED = 6
+UNLIMITED = 10**9
+"""Episode budgets this large are shown as none (`--until` without `--episodes`)."""
 
 
 def speed_text(level: int) -> str:
@@ -180,7 +182,7 @@ class TmazeApp(App):
         # Kept as attributes: a frame may arrive while a modal screen (help, prompt) is on top,
         # where the app's query_one would search the modal.
         self.view = MazeView(self.maze, ascii=self.ascii, id="maze")
-        self.bar = ProgressBar(total=max(self.config.episodes, 1), show_eta=False, id="bar")
+        self.bar = ProgressBar(total=self.bar_total(), show_eta=False, id="bar")
         self.stats = Stats(id="stats")
         self.status = Static(id="status")
         self.plots = {}
@@ -227,7 +229,7 @@ class TmazeApp(App):
         self.state = "running" if self._go_flag.is_set() else "paused"
         if self.is_mounted:
             self.view.set_maze(self.maze)
-            self.bar.update(total=max(self.config.episodes, 1), progress=0)
+            self.bar.update(total=self.bar_total(), progress=0)
             for plot in self.plots.values():
                 plot.clear()
         self._wake_flag.set()
@@ -317,7 +319,11 @@ class TmazeApp(App):
         self.frames += 1
         if p.snapshot is not None:
             self.view.update_snapshot(p.snapshot)
-        self.bar.update(total=max(p.episodes_total, 1), progress=p.episode)
+        if self.config.until == "covered":
+            if p.coverage_pct is not None:
+                self.bar.update(progress=p.coverage_pct)
+        else:
+            self.bar.update(progress=p.episode)
         if self.show_timings:
             if p.coverage_pct is not None:
                 self.plots["coverage"].append(p.coverage_pct)
@@ -344,6 +350,10 @@ class TmazeApp(App):
                     timeout=10)
         self.refresh_stats()
 
+    def bar_total(self) -> int:
+        """The bar counts episodes, or coverage % when learning runs until covered (as train's)."""
+        return 100 if self.config.until == "covered" else max(self.config.episodes, 1)
+
     # -- the numbers -------------------------------------------------------------------------------
     def stats_text(self) -> Text:
         c, p, r = self.config, self.progress, self.result
@@ -354,7 +364,8 @@ class TmazeApp(App):
             text.append(value + "\n", style=style)
 
         episode = r.episodes if r else (p.episode if p else 0)
-        row("episode", f"{episode} / {c.episodes}")
+        budget = f"/ {c.episodes}" if c.episodes < UNLIMITED else f"(until {c.until})"
+        row("episode", f"{episode} {budget}")
         row("epsilon", f"{p.epsilon:.3f}" if p else "-")
         moves = r.moves if r else (p.moves if p else 0)
         row("moves", si(moves))
