@@ -259,23 +259,32 @@ def add_learn_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--tie-break", choices=TIE_BREAKS, default=None,
                    help="among equal Q values: random, or first as the paper's code (default: random)")
     g.add_argument("--until", choices=UNTILS, default=None,
-                   help="also stop when the greedy path exists (solved), is shortest (optimal), or "
-                        "every cell reaches the goal (covered) (default: budget only)")
+                   help="stop when the greedy path exists (solved), is shortest (optimal), or "
+                        "every cell reaches the goal (covered); without --episodes the budget is "
+                        "then unlimited (default: budget only)")
     g.add_argument("--time-limit", type=nonneg_float, default=None, metavar="SECONDS",
                    help="stop after this much learning time (default: none)")
-    g.add_argument("--replay", nargs="?", const="trail", choices=REPLAYS, default=None,
-                   help="replay an agent's recent moves backwards on reaching a valued cell "
-                        "(exact; for big mazes); `--replay respawn` also ends the episode there")
+    g.add_argument("--replay", nargs="?", const="respawn", choices=REPLAYS, default=None,
+                   help="on reaching a cell with a value, replay the agent's recent moves backwards "
+                        "(exact; for big mazes) and start a new episode (respawn, the default of "
+                        "the bare flag), or keep walking (trail)")
     g.add_argument("--trail-length", type=positive_int, default=None,
                    help=f"moves an agent remembers for --replay (default: {d.trail_length})")
+
+
+UNTIL_EPISODES = 10**12
+"""The episode budget of `--until` without `--episodes`: in effect none."""
 
 
 def config_from_args(args: argparse.Namespace):
     """The LearnConfig of add_learn_arguments' options (TmazeError on an impossible combination)."""
     from tmaze.learn import make_config
 
+    episodes = args.episodes
+    if episodes is None and args.until not in (None, "budget"):
+        episodes = UNTIL_EPISODES  # --until without --episodes: the stop rule alone decides
     return make_config(
-        args.preset, heuristic=args.heuristic, start=args.start, episodes=args.episodes,
+        args.preset, heuristic=args.heuristic, start=args.start, episodes=episodes,
         max_moves=args.max_moves, gamma=args.gamma, eps_max=args.eps_max, eps_min=args.eps_min,
         decay=args.decay, alpha=args.alpha, reward=args.reward, agents=args.agents,
         threads=args.threads, seed=args.seed, tie_break=args.tie_break, until=args.until,
@@ -331,12 +340,16 @@ def cmd_train(args) -> int:
         learner.cancel()
 
     previous = signal.signal(signal.SIGINT, interrupted)
+    # with --until covered the bar shows coverage (cheap to count in exact mode), else episodes
+    covered = config.until == "covered"
     try:
-        for p in learner.run(chunk_s=0.1):
-            bar.update(p.episode / max(1, p.episodes_total),
+        for p in learner.run(chunk_s=0.1, coverage=covered):
+            fraction = p.coverage_pct / 100 if covered else p.episode / max(1, p.episodes_total)
+            bar.update(fraction,
                        f"episode {p.episode}/{p.episodes_total}  {p.moves:,} moves  "
                        f"{p.moves_per_s / 1e6:.1f} M moves/s  eps {p.epsilon:.3f}  "
-                       f"{'solved' if p.solved else 'not solved'}", force=p.done)
+                       + (f"coverage {p.coverage_pct:.1f} %" if covered
+                          else "solved" if p.solved else "not solved"), force=p.done)
     finally:
         signal.signal(signal.SIGINT, previous)
         bar.close()

@@ -353,7 +353,46 @@ def _build_kernels(ti):
                 n += 1
         return n
 
-    return {"run_chunk": run_chunk, "count_valued": count_valued}
+    @ti.kernel
+    def greedy_walk(value: nd(), mask: nd(dtype=u8, ndim=1), path: nd(dtype=i32, ndim=1),
+                    start_cell: i32, goal_cell: i32, width: i32, exact: ti.template()) -> i32:
+        """Follow the first best valued action from start_cell into `path` (start included) until
+        the goal, a cell without a valued action, or len(path) cells; returns the cells written."""
+        n = 0
+        for _ in range(1):  # one serial walk
+            s = start_cell
+            path[0] = s
+            n = 1
+            while s != goal_cell and n < path.shape[0]:
+                bits = ti.cast(mask[s], i32)
+                a = -1
+                if ti.static(exact):
+                    best = BIG
+                    for b in ti.static(range(4)):
+                        if (bits >> b) & 1 and value[4 * s + b] < best:
+                            best = value[4 * s + b]
+                            a = b
+                else:
+                    best = 0.0
+                    for b in ti.static(range(4)):
+                        if (bits >> b) & 1 and value[4 * s + b] > best:
+                            best = value[4 * s + b]
+                            a = b
+                if a < 0:
+                    break
+                d = 1
+                if a == 0:
+                    d = -width
+                elif a == 1:
+                    d = width
+                elif a == 2:
+                    d = -1
+                s += d
+                path[n] = s
+                n += 1
+        return n
+
+    return {"run_chunk": run_chunk, "count_valued": count_valued, "greedy_walk": greedy_walk}
 
 
 class Engine:
@@ -387,6 +426,7 @@ class Engine:
         self.n_workers = max(1, min(agents, threads))
         self._scalars = (episodes, max_moves, start, goal, w, gamma, alpha, reward, eps_min,
                          eps_max, decay)
+        self._path = None
         self._flags = (self.exact, deadend, greedy, varied, tie_first, replay, respawn)
 
     def run_chunk(self, moves_per_agent: int) -> None:
@@ -399,6 +439,15 @@ class Engine:
     def valued_cells(self) -> int:
         """Exact mode: how many cells but the goal have a learned available action."""
         return int(self._kernels["count_valued"](self.value, self.mask, self._scalars[3]))
+
+    def greedy_path(self, start: int, max_moves: int) -> np.ndarray:
+        """Cells of the greedy path from `start` (first best action, ties to the lowest index), at
+        most `max_moves` moves; it ends at the goal when the policy leads there."""
+        if self._path is None or self._path.size != max_moves + 1:
+            self._path = np.zeros(max_moves + 1, np.int32)
+        n = self._kernels["greedy_walk"](self.value, self.mask, self._path, start,
+                                         self._scalars[3], self.width, self.exact)
+        return self._path[:n].copy()
 
     def counter(self, index: int) -> int:
         return int(self.counters[index * STRIDE])

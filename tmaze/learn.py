@@ -52,8 +52,8 @@ class LearnConfig:
     start: str = "fixed"
     """fixed: every episode starts at the maze's start; varied: uniform over free cells but the goal."""
     agents: int = 0
-    """Independent agents stepping in parallel over the one shared Q field; 0 = two per thread
-    (measured: full speed on every thread at nearly the work of one agent)."""
+    """Independent agents stepping in parallel over the one shared Q field; 0 = four per thread
+    (measured on 2 cores: with fewer, the last long episodes of a run leave a thread idle)."""
     threads: int = 0
     """CPU threads for the kernels; 0 = all cores."""
     seed: int = 0
@@ -125,7 +125,7 @@ def validate(config: LearnConfig) -> None:
         (c.decay >= 0.0, "decay must be >= 0"),
         (0.0 < c.alpha <= 1.0, "alpha must be in (0, 1]"),
         (c.reward > 0.0, "reward must be > 0"),
-        (c.agents >= 0, "agents must be >= 0 (0 = two per thread)"),
+        (c.agents >= 0, "agents must be >= 0 (0 = four per thread)"),
         (c.threads >= 0, "threads must be >= 0 (0 = all cores)"),
         (c.seed >= 0, "seed must be >= 0"),
         (c.time_limit_s >= 0.0, "time-limit must be >= 0"),
@@ -211,10 +211,10 @@ STOP_REASONS = ("budget", "greedy", "solved", "optimal", "covered", "time_limit"
 
 
 def resolve(config: LearnConfig) -> LearnConfig:
-    """The config with automatic values made concrete: threads 0 = all cores, agents 0 = two per
+    """The config with automatic values made concrete: threads 0 = all cores, agents 0 = four per
     thread. Results carry this one, so a run can be repeated elsewhere."""
     threads = config.threads or os.cpu_count() or 1
-    return replace(config, threads=threads, agents=config.agents or 2 * threads)
+    return replace(config, threads=threads, agents=config.agents or 4 * threads)
 
 
 class Learner:
@@ -328,8 +328,7 @@ class Learner:
         return np.where(bits.astype(bool), row, -np.inf)
 
     def _greedy_path(self, engine) -> list:
-        return metrics.greedy_path(self._actions(engine), self.maze.width, self._start,
-                                   self._goal, self.maze.free_cells)
+        return engine.greedy_path(self._start, self.maze.free_cells).tolist()
 
     def _path_length(self, engine) -> int | None:
         if not self._solved(engine):
