@@ -373,25 +373,24 @@ def crashing_run_job(payload, should_stop=None):
     """Seed 1 kills its worker process outright (as an OOM kill or a segfault would)."""
     if payload["config"]["seed"] == 1:
         os._exit(3)
-    if payload["config"]["seed"] == 0:
-        time.sleep(1.0)  # still running when its sibling dies
+    time.sleep(0.2)
     return fake_ok(payload)
 
 
 def test_a_dying_worker_fails_its_jobs_and_the_pool_starts_again(tmp_path):
-    text = f'seeds = [1, 0, 2, 3]\n[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\n{TINY}'
+    text = f'seeds = [1, 0, 2, 3, 4, 5]\n[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\n{TINY}'
     spec = batch.load_spec(write_spec(tmp_path, text))
     summary = batch.run_sweep(spec, workers=2, run_job=crashing_run_job, reporter=quiet())
-    assert summary.ran == 4 and summary.exit_status == 1
+    assert summary.ran == 6 and summary.exit_status == 1
     records = lines(spec.output)
     assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
     by_seed = {r["seed"]: r for r in records}
-    # Seeds 1 and 0 run together: 1 kills its worker, and 0 (still running) fails with it.
-    for seed in (1, 0):
-        assert by_seed[seed]["status"] == "failed"
-        assert "a worker process died" in by_seed[seed]["error"]
-    # The jobs after the crash ran in a new pool.
-    assert by_seed[2]["status"] == by_seed[3]["status"] == "ok"
+    assert by_seed[1]["status"] == "failed" and "a worker process died" in by_seed[1]["error"]
+    # Jobs running beside it when it died may fail with it (which ones depends on timing); the
+    # others ran, in a new pool.
+    failed = [r for r in records if r["status"] == "failed"]
+    assert all("a worker process died" in r["error"] for r in failed)
+    assert len(failed) <= 3 and by_seed[5]["status"] == "ok"
 
 
 def test_threads_split_among_workers():

@@ -792,8 +792,12 @@ def run_pool(jobs, stop: Stop, workers: int, run_job=run_payload, threads: int |
                 while (todo and not broken) or running:
                     # Submit only what can run now, so a stop or a crash leaves nothing queued.
                     while todo and len(running) < workers and not stop.is_set() and not broken:
-                        job = todo.pop()
-                        running[pool.submit(_pool_job, run_job, job.payload(threads))] = job
+                        try:
+                            future = pool.submit(_pool_job, run_job, todo[-1].payload(threads))
+                        except BrokenProcessPool:  # broke since the last wait: the job never ran
+                            broken = True
+                            break
+                        running[future] = todo.pop()
                     if stop.is_set():
                         return
                     done, _ = wait(running, timeout=0.2, return_when=FIRST_COMPLETED)
