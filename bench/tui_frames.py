@@ -20,23 +20,28 @@ from tui.app import make_app
 TERMINAL = (160, 50)
 
 
-def learned_snapshots(maze, n=3):
+def learned_snapshots(maze, n=10):
+    """n snapshots of consecutive 20 ms chunks, from a run a few chunks old."""
     learner = Learner(maze, make_config(episodes=10**9, heuristic="deadend", start="varied"))
     events = learner.run(chunk_s=0.02, coverage=True, snapshot=True)
-    snaps = [next(events).snapshot for _ in range(20)][-n:]
+    snaps = [next(events).snapshot for _ in range(10 + n)][-n:]
     events.close()
     return snaps
 
 
-async def frame_cost(size: int) -> None:
+async def frame_cost(size: int, terminal=TERMINAL) -> None:
     maze = generate(size, size, seed=1)
     snaps = learned_snapshots(maze)
     app = make_app(maze, make_config(episodes=1), autostart=False)
-    async with app.run_test(size=TERMINAL):
+    async with app.run_test(size=terminal):
         view = app.view
+        # cold: every row drawn anew; warm: consecutive frames, rows unchanged since the last
+        # frame come from the strip cache (what the running app does)
         for label, clear in (("cold", True), ("warm", False)):
+            view._strips.clear()
+            view.update_snapshot(snaps[0])
             times = []
-            for snap in snaps * 3:
+            for snap in snaps[1:]:
                 if clear:
                     view._strips.clear()
                 t = time.perf_counter()
@@ -45,8 +50,9 @@ async def frame_cost(size: int) -> None:
                     view.render_line(y)
                 times.append(time.perf_counter() - t)
             times.sort()
-            print(f"{size}x{size} frame ({label}, {view.scale_text}): median "
-                  f"{times[len(times) // 2] * 1e3:.1f} ms, max {times[-1] * 1e3:.1f} ms")
+            print(f"{size}x{size} frame ({label}, {view.scale_text}, terminal "
+                  f"{terminal[0]}x{terminal[1]}): median {times[len(times) // 2] * 1e3:.1f} ms, "
+                  f"max {times[-1] * 1e3:.1f} ms")
 
 
 async def live(size: int, seconds: float = 4.0) -> None:
@@ -75,6 +81,8 @@ async def live(size: int, seconds: float = 4.0) -> None:
 async def main(sizes):
     for size in sizes:
         await frame_cost(size)
+        if size // 2 + 3 > TERMINAL[1]:
+            await frame_cost(size, (size + 50, size // 2 + 4))  # a terminal big enough for 1:1
         await live(size)
 
 
