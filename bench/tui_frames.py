@@ -4,8 +4,8 @@
 
 Part 1 draws one frame of a learned SIZE x SIZE perfect maze the way the compositor does (update the
 snapshot, render every line of the view): cold (empty strip cache, every row new) and warm (the next
-frame of the same run). Part 2 runs the real app headless for a few seconds with an endless budget and
-reports the frames the UI received per second and the learner's moves/s, next to `Learner.run()`
+frame of the same run). Part 2 runs the real app headless for a few seconds with an endless budget
+and reports the frames the UI received per second and the learner's moves/s, next to `Learner.run()`
 alone on the same thread budget.
 """
 
@@ -66,7 +66,8 @@ async def live(size: int, seconds: float = 4.0) -> None:
         await pilot.pause(seconds)
         f1, m1, t1 = app.frames, app.progress.moves, time.perf_counter()
     ui_rate = (m1 - m0) / (t1 - t0)
-    print(f"{size}x{size} live app: {(f1 - f0) / (t1 - t0):.1f} frames/s, {ui_rate / 1e6:.1f} M moves/s")
+    print(f"{size}x{size} live app: {(f1 - f0) / (t1 - t0):.1f} frames/s, "
+          f"{ui_rate / 1e6:.1f} M moves/s")
     learner = Learner(maze, config)
     events = learner.run(chunk_s=0.02)
     first = next(events)
@@ -74,8 +75,8 @@ async def live(size: int, seconds: float = 4.0) -> None:
     while time.perf_counter() - t < seconds:
         last = next(events)
     events.close()
-    print(f"{size}x{size} headless Learner: {(last.moves - first.moves) / (time.perf_counter() - t) / 1e6:.1f} "
-          "M moves/s")
+    rate = (last.moves - first.moves) / (time.perf_counter() - t)
+    print(f"{size}x{size} headless Learner: {rate / 1e6:.1f} M moves/s")
 
 
 async def main(sizes):

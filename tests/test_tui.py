@@ -1,5 +1,5 @@
-"""The Textual app: the maze view's drawing (pure numpy), and Pilot tests of the live app driving the
-real Learner on tiny mazes with tiny budgets."""
+"""The Textual app: the maze view's drawing (pure numpy), and Pilot tests of the live app driving
+the real Learner on tiny mazes with tiny budgets."""
 
 import asyncio
 import functools
@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 import pytest
-
 from conftest import DATA
+
 from tmaze.learn import Learner, Snapshot, make_config
 from tmaze.maze import from_grid, load
 from tui import maze_view as mv
@@ -143,7 +143,7 @@ async def wait_for(pilot, app, predicate, what: str, timeout_s: float = TIMEOUT_
     """Pause the pilot until predicate() holds; fail (never spin) if the app died or time is up."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
-        assert app.return_code is None, f"the app exited (code {app.return_code}) waiting for {what}"
+        assert app.return_code is None, f"the app exited ({app.return_code}) waiting for {what}"
         assert app.state != "error", f"learning failed waiting for {what}"
         assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
         await pilot.pause(0.02)
@@ -182,7 +182,8 @@ async def test_learning_runs_to_the_end_and_shows_the_learners_result():
     for _ in learner.run(chunk_s=0.05):
         pass
     headless = learner.result()
-    for name in ("episodes", "moves", "path_length", "coverage_pct", "pruned_actions", "stop_reason"):
+    for name in ("episodes", "moves", "path_length", "coverage_pct", "pruned_actions",
+                 "stop_reason"):
         assert getattr(result, name) == getattr(headless, name), name
 
 

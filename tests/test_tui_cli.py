@@ -10,8 +10,8 @@ import time
 from pathlib import Path
 
 import pytest
-
 from conftest import DATA, ROOT
+
 from tmaze.cli import main
 
 TMAZE = str(Path(sys.executable).with_name("tmaze"))

@@ -1,12 +1,13 @@
 """Screenshots of deterministic states (pytest-textual-snapshot; `--snapshot-update` to accept).
 
-Only states with no wall-time text: before learning starts, the help screen, and a finished run of one
-agent on one thread with `show_timings=False` (no elapsed, moves/s or plots over time).
+Only states with no wall-time text: before learning starts, the help screen, and a finished run of
+one agent on one thread with `show_timings=False` (no elapsed, moves/s or plots over time).
 """
 
 import time
 
 from conftest import DATA
+
 from tmaze.learn import make_config
 from tmaze.maze import load
 from tui.app import make_app
@@ -16,7 +17,8 @@ TIMEOUT_S = 30.0
 
 
 def config():
-    return make_config(episodes=400, max_moves=5000, agents=1, threads=1, seed=7, heuristic="deadend")
+    return make_config(episodes=400, max_moves=5000, agents=1, threads=1, seed=7,
+                       heuristic="deadend")
 
 
 def app_for(**options):

@@ -1,10 +1,11 @@
-"""`tmaze tui`: watch the agents learn, live. Build the app with `make_app` (the CLI and the tests do).
+"""`tmaze tui`: watch the agents learn, live. Build the app with `make_app` (the CLI and the tests
+do).
 
 Threads: the Learner runs in one exclusive thread worker that creates it on that thread, asks its
 `run()` generator for one chunk at a time (pause = not asking, step = asking once) and posts frames
-(Progress with a Snapshot of numpy copies) to the UI at a capped rate. A newer frame replaces a stale
-one still queued (`can_replace`). A Taichi kernel holds the GIL while it runs, so chunks are short and
-the worker sleeps a little between them for the UI thread to draw and read keys.
+(Progress with a Snapshot of numpy copies) to the UI at a capped rate. A newer frame replaces a
+stale one still queued (`can_replace`). A Taichi kernel holds the GIL while it runs, so chunks are
+short and the worker sleeps a little between them for the UI thread to draw and read keys.
 """
 
 import os
@@ -32,7 +33,8 @@ from tui.maze_view import MazeView
 from tui.widgets import SeriesPlot, Stats, si
 
 # Textual replaces sys.stdout while it runs; taichi, imported later by the worker, would then log
-# "Graphical python shell detected" onto the screen and buffer kernel prints. Off before that import.
+# "Graphical python shell detected" onto the screen and buffer kernel prints: off before that
+# import.
 os.environ.setdefault("TI_ENABLE_PYBUF", "0")
 
 SPEEDS = [
@@ -105,7 +107,9 @@ class TmazeApp(App):
     #bar Bar { width: 1fr; }
     """
 
-    BINDINGS = [
+    BINDINGS = [  # quit and help first: a narrow terminal's footer still shows them
+        Binding("q", "quit", "Quit"),
+        Binding("question_mark", "help", "Help", key_display="?"),
         Binding("space", "toggle_run", "Run/Pause"),
         Binding("s", "step", "Step"),
         Binding("r", "restart", "Restart"),
@@ -119,8 +123,6 @@ class TmazeApp(App):
         Binding("n", "new_maze", "New"),
         Binding("o", "open_maze", "Open"),
         Binding("w", "save_policy", "Save"),
-        Binding("question_mark", "help", "Help", key_display="?"),
-        Binding("q", "quit", "Quit"),
     ]
 
     HELP_TEXT = {
@@ -206,7 +208,8 @@ class TmazeApp(App):
         for binding in self.BINDINGS:
             text = self.HELP_TEXT.get(binding.action)
             if text and binding.action != "quit":
-                yield SystemCommand(binding.description, f"{text} [{binding.key_display or binding.key}]",
+                key = binding.key_display or binding.key
+                yield SystemCommand(binding.description, f"{text} [{key}]",
                                     lambda action=binding.action: self.run_action(action))
 
     def help_rows(self) -> list[tuple[str, str]]:
@@ -406,9 +409,11 @@ class TmazeApp(App):
         if r is None:
             return f"{self.maze.source}: no finished run"
         path = "no path" if r.path_length is None else f"path {r.path_length}"
-        return (f"{self.maze.source}: {r.stop_reason} after {r.episodes} episodes, {r.moves} moves, "
-                f"{path} (optimum {r.shortest_path_length}), coverage {r.coverage_pct:.1f} %, "
-                f"{r.pruned_actions} pruned actions ({self.config.heuristic}, {self.config.start} start)")
+        c = self.config
+        return (f"{self.maze.source}: {r.stop_reason} after {r.episodes} episodes, {r.moves} "
+                f"moves, {path} (optimum {r.shortest_path_length}), coverage "
+                f"{r.coverage_pct:.1f} %, {r.pruned_actions} pruned actions ({c.heuristic}, "
+                f"{c.start} start)")
 
     def status_text(self) -> Text:
         styles = {"running": "bold #4ac16d", "paused": "bold #ff9f1c", "done": "bold #00e5ff",

@@ -50,8 +50,8 @@ class HelpScreen(ModalScreen[None]):
         legend.add_column()
         legend.add_column()
         for color, char, text in LEGEND:
-            legend.add_row(Text(f" {char} ", style=f"on {color}" if char != "." else f"black on {color}"),
-                           text)
+            style = f"black on {color}" if char == "." else f"on {color}"
+            legend.add_row(Text(f" {char} ", style=style), text)
         with VerticalScroll():
             yield Static(Text("tmaze tui: Q-learning agents learning a maze, live", style="bold"))
             yield Static(Text("\nKeys (also in the command palette, ctrl+p)", style="bold"))
@@ -59,12 +59,12 @@ class HelpScreen(ModalScreen[None]):
             yield Static(Text("\nColours (ASCII mode: the characters)", style="bold"))
             yield Static(legend)
             yield Static(Text(
-                "\ncoverage: % of free cells other than the goal from which the greedy path "
-                "reaches the goal. With a fixed start the agents learn mostly the cells near their "
-                "route, so coverage stays partial; with a varied start every episode starts at a random "
-                "cell and coverage tends to 100 %. "
-                "optimum: the BFS shortest path length. Restarting (r, h, v, n, open) discards what "
-                "was learned.\nPress escape to close."))
+                "\ncoverage: % of the free cells other than the goal from which the greedy path "
+                "reaches the goal, the same number for both start modes. With a fixed start "
+                "episodes begin at the start, so mostly the cells around its routes are learned; "
+                "with a varied start they begin anywhere, so coverage can reach 100 %.\n"
+                "path: the greedy path from the start; optimum: the BFS shortest path length.\n"
+                "Restarting (r, h, v, n, open) discards what was learned. Escape closes this."))
 
     def action_dismiss(self) -> None:  # type: ignore[override]
         self.dismiss(None)

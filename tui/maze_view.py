@@ -1,12 +1,12 @@
 """The maze, drawn with Textual's line API from numpy arrays (a Maze and a learner Snapshot).
 
 Every maze cell gets a code (wall, pruned, free, heat level, path, agent, start, goal; a larger code
-wins when cells are merged), the codes become a pixel grid fitted to the widget (whole-number zoom, or
-max-pooled blocks when the maze is larger than the window), and each terminal row shows two pixel rows
-with the half block "▀" (foreground = upper pixel, background = lower). Runs of equal pixel pairs become
-one Segment, styles are cached per pair and strips are cached per row content, so a frame where only the
-agents moved re-renders little. The ASCII mode draws one character per pixel, one pixel row per terminal
-row, so a plain `tmux capture-pane` can read the screen.
+wins when cells are merged), the codes become a pixel grid fitted to the widget (whole-number zoom,
+or max-pooled blocks when the maze is larger than the window), and each terminal row shows two pixel
+rows with the half block "▀" (foreground = upper pixel, background = lower). Runs of equal pixel
+pairs become one Segment, styles are cached per pair and strips are cached per row content, so a
+frame where only the agents moved re-renders little. The ASCII mode draws one character per pixel,
+one pixel row per terminal row, so a plain `tmux capture-pane` can read the screen.
 """
 
 import numpy as np
@@ -27,8 +27,8 @@ PRUNED = 1
 FREE = 2
 HEAT_LEVELS = 8
 DIM_HEAT0 = 3
-"""Pruned cells with a value: the heat scale, dimmed (dead-end pruning peels whole branches, even the
-start's corridor, and those cells keep their values)."""
+"""Pruned cells with a value: the heat scale, dimmed (dead-end pruning peels whole branches, even
+the start's corridor, and those cells keep their values)."""
 HEAT0 = DIM_HEAT0 + HEAT_LEVELS
 PATH = HEAT0 + HEAT_LEVELS
 AGENT = PATH + 1
@@ -39,14 +39,16 @@ BLANK = GOAL + 1
 CODES = BLANK + 1
 
 # Viridis-like heat scale, far from the goal (dark) to near it (bright).
-HEAT_COLORS = ["#440154", "#46327e", "#365c8d", "#277f8e", "#1fa187", "#4ac16d", "#a0da39", "#fde725"]
+HEAT_COLORS = ["#440154", "#46327e", "#365c8d", "#277f8e",
+               "#1fa187", "#4ac16d", "#a0da39", "#fde725"]
 WALL_COLOR = "#14141c"
 
 
 def dimmed(color: str, keep: float = 0.45) -> str:
     """The colour mixed toward the wall colour."""
     a, b = Color.parse(color).triplet, Color.parse(WALL_COLOR).triplet
-    return "#" + "".join(f"{round(x * keep + y * (1 - keep)):02x}" for x, y in zip(a, b))
+    mixed = (round(x * keep + y * (1 - keep)) for x, y in zip(a, b, strict=True))
+    return "#" + "".join(f"{v:02x}" for v in mixed)
 
 
 COLORS = (
@@ -87,7 +89,8 @@ def cell_codes(maze: Maze, snapshot: Snapshot | None, *, heat: bool = True, path
 
 
 def heat_codes(value: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """HEAT0..HEAT0+7 where a cell has a value, by log(value) (linear in moves to the goal), else WALL.
+    """HEAT0..HEAT0+7 where a cell has a value, by log(value) (linear in moves to the goal), else
+    WALL.
 
     With learning rate 1 the value is reward * gamma^d, so log(value) spaces the levels evenly in d
     whatever gamma is; the scale stretches over the values known in this frame.
@@ -106,7 +109,8 @@ def heat_codes(value: np.ndarray, grid: np.ndarray) -> np.ndarray:
     return out
 
 
-def fit_scale(height: int, width: int, cols: int, rows: int, half_blocks: bool = True) -> tuple[int, int]:
+def fit_scale(height: int, width: int, cols: int, rows: int,
+              half_blocks: bool = True) -> tuple[int, int]:
     """(zoom, shrink) so an height x width maze fits cols x rows terminal cells; one of them is 1.
 
     zoom k: each cell is k x k pixels; shrink s: each pixel is an s x s block of cells.
@@ -122,7 +126,7 @@ def fit_scale(height: int, width: int, cols: int, rows: int, half_blocks: bool =
 
 
 def scale_pixels(codes: np.ndarray, zoom: int, shrink: int) -> np.ndarray:
-    """Zoom by repeating cells, or shrink by max-pooling shrink x shrink blocks (walls pad the edge)."""
+    """Zoom by repeating cells, or shrink by max-pooling shrink x shrink blocks (walls pad)."""
     if shrink > 1:
         h, w = codes.shape
         ph, pw = -(-h // shrink), -(-w // shrink)
@@ -254,7 +258,7 @@ class MazeView(Widget):
         cuts = np.flatnonzero(np.diff(row)) + 1
         starts = [0, *cuts.tolist()]
         ends = [*cuts.tolist(), len(row)]
-        for start, end in zip(starts, ends):
+        for start, end in zip(starts, ends, strict=True):
             code = int(row[start])
             n = end - start
             if self.ascii:

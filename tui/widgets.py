@@ -16,7 +16,7 @@ def si(number: float) -> str:
 
 
 def resample(values: list[float], width: int) -> list[float]:
-    """At most `width` points: the last value of each of `width` equal buckets (the newest is kept)."""
+    """At most `width` points: the last value of each of `width` equal buckets (newest kept)."""
     n = len(values)
     if n <= width:
         return list(values)
