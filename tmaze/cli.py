@@ -659,13 +659,13 @@ def cmd_report(args) -> int:
 def add_tui_parser(subparsers) -> None:
     p = make_subparser(
         subparsers, "tui", help="watch the agents learn a maze, live, in the terminal",
-        description="A terminal UI over the same Learner as `tmaze train`: the maze with the agents, "
-                    "pruned dead ends, a value heat map and the greedy path; episodes, epsilon, "
-                    "moves/s, coverage and path length against the BFS optimum, live. Keys: space "
-                    "run/pause, s step, r restart, h heuristic, v start mode, +/- speed, n new maze, "
-                    "o open, w save the policy, ? help, q quit. Without MAZE a generated maze "
-                    "(--size, --kind). Needs a terminal: over SSH use `ssh -t`; for headless runs "
-                    "use `tmaze train`.",
+        description="A terminal UI over the same Learner as `tmaze train`: the maze with the "
+                    "agents, pruned dead ends, a value heat map and the greedy path; episodes, "
+                    "epsilon, moves/s, coverage and path length against the BFS optimum, live. "
+                    "Keys: space run/pause, s step, r restart, h heuristic, v start mode, +/- "
+                    "speed, n new maze, o open, w save the policy, ? help, q quit. Without MAZE a "
+                    "generated maze (--size, --kind). Needs a terminal: over SSH use `ssh -t`; for "
+                    "headless runs use `tmaze train`.",
         examples="""
   tmaze tui                                   # a generated 21x21 maze
   tmaze tui mazes/maze55.txt --heuristic greedy-deadend --start fixed
@@ -685,7 +685,8 @@ def add_tui_parser(subparsers) -> None:
                    help="seed of the generated maze (default: 0; `n` counts up from it)")
     t.add_argument("--paused", action="store_true", help="open paused (space starts learning)")
     t.add_argument("--speed", type=int, default=None, metavar="LEVEL",
-                   help="initial speed level, 1 (slow motion) to 8 (50 ms chunks); default: 7 (20 ms chunks)")
+                   help="initial speed level, 1 (slow motion) to 8 (50 ms chunks); "
+                        "default: 7 (20 ms chunks)")
     t.add_argument("--fps", type=float, default=15.0, help="frame rate cap (default: 15)")
     t.add_argument("--ascii", action="store_true",
                    help="draw the maze with plain characters (# wall, o path, @ agent, S, G)")
