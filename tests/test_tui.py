@@ -233,11 +233,23 @@ async def test_switching_heuristic_restarts_learning():
         first, generation = app.learner, app.generation
         await pilot.press("h")
         assert app.config.heuristic == "greedy" and app.generation == generation + 1
-        await wait_for(pilot, app, lambda: app.learner is not first and app.progress is not None,
-                       "the restarted learner")
+        await wait_for(pilot, app, lambda: app.learner not in (None, first)
+                       and app.progress is not None, "the restarted learner")
         assert app.learner.config.heuristic == "greedy"
-        await pilot.press("h", "h", "h")
-        assert app.config.heuristic == "default"  # the cycle wraps
+        await wait_for(pilot, app, lambda: app.state == "done", "the greedy stop")
+        assert app.result.stop_reason == "greedy" and app.result.config.heuristic == "greedy"
+
+
+@sync
+async def test_heuristics_cycle_and_a_restart_keeps_the_pause():
+    app = make_app(maze7(), tiny_config(heuristic="default"), autostart=False)
+    async with app.run_test(size=SIZE) as pilot:
+        seen = []
+        for _ in range(4):
+            await pilot.press("h")
+            seen.append(app.config.heuristic)
+        assert seen == ["greedy", "deadend", "greedy-deadend", "default"]
+        assert app.generation == 5 and app.state == "paused" and app.progress is None
 
 
 @sync
@@ -351,13 +363,16 @@ async def test_open_a_bad_file_is_a_notification(tmp_path):
 
 @sync
 async def test_speed_keys_reach_the_running_learner():
-    app = make_app(maze31(), endless_config(), fps=50)
+    app = make_app(maze31(), endless_config(), learner_factory=CountingLearner, autostart=False)
     async with app.run_test(size=SIZE) as pilot:
-        await wait_for(pilot, app, lambda: app.progress is not None, "progress")
+        await pilot.press("s")
+        await wait_for(pilot, app, lambda: app.progress is not None, "a first chunk")
+        assert app.learner.chunk_s == SPEEDS[app.speed][0]
         await pilot.press("minus", "minus")
         level = app.speed
-        await pilot.pause(0.3)
-        assert app.learner.chunk_s == SPEEDS[level][0]
+        await pilot.press("s")
+        await wait_for(pilot, app, lambda: app.learner.chunks == 2, "the next chunk")
+        assert app.learner.chunk_s == SPEEDS[level][0] != SPEEDS[level + 2][0]
 
 
 @sync

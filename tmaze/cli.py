@@ -687,7 +687,8 @@ def add_tui_parser(subparsers) -> None:
     t.add_argument("--speed", type=int, default=None, metavar="LEVEL",
                    help="initial speed level, 1 (slow motion) to 8 (50 ms chunks); "
                         "default: 7 (20 ms chunks)")
-    t.add_argument("--fps", type=float, default=15.0, help="frame rate cap (default: 15)")
+    t.add_argument("--fps", type=float, default=None,
+                   help="frame rate cap (default: 20, 10 above 128x128 cells)")
     t.add_argument("--ascii", action="store_true",
                    help="draw the maze with plain characters (# wall, o path, @ agent, S, G)")
     p.set_defaults(func=cmd_tui)
@@ -709,7 +710,7 @@ def cmd_tui(args) -> int:
     speed = DEFAULT_SPEED if args.speed is None else args.speed - 1
     if not 0 <= speed < len(SPEEDS):
         raise TmazeError(f"--speed must be 1..{len(SPEEDS)}")
-    if not args.fps > 0:
+    if args.fps is not None and not args.fps > 0:
         raise TmazeError("--fps must be > 0")
     if not (sys.stdout.isatty() and sys.stdin.isatty()):
         # Textual would write escape codes into the pipe and exit 0.

@@ -54,6 +54,12 @@ UNLIMITED = 10**9
 """Episode budgets this large are shown as none (`--until` without `--episodes`)."""
 
 
+def auto_fps(maze: Maze) -> float:
+    """20 frames/s, 10 for big mazes: each frame costs the learner a snapshot (about 10 ms at
+    201x201)."""
+    return 20.0 if maze.height * maze.width <= 128 * 128 else 10.0
+
+
 def speed_text(level: int) -> str:
     chunk_s, pause_s = SPEEDS[level]
     chunk = f"{chunk_s * 1e3:g} ms" if chunk_s >= 1e-3 else f"{chunk_s * 1e6:g} µs"
@@ -144,11 +150,11 @@ class TmazeApp(App):
     }
 
     def __init__(self, maze: Maze, config: LearnConfig, *, ascii: bool = False,
-                 autostart: bool = True, fps: float = 15.0, speed: int = DEFAULT_SPEED,
+                 autostart: bool = True, fps: float | None = None, speed: int = DEFAULT_SPEED,
                  show_timings: bool = True, kind: str = "perfect", maze_seed: int = 0,
                  learner_factory: Callable | None = None) -> None:
         """ascii: plain characters for the maze; autostart: learn at once (else paused); fps: frame
-        rate cap; speed: index into SPEEDS; show_timings=False hides everything that depends on
+        rate cap (None: auto_fps); speed: index into SPEEDS; show_timings=False hides everything that depends on
         wall time (elapsed, moves/s, the plots) for deterministic screenshots; kind, maze_seed: the
         generator of `n`; learner_factory(maze, config) -> a Learner (tests may wrap it)."""
         super().__init__()
@@ -266,7 +272,7 @@ class TmazeApp(App):
                 learner = self.learner_factory(maze, config)  # on this thread (TAICHI.md)
                 self.learner = learner
                 events = learner.run(chunk_s=SPEEDS[self.speed][0], coverage=True, snapshot=True)
-                frame_s = 1.0 / self.fps
+                frame_s = 1.0 / (self.fps or auto_fps(maze))
                 last_post = 0.0
                 pending = None  # the newest progress not shown yet
                 while True:
