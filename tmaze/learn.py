@@ -15,7 +15,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 import numpy as np
 
 from tmaze import metrics
-from tmaze.engine import (MOVES, NEXT_EPISODE, PRUNED, STOP, UNKNOWN, Engine,
+from tmaze.engine import (FINISHED, MOVES, NEXT_EPISODE, PHASE, PRUNED, STOP, UNKNOWN, Engine,
                           initial_mask)
 from tmaze.errors import TmazeError
 from tmaze.maze import Maze
@@ -274,7 +274,10 @@ class Learner:
             moved = engine.counter(MOVES) - moves_before
             if moved > 0 and kernel_s > 0:
                 rate = moved / kernel_s
-                moves_per_agent = int(np.clip(rate * self.chunk_s / c.agents, 1, 2**40))
+                # per agent still running: once most agents have finished, dividing by all of
+                # them made the last episodes crawl a move or two per kernel call
+                running = int(np.count_nonzero(engine.agent_i32[:, PHASE] != FINISHED))
+                moves_per_agent = int(np.clip(rate * self.chunk_s / max(1, running), 1, 2**40))
             reason = self._stop_reason(engine)
             self._learning_time_s += time.perf_counter() - t
             progress = self._progress(engine, self.want_coverage or reason is not None,
