@@ -55,7 +55,10 @@ def save(policy: Policy, path) -> None:
 def load(path, maze: Maze) -> Policy:
     """Read a policy for `maze`; a foreign, truncated or other maze's file is a TmazeError."""
     try:
-        with np.load(path, allow_pickle=False) as data:
+        loaded = np.load(path, allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array loads as an ndarray
+            raise TmazeError(f"{path}: not a tmaze policy file")
+        with loaded as data:
             if "format" not in data or str(data["format"]) != FORMAT:
                 raise TmazeError(f"{path}: not a tmaze policy file")
             if int(data["version"]) != VERSION:
