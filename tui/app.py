@@ -16,7 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from rich.text import Text
-from textual import work
+from textual import events, work
 from textual.app import App, ComposeResult, SystemCommand
 from textual.binding import Binding
 from textual.containers import Vertical
@@ -154,9 +154,10 @@ class TmazeApp(App):
                  show_timings: bool = True, kind: str = "perfect", maze_seed: int = 0,
                  learner_factory: Callable | None = None) -> None:
         """ascii: plain characters for the maze; autostart: learn at once (else paused); fps: frame
-        rate cap (None: auto_fps); speed: index into SPEEDS; show_timings=False hides everything that depends on
-        wall time (elapsed, moves/s, the plots) for deterministic screenshots; kind, maze_seed: the
-        generator of `n`; learner_factory(maze, config) -> a Learner (tests may wrap it)."""
+        rate cap (None: auto_fps); speed: index into SPEEDS; show_timings=False hides everything
+        that depends on wall time (elapsed, moves/s, the plots) for deterministic screenshots;
+        kind, maze_seed: the generator of `n`; learner_factory(maze, config) -> a Learner (tests
+        may wrap it)."""
         super().__init__()
         self.maze = maze
         self.config = config
@@ -179,6 +180,9 @@ class TmazeApp(App):
         if autostart:
             self._go_flag.set()
         self._wake_flag = threading.Event()
+        self._drawn = threading.Event()
+        """Set once the UI has drawn the last frame posted (the worker waits for it)."""
+        self._drawn.set()
         self._step_count = 0
         self._steps_lock = threading.Lock()
         self._engine_lock = threading.Lock()
@@ -283,6 +287,9 @@ class TmazeApp(App):
                     if not go:
                         learner.cancel()
                         return
+                    # A kernel holds the GIL: after a frame or a key the UI thread has it, all of
+                    # it, until it has drawn (else drawing a big screen takes 20x its own time).
+                    self._drawn.wait(0.25)
                     chunk_s, pause_s = SPEEDS[self.speed]
                     # Coverage and a snapshot cost milliseconds: only for chunks that end a frame.
                     due = single or time.monotonic() + chunk_s >= last_post + frame_s
@@ -292,6 +299,7 @@ class TmazeApp(App):
                     except StopIteration:
                         break
                     if due or progress.done:
+                        self._drawn.clear()
                         self.post_message(Frame(generation, progress))
                         last_post, pending = time.monotonic(), None
                     else:
@@ -320,7 +328,18 @@ class TmazeApp(App):
             self.refresh_stats()
 
     # -- messages from the worker ------------------------------------------------------------------
+    def hold_learner(self) -> None:
+        """Keep the worker from starting its next chunk until the screen has been redrawn."""
+        self._drawn.clear()
+        self.call_after_refresh(self._drawn.set)
+
+    async def on_event(self, event: events.Event) -> None:
+        if isinstance(event, events.InputEvent):
+            self.hold_learner()
+        await super().on_event(event)
+
     def on_frame(self, message: Frame) -> None:
+        self.call_after_refresh(self._drawn.set)
         if message.generation != self.generation:
             return
         p = message.progress
