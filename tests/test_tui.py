@@ -407,3 +407,18 @@ async def test_until_covered_without_budget_shows_coverage_on_the_bar():
         assert app.result.stop_reason == "covered" and app.result.coverage_pct == 100.0
         assert app.bar.total == 100 and app.bar.progress == 100.0
         assert "(until covered)" in str(app.stats.render())
+
+
+@sync
+async def test_save_before_learning_and_an_unreachable_goal_are_notifications(tmp_path):
+    grid = np.zeros((5, 7), dtype=np.uint8)
+    grid[1, 1:3] = grid[1, 4:6] = 1  # two pieces: the start's and the goal's
+    maze = from_grid(grid, start=(1, 1), goal=(1, 5))
+    app = make_app(maze, tiny_config(), autostart=False)
+    async with app.run_test(size=SIZE) as pilot:
+        await wait_for(pilot, app, lambda: app._notifications, "a warning", timeout_s=10)
+        await pilot.press("w")
+        assert not isinstance(app.screen, PathPrompt)
+        messages = [n.message for n in app._notifications]
+        assert any("cannot reach the goal" in m for m in messages), messages
+        assert any("nothing learned yet" in m for m in messages), messages

@@ -325,6 +325,9 @@ class TmazeApp(App):
     def _set_shortest(self, generation: int, shortest: int | None) -> None:
         if generation == self.generation:
             self.shortest = shortest
+            if shortest is None:
+                self.notify(f"the start {self.maze.start} cannot reach the goal {self.maze.goal}",
+                            severity="warning", timeout=8)
             self.refresh_stats()
 
     # -- messages from the worker ------------------------------------------------------------------
@@ -557,7 +560,7 @@ class TmazeApp(App):
         return f"{stem}.policy.npz"
 
     def action_save_policy(self) -> None:
-        if self.learner is None:
+        if self.learner is None or self.progress is None:
             self.notify("nothing learned yet", severity="warning")
             return
         self.push_screen(PathPrompt("Save the policy to:", self.default_policy_path()),
@@ -570,7 +573,7 @@ class TmazeApp(App):
             from tmaze import policy as policy_module
 
             policy_module.save(self.learner.policy(), path)
-        except (TmazeError, OSError) as error:
+        except (TmazeError, OSError, RuntimeError) as error:  # RuntimeError: not started yet
             self.notify(str(error), title="cannot save", severity="error", timeout=8)
             return
         self.notify(f"policy saved to {path}")
