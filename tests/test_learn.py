@@ -516,3 +516,93 @@ def test_the_201x201_perfect_maze_reaches_full_coverage_in_seconds():
     nd = successor_distances(maze)
     known = value < UNKNOWN
     assert np.all(value[known] >= nd[known])
+
+
+# ---------------------------------------------------------------------------------------------------
+# Stop rules, progress events, snapshots
+
+
+@pytest.mark.parametrize("options", [dict(), dict(alpha=0.5), dict(heuristic="deadend"),
+                                     dict(start="varied", replay="respawn", episodes=3000)],
+                         ids=["exact", "float", "deadend", "respawn"])
+def test_the_reported_path_is_the_greedy_path_of_the_policy(options):
+    for maze in (SMALL[2], SMALL[3], load(DATA / "maze31x31.txt")):
+        learner = learn(maze, seed=12, **options)
+        r = learner.result()
+        route = learner.policy().path(maze, maze.start)
+        assert r.solved == (route[-1] == maze.goal)
+        assert r.path_length == (len(route) - 1 if r.solved else None)
+        assert r.optimal == (r.path_length == metrics.shortest_path_length(maze))
+
+
+def test_progress_events_and_snapshots():
+    maze = load(DATA / "maze31x31.txt")
+    learner = Learner(maze, make_config(heuristic="deadend", episodes=4000, agents=8, seed=13))
+    events = list(learner.run(chunk_s=0.001, coverage=True, snapshot=True))
+    assert len(events) >= 3
+    assert [p.done for p in events] == [False] * (len(events) - 1) + [True]
+    for a, b in zip(events, events[1:]):
+        assert a.episode <= b.episode and a.moves <= b.moves and a.elapsed_s <= b.elapsed_s
+        assert a.pruned_actions <= b.pruned_actions
+    last = events[-1]
+    r = learner.result()
+    assert (last.episode, last.moves, last.pruned_actions) == (r.episodes, r.moves, r.pruned_actions)
+    assert last.episodes_total == 4000
+    assert last.coverage_pct == r.coverage_pct and last.path_length == r.path_length
+    for p in events:
+        s = p.snapshot
+        assert s.value.shape == s.mask.shape == s.pruned.shape == maze.grid.shape
+        assert s.agents.ndim == 2 and s.agents.shape[1] == 2 and len(s.agents) <= 8
+        assert all(maze.grid[r_, c_] for r_, c_ in s.agents)
+        assert s.greedy_path[0] == maze.start
+        assert (s.greedy_path[-1] == maze.goal) == p.solved
+        assert 0.05 <= p.epsilon <= 1.0
+    # the last snapshot is the final state
+    s = last.snapshot
+    np.testing.assert_allclose(s.value.ravel(), best_q(learner))
+    assert np.array_equal(s.mask, learner.policy().mask)
+    assert len(s.greedy_path) - 1 == r.path_length
+
+
+def test_cancel_stops_after_the_current_chunk():
+    learner = Learner(BIG, make_config(episodes=10**9, max_moves=10**6, seed=14))
+    events = 0
+    for p in learner.run(chunk_s=0.01):
+        events += 1
+        if events == 3:
+            learner.cancel()
+    assert events == 4 and p.done
+    r = learner.result()
+    assert r.stop_reason == "cancelled"
+    assert 0 < r.episodes < 10**9 and r.moves > 0
+
+
+def test_time_limit_stops_the_run():
+    learner = learn(BIG, chunk_s=0.02, episodes=10**9, max_moves=10**6, time_limit_s=0.3, seed=15)
+    r = learner.result()
+    assert r.stop_reason == "time_limit"
+    assert 0.3 <= r.learning_time_s < 2.0
+
+
+@pytest.mark.parametrize("until", ["solved", "optimal", "covered"])
+def test_until_stops_as_soon_as_the_rule_holds(until):
+    maze = load(DATA / "maze31x31.txt")
+    learner = learn(maze, until=until, start="varied", episodes=10**7, seed=16)
+    r = learner.result()
+    assert r.stop_reason == until and r.episodes < 10**7
+    assert r.solved
+    if until == "optimal":
+        assert r.optimal
+    if until == "covered":
+        assert r.coverage_pct == 100.0
+
+
+def test_the_result_record_uses_designs_names():
+    r = learn(SMALL[0], episodes=100, seed=17).result()
+    record = r.to_record()
+    for key in ("episodes", "moves", "learning_time_s", "compile_time_s", "moves_per_s", "solved",
+                "path_length", "shortest_path_length", "optimal", "coverage_pct",
+                "pruned_actions", "config", "seed", "stop_reason"):
+        assert key in record
+    assert record["config"]["episodes"] == 100 and record["seed"] == 17
+    assert record["config"]["agents"] >= 1 and record["config"]["threads"] >= 1  # resolved
