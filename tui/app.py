@@ -50,8 +50,8 @@ SPEEDS = [
     (0.05, 0.001),
 ]
 DEFAULT_SPEED = 6
-UNLIMITED = 10**9
-"""Episode budgets this large are shown as none (`--until` without `--episodes`)."""
+UNLIMITED = 10**12
+"""Episode budgets this large are shown as none (`--until` without `--episodes` gives 10**12)."""
 
 
 def auto_fps(maze: Maze) -> float:
