@@ -269,13 +269,14 @@ class TmazeApp(App):
         with self._engine_lock:
             if worker.is_cancelled:
                 return
-            events = None
+            chunks = None
             try:
                 shortest = metrics.shortest_path_length(maze)
                 self.call_from_thread(self._set_shortest, generation, shortest)
                 learner = self.learner_factory(maze, config)  # on this thread (TAICHI.md)
-                self.learner = learner
-                events = learner.run(chunk_s=SPEEDS[self.speed][0], coverage=True, snapshot=True)
+                if generation == self.generation:  # (not if restarted meanwhile)
+                    self.learner = learner
+                chunks = learner.run(chunk_s=SPEEDS[self.speed][0], coverage=True, snapshot=True)
                 frame_s = 1.0 / (self.fps or auto_fps(maze))
                 last_post = 0.0
                 pending = None  # the newest progress not shown yet
@@ -295,7 +296,7 @@ class TmazeApp(App):
                     due = single or time.monotonic() + chunk_s >= last_post + frame_s
                     self._steer(learner, chunk_s, due)
                     try:
-                        progress = next(events)
+                        progress = next(chunks)
                     except StopIteration:
                         break
                     if due or progress.done:
@@ -312,8 +313,8 @@ class TmazeApp(App):
             except Exception as error:  # noqa: BLE001 - shown as a notification, never a crash
                 self.post_message(Failed(generation, error))
             finally:
-                if events is not None:
-                    events.close()
+                if chunks is not None:
+                    chunks.close()
 
     @staticmethod
     def _steer(learner, chunk_s: float, frame_due: bool) -> None:
