@@ -408,10 +408,8 @@ class Learner:
     def q_values(self) -> np.ndarray:
         """(H, W, 4) float64 Q of every action (0 where unknown or unavailable)."""
         e = self._engine
-        h, w = self.maze.height, self.maze.width
-        bits = ((e.mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1).astype(bool)
-        q = q_from_scores(np.where(bits, self._scores(e), -np.inf), e.exact, self.config)
-        return q.reshape(h, w, 4)
+        q = q_from_scores(self._masked_scores(e), e.exact, self.config)
+        return q.reshape(self.maze.height, self.maze.width, 4)
 
 
 def scores(value: np.ndarray, exact: bool) -> np.ndarray:
