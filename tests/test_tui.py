@@ -422,3 +422,18 @@ async def test_save_before_learning_and_an_unreachable_goal_are_notifications(tm
         messages = [n.message for n in app._notifications]
         assert any("cannot reach the goal" in m for m in messages), messages
         assert any("nothing learned yet" in m for m in messages), messages
+
+
+@sync
+async def test_ascii_view_fits_a_small_terminal_exactly():
+    # 80x24: 21 content rows for a 21x21 maze, so every row must land (no stale size, no offset)
+    maze = load(DATA.parent.parent / "mazes" / "maze21.txt")
+    app = make_app(maze, tiny_config(), ascii=True, autostart=False)
+    async with app.run_test(size=(80, 24)) as pilot:
+        await pilot.pause(0.1)
+        view = app.view
+        lines = [view.render_line(y).text for y in range(view.content_size.height)]
+        rows = [line.strip() for line in lines if line.strip()]
+        assert len(rows) == 21 and view.scale_text == "1:1"
+        assert rows[0] == rows[-1] == "#" * 21
+        assert rows[1].startswith("#S") and rows[-2].endswith("G#")

@@ -197,7 +197,7 @@ class MazeView(Widget):
     def on_resize(self) -> None:
         self._rebuild()
 
-    def _rebuild(self) -> None:
+    def _rebuild(self, refresh: bool = True) -> None:
         """Recompute the frame's pixel rows (numpy only); rows already drawn come from the cache."""
         size = self.content_size
         if size != self._size:
@@ -222,7 +222,8 @@ class MazeView(Widget):
             self._strips.clear()
         mode = "ascii" if self.ascii else "half blocks"
         self.border_title = f"{self.maze.height}x{self.maze.width} · {self.scale_text} · {mode}"
-        self.refresh()
+        if refresh:
+            self.refresh()
 
     # -- drawing -----------------------------------------------------------------------------------
     def _style(self, pair: int) -> Style:
@@ -240,6 +241,10 @@ class MazeView(Widget):
         return style
 
     def render_line(self, y: int) -> Strip:
+        if self.content_size != self._size:
+            # The content size can change with no Resize event (e.g. when the border style
+            # arrives after the first layout).
+            self._rebuild(refresh=False)
         width = self._size.width
         y -= max((self._size.height - len(self._rows)) // 2, 0)  # centred vertically
         if not 0 <= y < len(self._rows):
