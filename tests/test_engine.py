@@ -20,7 +20,7 @@ M64 = (1 << 64) - 1
 GOLDEN = 0x9E3779B97F4A7C15
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # The paper's loop in plain Python, on the engine's random stream
 
 
@@ -177,7 +177,7 @@ def test_chunking_does_not_change_the_run(moves_per_call):
     assert np.array_equal(engine.mask.reshape(mask.shape), mask)
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # The episode budget
 
 
@@ -187,7 +187,7 @@ def test_chunking_does_not_change_the_run(moves_per_call):
     dict(), dict(heuristic="deadend", start="varied"), dict(replay="respawn", start="varied"),
 ], ids=["default", "deadend-varied", "respawn"])
 def test_default_mode_runs_exactly_the_episode_budget(agents, episodes, options):
-    """Whatever N: exactly `episodes` episodes end (max_moves 200 so that both ways of ending occur)."""
+    """Whatever N: exactly `episodes` episodes end (max_moves 200: both ways of ending occur)."""
     maze = load(DATA / "maze11x11.txt")
     learner = learn(maze, agents=agents, episodes=episodes, max_moves=200, decay=0.01, seed=agents,
                     **options)
@@ -208,7 +208,7 @@ def test_zero_episodes_moves_nothing():
     assert (r.episodes, r.moves, r.stop_reason, r.solved) == (0, 0, "budget", False)
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Reproducibility
 
 
@@ -233,7 +233,7 @@ def test_one_agent_with_a_seed_is_bit_identical_run_to_run_and_across_thread_cou
     assert learner.result().moves != first[1]
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Invariants under parallel races
 
 
@@ -298,7 +298,8 @@ class Invariants:
             valued = ((value > 0) & available).any(axis=1)
         actions = policy.actions()
         walk = metrics.covered_by_walk(actions, self.maze.width, self.goal)
-        # Q(start) > 0 implies the greedy path reaches the goal (each step to a strictly better cell)
+        # Q(start) > 0 implies the greedy path reaches the goal (each step to a strictly better
+        # cell)
         assert progress.solved == bool(valued[self.start])
         if valued[self.start]:
             route = metrics.greedy_path(actions, self.maze.width, self.start, self.goal,

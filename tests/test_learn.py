@@ -45,7 +45,7 @@ def successor_distances(maze):
 
 
 def greedy_path_cells(learner):
-    """Cell indices of the learner's greedy path from the start (the goal last when it gets there)."""
+    """Cell indices of the learner's greedy path from the start (the goal last if it gets there)."""
     m = learner.maze
     return [cell(m, rc) for rc in learner.policy().path(m, m.start)]
 
@@ -87,7 +87,7 @@ def mask_reaches_goal(maze, mask):
 
 
 def toward_goal_actions(maze):
-    """(cells, 4) bool: the action leads one step closer to the goal (it lies on a shortest path)."""
+    """(cells, 4) bool: the action leads one step closer to the goal (on a shortest path)."""
     d = metrics.bfs_distances(maze.grid, maze.goal).ravel()
     nd = successor_distances(maze)
     return (nd >= 0) & (nd == d[:, None] - 1) & (d[:, None] > 0)
@@ -137,7 +137,7 @@ SMALL = small_mazes()
 SMALL_IDS = ["7x7", "11x11", "15x15MultiSol", "braided15"]
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Shared runs: each learner runs once per module and several tests read it.
 
 
@@ -159,7 +159,7 @@ def varied_runs():
             for i, m in enumerate(SMALL) for alpha in (1.0, 0.5)}
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Converged values
 
 
@@ -213,7 +213,7 @@ def test_float_mode_never_exceeds_the_fixed_point_and_converges_on_the_path(vari
                                rtol=1e-6, atol=0)
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # The paper's heuristics on the paper's own mazes (Table I: 10000 episodes, 100000 max moves)
 
 
@@ -240,7 +240,7 @@ def test_greedy_stops_before_the_budget_with_a_path_to_the_goal(paper_runs, path
     assert r.path_length == len(route) - 1 >= r.shortest_path_length
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Dead-end pruning
 
 # A main corridor along row 1 from S to G; the start sits in a 2x2 block (a tiny loop), so no
@@ -317,8 +317,8 @@ def test_deadend_pruning_is_a_subset_of_the_branches_at_every_point(episodes):
                                   load(DATA / "maze11x11.txt")],
                          ids=["braided15", "15x15MultiSol", "paper21", "perfect11x11"])
 def test_deadend_on_mazes_with_loops_prunes_only_dead_ends(maze):
-    """Fixed start (Table I): pruned cells are a subset of the graph's dead-end branches; no action on
-    any shortest path toward the goal is removed; every cell still reaches the goal through the
+    """Fixed start (Table I): pruned cells are a subset of the graph's dead-end branches; no action
+    on any shortest path toward the goal is removed; every cell still reaches the goal through the
     mask. Varied start (everything explored): the pruned cells are exactly the dead-end branches."""
     expected = prunable_cells(maze)
     toward = toward_goal_actions(maze)
@@ -337,7 +337,7 @@ def test_deadend_on_mazes_with_loops_prunes_only_dead_ends(maze):
     assert expected.any()
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Fixed vs varied start (Table II: 5000 episodes, 50000 max moves, decay 0.001)
 
 
@@ -354,7 +354,7 @@ def test_varied_start_covers_the_11x11_maze_and_fixed_start_covers_less():
         assert fixed.optimal and varied.optimal
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Many agents
 
 
@@ -381,7 +381,7 @@ def test_many_agents_agree_statistically_with_one(path):
         assert abs(mean[agents] - mean[1]) <= 0.15 * mean[1], mean
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Paths far beyond what float32 can value (100 * 0.9^d underflows near d = 990)
 
 BIG = generate(101, 101, kind="perfect", seed=0)
@@ -428,14 +428,14 @@ def test_exact_mode_learns_a_101x101_perfect_maze_with_respawn(start):
 
 @pytest.mark.slow
 def test_exact_mode_learns_a_101x101_perfect_maze_with_respawn_and_no_pruning():
-    """Without dead-end pruning, varied start: replay alone propagates the values (about 20-30 s)."""
+    """Without dead-end pruning, varied start: replay alone propagates the values (10-30 s)."""
     learner = learn(BIG, start="varied", replay="respawn", until="optimal", episodes=10**8,
                     max_moves=10**6, time_limit_s=300, seed=6)
     assert learner.result().stop_reason == "optimal"
     check_exact_path(learner)
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Replay (issue 7)
 
 
@@ -518,7 +518,7 @@ def test_the_201x201_perfect_maze_reaches_full_coverage_in_seconds():
     assert np.all(value[known] >= nd[known])
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Stop rules, progress events, snapshots
 
 
@@ -546,7 +546,8 @@ def test_progress_events_and_snapshots():
         assert a.pruned_actions <= b.pruned_actions
     last = events[-1]
     r = learner.result()
-    assert (last.episode, last.moves, last.pruned_actions) == (r.episodes, r.moves, r.pruned_actions)
+    assert (last.episode, last.moves) == (r.episodes, r.moves)
+    assert last.pruned_actions == r.pruned_actions
     assert last.episodes_total == 4000
     assert last.coverage_pct == r.coverage_pct and last.path_length == r.path_length
     for p in events:

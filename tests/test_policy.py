@@ -1,5 +1,6 @@
-"""Saved policies: round trips (exact and float), the greedy path from a loaded policy, and every way
-a file can be wrong (another maze's, truncated, foreign, missing, a directory, a future version)."""
+"""Saved policies: round trips (exact and float), the greedy path from a loaded policy, and every
+way a file can be wrong (another maze's, truncated, foreign, missing, a directory, another
+version)."""
 
 import json
 import os
