@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import DATA
 
-from tmaze.learn import Learner, Snapshot, make_config
+from tmaze.learn import UNBOUNDED_EPISODES, Learner, Snapshot, make_config
 from tmaze.maze import from_grid, load
 from tui import maze_view as mv
 from tui.app import SPEEDS, make_app
@@ -400,7 +400,7 @@ async def test_command_palette_lists_the_actions():
 
 @sync
 async def test_until_covered_without_budget_shows_coverage_on_the_bar():
-    config = tiny_config(episodes=10**12, until="covered", start="varied")
+    config = tiny_config(episodes=UNBOUNDED_EPISODES, until="covered", start="varied")
     app = make_app(maze7(), config, fps=50)
     async with app.run_test(size=SIZE) as pilot:
         await wait_for(pilot, app, lambda: app.state == "done", "coverage to reach 100 %")

@@ -272,17 +272,13 @@ def add_learn_arguments(parser: argparse.ArgumentParser) -> None:
                    help=f"moves an agent remembers for --replay (default: {d.trail_length})")
 
 
-UNTIL_EPISODES = 10**12
-"""The episode budget of `--until` without `--episodes`: in effect none."""
-
-
 def config_from_args(args: argparse.Namespace):
     """The LearnConfig of add_learn_arguments' options (TmazeError on an impossible combination)."""
-    from tmaze.learn import make_config
+    from tmaze.learn import UNBOUNDED_EPISODES, make_config
 
     episodes = args.episodes
     if episodes is None and args.until not in (None, "budget"):
-        episodes = UNTIL_EPISODES  # --until without --episodes: the stop rule alone decides
+        episodes = UNBOUNDED_EPISODES  # --until without --episodes: the stop rule alone decides
     return make_config(
         args.preset, heuristic=args.heuristic, start=args.start, episodes=episodes,
         max_moves=args.max_moves, gamma=args.gamma, eps_max=args.eps_max, eps_min=args.eps_min,

@@ -84,6 +84,9 @@ class LearnConfig:
         return self.alpha == 1.0
 
 
+UNBOUNDED_EPISODES = 10**12
+"""The episode budget of a run that a stop rule (`until`) ends instead: in effect none."""
+
 PRESETS = {
     "table1": dict(episodes=10000, max_moves=100000, decay=0.0005),
     "table2": dict(episodes=5000, max_moves=50000, decay=0.001),

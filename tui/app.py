@@ -26,7 +26,7 @@ from textual.worker import get_current_worker
 
 from tmaze import metrics
 from tmaze.errors import TmazeError
-from tmaze.learn import HEURISTICS, LearnConfig, Progress, Result, validate
+from tmaze.learn import HEURISTICS, UNBOUNDED_EPISODES, LearnConfig, Progress, Result, validate
 from tmaze.maze import Maze
 from tui.help import HelpScreen, PathPrompt
 from tui.maze_view import MazeView
@@ -50,8 +50,6 @@ SPEEDS = [
     (0.05, 0.001),
 ]
 DEFAULT_SPEED = 6
-UNLIMITED = 10**12
-"""Episode budgets this large are shown as none (`--until` without `--episodes` gives 10**12)."""
 
 
 def auto_fps(maze: Maze) -> float:
@@ -396,7 +394,7 @@ class TmazeApp(App):
             text.append(value + "\n", style=style)
 
         episode = r.episodes if r else (p.episode if p else 0)
-        budget = f"/ {c.episodes}" if c.episodes < UNLIMITED else f"(until {c.until})"
+        budget = f"/ {c.episodes}" if c.episodes < UNBOUNDED_EPISODES else f"(until {c.until})"
         row("episode", f"{episode} {budget}")
         row("epsilon", f"{p.epsilon:.3f}" if p else "-")
         moves = r.moves if r else (p.moves if p else 0)
