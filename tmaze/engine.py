@@ -89,6 +89,18 @@ def _build_kernels(ti):
         return out
 
     @ti.func
+    def step(a, width):
+        """Cell index offset of action a (up, down, left, right)."""
+        d = 1
+        if a == 0:
+            d = -width
+        elif a == 1:
+            d = width
+        elif a == 2:
+            d = -1
+        return d
+
+    @ti.func
     def popcount4(bits):
         return (bits & 1) + ((bits >> 1) & 1) + ((bits >> 2) & 1) + ((bits >> 3) & 1)
 
@@ -149,8 +161,8 @@ def _build_kernels(ti):
     @ti.func
     def replay_trail(i, s, head, n, value: ti.template(), mask: ti.template(),
                      trail: ti.template()):
-        """Walk agent i's n recorded moves backwards from s, improving D while it improves. Exact for
-        learning rate 1: each recorded move really happened, so each is a plain Bellman update."""
+        """Walk agent i's n recorded moves backwards from s, a Bellman update on each. Exact for
+        learning rate 1: each recorded move really happened."""
         K = trail.shape[1]
         nxt = s
         j = n - 1
@@ -164,10 +176,10 @@ def _build_kernels(ti):
             target = best_value(value, mask, nxt, True) + 1
             if target < value[4 * sj + aj]:
                 ti.atomic_min(value[4 * sj + aj], target)
-                nxt = sj
-                j -= 1
-            else:
-                j = -1
+            # no early stop where nothing improves: a random walk doubles back all the time, and
+            # the moves before such a loop still gain from the value the trail brought
+            nxt = sj
+            j -= 1
 
     @ti.kernel
     def run_chunk(value: nd(), mask: nd(dtype=u8, ndim=1), starts: nd(dtype=i32, ndim=1),
@@ -242,14 +254,7 @@ def _build_kernels(ti):
                                 a = nth_action(bits, uniform_index(low, popcount4(bits)))
                             else:
                                 a = greedy_action(value, s, bits, low, exact, tie_first)
-                            d = 1
-                            if a == 0:
-                                d = -width
-                            elif a == 1:
-                                d = width
-                            elif a == 2:
-                                d = -1
-                            s2 = s + d
+                            s2 = s + step(a, width)
                             moves += 1
                             k += 1
                             pruned = False
@@ -356,8 +361,8 @@ def _build_kernels(ti):
     @ti.kernel
     def greedy_walk(value: nd(), mask: nd(dtype=u8, ndim=1), path: nd(dtype=i32, ndim=1),
                     start_cell: i32, goal_cell: i32, width: i32, exact: ti.template()) -> i32:
-        """Follow the first best valued action from start_cell into `path` (start included) until
-        the goal, a cell without a valued action, or len(path) cells; returns the cells written."""
+        """Follow the first best action from start_cell into `path` (start included) until the
+        goal, a cell without a valued action, or len(path) cells; returns the cells written."""
         n = 0
         for _ in range(1):  # one serial walk
             s = start_cell
@@ -365,29 +370,17 @@ def _build_kernels(ti):
             n = 1
             while s != goal_cell and n < path.shape[0]:
                 bits = ti.cast(mask[s], i32)
-                a = -1
-                if ti.static(exact):
-                    best = BIG
-                    for b in ti.static(range(4)):
-                        if (bits >> b) & 1 and value[4 * s + b] < best:
-                            best = value[4 * s + b]
-                            a = b
-                else:
-                    best = 0.0
-                    for b in ti.static(range(4)):
-                        if (bits >> b) & 1 and value[4 * s + b] > best:
-                            best = value[4 * s + b]
-                            a = b
-                if a < 0:
+                if bits == 0:
                     break
-                d = 1
-                if a == 0:
-                    d = -width
-                elif a == 1:
-                    d = width
-                elif a == 2:
-                    d = -1
-                s += d
+                a = greedy_action(value, s, bits, u64(0), exact, True)
+                valued = False
+                if ti.static(exact):
+                    valued = value[4 * s + a] < BIG
+                else:
+                    valued = value[4 * s + a] > 0.0
+                if not valued:
+                    break
+                s += step(a, width)
                 path[n] = s
                 n += 1
         return n
@@ -456,11 +449,6 @@ class Engine:
     def finished(self) -> bool:
         """No agent has an episode left to run."""
         return bool(np.all(self.agent_i32[:, PHASE] == FINISHED))
-
-    def epsilon(self) -> float:
-        """Epsilon of the newest running episode (eps_max before any)."""
-        running = self.agent_i32[:, PHASE] == IN_EPISODE
-        return float(self.agent_eps[running].min()) if running.any() else float(self._scalars[8])
 
     def agent_cells(self) -> np.ndarray:
         """Cell indices of the agents in an episode."""

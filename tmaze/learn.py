@@ -365,7 +365,8 @@ class Learner:
         return Progress(
             episode=min(engine.counter(NEXT_EPISODE), c.episodes),
             episodes_total=c.episodes, moves=moves, elapsed_s=t,
-            moves_per_s=moves / t if t > 0 else 0.0, epsilon=engine.epsilon(),
+            moves_per_s=moves / t if t > 0 else 0.0,
+            epsilon=epsilon(c, max(0, min(engine.counter(NEXT_EPISODE), c.episodes) - 1)),
             solved=self._solved(engine), pruned_actions=engine.counter(PRUNED),
             coverage_pct=self._coverage_pct(engine) if coverage else None,
             path_length=self._path_length(engine) if coverage else None,
@@ -413,6 +414,12 @@ class Learner:
         e = self._engine
         q = q_from_scores(self._masked_scores(e), e.exact, self.config)
         return q.reshape(self.maze.height, self.maze.width, 4)
+
+
+def epsilon(config: LearnConfig, episode: int) -> float:
+    """Exploration rate of global episode `episode` (the paper's Algorithm 2)."""
+    c = config
+    return c.eps_min + (c.eps_max - c.eps_min) * float(np.exp(-c.decay * episode))
 
 
 def scores(value: np.ndarray, exact: bool) -> np.ndarray:
