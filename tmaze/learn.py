@@ -267,6 +267,7 @@ class Learner:
         engine.run_chunk(0)  # compiles (or loads from Taichi's cache); moves nothing
         self._engine = engine
         self._compile_time_s = time.perf_counter() - t0
+        launch_s = launch_overhead_s(engine)
 
         moves_per_agent = max(1, 20_000 // c.agents)  # first chunk small; then sized by wall time
         while True:
@@ -275,8 +276,10 @@ class Learner:
             engine.run_chunk(moves_per_agent)
             kernel_s = time.perf_counter() - t
             moved = engine.counter(MOVES) - moves_before
-            if moved > 0 and kernel_s > 0:
-                rate = moved / kernel_s
+            if moved > 0:
+                # the rate of moving, not of launching: with chunks near the launch cost, a rate
+                # that counted it would shrink every next chunk down to one move per agent
+                rate = moved / max(kernel_s - launch_s, 1e-6)
                 # per agent still running: once most agents have finished, dividing by all of
                 # them made the last episodes crawl a move or two per kernel call
                 running = int(np.count_nonzero(engine.agent_i32[:, PHASE] != FINISHED))
@@ -414,6 +417,16 @@ class Learner:
         e = self._engine
         q = q_from_scores(self._masked_scores(e), e.exact, self.config)
         return q.reshape(self.maze.height, self.maze.width, 4)
+
+
+def launch_overhead_s(engine) -> float:
+    """Seconds of a kernel call that moves nothing (the least of a few)."""
+    times = []
+    for _ in range(3):
+        t = time.perf_counter()
+        engine.run_chunk(0)
+        times.append(time.perf_counter() - t)
+    return min(times)
 
 
 def epsilon(config: LearnConfig, episode: int) -> float:
