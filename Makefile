@@ -15,7 +15,7 @@ $(BIN)/tmaze: pyproject.toml
 setup: $(BIN)/tmaze
 
 tui: setup
-	$(BIN)/tmaze tui mazes/maze21.txt
+	$(BIN)/tmaze tui mazes/maze55.txt
 
 test: setup
 	$(BIN)/python -m pytest

@@ -250,14 +250,17 @@ def main(argv=None) -> int:
     return 0
 
 
+C_SCALE_AGENTS, C_SCALE_EPS = 64, 0.3
+"""scale_replay.c's own settings (constant epsilon; it has no schedule)."""
+
+
 def scale_main(a) -> int:
     """Seconds to full coverage vs size: tmaze's `scale` experiment (plain vs replay) and
-    scale_replay.c (REPLAY 0 and 2, same agents and epsilon) in the same run."""
+    scale_replay.c (REPLAY 0 and 2) in the same run."""
     from tmaze import bench
 
     sizes = [int(x) for x in a.scale_sizes.split(",")]
     specs = bench.plan(("scale",), sizes=sizes, repeats=a.repeats)
-    agents, eps = specs[0].config.agents, specs[0].config.eps_max
     from tmaze.progress import ProgressLine
 
     result = bench.sweep(specs, progress=ProgressLine("scale"))
@@ -270,12 +273,14 @@ def scale_main(a) -> int:
         else:
             rows = []
             for n in sizes:
-                for replay in (0, 2):
-                    r = c_reference.run_scale(n, replay, agents, eps)
+                # plain updates (REPLAY 0) take minutes from 401 up: only where they finish
+                for replay in (0, 2) if n <= 201 else (2,):
+                    r = c_reference.run_scale(n, replay, C_SCALE_AGENTS, C_SCALE_EPS)
                     c_runs.append(r)
                     rows.append(f"{n:>6} | {replay:>6} | {r['sec']:>8.2f} | {r['moves'] / 1e6:>9.1f} | "
                                 f"{r['coverage']:>8.2f} | {r['mps']:>7.1f}")
-            print(f"scale_replay.c ({agents} agents, eps {eps}; one thread; gives up at 120 s)")
+            print(f"scale_replay.c (its own maze of each size, {C_SCALE_AGENTS} agents, constant eps "
+                  f"{C_SCALE_EPS}; one thread; gives up at 120 s)")
             print("  size | replay |  time[s] | moves [M] | cover[%] | M mv/s")
             print("\n".join(rows))
     if a.json:

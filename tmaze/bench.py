@@ -25,6 +25,7 @@ import numpy as np
 
 from tmaze import record as rec
 from tmaze.errors import TmazeError
+from tmaze.learn import UNBOUNDED_EPISODES
 
 # ----------------------------------------------------------------------------------------------------
 # The experiments
@@ -92,9 +93,10 @@ EXPERIMENTS = {
         ),
         coverage=True,
         kind="perfect",
-        base=dict(heuristic="deadend", start="varied", until="covered", episodes=2_000_000_000,
-                  max_moves=100_000, eps_max=0.2, eps_min=0.2, decay=0.0, agents=256,
-                  tie_break="random", time_limit_s=120.0),
+        # `tmaze train big.txt --start varied --heuristic deadend --replay --until covered`:
+        # Table I's epsilon schedule and max moves, tmaze's default agents, random ties
+        base=dict(heuristic="deadend", start="varied", until="covered",
+                  episodes=UNBOUNDED_EPISODES, tie_break="random", time_limit_s=120.0),
     ),
 }
 

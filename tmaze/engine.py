@@ -32,9 +32,9 @@ N_COUNTERS = 8
 STRIDE = 8
 """Counters sit 64 bytes apart: the stop flag is read every move, the others written often."""
 
-# A parallel range-for of fewer than ~1024 iterations runs on one thread (CPU block size >= 512; with
-# 512 per worker two workers often shared one thread, measured), so
-# the worker loop runs over n_workers * BLOCK iterations and only every BLOCK-th one does work.
+# A parallel range-for of fewer than ~1024 iterations runs on one thread, so the worker loop runs over
+# n_workers * BLOCK iterations and only every BLOCK-th one does work (with 512, two workers still
+# often shared one thread: measured).
 BLOCK = 1024
 
 _ti = None
@@ -67,7 +67,7 @@ def _build_kernels(ti):
     """Define the kernels (they need taichi imported, hence a function)."""
     i32, i64, u8, u64, f64 = ti.i32, ti.i64, ti.u8, ti.u64, ti.f64
     nd = ti.types.ndarray
-    BIG = 2**30
+    BIG = int(UNKNOWN)
 
     @ti.func
     def mix64(z):
