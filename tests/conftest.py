@@ -1,7 +1,9 @@
 """Shared fixtures: keep this small; tests that need more build it themselves."""
 
+from collections import deque
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 TESTS = Path(__file__).resolve().parent
@@ -27,3 +29,23 @@ def maze7():
     from tmaze.maze import load
 
     return load(DATA / "maze7x7.txt")
+
+
+def mask_reaches_goal(maze, mask):
+    """(cells,) bool: the goal can be reached from the cell through the actions left in `mask` (a
+    reverse BFS from the goal over the mask's edges; off-grid moves are never in a mask)."""
+    h, w = maze.grid.shape
+    mask = np.asarray(mask).ravel()
+    goal = maze.goal[0] * w + maze.goal[1]
+    step = (-w, w, -1, 1)
+    seen = np.zeros(h * w, bool)
+    seen[goal] = True
+    queue = deque([goal])
+    while queue:
+        t = queue.popleft()
+        for a in range(4):
+            s = t - step[a]  # s --a--> t
+            if 0 <= s < h * w and not seen[s] and mask[s] >> a & 1:
+                seen[s] = True
+                queue.append(s)
+    return seen

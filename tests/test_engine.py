@@ -3,11 +3,10 @@ reproducibility, and the invariants that must hold however agents race over the 
 """
 
 import math
-from collections import deque
 
 import numpy as np
 import pytest
-from conftest import DATA
+from conftest import DATA, mask_reaches_goal
 
 from tmaze import metrics
 from tmaze.engine import (AT_MAX_MOVES, EPISODES_ENDED, MOVES, REACHED_GOAL, UNKNOWN, Engine,
@@ -244,25 +243,6 @@ def successor_distances(maze):
     bits = ((initial_mask(maze.grid)[:, None] >> np.arange(4)) & 1).astype(bool)
     nxt = np.arange(h * w)[:, None] + np.array([-w, w, -1, 1])
     return np.where(bits, d[np.clip(nxt, 0, h * w - 1)], -1)
-
-
-def mask_reaches_goal(maze, mask):
-    """(cells,) bool: the goal is reachable from the cell through the actions left in `mask`."""
-    h, w = maze.grid.shape
-    mask = np.asarray(mask).ravel()
-    goal = maze.goal[0] * w + maze.goal[1]
-    step = (-w, w, -1, 1)
-    seen = np.zeros(h * w, bool)
-    seen[goal] = True
-    queue = deque([goal])
-    while queue:
-        t = queue.popleft()
-        for a in range(4):
-            s = t - step[a]
-            if 0 <= s < h * w and not seen[s] and mask[s] >> a & 1:
-                seen[s] = True
-                queue.append(s)
-    return seen
 
 
 class Invariants:

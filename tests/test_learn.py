@@ -11,7 +11,7 @@ from collections import deque
 
 import numpy as np
 import pytest
-from conftest import DATA, PAPER_FILES
+from conftest import DATA, PAPER_FILES, mask_reaches_goal
 
 from tmaze import metrics
 from tmaze.engine import UNKNOWN, initial_mask
@@ -64,26 +64,6 @@ def expected_best_q(maze, config):
 def covered_by_walk(learner):
     m = learner.maze
     return metrics.covered_by_walk(learner.policy().actions(), m.width, cell(m, m.goal))
-
-
-def mask_reaches_goal(maze, mask):
-    """(cells,) bool: the goal can be reached from the cell through the actions left in `mask`
-    (a reverse BFS from the goal over the mask's edges)."""
-    h, w = maze.grid.shape
-    mask = np.asarray(mask).ravel()
-    goal = cell(maze, maze.goal)
-    step = (-w, w, -1, 1)
-    seen = np.zeros(h * w, bool)
-    seen[goal] = True
-    queue = deque([goal])
-    while queue:
-        t = queue.popleft()
-        for a in range(4):
-            s = t - step[a]  # s --a--> t
-            if 0 <= s < h * w and not seen[s] and mask[s] >> a & 1 and s + step[a] == t:
-                seen[s] = True
-                queue.append(s)
-    return seen
 
 
 def toward_goal_actions(maze):
