@@ -741,6 +741,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Learn to navigate grid mazes with tabular Q-learning (many agents in Taichi "
                     "kernels on the CPU).",
         epilog="examples:\n"
+               "  tmaze tui mazes/maze55.txt                     # watch agents learn, live\n"
+               "  tmaze train mazes/maze41.txt --json            # learn headless, one JSON result\n"
+               "  tmaze bench                                    # the paper's Figures 3 and 4\n"
+               "  tmaze batch sweep.toml -o results.jsonl        # a resumable sweep\n"
                "  tmaze info mazes/maze21.txt\n"
                "  tmaze generate 21x35 --seed 3 -o mazes/mine.txt\n"
                "\nRun `tmaze COMMAND --help` for a command's options.",
