@@ -91,14 +91,7 @@ def _build_kernels(ti):
     @ti.func
     def step(a, width):
         """Cell index offset of action a (up, down, left, right)."""
-        d = 1
-        if a == 0:
-            d = -width
-        elif a == 1:
-            d = width
-        elif a == 2:
-            d = -1
-        return d
+        return ti.select(a == 0, -width, ti.select(a == 1, width, ti.select(a == 2, -1, 1)))
 
     @ti.func
     def popcount4(bits):
@@ -110,52 +103,54 @@ def _build_kernels(ti):
         return ti.cast((bits32 * ti.cast(n, u64)) >> u64(32), i32)
 
     @ti.func
+    def masked(value: ti.template(), s, bits, a, exact: ti.template()):
+        """value of action a at s, or a sentinel worse than any value when a is not available
+        (all four values share a cache line: reading and selecting beats branching per action)."""
+        v = value[4 * s + a]
+        if ti.static(exact):
+            v = ti.select((bits >> a) & 1, v, BIG + 1)
+        else:
+            v = ti.select((bits >> a) & 1, v, -1.0)
+        return v
+
+    @ti.func
     def best_value(value: ti.template(), mask: ti.template(), s, exact: ti.template()):
         """max Q over the actions available at s: min D (UNKNOWN if none) or max Q (0 if none)."""
         bits = ti.cast(mask[s], i32)
+        v0 = masked(value, s, bits, 0, exact)
+        v1 = masked(value, s, bits, 1, exact)
+        v2 = masked(value, s, bits, 2, exact)
+        v3 = masked(value, s, bits, 3, exact)
+        best = v0
         if ti.static(exact):
-            best = BIG
-            for a in ti.static(range(4)):
-                if (bits >> a) & 1:
-                    best = ti.min(best, value[4 * s + a])
-            return best
+            best = ti.min(ti.min(ti.min(v0, v1), ti.min(v2, v3)), BIG)
         else:
-            best = 0.0
-            for a in ti.static(range(4)):
-                if (bits >> a) & 1:
-                    best = ti.max(best, value[4 * s + a])
-            return best
+            best = ti.max(ti.max(ti.max(v0, v1), ti.max(v2, v3)), 0.0)
+        return best
 
     @ti.func
     def greedy_action(value: ti.template(), s, bits, bits32, exact: ti.template(),
                       tie_first: ti.template()):
         """argmax Q over the available actions; ties at random (or the first, as the paper's code)."""
-        ties = 0
+        v0 = masked(value, s, bits, 0, exact)
+        v1 = masked(value, s, bits, 1, exact)
+        v2 = masked(value, s, bits, 2, exact)
+        v3 = masked(value, s, bits, 3, exact)
+        best = v0
         if ti.static(exact):
-            best = BIG + 1
-            for a in ti.static(range(4)):
-                if (bits >> a) & 1:
-                    v = value[4 * s + a]
-                    if v < best:
-                        best = v
-                        ties = 1 << a
-                    elif v == best:
-                        ties |= 1 << a
+            best = ti.min(ti.min(v0, v1), ti.min(v2, v3))
         else:
-            best = -1.0
-            for a in ti.static(range(4)):
-                if (bits >> a) & 1:
-                    v = value[4 * s + a]
-                    if v > best:
-                        best = v
-                        ties = 1 << a
-                    elif v == best:
-                        ties |= 1 << a
+            best = ti.max(ti.max(v0, v1), ti.max(v2, v3))
+        ties = (ti.cast(v0 == best, i32) | (ti.cast(v1 == best, i32) << 1)
+                | (ti.cast(v2 == best, i32) << 2) | (ti.cast(v3 == best, i32) << 3)) & bits
         choice = 0
         if ti.static(tie_first):
             choice = nth_action(ties, 0)
         else:
-            choice = nth_action(ties, uniform_index(bits32, popcount4(ties)))
+            n = popcount4(ties)
+            choice = nth_action(ties, 0)
+            if n > 1:
+                choice = nth_action(ties, uniform_index(bits32, n))
         return choice
 
     @ti.func
