@@ -270,6 +270,7 @@ class Learner:
         launch_s = launch_overhead_s(engine)
 
         moves_per_agent = max(1, 20_000 // c.agents)  # first chunk small; then sized by wall time
+        rate = 20e6  # moves/s until chunks long enough to time say better (a low guess)
         while True:
             t = time.perf_counter()
             moves_before = engine.counter(MOVES)
@@ -277,13 +278,16 @@ class Learner:
             kernel_s = time.perf_counter() - t
             moved = engine.counter(MOVES) - moves_before
             if moved > 0:
-                # the rate of moving, not of launching: with chunks near the launch cost, a rate
-                # that counted it would shrink every next chunk down to one move per agent
-                rate = moved / max(kernel_s - launch_s, 1e-6)
-                # per agent still running: once most agents have finished, dividing by all of
-                # them made the last episodes crawl a move or two per kernel call
-                running = int(np.count_nonzero(engine.agent_i32[:, PHASE] != FINISHED))
-                moves_per_agent = int(np.clip(rate * self.chunk_s / max(1, running), 1, 2**40))
+                # A short chunk's wall time is mostly the launch (milliseconds after an idle
+                # pause) and, under a UI thread, waits for the GIL: its reading may only raise
+                # the rate, else every next chunk would shrink, down to one move per agent. A
+                # long chunk may lower it, by half at most (one stall is not the new speed).
+                measured = moved / max(kernel_s - launch_s, 1e-6)
+                rate = max(measured, rate / 2) if kernel_s > 0.01 else max(rate, measured)
+            # per agent still running: once most agents have finished, dividing by all of them
+            # made the last episodes crawl a move or two per kernel call
+            running = int(np.count_nonzero(engine.agent_i32[:, PHASE] != FINISHED))
+            moves_per_agent = int(np.clip(rate * self.chunk_s / max(1, running), 1, 2**40))
             reason = self._stop_reason(engine)
             self._learning_time_s += time.perf_counter() - t
             progress = self._progress(engine, self.want_coverage or reason is not None,
