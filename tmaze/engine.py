@@ -103,46 +103,41 @@ def _build_kernels(ti):
         return ti.cast((bits32 * ti.cast(n, u64)) >> u64(32), i32)
 
     @ti.func
-    def masked(value: ti.template(), s, bits, a, exact: ti.template()):
-        """value of action a at s, or a sentinel worse than any value when a is not available
-        (all four values share a cache line: reading and selecting beats branching per action)."""
-        v = value[4 * s + a]
+    def masked4(value: ti.template(), s, bits, exact: ti.template()):
+        """The four action values at s, a sentinel worse than any value where an action is not
+        available (they share a cache line: reading and selecting beats branching per action)."""
+        worst = BIG + 1 if ti.static(exact) else -1.0
+        return ti.Vector([ti.select((bits >> a) & 1, value[4 * s + a], worst)
+                          for a in ti.static(range(4))])
+
+    @ti.func
+    def best_of(v, exact: ti.template()):
+        """The best of four values: the least D, or the largest Q."""
+        best = v[0]
         if ti.static(exact):
-            v = ti.select((bits >> a) & 1, v, BIG + 1)
+            best = ti.min(ti.min(v[0], v[1]), ti.min(v[2], v[3]))
         else:
-            v = ti.select((bits >> a) & 1, v, -1.0)
-        return v
+            best = ti.max(ti.max(v[0], v[1]), ti.max(v[2], v[3]))
+        return best
 
     @ti.func
     def best_value(value: ti.template(), mask: ti.template(), s, exact: ti.template()):
         """max Q over the actions available at s: min D (UNKNOWN if none) or max Q (0 if none)."""
-        bits = ti.cast(mask[s], i32)
-        v0 = masked(value, s, bits, 0, exact)
-        v1 = masked(value, s, bits, 1, exact)
-        v2 = masked(value, s, bits, 2, exact)
-        v3 = masked(value, s, bits, 3, exact)
-        best = v0
+        best = best_of(masked4(value, s, ti.cast(mask[s], i32), exact), exact)
         if ti.static(exact):
-            best = ti.min(ti.min(ti.min(v0, v1), ti.min(v2, v3)), BIG)
+            best = ti.min(best, BIG)
         else:
-            best = ti.max(ti.max(ti.max(v0, v1), ti.max(v2, v3)), 0.0)
+            best = ti.max(best, 0.0)
         return best
 
     @ti.func
     def greedy_action(value: ti.template(), s, bits, bits32, exact: ti.template(),
                       tie_first: ti.template()):
         """argmax Q over the available actions; ties at random (or the first, as the paper's code)."""
-        v0 = masked(value, s, bits, 0, exact)
-        v1 = masked(value, s, bits, 1, exact)
-        v2 = masked(value, s, bits, 2, exact)
-        v3 = masked(value, s, bits, 3, exact)
-        best = v0
-        if ti.static(exact):
-            best = ti.min(ti.min(v0, v1), ti.min(v2, v3))
-        else:
-            best = ti.max(ti.max(v0, v1), ti.max(v2, v3))
-        ties = (ti.cast(v0 == best, i32) | (ti.cast(v1 == best, i32) << 1)
-                | (ti.cast(v2 == best, i32) << 2) | (ti.cast(v3 == best, i32) << 3)) & bits
+        v = masked4(value, s, bits, exact)
+        best = best_of(v, exact)
+        ties = (ti.cast(v[0] == best, i32) | (ti.cast(v[1] == best, i32) << 1)
+                | (ti.cast(v[2] == best, i32) << 2) | (ti.cast(v[3] == best, i32) << 3)) & bits
         choice = 0
         if ti.static(tie_first):
             choice = nth_action(ties, 0)
