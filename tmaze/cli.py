@@ -325,8 +325,7 @@ def cmd_train(args) -> int:
 
     maze = load_maze(args)
     config = config_from_args(args)
-    if config.start == "fixed" and _start_cannot_reach_goal(maze):
-        raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
+    require_reachable_goal(maze, config)
     learner = Learner(maze, config)
     bar = ProgressLine("learning", quiet=args.quiet)
 
@@ -359,10 +358,12 @@ def cmd_train(args) -> int:
     return 130 if result.stop_reason == "cancelled" else 0
 
 
-def _start_cannot_reach_goal(maze) -> bool:
+def require_reachable_goal(maze, config) -> None:
+    """A fixed start that cannot reach the goal can learn nothing: refuse it (TmazeError)."""
     from tmaze import metrics
 
-    return metrics.shortest_path_length(maze) is None
+    if config.start == "fixed" and metrics.shortest_path_length(maze) is None:
+        raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
 
 
 def train_summary(maze, result, saved: str | None = None) -> str:
@@ -699,8 +700,7 @@ def cmd_tui(args) -> int:
     else:
         maze = load_maze(args)
     config = config_from_args(args)
-    if config.start == "fixed" and _start_cannot_reach_goal(maze):
-        raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
+    require_reachable_goal(maze, config)
     from tui.app import DEFAULT_SPEED, SPEEDS, make_app
 
     speed = DEFAULT_SPEED if args.speed is None else args.speed - 1

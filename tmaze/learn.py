@@ -210,9 +210,6 @@ class Result:
         return record
 
 
-STOP_REASONS = ("budget", "greedy", "solved", "optimal", "covered", "time_limit", "cancelled")
-
-
 def resolve(config: LearnConfig) -> LearnConfig:
     """The config with automatic values made concrete: threads 0 = all cores, agents 0 = four per
     thread. Results carry this one, so a run can be repeated elsewhere."""
@@ -294,7 +291,7 @@ class Learner:
                                       self.want_snapshot or (snapshot and reason is not None),
                                       done=reason is not None)
             if reason is not None:
-                self._result = self._make_result(engine, reason)
+                self._result = self._make_result(engine, reason, progress)
                 yield progress
                 return
             yield progress
@@ -332,13 +329,11 @@ class Learner:
         return metrics.greedy_actions(self._scores(engine), engine.mask)
 
     def _solved(self, engine) -> bool:
+        """Q(start) has a value (only the start's four values are read)."""
         s = self._start
-        return bool(np.isfinite(self._scores_at(engine, s)).any())
-
-    def _scores_at(self, engine, s) -> np.ndarray:
-        bits = (int(engine.mask[s]) >> np.arange(4)) & 1
-        row = scores(engine.value[4 * s:4 * s + 4], engine.exact)
-        return np.where(bits.astype(bool), row, -np.inf)
+        row = metrics.masked_scores(scores(engine.value[4 * s:4 * s + 4], engine.exact),
+                                    engine.mask[s:s + 1])
+        return bool(np.isfinite(row).any())
 
     def _greedy_path(self, engine) -> list:
         return engine.greedy_path(self._start, self.maze.free_cells).tolist()
@@ -349,21 +344,16 @@ class Learner:
         path = self._greedy_path(engine)
         return len(path) - 1 if path[-1] == self._goal else None
 
-    def _covered(self, engine) -> np.ndarray:
-        if engine.exact:
-            # each greedy step goes to a strictly smaller D: a cell reaches the goal exactly when
-            # one of its available actions has a value
-            return np.isfinite(self._masked_scores(engine)).any(axis=1)
-        return metrics.covered_by_walk(self._actions(engine), self.maze.width, self._goal)
-
     def _masked_scores(self, engine) -> np.ndarray:
-        bits = ((engine.mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1).astype(bool)
-        return np.where(bits, self._scores(engine), -np.inf)
+        return metrics.masked_scores(self._scores(engine), engine.mask)
 
     def _coverage_pct(self, engine) -> float:
-        if engine.exact:  # the same as _covered's count, in a parallel kernel (big mazes)
+        if engine.exact:
+            # each greedy step goes to a strictly smaller D: a cell reaches the goal exactly when
+            # one of its available actions has a value (counted in a parallel kernel)
             return 100.0 * engine.valued_cells() / (self.maze.free_cells - 1)
-        return metrics.coverage_pct(self._covered(engine), self._grid, self._goal)
+        covered = metrics.covered_by_walk(self._actions(engine), self.maze.width, self._goal)
+        return metrics.coverage_pct(covered, self._grid, self._goal)
 
     def _progress(self, engine, coverage: bool, snapshot: bool, done: bool) -> Progress:
         c = self.config
@@ -390,20 +380,17 @@ class Learner:
             pruned=pruned_cells(self._grid, engine.mask),
             greedy_path=[(s // w, s % w) for s in self._greedy_path(engine)])
 
-    def _make_result(self, engine, reason: str) -> Result:
-        c = self.config
-        moves = engine.counter(MOVES)
-        t = self._learning_time_s
-        path_length = self._path_length(engine)
+    def _make_result(self, engine, reason: str, last: Progress) -> Result:
+        """The result from the last Progress (which carries coverage and the path length)."""
+        path_length = last.path_length
         return Result(
-            episodes=min(engine.counter(NEXT_EPISODE), c.episodes),
-            moves=moves, learning_time_s=t, compile_time_s=self._compile_time_s,
-            moves_per_s=moves / t if t > 0 else 0.0, solved=path_length is not None,
-            path_length=path_length, shortest_path_length=self._shortest,
+            episodes=last.episode, moves=last.moves, learning_time_s=last.elapsed_s,
+            compile_time_s=self._compile_time_s, moves_per_s=last.moves_per_s,
+            solved=path_length is not None, path_length=path_length,
+            shortest_path_length=self._shortest,
             optimal=path_length is not None and path_length == self._shortest,
-            coverage_pct=self._coverage_pct(engine),
-            pruned_actions=engine.counter(PRUNED), stop_reason=reason,
-            config=c, threads=self.threads)
+            coverage_pct=last.coverage_pct, pruned_actions=last.pruned_actions,
+            stop_reason=reason, config=self.config, threads=self.threads)
 
     def policy(self):
         """The learned policy as numpy copies (see tmaze.policy)."""

@@ -133,14 +133,18 @@ _DR = np.array([-1, 1, 0, 0])
 _DC = np.array([0, 0, -1, 1])
 
 
-def greedy_actions(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Per cell, the first action of highest score among those in `mask` with a finite score.
-
-    score: (cells, 4) float, higher is better, -inf where nothing is learned; mask: (cells,) uint8
-    bits of the available actions. Returns int8 (cells,), -1 where no available action has a value.
-    """
+def masked_scores(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """score: (cells, 4) float, higher is better, -inf where nothing is learned; mask: (cells,) uint8
+    bits of the available actions. Returns the scores with -inf where an action is not available."""
     bits = (mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1
-    masked = np.where(bits.astype(bool), score, -np.inf)
+    return np.where(bits.astype(bool), score, -np.inf)
+
+
+def greedy_actions(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Per cell, the first action of highest score among those in `mask` with a finite score
+    (arguments as for masked_scores). Returns int8 (cells,), -1 where no available action has a
+    value."""
+    masked = masked_scores(score, mask)
     best = np.argmax(masked, axis=1).astype(np.int8)  # argmax takes the first of equal values
     best[~np.isfinite(masked.max(axis=1))] = -1
     return best
