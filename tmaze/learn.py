@@ -264,7 +264,6 @@ class Learner:
         engine.run_chunk(0)  # compiles (or loads from Taichi's cache); moves nothing
         self._engine = engine
         self._compile_time_s = time.perf_counter() - t0
-        launch_s = launch_overhead_s(engine)
 
         moves_per_agent = max(1, 20_000 // c.agents)  # first chunk small; then sized by wall time
         rate = 20e6  # moves/s until chunks long enough to time say better (a low guess)
@@ -276,11 +275,13 @@ class Learner:
             moved = engine.counter(MOVES) - moves_before
             if moved > 0:
                 # A short chunk's wall time is mostly the launch (milliseconds after an idle
-                # pause) and, under a UI thread, waits for the GIL: its reading may only raise
-                # the rate, else every next chunk would shrink, down to one move per agent. A
-                # long chunk may lower it, by half at most (one stall is not the new speed).
-                measured = moved / max(kernel_s - launch_s, 1e-6)
-                rate = max(measured, rate / 2) if kernel_s > 0.01 else max(rate, measured)
+                # pause) and, under a UI thread, waits for the GIL, so its reading is low: it may
+                # only raise the rate, else every next chunk would shrink, down to one move per
+                # agent. Only a chunk planned long (10 ms and more) may lower it, by half at most
+                # (one stall is not the new speed).
+                measured = moved / kernel_s
+                planned_long = moved / rate >= 0.01
+                rate = max(measured, rate / 2) if planned_long else max(rate, measured)
             # per agent still running: once most agents have finished, dividing by all of them
             # made the last episodes crawl a move or two per kernel call
             running = int(np.count_nonzero(engine.agent_i32[:, PHASE] != FINISHED))
@@ -408,16 +409,6 @@ class Learner:
         e = self._engine
         q = q_from_scores(self._masked_scores(e), e.exact, self.config)
         return q.reshape(self.maze.height, self.maze.width, 4)
-
-
-def launch_overhead_s(engine) -> float:
-    """Seconds of a kernel call that moves nothing (the least of a few)."""
-    times = []
-    for _ in range(3):
-        t = time.perf_counter()
-        engine.run_chunk(0)
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def epsilon(config: LearnConfig, episode: int) -> float:
