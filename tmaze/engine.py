@@ -392,6 +392,7 @@ class Engine:
         self._kernels = _taichi(threads)
         h, w = grid.shape
         self.width = w
+        self.goal = goal
         self.exact = alpha == 1.0
         free = np.asarray(grid, dtype=bool).ravel()
         self.mask = initial_mask(grid)
@@ -421,7 +422,7 @@ class Engine:
 
     def valued_cells(self) -> int:
         """Exact mode: how many cells but the goal have a learned available action."""
-        return int(self._kernels["count_valued"](self.value, self.mask, self._scalars[3]))
+        return int(self._kernels["count_valued"](self.value, self.mask, self.goal))
 
     def greedy_path(self, start: int, max_moves: int) -> np.ndarray:
         """Cells of the greedy path from `start` (first best action, ties to the lowest index), at
@@ -429,7 +430,7 @@ class Engine:
         if self._path is None or self._path.size != max_moves + 1:
             self._path = np.zeros(max_moves + 1, np.int32)
         n = self._kernels["greedy_walk"](self.value, self.mask, self._path, start,
-                                         self._scalars[3], self.width, self.exact)
+                                         self.goal, self.width, self.exact)
         return self._path[:n].copy()
 
     def counter(self, index: int) -> int:
