@@ -61,11 +61,11 @@ def imports_of(path, pattern=IMPORT) -> set[str]:
 
 
 def test_nothing_under_tmaze_imports_textual_or_tui():
-    # The library never imports its UI. The one exception is cli.py, a front end like tui/ itself:
+    # The library never imports its UI. The one exception is tmaze/cli/, a front end like tui/ itself:
     # `tmaze tui` may import tui inside its cmd_ function, never at module level.
     offenders = []
     for p in sorted((ROOT / "tmaze").rglob("*.py")):
-        pattern = TOP_LEVEL_IMPORT if p.name == "cli.py" else IMPORT
+        pattern = TOP_LEVEL_IMPORT if p.parent.name == "cli" else IMPORT
         if imports_of(p, pattern) & {"textual", "tui"}:
             offenders.append(p.name)
     assert offenders == []

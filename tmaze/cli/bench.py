@@ -1,0 +1,137 @@
+"""`tmaze bench`: the paper's experiments, timed."""
+
+from tmaze.cli.common import add_learn_arguments, make_subparser, positive_int
+from tmaze.errors import TmazeError
+
+
+def add_bench_parser(subparsers) -> None:
+    p = make_subparser(
+        subparsers,
+        "bench",
+        help="reproduce the paper's Figures 3 and 4 and time them",
+        description="Run the paper's experiments: `heuristics` (Figure 3: fixed start, Table I, "
+        "the four heuristics) and `init` (Figure 4: fixed vs varied start, Table II, with "
+        "coverage). Square mazes of the paper's generator, a seed per size and repeat "
+        "(the same mazes on every machine), or --mazes DIR. Prints one table per "
+        "experiment (median learning time ±half range, coverage, episodes, moves/s, "
+        "solved/optimal) and a terminal plot. Progress on stderr. Ctrl-C keeps the "
+        "finished runs, writes their files, prints their table and exits 130. "
+        "--heuristic and --start apply where the experiment does not vary them.",
+        examples="""
+  tmaze bench                                   # both figures at the paper's sizes, 5 repeats
+  tmaze bench --experiment init --sizes 10:55:5
+  tmaze bench --sizes 10:55 --json runs.jsonl --csv runs.csv
+  tmaze bench --experiment heuristics --sizes 7,17,27 --repeats 1 --reference
+  tmaze bench --mazes mazes/ --repeats 3 --agents 1 --threads 1
+""",
+    )
+    p.add_argument(
+        "--experiment",
+        choices=("heuristics", "init", "all", "scale"),
+        default="all",
+        help="which figure to reproduce; all = heuristics and init (default); scale "
+        "(not the paper): seconds to full coverage of big perfect mazes, with and "
+        "without replay",
+    )
+    p.add_argument(
+        "--sizes",
+        metavar="SIZES",
+        default=None,
+        help="A:B (every size), A:B:STEP or a list 7,11,21 (default: the paper's, "
+        "7:77:10 for heuristics and 10:55:5 for init)",
+    )
+    p.add_argument(
+        "--repeats",
+        type=positive_int,
+        default=5,
+        help="runs per size and variant, each on its own maze (default: 5, as the paper)",
+    )
+    p.add_argument(
+        "--mazes",
+        metavar="DIR",
+        default=None,
+        help="learn the maze files of DIR instead of generated mazes (rows = files)",
+    )
+    p.add_argument(
+        "--kind",
+        choices=("paper", "perfect"),
+        default=None,
+        help="generator of the mazes (default: paper, what made the paper's figures; "
+        "perfect for scale)",
+    )
+    p.add_argument(
+        "--same-maze",
+        action="store_true",
+        help="learn one maze per size --repeats times, as the paper did (default: a "
+        "maze per size and repeat)",
+    )
+    add_learn_arguments(p)
+    o = p.add_argument_group("output")
+    o.add_argument(
+        "--json",
+        metavar="FILE",
+        default=None,
+        help="write one versioned record per run (JSON array; JSON Lines if FILE ends in .jsonl)",
+    )
+    o.add_argument("--csv", metavar="FILE", default=None, help="write one CSV row per run")
+    o.add_argument(
+        "--reference",
+        action="store_true",
+        help="also run every maze and seed through the plain Python + numpy reference "
+        "(bench/reference_numpy.py) and print the speedup per row",
+    )
+    o.add_argument(
+        "--reference-cap",
+        type=positive_int,
+        metavar="MOVES",
+        default=2_000_000,
+        help="stop a reference run after this many moves; capped rows are marked "
+        "(default: 2000000)",
+    )
+    o.add_argument("--no-plot", dest="plot", action="store_false", help="tables only")
+    o.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args) -> int:
+    from tmaze import bench
+
+    experiments = bench.PAPER_EXPERIMENTS if args.experiment == "all" else (args.experiment,)
+    sizes = bench.parse_sizes(args.sizes) if args.sizes is not None else None
+    if args.mazes is not None and sizes is not None:
+        raise TmazeError("--sizes and --mazes exclude each other (the files have their sizes)")
+    overrides = dict(
+        heuristic=args.heuristic,
+        start=args.start,
+        episodes=args.episodes,
+        max_moves=args.max_moves,
+        gamma=args.gamma,
+        eps_max=args.eps_max,
+        eps_min=args.eps_min,
+        decay=args.decay,
+        alpha=args.alpha,
+        reward=args.reward,
+        agents=args.agents,
+        threads=args.threads,
+        tie_break=args.tie_break,
+        until=args.until,
+        time_limit_s=args.time_limit,
+        replay=args.replay,
+        trail_length=args.trail_length,
+    )
+    return bench.run_command(
+        experiments,
+        sizes=sizes,
+        repeats=args.repeats,
+        seed=args.seed or 0,
+        preset=args.preset,
+        overrides=overrides,
+        mazes_dir=args.mazes,
+        kind=args.kind,
+        json_path=args.json,
+        csv_path=args.csv,
+        reference_cap=args.reference_cap if args.reference else None,
+        plot=args.plot,
+        quiet=args.quiet,
+        same_maze=args.same_maze,
+    )

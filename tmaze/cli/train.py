@@ -1,0 +1,130 @@
+"""`tmaze train`: learn a maze headless and print a summary or one JSON result."""
+
+import json
+
+from tmaze.cli.common import (
+    add_learn_arguments,
+    add_maze_arguments,
+    config_from_args,
+    load_maze,
+    make_subparser,
+    require_reachable_goal,
+)
+
+
+def add_train_parser(subparsers) -> None:
+    p = make_subparser(
+        subparsers,
+        "train",
+        help="learn a maze headless; summary or --json result",
+        description="Learn a maze with tabular Q-learning: many agents step in parallel Taichi "
+        "kernels over one shared Q table. Prints a summary (or one JSON object with "
+        "--json), progress on stderr (a bar on a terminal, plain lines in a log). "
+        "Ctrl-C stops cleanly, reports the partial result and exits 130.",
+        examples="""
+  tmaze train mazes/maze21.txt
+  tmaze train mazes/maze55.txt --heuristic greedy-deadend --json
+  tmaze train mazes/maze41.txt --preset table2 --start varied --until covered
+  tmaze train big.txt --start varied --heuristic deadend --replay --until covered
+  tmaze train mazes/maze21.txt --save policy.npz && tmaze solve mazes/maze21.txt --policy policy.npz
+""",
+    )
+    add_maze_arguments(p)
+    add_learn_arguments(p)
+    o = p.add_argument_group("output")
+    o.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object on stdout (DESIGN's result names) and nothing else",
+    )
+    o.add_argument(
+        "--save", metavar="FILE", help="save the learned policy (.npz) for `tmaze solve`"
+    )
+    o.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args) -> int:
+    import signal
+
+    from tmaze import policy as policies
+    from tmaze.learn import Learner
+    from tmaze.progress import ProgressLine
+    from tmaze.record import make_record
+
+    maze = load_maze(args)
+    config = config_from_args(args)
+    require_reachable_goal(maze, config)
+    learner = Learner(maze, config)
+    bar = ProgressLine("learning", quiet=args.quiet)
+
+    def interrupted(signum, frame):
+        # first Ctrl-C: stop after the running chunk and report; a second one aborts at once
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        learner.cancel()
+
+    previous = signal.signal(signal.SIGINT, interrupted)
+    # with --until covered the bar shows coverage (cheap to count in exact mode), else episodes
+    covered = config.until == "covered"
+    try:
+        for p in learner.run(chunk_s=0.1, coverage=covered):
+            fraction = p.coverage_pct / 100 if covered else p.episode / max(1, p.episodes_total)
+            bar.update(
+                fraction,
+                f"episode {p.episode}/{p.episodes_total}  {p.moves:,} moves  "
+                f"{p.moves_per_s / 1e6:.1f} M moves/s  eps {p.epsilon:.3f}  "
+                + (
+                    f"coverage {p.coverage_pct:.1f} %"
+                    if covered
+                    else "solved"
+                    if p.solved
+                    else "not solved"
+                ),
+                force=p.done,
+            )
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        bar.close()
+    result = learner.result()
+    if args.save:
+        policies.save(learner.policy(), args.save)
+    if args.json:
+        print(json.dumps(make_record(maze, result)))
+    else:
+        print(train_summary(maze, result, saved=args.save))
+    return 130 if result.stop_reason == "cancelled" else 0
+
+
+def train_summary(maze, result, saved: str | None = None) -> str:
+    """The human summary of a learning run."""
+    c = result.config
+    if result.solved:
+        verdict = (
+            "optimal"
+            if result.optimal
+            else f"{result.path_length - result.shortest_path_length} longer than shortest"
+        )
+        greedy = f"{result.path_length} moves (shortest {result.shortest_path_length}): {verdict}"
+    else:
+        greedy = f"does not reach the goal (shortest path {result.shortest_path_length})"
+    rows = [
+        ("maze", f"{maze.source} ({maze.height} x {maze.width}, {maze.free_cells} free cells)"),
+        (
+            "config",
+            f"{c.heuristic} heuristic, {c.start} start, {c.agents} agents, "
+            f"{result.threads} threads, seed {c.seed}"
+            + (f", replay {c.replay}" if c.replay != "off" else ""),
+        ),
+        ("stopped", f"{result.stop_reason} after {result.episodes} of {c.episodes} episodes"),
+        (
+            "moves",
+            f"{result.moves:,} in {result.learning_time_s:.3f} s "
+            f"({result.moves_per_s / 1e6:.1f} M moves/s; compile {result.compile_time_s:.2f} s)",
+        ),
+        ("greedy path", greedy),
+        ("coverage", f"{result.coverage_pct:.1f} % of free cells reach the goal greedily"),
+        ("pruned", f"{result.pruned_actions} actions"),
+    ]
+    if saved:
+        rows.append(("policy", f"saved to {saved}"))
+    return "\n".join(f"{k + ':':13}{v}" for k, v in rows)

@@ -1,0 +1,118 @@
+"""`tmaze tui`: the Textual app (tui/ is imported only here, lazily, inside cmd_tui)."""
+
+import sys
+
+from tmaze.cli.common import (
+    add_learn_arguments,
+    add_maze_arguments,
+    config_from_args,
+    load_maze,
+    make_subparser,
+    maze_size,
+    require_reachable_goal,
+)
+from tmaze.errors import TmazeError
+
+
+def add_tui_parser(subparsers) -> None:
+    p = make_subparser(
+        subparsers,
+        "tui",
+        help="watch the agents learn a maze, live, in the terminal",
+        description="A terminal UI over the same Learner as `tmaze train`: the maze with the "
+        "agents, pruned dead ends, a value heat map and the greedy path; episodes, "
+        "epsilon, moves/s, coverage and path length against the BFS optimum, live. "
+        "Keys: space run/pause, s step, r restart, h heuristic, v start mode, +/- "
+        "speed, n new maze, o open, w save the policy, ? help, q quit. Without MAZE a "
+        "generated maze (--size, --kind). Needs a terminal: over SSH use `ssh -t`; for "
+        "headless runs use `tmaze train`.",
+        examples="""
+  tmaze tui                                   # a generated 21x21 maze
+  tmaze tui mazes/maze55.txt --heuristic greedy-deadend --start fixed
+  tmaze tui mazes/maze41.txt --heuristic deadend --start varied --agents 64
+  tmaze tui --size 101 --kind perfect --heuristic deadend --replay trail
+  ssh -t host tmaze tui --ascii               # plain characters instead of colour blocks
+""",
+    )
+    add_maze_arguments(p, required=False)
+    add_learn_arguments(p)
+    t = p.add_argument_group("tui options")
+    t.add_argument(
+        "--size",
+        type=maze_size,
+        default=(21, 21),
+        metavar="SIZE",
+        help="N or HxW of the generated maze when no MAZE is given, and of `n` (default: 21)",
+    )
+    t.add_argument(
+        "--kind",
+        choices=("perfect", "paper"),
+        default="perfect",
+        help="generator of the generated maze and of `n` (default: perfect)",
+    )
+    t.add_argument(
+        "--maze-seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="seed of the generated maze (default: 0; `n` counts up from it)",
+    )
+    t.add_argument("--paused", action="store_true", help="open paused (space starts learning)")
+    t.add_argument(
+        "--speed",
+        type=int,
+        default=None,
+        metavar="LEVEL",
+        help="initial speed level, 1 (slow motion) to 8 (50 ms chunks); default: 7 (20 ms chunks)",
+    )
+    t.add_argument(
+        "--fps",
+        type=float,
+        default=None,
+        help="frame rate cap (default: 20, 10 above 128x128 cells)",
+    )
+    t.add_argument(
+        "--ascii",
+        action="store_true",
+        help="draw the maze with plain characters (# wall, o path, @ agent, S, G)",
+    )
+    p.set_defaults(func=cmd_tui)
+
+
+def cmd_tui(args) -> int:
+    from tmaze.generate import generate
+
+    if args.maze is None:
+        h, w = args.size
+        maze = generate(h, w, kind=args.kind, seed=args.maze_seed)
+    else:
+        maze = load_maze(args)
+    config = config_from_args(args)
+    require_reachable_goal(maze, config)
+    from tui.app import DEFAULT_SPEED, SPEEDS, make_app
+
+    speed = DEFAULT_SPEED if args.speed is None else args.speed - 1
+    if not 0 <= speed < len(SPEEDS):
+        raise TmazeError(f"--speed must be 1..{len(SPEEDS)}")
+    if args.fps is not None and not args.fps > 0:
+        raise TmazeError("--fps must be > 0")
+    if not (sys.stdout.isatty() and sys.stdin.isatty()):
+        # Textual would write escape codes into the pipe and exit 0.
+        raise TmazeError(
+            "tmaze tui needs a terminal (stdin and stdout are not both a TTY): "
+            "use ssh -t, or tmaze train for headless runs"
+        )
+    app = make_app(
+        maze,
+        config,
+        ascii=args.ascii,
+        autostart=not args.paused,
+        speed=speed,
+        fps=args.fps,
+        kind=args.kind,
+        maze_seed=args.maze_seed,
+    )
+    app.run()
+    if app.result is not None:
+        print(app.summary())
+    return int(app.return_code or 0)
