@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup tui test bench clean
+.PHONY: setup tui lint test bench clean
 
 $(BIN)/tmaze: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -16,6 +16,11 @@ setup: $(BIN)/tmaze
 
 tui: setup
 	$(BIN)/tmaze tui mazes/maze55.txt
+
+# ruff lint and format check (config in pyproject.toml)
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 test: setup
 	$(BIN)/python -m pytest

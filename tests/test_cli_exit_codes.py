@@ -1,4 +1,4 @@
-"""The CLI's foundation (info, generate, errors, exit codes) as a table of argv -> exit code + message."""
+"""The CLI as a table of argv -> exit code + message (info, generate, bad input), and the exit codes."""
 
 import json
 import os

@@ -1,6 +1,6 @@
-"""Timings of the foundation: generating 1001 x 1001 mazes, parsing a 4096 x 4096 file, BFS on 1001 x 1001.
+"""Timings of the maze tools: generating 1001 x 1001 mazes, parsing a 4096 x 4096 file, BFS on 1001 x 1001.
 
-Run: .venv/bin/python bench/foundation_timings.py   (best of --repeat runs, wall seconds)
+Run: .venv/bin/python bench/maze_tools_timings.py   (best of --repeat runs, wall seconds)
 """
 
 import argparse
