@@ -154,7 +154,7 @@ def test_impossible_option_values_exit_2_with_one_line(capsys, options):
 
 
 @pytest.mark.parametrize("options", [
-    ["--agents", "0"], ["--agents", "x"], ["--episodes", "many"], ["--heuristic", "clever"],
+    ["--agents", "-1"], ["--agents", "x"], ["--episodes", "many"], ["--heuristic", "clever"],
     ["--start", "random"], ["--tie-break", "last"], ["--until", "never"], ["--time-limit", "-1"],
     ["--replay", "sometimes"], ["--trail-length", "0"], ["--preset", "table9"],
     ["--start-cell", "1"],

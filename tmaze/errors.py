@@ -1,5 +1,27 @@
-"""The one exception type for bad input: the CLI turns it into `tmaze: error: ...` and exit 2."""
+"""The exceptions the CLI turns into one line `tmaze: error: ...`, and the "did you mean" hint."""
+
+import difflib
 
 
 class TmazeError(Exception):
-    """A user-facing problem (bad file, impossible option). Its message is one line, shown as is."""
+    """A user-facing problem (bad file, impossible option). Its message is one line, shown as is.
+
+    `exit_status` is 2 (bad input); subclasses for failures of the environment use 1."""
+
+    exit_status = 2
+
+
+class EnvironmentFailure(TmazeError):
+    """The machine failed us, not the input: a full disk, an I/O error (exit status 1)."""
+
+    exit_status = 1
+
+
+class Terminated(BaseException):
+    """Raised by the CLI's SIGTERM handler, so `finally` blocks and temporary-file cleanups run."""
+
+
+def did_you_mean(name: str, known) -> str:
+    """' (did you mean X?)' for the known name closest to `name`, or '' when none is close."""
+    close = difflib.get_close_matches(str(name), [str(k) for k in known], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -1,15 +1,20 @@
 """The `tmaze` command line: argument parsing and exit codes only, thin over the library.
 
-Exit status: 0 success, 2 bad input or usage (`tmaze: error: ...` on stderr, no traceback), 130 on
-Ctrl-C. Each command lives in a module of this package; the library modules behind a command (and so
-taichi) are imported lazily inside its `cmd_*` function, so `tmaze --help` starts instantly.
+Exit status: 0 success, 2 bad input or usage (`tmaze: error: ...` on stderr, no traceback), 1 a
+failure of the environment (a full disk, an I/O error; a closed pipe exits 1 quietly), 130 on
+Ctrl-C, 143 on SIGTERM. Each command lives in a module of this package; the library modules behind
+a command (and so taichi) are imported lazily inside its `cmd_*` function, so `tmaze --help` starts
+instantly.
 
 Adding a command: write `add_<cmd>_parser(subparsers)` (which sets `func=cmd_<cmd>`) and
 `cmd_<cmd>(args) -> int` in a module here, then append the add function to COMMANDS.
 """
 
 import argparse
+import errno
 import os
+import re
+import signal
 import sys
 
 import tmaze
@@ -20,7 +25,7 @@ from tmaze.cli.maze_commands import add_generate_parser, add_info_parser, add_so
 from tmaze.cli.report import add_report_parser
 from tmaze.cli.train import add_train_parser
 from tmaze.cli.tui import add_tui_parser
-from tmaze.errors import TmazeError
+from tmaze.errors import Terminated, TmazeError, did_you_mean
 
 # One add_<cmd>_parser per command, in the order --help lists them.
 COMMANDS = [
@@ -35,8 +40,18 @@ COMMANDS = [
 ]
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with a "did you mean" on a mistyped choice (argparse 3.12+ does this for some)."""
+
+    def error(self, message):
+        m = re.match(r"argument .*: invalid choice: '([^']*)' \(choose from (.*)\)$", message)
+        if m and "did you mean" not in message:
+            message += did_you_mean(m.group(1), re.findall(r"'([^']*)'", m.group(2)))
+        super().error(message)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog=PROG,
         description="Learn to navigate grid mazes with tabular Q-learning (many agents in Taichi "
         "kernels on the CPU).",
@@ -57,26 +72,105 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# errno values of a write that failed because of the machine (disk, device), not of the input
+_ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno.EROFS}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status (argparse usage errors exit 2 through SystemExit)."""
+    try:
+        return _parse_and_run(argv)
+    except TmazeError as e:
+        _say(f"{PROG}: error: {e}")
+        return e.exit_status
+    except KeyboardInterrupt:
+        _say(f"{PROG}: interrupted")
+        return 130
+    except Terminated:
+        _say(f"{PROG}: terminated")
+        return 143
+    except BrokenPipeError:
+        # `tmaze generate 1001 | head`: the reader went away; Unix tools exit quietly.
+        _silence(sys.stdout)
+        return 1
+    except OSError as e:
+        if e.errno not in _ENVIRONMENT_ERRNOS:
+            raise  # a bug, or a failure no one planned for: keep the traceback
+        _silence(sys.stdout)  # so the interpreter's final flush does not fail again
+        where = f"{e.filename}: " if e.filename else ""
+        _say(f"{PROG}: error: {where or 'output: '}cannot write: {e.strerror or e}")
+        return 1
+
+
+def _parse_and_run(argv: list[str] | None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args, extras = parser.parse_known_args(argv)
+        if extras:
+            _refuse_unknown(parser, args, extras)
+    except SystemExit:
+        sys.stdout.flush()  # --help into a full disk fails here, inside main's handlers
+        raise
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    previous = _raise_on_sigterm(args.command != "tui")  # Textual handles its own signals
     try:
-        return int(args.func(args) or 0)
-    except TmazeError as e:
-        print(f"{PROG}: error: {e}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        # `tmaze generate 1001 | head`: the reader went away; not an error worth a traceback.
-        # Point stdout at /dev/null so the interpreter's final flush does not fail again.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 1
+        status = int(args.func(args) or 0)
+        sys.stdout.flush()  # a write error on stdout surfaces here, not at interpreter exit
+        sys.stderr.flush()
+        return status
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _refuse_unknown(parser: argparse.ArgumentParser, args, extras: list[str]) -> None:
+    """The usage error for unrecognized arguments, naming the closest known option."""
+    sub = _subparsers(parser).get(getattr(args, "command", None), parser)
+    known = [s for a in sub._actions for s in a.option_strings if s.startswith("--")]
+    hint = next((did_you_mean(x.split("=")[0], known) for x in extras if x.startswith("--")), "")
+    sub.error(f"unrecognized arguments: {' '.join(extras)}{hint}")
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action.choices
+    return {}
+
+
+def _raise_on_sigterm(wanted: bool):
+    """Make SIGTERM raise Terminated (so temporary files are removed); the old handler, or None."""
+    if not wanted:
+        return None
+
+    def terminated(signum, frame):
+        raise Terminated
+
+    try:
+        return signal.signal(signal.SIGTERM, terminated)
+    except ValueError:  # not the main thread (main() called from a worker): leave signals alone
+        return None
+
+
+def _say(line: str) -> None:
+    """One line on stderr, if stderr can still take it (it may be the full disk or closed pipe)."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:
+        _silence(sys.stderr)
+
+
+def _silence(stream) -> None:
+    """Point a real standard stream at /dev/null, so the interpreter's final flush cannot fail."""
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):  # a test's capture object: nothing to protect
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
 
 
 def entry() -> None:

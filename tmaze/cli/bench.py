@@ -1,6 +1,6 @@
 """`tmaze bench`: the paper's experiments, timed."""
 
-from tmaze.cli.common import add_learn_arguments, make_subparser, positive_int
+from tmaze.cli.common import add_learn_arguments, learn_overrides, make_subparser, positive_int
 from tmaze.errors import TmazeError
 
 
@@ -100,25 +100,7 @@ def cmd_bench(args) -> int:
     sizes = bench.parse_sizes(args.sizes) if args.sizes is not None else None
     if args.mazes is not None and sizes is not None:
         raise TmazeError("--sizes and --mazes exclude each other (the files have their sizes)")
-    overrides = dict(
-        heuristic=args.heuristic,
-        start=args.start,
-        episodes=args.episodes,
-        max_moves=args.max_moves,
-        gamma=args.gamma,
-        eps_max=args.eps_max,
-        eps_min=args.eps_min,
-        decay=args.decay,
-        alpha=args.alpha,
-        reward=args.reward,
-        agents=args.agents,
-        threads=args.threads,
-        tie_break=args.tie_break,
-        until=args.until,
-        time_limit_s=args.time_limit,
-        replay=args.replay,
-        trail_length=args.trail_length,
-    )
+    overrides = learn_overrides(args)
     return bench.run_command(
         experiments,
         sizes=sizes,

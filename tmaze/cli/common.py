@@ -1,6 +1,7 @@
 """What the commands share: maze and learning options, their argparse types, small helpers."""
 
 import argparse
+import math
 import sys
 
 from tmaze.errors import TmazeError
@@ -134,11 +135,40 @@ def load_maze(args: argparse.Namespace):
     )
 
 
-def add_learn_arguments(parser: argparse.ArgumentParser) -> None:
-    """Every LearnConfig option; unset ones keep the preset's (or the paper's Table I) value."""
-    from tmaze.learn import HEURISTICS, PRESETS, REPLAYS, STARTS, TIE_BREAKS, UNTILS, LearnConfig
+def finite_float(text: str) -> float:
+    """argparse type for a finite number (no nan, no inf)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, not {text!r}")
+    return value
 
-    d = LearnConfig()
+
+def integer(text: str) -> int:
+    """argparse type for an integer (its range is checked with the rest of the config)."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, not {text!r}") from None
+
+
+# What the CLI adds to a generated learning option: other spellings, a metavar, a bare-flag value.
+FLAG_EXTRAS = {
+    "time_limit_s": dict(aliases=("--time-limit",), metavar="SECONDS"),
+    "replay": dict(nargs="?", const="respawn", note="A bare --replay means respawn."),
+}
+
+
+def add_learn_arguments(parser: argparse.ArgumentParser) -> None:
+    """One option per LearnConfig field (`max_moves` -> `--max-moves`), its help the field's
+    docstring; unset ones keep the preset's (or the paper's Table I) value."""
+    from dataclasses import fields
+
+    from tmaze.config import CHOICES, PRESETS, LearnConfig, field_docs
+
+    defaults, docs = LearnConfig(), field_docs()
     g = parser.add_argument_group("learning options (defaults: the paper's Table I)")
     g.add_argument(
         "--preset",
@@ -147,125 +177,40 @@ def add_learn_arguments(parser: argparse.ArgumentParser) -> None:
         help="table1: 10000 episodes, 100000 max moves, decay 0.0005; table2: 5000, "
         "50000, 0.001 (other options override it)",
     )
-    g.add_argument(
-        "--heuristic",
-        choices=HEURISTICS,
-        default=None,
-        help=f"greedy stops once Q(start) > 0; deadend prunes dead ends (default: {d.heuristic})",
-    )
-    g.add_argument(
-        "--start",
-        choices=STARTS,
-        default=None,
-        help=f"episode start: the start cell, or a random free cell (default: {d.start})",
-    )
-    g.add_argument(
-        "--episodes", type=int, default=None, help=f"episode budget (default: {d.episodes})"
-    )
-    g.add_argument(
-        "--max-moves",
-        type=int,
-        default=None,
-        help=f"moves after which an episode gives up (default: {d.max_moves})",
-    )
-    g.add_argument("--gamma", type=float, default=None, help=f"discount (default: {d.gamma})")
-    g.add_argument(
-        "--eps-max", type=float, default=None, help=f"epsilon at episode 0 (default: {d.eps_max})"
-    )
-    g.add_argument(
-        "--eps-min", type=float, default=None, help=f"epsilon floor (default: {d.eps_min})"
-    )
-    g.add_argument(
-        "--decay",
-        type=float,
-        default=None,
-        help="epsilon = eps_min + (eps_max - eps_min) * exp(-decay * episode) "
-        f"(default: {d.decay})",
-    )
-    g.add_argument(
-        "--alpha",
-        type=float,
-        default=None,
-        help="learning rate; 1 = the paper's eq. 2, learned exactly (default: 1)",
-    )
-    g.add_argument(
-        "--reward", type=float, default=None, help=f"reward at the goal (default: {d.reward:g})"
-    )
-    g.add_argument(
-        "--agents",
-        type=positive_int,
-        default=None,
-        help=f"agents learning in parallel over one Q table (default: {d.agents})",
-    )
-    g.add_argument("--threads", type=int, default=None, help="CPU threads (default: all cores)")
-    g.add_argument("--seed", type=int, default=None, help=f"random seed (default: {d.seed})")
-    g.add_argument(
-        "--tie-break",
-        choices=TIE_BREAKS,
-        default=None,
-        help="among equal Q values: random, or first as the paper's code (default: random)",
-    )
-    g.add_argument(
-        "--until",
-        choices=UNTILS,
-        default=None,
-        help="stop when the greedy path exists (solved), is shortest (optimal), or "
-        "every cell reaches the goal (covered); without --episodes the budget is "
-        "then unlimited (default: budget only)",
-    )
-    g.add_argument(
-        "--time-limit",
-        type=nonneg_float,
-        default=None,
-        metavar="SECONDS",
-        help="stop after this much learning time (default: none)",
-    )
-    g.add_argument(
-        "--replay",
-        nargs="?",
-        const="respawn",
-        choices=REPLAYS,
-        default=None,
-        help="on reaching a cell with a value, replay the agent's recent moves backwards "
-        "(exact; for big mazes) and start a new episode (respawn, the default of "
-        "the bare flag), or keep walking (trail)",
-    )
-    g.add_argument(
-        "--trail-length",
-        type=positive_int,
-        default=None,
-        help=f"moves an agent remembers for --replay (default: {d.trail_length})",
-    )
+    for f in fields(LearnConfig):
+        extras = dict(FLAG_EXTRAS.get(f.name, {}))
+        aliases, note = extras.pop("aliases", ()), extras.pop("note", None)
+        text = " ".join(filter(None, [docs.get(f.name, ""), note]))
+        text += f" (default: {getattr(defaults, f.name)})"
+        kwargs = dict(default=None, dest=f.name, help=text.replace("%", "%%"), **extras)
+        if f.name in CHOICES:
+            kwargs["choices"] = CHOICES[f.name]
+        else:
+            kwargs["type"] = {int: integer, float: finite_float}.get(f.type, f.type)
+            kwargs.setdefault("metavar", "N" if f.type is int else "X")
+        g.add_argument(option_name(f.name), *aliases, **kwargs)
+
+
+def option_name(field: str) -> str:
+    """The CLI flag of a LearnConfig field: `max_moves` -> `--max-moves`."""
+    return "--" + field.replace("_", "-")
+
+
+def learn_overrides(args: argparse.Namespace) -> dict:
+    """{field: value} of add_learn_arguments' options (None where not given)."""
+    from tmaze.config import config_fields
+
+    return {name: getattr(args, name) for name in config_fields()}
 
 
 def config_from_args(args: argparse.Namespace):
     """The LearnConfig of add_learn_arguments' options (TmazeError on an impossible combination)."""
-    from tmaze.learn import UNBOUNDED_EPISODES, make_config
+    from tmaze.config import UNBOUNDED_EPISODES, make_config
 
-    episodes = args.episodes
-    if episodes is None and args.until not in (None, "budget"):
-        episodes = UNBOUNDED_EPISODES  # --until without --episodes: the stop rule alone decides
-    return make_config(
-        args.preset,
-        heuristic=args.heuristic,
-        start=args.start,
-        episodes=episodes,
-        max_moves=args.max_moves,
-        gamma=args.gamma,
-        eps_max=args.eps_max,
-        eps_min=args.eps_min,
-        decay=args.decay,
-        alpha=args.alpha,
-        reward=args.reward,
-        agents=args.agents,
-        threads=args.threads,
-        seed=args.seed,
-        tie_break=args.tie_break,
-        until=args.until,
-        time_limit_s=args.time_limit,
-        replay=args.replay,
-        trail_length=args.trail_length,
-    )
+    overrides = learn_overrides(args)
+    if overrides["episodes"] is None and args.until not in (None, "budget"):
+        overrides["episodes"] = UNBOUNDED_EPISODES  # the stop rule alone decides
+    return make_config(args.preset, **overrides)
 
 
 def require_reachable_goal(maze, config) -> None:
