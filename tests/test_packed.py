@@ -1,0 +1,138 @@
+"""The packed engine and the Sweep API: a one-agent packed run is the one-agent, one-thread async
+run; a run's result is the same alone or packed with others, on any thread count; invariants with
+many agents; stop reasons."""
+
+from dataclasses import asdict, replace
+
+import numpy as np
+import pytest
+from conftest import DATA, mask_reaches_goal
+
+from tmaze import metrics
+from tmaze.engine import UNKNOWN
+from tmaze.errors import TmazeError
+from tmaze.generate import generate
+from tmaze.learn import Learner, make_config
+from tmaze.maze import load
+from tmaze.sweep import PACKED_AGENTS, Job, Sweep, packed_config
+
+TIMINGS = ("learning_time_s", "compile_time_s", "moves_per_s")
+
+
+def outcome(done) -> dict:
+    """Everything of a finished run but its timings."""
+    fields = {k: v for k, v in asdict(done.result).items() if k not in TIMINGS}
+    return dict(fields, value=done.value.tolist(), mask=done.mask.tolist())
+
+
+def run_all(jobs, threads=1, **kw) -> list:
+    """Finished runs in job order (each job exactly once)."""
+    out = list(Sweep(jobs, threads=threads, **kw).run())
+    assert sorted(d.index for d in out) == list(range(len(jobs)))
+    return sorted(out, key=lambda d: d.index)
+
+
+CASES = [
+    dict(heuristic="default", start="fixed"),
+    dict(heuristic="default", start="varied", tie_break="random"),
+    dict(heuristic="greedy-deadend", start="fixed"),
+    dict(heuristic="deadend", start="varied"),
+    dict(heuristic="greedy", start="fixed", alpha=0.5),
+    dict(heuristic="deadend", start="fixed", alpha=0.7, tie_break="random"),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(map(str, c.values())))
+def test_one_agent_packed_run_is_the_one_thread_async_run(case):
+    maze = load(DATA / "maze15x15.txt")
+    config = make_config("table2", episodes=150, agents=1, threads=1, seed=11, **case)
+    learner = Learner(maze, config)
+    for _ in learner.run():
+        pass
+    expected = learner.result()
+    (done,) = run_all([Job(maze, config)])
+    got = done.result
+    for name in (
+        "episodes",
+        "moves",
+        "solved",
+        "path_length",
+        "optimal",
+        "coverage_pct",
+        "pruned_actions",
+        "shortest_path_length",
+    ):
+        assert getattr(got, name) == getattr(expected, name), name
+    assert np.array_equal(done.value, learner._engine.value)
+    assert np.array_equal(done.mask, learner._engine.mask)
+    assert got.stop_reason == expected.stop_reason
+
+
+def mixed_jobs():
+    """Runs of different sizes, flags and agent counts (exact and float groups)."""
+    jobs = []
+    for i, size in enumerate((7, 21, 12, 31)):
+        maze = generate(size, size, kind="paper", seed=100 + i)
+        for case in CASES[:4]:
+            jobs.append(Job(maze, make_config("table2", episodes=120, seed=i, agents=3, **case)))
+    jobs.append(Job(load(DATA / "maze11x11.txt"), make_config(alpha=0.5, episodes=50, seed=5)))
+    return jobs
+
+
+def test_a_packed_run_equals_the_same_run_alone():
+    jobs = mixed_jobs()
+    together = run_all(jobs, in_flight=7)  # packings change as runs end and others come in
+    for k in (0, 5, 10, len(jobs) - 1):
+        (alone,) = run_all([jobs[k]])
+        assert outcome(alone) == outcome(together[k])
+
+
+@pytest.mark.slow
+def test_results_do_not_depend_on_the_thread_count():
+    jobs = mixed_jobs()
+    one = [outcome(d) for d in run_all(jobs, threads=1)]
+    two = [outcome(d) for d in run_all(jobs, threads=2, in_flight=5)]
+    assert one == two
+
+
+def test_many_agents_keep_the_invariants():
+    maze = generate(25, 25, kind="perfect", seed=3)
+    config = make_config("table2", heuristic="deadend", start="varied", episodes=400, agents=16)
+    (done,) = run_all([Job(maze, config)], threads=2)
+    r = done.result
+    assert r.episodes == 400 and r.stop_reason == "budget"
+    assert done.result.config.agents == 16 and done.result.threads == 1
+    # every learned D is the length of a real path: never below the BFS distance after the move
+    w = maze.width
+    dist = metrics.bfs_distances(np.asarray(maze.grid), maze.goal).ravel()
+    d = done.value.reshape(-1, 4)
+    step = np.array([-w, w, -1, 1])
+    cells, acts = np.nonzero(d < UNKNOWN)
+    assert cells.size > 0
+    assert np.all(d[cells, acts] >= dist[cells + step[acts]])
+    # pruning never cuts a free cell off the goal
+    free = np.asarray(maze.grid, bool).ravel()
+    assert mask_reaches_goal(maze, done.mask)[free].all()
+
+
+def test_stop_reasons_and_default_agents():
+    maze = load(DATA / "maze31x31.txt")
+    jobs = [
+        Job(maze, make_config(heuristic="greedy", seed=1)),
+        Job(maze, make_config(until="solved", episodes=10**9, seed=2)),
+        Job(maze, make_config("table2", episodes=30, seed=3)),
+    ]
+    greedy, solved, budget = run_all(jobs, threads=2)
+    assert greedy.result.stop_reason == "greedy" and greedy.result.solved
+    assert greedy.result.episodes < 10000
+    assert solved.result.stop_reason == "solved" and solved.result.solved
+    assert budget.result.stop_reason == "budget" and budget.result.episodes == 30
+    assert greedy.result.config.agents == PACKED_AGENTS
+    assert packed_config(replace(jobs[0].config, threads=7)) == greedy.result.config
+
+
+@pytest.mark.parametrize("bad", [dict(replay="respawn"), dict(until="covered")])
+def test_what_the_packed_engine_does_not_run_is_refused(bad):
+    maze = load(DATA / "maze7x7.txt")
+    with pytest.raises(TmazeError, match="packed engine"):
+        Sweep([Job(maze, make_config(**bad))])

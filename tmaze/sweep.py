@@ -1,0 +1,247 @@
+"""Many learning runs through the packed engine: a list of (maze, config) jobs in, each run's
+Result out as soon as it ends.
+
+A run's result is a pure function of its maze and config (seed included): the same whatever the
+thread count, the other runs packed with it or the machine. Jobs are grouped by what the kernels
+compile in (exact vs float values); everything else is a per-run value, so a sweep compiles once
+per group (and Taichi's offline cache makes that fast in a fresh process).
+
+    sweep = Sweep([Job(maze, config) for ...], threads=2)
+    for done in sweep.run():
+        print(done.index, done.result.moves)
+    sweep.compile_time_s
+
+Timings: a packed run shares its launches with other runs, so its `learning_time_s` is its share
+of the thread time of every launch it took part in, in proportion to the moves it made there; its
+`compile_time_s` is 0 (the sweep's compile time is `Sweep.compile_time_s`).
+"""
+
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from tmaze import metrics
+from tmaze.errors import TmazeError
+from tmaze.learn import LearnConfig, Result, scores, validate
+from tmaze.maze import Maze
+from tmaze.packed_engine import (
+    MOVES,
+    NEXT_EPISODE,
+    PRUNED,
+    QUANTUM,
+    STOP,
+    STOPPED_GREEDY,
+    PackedEngine,
+    PackedRun,
+)
+
+PACKED_AGENTS = 8
+"""Agents of a packed run whose config says 0: fixed (never taken from the host's core count), and
+the asynchronous engine's default on 2 cores."""
+
+
+@dataclass(frozen=True)
+class Job:
+    maze: Maze
+    config: LearnConfig
+
+
+@dataclass(frozen=True)
+class Finished:
+    """A finished run: its position in the job list, the job, the result, the learned arrays."""
+
+    index: int
+    job: Job
+    result: Result
+    value: np.ndarray
+    """(H * W * 4,) the engine's values (see tmaze.engine): D in exact mode, else Q."""
+    mask: np.ndarray
+    """(H * W,) uint8 actions left."""
+
+    def policy(self):
+        """The learned policy (see tmaze.policy)."""
+        from tmaze.policy import Policy
+
+        m = self.job.maze
+        return Policy(
+            value=self.value.reshape(m.height, m.width, 4).copy(),
+            mask=self.mask.reshape(m.height, m.width).copy(),
+            exact=self.result.config.exact,
+            maze_digest=m.digest(),
+            config=self.result.config,
+        )
+
+
+def packed_config(config: LearnConfig) -> LearnConfig:
+    """The config a packed run records: agents made concrete, one thread (a run is advanced by
+    one thread at a time, whatever the sweep's threads)."""
+    return replace(config, agents=config.agents or PACKED_AGENTS, threads=1)
+
+
+def unpackable(config: LearnConfig) -> str | None:
+    """Why the packed engine cannot run this config, or None when it can."""
+    if config.replay != "off":
+        return "replay"
+    if config.until not in ("budget", "solved"):
+        return f"until {config.until}"
+    return None
+
+
+class _Slot:
+    """A job in flight: its engine state and what the result needs."""
+
+    def __init__(self, index: int, job: Job, config: LearnConfig, run, shortest):
+        self.index, self.job, self.config, self.run = index, job, config, run
+        self.shortest = shortest
+        self.learning_time_s = 0.0
+
+
+class Sweep:
+    """Learn every job with the packed engine on `threads` threads (0 = all cores), at most
+    `in_flight` runs per launch (default 64 per thread), launches of about `chunk_s` seconds."""
+
+    def __init__(self, jobs, threads: int = 0, in_flight: int = 0, chunk_s: float = 0.1):
+        self.jobs = list(jobs)
+        for job in self.jobs:
+            validate(job.config)
+            why = unpackable(job.config)
+            if why is not None:
+                raise TmazeError(f"the packed engine does not run {why} (only the async one does)")
+        self.threads = threads or os.cpu_count() or 1
+        self.in_flight = in_flight or 64 * self.threads
+        self.chunk_s = chunk_s
+        self.compile_time_s = 0.0
+        """Compilation (or loading from Taichi's cache) of every group, once."""
+        self.learning_time_s = 0.0
+        """Wall seconds spent in launches."""
+        self.moves = 0
+        self._shortest: dict = {}
+
+    def run(self) -> Iterator[Finished]:
+        """Yield every job's Finished as its run ends (not in job order)."""
+        engine = None
+        for exact in (True, False):
+            group = [(i, j) for i, j in enumerate(self.jobs) if j.config.exact == exact]
+            if group:
+                engine = engine or PackedEngine(self.threads)
+                yield from self._run_group(engine, group)
+
+    def _run_group(self, engine, group) -> Iterator[Finished]:
+        pending = list(reversed(group))
+        slots: list[_Slot] = []
+        rate = 20e6  # moves/s until launches say better (a low guess)
+        compiled = False
+        while pending or slots:
+            while pending and len(slots) < self.in_flight:
+                slots.append(self._slot(*pending.pop()))
+            if not compiled:
+                t = time.perf_counter()
+                engine.launch([s.run for s in slots], 0)
+                self.compile_time_s += time.perf_counter() - t
+                compiled = True
+            per_round = sum(s.run.agent_i32.shape[0] for s in slots) * QUANTUM
+            rounds = int(np.clip(rate * self.chunk_s / per_round, 1, 2**30))
+            before = [s.run.counter(MOVES) for s in slots]
+            t = time.perf_counter()
+            engine.launch([s.run for s in slots], rounds)
+            wall = time.perf_counter() - t
+            moved = [s.run.counter(MOVES) - b for s, b in zip(slots, before, strict=True)]
+            total = sum(moved)
+            self.learning_time_s += wall
+            self.moves += total
+            if total:
+                rate = max(total / wall, rate / 2)
+                thread_s = wall * min(self.threads, len(slots))
+                for s, m in zip(slots, moved, strict=True):
+                    s.learning_time_s += thread_s * m / total
+            still = []
+            for s in slots:
+                reason = self._stop_reason(s)
+                if reason is None:
+                    still.append(s)
+                else:
+                    yield self._finished(s, reason)
+            slots = still
+
+    def _slot(self, index: int, job: Job) -> _Slot:
+        c = packed_config(job.config)
+        m = job.maze
+        w = m.width
+        run = PackedRun(
+            np.asarray(m.grid),
+            m.start[0] * w + m.start[1],
+            m.goal[0] * w + m.goal[1],
+            agents=c.agents,
+            seed=c.seed,
+            episodes=c.episodes,
+            max_moves=c.max_moves,
+            gamma=c.gamma,
+            alpha=c.alpha,
+            reward=c.reward,
+            eps_min=c.eps_min,
+            eps_max=c.eps_max,
+            decay=c.decay,
+            deadend=c.deadend,
+            greedy=c.greedy,
+            varied=c.start == "varied",
+            tie_first=c.tie_break == "first",
+            stop_solved=c.until == "solved",
+        )
+        key = id(m)
+        if key not in self._shortest:
+            self._shortest = {key: (m, metrics.shortest_path_length(m))}  # jobs come by maze
+        return _Slot(index, job, c, run, self._shortest[key][1])
+
+    def _stop_reason(self, s: _Slot) -> str | None:
+        if s.run.done:
+            stop = s.run.counter(STOP)
+            return "budget" if stop == 0 else "greedy" if stop == STOPPED_GREEDY else "solved"
+        if s.config.time_limit_s and s.learning_time_s >= s.config.time_limit_s:
+            return "time_limit"
+        return None
+
+    def _finished(self, s: _Slot, reason: str) -> Finished:
+        run, c, maze = s.run, s.config, s.job.maze
+        value, mask = run.value.copy(), run.mask.copy()
+        path_length, coverage = outcome(maze, value, mask, c.exact)
+        moves = run.counter(MOVES)
+        t = s.learning_time_s
+        result = Result(
+            episodes=min(run.counter(NEXT_EPISODE), c.episodes),
+            moves=moves,
+            learning_time_s=t,
+            compile_time_s=0.0,
+            moves_per_s=moves / t if t > 0 else 0.0,
+            solved=path_length is not None,
+            path_length=path_length,
+            shortest_path_length=s.shortest,
+            optimal=path_length is not None and path_length == s.shortest,
+            coverage_pct=coverage,
+            pruned_actions=run.counter(PRUNED),
+            stop_reason=reason,
+            config=c,
+            threads=1,
+        )
+        return Finished(s.index, s.job, result, value, mask)
+
+
+def outcome(maze: Maze, value: np.ndarray, mask: np.ndarray, exact: bool):
+    """(greedy path length from the start or None, coverage %) of learned values, as the Learner
+    reports them: the path follows the first best action; in exact mode a cell is covered exactly
+    when one of its available actions has a value."""
+    w = maze.width
+    start = maze.start[0] * w + maze.start[1]
+    goal = maze.goal[0] * w + maze.goal[1]
+    actions = metrics.greedy_actions(scores(value, exact), mask)
+    if exact:
+        covered = actions >= 0
+    else:
+        covered = metrics.covered_by_walk(actions, w, goal)
+    coverage = metrics.coverage_pct(covered, np.asarray(maze.grid), goal)
+    if actions[start] < 0:
+        return None, coverage
+    path = metrics.greedy_path(actions, w, start, goal, maze.free_cells)
+    return (len(path) - 1 if path[-1] == goal else None), coverage
