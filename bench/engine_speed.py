@@ -42,7 +42,7 @@ TARGET_C_RATIO = 0.5
 
 def workloads(sizes, heuristics, folder: Path, target: bool = True) -> list[dict]:
     """[{name, maze (file path), config overrides}] with the maze files written into `folder`."""
-    from tmaze import bench
+    from tmaze import bench, report
     from tmaze.generate import generate
     from tmaze.maze import save
 
@@ -257,14 +257,14 @@ C_SCALE_AGENTS, C_SCALE_EPS = 64, 0.3
 def scale_main(a) -> int:
     """Seconds to full coverage vs size: tmaze's `scale` experiment (plain vs replay) and
     scale_replay.c (REPLAY 0 and 2) in the same run."""
-    from tmaze import bench
+    from tmaze import bench, report
 
     sizes = [int(x) for x in a.scale_sizes.split(",")]
     specs = bench.plan(("scale",), sizes=sizes, repeats=a.repeats)
     from tmaze.progress import ProgressLine
 
     result = bench.sweep(specs, progress=ProgressLine("scale"))
-    print(bench.render_tables(result.records))
+    print(report.render_tables(result.records))
     c_runs = []
     if not a.no_c:
         problem = c_reference.available()

@@ -1,28 +1,24 @@
 """tmaze bench: size parsing, planning, a tiny real sweep (tables, records, plot), interruption, the
-numpy reference (and its converged Q against BFS)."""
+numpy reference (and its converged Q against BFS); tmaze.report's tables, rows and terminal plots."""
 
 import importlib.util
 import io
 import json
+import re
 
 import numpy as np
 import pytest
 
-from tmaze import bench
+from tmaze import bench, report
 from tmaze import record as rec
+from tmaze import reference as ref
 from tmaze.cli import main
+from tmaze.cli.bench import run_bench
 from tmaze.errors import TmazeError
 from tmaze.maze import load
 from tmaze.metrics import bfs_distances
 
 from conftest import DATA, ROOT
-
-
-def _reference():
-    spec = importlib.util.spec_from_file_location("reference_numpy", ROOT / "bench" / "reference_numpy.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 # ---------------------------------------------------------------------------------- sizes
@@ -177,12 +173,14 @@ def test_tiny_sweep_records_validate(tiny_sweep):
 
 def test_tiny_sweep_plot(tiny_sweep):
     _, text, folder = tiny_sweep
-    assert "learning time vs size" in text and "coverage vs size" in text
-    assert "D default  G greedy  X deadend  + greedy-deadend" in text
+    assert "Figure 3 (heuristics): learning time vs size" in text
+    assert "Figure 4 (init): coverage vs size" in text
+    for legend in ("D default", "G greedy", "X deadend", "+ greedy-deadend", "F fixed", "V varied"):
+        assert legend in text
     # report redraws the same tables and plots from the file alone
     records = rec.read_records(folder / "runs.json")
-    assert bench.render_tables(records) in text
-    assert bench.render_plots(records) in text
+    assert report.render_tables(records) in text
+    assert report.render_plots(records) in text
 
 
 def test_interrupted_sweep_keeps_finished_runs(tmp_path, capsys):
@@ -195,7 +193,7 @@ def test_interrupted_sweep_keeps_finished_runs(tmp_path, capsys):
         return bench.learn_tmaze(maze, config, on_progress)
 
     out = io.StringIO()
-    code = bench.run_command(("heuristics",), sizes=[7, 9], repeats=1, quiet=True,
+    code = run_bench(("heuristics",), sizes=[7, 9], repeats=1, quiet=True,
                              overrides=dict(episodes=20, max_moves=1000, agents=1),
                              json_path=tmp_path / "runs.jsonl", csv_path=tmp_path / "runs.csv",
                              out=out, runner=runner)
@@ -209,7 +207,7 @@ def test_interrupted_sweep_keeps_finished_runs(tmp_path, capsys):
 
 def test_reference_side_by_side_marks_capped_rows():
     out = io.StringIO()
-    code = bench.run_command(("heuristics",), sizes=[7], repeats=1, quiet=True, plot=False,
+    code = run_bench(("heuristics",), sizes=[7], repeats=1, quiet=True, plot=False,
                              overrides=dict(episodes=50, max_moves=5000, agents=1),
                              reference_cap=300, out=out)
     text = out.getvalue()
@@ -226,20 +224,39 @@ def test_reference_side_by_side_marks_capped_rows():
 # ---------------------------------------------------------------------------------- plot
 
 
-def test_ascii_plot_places_points():
-    text = bench.ascii_plot([("a", "A", [10, 20], [0.0, 1.0]), ("b", "B", [10, 20], [1.0, 1.0])],
-                            width=21, height=5, ylabel="t")
+def test_text_plot_draws_series_legend_and_sizes():
+    text = report.text_plot([("a", [10, 20, 30], [0.0, 1.0, 2.0]), ("b", [10, 30], [2.0, 2.0])],
+                            "the title", "t [s]", markers={"a": "A"}, width=50, height=14)
     lines = text.splitlines()
-    grid = [line.split("|", 1)[1] if "|" in line else None for line in lines]
-    plot = [g for g in grid if g is not None]
-    assert len(plot) == 5
-    assert plot[0].startswith("B") and plot[0].rstrip().endswith("*")  # both at (20, 1): a clash
-    assert plot[4].startswith("A")
-    assert "A a  B b" in lines[-1]
-    assert bench.ascii_plot([]) == ""
+    assert "the title" in lines[0]
+    assert "A a" in text and "A b" not in text  # b gets a spare marker of its own
+    marker_b = re.search(r"│ (\S) b ", text).group(1)  # its legend entry
+    canvas = "\n".join(lines[1:-2])
+    assert canvas.count("A") > 3 and canvas.count(marker_b) > 3
+    ticks = lines[-2].split()
+    assert ticks == ["10", "20", "30"]  # the sizes, as the x ticks
+    assert "t [s]" in lines[-1] and "maze size" in lines[-1]
+    assert report.text_plot([], "t", "y") == ""
+    # a log axis drops what it cannot draw (zero) and keeps the rest
+    log = report.text_plot([("a", [10, 20], [0.0, 1.0]), ("z", [10], [0.0])], "t", "y", log=True)
+    assert "a" in log and " z" not in log
 
 
-def test_render_from_hand_built_records(maze7):
+def test_table_rows_aggregate_each_cell(maze7):
+    records = _hand_built_records(maze7)
+    rows = report.table_rows(records)
+    assert [(r["variant"], r["runs"]) for r in rows] == [("fixed", 3), ("varied", 3)]
+    fixed = rows[0]
+    assert fixed["experiment"] == "init" and fixed["size"] == 7 and fixed["impl"] == "tmaze"
+    assert fixed["learning_time_s_median"] == 1.0
+    assert (fixed["learning_time_s_min"], fixed["learning_time_s_max"]) == (0.5, 1.5)
+    assert fixed["coverage_pct_median"] == 81.0
+    assert fixed["coverage_pct_mean"] == pytest.approx(84.333, abs=1e-3)
+    assert (fixed["solved"], fixed["optimal"], fixed["capped"]) == (3, 2, False)
+    json.dumps(rows)  # plain data
+
+
+def _hand_built_records(maze7):
     from tmaze.learn import Result, make_config
 
     records = []
@@ -252,11 +269,16 @@ def test_render_from_hand_built_records(maze7):
                             stop_reason="budget", config=config, threads=1)
             records.append(rec.make_record(maze7, result, experiment="init", variant=variant,
                                            size=7, row="7", repeat=repeat, impl="tmaze"))
-    text = bench.render_tables(records)
+    return records
+
+
+def test_render_from_hand_built_records(maze7):
+    records = _hand_built_records(maze7)
+    text = report.render_tables(records)
     assert "1.00 ±0.50" in text and "0.500 ±0.250" in text  # median ±half range
     assert "81.0 (84.3)" in text  # median (mean) coverage
     assert "5000 / 2k / 3/3 / 2/3" in text
-    assert "coverage vs size" in bench.render_plots(records)
+    assert "coverage vs size" in report.render_plots(records)
 
 
 # ---------------------------------------------------------------------------------- numpy reference
@@ -264,7 +286,6 @@ def test_render_from_hand_built_records(maze7):
 
 @pytest.mark.parametrize("name", ["maze7x7.txt", "maze11x11.txt", "maze15x15MultiSol.txt"])
 def test_reference_converges_to_bfs_values(name):
-    ref = _reference()
     from tmaze.learn import make_config
 
     maze = load(DATA / name)
@@ -281,7 +302,6 @@ def test_reference_converges_to_bfs_values(name):
 
 
 def test_reference_deadend_prunes_branches_and_caps():
-    ref = _reference()
     from tmaze.learn import make_config
 
     maze = load(DATA / "maze7x7.txt")
@@ -346,3 +366,15 @@ def test_engine_speed_worker_runs_a_job(tmp_path):
     (line,) = [x for x in proc.stdout.splitlines() if x.startswith("{")]
     r = json.loads(line)
     assert r["id"] == "w|tmaze t1 a1" and r["episodes"] == 50 and r["moves"] > 0 and r["threads"] == 1
+
+
+def test_reference_script_prints_json():
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "reference_numpy.py"),
+                           str(DATA / "maze7x7.txt"), "--episodes", "50", "--seed", "1"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["episodes"] == 50 and out["moves"] > 0 and out["solved"]

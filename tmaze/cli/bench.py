@@ -1,5 +1,8 @@
 """`tmaze bench`: the paper's experiments, timed."""
 
+import sys
+import time
+
 from tmaze.cli.common import add_learn_arguments, learn_overrides, make_subparser, positive_int
 from tmaze.errors import TmazeError
 
@@ -78,7 +81,7 @@ def add_bench_parser(subparsers) -> None:
         "--reference",
         action="store_true",
         help="also run every maze and seed through the plain Python + numpy reference "
-        "(bench/reference_numpy.py) and print the speedup per row",
+        "(tmaze.reference) and print the speedup per row",
     )
     o.add_argument(
         "--reference-cap",
@@ -101,7 +104,7 @@ def cmd_bench(args) -> int:
     if args.mazes is not None and sizes is not None:
         raise TmazeError("--sizes and --mazes exclude each other (the files have their sizes)")
     overrides = learn_overrides(args)
-    return bench.run_command(
+    return run_bench(
         experiments,
         sizes=sizes,
         repeats=args.repeats,
@@ -117,3 +120,60 @@ def cmd_bench(args) -> int:
         quiet=args.quiet,
         same_maze=args.same_maze,
     )
+
+
+def run_bench(
+    experiments,
+    json_path=None,
+    csv_path=None,
+    plot=True,
+    quiet=False,
+    out=None,
+    **plan_args,
+) -> int:
+    """Plan, sweep with progress on stderr, write the records, print tables and plots.
+    Returns the exit status (130 after a Ctrl-C, with the finished runs kept and written).
+    `plan_args` are tmaze.bench.plan's, plus `runner` and `reference_cap` for the sweep."""
+    from tmaze import bench, report
+    from tmaze import record as rec
+    from tmaze.progress import ProgressLine
+
+    out = out or sys.stdout
+    runner = plan_args.pop("runner", None)
+    reference_cap = plan_args.pop("reference_cap", None)
+    specs = bench.plan(experiments, **plan_args)
+    t0 = time.monotonic()
+    result = bench.sweep(
+        specs,
+        runner=runner,
+        progress=ProgressLine("bench", quiet=quiet),
+        reference_cap=reference_cap,
+    )
+    wall_s = time.monotonic() - t0
+    records = result.records
+    if json_path:
+        rec.write_records(json_path, records)
+    if csv_path:
+        rec.write_csv(csv_path, records)
+    text = report.render_tables(records)
+    if plot and records:
+        text += "\n" + report.render_plots(records, color=out.isatty())
+    out.write(text)
+    status = _status(records, result.runs_planned, wall_s)
+    if result.interrupted:
+        print(f"tmaze: interrupted: kept {status}", file=sys.stderr)
+        return 130
+    out.write(status + "\n")
+    out.flush()
+    return 0
+
+
+def _status(records, planned: int, wall_s: float) -> str:
+    tm = [r for r in records if r.get("impl") == "tmaze"]
+    status = f"{len(tm)} of {planned} runs in {wall_s:.1f} s"
+    if tm:
+        status += (
+            f"; learning {sum(r['learning_time_s'] for r in tm):.3f} s, compile and set-up "
+            f"{sum(r['compile_time_s'] for r in tm):.2f} s"
+        )
+    return status

@@ -25,7 +25,7 @@ def add_report_parser(subparsers) -> None:
 
 
 def cmd_report(args) -> int:
-    from tmaze import batch, bench
+    from tmaze import batch, report
 
     records, failed, notes = batch.read_report(args.results)
     for note in notes:
@@ -38,9 +38,9 @@ def cmd_report(args) -> int:
         )
     if not records:
         raise TmazeError(f"{', '.join(args.results)}: no finished runs to report")
-    text = bench.render_tables(records)
+    text = report.render_tables(records)
     if not args.no_plot:
-        plots = bench.render_plots(records)
+        plots = report.render_plots(records, color=sys.stdout.isatty())
         if plots:
             text += "\n" + plots
     sys.stdout.write(text)

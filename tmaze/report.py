@@ -1,0 +1,361 @@
+"""Tables and terminal plots of result records, built from the records alone.
+
+`tmaze bench` prints them after a sweep, `tmaze report` redraws them from files (the JSON lines of
+`tmaze batch` or `tmaze bench --json`), and `table_rows` hands the same aggregates out as plain rows
+(one dict per experiment, size and variant) for `--json` / `--csv`.
+
+Records are grouped by experiment (the `experiment` key, or "runs" when absent); within one, a row
+is a maze size (or a file name) and a column a variant (or the heuristic). Times are medians with
+half the range; coverage is the median with the mean beside it (the paper averages 5 runs).
+"""
+
+import math
+
+import numpy as np
+
+from tmaze.bench import EXPERIMENTS
+
+REFERENCE_IMPL = "numpy-reference"
+_SPARE_MARKERS = "ABCEHKMNPRSTUWYZ"
+
+
+# ------------------------------------------------------------------------------------------------
+# Grouping
+
+
+def median(values) -> float:
+    """The median of `values` as a float, NaN when there are none."""
+    return float(np.median(values)) if len(values) else float("nan")
+
+
+def group_records(records) -> dict:
+    """{experiment: {"rows", "variants", "sizes": {row: size}, "cells": {(row, variant, impl):
+    [records]}}}, rows sorted by size and variants in the experiment's order when known."""
+    out = {}
+    for r in records:
+        g = out.setdefault(
+            r.get("experiment") or "runs", {"rows": [], "variants": [], "cells": {}, "sizes": {}}
+        )
+        row = str(r.get("row") or r.get("size") or r["maze"]["height"])
+        variant = r.get("variant") or r["config"]["heuristic"]
+        if row not in g["rows"]:
+            g["rows"].append(row)
+            g["sizes"][row] = r.get("size") or r["maze"]["height"]
+        if variant not in g["variants"]:
+            g["variants"].append(variant)
+        g["cells"].setdefault((row, variant, r.get("impl", "tmaze")), []).append(r)
+    for exp, g in out.items():
+        known = EXPERIMENTS.get(exp)
+        if known:  # the experiment's order, not the order of arrival
+            order = [v.name for v in known.variants]
+            g["variants"].sort(key=lambda v: order.index(v) if v in order else len(order))
+        if all(isinstance(g["sizes"][row], int) for row in g["rows"]):
+            g["rows"].sort(key=lambda row: g["sizes"][row])
+    return out
+
+
+def _title(exp: str) -> str:
+    known = EXPERIMENTS.get(exp)
+    return known.title if known else f"experiment {exp}"
+
+
+def _short_title(exp: str) -> str:
+    """ "Figure 3 (heuristics)": what fits above a terminal plot."""
+    known = EXPERIMENTS.get(exp)
+    head = known.title.split(":")[0] if known else "experiment"
+    return f"{head} ({exp})" if head != exp.capitalize() else head
+
+
+def _has_coverage(exp: str, runs) -> bool:
+    """The experiment plots coverage, or some run starts anywhere (coverage then says something)."""
+    known = EXPERIMENTS.get(exp)
+    return bool(known and known.coverage) or any(r["config"]["start"] == "varied" for r in runs)
+
+
+def _tmaze_runs(g) -> list:
+    return [r for key, rs in g["cells"].items() if key[2] == "tmaze" for r in rs]
+
+
+# ------------------------------------------------------------------------------------------------
+# Rows (the aggregated table as data)
+
+
+def table_rows(records) -> list[dict]:
+    """The aggregated tables as plain rows, one per (experiment, row, variant, impl): the number
+    of runs, learning time (median, min, max), coverage (median, mean), episodes and moves/s
+    (medians), how many runs were solved and optimal, and whether a reference run was capped."""
+    rows = []
+    for exp, g in group_records(records).items():
+        for row in g["rows"]:
+            for variant in g["variants"]:
+                for impl in ("tmaze", REFERENCE_IMPL):
+                    runs = g["cells"].get((row, variant, impl))
+                    if runs:
+                        rows.append(_row(exp, row, g["sizes"][row], variant, impl, runs))
+    return rows
+
+
+def _row(exp, row, size, variant, impl, runs) -> dict:
+    times = [r["learning_time_s"] for r in runs]
+    coverage = [r["coverage_pct"] for r in runs]
+    return {
+        "experiment": exp,
+        "row": row,
+        "size": size,
+        "variant": variant,
+        "impl": impl,
+        "runs": len(runs),
+        "learning_time_s_median": median(times),
+        "learning_time_s_min": float(min(times)),
+        "learning_time_s_max": float(max(times)),
+        "coverage_pct_median": median(coverage),
+        "coverage_pct_mean": float(np.mean(coverage)),
+        "episodes_median": median([r["episodes"] for r in runs]),
+        "moves_median": median([r["moves"] for r in runs]),
+        "moves_per_s_median": median([r["moves_per_s"] for r in runs]),
+        "solved": sum(bool(r["solved"]) for r in runs),
+        "optimal": sum(bool(r["optimal"]) for r in runs),
+        "capped": any(bool(r.get("capped")) for r in runs),
+    }
+
+
+# ------------------------------------------------------------------------------------------------
+# Tables
+
+
+def fmt_seconds(x: float) -> str:
+    """Seconds with as many digits as their size deserves."""
+    if x >= 100:
+        return f"{x:.0f}"
+    if x >= 10:
+        return f"{x:.1f}"
+    if x >= 1:
+        return f"{x:.2f}"
+    return f"{x:.2g}" if x < 0.001 else f"{x:.3f}"
+
+
+def fmt_rate(x: float) -> str:
+    """A rate with a k / M / G suffix: 2k, 41.5M."""
+    for unit, scale in (("G", 1e9), ("M", 1e6), ("k", 1e3)):
+        if x >= scale:
+            return f"{x / scale:.3g}{unit}"
+    return f"{x:.0f}"
+
+
+def format_table(header, rows) -> str:
+    """Columns separated by ' | ', right-aligned, a dashed line under the header."""
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows, strict=True)]
+
+    def line(cells):
+        return " | ".join(str(c).rjust(w) for c, w in zip(cells, widths, strict=True))
+
+    sep = "-+-".join("-" * w for w in widths)
+    return "\n".join([line(header), sep] + [line(r) for r in rows])
+
+
+def _time_cell(runs) -> str:
+    if not runs:
+        return "-"
+    t = [r["learning_time_s"] for r in runs]
+    med = median(t)
+    digits = 4 if med < 0.01 else 3 if med < 1 else 2 if med < 10 else 1 if med < 100 else 0
+    if len(t) == 1:
+        return f"{med:.{digits}f}"
+    return f"{med:.{digits}f} ±{(max(t) - min(t)) / 2:.{digits}f}"
+
+
+def _coverage_cell(runs) -> str:
+    if not runs:
+        return "-"
+    c = [r["coverage_pct"] for r in runs]
+    return f"{median(c):.1f}" + (f" ({float(np.mean(c)):.1f})" if len(c) > 1 else "")
+
+
+def _detail_cell(runs) -> str:
+    if not runs:
+        return "-"
+    eps = median([r["episodes"] for r in runs])
+    mps = median([r["moves_per_s"] for r in runs])
+    solved = sum(bool(r["solved"]) for r in runs)
+    optimal = sum(bool(r["optimal"]) for r in runs)
+    return f"{eps:.0f} / {fmt_rate(mps)} / {solved}/{len(runs)} / {optimal}/{len(runs)}"
+
+
+def _reference_cell(ref, ours) -> str:
+    if not ref:
+        return "-"
+    t_ref = median([r["learning_time_s"] for r in ref])
+    mark = ">" if any(r.get("capped") for r in ref) else ""
+    cell = f"{mark}{fmt_seconds(t_ref)}"
+    if ours:
+        t = median([r["learning_time_s"] for r in ours])
+        if t > 0:
+            cell += f" x{mark}{t_ref / t:.3g}"
+    return cell
+
+
+def _heading(exp, g) -> str:
+    tm = _tmaze_runs(g)
+    c0 = tm[0]["config"]
+    repeats = max(len(rs) for k, rs in g["cells"].items() if k[2] == "tmaze")
+    return (
+        f"{_title(exp)}: {c0['episodes']} episodes, {c0['max_moves']} max moves, decay "
+        f"{c0['decay']:g}, gamma {c0['gamma']:g}, {c0['agents']} agents, "
+        f"{tm[0].get('threads') or c0['threads'] or 'all'} threads, ties "
+        f"{c0['tie_break']}; {repeats} repeat{'s' * (repeats > 1)} per cell"
+    )
+
+
+def _experiment_tables(exp, g) -> str:
+    variants, rows, cells = g["variants"], g["rows"], g["cells"]
+    header = ["size"] + variants
+
+    def grid(cell_fn, impl="tmaze"):
+        return [[row] + [cell_fn(cells.get((row, v, impl), [])) for v in variants] for row in rows]
+
+    lines = [
+        _heading(exp, g),
+        "",
+        "learning time [s], median ±half range",
+        format_table(header, grid(_time_cell)),
+    ]
+    if _has_coverage(exp, _tmaze_runs(g)):
+        lines += [
+            "",
+            "coverage [% of free cells whose greedy path reaches the goal], median "
+            "(mean, as the paper averages)",
+            format_table(header, grid(_coverage_cell)),
+        ]
+    lines += [
+        "",
+        "episodes run (median) / moves per s (median) / solved / optimal",
+        format_table(header, grid(_detail_cell)),
+    ]
+    if any(k[2] == REFERENCE_IMPL for k in cells):
+        lines += [
+            "",
+            "numpy reference (one agent, Python loop): median time [s] and speedup "
+            "= reference time / tmaze time; '>' = reference capped (a lower bound)",
+        ]
+        ref_rows = [
+            [row]
+            + [
+                _reference_cell(
+                    cells.get((row, v, REFERENCE_IMPL), []), cells.get((row, v, "tmaze"), [])
+                )
+                for v in variants
+            ]
+            for row in rows
+        ]
+        lines.append(format_table(header, ref_rows))
+        caps = [r["moves"] for rs in cells.values() for r in rs if r.get("capped")]
+        if caps:
+            lines.append(f"capped reference runs: {len(caps)} (stopped at {max(caps)} moves)")
+    return "\n".join(lines)
+
+
+def render_tables(records) -> str:
+    """One block per experiment: learning time (median ±half range, s), coverage % (when the
+    experiment has it), then episodes / moves/s / solved / optimal; with reference records, the
+    reference's times and the speedup."""
+    blocks = [
+        _experiment_tables(exp, g) for exp, g in group_records(records).items() if _tmaze_runs(g)
+    ]
+    return "\n\n".join(blocks) + ("\n" if blocks else "")
+
+
+# ------------------------------------------------------------------------------------------------
+# Terminal plots (plotext)
+
+
+def series(g, metric: str, impl: str = "tmaze", value=None) -> list[tuple[str, list, list]]:
+    """[(variant, sizes, medians)] of one group: the median of `metric` (or of `value(record)`)
+    per size, for every variant that has runs."""
+    get = value or (lambda r: r[metric])
+    out = []
+    for v in g["variants"]:
+        xs, ys = [], []
+        for row in g["rows"]:
+            runs = g["cells"].get((row, v, impl), [])
+            if runs:
+                xs.append(g["sizes"][row])
+                ys.append(median([get(r) for r in runs]))
+        if xs:
+            out.append((v, xs, ys))
+    return out
+
+
+def text_plot(
+    lines, title, ylabel, markers=None, width=72, height=18, color=False, log=False, ylim=None
+) -> str:
+    """A terminal plot of `lines` = [(label, xs, ys)] drawn by plotext: points joined by lines,
+    each series its own marker and a legend. `ylim` = (low, high), either may be None."""
+    import plotext
+
+    markers = markers or {}
+    spare = iter(m for m in _SPARE_MARKERS if m not in markers.values())
+    fig = plotext.figure
+    fig.clear()
+    fig.theme("simple")  # colours on the series only: the terminal's own background stays
+    fig.plot_size(width, height)
+    ys_drawn = []
+    sizes = sorted({x for _, xs, _ in lines for x in xs})
+    for label, xs, ys in lines:
+        pts = [
+            (x, y) for x, y in zip(xs, ys, strict=True) if math.isfinite(y) and (y > 0 or not log)
+        ]
+        if not pts:
+            continue
+        signal = fig.signal(
+            [p[0] for p in pts], [p[1] for p in pts], marker=markers.get(label) or next(spare, "*")
+        )
+        fig.draw(signal.label(label).lines())
+        ys_drawn += [p[1] for p in pts]
+    if not ys_drawn:
+        return ""
+    fig.title(title)
+    fig.label("maze size (width = height)", axis="x")
+    fig.label(ylabel, axis="y")
+    ticks = sizes[:: max(1, math.ceil(len(sizes) / 10))]  # the sizes run, as many as fit
+    fig.ruler("x").ticks(ticks, [f"{x:g}" for x in ticks])
+    if log and len(set(ys_drawn)) > 1:  # plotext widens one value to [0, 2v]: no log of that
+        fig.ruler("y").scale("log")
+    elif ylim is not None:
+        fig.ruler("y").lim(*ylim)
+    text = fig.build().string(colorless=not color)
+    fig.clear()
+    return "\n".join(line.rstrip() for line in text.splitlines())
+
+
+def render_plots(records, width=72, height=18, color=False, log=False) -> str:
+    """Learning time vs size per variant (and coverage vs size where the experiment has it) as
+    terminal plots, from records alone. `log` draws the time axis on a log scale."""
+    blocks = []
+    for exp, g in group_records(records).items():
+        if not all(isinstance(g["sizes"][row], int) for row in g["rows"]):
+            continue  # user's files of mixed shapes: no size axis
+        known = EXPERIMENTS.get(exp)
+        markers = {v.name: v.marker for v in known.variants} if known else {}
+        opts = dict(markers=markers, width=width, height=height, color=color)
+        blocks.append(
+            text_plot(
+                series(g, "learning_time_s"),
+                f"{_short_title(exp)}: learning time vs size (median)",
+                "time [s]",
+                log=log,
+                ylim=(0, None),
+                **opts,
+            )
+        )
+        if _has_coverage(exp, _tmaze_runs(g)):
+            blocks.append(
+                text_plot(
+                    series(g, "coverage_pct"),
+                    f"{_short_title(exp)}: coverage vs size (median)",
+                    "coverage [%]",
+                    ylim=(None, 100),
+                    **opts,
+                )
+            )
+    blocks = [b for b in blocks if b]
+    return "\n\n".join(blocks) + ("\n" if blocks else "")
