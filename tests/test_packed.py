@@ -136,3 +136,39 @@ def test_what_the_packed_engine_does_not_run_is_refused(bad):
     maze = load(DATA / "maze7x7.txt")
     with pytest.raises(TmazeError, match="packed engine"):
         Sweep([Job(maze, make_config(**bad))])
+
+
+def test_train_deterministic_gives_one_result_for_any_threads(capsys):
+    import json
+
+    from tmaze.cli import main
+
+    out = []
+    for threads in ("1", "2"):
+        argv = [
+            "train",
+            str(DATA / "maze15x15.txt"),
+            "--deterministic",
+            "--json",
+            "--agents",
+            "6",
+            "--threads",
+            threads,
+            "--episodes",
+            "80",
+            "--start",
+            "varied",
+        ]
+        assert main(argv) == 0
+        record = json.loads(capsys.readouterr().out)
+        assert record["threads"] == 1 and record["config"]["agents"] == 6
+        out.append({k: v for k, v in record.items() if k not in TIMINGS + ("time", "machine")})
+    assert out[0] == out[1]
+    assert out[0]["episodes"] == 80 and out[0]["stop_reason"] == "budget"
+
+
+def test_train_deterministic_refuses_replay(capsys):
+    from tmaze.cli import main
+
+    assert main(["train", str(DATA / "maze7x7.txt"), "--deterministic", "--replay"]) == 2
+    assert "packed engine" in capsys.readouterr().err

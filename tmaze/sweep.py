@@ -25,7 +25,7 @@ import numpy as np
 
 from tmaze import metrics
 from tmaze.errors import TmazeError
-from tmaze.learn import LearnConfig, Result, scores, validate
+from tmaze.learn import LearnConfig, Progress, Result, epsilon, scores, validate
 from tmaze.maze import Maze
 from tmaze.packed_engine import (
     MOVES,
@@ -119,52 +119,72 @@ class Sweep:
         """Wall seconds spent in launches."""
         self.moves = 0
         self._shortest: dict = {}
+        self._slots: list[_Slot] = []
+        self._compiled: dict = {}
+        self._cancelled = False
 
-    def run(self) -> Iterator[Finished]:
-        """Yield every job's Finished as its run ends (not in job order)."""
+    def cancel(self) -> None:
+        """End the runs in flight after the current launch (stop_reason "cancelled") and start
+        no other."""
+        self._cancelled = True
+
+    def run(self, ticks: bool = False) -> Iterator[Finished]:
+        """Yield every job's Finished as its run ends (not in job order); with `ticks`, also
+        None after every launch (a caller's chance to report progress)."""
         engine = None
         for exact in (True, False):
             group = [(i, j) for i, j in enumerate(self.jobs) if j.config.exact == exact]
-            if group:
+            if group and not self._cancelled:
                 engine = engine or PackedEngine(self.threads)
-                yield from self._run_group(engine, group)
+                yield from self._run_group(engine, group, ticks)
 
-    def _run_group(self, engine, group) -> Iterator[Finished]:
+    def _run_group(self, engine, group, ticks: bool) -> Iterator[Finished | None]:
         pending = list(reversed(group))
-        slots: list[_Slot] = []
+        self._slots = []
         rate = 20e6  # moves/s until launches say better (a low guess)
-        compiled = False
-        while pending or slots:
-            while pending and len(slots) < self.in_flight:
-                slots.append(self._slot(*pending.pop()))
-            if not compiled:
+        while pending or self._slots:
+            while pending and len(self._slots) < self.in_flight and not self._cancelled:
+                self._slots.append(self._slot(*pending.pop()))
+            if self._cancelled:
+                pending = []
+            runs = [s.run for s in self._slots]
+            if not self._compiled.get(runs[0].exact):
                 t = time.perf_counter()
-                engine.launch([s.run for s in slots], 0)
+                engine.launch(runs, 0)
                 self.compile_time_s += time.perf_counter() - t
-                compiled = True
-            per_round = sum(s.run.agent_i32.shape[0] for s in slots) * QUANTUM
-            rounds = int(np.clip(rate * self.chunk_s / per_round, 1, 2**30))
-            before = [s.run.counter(MOVES) for s in slots]
-            t = time.perf_counter()
-            engine.launch([s.run for s in slots], rounds)
-            wall = time.perf_counter() - t
-            moved = [s.run.counter(MOVES) - b for s, b in zip(slots, before, strict=True)]
-            total = sum(moved)
-            self.learning_time_s += wall
-            self.moves += total
-            if total:
-                rate = max(total / wall, rate / 2)
-                thread_s = wall * min(self.threads, len(slots))
-                for s, m in zip(slots, moved, strict=True):
-                    s.learning_time_s += thread_s * m / total
+                self._compiled[runs[0].exact] = True
+            per_round = sum(r.agent_i32.shape[0] for r in runs) * QUANTUM
+            rate = self._launch(
+                engine, int(np.clip(rate * self.chunk_s / per_round, 1, 2**30)), rate
+            )
             still = []
-            for s in slots:
-                reason = self._stop_reason(s)
+            for s in self._slots:
+                reason = "cancelled" if self._cancelled else self._stop_reason(s)
                 if reason is None:
                     still.append(s)
                 else:
                     yield self._finished(s, reason)
-            slots = still
+            self._slots = still
+            if ticks:
+                yield None
+
+    def _launch(self, engine, rounds: int, rate: float) -> float:
+        """One launch over the slots in flight; shares its thread time out among the runs by the
+        moves each made. Returns the new estimate of the moves/s."""
+        before = [s.run.counter(MOVES) for s in self._slots]
+        t = time.perf_counter()
+        engine.launch([s.run for s in self._slots], rounds)
+        wall = time.perf_counter() - t
+        moved = [s.run.counter(MOVES) - b for s, b in zip(self._slots, before, strict=True)]
+        total = sum(moved)
+        self.learning_time_s += wall
+        self.moves += total
+        if total == 0:
+            return rate
+        thread_s = wall * min(self.threads, len(self._slots))
+        for s, m in zip(self._slots, moved, strict=True):
+            s.learning_time_s += thread_s * m / total
+        return max(total / wall, rate / 2)
 
     def _slot(self, index: int, job: Job) -> _Slot:
         c = packed_config(job.config)
@@ -245,3 +265,75 @@ def outcome(maze: Maze, value: np.ndarray, mask: np.ndarray, exact: bool):
         return None, coverage
     path = metrics.greedy_path(actions, w, start, goal, maze.free_cells)
     return (len(path) - 1 if path[-1] == goal else None), coverage
+
+
+class PackedLearner:
+    """One run through the packed engine behind the Learner's interface (run, cancel, result,
+    policy): bit-reproducible whatever its agents and the machine (`tmaze train --deterministic`).
+    Its compile time is its result's."""
+
+    def __init__(self, maze: Maze, config: LearnConfig):
+        self.maze = maze
+        self.config = packed_config(config)
+        self._sweep = Sweep([Job(maze, config)], threads=1)  # one run: one thread advances it
+        self._done: Finished | None = None
+        w = maze.width
+        self._start = maze.start[0] * w + maze.start[1]
+
+    def cancel(self) -> None:
+        self._sweep.cancel()
+
+    def run(self, chunk_s: float = 0.05, coverage: bool = False, snapshot: bool = False):
+        """Progress after every launch of about `chunk_s` seconds, as Learner.run (no coverage
+        or snapshots before the end)."""
+        self._sweep.chunk_s = chunk_s
+        for item in self._sweep.run(ticks=True):
+            if item is not None:
+                self._done = item
+            elif self._done is None:
+                yield self._progress(self._sweep._slots[0])
+        r = self.result()
+        yield Progress(
+            episode=r.episodes,
+            episodes_total=self.config.episodes,
+            moves=r.moves,
+            elapsed_s=r.learning_time_s,
+            moves_per_s=r.moves_per_s,
+            epsilon=self._epsilon(r.episodes),
+            solved=r.solved,
+            pruned_actions=r.pruned_actions,
+            coverage_pct=r.coverage_pct,
+            path_length=r.path_length,
+            done=True,
+        )
+
+    def _epsilon(self, episodes: int) -> float:
+        return epsilon(self.config, max(0, episodes - 1))
+
+    def _progress(self, slot: _Slot) -> Progress:
+        run, c, s = slot.run, self.config, self._start
+        episodes = min(run.counter(NEXT_EPISODE), c.episodes)
+        row = metrics.masked_scores(
+            scores(run.value[4 * s : 4 * s + 4], c.exact), run.mask[s : s + 1]
+        )
+        t = slot.learning_time_s
+        return Progress(
+            episode=episodes,
+            episodes_total=c.episodes,
+            moves=run.counter(MOVES),
+            elapsed_s=t,
+            moves_per_s=run.counter(MOVES) / t if t > 0 else 0.0,
+            epsilon=self._epsilon(episodes),
+            solved=bool(np.isfinite(row).any()),
+            pruned_actions=run.counter(PRUNED),
+        )
+
+    def result(self) -> Result:
+        if self._done is None:
+            raise RuntimeError("result() before run() finished")
+        return replace(self._done.result, compile_time_s=self._sweep.compile_time_s)
+
+    def policy(self):
+        if self._done is None:
+            raise RuntimeError("policy() before run() finished")
+        return self._done.policy()

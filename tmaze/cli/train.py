@@ -27,6 +27,7 @@ def add_train_parser(subparsers) -> None:
   tmaze train mazes/maze41.txt --preset table2 --start varied --until covered
   tmaze train big.txt --start varied --heuristic deadend --replay --until covered
   tmaze train mazes/maze21.txt --save policy.npz && tmaze solve mazes/maze21.txt --policy policy.npz
+  tmaze train mazes/maze55.txt --agents 64 --deterministic --json   # same result on any machine
 """,
     )
     add_maze_arguments(p)
@@ -41,6 +42,12 @@ def add_train_parser(subparsers) -> None:
         "--save", metavar="FILE", help="save the learned policy (.npz) for `tmaze solve`"
     )
     o.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument(
+        "--deterministic",
+        action="store_true",
+        help="learn through the packed engine: the result is the same with any --threads and on "
+        "any machine (one thread advances the run; no replay, until budget or solved)",
+    )
     p.set_defaults(func=cmd_train)
 
 
@@ -51,11 +58,12 @@ def cmd_train(args) -> int:
     from tmaze.learn import Learner
     from tmaze.progress import ProgressLine
     from tmaze.record import make_record
+    from tmaze.sweep import PackedLearner
 
     maze = load_maze(args)
     config = config_from_args(args)
     require_reachable_goal(maze, config)
-    learner = Learner(maze, config)
+    learner = (PackedLearner if args.deterministic else Learner)(maze, config)
     bar = ProgressLine("learning", quiet=args.quiet)
 
     def interrupted(signum, frame):
