@@ -1,24 +1,27 @@
 """Maze generators: recursive backtrackers with an explicit stack, carving from (1, 1).
 
-The maze is carved on a lattice of "rooms" at odd coordinates (1, 1), (1, 3), ... up to row H-2 and
-column W-2; a move goes two cells and knocks down the wall cell between. The outer border stays wall,
-and for even sizes the last row and column stay wall too (only the (H-1) x (W-1) part is carved, as the
-paper's code does for even n).
+The maze is carved on a lattice of "rooms" at odd coordinates (1, 1), (1, 3), ... up to row H-2
+and column W-2; a move goes two cells and knocks down the wall cell between. The outer border
+stays wall, and for even sizes the last row and column stay wall too (only the (H-1) x (W-1) part
+is carved, as the paper's code does for even n).
 
 Two kinds:
 
-* `perfect`: Algorithm 3 of the paper as printed. From the cell on top of the stack, pick uniformly
-  among the 2-step moves to *unvisited* rooms; with none, pop (backtrack). The result is a tree: one
-  path between any two free cells.
-* `paper`: what the authors' code does, and what made the mazes of the paper's figures. While at least
-  one 2-step neighbour is unvisited, pick uniformly among ALL in-bounds 2-step moves, visited or not,
-  knock the wall down and move there (a visited target is pushed again); with none unvisited,
-  backtrack. The mazes have loops and shortest paths near the Manhattan distance.
+* `perfect`: Algorithm 3 of the paper as printed. From the cell on top of the stack, pick
+  uniformly among the 2-step moves to *unvisited* rooms; with none, pop (backtrack). The result is
+  a tree: one path between any two free cells.
+* `paper`: what the authors' code does, and what made the mazes of the paper's figures. While at
+  least one 2-step neighbour is unvisited, pick uniformly among ALL in-bounds 2-step moves,
+  visited or not, knock the wall down and move there (a visited target is pushed again); with
+  none unvisited, backtrack. The mazes have loops and shortest paths near the Manhattan distance.
 
-`braid=P` then removes a fraction P of the dead ends by knocking down one more wall at each, which makes
-loops. Random numbers come from numpy.random.Generator(PCG64(seed)), so a seed gives the same maze on
-every machine.
+`braid=P` then removes a fraction P of the dead ends by knocking down one more wall at each, which
+makes loops. Random numbers come from numpy.random.Generator(PCG64(seed)), drawn 65536 at a time,
+so a seed gives the same maze on every machine.
 """
+
+import itertools
+from array import array
 
 import numpy as np
 
@@ -29,110 +32,174 @@ MIN_SIZE = 5
 _BATCH = 1 << 16  # random numbers drawn per refill: numpy per call is slow, per batch it is free
 
 
-def _lattice_neighbours(rows: int, cols: int) -> list[tuple[int, ...]]:
-    """For each room (index i * cols + j), the rooms one 2-step move away, order up/down/left/right."""
-    out = []
-    for i in range(rows):
-        for j in range(cols):
-            n = []
-            if i > 0:
-                n.append((i - 1) * cols + j)
-            if i < rows - 1:
-                n.append((i + 1) * cols + j)
-            if j > 0:
-                n.append(i * cols + j - 1)
-            if j < cols - 1:
-                n.append(i * cols + j + 1)
-            out.append(tuple(n))
-    return out
+# The carve runs on the grid padded by two cells on every side, addressed by flat offsets, so a
+# room's 2-step neighbours are always at +-2 rows / +-2 columns with no bounds test. Per cell,
+# `unvisited` holds which of its four 2-step neighbours are unvisited rooms (bits up, down, left,
+# right: the candidate order), shifted left by _SHIFT so `bits | code` indexes the choice table.
+_PAD = 2
+_SHIFT = 5
+_UP, _DOWN, _LEFT, _RIGHT = (1 << (_SHIFT + b) for b in range(4))
+_SENTINEL = 0
+"""Padded cell (0, 0), never a room nor a room's neighbour: the bottom of the stack, 'unvisited'."""
 
 
-class _Uniform:
-    """Floats in [0, 1) drawn from the generator in batches (one deterministic stream)."""
+def _choice_table(width: int) -> list[int]:
+    """table[bits | code]: the half step (to the wall cell) of the candidate a draw picks.
 
-    def __init__(self, rng: np.random.Generator):
-        self.rng = rng
-        self.buf: list[float] = []
-
-    def refill(self) -> list[float]:
-        self.buf = self.rng.random(_BATCH).tolist()
-        self.buf.reverse()  # pop() from the end then yields them in drawn order
-        return self.buf
-
-
-def _carve(rows: int, cols: int, kind: str, uniform: _Uniform) -> tuple[list[int], list[int]]:
-    """Run the backtracker on the room lattice; returns the carved moves as (from, to) room lists."""
-    nbrs = _lattice_neighbours(rows, cols)
-    n_rooms = rows * cols
-    visited = bytearray(n_rooms)
-    # unvisited[k]: how many of room k's neighbours are still unvisited (kept up to date on each visit).
-    unvisited = [len(n) for n in nbrs]
-    src: list[int] = []
-    dst: list[int] = []
-    buf = uniform.buf
-
-    def visit(k: int) -> None:
-        visited[k] = 1
-        for m in nbrs[k]:
-            unvisited[m] -= 1
-
-    visit(0)
-    stack = [0]
-    perfect = kind == "perfect"
-    while stack:
-        cur = stack[-1]
-        if not unvisited[cur]:
-            stack.pop()  # backtrack: the new top is the current cell, not pushed again
-            continue
-        if not buf:
-            buf = uniform.refill()
-        u = buf.pop()
-        if perfect:
-            cand = [m for m in nbrs[cur] if not visited[m]]
-        else:
-            cand = nbrs[cur]
-        nxt = cand[int(u * len(cand))]
-        src.append(cur)
-        dst.append(nxt)
-        if not visited[nxt]:
-            visit(nxt)
-        stack.append(nxt)  # the paper kind pushes an already visited target again
-    return src, dst
+    A draw u picks candidate int(u * n) among the n neighbours set in `bits`; `code` packs int(u*2),
+    int(u*3) and int(u*4) (computed by _codes with the same float products), so any n from 1 to 4
+    is served by one lookup.
+    """
+    halves = (-width, width, -1, 1)
+    table = [0] * (16 << _SHIFT)
+    for bits in range(1, 16):
+        cand = [halves[b] for b in range(4) if bits >> b & 1]
+        for f2, f3, f4 in itertools.product(range(2), range(3), range(4)):
+            table[bits << _SHIFT | (f2 * 12 + f3 * 4 + f4)] = cand[(0, 0, f2, f3, f4)[len(cand)]]
+    return table
 
 
-def _rooms_to_cells(k: np.ndarray, cols: int) -> tuple[np.ndarray, np.ndarray]:
-    return 2 * (k // cols) + 1, 2 * (k % cols) + 1
+def _codes(rng: np.random.Generator, n: int = _BATCH) -> bytes:
+    """The next n draws u of rng.random, each as its choice-table code."""
+    u = rng.random(n)
+    three, four = (u * 3).astype(np.uint8), (u * 4).astype(np.uint8)
+    return ((u * 2).astype(np.uint8) * 12 + three * 4 + four).tobytes()
+
+
+def _lattice(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rooms, neighbours) over the padded grid: room flags, and each room's neighbour bits."""
+    hp, wp = 2 * rows + 1 + 2 * _PAD, 2 * cols + 1 + 2 * _PAD
+    rooms = np.zeros((hp, wp), dtype=bool)
+    rooms[_PAD + 1 : hp - _PAD : 2, _PAD + 1 : wp - _PAD : 2] = True
+    bits = np.zeros((hp, wp), dtype=np.uint16)
+    for bit, dr, dc in ((_UP, -2, 0), (_DOWN, 2, 0), (_LEFT, 0, -2), (_RIGHT, 0, 2)):
+        there = np.roll(rooms, (-dr, -dc), axis=(0, 1))  # there[r, c] = rooms[r + dr, c + dc]
+        bits[rooms & there] |= bit
+    bits.flat[_SENTINEL] = _UP
+    return rooms, bits
+
+
+def _carve(rows: int, cols: int, kind: str, rng: np.random.Generator) -> np.ndarray:
+    """Run the backtracker on the room lattice; returns the (2*rows+1, 2*cols+1) carved grid."""
+    rooms, bits = _lattice(rows, cols)
+    hp, wp = rooms.shape
+    carved = bytearray(rooms.astype(np.uint8).tobytes())
+    unvisited = array("H", bits.tobytes())
+    first = (_PAD + 1) * wp + _PAD + 1  # room (0, 0), grid cell (1, 1)
+    if kind == "perfect":
+        _walk_perfect(carved, unvisited, first, wp, rows * cols - 1, rng)
+    else:
+        _walk_paper(carved, unvisited, array("H", bits.tobytes()), first, wp, rng)
+    grid = np.frombuffer(carved, dtype=np.uint8).reshape(hp, wp)
+    return grid[_PAD : hp - _PAD, _PAD : wp - _PAD]
+
+
+# The walks inline "visit a room" (clear its bit in its four neighbours' masks): a call per step
+# would cost more than the step. `stack` holds the rooms under the current one, `cur`.
+
+
+def _walk_perfect(carved, unvisited, cur: int, wp: int, moves: int, rng) -> None:
+    """Algorithm 3: step to a random unvisited neighbour; with none, backtrack. A tree takes exactly
+    `moves` (rooms - 1) steps, one draw each."""
+    table, wp2 = _choice_table(wp), 2 * wp
+    not_up, not_down, not_left, not_right = ~_UP, ~_DOWN, ~_LEFT, ~_RIGHT
+    stack = [_SENTINEL]
+    push, pop = stack.append, stack.pop
+    unvisited[cur - wp2] &= not_down
+    unvisited[cur + wp2] &= not_up
+    unvisited[cur - 2] &= not_right
+    unvisited[cur + 2] &= not_left
+    bits = unvisited[cur]
+    while moves > 0:
+        codes = _codes(rng)
+        for code in codes[:moves]:
+            half = table[bits | code]
+            push(cur)
+            cur += half
+            carved[cur] = 1  # the wall between
+            cur += half
+            unvisited[cur - wp2] &= not_down
+            unvisited[cur + wp2] &= not_up
+            unvisited[cur - 2] &= not_right
+            unvisited[cur + 2] &= not_left
+            bits = unvisited[cur]
+            while not bits:  # backtrack
+                cur = pop()
+                bits = unvisited[cur]
+        moves -= len(codes)
+
+
+def _walk_paper(carved, unvisited, inbounds, cur: int, wp: int, rng) -> None:
+    """The authors' code: while some neighbour is unvisited, step to ANY in-bounds neighbour (a
+    visited one is pushed again); with none unvisited, backtrack. Draws are taken as needed."""
+    table, wp2 = _choice_table(wp), 2 * wp
+    not_up, not_down, not_left, not_right = ~_UP, ~_DOWN, ~_LEFT, ~_RIGHT
+    visited = bytearray(len(carved))
+    visited[cur] = 1
+    stack = [_SENTINEL]
+    push, pop = stack.append, stack.pop
+    unvisited[cur - wp2] &= not_down
+    unvisited[cur + wp2] &= not_up
+    unvisited[cur - 2] &= not_right
+    unvisited[cur + 2] &= not_left
+    while True:
+        for code in _codes(rng):
+            half = table[inbounds[cur] | code]
+            push(cur)
+            cur += half
+            carved[cur] = 1
+            cur += half
+            if not visited[cur]:
+                visited[cur] = 1
+                unvisited[cur - wp2] &= not_down
+                unvisited[cur + wp2] &= not_up
+                unvisited[cur - 2] &= not_right
+                unvisited[cur + 2] &= not_left
+            while not unvisited[cur]:
+                cur = pop()
+            if cur == _SENTINEL:
+                return
 
 
 _DIRS = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
 
-def _braid(grid: np.ndarray, rows: int, cols: int, fraction: float,
-           rng: np.random.Generator) -> None:
+def _braid(
+    grid: np.ndarray, rows: int, cols: int, fraction: float, rng: np.random.Generator
+) -> None:
     """Knock down one wall at a fraction of the dead ends (in place), preferring another dead end.
 
     Dead ends are always rooms (a knocked-down wall cell has two free neighbours). They are visited
     in random order; one an earlier knock already opened is skipped.
     """
+
     def degree(r: int, c: int) -> int:  # free neighbours of the room at cell (r, c)
         return int(grid[r - 1, c]) + int(grid[r + 1, c]) + int(grid[r, c - 1]) + int(grid[r, c + 1])
 
-    ends = [k for k in range(rows * cols) if degree(2 * (k // cols) + 1, 2 * (k % cols) + 1) == 1]
+    free = np.pad(grid != 0, 1).astype(np.int8)  # room (i, j) is padded cell (2i + 2, 2j + 2)
+    deg = sum(
+        free[2 + dr : 2 * rows + 1 + dr : 2, 2 + dc : 2 * cols + 1 + dc : 2] for dr, dc in _DIRS
+    )
+    ends = np.flatnonzero(deg.ravel() == 1).tolist()  # room indices i * cols + j, ascending
     order = rng.permutation(len(ends))
     for idx in order[: int(round(fraction * len(ends)))].tolist():
         i, j = divmod(ends[idx], cols)
         r, c = 2 * i + 1, 2 * j + 1
         if degree(r, c) != 1:
             continue
-        closed = [(r + dr, c + dc, r + 2 * dr, c + 2 * dc) for dr, dc in _DIRS
-                  if 0 <= i + dr < rows and 0 <= j + dc < cols and not grid[r + dr, c + dc]]
+        closed = [
+            (r + dr, c + dc, r + 2 * dr, c + 2 * dc)
+            for dr, dc in _DIRS
+            if 0 <= i + dr < rows and 0 <= j + dc < cols and not grid[r + dr, c + dc]
+        ]
         preferred = [x for x in closed if degree(x[2], x[3]) == 1] or closed
         wr, wc, _, _ = preferred[int(rng.integers(len(preferred)))]
         grid[wr, wc] = 1
 
 
-def generate(height: int, width: int, kind: str = "perfect", seed: int = 0,
-             braid: float = 0.0) -> Maze:
+def generate(
+    height: int, width: int, kind: str = "perfect", seed: int = 0, braid: float = 0.0
+) -> Maze:
     """A height x width maze (each >= 5) of the given kind; start (1, 1), goal the default."""
     if kind not in KINDS:
         raise MazeError(f"unknown maze kind {kind!r} (choose perfect or paper)")
@@ -143,15 +210,8 @@ def generate(height: int, width: int, kind: str = "perfect", seed: int = 0,
     h, w = int(height), int(width)
     rows, cols = (h - 1) // 2, (w - 1) // 2  # rooms at odd coordinates up to H-2 / W-2
     rng = np.random.Generator(np.random.PCG64(seed))
-    src, dst = _carve(rows, cols, kind, _Uniform(rng))
-
     grid = np.zeros((h, w), dtype=np.uint8)
-    r0, c0 = _rooms_to_cells(np.arange(rows * cols), cols)
-    grid[r0, c0] = 1
-    if src:
-        ra, ca = _rooms_to_cells(np.asarray(src), cols)
-        rb, cb = _rooms_to_cells(np.asarray(dst), cols)
-        grid[(ra + rb) // 2, (ca + cb) // 2] = 1
+    grid[: 2 * rows + 1, : 2 * cols + 1] = _carve(rows, cols, kind, rng)
     if braid > 0:
         _braid(grid, rows, cols, braid, rng)
     source = f"generated:{kind}:{h}x{w}:seed={seed}" + (f":braid={braid:g}" if braid else "")

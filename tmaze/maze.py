@@ -138,11 +138,11 @@ def _byte_table(chars: bytes) -> np.ndarray:
     return t
 
 
-_PAPER_CELL = _byte_table(b"01")
-_PAPER_OK = _byte_table(b"01\t ,\n")
-_ASCII_OK = _byte_table(b"#" + _ASCII_FREE + b"\n")
+_PAPER_BYTES = b"01\t ,\n"
+_ASCII_BYTES = b"#" + _ASCII_FREE + b"\n"
+_PAPER_OK = _byte_table(_PAPER_BYTES)
+_ASCII_OK = _byte_table(_ASCII_BYTES)
 _ASCII_FREE_T = _byte_table(_ASCII_FREE)
-_BLANK = _byte_table(b" \t,")
 
 
 def _line_of(data: bytes, pos: int) -> int:
@@ -161,12 +161,50 @@ def _unknown_char(data: bytes, pos: int, allowed: str, source: str, fmt: str) ->
                      f"({fmt} format allows {allowed})")
 
 
-def _per_line(mask: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """How many True bytes of `mask` each line [start, end) holds (vectorised prefix sums)."""
-    # int32 when it fits: the prefix array is as long as the file, and 8-byte sums cost memory time.
-    prefix = np.zeros(mask.size + 1, dtype=np.int32 if mask.size < 2**31 - 1 else np.int64)
-    np.cumsum(mask, out=prefix[1:])
-    return prefix[ends] - prefix[starts]
+# Parsing works on `cells`: the text with paper separators deleted, so that every byte but a newline
+# is one cell. Whole-buffer bytes methods (translate, find, count) and one numpy view do the work:
+# no per-byte temporaries, so a 32 MB file costs little more than itself and its grid in memory.
+
+
+def _row_lengths(cells: bytes, fmt: str) -> tuple[np.ndarray, int]:
+    """(cells per line, number of maze rows): lines after the last non-blank one are dropped
+    (blank: empty once separators are gone; for ascii, spaces only)."""
+    nl = np.flatnonzero(np.frombuffer(cells, dtype=np.uint8) == _NL)
+    starts = np.concatenate([[0], nl + 1])
+    counts = np.concatenate([nl, [len(cells)]]) - starts
+    last = len(cells.rstrip(b" \n" if fmt == "ascii" else b"\n")) - 1  # the last cell that counts
+    return counts, int(np.searchsorted(nl, last)) + 1
+
+
+def _cell_view(cells: bytes, n_rows: int, width: int) -> np.ndarray:
+    """(n_rows, width) uint8 view of the cell bytes, once every row is known to hold `width`."""
+    need = n_rows * (width + 1)
+    if len(cells) < need:  # the last row has no newline
+        cells += b"\n"
+    return np.frombuffer(cells, dtype=np.uint8, count=need).reshape(n_rows, width + 1)[:, :width]
+
+
+def _markers(cells: bytes, width: int, source: str) -> dict[str, Cell]:
+    """The S and goal (G or E) markers of an ascii maze; a second one of a kind is an error."""
+    markers: dict[str, Cell] = {}
+    for name, chars in (("S", b"S"), ("G", b"GE")):
+        hits = []
+        for ch in chars:
+            first = cells.find(bytes([ch]))
+            if first >= 0:
+                hits.append(first)
+                second = cells.find(bytes([ch]), first + 1)
+                if second >= 0:
+                    hits.append(second)
+        hits = [divmod(pos, width + 1) for pos in sorted(hits)[:2]]
+        if len(hits) > 1:
+            (r0, c0), (r1, c1) = hits
+            what = "S" if name == "S" else "goal (G or E)"
+            raise MazeError(f"{source}:{r1 + 1}: a second {what} marker in column {c1 + 1} "
+                            f"(the first is on line {r0 + 1}, column {c0 + 1})")
+        if hits:
+            markers[name] = hits[0]
+    return markers
 
 
 def detect_format(data: bytes) -> str:
@@ -185,10 +223,11 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
         fmt = None
     elif fmt not in FORMATS:
         raise MazeError(f"unknown maze format {fmt!r} (choose auto, paper or ascii)")
-    if not data.strip():
+    if not data or data.isspace():  # (no stripped copy of a big file)
         raise MazeError(f"{source}:1: empty file: no maze rows")
     try:
-        data.decode("utf-8")
+        if not data.isascii():  # (decoding to check makes a copy: only when it can fail)
+            data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise MazeError(f"{source}:{_line_of(data, e.start)}: not UTF-8 text "
                         f"(byte 0x{data[e.start]:02x}); is this a maze file?") from None
@@ -197,31 +236,20 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
         raise MazeError(f"{source}:{_line_of(data, nul)}: binary data (NUL byte); is this a maze file?")
     if data.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark, as some editors write
         data = data[3:]
-    data = data.replace(b"\r\n", b"\n")
+    if b"\r" in data:
+        data = data.replace(b"\r\n", b"\n")
     if data.endswith(b"\r"):
         data = data[:-1]
     fmt = fmt or detect_format(data)
 
-    arr = np.frombuffer(data, dtype=np.uint8)
-    ok = (_PAPER_OK if fmt == "paper" else _ASCII_OK)[arr]
-    if not ok.all():
+    paper = fmt == "paper"
+    if data.translate(None, _PAPER_BYTES if paper else _ASCII_BYTES):  # a byte not allowed
+        ok = (_PAPER_OK if paper else _ASCII_OK)[np.frombuffer(data, dtype=np.uint8)]
         allowed = "0, 1, tab, space, comma" if fmt == "paper" else "'#', ' ', '.', 'S', 'G', 'E'"
         raise _unknown_char(data, int(np.argmin(ok)), allowed, source, fmt)
 
-    # Line structure: byte offsets of each line's start and end (end excludes the newline).
-    nl = np.flatnonzero(arr == _NL)
-    starts = np.concatenate([[0], nl + 1])
-    ends = np.concatenate([nl, [arr.size]])
-    if fmt == "paper":
-        is_cell = _PAPER_CELL[arr]
-        counts = _per_line(is_cell, starts, ends)
-        blank = counts == 0
-    else:
-        counts = ends - starts
-        # Whitespace-only lines count as blank only at the end (inside, spaces are free cells).
-        blank = _per_line((arr != _SPACE) & (arr != _NL), starts, ends) == 0
-    nonblank = np.flatnonzero(~blank)
-    n_rows = int(nonblank[-1]) + 1  # trailing blank lines are dropped
+    cells = data.translate(None, b"\t ,") if paper else data
+    counts, n_rows = _row_lengths(cells, fmt)
     inner_blank = np.flatnonzero(counts[:n_rows] == 0)
     if inner_blank.size:
         raise MazeError(f"{source}:{inner_blank[0] + 1}: empty line inside the maze")
@@ -239,22 +267,13 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
         raise MazeError(f"{source}:{max_cells // width + 1}: the maze has {n_rows}x{width} = "
                         f"{n_rows * width} cells, more than --max-cells {max_cells}")
 
+    view = _cell_view(cells, n_rows, width)
     markers: dict[str, Cell] = {}
-    if fmt == "paper":
-        grid = (arr[is_cell] - ord("0")).astype(np.uint8).reshape(n_rows, width)
+    if paper:
+        grid = view - np.uint8(ord("0"))
     else:
-        body = arr[: int(ends[n_rows - 1])]
-        body = body[body != _NL].reshape(n_rows, width)
-        grid = _ASCII_FREE_T[body].astype(np.uint8)
-        for name, chars in (("S", b"S"), ("G", b"GE")):
-            hits = np.argwhere(np.isin(body, list(chars)))
-            if len(hits) > 1:
-                (r0, c0), (r1, c1) = hits[0], hits[1]
-                what = "S" if name == "S" else "goal (G or E)"
-                raise MazeError(f"{source}:{r1 + 1}: a second {what} marker in column {c1 + 1} "
-                                f"(the first is on line {r0 + 1}, column {c0 + 1})")
-            if len(hits) == 1:
-                markers[name] = (int(hits[0][0]), int(hits[0][1]))
+        grid = _ASCII_FREE_T[view].view(np.uint8)
+        markers = _markers(cells, width, source)
     if start is None:
         start = markers.get("S")
     if goal is None:
