@@ -1,5 +1,5 @@
-"""tmaze bench: size parsing, planning, a tiny real sweep (tables, records, plot), interruption, the
-numpy reference (and its converged Q against BFS); tmaze.report's tables, rows and terminal plots."""
+"""tmaze bench: size parsing, planning, a tiny real sweep (tables, records, plot), interruption,
+the numpy reference (and its converged Q against BFS); tmaze.report's tables, rows and plots."""
 
 import importlib.util
 import io
@@ -8,6 +8,7 @@ import re
 
 import numpy as np
 import pytest
+from conftest import DATA, ROOT
 
 from tmaze import bench, report
 from tmaze import record as rec
@@ -18,34 +19,37 @@ from tmaze.errors import TmazeError
 from tmaze.maze import load
 from tmaze.metrics import bfs_distances
 
-from conftest import DATA, ROOT
-
-
 # ---------------------------------------------------------------------------------- sizes
 
 
-@pytest.mark.parametrize("text, sizes", [
-    ("7:9", [7, 8, 9]),
-    ("10:55:5", list(range(10, 56, 5))),
-    ("7:77:10", [7, 17, 27, 37, 47, 57, 67, 77]),
-    ("7,11,21", [7, 11, 21]),
-    (" 21 ", [21]),
-    ("9:9", [9]),
-])
+@pytest.mark.parametrize(
+    "text, sizes",
+    [
+        ("7:9", [7, 8, 9]),
+        ("10:55:5", list(range(10, 56, 5))),
+        ("7:77:10", [7, 17, 27, 37, 47, 57, 67, 77]),
+        ("7,11,21", [7, 11, 21]),
+        (" 21 ", [21]),
+        ("9:9", [9]),
+    ],
+)
 def test_parse_sizes(text, sizes):
     assert bench.parse_sizes(text) == sizes
 
 
-@pytest.mark.parametrize("text, message", [
-    ("10:", "bad sizes '10:': expected A:B, A:B:STEP or a list"),
-    ("55:10", "the range is empty"),
-    ("a:b", "bad sizes 'a:b'"),
-    ("0:5", r"mazes are at least 5x5 \(got 0\)"),
-    ("5:10:0", "STEP must be >= 1"),
-    ("7,,9", "bad sizes"),
-    ("1:2:3:4", "bad sizes"),
-    ("", "bad sizes"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("10:", "bad sizes '10:': expected A:B, A:B:STEP or a list"),
+        ("55:10", "the range is empty"),
+        ("a:b", "bad sizes 'a:b'"),
+        ("0:5", r"mazes are at least 5x5 \(got 0\)"),
+        ("5:10:0", "STEP must be >= 1"),
+        ("7,,9", "bad sizes"),
+        ("1:2:3:4", "bad sizes"),
+        ("", "bad sizes"),
+    ],
+)
 def test_parse_sizes_errors(text, message):
     with pytest.raises(TmazeError, match=message):
         bench.parse_sizes(text)
@@ -67,10 +71,13 @@ def test_plan_paper_sizes_and_order():
     assert sorted({s.size for s in init}) == list(range(10, 56, 5))
     assert len(heur) == 8 * 5 * 4 and len(init) == 10 * 5 * 2
     # Table I vs Table II, first-index ties as the paper's code
-    assert {s.config.episodes for s in heur} == {10000} and {s.config.episodes for s in init} == {5000}
+    assert {s.config.episodes for s in heur} == {10000} and {s.config.episodes for s in init} == {
+        5000
+    }
     assert {s.config.tie_break for s in specs} == {"first"}
-    assert {s.config.heuristic for s in heur} == set(bench.EXPERIMENTS["heuristics"].variants[i].name
-                                                       for i in range(4))
+    assert {s.config.heuristic for s in heur} == set(
+        bench.EXPERIMENTS["heuristics"].variants[i].name for i in range(4)
+    )
     assert {s.config.start for s in init} == {"fixed", "varied"}
     # the variants of one (size, repeat) follow each other and share the maze and the learning seed
     first = heur[:4]
@@ -90,8 +97,12 @@ def test_plan_seeds_are_deterministic_and_distinct():
 
 
 def test_plan_overrides_and_variants():
-    specs = bench.plan(("heuristics", "init"), sizes=[9], repeats=1,
-                       overrides=dict(episodes=7, agents=3, heuristic="deadend", start="varied"))
+    specs = bench.plan(
+        ("heuristics", "init"),
+        sizes=[9],
+        repeats=1,
+        overrides=dict(episodes=7, agents=3, heuristic="deadend", start="varied"),
+    )
     assert {s.config.episodes for s in specs} == {7} and {s.config.agents for s in specs} == {3}
     heur = {s.variant: s.config for s in specs if s.experiment == "heuristics"}
     assert heur["greedy"].heuristic == "greedy" and heur["greedy"].start == "fixed"  # variant wins
@@ -115,8 +126,20 @@ def test_plan_mazes_dir(tmp_path):
 # ---------------------------------------------------------------------------------- tiny sweep
 
 
-TINY = ["bench", "--sizes", "7:9", "--repeats", "1", "--episodes", "30", "--max-moves", "2000",
-        "--agents", "2", "-q"]
+TINY = [
+    "bench",
+    "--sizes",
+    "7:9",
+    "--repeats",
+    "1",
+    "--episodes",
+    "30",
+    "--max-moves",
+    "2000",
+    "--agents",
+    "2",
+    "-q",
+]
 
 
 @pytest.fixture(scope="module")
@@ -135,13 +158,20 @@ def test_tiny_sweep_table_shape(tiny_sweep):
     code, text, _ = tiny_sweep
     assert code == 0
     assert "Figure 3: heuristics" in text and "Figure 4: fixed vs varied start" in text
-    header = next(line for line in text.splitlines() if line.startswith("size |") and "default" in line)
-    assert [c.strip() for c in header.split("|")] == ["size", "default", "greedy", "deadend",
-                                                      "greedy-deadend"]
+    header = next(
+        line for line in text.splitlines() if line.startswith("size |") and "default" in line
+    )
+    assert [c.strip() for c in header.split("|")] == [
+        "size",
+        "default",
+        "greedy",
+        "deadend",
+        "greedy-deadend",
+    ]
     # learning-time table of Figure 3: three rows 7, 8, 9, each with four numeric cells
     lines = text.splitlines()
     start = lines.index(header) + 2
-    rows = lines[start:start + 3]
+    rows = lines[start : start + 3]
     assert [r.split("|")[0].strip() for r in rows] == ["7", "8", "9"]
     for r in rows:
         cells = [c.strip() for c in r.split("|")[1:]]
@@ -193,23 +223,40 @@ def test_interrupted_sweep_keeps_finished_runs(tmp_path, capsys):
         return bench.learn_tmaze(maze, config, on_progress)
 
     out = io.StringIO()
-    code = run_bench(("heuristics",), sizes=[7, 9], repeats=1, quiet=True,
-                             overrides=dict(episodes=20, max_moves=1000, agents=1),
-                             json_path=tmp_path / "runs.jsonl", csv_path=tmp_path / "runs.csv",
-                             out=out, runner=runner)
+    code = run_bench(
+        ("heuristics",),
+        sizes=[7, 9],
+        repeats=1,
+        quiet=True,
+        overrides=dict(episodes=20, max_moves=1000, agents=1),
+        json_path=tmp_path / "runs.jsonl",
+        csv_path=tmp_path / "runs.csv",
+        out=out,
+        runner=runner,
+    )
     assert code == 130
     records = rec.read_records(tmp_path / "runs.jsonl")
     assert [r["variant"] for r in records] == ["default", "greedy", "deadend"]
     assert "interrupted: kept 3 of 8 runs" in capsys.readouterr().err
     text = out.getvalue()
-    assert "learning time" in text and "greedy-deadend" not in text.split("learning time")[1].split("\n")[1]
+    assert (
+        "learning time" in text
+        and "greedy-deadend" not in text.split("learning time")[1].split("\n")[1]
+    )
 
 
 def test_reference_side_by_side_marks_capped_rows():
     out = io.StringIO()
-    code = run_bench(("heuristics",), sizes=[7], repeats=1, quiet=True, plot=False,
-                             overrides=dict(episodes=50, max_moves=5000, agents=1),
-                             reference_cap=300, out=out)
+    code = run_bench(
+        ("heuristics",),
+        sizes=[7],
+        repeats=1,
+        quiet=True,
+        plot=False,
+        overrides=dict(episodes=50, max_moves=5000, agents=1),
+        reference_cap=300,
+        out=out,
+    )
     text = out.getvalue()
     assert code == 0
     assert "numpy reference" in text
@@ -225,8 +272,14 @@ def test_reference_side_by_side_marks_capped_rows():
 
 
 def test_text_plot_draws_series_legend_and_sizes():
-    text = report.text_plot([("a", [10, 20, 30], [0.0, 1.0, 2.0]), ("b", [10, 30], [2.0, 2.0])],
-                            "the title", "t [s]", markers={"a": "A"}, width=50, height=14)
+    text = report.text_plot(
+        [("a", [10, 20, 30], [0.0, 1.0, 2.0]), ("b", [10, 30], [2.0, 2.0])],
+        "the title",
+        "t [s]",
+        markers={"a": "A"},
+        width=50,
+        height=14,
+    )
     lines = text.splitlines()
     assert "the title" in lines[0]
     assert "A a" in text and "A b" not in text  # b gets a spare marker of its own
@@ -263,12 +316,34 @@ def _hand_built_records(maze7):
     for variant, t in (("fixed", 0.5), ("varied", 0.25)):
         for repeat, scale in enumerate((1.0, 2.0, 3.0)):
             config = make_config("table2", start=variant)
-            result = Result(episodes=5000, moves=1000, learning_time_s=t * scale, compile_time_s=0.1,
-                            moves_per_s=2000.0, solved=True, path_length=12, shortest_path_length=12,
-                            optimal=repeat != 2, coverage_pct=(80.0, 81.0, 92.0)[repeat], pruned_actions=0,
-                            stop_reason="budget", config=config, threads=1)
-            records.append(rec.make_record(maze7, result, experiment="init", variant=variant,
-                                           size=7, row="7", repeat=repeat, impl="tmaze"))
+            result = Result(
+                episodes=5000,
+                moves=1000,
+                learning_time_s=t * scale,
+                compile_time_s=0.1,
+                moves_per_s=2000.0,
+                solved=True,
+                path_length=12,
+                shortest_path_length=12,
+                optimal=repeat != 2,
+                coverage_pct=(80.0, 81.0, 92.0)[repeat],
+                pruned_actions=0,
+                stop_reason="budget",
+                config=config,
+                threads=1,
+            )
+            records.append(
+                rec.make_record(
+                    maze7,
+                    result,
+                    experiment="init",
+                    variant=variant,
+                    size=7,
+                    row="7",
+                    repeat=repeat,
+                    impl="tmaze",
+                )
+            )
     return records
 
 
@@ -289,10 +364,12 @@ def test_reference_converges_to_bfs_values(name):
     from tmaze.learn import make_config
 
     maze = load(DATA / name)
-    out = ref.learn(maze, make_config("table2", start="varied", episodes=1500, max_moves=2000, seed=1))
+    out = ref.learn(
+        maze, make_config("table2", start="varied", episodes=1500, max_moves=2000, seed=1)
+    )
     d = bfs_distances(maze.grid, maze.goal)
     q, mask = out["q"], out["mask"]
-    for a, (dr, dc) in enumerate(zip(ref.DR, ref.DC)):
+    for a, (dr, dc) in enumerate(zip(ref.DR, ref.DC, strict=False)):
         for r, c in np.argwhere(mask[..., a]):
             if (r, c) == tuple(maze.goal):
                 continue  # the agent never acts from the goal
@@ -348,7 +425,9 @@ def test_c_reference_runs_and_agrees_with_bfs(tmp_path):
     out = cref.run_qref(DATA / "maze11x11.txt", make_config("table1", episodes=2000, seed=3))
     assert out["episodes"] == 2000 and out["moves"] > 0 and out["shortest_path_length"] == spl
     assert out["solved"] and out["optimal"] and out["path_length"] == spl
-    par = cref.run_qref(DATA / "maze11x11.txt", make_config("table1", episodes=2000), threads=2, agents=4)
+    par = cref.run_qref(
+        DATA / "maze11x11.txt", make_config("table1", episodes=2000), threads=2, agents=4
+    )
     assert par["threads"] == 2 and par["agents"] == 4 and par["episodes"] == 2000
 
 
@@ -356,25 +435,47 @@ def test_engine_speed_worker_runs_a_job(tmp_path):
     import subprocess
     import sys
 
-    job = [dict(id="w|tmaze t1 a1", maze=str(DATA / "maze7x7.txt"),
-                config=dict(heuristic="deadend", episodes=50, threads=1, agents=1, seed=0))]
+    job = [
+        dict(
+            id="w|tmaze t1 a1",
+            maze=str(DATA / "maze7x7.txt"),
+            config=dict(heuristic="deadend", episodes=50, threads=1, agents=1, seed=0),
+        )
+    ]
     path = tmp_path / "jobs.json"
     path.write_text(json.dumps(job))
-    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "engine_speed.py"), "--worker", str(path)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "engine_speed.py"), "--worker", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     (line,) = [x for x in proc.stdout.splitlines() if x.startswith("{")]
     r = json.loads(line)
-    assert r["id"] == "w|tmaze t1 a1" and r["episodes"] == 50 and r["moves"] > 0 and r["threads"] == 1
+    assert (
+        r["id"] == "w|tmaze t1 a1" and r["episodes"] == 50 and r["moves"] > 0 and r["threads"] == 1
+    )
 
 
 def test_reference_script_prints_json():
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "reference_numpy.py"),
-                           str(DATA / "maze7x7.txt"), "--episodes", "50", "--seed", "1"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "bench" / "reference_numpy.py"),
+            str(DATA / "maze7x7.txt"),
+            "--episodes",
+            "50",
+            "--seed",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert out["episodes"] == 50 and out["moves"] > 0 and out["solved"]

@@ -1,3 +1,70 @@
-"""tmaze: learn to navigate grid mazes with tabular Q-learning (Taichi kernels on the CPU)."""
+"""tmaze: learn to navigate grid mazes with tabular Q-learning (Taichi kernels on the CPU).
+
+The Python API, in the order of use:
+
+    import tmaze
+
+    maze = tmaze.load_maze("mazes/maze21.txt")        # or tmaze.generate_maze(21, 21, seed=1)
+    result = tmaze.train(maze, preset="table1", heuristic="deadend", seed=1)
+    print(result)                                      # solved, path, coverage, episodes, time
+    result.q, result.path, result.policy               # numpy Q (H, W, 4), cells, Policy
+    result.policy.save("policy.npz")                   # tmaze.Policy.load(file, maze) reads it
+    records = tmaze.figure3(sizes=[7, 17], repeats=1)  # the paper's experiments as records
+
+Names are imported on first use (module `__getattr__`), so `import tmaze` stays light: Taichi
+starts only when something learns.
+"""
+
+import importlib
 
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    # mazes
+    "Maze": "tmaze.maze",
+    "MazeError": "tmaze.maze",
+    "load_maze": ("tmaze.maze", "load"),
+    "loads_maze": ("tmaze.maze", "loads"),
+    "save_maze": ("tmaze.maze", "save"),
+    "from_grid": "tmaze.maze",
+    "generate_maze": ("tmaze.generate", "generate"),  # not "generate": that is a submodule's name
+    # learning
+    "LearnConfig": "tmaze.config",
+    "PRESETS": "tmaze.config",
+    "make_config": "tmaze.config",
+    "train": "tmaze.training",
+    "Result": "tmaze.training",
+    "Learner": "tmaze.learn",
+    "Progress": "tmaze.learn",
+    "Policy": "tmaze.policy",
+    # experiments and their reports
+    "EXPERIMENTS": "tmaze.bench",
+    "run_experiment": "tmaze.bench",
+    "figure3": "tmaze.bench",
+    "figure4": "tmaze.bench",
+    "scale": "tmaze.bench",
+    "render_tables": "tmaze.report",
+    "render_plots": "tmaze.report",
+    "table_rows": "tmaze.report",
+    "read_records": "tmaze.record",
+    "write_records": "tmaze.record",
+    # errors
+    "TmazeError": "tmaze.errors",
+}
+"""Public name -> the module that defines it (or (module, name there))."""
+
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    target = _EXPORTS.get(name)
+    if target is None:
+        raise AttributeError(f"module 'tmaze' has no attribute {name!r}")
+    module, attr = target if isinstance(target, tuple) else (target, name)
+    value = getattr(importlib.import_module(module), attr)
+    globals()[name] = value  # the next access skips this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

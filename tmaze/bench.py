@@ -28,6 +28,7 @@ from tmaze.generate import MIN_SIZE, generate
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
 from tmaze.maze import load
 from tmaze.progress import ProgressLine
+from tmaze.training import drive
 
 # ------------------------------------------------------------------------------------------------
 # The experiments
@@ -282,16 +283,7 @@ def _maze_meta(spec: RunSpec, maze) -> dict:
 
 def learn_tmaze(maze, config, on_progress=None):
     """One learning run through the engine; `on_progress(Progress)` after every chunk."""
-    learner = Learner(maze, config)
-    try:
-        # with --until covered, progress is coverage (episodes are no measure there)
-        for p in learner.run(chunk_s=0.5, coverage=config.until == "covered"):
-            if on_progress is not None:
-                on_progress(p)
-    except KeyboardInterrupt:
-        learner.cancel()
-        raise
-    return learner.result()
+    return drive(Learner(maze, config), on_progress)
 
 
 def reference_record(spec: RunSpec, maze, meta, move_cap) -> dict:

@@ -34,12 +34,23 @@ class Policy:
         """Greedy action per cell index (-1 where nothing is learned)."""
         return metrics.greedy_actions(scores(self.value.ravel(), self.exact), self.mask.ravel())
 
-    def path(self, maze: Maze, start: tuple) -> list:
-        """Greedy path cells (r, c) from `start`; it ends at the goal when the policy leads there."""
+    def path(self, maze: Maze, start: tuple | None = None) -> list:
+        """Greedy path cells (r, c) from `start` (default: the maze's start); it ends at the goal
+        when the policy leads there."""
+        start = maze.start if start is None else start
         w = maze.width
         cells = metrics.greedy_path(self.actions(), w, start[0] * w + start[1],
                                     maze.goal[0] * w + maze.goal[1], maze.free_cells)
         return [(s // w, s % w) for s in cells]
+
+    def save(self, path) -> None:
+        """Write this policy to `path` (.npz), atomically: see the module function save."""
+        save(self, path)
+
+    @classmethod
+    def load(cls, path, maze: Maze) -> "Policy":
+        """Read the policy saved in `path` for `maze`: see the module function load."""
+        return load(path, maze)
 
 
 def save(policy: Policy, path) -> None:

@@ -1,0 +1,126 @@
+"""The Python API: `import tmaze` names (lazy, light, documented), train() and its Result, policies
+saved and loaded, the experiments as functions, and the README's Python API block run as pasted."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import DATA, ROOT
+
+import tmaze
+from tmaze import record as rec
+from tmaze.errors import TmazeError
+from tmaze.metrics import bfs_distances
+
+
+def test_every_public_name_resolves_and_is_documented():
+    assert tmaze.__version__ and "train" in tmaze.__all__
+    for name in tmaze.__all__:
+        assert not name.startswith("_") or name == "__version__"
+        value = getattr(tmaze, name)
+        if callable(value):
+            assert value.__doc__ and value.__doc__.strip(), f"tmaze.{name} has no docstring"
+    assert set(tmaze.__all__) <= set(dir(tmaze))
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        tmaze.nothing  # noqa: B018
+
+
+def test_import_tmaze_is_light():
+    # the names resolve without Taichi: it starts only when something learns
+    code = (
+        "import sys, tmaze\n"
+        "tmaze.Maze, tmaze.LearnConfig, tmaze.train, tmaze.Result, tmaze.Policy, tmaze.figure3\n"
+        "tmaze.render_tables, tmaze.load_maze('mazes/maze7.txt')\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('taichi', 'textual', 'tui')))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+def test_train_returns_policy_path_coverage_and_q(tmp_path):
+    maze = tmaze.load_maze(DATA / "maze11x11.txt")
+    result = tmaze.train(
+        maze, preset="table2", start="varied", episodes=1500, max_moves=2000, seed=1, agents=2
+    )
+    assert isinstance(result, tmaze.Result) and result.maze is maze
+    assert result.solved and result.optimal and result.coverage_pct == 100.0
+    assert result.path[0] == maze.start and result.path[-1] == maze.goal
+    assert result.path_length == len(result.path) - 1 == result.shortest_path_length
+    assert result.config.start == "varied" and result.config.episodes == 1500
+    # converged Q: 100 * gamma^d(s') for every available action (d = BFS distance to the goal)
+    d = bfs_distances(maze.grid, maze.goal)
+    q = result.q
+    assert q.shape == (maze.height, maze.width, 4) and q.dtype == np.float64
+    steps = ((-1, 0), (1, 0), (0, -1), (0, 1))
+    for r, c in np.argwhere(maze.grid):
+        if (r, c) == maze.goal:
+            continue
+        for a, (dr, dc) in enumerate(steps):
+            r2, c2 = r + dr, c + dc
+            if 0 <= r2 < maze.height and 0 <= c2 < maze.width and maze.grid[r2, c2]:
+                assert q[r, c, a] == pytest.approx(100 * 0.9 ** d[r2, c2], rel=1e-9)
+    assert "11x11 maze: solved" in str(result) and "coverage 100.0 %" in repr(result)
+    record = result.record(experiment="api")
+    rec.validate_record(record)
+    assert record["experiment"] == "api" and record["path_length"] == result.path_length
+
+    # the policy, saved and loaded, follows the same path from any cell
+    path = tmp_path / "p.npz"
+    result.policy.save(path)
+    policy = tmaze.Policy.load(path, maze)
+    assert policy.path(maze) == result.path
+    for cell in [tuple(map(int, rc)) for rc in np.argwhere(maze.grid)][::7]:
+        walk = policy.path(maze, cell)
+        assert walk[0] == cell and walk[-1] == maze.goal and len(walk) - 1 == d[cell]
+    other = tmaze.load_maze(DATA / "maze7x7.txt")
+    with pytest.raises(TmazeError, match="another maze"):
+        tmaze.Policy.load(path, other)
+
+
+def test_train_takes_a_path_a_config_and_refuses_bad_options():
+    config = tmaze.make_config("table1", heuristic="greedy", seed=2)
+    result = tmaze.train(str(DATA / "maze7x7.txt"), config, agents=1)
+    assert result.config.heuristic == "greedy" and result.config.agents == 1
+    assert result.stats.stop_reason == "greedy" and result.solved
+    with pytest.raises(TmazeError, match="unknown learning option 'episdoes'.*episodes"):
+        tmaze.train(DATA / "maze7x7.txt", episdoes=3)
+    with pytest.raises(TmazeError, match="config or a preset"):
+        tmaze.train(DATA / "maze7x7.txt", config, preset="table2")
+    with pytest.raises(TmazeError, match="expected a Maze"):
+        tmaze.train(np.ones((5, 5)))
+
+
+def test_experiments_as_functions_return_records():
+    records = tmaze.figure4(sizes=[7], repeats=1, episodes=20, max_moves=500, agents=1)
+    assert [(r["experiment"], r["variant"]) for r in records] == [
+        ("init", "fixed"),
+        ("init", "varied"),
+    ]
+    for r in records:
+        rec.validate_record(r)
+        assert r["size"] == 7 and r["config"]["episodes"] == 20
+    rows = tmaze.table_rows(records)
+    assert [row["variant"] for row in rows] == ["fixed", "varied"]
+    with pytest.raises(TmazeError, match="unknown experiment"):
+        tmaze.run_experiment("figure9")
+
+
+def readme_python_block() -> str:
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Python API", 1)[1].split("\n## ", 1)[0]
+    return section.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+def test_readme_python_api_block_runs_as_pasted():
+    block = readme_python_block()
+    assert "tmaze.train(" in block
+    out = subprocess.run(
+        [sys.executable, "-c", block], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr
+    assert "21x21 maze: solved" in out.stdout
+    assert "moves to the goal" in out.stdout and "Figure 3: heuristics" in out.stdout
