@@ -172,3 +172,25 @@ def test_train_deterministic_refuses_replay(capsys):
 
     assert main(["train", str(DATA / "maze7x7.txt"), "--deterministic", "--replay"]) == 2
     assert "packed engine" in capsys.readouterr().err
+
+
+def bench_records(threads: int) -> list:
+    from tmaze import bench
+
+    specs = bench.plan(
+        ("heuristics", "init"),
+        sizes=[7, 10],
+        repeats=2,
+        overrides=dict(threads=threads, episodes=60),
+    )
+    result = bench.sweep(specs)
+    assert not result.interrupted and result.compile_time_s is not None
+    drop = TIMINGS + ("time", "machine")
+    return [{k: v for k, v in r.items() if k not in drop} for r in result.records]
+
+
+def test_bench_records_are_the_same_for_any_thread_count():
+    one, two = bench_records(1), bench_records(2)
+    assert len(one) == 2 * 2 * (4 + 2)
+    assert one == two  # in plan order, field by field
+    assert all(r["threads"] == 1 and r["config"]["agents"] == PACKED_AGENTS for r in one)

@@ -28,6 +28,7 @@ from tmaze.generate import MIN_SIZE, generate
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
 from tmaze.maze import load
 from tmaze.progress import ProgressLine
+from tmaze.sweep import Job, Sweep, unpackable
 from tmaze.training import drive
 
 # ------------------------------------------------------------------------------------------------
@@ -326,6 +327,8 @@ class SweepResult:
     records: list
     interrupted: bool = False
     runs_planned: int = 0
+    compile_time_s: float | None = None
+    """A packed sweep's compilation, once (its records say 0)."""
 
 
 def _work(spec: RunSpec) -> float:
@@ -375,8 +378,11 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
     """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) ends
     the sweep after dropping the run in flight: the result then has interrupted=True.
 
-    `runner(maze, config, on_progress) -> Result` defaults to learn_tmaze; `reference_cap` (moves)
-    also runs each spec through the numpy reference, capped."""
+    `runner(maze, config, on_progress) -> Result` defaults to the packed engine (learn_tmaze
+    when a spec needs the async one); `reference_cap` (moves) also runs each spec through the
+    numpy reference, capped."""
+    if runner is None and all(unpackable(s.config) is None for s in specs):
+        return _sweep_packed(specs, progress, reference_cap)
     runner = runner or learn_tmaze
     progress = progress or ProgressLine("bench", quiet=True)
     status = _SweepStatus(specs, progress)
@@ -403,6 +409,38 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
         return SweepResult(records, interrupted=True, runs_planned=len(specs))
     progress.close()
     return SweepResult(records, runs_planned=len(specs))
+
+
+def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
+    """Every spec through one packed sweep (tmaze.sweep, on the specs' --threads): each run's
+    result depends on its maze and config only; records come in plan order."""
+    status = _SweepStatus(specs, progress or ProgressLine("bench", quiet=True))
+    mazes, jobs, records, last, interrupted = {}, [], {}, 0, False
+    for spec in specs:
+        if spec.maze_key() not in mazes:
+            maze = make_maze(spec)
+            mazes[spec.maze_key()] = (maze, _maze_meta(spec, maze))
+        jobs.append(Job(mazes[spec.maze_key()][0], spec.config))
+    packed = Sweep(jobs, threads=specs[0].config.threads if specs else 0)
+    try:
+        for done in packed.run(ticks=True):
+            if done is None:
+                status.show(last, f" ended, {len(records)} runs finished")
+                continue
+            last, spec = done.index, specs[done.index]
+            maze, meta = mazes[spec.maze_key()]
+            extra = _spec_extra(spec)
+            records[last] = [
+                rec.make_record(maze, done.result, maze_meta=meta, impl="tmaze", **extra)
+            ]
+            if reference_cap is not None:
+                records[last].append(reference_record(spec, maze, meta, reference_cap))
+            status.done += _work(spec)
+    except KeyboardInterrupt:  # the runs in flight are dropped, the finished ones kept
+        interrupted = True
+    status.progress.close()
+    kept = [r for i in sorted(records) for r in records[i]]
+    return SweepResult(kept, interrupted, len(specs), packed.compile_time_s)
 
 
 # ------------------------------------------------------------------------------------------------

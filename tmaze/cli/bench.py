@@ -159,7 +159,7 @@ def run_bench(
     if plot and records:
         text += "\n" + report.render_plots(records, color=out.isatty())
     out.write(text)
-    status = _status(records, result.runs_planned, wall_s)
+    status = _status(records, result.runs_planned, wall_s, result.compile_time_s)
     if result.interrupted:
         print(f"tmaze: interrupted: kept {status}", file=sys.stderr)
         return 130
@@ -168,10 +168,13 @@ def run_bench(
     return 0
 
 
-def _status(records, planned: int, wall_s: float) -> str:
+def _status(records, planned: int, wall_s: float, compile_s: float | None = None) -> str:
     tm = [r for r in records if r.get("impl") == "tmaze"]
     status = f"{len(tm)} of {planned} runs in {wall_s:.1f} s"
-    if tm:
+    if tm and compile_s is not None:  # packed: runs shared the threads, compiled once
+        moves = sum(r["moves"] for r in tm)
+        status += f" ({moves / wall_s / 1e6:.1f} M moves/s); compile {compile_s:.2f} s once"
+    elif tm:
         status += (
             f"; learning {sum(r['learning_time_s'] for r in tm):.3f} s, compile and set-up "
             f"{sum(r['compile_time_s'] for r in tm):.2f} s"
