@@ -244,10 +244,11 @@ def _build_kernels(ti, f):
         k, e, eps, z = agent_i64[i, EP_MOVES], agent_i64[i, EPISODE], agent_eps[i], rng[i]
         thr = ti.cast(eps * 4294967296.0, u64)
         moves = i64(0)
+        stop = counters[r, STOP]  # only this agent can set it during its turn
         while moves < QUANTUM and phase != FINISHED:
             if phase == NEEDS_EPISODE:
                 e = i64(episodes)
-                if counters[r, STOP] == 0:
+                if stop == 0:
                     e = counters[r, NEXT_EPISODE]
                     counters[r, NEXT_EPISODE] = e + 1
                 if e < episodes:
@@ -264,7 +265,7 @@ def _build_kernels(ti, f):
                 else:
                     phase = FINISHED
                 continue
-            if counters[r, STOP] != 0:
+            if stop != 0:
                 phase = FINISHED  # the run stopped: episodes in flight are abandoned
                 continue
             bits = ti.cast(mask[mb + s], i32)
@@ -290,7 +291,7 @@ def _build_kernels(ti, f):
                     # Q(start, .) changes only on a move from the start: solved is seen at once
                     if flags & STOP_SOLVED and s == start:
                         if f.is_valued(value, mask, vb, mb, start, exact):
-                            counters[r, STOP] = STOPPED_SOLVED
+                            stop = STOPPED_SOLVED
                 prev, s = s, s2
                 if s2 == goal:
                     ended = True
@@ -303,10 +304,11 @@ def _build_kernels(ti, f):
                 phase = NEEDS_EPISODE
                 if flags & GREEDY:  # the greedy heuristic: stop once Q(start) has a value
                     if f.is_valued(value, mask, vb, mb, start, exact):
-                        counters[r, STOP] = STOPPED_GREEDY
+                        stop = STOPPED_GREEDY
         agent_i32[i, PHASE], agent_i32[i, POS], agent_i32[i, PREV] = phase, s, prev
         agent_i64[i, EP_MOVES], agent_i64[i, EPISODE], agent_eps[i], rng[i] = k, e, eps, z
         counters[r, MOVES] += moves
+        counters[r, STOP] = stop
         return ti.cast(phase != FINISHED, i32)
 
     @ti.kernel

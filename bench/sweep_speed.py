@@ -1,0 +1,149 @@
+"""Sweep speed: `tmaze bench` sweeps (packed engine) against the 2-thread C reference, same run.
+
+    .venv/bin/python bench/sweep_speed.py                  # sizes 10:55 and Figures 3 + 4, 3 rounds
+    .venv/bin/python bench/sweep_speed.py --rounds 1 --workloads figures
+    .venv/bin/python bench/sweep_speed.py --old     # also the old path (one async run at a time)
+
+The issue's yardstick: a sweep's total moves / its wall time, against the moves/s of qref_par
+(../shared/ref, built by c_reference.py) on its best single run of the same workload: Table I,
+default heuristic, on the sweep's largest `paper` maze (55 x 55), --threads T --agents A. Target
+>= 0.8x, moonshot 1.0x. Workloads: `sizes` = `tmaze bench --sizes 10:55` (1,380 runs), `figures` =
+`tmaze bench` (Figures 3 + 4 at the paper's sizes, 260 runs).
+
+Every sweep runs in a fresh subprocess (this file with --worker; Taichi starts once there, and its
+compile time is reported apart); wall is the sweep's own, without the process start. Each round
+runs the C reference and every sweep once, interleaved, so machine noise hits all of them; the
+table shows medians over the rounds. Output: one table on stdout, `--json FILE` for the raw figures.
+"""
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import c_reference  # noqa: E402  (a sibling script, not a package)
+
+WORKLOADS = {"sizes": list(range(10, 56)), "figures": None}
+TARGET, MOONSHOT = 0.8, 1.0
+
+
+def worker(workload: str, engine: str, threads: int) -> dict:
+    """One sweep in this process: plan `tmaze bench`'s runs, learn them all, time the sweep."""
+    from tmaze import bench
+
+    specs = bench.plan(
+        bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload], overrides=dict(threads=threads)
+    )
+    runner = bench.learn_tmaze if engine == "async" else None
+    t, cpu = time.perf_counter(), time.process_time()
+    result = bench.sweep(specs, runner=runner)
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    records = result.records
+    compile_s = result.compile_time_s
+    if compile_s is None:
+        compile_s = sum(r["compile_time_s"] for r in records)
+    return dict(
+        workload=workload,
+        engine=engine,
+        threads=threads,
+        runs=len(records),
+        moves=sum(r["moves"] for r in records),
+        wall_s=wall,
+        compile_s=compile_s,
+    )
+
+
+def run_worker(workload: str, engine: str, threads: int) -> dict:
+    cmd = [sys.executable, __file__, "--worker", workload, engine, str(threads)]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.strip()[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def c_best_run(folder: Path, threads: int, agents: int) -> dict:
+    """qref_par on the sweeps' largest maze, Table I, default heuristic (its best single run)."""
+    from tmaze import bench
+    from tmaze.generate import generate
+    from tmaze.learn import make_config
+    from tmaze.maze import save
+
+    path = folder / "paper55.txt"
+    if not path.exists():
+        save(generate(55, 55, kind="paper", seed=bench.maze_seed(0, 55, 0)), path, "paper")
+    config = make_config("table1", heuristic="default", tie_break="first")
+    return c_reference.run_qref(path, config, threads=threads, agents=agents)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--workloads", default="sizes,figures", help="comma list of: sizes, figures")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--c-agents", type=int, default=2, help="qref_par --agents (default 2)")
+    ap.add_argument("--old", action="store_true", help="also time the old one-run-at-a-time path")
+    ap.add_argument("--json", help="write the raw measurements here")
+    ap.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.worker:
+        print(json.dumps(worker(args.worker[0], args.worker[1], int(args.worker[2]))))
+        return 0
+    missing = c_reference.available()
+    if missing:
+        print(f"sweep_speed: {missing}", file=sys.stderr)
+        return 2
+    workloads = [w.strip() for w in args.workloads.split(",")]
+    engines = ["packed"] + (["async"] if args.old else [])
+    rows = {"c": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(args.rounds):
+            rows["c"].append(c_best_run(Path(tmp), args.threads, args.c_agents))
+            for w in workloads:
+                for e in engines:
+                    rows.setdefault((w, e), []).append(run_worker(w, e, args.threads))
+    print(table(rows, args))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(
+                {"c": rows["c"], "sweeps": [v for k, vs in rows.items() if k != "c" for v in vs]},
+                f,
+                indent=1,
+            )
+    return 0
+
+
+def table(rows, args) -> str:
+    c_rate = statistics.median(r["moves_per_s"] for r in rows["c"])
+    out = [
+        f"qref_par --threads {args.threads} --agents {args.c_agents}, Table I default on paper "
+        f"55x55: {c_rate / 1e6:.1f} M moves/s (median of {len(rows['c'])})",
+        "",
+        "workload | engine | runs | moves | wall s | compile s | M moves/s | x C",
+    ]
+    for key, rs in rows.items():
+        if key == "c":
+            continue
+        wall = statistics.median(r["wall_s"] for r in rs)
+        rate = statistics.median(r["moves"] / r["wall_s"] for r in rs)
+        compile_s = statistics.median(r["compile_s"] for r in rs)
+        out.append(
+            f"{key[0]} | {key[1]} | {rs[0]['runs']} | {rs[0]['moves'] / 1e9:.3f} G | "
+            f"{wall:.1f} | {compile_s:.2f} | {rate / 1e6:.1f} | {rate / c_rate:.2f}"
+        )
+    out.append(
+        f"\ntarget {TARGET}x C (wall), moonshot {MOONSHOT}x; the per-CPU-second ratio "
+        f"is the one that survives a loaded machine; medians of {args.rounds} rounds, "
+        f"load average at the end {os.getloadavg()[0]:.1f}"
+    )
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
