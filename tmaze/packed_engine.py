@@ -366,8 +366,9 @@ def _build_kernels(ti, f):
 
 
 class PackedRun:
-    """The numpy state of one run of the packed engine (see Engine for the meaning of the
-    arguments; `stop_solved` ends the run as soon as Q(start) has a value, as `until solved`)."""
+    """One run of the packed engine: its initial numpy state until a PackedEngine takes it, then
+    a row of the engine's flat buffers (see Engine for the arguments; `stop_solved` ends the run
+    as soon as Q(start) has a value, as `until solved`)."""
 
     def __init__(
         self,
@@ -393,18 +394,11 @@ class PackedRun:
     ):
         h, w = grid.shape
         self.exact = alpha == 1.0
+        self.cells = h * w
         free = np.asarray(grid, dtype=bool).ravel()
-        self.value = (
-            np.full(4 * h * w, UNKNOWN, np.int32) if self.exact else np.zeros(4 * h * w, np.float64)
-        )
-        self.mask = initial_mask(grid)
-        self.starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
-        self.agent_i32 = np.zeros((agents, 5), np.int32)
-        self.agent_i32[:, POS] = start
-        self.agent_i64 = np.zeros((agents, 2), np.int64)
-        self.agent_eps = np.zeros(agents, np.float64)
-        self.rng = _agent_seeds(seed, agents)  # the async engine's streams, agent for agent
-        self.counters = np.zeros((1, N_COUNTERS), np.int64)
+        starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
+        agent_i32 = np.zeros((agents, 5), np.int32)
+        agent_i32[:, POS] = start
         flags = (
             DEADEND * deadend
             | GREEDY * greedy
@@ -412,19 +406,43 @@ class PackedRun:
             | TIE_FIRST * tie_first
             | STOP_SOLVED * stop_solved
         )
-        self.run_i32 = np.array(
-            [[0, 0, self.starts.size, 0, agents, w, start, goal, flags]], np.int32
-        )
-        self.run_i64 = np.array([[episodes, max_moves]], np.int64)
-        self.run_f64 = np.array([[gamma, alpha, reward, eps_min, eps_max, decay]], np.float64)
+        self.initial = {
+            "value": np.full(4 * h * w, UNKNOWN, np.int32)
+            if self.exact
+            else np.zeros(4 * h * w, np.float64),
+            "mask": initial_mask(grid),
+            "starts": starts,
+            "agent_i32": agent_i32,
+            "agent_i64": np.zeros((agents, 2), np.int64),
+            "agent_eps": np.zeros(agents, np.float64),
+            "rng": _agent_seeds(seed, agents),  # the async engine's streams, agent for agent
+            "run_i32": np.array([[0, 0, starts.size, 0, agents, w, start, goal, flags]], np.int32),
+            "run_i64": np.array([[episodes, max_moves]], np.int64),
+            "run_f64": np.array([[gamma, alpha, reward, eps_min, eps_max, decay]], np.float64),
+            "counters": np.zeros((1, N_COUNTERS), np.int64),
+        }
+        self.agents = agents
+        self.engine = None
+        self.row = -1
 
     def counter(self, index: int) -> int:
-        return int(self.counters[0, index])
+        return int(self.engine.flat["counters"][self.row, index])
 
     @property
     def done(self) -> bool:
         """No agent has an episode left."""
-        return bool(self.counters[0, DONE])
+        return bool(self.counter(DONE))
+
+    @property
+    def value(self) -> np.ndarray:
+        """The run's values (a view of the engine's buffer)."""
+        at = self.engine.flat["run_i32"][self.row, CELL_OFF]
+        return self.engine.flat["value"][4 * at : 4 * (at + self.cells)]
+
+    @property
+    def mask(self) -> np.ndarray:
+        at = self.engine.flat["run_i32"][self.row, CELL_OFF]
+        return self.engine.flat["mask"][at : at + self.cells]
 
 
 _FIELDS = (
@@ -440,49 +458,92 @@ _FIELDS = (
     "run_f64",
     "counters",
 )
+_OFFSET_OF = {"mask": CELL_OFF, "starts": START_OFF, "agent_i32": AGENT_OFF}
+"""run_i32 columns that say where a run's slice of a buffer begins."""
 
 
 class PackedEngine:
-    """Advances a changing set of PackedRuns (all exact, or all float) in one launch per call.
-
-    The runs' arrays are concatenated into flat buffers when the set changes, and each run's
-    arrays become views of them, so a run can be read between launches and moved to the next
-    packing with its state."""
+    """Flat buffers for a changing set of PackedRuns (all exact, or all float), advanced together
+    by `launch`. Runs are appended into spare capacity; a removed run's row is only skipped (it
+    is done) until the buffers fill up, then the live runs are copied into new ones."""
 
     def __init__(self, threads: int):
         self.threads = threads
         self._kernels = packed_kernels(threads)
-        self._runs: list = []
-        self._flat: dict = {}
+        self.runs: list = []
+        """Row r of the buffers holds runs[r] (None once removed)."""
+        self.flat: dict = {}
+        self._used: dict = {}
         self._claim = np.zeros(1, np.int32)
 
-    def _pack(self, runs: list) -> None:
-        flat = {name: np.concatenate([getattr(r, name) for r in runs]) for name in _FIELDS}
-        sizes = {
-            name: [len(getattr(r, name)) for r in runs] for name in ("mask", "starts", "agent_i32")
-        }
-        offsets = {name: np.concatenate([[0], np.cumsum(n)[:-1]]) for name, n in sizes.items()}
-        flat["run_i32"][:, CELL_OFF] = offsets["mask"]
-        flat["run_i32"][:, START_OFF] = offsets["starts"]
-        flat["run_i32"][:, AGENT_OFF] = offsets["agent_i32"]
-        bounds = {
-            name: np.concatenate([[0], np.cumsum([len(getattr(r, name)) for r in runs])])
-            for name in _FIELDS
-        }
-        for j, run in enumerate(runs):
-            for name in _FIELDS:
-                setattr(run, name, flat[name][bounds[name][j] : bounds[name][j + 1]])
-        self._runs, self._flat = list(runs), flat
+    def add(self, run) -> None:
+        if not self.flat or any(
+            self._used[n] + len(run.initial[n]) > len(self.flat[n]) for n in _FIELDS
+        ):
+            self._repack(extra=run)
+        at = {}
+        for name in _FIELDS:
+            src = run.initial[name]
+            at[name] = self._used[name]
+            self.flat[name][at[name] : at[name] + len(src)] = src
+            self._used[name] += len(src)
+        row = at["run_i32"]
+        for name, col in _OFFSET_OF.items():
+            self.flat["run_i32"][row, col] = at[name]
+        run.engine, run.row, run.initial = self, row, None
+        self.runs.append(run)
 
-    def launch(self, runs: list, rounds: int) -> None:
-        """Advance `runs` (packed again if they are not the last call's) by up to `rounds` turns
-        of every agent; rounds = 0 compiles and moves nothing."""
-        if not runs:
+    def remove(self, run) -> None:
+        """Forget a run (its row is skipped from now on); its arrays are read before this."""
+        self.flat["counters"][run.row, DONE] = 1
+        self.runs[run.row] = None
+
+    def _repack(self, extra) -> None:
+        """New buffers with room for twice the live runs and `extra`; the live runs move there."""
+        live = [r for r in self.runs if r is not None]
+        sizes = {n: len(extra.initial[n]) for n in _FIELDS}
+        old = self.flat
+        for r in live:
+            for n in _FIELDS:
+                sizes[n] += self._extent(r, n)[1]
+        new = {}
+        for n in _FIELDS:
+            proto = extra.initial[n]
+            new[n] = np.zeros((2 * sizes[n] + 8,) + proto.shape[1:], proto.dtype)
+        new["counters"][:, DONE] = 1  # rows not in use are skipped by the kernel
+        used = dict.fromkeys(_FIELDS, 0)
+        at = {}
+        for row, r in enumerate(live):
+            for n in _FIELDS:
+                start, length = self._extent(r, n)
+                new[n][used[n] : used[n] + length] = old[n][start : start + length]
+                at[n] = used[n]
+                used[n] += length
+            for n, col in _OFFSET_OF.items():  # after run_i32 itself was copied
+                new["run_i32"][row, col] = at[n]
+            r.row = row
+        self.flat, self._used, self.runs = new, used, live
+
+    def _extent(self, run, name) -> tuple[int, int]:
+        """(first index, length) of a run's slice of buffer `name`."""
+        meta = self.flat["run_i32"][run.row]
+        if name in ("run_i32", "run_i64", "run_f64", "counters"):
+            return run.row, 1
+        if name in ("agent_i32", "agent_i64", "agent_eps", "rng"):
+            return int(meta[AGENT_OFF]), int(meta[N_AGENTS])
+        if name == "starts":
+            return int(meta[START_OFF]), int(meta[N_STARTS])
+        scale = 4 if name == "value" else 1
+        return scale * int(meta[CELL_OFF]), scale * run.cells
+
+    def launch(self, rounds: int) -> None:
+        """Advance every run not done by up to `rounds` turns of each of its agents (rounds = 0
+        compiles and moves nothing)."""
+        if not self.flat:
             return
-        if [id(r) for r in runs] != [id(r) for r in self._runs]:
-            self._pack(runs)
         self._claim[0] = 0
-        fl = self._flat
+        fl = self.flat
+        live = sum(r is not None for r in self.runs)
         self._kernels.run_packed(
             fl["value"],
             fl["mask"],
@@ -496,7 +557,11 @@ class PackedEngine:
             fl["run_f64"],
             fl["counters"],
             self._claim,
-            max(1, min(self.threads, len(runs))),
+            max(1, min(self.threads, live)),
             int(rounds),
-            runs[0].exact,
+            self.exact,
         )
+
+    @property
+    def exact(self) -> bool:
+        return self.flat["value"].dtype == np.int32

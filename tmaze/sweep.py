@@ -128,15 +128,20 @@ class Sweep:
         no other."""
         self._cancelled = True
 
+    def progress(self) -> list[tuple[int, float]]:
+        """(job index, fraction of its episode budget started) of every run in flight."""
+        return [
+            (s.index, min(1.0, s.run.counter(NEXT_EPISODE) / max(1, s.config.episodes)))
+            for s in self._slots
+        ]
+
     def run(self, ticks: bool = False) -> Iterator[Finished]:
         """Yield every job's Finished as its run ends (not in job order); with `ticks`, also
         None after every launch (a caller's chance to report progress)."""
-        engine = None
         for exact in (True, False):
             group = [(i, j) for i, j in enumerate(self.jobs) if j.config.exact == exact]
             if group and not self._cancelled:
-                engine = engine or PackedEngine(self.threads)
-                yield from self._run_group(engine, group, ticks)
+                yield from self._run_group(PackedEngine(self.threads), group, ticks)
 
     def _run_group(self, engine, group, ticks: bool) -> Iterator[Finished | None]:
         pending = list(reversed(group))
@@ -145,18 +150,17 @@ class Sweep:
         while pending or self._slots:
             while pending and len(self._slots) < self.in_flight and not self._cancelled:
                 self._slots.append(self._slot(*pending.pop()))
+                engine.add(self._slots[-1].run)
             if self._cancelled:
                 pending = []
-            runs = [s.run for s in self._slots]
-            if not self._compiled.get(runs[0].exact):
+            if not self._compiled.get(engine.exact):
                 t = time.perf_counter()
-                engine.launch(runs, 0)
+                engine.launch(0)
                 self.compile_time_s += time.perf_counter() - t
-                self._compiled[runs[0].exact] = True
-            per_round = sum(r.agent_i32.shape[0] for r in runs) * QUANTUM
-            rate = self._launch(
-                engine, int(np.clip(rate * self.chunk_s / per_round, 1, 2**30)), rate
-            )
+                self._compiled[engine.exact] = True
+            per_round = sum(s.run.agents for s in self._slots) * QUANTUM
+            rounds = int(np.clip(rate * self.chunk_s / per_round, 1, 2**30))
+            rate = self._launch(engine, rounds, rate)
             still = []
             for s in self._slots:
                 reason = "cancelled" if self._cancelled else self._stop_reason(s)
@@ -164,6 +168,7 @@ class Sweep:
                     still.append(s)
                 else:
                     yield self._finished(s, reason)
+                    engine.remove(s.run)
             self._slots = still
             if ticks:
                 yield None
@@ -171,19 +176,21 @@ class Sweep:
     def _launch(self, engine, rounds: int, rate: float) -> float:
         """One launch over the slots in flight; shares its thread time out among the runs by the
         moves each made. Returns the new estimate of the moves/s."""
-        before = [s.run.counter(MOVES) for s in self._slots]
+        moves = engine.flat["counters"][:, MOVES]
+        rows = [s.run.row for s in self._slots]
+        before = moves[rows]
         t = time.perf_counter()
-        engine.launch([s.run for s in self._slots], rounds)
+        engine.launch(rounds)
         wall = time.perf_counter() - t
-        moved = [s.run.counter(MOVES) - b for s, b in zip(self._slots, before, strict=True)]
-        total = sum(moved)
+        moved = engine.flat["counters"][rows, MOVES] - before
+        total = int(moved.sum())
         self.learning_time_s += wall
         self.moves += total
         if total == 0:
             return rate
-        thread_s = wall * min(self.threads, len(self._slots))
-        for s, m in zip(self._slots, moved, strict=True):
-            s.learning_time_s += thread_s * m / total
+        share = wall * min(self.threads, len(self._slots)) / total
+        for s, m in zip(self._slots, moved.tolist(), strict=True):
+            s.learning_time_s += share * m
         return max(total / wall, rate / 2)
 
     def _slot(self, index: int, job: Job) -> _Slot:
