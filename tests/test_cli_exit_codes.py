@@ -61,7 +61,7 @@ CASES = [
     (["generate", "21", "--braid", "2"], 2, "err", "tmaze: error: --braid is a fraction"),
     (["generate", "21", "--kind", "kruskal"], 2, "err", "invalid choice"),
     (["generate", "9", "-o", "{NODIR}"], 2, "err", "tmaze: error: {NODIR}: cannot write"),
-    (["generate", "9", "-o", "{DIR}"], 2, "err", "tmaze: error: {DIR}: cannot write"),
+    (["generate", "9", "-o", "{DIR}"], 2, "err", "tmaze: error: {DIR}: is a directory; refusing"),
     (["frobnicate"], 2, "err", "invalid choice: 'frobnicate'"),
     ([], 2, "err", "usage: tmaze"),
 ]

@@ -1,11 +1,15 @@
-"""Atomic writes: the target is either the old file or the complete new one, never a torn one."""
+"""Files in and out: atomic writes to the real target (symlinks followed, special files, folders and
+read-only files refused, permissions kept, no temporary left), and inputs that are regular files."""
 
+import errno
+import math
 import os
+import stat
 
 import pytest
 
-from tmaze.errors import TmazeError
-from tmaze.io import atomic_open, atomic_write
+from tmaze.errors import EnvironmentFailure, TmazeError
+from tmaze.io import atomic_open, atomic_write, check_output, read_regular, strict_json
 
 
 def test_atomic_write_text_and_bytes(tmp_path):
@@ -21,22 +25,114 @@ def test_atomic_write_text_and_bytes(tmp_path):
     assert path.stat().st_mode & 0o777 == 0o666 & ~umask
 
 
+def test_a_replaced_file_keeps_its_permissions(tmp_path):
+    path = tmp_path / "f.txt"
+    path.write_text("old")
+    path.chmod(0o640)
+    atomic_write(path, "new")
+    assert path.read_text() == "new" and stat.S_IMODE(path.stat().st_mode) == 0o640
+
+
+def test_a_symlink_is_followed_and_kept(tmp_path):
+    (tmp_path / "real").mkdir()
+    target = tmp_path / "real" / "f.txt"
+    target.write_text("old")
+    link = tmp_path / "link.txt"
+    link.symlink_to(target)
+    atomic_write(link, "new")
+    assert link.is_symlink() and target.read_text() == "new"
+    assert sorted(os.listdir(tmp_path / "real")) == ["f.txt"]
+    dangling = tmp_path / "dangling.txt"
+    dangling.symlink_to(tmp_path / "real" / "new.txt")
+    atomic_write(dangling, "made")  # a link to a file not yet there: the file is created
+    assert dangling.is_symlink() and (tmp_path / "real" / "new.txt").read_text() == "made"
+
+
 def test_exception_inside_leaves_the_old_file_and_no_temporary(tmp_path):
     path = tmp_path / "f.txt"
     path.write_text("old")
     with pytest.raises(RuntimeError), atomic_open(path) as f:
         f.write("new, half")
         raise RuntimeError("boom")
+    with pytest.raises(KeyboardInterrupt), atomic_open(path) as f:
+        f.write("new, half")
+        raise KeyboardInterrupt
     assert path.read_text() == "old"
     assert os.listdir(tmp_path) == ["f.txt"]
 
 
+def test_a_full_disk_is_an_environment_failure_and_leaves_nothing(tmp_path):
+    path = tmp_path / "f.txt"
+    path.write_text("old")
+    with pytest.raises(EnvironmentFailure, match="No space left on device") as e:
+        with atomic_open(path) as f:
+            f.write("new")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert e.value.exit_status == 1 and str(path) in str(e.value)
+    assert path.read_text() == "old" and os.listdir(tmp_path) == ["f.txt"]
+
+
 def test_unwritable_places_are_user_errors(tmp_path):
-    with pytest.raises(TmazeError, match="cannot write"):
+    with pytest.raises(TmazeError, match="folder .* does not exist"):
         atomic_write(tmp_path / "missing" / "f.txt", "x")
-    with pytest.raises(TmazeError, match="cannot write"):
-        atomic_write(tmp_path, "x")  # a directory
+    with pytest.raises(TmazeError, match="is a directory; refusing"):
+        atomic_write(tmp_path, "x")
+    with pytest.raises(TmazeError, match="empty output file name"):
+        atomic_write("", "x")
     assert os.listdir(tmp_path) == []
     with pytest.raises(ValueError):
         with atomic_open(tmp_path / "f", "a"):
             pass
+
+
+def test_special_files_are_never_replaced(tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for special in (fifo, "/dev/null", "/dev/full"):
+        with pytest.raises(TmazeError, match="refusing to replace it"):
+            check_output(special)
+        with pytest.raises(TmazeError):
+            atomic_write(special, "x")
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    assert os.listdir(tmp_path) == ["fifo"]
+
+
+def test_a_read_only_file_is_refused_and_kept(tmp_path):
+    path = tmp_path / "ro.txt"
+    path.write_text("mine")
+    path.chmod(0o444)
+    with pytest.raises(TmazeError, match="read-only"):
+        atomic_write(path, "x")
+    assert path.read_text() == "mine" and stat.S_IMODE(path.stat().st_mode) == 0o444
+
+
+def test_inputs_are_regular_files_of_bounded_size(tmp_path):
+    path = tmp_path / "f"
+    path.write_bytes(b"abc")
+    assert read_regular(path, 3) == b"abc"
+    with pytest.raises(TmazeError, match="3 bytes, more than"):
+        read_regular(path, 2)
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)  # nobody writes it: reading would block forever
+    for bad, kind in ((fifo, "a FIFO"), ("/dev/zero", "a character device"),
+                      (tmp_path, "a directory"), (tmp_path / "no", "no such file")):
+        with pytest.raises(TmazeError, match=kind):
+            read_regular(bad, 10, "maze file")
+    with pytest.raises(TmazeError, match="empty"):
+        read_regular("", 10)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads any file")
+def test_an_unreadable_input_is_a_user_error(tmp_path):
+    path = tmp_path / "f"
+    path.write_text("x")
+    path.chmod(0)
+    with pytest.raises(TmazeError, match="cannot read: Permission denied"):
+        read_regular(path, 10)
+
+
+def test_strict_json_refuses_nan_and_infinity():
+    assert strict_json({"a": 1.5}) == '{"a": 1.5}'
+    for bad in (math.nan, math.inf, -math.inf):
+        with pytest.raises(ValueError):
+            strict_json({"x": bad})

@@ -124,6 +124,8 @@ BASE = dict(tie_break="first")
 def parse_sizes(text: str) -> list[int]:
     """`A:B` (every size A..B), `A:B:STEP`, or a list `7,11,21`; sizes >= 5. TmazeError
     otherwise."""
+    from tmaze.maze import check_size
+
     text = text.strip()
     form = "expected A:B, A:B:STEP or a list like 7,11,21"
     try:
@@ -137,6 +139,7 @@ def parse_sizes(text: str) -> list[int]:
                 raise TmazeError(f"sizes {text!r}: STEP must be >= 1")
             if a > b:
                 raise TmazeError(f"sizes {text!r}: the range is empty (A must be <= B)")
+            check_size(b, b)  # before the list is made: 7:10**12 must not allocate
             sizes = list(range(a, b + 1, step))
         else:
             if not text or not all(p.strip() for p in text.split(",")):
@@ -144,6 +147,7 @@ def parse_sizes(text: str) -> list[int]:
             sizes = [int(p) for p in text.split(",")]
     except ValueError:
         raise TmazeError(f"bad sizes {text!r}: {form}") from None
+    check_size(max(sizes), max(sizes))
     small = [s for s in sizes if s < MIN_SIZE]
     if small:
         raise TmazeError(

@@ -259,8 +259,8 @@ def check_memory(config: LearnConfig, cells: int) -> None:
     need, have = memory_needed(config, cells), available_memory()
     if have is not None and need > have:
         c = resolve(config)
+        trails = f" with trails of {c.trail_length} moves" if c.replay != "off" else ""
         raise TmazeError(
-            f"{c.agents} agents (trail length {c.trail_length}, replay {c.replay}) on "
-            f"{cells} cells need {need / 2**30:.1f} GiB; the machine has "
-            f"{have / 2**30:.1f} GiB available"
+            f"{c.agents} agents{trails} on {cells} cells need {need / 2**30:.1f} GiB; the machine "
+            f"has {have / 2**30:.1f} GiB available"
         )

@@ -223,6 +223,8 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
         fmt = None
     elif fmt not in FORMATS:
         raise MazeError(f"unknown maze format {fmt!r} (choose auto, paper or ascii)")
+    if data.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark, as some editors write
+        data = data[3:]
     if not data or data.isspace():  # (no stripped copy of a big file)
         raise MazeError(f"{source}:1: empty file: no maze rows")
     try:
@@ -234,8 +236,6 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
     nul = data.find(b"\x00")
     if nul >= 0:
         raise MazeError(f"{source}:{_line_of(data, nul)}: binary data (NUL byte); is this a maze file?")
-    if data.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark, as some editors write
-        data = data[3:]
     if b"\r" in data:
         data = data.replace(b"\r\n", b"\n")
     if data.endswith(b"\r"):
@@ -283,24 +283,38 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
 
 def load(path, fmt: str | None = None, start: Cell | None = None, goal: Cell | None = None,
          max_cells: int = DEFAULT_MAX_CELLS) -> Maze:
-    """Read a maze file (see the module docstring); MazeError on any problem, naming file and line."""
+    """Read a maze file (see the module docstring); MazeError on any problem, naming file and line.
+
+    Only a regular file is read (a FIFO, device or folder is refused at once), and only when its size
+    can hold at most `max_cells` cells."""
+    from tmaze.io import open_regular
+
     source = os.fspath(path)
-    if os.path.isdir(source):
-        raise MazeError(f"{source}: is a directory, not a maze file")
+    # Even the most verbose format ("1, " per cell) needs < 8 bytes a cell: refuse to slurp a file
+    # that is certainly too large.
+    limit = 8 * max_cells + 1024 * 1024
     try:
-        with open(source, "rb") as f:
-            # Even the most verbose format ("1, " per cell) needs < 8 bytes a cell: refuse to slurp
-            # a file that is certainly too large.
+        with open_regular(source, what="maze file") as f:
             size = os.fstat(f.fileno()).st_size
-            if size > 8 * max_cells + 1024 * 1024:
+            if size > limit:
                 raise MazeError(f"{source}:1: file of {size} bytes holds more than --max-cells "
                                 f"{max_cells} cells")
-            data = f.read()
-    except FileNotFoundError:
-        raise MazeError(f"{source}: no such file") from None
+            data = f.read(limit + 1)
+    except MazeError:
+        raise
+    except TmazeError as e:
+        raise MazeError(str(e)) from None
     except OSError as e:
         raise MazeError(f"{source}: cannot read: {e.strerror or e}") from None
     return loads(data, fmt=fmt, start=start, goal=goal, max_cells=max_cells, source=source)
+
+
+def check_size(height: int, width: int, max_cells: int = DEFAULT_MAX_CELLS) -> None:
+    """Refuse (MazeError) a maze of more than `max_cells` cells before anything is allocated: the one
+    bound for loading (`--max-cells`) and for generating (`generate`, bench and batch sizes)."""
+    if height * width > max_cells:
+        raise MazeError(f"a {height}x{width} maze has {height * width} cells, more than "
+                        f"--max-cells {max_cells}")
 
 
 # ----------------------------------------------------------------------------------------------------

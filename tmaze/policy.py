@@ -1,19 +1,23 @@
 """Saved policies: what `tmaze train --save` writes and `tmaze solve` reads.
 
-A policy file is a numpy .npz (loaded with allow_pickle=False) holding the learned values (exact
-moves-to-goal D as int32, or float64 Q when alpha < 1), the action mask, the maze's digest, the config
-as JSON and a format version.
+A policy file is a numpy .npz holding the learned values (exact moves-to-goal D as int32, or float64
+Q when alpha < 1), the action mask, the maze's digest, the config as JSON and a format version. It
+is read field by field from the zip, never with pickle.
 """
 
 import json
+import os
 import zipfile
-from dataclasses import asdict, dataclass, fields
+import zlib
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from tmaze import io, metrics
+from tmaze.config import LearnConfig, config_fields, make_config
+from tmaze.engine import initial_mask
 from tmaze.errors import TmazeError
-from tmaze.learn import LearnConfig, scores
+from tmaze.learn import scores
 from tmaze.maze import Maze
 
 FORMAT = "tmaze-policy"
@@ -36,11 +40,16 @@ class Policy:
 
     def path(self, maze: Maze, start: tuple | None = None) -> list:
         """Greedy path cells (r, c) from `start` (default: the maze's start); it ends at the goal
-        when the policy leads there."""
+        if the policy leads there."""
         start = maze.start if start is None else start
         w = maze.width
-        cells = metrics.greedy_path(self.actions(), w, start[0] * w + start[1],
-                                    maze.goal[0] * w + maze.goal[1], maze.free_cells)
+        cells = metrics.greedy_path(
+            self.actions(),
+            w,
+            start[0] * w + start[1],
+            maze.goal[0] * w + maze.goal[1],
+            maze.free_cells,
+        )
         return [(s // w, s % w) for s in cells]
 
     def save(self, path) -> None:
@@ -54,43 +63,126 @@ class Policy:
 
 
 def save(policy: Policy, path) -> None:
-    """Write atomically (nothing half-written on interruption)."""
+    """Write atomically (nothing half-written on interruption; see tmaze.io)."""
     with io.atomic_open(path, "wb") as f:
         np.savez_compressed(
-            f, format=np.array(FORMAT), version=np.array(VERSION), value=policy.value,
-            mask=policy.mask, exact=np.array(policy.exact),
+            f,
+            format=np.array(FORMAT),
+            version=np.array(VERSION),
+            value=policy.value,
+            mask=policy.mask,
+            exact=np.array(policy.exact),
             maze_digest=np.array(policy.maze_digest),
-            config=np.array(json.dumps(asdict(policy.config))))
+            config=np.array(json.dumps(asdict(policy.config))),
+        )
+
+
+MAX_TEXT = 1 << 16
+"""Characters a text field of a policy file (the config, the digest) may hold."""
 
 
 def load(path, maze: Maze) -> Policy:
-    """Read a policy for `maze`; a foreign, truncated or other maze's file is a TmazeError."""
+    """Read a policy for `maze`; a foreign, truncated, crafted or other maze's file is a TmazeError.
+
+    Every field's type, shape and dtype is checked against the maze before use, and array sizes are
+    read from the .npy headers inside the zip before anything is decompressed (so a deflate bomb
+    costs nothing)."""
+    name = os.fspath(path)
+    h, w = maze.height, maze.width
     try:
-        loaded = np.load(path, allow_pickle=False)
-        if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array loads as an ndarray
-            raise TmazeError(f"{path}: not a tmaze policy file")
-        with loaded as data:
-            if "format" not in data or str(data["format"]) != FORMAT:
-                raise TmazeError(f"{path}: not a tmaze policy file")
-            if int(data["version"]) != VERSION:
-                raise TmazeError(f"{path}: policy format version {int(data['version'])} "
-                                 f"(this tmaze reads {VERSION})")
-            value, mask = data["value"], data["mask"]
-            exact, digest = bool(data["exact"]), str(data["maze_digest"])
-            config_dict = json.loads(str(data["config"]))
-    except TmazeError:
-        raise
-    except FileNotFoundError:
-        raise TmazeError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise TmazeError(f"{path}: is a directory") from None
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as e:
-        raise TmazeError(f"{path}: not a readable tmaze policy file ({e.__class__.__name__})") from None
-    if digest != maze.digest():
-        raise TmazeError(f"{path}: the policy was learned on another maze (digest {digest}, "
-                         f"this maze {maze.digest()})")
-    if value.shape != (maze.height, maze.width, 4) or mask.shape != (maze.height, maze.width):
-        raise TmazeError(f"{path}: array shapes do not match the {maze.height}x{maze.width} maze")
-    known = {f.name for f in fields(LearnConfig)}
-    config = LearnConfig(**{k: v for k, v in config_dict.items() if k in known})
+        with io.open_regular(name, 64 * h * w + (1 << 20), "policy file") as f:
+            with zipfile.ZipFile(f) as z:
+                if "format.npy" not in z.namelist() or _text(z, "format", 64) != FORMAT:
+                    raise TmazeError(f"{name}: not a tmaze policy file")
+                version = _array(z, "version", "iu", ()).item()
+                if version != VERSION:
+                    raise TmazeError(
+                        f"{name}: policy format version {version} (this tmaze reads {VERSION})"
+                    )
+                digest = _text(z, "maze_digest", 64)
+                if digest != maze.digest():
+                    raise TmazeError(
+                        f"{name}: the policy was learned on another maze (digest "
+                        f"{digest}, this maze {maze.digest()})"
+                    )
+                exact = bool(_array(z, "exact", "b", ()).item())
+                config_text = _text(z, "config", MAX_TEXT)
+                value = _array(
+                    z,
+                    "value",
+                    "i" if exact else "f",
+                    (h, w, 4),
+                    np.dtype(np.int32 if exact else np.float64),
+                )
+                mask = _array(z, "mask", "u", (h, w), np.dtype(np.uint8))
+    except _Bad as e:
+        raise TmazeError(f"{name}: not a readable tmaze policy file: {e}") from None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+        raise TmazeError(
+            f"{name}: not a readable tmaze policy file ({e.__class__.__name__})"
+        ) from None
+    if (mask & ~initial_mask(maze.grid).reshape(h, w)).any():
+        raise TmazeError(f"{name}: the action mask allows moves into walls of this maze")
+    config = _config(name, config_text)
     return Policy(value=value, mask=mask, exact=exact, maze_digest=digest, config=config)
+
+
+class _Bad(TmazeError):
+    """A field of the file that is missing or of the wrong kind (load names the file)."""
+
+
+def _array(z: zipfile.ZipFile, key: str, kinds: str, shape: tuple, dtype=None) -> np.ndarray:
+    """The array `key` of an npz, read only after its header says it has this shape and a dtype of
+    one of these kinds (or exactly `dtype`); TmazeError naming the field otherwise."""
+    try:
+        info = z.getinfo(key + ".npy")
+    except KeyError:
+        raise _Bad(f"no {key!r} array") from None
+    with z.open(info) as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            found, fortran, found_dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            found, fortran, found_dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            raise _Bad(f"{key!r} is stored in .npy format {version}, not 1.0 or 2.0")
+        wrong_type = found_dtype.hasobject or found_dtype.kind not in kinds
+        if wrong_type or (dtype is not None and found_dtype != dtype):
+            raise _Bad(
+                f"{key!r} has dtype {found_dtype}, not {dtype if dtype is not None else kinds}"
+            )
+        if found != shape:
+            raise _Bad(
+                f"{key!r} has shape {found}, not {shape}: array shapes do not match the maze"
+            )
+        nbytes = int(np.prod(shape, dtype=np.int64)) * found_dtype.itemsize
+        data = f.read(nbytes)  # bounded by the checked shape, whatever the deflate stream holds
+    if len(data) != nbytes:
+        raise _Bad(f"{key!r} is truncated")
+    return np.frombuffer(data, found_dtype).reshape(shape, order="F" if fortran else "C").copy()
+
+
+def _text(z: zipfile.ZipFile, key: str, max_chars: int) -> str:
+    """A 0-d unicode field of at most `max_chars` characters."""
+    try:
+        info = z.getinfo(key + ".npy")
+    except KeyError:
+        raise _Bad(f"no {key!r} field") from None
+    if info.file_size > 4 * max_chars + 1024:
+        raise _Bad(f"{key!r} is longer than {max_chars} characters")
+    return str(_array(z, key, "U", ()).item())
+
+
+def _config(name: str, text: str) -> LearnConfig:
+    """The LearnConfig stored as JSON: an object of known fields, validated like any other."""
+    try:
+        raw = json.loads(text)
+    except (ValueError, RecursionError):
+        raise TmazeError(f"{name}: the stored config is not JSON") from None
+    if not isinstance(raw, dict):
+        raise TmazeError(f"{name}: the stored config is not a JSON object")
+    known = config_fields()
+    try:
+        return make_config(**{k: v for k, v in raw.items() if k in known})
+    except TmazeError as e:
+        raise TmazeError(f"{name}: the stored config is wrong: {e}") from None

@@ -98,11 +98,15 @@ def add_bench_parser(subparsers) -> None:
 
 def cmd_bench(args) -> int:
     from tmaze import bench
+    from tmaze.io import check_output
 
     experiments = bench.PAPER_EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     sizes = bench.parse_sizes(args.sizes) if args.sizes is not None else None
     if args.mazes is not None and sizes is not None:
         raise TmazeError("--sizes and --mazes exclude each other (the files have their sizes)")
+    for path in (args.json, args.csv):
+        if path is not None:
+            check_output(path)  # refused now, not after the sweep
     overrides = learn_overrides(args)
     return run_bench(
         experiments,

@@ -60,6 +60,17 @@ def nonneg_float(text: str) -> float:
     return value
 
 
+def seed_int(text: str) -> int:
+    """argparse type for a seed: an integer 0 .. 2**64-1 (what the generators take)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, not {text!r}") from None
+    if not 0 <= value < 2**64:
+        raise argparse.ArgumentTypeError(f"expected a seed in 0 .. 2**64-1, not {text!r}")
+    return value
+
+
 def maze_size(text: str) -> tuple[int, int]:
     """argparse type for `21` (square) or `21x35` (height x width), each >= 5."""
     parts = text.lower().split("x")
@@ -213,9 +224,16 @@ def config_from_args(args: argparse.Namespace):
     return make_config(args.preset, **overrides)
 
 
-def require_reachable_goal(maze, config) -> None:
-    """A fixed start that cannot reach the goal can learn nothing: refuse it (TmazeError)."""
+def require_learnable(maze, config) -> None:
+    """Refuse (TmazeError) a run that cannot work: it would not fit in memory, or a fixed start
+    cannot reach the goal (it would learn nothing)."""
     from tmaze import metrics
+    from tmaze.config import check_memory
 
+    check_memory(config, maze.height * maze.width)
     if config.start == "fixed" and metrics.shortest_path_length(maze) is None:
         raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
+
+
+# The tui command's name for it (kept so cli/tui.py needs no change).
+require_reachable_goal = require_learnable

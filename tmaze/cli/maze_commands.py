@@ -1,6 +1,5 @@
 """`tmaze info`, `tmaze generate` and `tmaze solve`: describe, make and walk mazes (no Taichi)."""
 
-import json
 import sys
 
 from tmaze.cli.common import (
@@ -9,9 +8,13 @@ from tmaze.cli.common import (
     make_subparser,
     maze_size,
     parse_cell,
+    positive_int,
+    seed_int,
     warn,
 )
 from tmaze.errors import TmazeError
+from tmaze.io import strict_json
+from tmaze.maze import DEFAULT_MAX_CELLS
 
 
 def add_info_parser(subparsers) -> None:
@@ -64,7 +67,7 @@ def cmd_info(args) -> int:
             f"{maze.source}: the start {tuple(maze.start)} cannot reach the goal {tuple(maze.goal)}"
         )
     if args.json:
-        print(json.dumps(info))
+        print(strict_json(info))
         return 0
     spl = info["shortest_path_length"]
     shape = "perfect (a tree: one path between any two cells)" if info["perfect"] else "has loops"
@@ -108,7 +111,16 @@ def add_generate_parser(subparsers) -> None:
     p.add_argument(
         "-o", "--output", metavar="FILE", help="write here (atomically) instead of stdout"
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    p.add_argument(
+        "--seed", type=seed_int, default=0, help="random seed, 0 .. 2**64-1 (default: 0)"
+    )
+    p.add_argument(
+        "--max-cells",
+        type=positive_int,
+        metavar="N",
+        default=DEFAULT_MAX_CELLS,
+        help=f"refuse to generate mazes with more cells (default: {DEFAULT_MAX_CELLS})",
+    )
     p.add_argument(
         "--kind",
         choices=("perfect", "paper"),
@@ -133,11 +145,15 @@ def add_generate_parser(subparsers) -> None:
 
 def cmd_generate(args) -> int:
     from tmaze.generate import generate
-    from tmaze.maze import dumps, save
+    from tmaze.io import check_output
+    from tmaze.maze import check_size, dumps, save
 
     h, w = args.size
+    check_size(h, w, args.max_cells)
+    if args.output is not None:
+        check_output(args.output)
     maze = generate(h, w, kind=args.kind, seed=args.seed, braid=args.braid)
-    if args.output:
+    if args.output is not None:
         save(maze, args.output, args.format)
     else:
         sys.stdout.write(dumps(maze, args.format))
@@ -200,7 +216,7 @@ def cmd_solve(args) -> int:
     length = len(path) - 1 if reached else None
     if args.json:
         print(
-            json.dumps(
+            strict_json(
                 {
                     "from": list(start),
                     "goal": list(maze.goal),

@@ -1,6 +1,6 @@
 """`tmaze train`: learn a maze headless and print a summary or one JSON result."""
 
-import json
+import os
 
 from tmaze.cli.common import (
     add_learn_arguments,
@@ -8,8 +8,10 @@ from tmaze.cli.common import (
     config_from_args,
     load_maze,
     make_subparser,
-    require_reachable_goal,
+    require_learnable,
+    warn,
 )
+from tmaze.io import check_output, strict_json
 
 
 def add_train_parser(subparsers) -> None:
@@ -20,7 +22,8 @@ def add_train_parser(subparsers) -> None:
         description="Learn a maze with tabular Q-learning: many agents step in parallel Taichi "
         "kernels over one shared Q table. Prints a summary (or one JSON object with "
         "--json), progress on stderr (a bar on a terminal, plain lines in a log). "
-        "Ctrl-C stops cleanly, reports the partial result and exits 130.",
+        "Ctrl-C stops cleanly, reports the partial result and exits 130 (an existing --save file "
+        "is then kept, not replaced by the partial policy); SIGTERM stops at once (exit 143).",
         examples="""
   tmaze train mazes/maze21.txt
   tmaze train mazes/maze55.txt --heuristic greedy-deadend --json
@@ -62,7 +65,9 @@ def cmd_train(args) -> int:
 
     maze = load_maze(args)
     config = config_from_args(args)
-    require_reachable_goal(maze, config)
+    require_learnable(maze, config)
+    if args.save is not None:
+        check_output(args.save, "--save file")  # refused now, not after the learning
     learner = (PackedLearner if args.deterministic else Learner)(maze, config)
     bar = ProgressLine("learning", quiet=args.quiet)
 
@@ -94,12 +99,17 @@ def cmd_train(args) -> int:
         signal.signal(signal.SIGINT, previous)
         bar.close()
     result = learner.result()
-    if args.save:
-        policies.save(learner.policy(), args.save)
+    saved = None
+    if args.save is not None:
+        if result.stop_reason == "cancelled" and os.path.lexists(args.save):
+            warn(f"interrupted: {args.save} keeps its old policy (not replaced by a partial one)")
+        else:
+            policies.save(learner.policy(), args.save)
+            saved = args.save
     if args.json:
-        print(json.dumps(make_record(maze, result)))
+        print(strict_json(make_record(maze, result)))
     else:
-        print(train_summary(maze, result, saved=args.save))
+        print(train_summary(maze, result, saved=saved))
     return 130 if result.stop_reason == "cancelled" else 0
 
 
