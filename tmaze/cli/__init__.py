@@ -146,6 +146,8 @@ def _raise_on_sigterm(wanted: bool):
         return None
 
     def terminated(signum, frame):
+        # A library's bare `except:` may swallow the exception: a second SIGTERM then ends us.
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         raise Terminated
 
     try:

@@ -23,7 +23,7 @@ def add_train_parser(subparsers) -> None:
         "kernels over one shared Q table. Prints a summary (or one JSON object with "
         "--json), progress on stderr (a bar on a terminal, plain lines in a log). "
         "Ctrl-C stops cleanly, reports the partial result and exits 130 (an existing --save file "
-        "is then kept, not replaced by the partial policy); SIGTERM stops at once (exit 143).",
+        "is then kept, not replaced by the partial policy); SIGTERM does the same and exits 143.",
         examples="""
   tmaze train mazes/maze21.txt
   tmaze train mazes/maze55.txt --heuristic greedy-deadend --json
@@ -71,12 +71,18 @@ def cmd_train(args) -> int:
     learner = (PackedLearner if args.deterministic else Learner)(maze, config)
     bar = ProgressLine("learning", quiet=args.quiet)
 
+    stopped_by = []
+
     def interrupted(signum, frame):
-        # first Ctrl-C: stop after the running chunk and report; a second one aborts at once
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        # The first Ctrl-C or SIGTERM stops after the running chunk and reports; a second one
+        # aborts at once. (Cooperative: an exception raised here could land in a library's bare
+        # `except:`, as during `import taichi`, and be lost.)
+        stopped_by.append(signum)
+        again = signal.default_int_handler if signum == signal.SIGINT else previous[signum]
+        signal.signal(signum, again or signal.SIG_DFL)
         learner.cancel()
 
-    previous = signal.signal(signal.SIGINT, interrupted)
+    previous = {sig: signal.signal(sig, interrupted) for sig in (signal.SIGINT, signal.SIGTERM)}
     # with --until covered the bar shows coverage (cheap to count in exact mode), else episodes
     covered = config.until == "covered"
     try:
@@ -96,7 +102,8 @@ def cmd_train(args) -> int:
                 force=p.done,
             )
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler or signal.SIG_DFL)
         bar.close()
     result = learner.result()
     saved = None
@@ -110,7 +117,9 @@ def cmd_train(args) -> int:
         print(strict_json(make_record(maze, result)))
     else:
         print(train_summary(maze, result, saved=saved))
-    return 130 if result.stop_reason == "cancelled" else 0
+    if result.stop_reason != "cancelled":
+        return 0
+    return 143 if signal.SIGTERM in stopped_by else 130
 
 
 def train_summary(maze, result, saved: str | None = None) -> str:
