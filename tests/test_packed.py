@@ -131,7 +131,9 @@ def test_stop_reasons_and_default_agents():
     assert packed_config(replace(jobs[0].config, threads=7)) == greedy.result.config
 
 
-@pytest.mark.parametrize("bad", [dict(replay="respawn"), dict(until="covered")])
+@pytest.mark.parametrize(
+    "bad", [dict(replay="respawn"), dict(until="covered"), dict(time_limit_s=1.0)]
+)
 def test_what_the_packed_engine_does_not_run_is_refused(bad):
     maze = load(DATA / "maze7x7.txt")
     with pytest.raises(TmazeError, match="packed engine"):

@@ -87,6 +87,8 @@ def unpackable(config: LearnConfig) -> str | None:
         return "replay"
     if config.until not in ("budget", "solved"):
         return f"until {config.until}"
+    if config.time_limit_s:
+        return "a time limit (a result that depends on the machine's speed)"
     return None
 
 
@@ -226,8 +228,6 @@ class Sweep:
         if s.run.done:
             stop = s.run.counter(STOP)
             return "budget" if stop == 0 else "greedy" if stop == STOPPED_GREEDY else "solved"
-        if s.config.time_limit_s and s.learning_time_s >= s.config.time_limit_s:
-            return "time_limit"
         return None
 
     def _finished(self, s: _Slot, reason: str) -> Finished:
