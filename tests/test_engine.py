@@ -9,11 +9,11 @@ import pytest
 from conftest import DATA, mask_reaches_goal
 
 from tmaze import metrics
-from tmaze.engine import (AT_MAX_MOVES, EPISODES_ENDED, MOVES, REACHED_GOAL, UNKNOWN, Engine,
-                          _agent_seeds, initial_mask)
+from tmaze.engine import Engine, EngineParams, agent_seeds
 from tmaze.generate import generate
-from tmaze.learn import Learner, make_config, pruned_cells
+from tmaze.learn import Learner, make_config
 from tmaze.maze import load
+from tmaze.metrics import UNKNOWN, initial_mask, pruned_cells
 
 M64 = (1 << 64) - 1
 GOLDEN = 0x9E3779B97F4A7C15
@@ -62,7 +62,7 @@ def reference(maze, config):
     value = [big] * (4 * h * w)
     free = maze.grid.ravel()
     starts = [s for s in range(h * w) if free[s] and s != goal]
-    rng = SplitMix64(_agent_seeds(c.seed, 1)[0])
+    rng = SplitMix64(agent_seeds(c.seed, 1)[0])
     step = (-w, w, -1, 1)
 
     def best(s):
@@ -108,8 +108,13 @@ def reference(maze, config):
                 break
         if c.greedy and best(start) < big:
             break
-    return (np.array(value, np.int32).reshape(h, w, 4), np.array(mask, np.uint8).reshape(h, w),
-            moves, episodes, pruned)
+    return (
+        np.array(value, np.int32).reshape(h, w, 4),
+        np.array(mask, np.uint8).reshape(h, w),
+        moves,
+        episodes,
+        pruned,
+    )
 
 
 def learn(maze, chunk_s=0.05, **options):
@@ -127,17 +132,29 @@ PAPER_OPTIONS = dict(agents=1, tie_break="first", episodes=300, decay=0.01, max_
 
 
 @pytest.mark.parametrize("maze", [TINY, TINY_LOOPS], ids=["7x7", "braided9"])
-@pytest.mark.parametrize("options", [
-    dict(),
-    dict(heuristic="deadend"),
-    dict(heuristic="greedy"),
-    dict(heuristic="greedy-deadend", seed=5),
-    dict(start="varied", seed=2),
-    dict(start="varied", heuristic="deadend", seed=3),
-    dict(tie_break="random", seed=4),
-    dict(max_moves=30, seed=6),
-], ids=["default", "deadend", "greedy", "greedy-deadend", "varied", "varied-deadend",
-        "tie-random", "max-moves-30"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(),
+        dict(heuristic="deadend"),
+        dict(heuristic="greedy"),
+        dict(heuristic="greedy-deadend", seed=5),
+        dict(start="varied", seed=2),
+        dict(start="varied", heuristic="deadend", seed=3),
+        dict(tie_break="random", seed=4),
+        dict(max_moves=30, seed=6),
+    ],
+    ids=[
+        "default",
+        "deadend",
+        "greedy",
+        "greedy-deadend",
+        "varied",
+        "varied-deadend",
+        "tie-random",
+        "max-moves-30",
+    ],
+)
 def test_replay_off_equals_the_papers_loop_in_pure_python(maze, options):
     """With one agent, the engine is the paper's algorithm move for move: the same D, mask, moves,
     episodes and pruned actions as the reference above on the same random stream."""
@@ -160,20 +177,32 @@ def test_chunking_does_not_change_the_run(moves_per_call):
     config = make_config(**{**PAPER_OPTIONS, "episodes": 400, "heuristic": "deadend"})
     value, mask, moves, _, _ = reference(maze, config)
     w = maze.width
+    params = EngineParams(
+        agents=1,
+        threads=2,
+        seed=config.seed,
+        episodes=config.episodes,
+        max_moves=config.max_moves,
+        gamma=config.gamma,
+        alpha=config.alpha,
+        reward=config.reward,
+        eps_min=config.eps_min,
+        eps_max=config.eps_max,
+        decay=config.decay,
+        deadend=True,
+        tie_first=True,
+    )
     engine = Engine(
-        maze.grid, maze.start[0] * w + maze.start[1], maze.goal[0] * w + maze.goal[1], agents=1,
-        threads=2, seed=config.seed, episodes=config.episodes, max_moves=config.max_moves,
-        gamma=config.gamma, alpha=config.alpha, reward=config.reward, eps_min=config.eps_min,
-        eps_max=config.eps_max, decay=config.decay, deadend=True, greedy=False, varied=False,
-        tie_first=True, replay=False, respawn=False, trail_length=2)
+        maze.grid, maze.start[0] * w + maze.start[1], maze.goal[0] * w + maze.goal[1], params
+    )
     calls = 0
-    while not engine.finished:
+    while not engine.stats().finished:
         engine.run_chunk(moves_per_call)
         calls += 1
     assert calls >= moves // moves_per_call
-    assert engine.counter(MOVES) == moves
-    assert np.array_equal(engine.value.reshape(value.shape), value)
-    assert np.array_equal(engine.mask.reshape(mask.shape), mask)
+    assert engine.stats().moves == moves
+    assert np.array_equal(engine.values().reshape(value.shape), value)
+    assert np.array_equal(engine.mask().reshape(mask.shape), mask)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -182,22 +211,29 @@ def test_chunking_does_not_change_the_run(moves_per_call):
 
 @pytest.mark.parametrize("agents", [1, 3, 8, 64])
 @pytest.mark.parametrize("episodes", [500, 1001])
-@pytest.mark.parametrize("options", [
-    dict(), dict(heuristic="deadend", start="varied"), dict(replay="respawn", start="varied"),
-], ids=["default", "deadend-varied", "respawn"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(),
+        dict(heuristic="deadend", start="varied"),
+        dict(replay="respawn", start="varied"),
+    ],
+    ids=["default", "deadend-varied", "respawn"],
+)
 def test_default_mode_runs_exactly_the_episode_budget(agents, episodes, options):
     """Whatever N: exactly `episodes` episodes end (max_moves 200: both ways of ending occur)."""
     maze = load(DATA / "maze11x11.txt")
-    learner = learn(maze, agents=agents, episodes=episodes, max_moves=200, decay=0.01, seed=agents,
-                    **options)
+    learner = learn(
+        maze, agents=agents, episodes=episodes, max_moves=200, decay=0.01, seed=agents, **options
+    )
     r = learner.result()
-    engine = learner._engine
+    stats = learner._engine.stats()
     assert r.stop_reason == "budget"
     assert r.episodes == episodes
-    assert engine.counter(EPISODES_ENDED) == episodes
+    assert stats.episodes_ended == episodes
     if options.get("replay", "off") == "off":
-        assert engine.counter(REACHED_GOAL) + engine.counter(AT_MAX_MOVES) == episodes
-        assert 0 < engine.counter(AT_MAX_MOVES) < episodes
+        assert stats.reached_goal + stats.at_max_moves == episodes
+        assert 0 < stats.at_max_moves < episodes
     assert 0 < r.moves <= episodes * 200
 
 
@@ -211,10 +247,16 @@ def test_zero_episodes_moves_nothing():
 # Reproducibility
 
 
-@pytest.mark.parametrize("options", [
-    dict(), dict(heuristic="deadend", start="varied"), dict(alpha=0.5),
-    dict(replay="respawn", start="varied"),
-], ids=["default", "deadend-varied", "float", "respawn"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(),
+        dict(heuristic="deadend", start="varied"),
+        dict(alpha=0.5),
+        dict(replay="respawn", start="varied"),
+    ],
+    ids=["default", "deadend-varied", "float", "respawn"],
+)
 def test_one_agent_with_a_seed_is_bit_identical_run_to_run_and_across_thread_counts(options):
     maze = load(DATA / "maze15x15MultiSol.txt")
     runs = []
@@ -282,13 +324,16 @@ class Invariants:
         # cell)
         assert progress.solved == bool(valued[self.start])
         if valued[self.start]:
-            route = metrics.greedy_path(actions, self.maze.width, self.start, self.goal,
-                                        self.maze.free_cells)
+            route = metrics.greedy_path(
+                actions, self.maze.width, self.start, self.goal, self.maze.free_cells
+            )
             assert route[-1] == self.goal
         if policy.exact:
             # in exact mode the same holds from every cell
-            assert np.array_equal(walk & (np.arange(walk.size) != self.goal),
-                                  valued & (np.arange(walk.size) != self.goal))
+            assert np.array_equal(
+                walk & (np.arange(walk.size) != self.goal),
+                valued & (np.arange(walk.size) != self.goal),
+            )
         if c.deadend:
             # pruning never removes an action toward the goal, so nothing is cut off from it
             assert available[self.toward].all()
@@ -306,17 +351,29 @@ RACE_MAZES = {
 
 
 @pytest.mark.parametrize("name", list(RACE_MAZES))
-@pytest.mark.parametrize("options", [
-    dict(heuristic="greedy"),
-    dict(heuristic="greedy-deadend"),
-    dict(heuristic="deadend"),
-    dict(heuristic="deadend", start="varied"),
-    dict(heuristic="deadend", start="varied", replay="respawn"),
-    dict(heuristic="deadend", start="varied", replay="trail", tie_break="first"),
-    dict(heuristic="deadend", start="varied", alpha=0.5),
-    dict(start="varied", alpha=0.7),
-], ids=["greedy", "greedy-deadend", "deadend", "deadend-varied", "deadend-respawn",
-        "deadend-trail-first", "deadend-float", "float"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(heuristic="greedy"),
+        dict(heuristic="greedy-deadend"),
+        dict(heuristic="deadend"),
+        dict(heuristic="deadend", start="varied"),
+        dict(heuristic="deadend", start="varied", replay="respawn"),
+        dict(heuristic="deadend", start="varied", replay="trail", tie_break="first"),
+        dict(heuristic="deadend", start="varied", alpha=0.5),
+        dict(start="varied", alpha=0.7),
+    ],
+    ids=[
+        "greedy",
+        "greedy-deadend",
+        "deadend",
+        "deadend-varied",
+        "deadend-respawn",
+        "deadend-trail-first",
+        "deadend-float",
+        "float",
+    ],
+)
 def test_invariants_hold_after_every_chunk_with_many_agents(name, options):
     maze = RACE_MAZES[name]
     episodes = 30000 if options.get("replay") == "respawn" else 3000
@@ -335,17 +392,24 @@ def test_invariants_hold_after_every_chunk_with_many_agents(name, options):
         assert r.stop_reason == "budget" and r.episodes == episodes
 
 
-@pytest.mark.parametrize("maze", [RACE_MAZES["braided21"], RACE_MAZES["paper21"],
-                                  generate(31, 31, kind="perfect", seed=6),
-                                  load(DATA / "maze15x15MultiSol.txt")],
-                         ids=["braided21", "paper21", "perfect31", "15x15MultiSol"])
+@pytest.mark.parametrize(
+    "maze",
+    [
+        RACE_MAZES["braided21"],
+        RACE_MAZES["paper21"],
+        generate(31, 31, kind="perfect", seed=6),
+        load(DATA / "maze15x15MultiSol.txt"),
+    ],
+    ids=["braided21", "paper21", "perfect31", "15x15MultiSol"],
+)
 @pytest.mark.parametrize("agents", [16, 256])
 def test_concurrent_pruning_never_disconnects_a_cell_from_the_goal(maze, agents):
     """Many agents pruning at once (varied start, every branch visited): every cell that reached the
     goal in the full maze still reaches it through the remaining actions, pruned cells included
     (pruning removes the action into a dead end, never the dead end's own way out)."""
-    learner = learn(maze, agents=agents, heuristic="deadend", start="varied", episodes=4000,
-                    seed=agents)
+    learner = learn(
+        maze, agents=agents, heuristic="deadend", start="varied", episodes=4000, seed=agents
+    )
     mask = learner.policy().mask.ravel()
     reachable = (metrics.bfs_distances(maze.grid, maze.goal) >= 0).ravel()
     reaches = mask_reaches_goal(maze, mask)

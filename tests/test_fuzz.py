@@ -120,7 +120,7 @@ def good_arrays(maze) -> dict:
     import json
     from dataclasses import asdict
 
-    from tmaze.engine import initial_mask
+    from tmaze.metrics import initial_mask
 
     h, w = maze.height, maze.width
     return dict(

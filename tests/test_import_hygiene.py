@@ -1,4 +1,5 @@
-"""The core never imports its UI, and only tmaze/engine.py imports taichi (so the CLI starts fast)."""
+"""The core never imports its UI; only the tmaze/engine/ package imports taichi, and only when an
+engine is made (so the CLI starts fast)."""
 
 import re
 import subprocess
@@ -15,14 +16,26 @@ print(','.join(heavy))
 
 
 def imported_heavy(code: str) -> str:
-    out = subprocess.run([sys.executable, "-c", CHECK.format(code=code)], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", CHECK.format(code=code)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     return out.stdout.strip()
 
 
 def test_core_modules_pull_in_neither_taichi_nor_textual():
-    assert imported_heavy("import tmaze.maze, tmaze.metrics, tmaze.generate, tmaze.io, tmaze.cli") == ""
+    assert (
+        imported_heavy("import tmaze.maze, tmaze.metrics, tmaze.generate, tmaze.io, tmaze.cli")
+        == ""
+    )
+
+
+def test_importing_the_engine_package_does_not_import_taichi():
+    assert imported_heavy("import tmaze.engine, tmaze.learn") == ""
 
 
 def test_help_and_version_do_not_import_taichi():
@@ -61,8 +74,8 @@ def imports_of(path, pattern=IMPORT) -> set[str]:
 
 
 def test_nothing_under_tmaze_imports_textual_or_tui():
-    # The library never imports its UI. The one exception is tmaze/cli/, a front end like tui/ itself:
-    # `tmaze tui` may import tui inside its cmd_ function, never at module level.
+    # The library never imports its UI. The one exception is tmaze/cli/, a front end like tui/
+    # itself: `tmaze tui` may import tui inside its cmd_ function, never at module level.
     offenders = []
     for p in sorted((ROOT / "tmaze").rglob("*.py")):
         pattern = TOP_LEVEL_IMPORT if p.parent.name == "cli" else IMPORT
@@ -71,7 +84,8 @@ def test_nothing_under_tmaze_imports_textual_or_tui():
     assert offenders == []
 
 
-def test_only_engine_imports_taichi():
-    offenders = [p.name for p in sorted((ROOT / "tmaze").rglob("*.py"))
-                 if "taichi" in imports_of(p) and p.name != "engine.py"]
-    assert offenders == []
+def test_only_the_engine_package_imports_taichi():
+    engine = ROOT / "tmaze" / "engine"
+    importers = [p for p in sorted((ROOT / "tmaze").rglob("*.py")) if "taichi" in imports_of(p)]
+    assert importers  # the check itself still sees the engine's import
+    assert [p.name for p in importers if engine not in p.parents] == []

@@ -14,10 +14,10 @@ import pytest
 from conftest import DATA, PAPER_FILES, mask_reaches_goal
 
 from tmaze import metrics
-from tmaze.engine import UNKNOWN, initial_mask
 from tmaze.generate import generate
-from tmaze.learn import Learner, make_config, pruned_cells
+from tmaze.learn import Learner, make_config
 from tmaze.maze import from_grid, load
+from tmaze.metrics import UNKNOWN, initial_mask, pruned_cells
 
 STEP_RC = ((-1, 0), (1, 0), (0, -1), (0, 1))  # actions 0 up, 1 down, 2 left, 3 right
 
@@ -86,7 +86,7 @@ def prunable_cells(maze):
             if 0 <= r < h and 0 <= c < w and free[r, c]:
                 yield (r, c)
 
-    alive = {(int(r), int(c)) for r, c in zip(*np.nonzero(free))}
+    alive = {(int(r), int(c)) for r, c in zip(*np.nonzero(free), strict=True)}
     degree = {rc: sum(1 for _ in neighbours(rc)) for rc in alive}
     queue = deque(rc for rc in alive if rc != maze.goal and degree[rc] == 1)
     out = np.zeros((h, w), bool)
@@ -107,8 +107,12 @@ BRAIDED = generate(15, 15, kind="perfect", seed=3, braid=0.5)
 
 
 def small_mazes():
-    mazes = [load(DATA / "maze7x7.txt"), load(DATA / "maze11x11.txt"),
-             load(DATA / "maze15x15MultiSol.txt"), BRAIDED]
+    mazes = [
+        load(DATA / "maze7x7.txt"),
+        load(DATA / "maze11x11.txt"),
+        load(DATA / "maze15x15MultiSol.txt"),
+        BRAIDED,
+    ]
     assert not metrics.is_perfect(mazes[2].grid) and not metrics.is_perfect(BRAIDED.grid)
     return mazes
 
@@ -135,8 +139,11 @@ def paper_runs():
 @pytest.fixture(scope="module")
 def varied_runs():
     """{(maze index, alpha): Learner}: varied start, 3000 episodes, on the small mazes."""
-    return {(i, alpha): learn(m, start="varied", episodes=3000, alpha=alpha, seed=2)
-            for i, m in enumerate(SMALL) for alpha in (1.0, 0.5)}
+    return {
+        (i, alpha): learn(m, start="varied", episodes=3000, alpha=alpha, seed=2)
+        for i, m in enumerate(SMALL)
+        for alpha in (1.0, 0.5)
+    }
 
 
 # --------------------------------------------------------------------------------------------------
@@ -189,8 +196,9 @@ def test_float_mode_never_exceeds_the_fixed_point_and_converges_on_the_path(vari
     assert path[-1] == cell(maze, maze.goal)
     assert len(path) - 1 == metrics.shortest_path_length(maze)
     cells = np.array(path[:-1])
-    np.testing.assert_allclose(best_q(learner)[cells], expected_best_q(maze, learner.config)[cells],
-                               rtol=1e-6, atol=0)
+    np.testing.assert_allclose(
+        best_q(learner)[cells], expected_best_q(maze, learner.config)[cells], rtol=1e-6, atol=0
+    )
 
 
 # --------------------------------------------------------------------------------------------------
@@ -239,7 +247,10 @@ HAND_DRAWN = """
 def hand_drawn():
     rows = [line for line in HAND_DRAWN.strip().splitlines()]
     grid = np.array([[ch != "#" for ch in row] for row in rows], dtype=np.uint8)
-    find = lambda ch: [(r, c) for r, row in enumerate(rows) for c, x in enumerate(row) if x == ch]
+
+    def find(ch):
+        return [(r, c) for r, row in enumerate(rows) for c, x in enumerate(row) if x == ch]
+
     maze = from_grid(grid, start=find("S")[0], goal=find("G")[0], source="hand-drawn")
     branches = np.zeros(grid.shape, bool)
     for rc in find("A") + find("B"):
@@ -292,10 +303,16 @@ def test_deadend_pruning_is_a_subset_of_the_branches_at_every_point(episodes):
     assert not (pruned_cells(maze.grid, learner.policy().mask.ravel()) & ~branches).any()
 
 
-@pytest.mark.parametrize("maze", [BRAIDED, load(DATA / "maze15x15MultiSol.txt"),
-                                  generate(21, 21, kind="paper", seed=2),
-                                  load(DATA / "maze11x11.txt")],
-                         ids=["braided15", "15x15MultiSol", "paper21", "perfect11x11"])
+@pytest.mark.parametrize(
+    "maze",
+    [
+        BRAIDED,
+        load(DATA / "maze15x15MultiSol.txt"),
+        generate(21, 21, kind="paper", seed=2),
+        load(DATA / "maze11x11.txt"),
+    ],
+    ids=["braided15", "15x15MultiSol", "paper21", "perfect11x11"],
+)
 def test_deadend_on_mazes_with_loops_prunes_only_dead_ends(maze):
     """Fixed start (Table I): pruned cells are a subset of the graph's dead-end branches; no action
     on any shortest path toward the goal is removed; every cell still reaches the goal through the
@@ -338,8 +355,9 @@ def test_varied_start_covers_the_11x11_maze_and_fixed_start_covers_less():
 # Many agents
 
 
-@pytest.mark.parametrize("path", [DATA / "maze11x11.txt", DATA / "maze15x15MultiSol.txt"],
-                         ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path", [DATA / "maze11x11.txt", DATA / "maze15x15MultiSol.txt"], ids=lambda p: p.name
+)
 def test_many_agents_agree_statistically_with_one(path):
     """N > 1 learns like N = 1: over 6 seeds (2000 episodes, decay 0.002) the mean moves per
     episode of N = 8 and N = 64 are within 15 % of N = 1's, and every run of every N ends with the
@@ -399,8 +417,17 @@ def test_the_big_maze_is_beyond_float32():
 @pytest.mark.parametrize("start", ["varied", "fixed"])
 def test_exact_mode_learns_a_101x101_perfect_maze_with_respawn(start):
     t = time.perf_counter()
-    learner = learn(BIG, start=start, heuristic="deadend", replay="respawn", until="optimal",
-                    episodes=10**7, max_moves=10**6, time_limit_s=60, seed=5)
+    learner = learn(
+        BIG,
+        start=start,
+        heuristic="deadend",
+        replay="respawn",
+        until="optimal",
+        episodes=10**7,
+        max_moves=10**6,
+        time_limit_s=60,
+        seed=5,
+    )
     assert learner.result().stop_reason == "optimal"
     check_exact_path(learner)
     assert time.perf_counter() - t < 30  # about 1 s measured; far more means something broke
@@ -409,8 +436,16 @@ def test_exact_mode_learns_a_101x101_perfect_maze_with_respawn(start):
 @pytest.mark.slow
 def test_exact_mode_learns_a_101x101_perfect_maze_with_respawn_and_no_pruning():
     """Without dead-end pruning, varied start: replay alone propagates the values (10-30 s)."""
-    learner = learn(BIG, start="varied", replay="respawn", until="optimal", episodes=10**8,
-                    max_moves=10**6, time_limit_s=300, seed=6)
+    learner = learn(
+        BIG,
+        start="varied",
+        replay="respawn",
+        until="optimal",
+        episodes=10**8,
+        max_moves=10**6,
+        time_limit_s=300,
+        seed=6,
+    )
     assert learner.result().stop_reason == "optimal"
     check_exact_path(learner)
 
@@ -443,17 +478,27 @@ def test_replay_never_changes_a_converged_value(index):
         assert np.array_equal(values[replay][exists], truth[exists]), replay
     respawn = values["respawn"]
     assert np.all(respawn[exists] >= truth[exists])
-    best = lambda v: np.where(exists, v, UNKNOWN).min(axis=1)
+
+    def best(v):
+        return np.where(exists, v, UNKNOWN).min(axis=1)
+
     assert np.array_equal(best(respawn)[path], best(values["off"])[path])
     if metrics.is_perfect(maze.grid):
         assert np.array_equal(best(respawn), best(values["off"]))
 
 
-@pytest.mark.parametrize("options", [
-    dict(replay="off"), dict(replay="trail"), dict(replay="respawn"),
-    dict(replay="respawn", heuristic="deadend"), dict(replay="off", heuristic="deadend"),
-    dict(replay="trail", start="fixed", heuristic="deadend"),
-], ids=["off", "trail", "respawn", "respawn-deadend", "off-deadend", "trail-fixed-deadend"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(replay="off"),
+        dict(replay="trail"),
+        dict(replay="respawn"),
+        dict(replay="respawn", heuristic="deadend"),
+        dict(replay="off", heuristic="deadend"),
+        dict(replay="trail", start="fixed", heuristic="deadend"),
+    ],
+    ids=["off", "trail", "respawn", "respawn-deadend", "off-deadend", "trail-fixed-deadend"],
+)
 @pytest.mark.parametrize("index", [2, 3], ids=SMALL_IDS[2:])
 def test_coverage_from_values_equals_coverage_from_walking_greedy_paths(index, options):
     """Exact mode counts a cell covered when one of its available actions has a value; walking the
@@ -462,8 +507,9 @@ def test_coverage_from_values_equals_coverage_from_walking_greedy_paths(index, o
     # respawn episodes are a few moves long: more of them for several chunks (the first chunk is
     # 20000 moves)
     episodes = 30000 if options["replay"] == "respawn" else 600
-    config = make_config(**{"start": "varied", "episodes": episodes, "agents": 4, "seed": 8,
-                            **options})
+    config = make_config(
+        **{"start": "varied", "episodes": episodes, "agents": 4, "seed": 8, **options}
+    )
     learner = Learner(maze, config)
     goal = cell(maze, maze.goal)
     events = 0
@@ -472,15 +518,25 @@ def test_coverage_from_values_equals_coverage_from_walking_greedy_paths(index, o
         assert p.coverage_pct == walked
         events += 1
     assert events >= 2
-    assert learner.result().coverage_pct == metrics.coverage_pct(covered_by_walk(learner),
-                                                                 maze.grid, goal)
+    assert learner.result().coverage_pct == metrics.coverage_pct(
+        covered_by_walk(learner), maze.grid, goal
+    )
 
 
 def test_the_201x201_perfect_maze_reaches_full_coverage_in_seconds():
     maze = generate(201, 201, kind="perfect", seed=0)
     assert metrics.shortest_path_length(maze) > 4000
-    config = make_config(start="varied", heuristic="deadend", replay="respawn", until="covered",
-                         episodes=10**9, max_moves=10**6, agents=64, time_limit_s=60, seed=0)
+    config = make_config(
+        start="varied",
+        heuristic="deadend",
+        replay="respawn",
+        until="covered",
+        episodes=10**9,
+        max_moves=10**6,
+        agents=64,
+        time_limit_s=60,
+        seed=0,
+    )
     t = time.perf_counter()
     learner = Learner(maze, config)
     for _ in learner.run():
@@ -502,9 +558,16 @@ def test_the_201x201_perfect_maze_reaches_full_coverage_in_seconds():
 # Stop rules, progress events, snapshots
 
 
-@pytest.mark.parametrize("options", [dict(), dict(alpha=0.5), dict(heuristic="deadend"),
-                                     dict(start="varied", replay="respawn", episodes=3000)],
-                         ids=["exact", "float", "deadend", "respawn"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        dict(),
+        dict(alpha=0.5),
+        dict(heuristic="deadend"),
+        dict(start="varied", replay="respawn", episodes=3000),
+    ],
+    ids=["exact", "float", "deadend", "respawn"],
+)
 def test_the_reported_path_is_the_greedy_path_of_the_policy(options):
     for maze in (SMALL[2], SMALL[3], load(DATA / "maze31x31.txt")):
         learner = learn(maze, seed=12, **options)
@@ -521,7 +584,7 @@ def test_progress_events_and_snapshots():
     events = list(learner.run(chunk_s=0.001, coverage=True, snapshot=True))
     assert len(events) >= 3
     assert [p.done for p in events] == [False] * (len(events) - 1) + [True]
-    for a, b in zip(events, events[1:]):
+    for a, b in zip(events, events[1:], strict=False):
         assert a.episode <= b.episode and a.moves <= b.moves and a.elapsed_s <= b.elapsed_s
         assert a.pruned_actions <= b.pruned_actions
     last = events[-1]
@@ -548,7 +611,7 @@ def test_progress_events_and_snapshots():
 def test_cancel_stops_after_the_current_chunk():
     learner = Learner(BIG, make_config(episodes=10**9, max_moves=10**6, seed=14))
     events = 0
-    for p in learner.run(chunk_s=0.01):
+    for p in learner.run(chunk_s=0.01):  # noqa: B007 (the last event is checked below)
         events += 1
         if events == 3:
             learner.cancel()
@@ -581,9 +644,22 @@ def test_until_stops_as_soon_as_the_rule_holds(until):
 def test_the_result_record_uses_designs_names():
     r = learn(SMALL[0], episodes=100, seed=17).result()
     record = r.to_record()
-    for key in ("episodes", "moves", "learning_time_s", "compile_time_s", "moves_per_s", "solved",
-                "path_length", "shortest_path_length", "optimal", "coverage_pct",
-                "pruned_actions", "config", "seed", "stop_reason"):
+    for key in (
+        "episodes",
+        "moves",
+        "learning_time_s",
+        "compile_time_s",
+        "moves_per_s",
+        "solved",
+        "path_length",
+        "shortest_path_length",
+        "optimal",
+        "coverage_pct",
+        "pruned_actions",
+        "config",
+        "seed",
+        "stop_reason",
+    ):
         assert key in record
     assert record["config"]["episodes"] == 100 and record["seed"] == 17
     assert record["config"]["agents"] >= 1 and record["config"]["threads"] >= 1  # resolved

@@ -9,11 +9,11 @@ import pytest
 from conftest import DATA, mask_reaches_goal
 
 from tmaze import metrics
-from tmaze.engine import UNKNOWN
 from tmaze.errors import TmazeError
 from tmaze.generate import generate
 from tmaze.learn import Learner, make_config
 from tmaze.maze import load
+from tmaze.metrics import UNKNOWN
 from tmaze.sweep import PACKED_AGENTS, Job, Sweep, packed_config
 
 TIMINGS = ("learning_time_s", "compile_time_s", "moves_per_s")
@@ -63,8 +63,8 @@ def test_one_agent_packed_run_is_the_one_thread_async_run(case):
         "shortest_path_length",
     ):
         assert getattr(got, name) == getattr(expected, name), name
-    assert np.array_equal(done.value, learner._engine.value)
-    assert np.array_equal(done.mask, learner._engine.mask)
+    assert np.array_equal(done.value, learner.values().ravel())
+    assert np.array_equal(done.mask, learner.mask().ravel())
     assert got.stop_reason == expected.stop_reason
 
 

@@ -28,9 +28,9 @@ from tmaze.config import (  # noqa: F401  (re-exported: the config's historical 
     resolve,
     validate,
 )
-from tmaze.engine import (FINISHED, MOVES, NEXT_EPISODE, PHASE, PRUNED, STOP, UNKNOWN, Engine,
-                          initial_mask)
+from tmaze.engine import Engine, EngineParams
 from tmaze.maze import Maze
+from tmaze.policy import Policy
 
 
 @dataclass(frozen=True)
@@ -101,6 +101,17 @@ class Result:
         return record
 
 
+def engine_params(config: LearnConfig) -> EngineParams:
+    """The engine's knobs of a resolved config."""
+    c = config
+    return EngineParams(
+        agents=c.agents, threads=c.threads, seed=c.seed, episodes=c.episodes,
+        max_moves=c.max_moves, gamma=c.gamma, alpha=c.alpha, reward=c.reward, eps_min=c.eps_min,
+        eps_max=c.eps_max, decay=c.decay, deadend=c.deadend, greedy=c.greedy, start_mode=c.start,
+        tie_first=c.tie_break == "first", replay=c.replay != "off",
+        respawn=c.replay == "respawn", trail_length=c.trail_length)
+
+
 class Learner:
     """Learns one maze with one config: construct, iterate `run()`, then read `result()`.
 
@@ -138,13 +149,7 @@ class Learner:
         # when a frame is due (a snapshot of a 201x201 maze costs about 10 ms).
         self.chunk_s, self.want_coverage, self.want_snapshot = chunk_s, coverage, snapshot
         t0 = time.perf_counter()
-        engine = Engine(
-            self._grid, self._start, self._goal, agents=c.agents, threads=self.threads,
-            seed=c.seed, episodes=c.episodes, max_moves=c.max_moves, gamma=c.gamma, alpha=c.alpha,
-            reward=c.reward, eps_min=c.eps_min, eps_max=c.eps_max, decay=c.decay,
-            deadend=c.deadend, greedy=c.greedy, varied=c.start == "varied",
-            tie_first=c.tie_break == "first", replay=c.replay != "off",
-            respawn=c.replay == "respawn", trail_length=c.trail_length)
+        engine = Engine(self._grid, self._start, self._goal, engine_params(c))
         engine.run_chunk(0)  # compiles (or loads from Taichi's cache); moves nothing
         self._engine = engine
         self._compile_time_s = time.perf_counter() - t0
@@ -153,10 +158,11 @@ class Learner:
         rate = 20e6  # moves/s until chunks long enough to time say better (a low guess)
         while True:
             t = time.perf_counter()
-            moves_before = engine.counter(MOVES)
+            moves_before = engine.moves()
             engine.run_chunk(moves_per_agent)
             kernel_s = time.perf_counter() - t
-            moved = engine.counter(MOVES) - moves_before
+            stats = engine.stats()
+            moved = stats.moves - moves_before
             if moved > 0:
                 # A short chunk's wall time is mostly the launch (milliseconds after an idle
                 # pause) and, under a UI thread, waits for the GIL, so its reading is low: it may
@@ -168,11 +174,10 @@ class Learner:
                 rate = max(measured, rate / 2) if planned_long else max(rate, measured)
             # per agent still running: once most agents have finished, dividing by all of them
             # made the last episodes crawl a move or two per kernel call
-            running = int(np.count_nonzero(engine.agent_i32[:, PHASE] != FINISHED))
-            moves_per_agent = int(np.clip(rate * self.chunk_s / max(1, running), 1, 2**40))
-            reason = self._stop_reason(engine)
+            moves_per_agent = int(np.clip(rate * self.chunk_s / max(1, stats.running), 1, 2**40))
+            reason = self._stop_reason(engine, stats)
             self._learning_time_s += time.perf_counter() - t
-            progress = self._progress(engine, self.want_coverage or reason is not None,
+            progress = self._progress(engine, stats, self.want_coverage or reason is not None,
                                       self.want_snapshot or (snapshot and reason is not None),
                                       done=reason is not None)
             if reason is not None:
@@ -188,11 +193,11 @@ class Learner:
 
     # -- reading the learned state ---------------------------------------------------------------
 
-    def _stop_reason(self, engine) -> str | None:
+    def _stop_reason(self, engine, stats) -> str | None:
         c = self.config
-        if engine.counter(STOP):
+        if stats.stopped:
             return "greedy"
-        if engine.finished:
+        if stats.finished:
             return "budget"
         if c.until == "solved" and self._solved(engine):
             return "solved"
@@ -208,17 +213,14 @@ class Learner:
 
     def _scores(self, engine) -> np.ndarray:
         """(cells, 4) float: higher is better, -inf where nothing is learned."""
-        return scores(engine.value, engine.exact)
+        return metrics.scores(engine.values(), engine.exact)
 
     def _actions(self, engine) -> np.ndarray:
-        return metrics.greedy_actions(self._scores(engine), engine.mask)
+        return metrics.greedy_actions(self._scores(engine), engine.mask())
 
     def _solved(self, engine) -> bool:
-        """Q(start) has a value (only the start's four values are read)."""
-        s = self._start
-        row = metrics.masked_scores(scores(engine.value[4 * s:4 * s + 4], engine.exact),
-                                    engine.mask[s:s + 1])
-        return bool(np.isfinite(row).any())
+        """Q(start) has a value."""
+        return engine.is_valued(self._start)
 
     def _greedy_path(self, engine) -> list:
         return engine.greedy_path(self._start, self.maze.free_cells).tolist()
@@ -230,7 +232,7 @@ class Learner:
         return len(path) - 1 if path[-1] == self._goal else None
 
     def _masked_scores(self, engine) -> np.ndarray:
-        return metrics.masked_scores(self._scores(engine), engine.mask)
+        return metrics.masked_scores(self._scores(engine), engine.mask())
 
     def _coverage_pct(self, engine) -> float:
         if engine.exact:
@@ -240,16 +242,15 @@ class Learner:
         covered = metrics.covered_by_walk(self._actions(engine), self.maze.width, self._goal)
         return metrics.coverage_pct(covered, self._grid, self._goal)
 
-    def _progress(self, engine, coverage: bool, snapshot: bool, done: bool) -> Progress:
+    def _progress(self, engine, stats, coverage: bool, snapshot: bool, done: bool) -> Progress:
         c = self.config
-        moves = engine.counter(MOVES)
+        moves = stats.moves
         t = self._learning_time_s
+        episode = min(stats.episodes_claimed, c.episodes)
         return Progress(
-            episode=min(engine.counter(NEXT_EPISODE), c.episodes),
-            episodes_total=c.episodes, moves=moves, elapsed_s=t,
-            moves_per_s=moves / t if t > 0 else 0.0,
-            epsilon=epsilon(c, max(0, min(engine.counter(NEXT_EPISODE), c.episodes) - 1)),
-            solved=self._solved(engine), pruned_actions=engine.counter(PRUNED),
+            episode=episode, episodes_total=c.episodes, moves=moves, elapsed_s=t,
+            moves_per_s=moves / t if t > 0 else 0.0, epsilon=epsilon(c, max(0, episode - 1)),
+            solved=self._solved(engine), pruned_actions=stats.pruned,
             coverage_pct=self._coverage_pct(engine) if coverage else None,
             path_length=self._path_length(engine) if coverage else None,
             snapshot=self._snapshot(engine) if snapshot else None, done=done)
@@ -257,12 +258,13 @@ class Learner:
     def _snapshot(self, engine) -> Snapshot:
         h, w = self.maze.height, self.maze.width
         cells = engine.agent_cells()
-        best = self._masked_scores(engine).max(axis=1)
+        mask = engine.mask()
+        best = metrics.masked_scores(self._scores(engine), mask).max(axis=1)
         return Snapshot(
             agents=np.stack([cells // w, cells % w], axis=1).astype(np.int32),
-            value=q_from_scores(best, engine.exact, self.config).reshape(h, w),
-            mask=engine.mask.reshape(h, w).copy(),
-            pruned=pruned_cells(self._grid, engine.mask),
+            value=self._q(best, engine.exact).reshape(h, w),
+            mask=mask.reshape(h, w),
+            pruned=metrics.pruned_cells(self._grid, mask),
             greedy_path=[(s // w, s % w) for s in self._greedy_path(engine)])
 
     def _make_result(self, engine, reason: str, last: Progress) -> Result:
@@ -277,21 +279,35 @@ class Learner:
             coverage_pct=last.coverage_pct, pruned_actions=last.pruned_actions,
             stop_reason=reason, config=self.config, threads=self.threads)
 
-    def policy(self):
-        """The learned policy as numpy copies (see tmaze.policy)."""
-        from tmaze.policy import Policy
+    def _q(self, score: np.ndarray, exact: bool) -> np.ndarray:
+        return metrics.q_from_scores(score, exact, self.config.reward, self.config.gamma)
 
+    def _started_engine(self) -> Engine:
         if self._engine is None:
-            raise RuntimeError("policy() before run() started")
-        e = self._engine
-        h, w = self.maze.height, self.maze.width
-        return Policy(value=e.value.reshape(h, w, 4).copy(), mask=e.mask.reshape(h, w).copy(),
-                      exact=e.exact, maze_digest=self.maze.digest(), config=self.config)
+            raise RuntimeError("the learned state before run() started")
+        return self._engine
+
+    @property
+    def exact(self) -> bool:
+        """Values are exact integer moves-to-goal D (learning rate 1), else float64 Q."""
+        return self.config.exact
+
+    def values(self) -> np.ndarray:
+        """(H, W, 4) copy of the learned values in the engine's encoding (see tmaze.metrics)."""
+        return self._started_engine().values().reshape(self.maze.height, self.maze.width, 4)
+
+    def mask(self) -> np.ndarray:
+        """(H, W) uint8 copy of the available actions (bit a: Action a)."""
+        return self._started_engine().mask().reshape(self.maze.height, self.maze.width)
+
+    def policy(self) -> Policy:
+        """The learned greedy policy, numpy copies (see tmaze.policy)."""
+        return Policy(value=self.values(), mask=self.mask(), exact=self.exact,
+                      maze_digest=self.maze.digest(), config=self.config)
 
     def q_values(self) -> np.ndarray:
         """(H, W, 4) float64 Q of every action (0 where unknown or unavailable)."""
-        e = self._engine
-        q = q_from_scores(self._masked_scores(e), e.exact, self.config)
+        q = self._q(self._masked_scores(self._started_engine()), self.exact)
         return q.reshape(self.maze.height, self.maze.width, 4)
 
 
@@ -300,31 +316,3 @@ def epsilon(config: LearnConfig, episode: int) -> float:
     c = config
     return c.eps_min + (c.eps_max - c.eps_min) * float(np.exp(-c.decay * episode))
 
-
-def scores(value: np.ndarray, exact: bool) -> np.ndarray:
-    """Engine values as (cells, 4) float scores, higher is better, -inf where nothing is learned."""
-    v = value.reshape(-1, 4)
-    if exact:
-        return np.where(v < UNKNOWN, -v.astype(np.float64), -np.inf)
-    return np.where(v > 0, v, -np.inf)
-
-
-def q_from_scores(score: np.ndarray, exact: bool, config: LearnConfig) -> np.ndarray:
-    """Q values from scores: reward * gamma^D in exact mode; 0 where nothing is learned."""
-    finite = np.isfinite(score)
-    if exact:
-        d = np.where(finite, -score, 0.0)
-        return np.where(finite, config.reward * np.power(config.gamma, d), 0.0)
-    return np.where(finite, score, 0.0)
-
-
-def pruned_cells(grid: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(H, W) bool: cells some action into which was removed by dead-end pruning."""
-    h, w = grid.shape
-    removed = (initial_mask(grid) & ~mask).reshape(h, w)
-    out = np.zeros((h, w), bool)
-    out[:-1, :] |= (removed[1:, :] & 1).astype(bool)     # up from the row below
-    out[1:, :] |= (removed[:-1, :] & 2).astype(bool)     # down from the row above
-    out[:, :-1] |= (removed[:, 1:] & 4).astype(bool)     # left from the column right
-    out[:, 1:] |= (removed[:, :-1] & 8).astype(bool)     # right from the column left
-    return out

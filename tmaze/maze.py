@@ -42,12 +42,39 @@ row); `fmt="ascii"` writes the ASCII art with S and G. Bad input raises MazeErro
 import hashlib
 import os
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 
 from tmaze.errors import TmazeError
 
 Cell = tuple[int, int]
+
+
+class Action(IntEnum):
+    """The four moves. The code is the action's bit in an action mask; the opposite is code ^ 1."""
+
+    UP = 0
+    DOWN = 1
+    LEFT = 2
+    RIGHT = 3
+
+    @property
+    def offset(self) -> Cell:
+        """(row, column) change of the move."""
+        return _OFFSETS[self]
+
+    def cell_step(self, width: int) -> int:
+        """Change of the cell index r * width + c."""
+        dr, dc = _OFFSETS[self]
+        return dr * width + dc
+
+    @property
+    def opposite(self) -> "Action":
+        return Action(self ^ 1)
+
+
+_OFFSETS = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
 FORMATS = ("paper", "ascii")
 DEFAULT_MAX_CELLS = 16_777_216

@@ -1,12 +1,13 @@
-"""Reference metrics: BFS distances to the goal, shortest path, reachability, maze shape; the greedy path.
+"""Reference metrics: BFS distances to the goal, shortest path, reachability, maze shape; the greedy
+path; the value encoding (how the engine's values and action masks read as scores and Q).
 
 Pure numpy/scipy (no taichi): these are the ground truth that optimality and coverage are measured
-against. Moves follow tmaze.maze: up/down/left/right into free cells; off the grid is wall.
+against. Moves follow tmaze.maze.Action: up/down/left/right into free cells; off the grid is wall.
 """
 
 import numpy as np
 
-from tmaze.maze import Cell, Maze
+from tmaze.maze import Action, Cell, Maze
 
 # scipy is imported inside the functions that need it: it costs ~0.1 s, and `tmaze --help` (whose
 # parsers import tmaze.learn, which imports this module) must start fast.
@@ -23,8 +24,15 @@ def _free_graph(grid: np.ndarray):
     index[1:-1, 1:-1][free] = np.arange(n, dtype=np.int32)
     # Row k of `nbrs` lists free cell k's neighbours (up, left, right, down; -1 = none). Built
     # straight into CSR form (no sort), which matters at 10 M cells.
-    nbrs = np.stack([index[:-2, 1:-1][free], index[1:-1, :-2][free],
-                     index[1:-1, 2:][free], index[2:, 1:-1][free]], axis=1)
+    nbrs = np.stack(
+        [
+            index[:-2, 1:-1][free],
+            index[1:-1, :-2][free],
+            index[1:-1, 2:][free],
+            index[2:, 1:-1][free],
+        ],
+        axis=1,
+    )
     has = nbrs >= 0
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(has.sum(axis=1), out=indptr[1:])
@@ -34,7 +42,8 @@ def _free_graph(grid: np.ndarray):
 
 
 def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
-    """Moves from every cell to `goal` (int32, shape of grid); -1 for walls and cells that cannot reach it."""
+    """Moves from every cell to `goal` (int32, shape of grid); -1 for walls and cells that cannot
+    reach it."""
     from scipy.sparse.csgraph import breadth_first_order
 
     index, adj = _free_graph(grid)
@@ -42,10 +51,11 @@ def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
     g = int(index[goal])
     if g < 0:
         return out
-    # The BFS tree from the goal, in C; a cell's distance is its depth in that tree. Depths by pointer
-    # jumping: each round adds the ancestor's partial depth and doubles the jump, so log2(depth)
-    # vectorised rounds instead of a Python loop over cells (paths can be 100,000 moves long).
-    # directed=True: adj already holds both directions, and scipy would otherwise symmetrise it again.
+    # The BFS tree from the goal, in C; a cell's distance is its depth in that tree. Depths by
+    # pointer jumping: each round adds the ancestor's partial depth and doubles the jump, so
+    # log2(depth) vectorised rounds instead of a Python loop over cells (paths can be 100,000
+    # moves long). directed=True: adj already holds both directions, and scipy would otherwise
+    # symmetrise it again.
     order, pred = breadth_first_order(adj, g, directed=True, return_predecessors=True)
     up = pred[order].astype(np.int64)  # parent of each reached cell; the goal has none (< 0)
     pos = np.full(adj.shape[0], -1, dtype=np.int64)
@@ -104,7 +114,9 @@ def dead_ends(grid: np.ndarray) -> int:
 def edge_count(grid: np.ndarray) -> int:
     """Pairs of adjacent free cells (the edges of the maze graph)."""
     free = np.asarray(grid) != 0
-    return int(np.count_nonzero(free[:, :-1] & free[:, 1:]) + np.count_nonzero(free[:-1] & free[1:]))
+    return int(
+        np.count_nonzero(free[:, :-1] & free[:, 1:]) + np.count_nonzero(free[:-1] & free[1:])
+    )
 
 
 def is_connected(grid: np.ndarray) -> bool:
@@ -124,18 +136,70 @@ def is_perfect(grid: np.ndarray) -> bool:
     return free > 0 and edge_count(grid) == free - 1 and is_connected(grid)
 
 
-# --- greedy policy (lead) ---
-# A greedy policy is given as `actions`: for every cell index s = r * W + c, the action (0 up, 1 down,
-# 2 left, 3 right) of largest learned value among the available ones, or -1 where no available action
-# has a value yet. A greedy path follows these actions and ends at the goal or at a cell without one.
+# --- value encoding ---
+# The engine keeps, per cell index s = r * W + c, an action mask (bit a set while Action a exists)
+# and four values value[4 s + a]: in exact mode (learning rate 1) the integer D = moves to the goal
+# after taking a (UNKNOWN while not learned; Q = reward * gamma^D), in float mode Q itself. Scores
+# turn both into one float scale: higher is better, -inf where nothing is learned.
 
-_DR = np.array([-1, 1, 0, 0])
-_DC = np.array([0, 0, -1, 1])
+UNKNOWN = np.int32(2**30)
+"""Exact mode: D of an action whose value is not learned yet (Q = 0)."""
+
+
+def initial_mask(grid) -> np.ndarray:
+    """(cells,) uint8: bit a of cell s set when Action a leads into a free cell (off the grid is
+    wall)."""
+    free = np.asarray(grid, dtype=bool)
+    padded = np.pad(free, 1)
+    bits = np.zeros(free.shape, np.uint8)
+    h, w = free.shape
+    for a in Action:
+        dr, dc = a.offset
+        bits |= padded[1 + dr : 1 + dr + h, 1 + dc : 1 + dc + w].astype(np.uint8) << np.uint8(a)
+    return np.where(free, bits, 0).astype(np.uint8).ravel()
+
+
+def scores(value: np.ndarray, exact: bool) -> np.ndarray:
+    """Engine values as (cells, 4) float scores, higher is better, -inf where nothing is learned."""
+    v = value.reshape(-1, 4)
+    if exact:
+        return np.where(v < UNKNOWN, -v.astype(np.float64), -np.inf)
+    return np.where(v > 0, v, -np.inf)
+
+
+def q_from_scores(score: np.ndarray, exact: bool, reward: float, gamma: float) -> np.ndarray:
+    """Q values from scores: reward * gamma^D in exact mode; 0 where nothing is learned."""
+    finite = np.isfinite(score)
+    if exact:
+        d = np.where(finite, -score, 0.0)
+        return np.where(finite, reward * np.power(gamma, d), 0.0)
+    return np.where(finite, score, 0.0)
+
+
+def pruned_cells(grid: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool: cells some action into which was removed by dead-end pruning."""
+    h, w = grid.shape
+    removed = (initial_mask(grid) & ~mask).reshape(h, w)
+    out = np.zeros((h, w), bool)
+    for a in Action:
+        # the cell that action a of each cell leads into
+        dr, dc = a.offset
+        into = out[max(dr, 0) : h + min(dr, 0), max(dc, 0) : w + min(dc, 0)]
+        came = removed[max(-dr, 0) : h + min(-dr, 0), max(-dc, 0) : w + min(-dc, 0)]
+        into |= ((came >> a) & 1).astype(bool)
+    return out
+
+
+# --- greedy policy ---
+# A greedy policy is given as `actions`: for every cell index s, the Action of largest learned value
+# among the available ones, or -1 where no available action has a value yet. A greedy path follows
+# these actions and ends at the goal or at a cell without one.
 
 
 def masked_scores(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """score: (cells, 4) float, higher is better, -inf where nothing is learned; mask: (cells,) uint8
-    bits of the available actions. Returns the scores with -inf where an action is not available."""
+    """score: (cells, 4) float, higher is better, -inf where nothing is learned; mask: (cells,)
+    uint8 bits of the available actions. Returns the scores with -inf where an action is not
+    available."""
     bits = (mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1
     return np.where(bits.astype(bool), score, -np.inf)
 
@@ -153,7 +217,7 @@ def greedy_actions(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def successors(actions: np.ndarray, width: int) -> np.ndarray:
     """Cell reached by each cell's greedy action; the cell itself where it has none."""
     cells = np.arange(actions.size)
-    step = np.array([-width, width, -1, 1])
+    step = np.array([a.cell_step(width) for a in Action])
     return np.where(actions >= 0, cells + step[np.maximum(actions, 0)], cells)
 
 
@@ -163,11 +227,12 @@ def greedy_path(actions: np.ndarray, width: int, start: int, goal: int, max_move
     path = [start]
     s = start
     seen = {start}
+    step = [a.cell_step(width) for a in Action]
     while s != goal and len(path) <= max_moves:
         a = int(actions[s])
         if a < 0:
             break
-        s += (-width, width, -1, 1)[a]
+        s += step[a]
         if s in seen:  # a cycle never reaches the goal
             break
         seen.add(s)

@@ -5,7 +5,7 @@ mask, start cells, agents and their random streams, counters. A worker thread cl
 advances it alone: its agents take turns in a fixed order, QUANTUM moves each, so a run's result
 is a pure function of (maze, config, seed), whatever the threads, the packing or the machine.
 Threads parallelise across runs. The per-move semantics are the asynchronous engine's
-(tmaze/engine.py): the same encoding of values, the same random stream per agent, the same update,
+(tmaze/engine/): the same encoding of values, the same random stream per agent, the same update,
 pruning and stop rules.
 
 Flags that cost a predictable branch (dead-end pruning, greedy stop, varied start, tie-break, stop
@@ -16,8 +16,8 @@ import types
 
 import numpy as np
 
-from tmaze import engine as _engine
-from tmaze.engine import (
+from tmaze.engine import agent_seeds, runtime
+from tmaze.engine.layout import (
     AT_MAX_MOVES,
     BLOCK,
     EP_MOVES,
@@ -35,10 +35,8 @@ from tmaze.engine import (
     PRUNED,
     REACHED_GOAL,
     STOP,
-    UNKNOWN,
-    _agent_seeds,
-    initial_mask,
 )
+from tmaze.metrics import UNKNOWN, initial_mask
 
 QUANTUM = 64
 """Moves an agent takes per turn before the next agent of its run: part of a run's semantics."""
@@ -62,14 +60,12 @@ _built = {}
 
 
 def packed_kernels(threads: int):
-    """The packed kernels for the current Taichi init (built again after a re-init)."""
-    base = _engine._taichi(threads)
-    key = id(base)
-    if key not in _built:
-        _built.clear()
-        ti = _engine._ti
-        _built[key] = _build_kernels(ti, _build_funcs(ti))
-    return _built[key]
+    """The packed kernels, built once per process (a Taichi re-init resets them; they recompile
+    at their next launch)."""
+    ti = runtime.init(threads)
+    if not _built:  # Taichi resets kernels on a re-init itself: built once per process
+        _built[0] = _build_kernels(ti, _build_funcs(ti))
+    return _built[0]
 
 
 def _build_funcs(ti):
@@ -415,7 +411,7 @@ class PackedRun:
             "agent_i32": agent_i32,
             "agent_i64": np.zeros((agents, 2), np.int64),
             "agent_eps": np.zeros(agents, np.float64),
-            "rng": _agent_seeds(seed, agents),  # the async engine's streams, agent for agent
+            "rng": agent_seeds(seed, agents),  # the async engine's streams, agent for agent
             "run_i32": np.array([[0, 0, starts.size, 0, agents, w, start, goal, flags]], np.int32),
             "run_i64": np.array([[episodes, max_moves]], np.int64),
             "run_f64": np.array([[gamma, alpha, reward, eps_min, eps_max, decay]], np.float64),

@@ -15,10 +15,9 @@ import numpy as np
 
 from tmaze import io, metrics
 from tmaze.config import LearnConfig, config_fields, make_config
-from tmaze.engine import initial_mask
 from tmaze.errors import TmazeError
-from tmaze.learn import scores
 from tmaze.maze import Maze
+from tmaze.metrics import initial_mask
 
 FORMAT = "tmaze-policy"
 VERSION = 1
@@ -36,7 +35,9 @@ class Policy:
 
     def actions(self) -> np.ndarray:
         """Greedy action per cell index (-1 where nothing is learned)."""
-        return metrics.greedy_actions(scores(self.value.ravel(), self.exact), self.mask.ravel())
+        return metrics.greedy_actions(
+            metrics.scores(self.value.ravel(), self.exact), self.mask.ravel()
+        )
 
     def path(self, maze: Maze, start: tuple | None = None) -> list:
         """Greedy path cells (r, c) from `start` (default: the maze's start); it ends at the goal

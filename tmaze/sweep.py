@@ -25,8 +25,9 @@ import numpy as np
 
 from tmaze import metrics
 from tmaze.errors import TmazeError
-from tmaze.learn import LearnConfig, Progress, Result, epsilon, scores, validate
+from tmaze.learn import LearnConfig, Progress, Result, epsilon, validate
 from tmaze.maze import Maze
+from tmaze.metrics import scores
 from tmaze.packed_engine import (
     MOVES,
     NEXT_EPISODE,

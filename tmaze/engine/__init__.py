@@ -1,0 +1,13 @@
+"""The Taichi engine: the only package that imports taichi, and only when an Engine is made, so the
+CLI, parsing and metrics start instantly.
+
+  runtime       import and init Taichi once per process (kernel modules get taichi from it)
+  layout        the asynchronous engine's array layout: agent columns, phases, counters
+  funcs         per-move @ti.func building blocks: RNG, action choice, updates, pruning, trail
+  kernels       the asynchronous engine's kernels (imported lazily)
+  async_engine  Engine: N agents racing over one shared value array (numpy in, copies out)
+"""
+
+from tmaze.engine.async_engine import Engine, EngineParams, EngineStats, agent_seeds
+
+__all__ = ["Engine", "EngineParams", "EngineStats", "agent_seeds"]

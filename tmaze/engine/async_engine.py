@@ -1,0 +1,222 @@
+"""The asynchronous engine: N agents over one shared value array and mask, all threads on one run.
+
+Every array is a numpy array owned by the Engine and passed to the kernels (zero-copy on the CPU);
+callers get copies. Taichi is imported and initialised when the first Engine is made.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tmaze.engine import runtime
+from tmaze.engine.layout import (
+    AGENT_I32_COLUMNS,
+    AGENT_I64_COLUMNS,
+    AT_MAX_MOVES,
+    EPISODES_ENDED,
+    FINISHED,
+    IN_EPISODE,
+    MOVES,
+    N_COUNTERS,
+    NEXT_EPISODE,
+    PHASE,
+    POS,
+    PRUNED,
+    REACHED_GOAL,
+    START_MODES,
+    STOP,
+    STRIDE,
+)
+from tmaze.metrics import UNKNOWN, initial_mask, scores
+
+
+@dataclass(frozen=True)
+class EngineParams:
+    """The engine's knobs (tmaze.learn.LearnConfig documents their meaning)."""
+
+    agents: int
+    threads: int
+    seed: int
+    episodes: int
+    max_moves: int
+    gamma: float
+    alpha: float
+    reward: float
+    eps_min: float
+    eps_max: float
+    decay: float
+    deadend: bool = False
+    greedy: bool = False
+    start_mode: str = "fixed"
+    """One of layout.START_MODES."""
+    tie_first: bool = False
+    replay: bool = False
+    respawn: bool = False
+    trail_length: int = 2
+
+    @property
+    def exact(self) -> bool:
+        """Learning rate 1: values are exact integer moves-to-goal D."""
+        return self.alpha == 1.0
+
+
+@dataclass(frozen=True)
+class EngineStats:
+    """The engine's counters after the last chunk."""
+
+    episodes_claimed: int
+    """Episodes started (the global episode counter; may pass the budget by the agents' claims)."""
+    moves: int
+    episodes_ended: int
+    reached_goal: int
+    at_max_moves: int
+    pruned: int
+    """Actions removed by dead-end pruning."""
+    stopped: bool
+    """The greedy heuristic stopped the run."""
+    running: int
+    """Agents with episodes left to run."""
+
+    @property
+    def finished(self) -> bool:
+        """No agent has an episode left to run."""
+        return self.running == 0
+
+
+class Engine:
+    """The Taichi side of one learning run: arrays, kernels, and chunked stepping.
+
+    grid: (H, W) uint8, 1 = free; start, goal: cell indices r * W + c. Boolean params and the start
+    mode are compile-time: each combination is compiled once per process (and cached on disk).
+    """
+
+    def __init__(self, grid, start: int, goal: int, params: EngineParams):
+        if params.start_mode not in START_MODES:
+            raise ValueError(f"start_mode must be one of {START_MODES}")
+        runtime.init(params.threads)
+        from tmaze.engine import kernels  # after init: it imports taichi
+
+        self._kernels = kernels
+        p = self.params = params
+        h, w = grid.shape
+        self.width, self.start, self.goal = w, start, goal
+        self.exact = p.exact
+        free = np.asarray(grid, dtype=bool).ravel()
+        self._mask = initial_mask(grid)
+        self._value = (
+            np.full(4 * h * w, UNKNOWN, np.int32) if self.exact else np.zeros(4 * h * w, np.float64)
+        )
+        # cells an episode may start from when varied: free cells but the goal
+        self._starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
+        self._agent_i32 = np.zeros((p.agents, AGENT_I32_COLUMNS), np.int32)
+        self._agent_i32[:, POS] = start
+        self._agent_i64 = np.zeros((p.agents, AGENT_I64_COLUMNS), np.int64)
+        self._agent_eps = np.zeros(p.agents, np.float64)
+        # agent i's stream starts at a splitmix64 hash of (seed, i): independent per agent
+        self._rng = agent_seeds(p.seed, p.agents)
+        self._trail = np.zeros((p.agents, p.trail_length if p.replay else 1), np.int32)
+        self._counters = np.zeros(N_COUNTERS * STRIDE, np.int64)
+        self._n_workers = max(1, min(p.agents, p.threads))
+        self._path = None
+        self._scalars = (
+            p.episodes,
+            p.max_moves,
+            start,
+            goal,
+            w,
+            p.gamma,
+            p.alpha,
+            p.reward,
+            p.eps_min,
+            p.eps_max,
+            p.decay,
+        )
+        self._flags = (
+            self.exact,
+            p.deadend,
+            p.greedy,
+            START_MODES.index(p.start_mode),
+            p.tie_first,
+            p.replay,
+            p.respawn,
+        )
+
+    def run_chunk(self, moves_per_agent: int) -> None:
+        """Advance every agent by up to `moves_per_agent` moves (0 compiles and does nothing)."""
+        self._kernels.run_chunk(
+            self._value,
+            self._mask,
+            self._starts,
+            self._agent_i32,
+            self._agent_i64,
+            self._agent_eps,
+            self._rng,
+            self._trail,
+            self._counters,
+            self._n_workers,
+            int(moves_per_agent),
+            *self._scalars,
+            *self._flags,
+        )
+
+    def _counter(self, index: int) -> int:
+        return int(self._counters[index * STRIDE])
+
+    def moves(self) -> int:
+        """Moves so far (cheaper than stats() where only this is needed)."""
+        return self._counter(MOVES)
+
+    def stats(self) -> EngineStats:
+        return EngineStats(
+            episodes_claimed=self._counter(NEXT_EPISODE),
+            moves=self._counter(MOVES),
+            episodes_ended=self._counter(EPISODES_ENDED),
+            reached_goal=self._counter(REACHED_GOAL),
+            at_max_moves=self._counter(AT_MAX_MOVES),
+            pruned=self._counter(PRUNED),
+            stopped=bool(self._counter(STOP)),
+            running=int(np.count_nonzero(self._agent_i32[:, PHASE] != FINISHED)),
+        )
+
+    def values(self) -> np.ndarray:
+        """(cells * 4,) copy of the values: int32 D in exact mode, float64 Q otherwise."""
+        return self._value.copy()
+
+    def mask(self) -> np.ndarray:
+        """(cells,) uint8 copy of the action mask."""
+        return self._mask.copy()
+
+    def is_valued(self, cell: int) -> bool:
+        """Some available action at `cell` has a learned value (reads only that cell)."""
+        row = scores(self._value[4 * cell : 4 * cell + 4], self.exact)[0]
+        bits = (int(self._mask[cell]) >> np.arange(4)) & 1
+        return bool(np.isfinite(row[bits.astype(bool)]).any())
+
+    def valued_cells(self) -> int:
+        """Exact mode: how many cells but the goal have a learned available action."""
+        return int(self._kernels.count_valued(self._value, self._mask, self.goal))
+
+    def greedy_path(self, start: int, max_moves: int) -> np.ndarray:
+        """Cells of the greedy path from `start` (first best action, ties to the lowest index), at
+        most `max_moves` moves; it ends at the goal when the policy leads there."""
+        if self._path is None or self._path.size != max_moves + 1:
+            self._path = np.zeros(max_moves + 1, np.int32)
+        n = self._kernels.greedy_walk(
+            self._value, self._mask, self._path, start, self.goal, self.width, self.exact
+        )
+        return self._path[:n].copy()
+
+    def agent_cells(self) -> np.ndarray:
+        """Cell indices of the agents in an episode."""
+        return self._agent_i32[self._agent_i32[:, PHASE] == IN_EPISODE, POS].copy()
+
+
+def agent_seeds(seed: int, agents: int) -> np.ndarray:
+    """splitmix64 of (seed, agent index): a distinct, reproducible stream start per agent."""
+    with np.errstate(over="ignore"):
+        x = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.arange(
+            agents, dtype=np.uint64
+        ) * np.uint64(0xD1B54A32D192ED03)
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        return x ^ (x >> np.uint64(31))

@@ -1,0 +1,258 @@
+"""The per-move building blocks shared by the engine's kernels, as @ti.func (inlined by Taichi).
+
+Representation (cell index s = r * W + c; action codes of tmaze.maze.Action, opposite = a ^ 1):
+  mask[s]        u8, bit a set while action a exists (it leads into a free cell and was not pruned)
+  value[4s + a]  exact mode (learning rate 1): i32 D = moves to the goal after taking a, UNKNOWN if
+                 not learned; Q = reward * gamma^D exactly, so a larger Q is a smaller D and the
+                 Bellman update max is an atomic min. Float mode (alpha < 1): f64 Q itself (eq. 1).
+  Values of removed actions are never read (every max looks at the mask first).
+An agent's state is a local struct with at least `z` (u64 random state), `head` and `tlen` (its
+trail ring); funcs that change it take it as ti.template() (by reference).
+"""
+
+from tmaze.engine import runtime
+from tmaze.maze import Action
+from tmaze.metrics import UNKNOWN
+
+ti = runtime.taichi()
+i32, u8, u64, f64 = ti.i32, ti.u8, ti.u64, ti.f64
+BIG = int(UNKNOWN)
+GOLDEN = 0x9E3779B97F4A7C15
+"""splitmix64's increment: agent streams are z, z + GOLDEN, z + 2 GOLDEN, ... hashed."""
+
+
+# -- random numbers --------------------------------------------------------------------------------
+
+
+@ti.func
+def mix64(z):
+    """splitmix64 output function."""
+    z = (z ^ (z >> u64(30))) * u64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> u64(27))) * u64(0x94D049BB133111EB)
+    return z ^ (z >> u64(31))
+
+
+@ti.func
+def next_random(z: ti.template()):
+    """Advance the stream state z (by reference) and return its next 64 random bits."""
+    z += u64(GOLDEN)
+    return mix64(z)
+
+
+@ti.func
+def uniform_index(bits32, n):
+    """Uniform in [0, n) from 32 random bits (multiply-shift)."""
+    return ti.cast((bits32 * ti.cast(n, u64)) >> u64(32), i32)
+
+
+# -- actions ---------------------------------------------------------------------------------------
+
+
+@ti.func
+def nth_action(bits, n):
+    """The n-th (0-based) set bit of a 4-bit action mask."""
+    out = -1
+    k = n
+    for a in ti.static(range(4)):
+        if (bits >> a) & 1:
+            if k == 0:
+                out = a
+            k -= 1
+    return out
+
+
+@ti.func
+def popcount4(bits):
+    return (bits & 1) + ((bits >> 1) & 1) + ((bits >> 2) & 1) + ((bits >> 3) & 1)
+
+
+@ti.func
+def step(a, width):
+    """Cell index offset of action a (a chain of selects: no branch)."""
+    out = 0
+    for b in ti.static(list(Action)):
+        out = ti.select(
+            a == ti.static(int(b)), ti.static(b.offset[0]) * width + ti.static(b.offset[1]), out
+        )
+    return out
+
+
+# -- values ----------------------------------------------------------------------------------------
+
+
+@ti.func
+def masked4(value: ti.template(), s, bits, exact: ti.template()):
+    """The four action values at s, a sentinel worse than any value where an action is not
+    available (they share a cache line: reading and selecting beats branching per action)."""
+    worst = BIG + 1 if ti.static(exact) else -1.0
+    return ti.Vector(
+        [ti.select((bits >> a) & 1, value[4 * s + a], worst) for a in ti.static(range(4))]
+    )
+
+
+@ti.func
+def best_of(v, exact: ti.template()):
+    """The best of four values: the least D, or the largest Q."""
+    best = v[0]
+    if ti.static(exact):
+        best = ti.min(ti.min(v[0], v[1]), ti.min(v[2], v[3]))
+    else:
+        best = ti.max(ti.max(v[0], v[1]), ti.max(v[2], v[3]))
+    return best
+
+
+@ti.func
+def best_value(value: ti.template(), mask: ti.template(), s, exact: ti.template()):
+    """max Q over the actions available at s: min D (UNKNOWN if none) or max Q (0 if none)."""
+    best = best_of(masked4(value, s, ti.cast(mask[s], i32), exact), exact)
+    if ti.static(exact):
+        best = ti.min(best, BIG)
+    else:
+        best = ti.max(best, 0.0)
+    return best
+
+
+@ti.func
+def is_valued(value: ti.template(), mask: ti.template(), s, exact: ti.template()):
+    """Some available action at s has a learned value (Q > 0)."""
+    known = False
+    if ti.static(exact):
+        known = best_value(value, mask, s, True) < BIG
+    else:
+        known = best_value(value, mask, s, False) > 0.0
+    return known
+
+
+# -- choosing and updating -------------------------------------------------------------------------
+
+
+@ti.func
+def greedy_action(
+    value: ti.template(), s, bits, bits32, exact: ti.template(), tie_first: ti.template()
+):
+    """argmax Q over the available actions; ties at random (or the first, as the paper's code)."""
+    v = masked4(value, s, bits, exact)
+    best = best_of(v, exact)
+    ties = (
+        ti.cast(v[0] == best, i32)
+        | (ti.cast(v[1] == best, i32) << 1)
+        | (ti.cast(v[2] == best, i32) << 2)
+        | (ti.cast(v[3] == best, i32) << 3)
+    ) & bits
+    choice = 0
+    if ti.static(tie_first):
+        choice = nth_action(ties, 0)
+    else:
+        n = popcount4(ties)
+        choice = nth_action(ties, 0)
+        if n > 1:
+            choice = nth_action(ties, uniform_index(bits32, n))
+    return choice
+
+
+@ti.func
+def choose_action(
+    value: ti.template(), s, bits, r, thr, exact: ti.template(), tie_first: ti.template()
+):
+    """Epsilon-greedy from one 64-bit draw r: explore when its top 32 bits are below thr
+    (epsilon * 2^32); the low 32 bits pick the random action or break a tie."""
+    low = r & u64(0xFFFFFFFF)
+    a = 0
+    if (r >> u64(32)) < thr:
+        a = nth_action(bits, uniform_index(low, popcount4(bits)))
+    else:
+        a = greedy_action(value, s, bits, low, exact, tie_first)
+    return a
+
+
+@ti.func
+def exact_target(value: ti.template(), mask: ti.template(), s2, goal):
+    """Bellman target of a move into s2, as D: 0 into the goal, else 1 + min D(s2), or UNKNOWN."""
+    target = 0
+    if s2 != goal:
+        target = best_value(value, mask, s2, True)
+        if target < BIG:
+            target += 1
+    return target
+
+
+@ti.func
+def lower_value(value: ti.template(), sa, target):
+    """Exact update D(s, a) = min(D, target): racing agents keep the best, never lose a value."""
+    if target < value[sa]:
+        ti.atomic_min(value[sa], target)
+
+
+@ti.func
+def float_update(value: ti.template(), mask: ti.template(), sa, s2, goal, gamma, alpha, reward):
+    """Eq. 1: Q += alpha (r + gamma max Q(s2) - Q). Values only grow toward the fixed point, so
+    racing agents write with an atomic max."""
+    r2 = 0.0
+    future = 0.0
+    if s2 == goal:
+        r2 = reward
+    else:
+        future = best_value(value, mask, s2, False)
+    q = value[sa]
+    q_new = q + alpha * (r2 + gamma * future - q)
+    if q_new > q:
+        ti.atomic_max(value[sa], q_new)
+
+
+@ti.func
+def prune_dead_end(mask: ti.template(), s, s2, prev, bits, a, goal):
+    """s -> s2 goes straight back to where the agent came from, and s's only action is this very
+    one: s is a dead end, cut s2 -> s. Testing "only action == a" (not "one action left") stays
+    right when another agent prunes s concurrently; masks only ever lose bits. Returns (cut: the
+    rule applied, so the move's update is skipped; removed: 1 if this agent removed the action)."""
+    cut = False
+    removed = 0
+    if s2 == prev and bits == (1 << a) and s2 != goal:
+        back = 1 << (a ^ 1)
+        old = ti.atomic_and(mask[s2], ti.cast(~back & 15, u8))
+        removed = ti.cast(old, i32) & back
+        cut = True
+    return cut, removed
+
+
+# -- trail: record and replay ----------------------------------------------------------------------
+
+
+@ti.func
+def trail_record(trail: ti.template(), i, s, a, agent: ti.template()):
+    """Append move (s, a) to agent i's trail ring; when full, the oldest move is forgotten."""
+    K = trail.shape[1]
+    slot = agent.head + agent.tlen
+    if slot >= K:
+        slot -= K
+    trail[i, slot] = (s << 2) | a
+    if agent.tlen < K:
+        agent.tlen += 1
+    else:
+        agent.head += 1
+        if agent.head == K:
+            agent.head = 0
+
+
+@ti.func
+def trail_replay(
+    i, s, value: ti.template(), mask: ti.template(), trail: ti.template(), agent: ti.template()
+):
+    """Walk agent i's recorded moves backwards from s, a Bellman update on each, and empty the
+    trail. Exact for learning rate 1: each recorded move really happened."""
+    K = trail.shape[1]
+    nxt = s
+    j = agent.tlen - 1
+    while j >= 0:
+        slot = agent.head + j
+        if slot >= K:
+            slot -= K
+        code = trail[i, slot]
+        sj = code >> 2
+        lower_value(value, code, best_value(value, mask, nxt, True) + 1)
+        # no early stop where nothing improves: a random walk doubles back all the time, and
+        # the moves before such a loop still gain from the value the trail brought
+        nxt = sj
+        j -= 1
+    agent.head = 0
+    agent.tlen = 0

@@ -1,0 +1,396 @@
+"""The asynchronous engine's kernels: agents racing over one shared value array and mask.
+
+Imported lazily by tmaze.engine.async_engine (after runtime.init), never at package import.
+"""
+
+from tmaze.engine import runtime
+from tmaze.engine.funcs import (
+    BIG,
+    choose_action,
+    exact_target,
+    float_update,
+    greedy_action,
+    is_valued,
+    lower_value,
+    next_random,
+    prune_dead_end,
+    step,
+    trail_record,
+    trail_replay,
+    uniform_index,
+)
+from tmaze.engine.layout import (
+    AT_MAX_MOVES,
+    BLOCK,
+    EP_MOVES,
+    EPISODE,
+    EPISODES_ENDED,
+    FINISHED,
+    IN_EPISODE,
+    MOVES,
+    NEEDS_EPISODE,
+    NEXT_EPISODE,
+    PHASE,
+    POS,
+    PREV,
+    PRUNED,
+    REACHED_GOAL,
+    STOP,
+    STRIDE,
+    TRAIL_HEAD,
+    TRAIL_LEN,
+    VARIED,
+)
+
+ti = runtime.taichi()
+i32, i64, u8, u64, f64 = ti.i32, ti.i64, ti.u8, ti.u64, ti.f64
+nd = ti.types.ndarray
+
+Agent = ti.types.struct(
+    s=i32,
+    prev=i32,
+    phase=i32,
+    head=i32,
+    tlen=i32,
+    k=i64,
+    e=i64,
+    eps=f64,
+    thr=u64,
+    z=u64,
+    moves=i64,
+    ended=i64,
+    reached=i64,
+    maxed=i64,
+)
+"""One agent's state, in registers for a chunk (agents of other threads share cache lines of the
+agent arrays: per-move writes there would thrash), and its counts for the chunk."""
+
+Run = ti.types.struct(
+    episodes=i64,
+    max_moves=i64,
+    start=i32,
+    goal=i32,
+    width=i32,
+    gamma=f64,
+    alpha=f64,
+    reward=f64,
+    eps_min=f64,
+    eps_max=f64,
+    decay=f64,
+)
+"""The run's scalar parameters."""
+
+
+@ti.func
+def load_agent(
+    i,
+    agent_i32: ti.template(),
+    agent_i64: ti.template(),
+    agent_eps: ti.template(),
+    rng: ti.template(),
+):
+    eps = agent_eps[i]
+    return Agent(
+        s=agent_i32[i, POS],
+        prev=agent_i32[i, PREV],
+        phase=agent_i32[i, PHASE],
+        head=agent_i32[i, TRAIL_HEAD],
+        tlen=agent_i32[i, TRAIL_LEN],
+        k=agent_i64[i, EP_MOVES],
+        e=agent_i64[i, EPISODE],
+        eps=eps,
+        thr=ti.cast(eps * 4294967296.0, u64),
+        z=rng[i],
+        moves=0,
+        ended=0,
+        reached=0,
+        maxed=0,
+    )
+
+
+@ti.func
+def store_agent(
+    i,
+    ag: ti.template(),
+    agent_i32: ti.template(),
+    agent_i64: ti.template(),
+    agent_eps: ti.template(),
+    rng: ti.template(),
+    counters: ti.template(),
+):
+    agent_i32[i, PHASE] = ag.phase
+    agent_i32[i, POS] = ag.s
+    agent_i32[i, PREV] = ag.prev
+    agent_i32[i, TRAIL_HEAD] = ag.head
+    agent_i32[i, TRAIL_LEN] = ag.tlen
+    agent_i64[i, EP_MOVES] = ag.k
+    agent_i64[i, EPISODE] = ag.e
+    agent_eps[i] = ag.eps
+    rng[i] = ag.z
+    ti.atomic_add(counters[MOVES * STRIDE], ag.moves)
+    ti.atomic_add(counters[EPISODES_ENDED * STRIDE], ag.ended)
+    ti.atomic_add(counters[REACHED_GOAL * STRIDE], ag.reached)
+    ti.atomic_add(counters[AT_MAX_MOVES * STRIDE], ag.maxed)
+
+
+@ti.func
+def claim_episode(counters: ti.template(), episodes):
+    """The next global episode index (`episodes` once the budget is spent or a stop was asked):
+    one atomic counter for all agents keeps the budget exact whatever their number."""
+    e = i64(episodes)
+    if counters[STOP * STRIDE] == 0:
+        e = ti.atomic_add(counters[NEXT_EPISODE * STRIDE], i64(1))
+    return e
+
+
+@ti.func
+def episode_start(
+    ag: ti.template(), starts: ti.template(), run: ti.template(), start_mode: ti.template()
+):
+    """The cell an episode starts from: the maze's start, or (varied) uniform over `starts`."""
+    s = run.start
+    if ti.static(start_mode == VARIED):
+        r0 = next_random(ag.z)
+        s = starts[uniform_index(r0 >> u64(32), starts.shape[0])]
+    return s
+
+
+@ti.func
+def begin_episode(
+    ag: ti.template(),
+    starts: ti.template(),
+    counters: ti.template(),
+    run: ti.template(),
+    start_mode: ti.template(),
+):
+    """Claim the next episode and place the agent at its start, or finish the agent."""
+    ag.e = claim_episode(counters, run.episodes)
+    if ag.e < run.episodes:
+        ag.phase = IN_EPISODE
+        ag.k = 0
+        ag.prev = -1
+        ag.head = 0
+        ag.tlen = 0
+        ag.eps = run.eps_min + (run.eps_max - run.eps_min) * ti.exp(-run.decay * ti.cast(ag.e, f64))
+        ag.thr = ti.cast(ag.eps * 4294967296.0, u64)
+        ag.s = episode_start(ag, starts, run, start_mode)
+    else:
+        ag.phase = FINISHED
+
+
+@ti.func
+def learn_move(
+    i,
+    ag: ti.template(),
+    s2,
+    a,
+    value: ti.template(),
+    mask: ti.template(),
+    trail: ti.template(),
+    run: ti.template(),
+    exact: ti.template(),
+    replay: ti.template(),
+    respawn: ti.template(),
+):
+    """The update of move s -> s2 (action a); returns True when it ends the episode (respawn)."""
+    ended = False
+    if ti.static(exact):
+        target = exact_target(value, mask, s2, run.goal)
+        lower_value(value, 4 * ag.s + a, target)
+        if ti.static(replay):
+            if target < BIG:
+                trail_replay(i, ag.s, value, mask, trail, ag)
+                if ti.static(respawn):
+                    ended = True
+            else:
+                trail_record(trail, i, ag.s, a, ag)
+    else:
+        float_update(value, mask, 4 * ag.s + a, s2, run.goal, run.gamma, run.alpha, run.reward)
+    return ended
+
+
+@ti.func
+def move(
+    i,
+    ag: ti.template(),
+    value: ti.template(),
+    mask: ti.template(),
+    trail: ti.template(),
+    counters: ti.template(),
+    run: ti.template(),
+    exact: ti.template(),
+    deadend: ti.template(),
+    tie_first: ti.template(),
+    replay: ti.template(),
+    respawn: ti.template(),
+):
+    """One epsilon-greedy move with its update; returns True when the episode ends."""
+    bits = ti.cast(mask[ag.s], i32)
+    ended = False
+    if bits == 0:
+        ended = True  # a cell with no way out: the episode cannot go on
+    else:
+        a = choose_action(value, ag.s, bits, next_random(ag.z), ag.thr, exact, tie_first)
+        s2 = ag.s + step(a, run.width)
+        ag.moves += 1
+        ag.k += 1
+        cut = False
+        if ti.static(deadend):
+            removed = 0
+            cut, removed = prune_dead_end(mask, ag.s, s2, ag.prev, bits, a, run.goal)
+            if removed:
+                ti.atomic_add(counters[PRUNED * STRIDE], i64(1))
+            if ti.static(replay):
+                # drop s2 -> s from the trail: it stays a walk of real moves
+                if cut and ag.tlen > 0:
+                    ag.tlen -= 1
+        if not cut:
+            ended = learn_move(i, ag, s2, a, value, mask, trail, run, exact, replay, respawn)
+        ag.prev = ag.s
+        ag.s = s2
+        if s2 == run.goal:
+            ended = True
+            ag.reached += 1
+        elif ag.k >= run.max_moves:
+            ended = True
+            ag.maxed += 1
+    return ended
+
+
+@ti.func
+def end_episode(
+    ag: ti.template(),
+    value: ti.template(),
+    mask: ti.template(),
+    counters: ti.template(),
+    run: ti.template(),
+    exact: ti.template(),
+    greedy: ti.template(),
+):
+    ag.ended += 1
+    ag.phase = NEEDS_EPISODE
+    if ti.static(greedy):
+        # greedy heuristic: stop once Q(start) has a value
+        if is_valued(value, mask, run.start, exact):
+            counters[STOP * STRIDE] = 1
+
+
+@ti.kernel
+def run_chunk(
+    value: nd(),
+    mask: nd(dtype=u8, ndim=1),
+    starts: nd(dtype=i32, ndim=1),
+    agent_i32: nd(dtype=i32, ndim=2),
+    agent_i64: nd(dtype=i64, ndim=2),
+    agent_eps: nd(dtype=f64, ndim=1),
+    rng: nd(dtype=u64, ndim=1),
+    trail: nd(dtype=i32, ndim=2),
+    counters: nd(dtype=i64, ndim=1),
+    n_workers: i32,
+    budget: i64,
+    episodes: i64,
+    max_moves: i64,
+    start_cell: i32,
+    goal_cell: i32,
+    width: i32,
+    gamma: f64,
+    alpha: f64,
+    reward: f64,
+    eps_min: f64,
+    eps_max: f64,
+    decay: f64,
+    exact: ti.template(),
+    deadend: ti.template(),
+    greedy: ti.template(),
+    start_mode: ti.template(),
+    tie_first: ti.template(),
+    replay: ti.template(),
+    respawn: ti.template(),
+):
+    """Advance every agent by up to `budget` moves; worker w runs agents w, w + n_workers, ..."""
+    run = Run(
+        episodes=episodes,
+        max_moves=max_moves,
+        start=start_cell,
+        goal=goal_cell,
+        width=width,
+        gamma=gamma,
+        alpha=alpha,
+        reward=reward,
+        eps_min=eps_min,
+        eps_max=eps_max,
+        decay=decay,
+    )
+    for w in range(n_workers * BLOCK):
+        if w % BLOCK == 0:
+            i = w // BLOCK
+            while i < agent_i32.shape[0]:
+                ag = load_agent(i, agent_i32, agent_i64, agent_eps, rng)
+                while ag.moves < budget and ag.phase != FINISHED:
+                    if ag.phase == NEEDS_EPISODE:
+                        begin_episode(ag, starts, counters, run, start_mode)
+                    elif counters[STOP * STRIDE] != 0:
+                        ag.phase = FINISHED  # greedy stop: episodes still in flight are abandoned
+                    elif move(
+                        i,
+                        ag,
+                        value,
+                        mask,
+                        trail,
+                        counters,
+                        run,
+                        exact,
+                        deadend,
+                        tie_first,
+                        replay,
+                        respawn,
+                    ):
+                        end_episode(ag, value, mask, counters, run, exact, greedy)
+                store_agent(i, ag, agent_i32, agent_i64, agent_eps, rng, counters)
+                i += n_workers
+
+
+@ti.kernel
+def count_valued(value: nd(dtype=i32, ndim=1), mask: nd(dtype=u8, ndim=1), goal_cell: i32) -> i64:
+    """Cells other than the goal with a learned available action (exact mode): in exact mode
+    these are exactly the cells whose greedy path reaches the goal."""
+    n = i64(0)
+    for s in range(mask.shape[0]):
+        if s != goal_cell and is_valued(value, mask, s, True):
+            n += 1
+    return n
+
+
+@ti.kernel
+def greedy_walk(
+    value: nd(),
+    mask: nd(dtype=u8, ndim=1),
+    path: nd(dtype=i32, ndim=1),
+    start_cell: i32,
+    goal_cell: i32,
+    width: i32,
+    exact: ti.template(),
+) -> i32:
+    """Follow the first best action from start_cell into `path` (start included) until the
+    goal, a cell without a valued action, or len(path) cells; returns the cells written."""
+    n = 0
+    for _ in range(1):  # one serial walk
+        s = start_cell
+        path[0] = s
+        n = 1
+        while s != goal_cell and n < path.shape[0]:
+            bits = ti.cast(mask[s], i32)
+            if bits == 0:
+                break
+            a = greedy_action(value, s, bits, u64(0), exact, True)
+            valued = False
+            if ti.static(exact):
+                valued = value[4 * s + a] < BIG
+            else:
+                valued = value[4 * s + a] > 0.0
+            if not valued:
+                break
+            s += step(a, width)
+            path[n] = s
+            n += 1
+    return n
