@@ -241,7 +241,7 @@ def main(argv=None) -> int:
     print(f"\n{a.repeats} rounds in {time.monotonic() - t0:.0f} s on {os.cpu_count()} cores")
     if a.json:
         from tmaze.io import atomic_write
-        from tmaze.record import machine_info
+        from tmaze.records import machine_info
 
         data = dict(machine=machine_info(), target=facts, columns=cols,
                     workloads=[{k: v for k, v in w.items() if k != "maze"} for w in loads],

@@ -12,20 +12,23 @@ from pathlib import Path
 import pytest
 
 from tmaze import batch
+from tmaze.batch.results import read_contents
 from tmaze.cli import main
 from tmaze.errors import TmazeError
-from tmaze.record import validate_record
+from tmaze.progress import ProgressLine
+from tmaze.records import validate_record
 
 ROOT = Path(__file__).resolve().parent.parent
 MAZE7 = ROOT / "tests" / "data" / "maze7x7.txt"
 
-TINY = 'episodes = 30\nmax_moves = 200\nagents = 2\n'
+TINY = "episodes = 30\nmax_moves = 200\nagents = 2\n"
 """A [config] whose jobs learn in milliseconds."""
 
 
 def write_spec(folder: Path, text: str, name="sweep.toml") -> Path:
     (folder / "mazes").mkdir(exist_ok=True)
     shutil.copy(MAZE7, folder / "mazes" / "m7.txt")
+    (folder / "out").mkdir(exist_ok=True)
     path = folder / name
     path.write_text(text)
     return path
@@ -59,8 +62,9 @@ def test_jobs_are_mazes_times_config_cross_times_seeds(tmp_path):
     assert len(spec.jobs) == 3 * 2 * 2
     assert spec.output == str(tmp_path / "out" / "results.jsonl")
     got = {(j.maze.height, j.config.heuristic, j.config.seed) for j in spec.jobs}
-    assert got == {(h, heur, s) for h in (7, 9, 11) for heur in ("default", "deadend")
-                   for s in (0, 1)}
+    assert got == {
+        (h, heur, s) for h in (7, 9, 11) for heur in ("default", "deadend") for s in (0, 1)
+    }
     assert all(j.config.episodes == 30 and j.config.agents == 2 for j in spec.jobs)
     assert len({j.job_id for j in spec.jobs}) == len(spec.jobs)
     # Same spec, same names; the file name of a maze is not part of its job's name.
@@ -99,8 +103,9 @@ episodes = 20
     assert {j.config.decay for j in spec.jobs} == {0.0005, 0.001}  # the presets, crossed
     assert {j.config.episodes for j in spec.jobs} == {20}  # an override beats the preset
     generated = [j.maze_meta for j in spec.jobs if "generator" in j.maze_meta]
-    assert {(m["height"], m["seed"]) for m in generated} == {(s, k) for s in (9, 11, 13)
-                                                             for k in (0, 1)}
+    assert {(m["height"], m["seed"]) for m in generated} == {
+        (s, k) for s in (9, 11, 13) for k in (0, 1)
+    }
     # The maze does not depend on the learner seed or config: all configs see the same mazes.
     digests = {}
     for j in spec.jobs:
@@ -110,8 +115,11 @@ episodes = 20
 
 
 def test_json_spec_and_output_override(tmp_path):
-    data = {"repeats": 1, "mazes": {"files": ["mazes/m7.txt"]},
-            "config": {"episodes": 10, "heuristic": ["greedy", "deadend"]}}
+    data = {
+        "repeats": 1,
+        "mazes": {"files": ["mazes/m7.txt"]},
+        "config": {"episodes": 10, "heuristic": ["greedy", "deadend"]},
+    }
     path = write_spec(tmp_path, json.dumps(data), name="s.json")
     spec = batch.load_spec(path, output=str(tmp_path / "elsewhere.jsonl"))
     assert spec.output == str(tmp_path / "elsewhere.jsonl")
@@ -130,23 +138,25 @@ BAD_SPECS = [
     ('[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\nagents = []', "config.agents"),
     ('[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\nseed = 3', "config.seed"),
     ('[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\npreset = "table9"', "config.preset"),
-    ('[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\nheuristic = "greedy"\nstart = "varied"',
-     "config"),
+    (
+        '[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\nheuristic = "greedy"\nstart = "varied"',
+        "config",
+    ),
     ('repeats = 0\n[mazes]\nfiles = ["mazes/m7.txt"]', "repeats"),
     ('repeats = 2\nseeds = [1]\n[mazes]\nfiles = ["mazes/m7.txt"]', "seeds"),
     ('seeds = [1, -2]\n[mazes]\nfiles = ["mazes/m7.txt"]', "seeds"),
     ('output = 3\n[mazes]\nfiles = ["mazes/m7.txt"]', "output"),
-    ('repeats = 1', "mazes"),
+    ("repeats = 1", "mazes"),
     ('[mazes]\nfile = ["mazes/m7.txt"]', "mazes.file"),
     ('[mazes]\nfiles = ["mazes/nothing*.txt"]', "mazes.files"),
     ('[mazes]\nfiles = ["mazes/absent.txt"]', "mazes.files"),
     ('[mazes]\ngenerate = { sizes = "9:5" }', "mazes.generate.sizes"),
-    ('[mazes]\ngenerate = { sizes = [3] }', "mazes.generate.sizes"),
+    ("[mazes]\ngenerate = { sizes = [3] }", "mazes.generate.sizes"),
     ('[mazes]\ngenerate = { kind = "paper" }', "mazes.generate.sizes"),
     ('[mazes]\ngenerate = { sizes = [9], kind = "prim" }', "mazes.generate.kind"),
-    ('[mazes]\ngenerate = { sizes = [9], seed = -1 }', "mazes.generate.seed"),
-    ('[mazes]\ngenerate = { sizes = [9], braid = 2 }', "mazes.generate.braid"),
-    ('[mazes]\ngenerate = { sizes = [9], size = 3 }', "mazes.generate.size"),
+    ("[mazes]\ngenerate = { sizes = [9], seed = -1 }", "mazes.generate.seed"),
+    ("[mazes]\ngenerate = { sizes = [9], braid = 2 }", "mazes.generate.braid"),
+    ("[mazes]\ngenerate = { sizes = [9], size = 3 }", "mazes.generate.size"),
     ('[[mazes.generate]]\nsizes = [9]\n[[mazes.generate]]\nsizes = "x"', "mazes.generate[1].sizes"),
 ]
 
@@ -175,12 +185,12 @@ def test_bad_spec_through_the_cli_exits_2_and_runs_nothing(tmp_path, capsys):
     assert main(["batch", str(path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("tmaze: error: ") and "config.episodes" in err
-    assert not (tmp_path / "out").exists()
+    assert list((tmp_path / "out").iterdir()) == []  # nothing written
 
 
 def test_dry_run_lists_jobs_on_stdout(tmp_path, capsys):
     path = write_spec(tmp_path, SPEC)
-    (tmp_path / "out").mkdir()
+    (tmp_path / "out").mkdir(exist_ok=True)
     assert main(["batch", str(path), "--dry-run"]) == 0
     out, err = capsys.readouterr()
     rows = [line.split("\t") for line in out.splitlines()]
@@ -200,8 +210,9 @@ def test_torn_last_line_is_dropped_and_the_file_repaired(tmp_path):
     path = tmp_path / "r.jsonl"
     good = [json.dumps({"job_id": f"j{i}", "status": "ok"}) for i in range(3)]
     path.write_text("\n".join(good) + '\n{"job_id": "j3", "sta')
-    records, torn = batch.read_results(path)
-    assert torn and [r["job_id"] for r in records] == ["j0", "j1", "j2"]
+    contents = read_contents(path)
+    assert contents.torn == b'{"job_id": "j3", "sta'
+    assert [r["job_id"] for r in contents.records] == ["j0", "j1", "j2"]
     assert path.read_text().endswith('"sta')  # reading alone changes nothing
     with batch.ResultsFile(path) as results:
         assert [r["job_id"] for r in results.open()] == ["j0", "j1", "j2"]
@@ -213,15 +224,18 @@ def test_torn_last_line_is_dropped_and_the_file_repaired(tmp_path):
 def test_zero_filled_tail_is_a_torn_line(tmp_path):
     path = tmp_path / "r.jsonl"
     path.write_bytes(b'{"job_id": "a"}\n' + b"\0" * 40 + b"\n" + b"\0" * 10)
-    records, torn = batch.read_results(path, repair=True)
-    assert torn and [r["job_id"] for r in records] == ["a"]
+    with batch.ResultsFile(path) as results:
+        assert [r["job_id"] for r in results.open()] == ["a"]
     assert path.read_bytes() == b'{"job_id": "a"}\n'
 
 
-@pytest.mark.parametrize("content, problem", [
-    ('{"job_id": "a"}\nnot json\n{"job_id": "b"}\n', ":2: not a JSON record"),
-    ('{"job_id": "a"}\n{"schema": 1}\n{"job_id": "b"}\n', ":2: not a batch record"),
-])
+@pytest.mark.parametrize(
+    "content, problem",
+    [
+        ('{"job_id": "a"}\nnot json\n{"job_id": "b"}\n', ":2: not valid JSON"),
+        ('{"job_id": "a"}\n{"schema": 1}\n{"job_id": "b"}\n', ":2: not a batch record"),
+    ],
+)
 def test_a_bad_line_before_the_end_is_an_error(tmp_path, content, problem):
     path = tmp_path / "r.jsonl"
     path.write_text(content)
@@ -256,13 +270,13 @@ def flaky_run_job(payload, should_stop=None):
 
 
 def quiet():
-    return batch.Reporter(0, stream=io.StringIO(), tty=False)
+    return batch.SweepProgress(ProgressLine("tmaze batch", stream=io.StringIO(), tty=False))
 
 
 def test_real_sweep_in_process_writes_valid_records_once(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
-    (tmp_path / "out").mkdir()
-    summary = batch.run_sweep(spec, reporter=quiet())
+    (tmp_path / "out").mkdir(exist_ok=True)
+    summary = batch.run_sweep(spec, progress=quiet())
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 0, 0)
     records = lines(spec.output)
     assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
@@ -272,15 +286,15 @@ def test_real_sweep_in_process_writes_valid_records_once(tmp_path):
         assert r["maze"]["digest"] == job.maze.digest() and r["seed"] == job.config.seed
         assert r["config"]["heuristic"] == job.config.heuristic and r["episodes"] == 30
         assert r["experiment"] == "sweep" and r["variant"] == job.config.heuristic
-    again = batch.run_sweep(spec, reporter=quiet())
+    again = batch.run_sweep(spec, progress=quiet())
     assert (again.ran, again.skipped) == (0, 12)
     assert len(lines(spec.output)) == 12
 
 
 def test_failed_job_is_recorded_and_the_sweep_goes_on(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
-    (tmp_path / "out").mkdir()
-    summary = batch.run_sweep(spec, run_job=flaky_run_job, reporter=quiet())
+    (tmp_path / "out").mkdir(exist_ok=True)
+    summary = batch.run_sweep(spec, run_job=flaky_run_job, progress=quiet())
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 6, 1)
     records = lines(spec.output)
     failed = [r for r in records if r["status"] == "failed"]
@@ -291,10 +305,10 @@ def test_failed_job_is_recorded_and_the_sweep_goes_on(tmp_path):
         if r["status"] == "ok":
             validate_record(r)
     # Re-running skips them (recorded), and still says some failed.
-    again = batch.run_sweep(spec, run_job=flaky_run_job, reporter=quiet())
+    again = batch.run_sweep(spec, run_job=flaky_run_job, progress=quiet())
     assert (again.ran, again.failed, again.exit_status) == (0, 6, 1)
     # --retry-failed runs exactly those again, replacing their failed lines.
-    fixed = batch.run_sweep(spec, retry_failed=True, run_job=fake_ok, reporter=quiet())
+    fixed = batch.run_sweep(spec, retry_failed=True, run_job=fake_ok, progress=quiet())
     assert (fixed.ran, fixed.failed, fixed.exit_status) == (6, 0, 0)
     assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
     assert not [r for r in lines(spec.output) if r["status"] == "failed"]
@@ -302,10 +316,13 @@ def test_failed_job_is_recorded_and_the_sweep_goes_on(tmp_path):
 
 def test_cli_exit_status_1_when_a_job_failed(tmp_path, capsys, monkeypatch):
     path = write_spec(tmp_path, SPEC)
-    (tmp_path / "out").mkdir()
+    (tmp_path / "out").mkdir(exist_ok=True)
     real = batch.run_payload
-    monkeypatch.setattr(batch, "run_payload", lambda p, s=None: (
-        flaky_run_job(p, s) if p["config"]["seed"] else real(p, s)))
+    monkeypatch.setattr(
+        batch.executors,
+        "run_payload",
+        lambda p, s=None: flaky_run_job(p, s) if p["config"]["seed"] else real(p, s),
+    )
     assert main(["batch", str(path), "-q"]) == 1
     out, err = capsys.readouterr()
     assert out == ""
@@ -316,7 +333,7 @@ def test_cli_exit_status_1_when_a_job_failed(tmp_path, capsys, monkeypatch):
 
 def test_stop_keeps_finished_jobs_and_resume_runs_the_rest_once(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
-    (tmp_path / "out").mkdir()
+    (tmp_path / "out").mkdir(exist_ok=True)
     stop = batch.Stop()
     calls = []
 
@@ -328,18 +345,20 @@ def test_stop_keeps_finished_jobs_and_resume_runs_the_rest_once(tmp_path):
             raise batch.Abandoned(payload["job_id"])
         return fake_ok(payload)
 
-    summary = batch.run_sweep(spec, run_job=stop_in_third, stop=stop, reporter=quiet())
+    summary = batch.run_sweep(spec, run_job=stop_in_third, stop=stop, progress=quiet())
     assert (summary.ran, summary.exit_status) == (2, 143)
     assert ids(spec.output) == calls[:2]  # the abandoned third left nothing
-    rest = batch.run_sweep(spec, run_job=fake_ok, reporter=quiet())
+    rest = batch.run_sweep(spec, run_job=fake_ok, progress=quiet())
     assert (rest.ran, rest.skipped, rest.exit_status) == (10, 2, 0)
     assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
 
 
 def test_serial_stop_abandons_a_real_running_job(tmp_path):
     """A real learner polled between chunks: the stop cancels it and nothing is written."""
-    text = ('[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\nepisodes = 100000000\n'
-            'max_moves = 50\nagents = 2\ntime_limit_s = 30.0\n')
+    text = (
+        '[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\nepisodes = 100000000\n'
+        "max_moves = 50\nagents = 2\ntime_limit_s = 30.0\n"
+    )
     spec = batch.load_spec(write_spec(tmp_path, text))
     stop = batch.Stop()
     polls = []
@@ -357,8 +376,8 @@ def test_serial_stop_abandons_a_real_running_job(tmp_path):
 
 def test_pool_runs_real_jobs_in_processes_with_split_threads(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
-    (tmp_path / "out").mkdir()
-    summary = batch.run_sweep(spec, workers=2, run_job=flaky_run_job, reporter=quiet())
+    (tmp_path / "out").mkdir(exist_ok=True)
+    summary = batch.run_sweep(spec, workers=2, run_job=flaky_run_job, progress=quiet())
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 6, 1)
     records = lines(spec.output)
     assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
@@ -380,7 +399,7 @@ def crashing_run_job(payload, should_stop=None):
 def test_a_dying_worker_fails_its_jobs_and_the_pool_starts_again(tmp_path):
     text = f'seeds = [1, 0, 2, 3, 4, 5]\n[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\n{TINY}'
     spec = batch.load_spec(write_spec(tmp_path, text))
-    summary = batch.run_sweep(spec, workers=2, run_job=crashing_run_job, reporter=quiet())
+    summary = batch.run_sweep(spec, workers=2, run_job=crashing_run_job, progress=quiet())
     assert summary.ran == 6 and summary.exit_status == 1
     records = lines(spec.output)
     assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
@@ -423,7 +442,8 @@ def test_progress_plain_lines_in_a_log_and_a_bar_on_a_terminal(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     job = spec.jobs[0]
     log = io.StringIO()
-    r = batch.Reporter(2, stream=log, tty=False)
+    r = batch.SweepProgress(ProgressLine("tmaze batch", stream=log, tty=False))
+    r.start(2)
     r.job_done(job, {"status": "ok", "learning_time_s": 0.5, "solved": True})
     r.job_done(job, {"status": "failed", "error": "RuntimeError: x"})
     text = log.getvalue()
@@ -433,7 +453,8 @@ def test_progress_plain_lines_in_a_log_and_a_bar_on_a_terminal(tmp_path):
     assert "ok 0.50 s, solved" in first and "elapsed 0:00:00" in first and "left" in first
     assert "job 2 of 2" in second and "FAILED: RuntimeError: x" in second
     term = io.StringIO()
-    r = batch.Reporter(2, stream=term, tty=True)
+    r = batch.SweepProgress(ProgressLine("tmaze batch", stream=term, tty=True))
+    r.start(2)
     r.job_done(job, {"status": "ok", "learning_time_s": 0.5, "solved": True})
     shown = term.getvalue()
     assert "\r" in shown and "1/2" in shown and "job 1 of" not in shown
@@ -445,8 +466,8 @@ def test_progress_plain_lines_in_a_log_and_a_bar_on_a_terminal(tmp_path):
 
 def test_report_prints_bench_tables_from_a_results_file(tmp_path, capsys):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
-    (tmp_path / "out").mkdir()
-    batch.run_sweep(spec, run_job=flaky_run_job, reporter=quiet())
+    (tmp_path / "out").mkdir(exist_ok=True)
+    batch.run_sweep(spec, run_job=flaky_run_job, progress=quiet())
     with open(spec.output, "a") as f:
         f.write('{"job_id": "torn", "epis')  # a crash mid-write
     assert main(["report", spec.output]) == 0
@@ -462,11 +483,11 @@ def test_report_prints_bench_tables_from_a_results_file(tmp_path, capsys):
 
 
 def test_report_reads_bench_json_and_refuses_nothing_to_report(tmp_path, capsys):
-    from tmaze.record import write_records
+    from tmaze.records import write_records
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
-    (tmp_path / "out").mkdir()
-    batch.run_sweep(spec, reporter=quiet())
+    (tmp_path / "out").mkdir(exist_ok=True)
+    batch.run_sweep(spec, progress=quiet())
     records = lines(spec.output)
     write_records(tmp_path / "bench.json", records[:4])
     assert main(["report", str(tmp_path / "bench.json")]) == 0
@@ -485,10 +506,17 @@ def test_nothing_in_tmaze_batch_imports_dask_until_asked():
     import subprocess
     import sys
 
-    code = ("import sys, tmaze.batch, tmaze.cli; tmaze.cli.build_parser(); "
-            "print(sorted(m for m in ('dask', 'distributed', 'taichi') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    code = (
+        "import sys, tmaze.batch, tmaze.cli; tmaze.cli.build_parser(); "
+        "print(sorted(m for m in ('dask', 'distributed', 'taichi') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     assert out.stdout.strip() == "[]"
 
 

@@ -15,7 +15,9 @@ from pathlib import Path
 import pytest
 
 from tmaze import batch
-from tmaze.record import validate_record
+from tmaze.errors import TmazeError
+from tmaze.progress import ProgressLine
+from tmaze.records import validate_record
 
 TESTS = Path(__file__).resolve().parent
 MAZE7 = TESTS / "data" / "maze7x7.txt"
@@ -43,9 +45,14 @@ def tmaze_command() -> list[str]:
 
 def headless(args, **kw):
     """Popen of `tmaze ARGS` with stdin closed and no controlling terminal (a new session)."""
-    return subprocess.Popen(tmaze_command() + [str(a) for a in args], stdin=subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True, **kw)
+    return subprocess.Popen(
+        tmaze_command() + [str(a) for a in args],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        **kw,
+    )
 
 
 def run_headless(args, timeout=90, **kw):
@@ -100,13 +107,18 @@ def assert_every_job_once(spec_path: Path, results: Path) -> None:
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("sig, group, workers, status", [
-    (signal.SIGINT, True, 2, 130),   # Ctrl-C reaches the whole process group, pool workers too
-    (signal.SIGTERM, False, 1, 143),  # kill PID
-    (signal.SIGHUP, True, 1, 129),    # the SSH connection dropped
-], ids=["SIGINT-workers", "SIGTERM", "SIGHUP"])
-def test_signal_stops_after_what_finished_and_rerun_completes(tmp_path, sig, group, workers,
-                                                            status):
+@pytest.mark.parametrize(
+    "sig, group, workers, status",
+    [
+        (signal.SIGINT, True, 2, 130),  # Ctrl-C reaches the whole process group, pool workers too
+        (signal.SIGTERM, False, 1, 143),  # kill PID
+        (signal.SIGHUP, True, 1, 129),  # the SSH connection dropped
+    ],
+    ids=["SIGINT-workers", "SIGTERM", "SIGHUP"],
+)
+def test_signal_stops_after_what_finished_and_rerun_completes(
+    tmp_path, sig, group, workers, status
+):
     spec = make_spec(tmp_path)
     results = tmp_path / "results.jsonl"
     proc = headless(["batch", spec, "--workers", workers])
@@ -127,7 +139,7 @@ def test_signal_stops_after_what_finished_and_rerun_completes(tmp_path, sig, gro
     code, out, err = run_headless(["batch", spec])
     assert code == 0, err
     assert f"{len(first)} already in" in err
-    assert recorded(results)[:len(first)] == first
+    assert recorded(results)[: len(first)] == first
     assert_every_job_once(spec, results)
 
 
@@ -151,29 +163,29 @@ def test_sigkill_mid_write_then_resume_runs_each_job_exactly_once(tmp_path):
     code, out, err = run_headless(["batch", spec, "-o", results, "--resume"])
     assert code == 0, err
     assert out == ""
-    assert "dropped a torn last line" in err  # and the lock of the killed run did not linger
+    assert "removed a torn last line" in err  # and the lock of the killed run did not linger
+    torn = tmp_path / ".results.jsonl.torn"
+    assert torn.read_text() == '{"job_id": "' + before[0][:8] + "\n"  # its bytes are kept
     assert_every_job_once(spec, results)
 
 
 @pytest.mark.timeout(90)
-def test_dropped_ssh_session_stops_like_a_hangup(tmp_path):
-    """`ssh host tmaze batch ...` without a terminal: when the connection drops, stderr's reader is
-    gone (EPIPE, no SIGHUP). The sweep stops as on SIGHUP, keeping what finished."""
+@pytest.mark.parametrize("quiet", [False, True], ids=["progress", "quiet"])
+def test_a_closed_stderr_neither_stops_the_sweep_nor_fails_its_exit(tmp_path, quiet):
+    """Issue 14 C: `ssh host tmaze batch ...` whose connection dropped under nohup: stderr's
+    reader is gone (EPIPE). The sweep goes on to the end and exits 0, not 129 or 120."""
     spec = make_spec(tmp_path)
     results = tmp_path / "results.jsonl"
-    proc = headless(["batch", spec])
+    proc = headless(["batch", spec] + ["-q"] * quiet)
     try:
-        while b"job 1 of" not in proc.stderr.readline():
-            assert proc.poll() is None
+        if not quiet:
+            while b"job 1 of" not in proc.stderr.readline():
+                assert proc.poll() is None
         proc.stderr.close()  # the session is gone
         proc.wait(timeout=60)
     finally:
         kill_group(proc)
-    assert proc.returncode == 129
-    done = recorded(results)
-    assert 1 <= len(done) < JOBS and results.read_text().endswith("\n")
-    code, _, err = run_headless(["batch", spec])
-    assert code == 0, err
+    assert proc.returncode == 0
     assert_every_job_once(spec, results)
 
 
@@ -197,21 +209,45 @@ def test_headless_run_logs_plain_lines_and_keeps_stdout_clean(tmp_path):
 @pytest.fixture(scope="module")
 def dask_scheduler(tmp_path_factory):
     """The address of a real scheduler with one worker (one thread), both on 127.0.0.1."""
-    pytest.importorskip("distributed", reason="the cluster extra (pip install 'tmaze[cluster]') "
-                                              "is not installed")
+    pytest.importorskip(
+        "distributed", reason="the cluster extra (pip install 'tmaze[cluster]') is not installed"
+    )
     folder = tmp_path_factory.mktemp("dask")
     info = folder / "scheduler.json"
     # The worker imports test_batch (the failing job runner the tests send it).
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-        [str(TESTS)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
-    common = dict(stdin=subprocess.DEVNULL, stdout=open(folder / "log", "wb"),
-                  stderr=subprocess.STDOUT, start_new_session=True, env=env, cwd=folder)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(
+            [str(TESTS)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+        ),
+    }
+    common = dict(
+        stdin=subprocess.DEVNULL,
+        stdout=open(folder / "log", "wb"),
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+        env=env,
+        cwd=folder,
+    )
     dask = [sys.executable, "-m", "dask"]
     procs = []
     try:
-        procs.append(subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", "0",
-                                              "--no-dashboard", "--scheduler-file", str(info)],
-                                      **common))
+        procs.append(
+            subprocess.Popen(
+                dask
+                + [
+                    "scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--scheduler-file",
+                    str(info),
+                ],
+                **common,
+            )
+        )
         deadline = time.monotonic() + 60
         while not (info.exists() and info.stat().st_size):
             assert procs[0].poll() is None, (folder / "log").read_text()
@@ -220,9 +256,23 @@ def dask_scheduler(tmp_path_factory):
         time.sleep(0.2)  # the file is written in one go, but be safe
         address = json.loads(info.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:")
-        procs.append(subprocess.Popen(dask + ["worker", address, "--host", "127.0.0.1",
-                                              "--nthreads", "1", "--nworkers", "1",
-                                              "--no-dashboard"], **common))
+        procs.append(
+            subprocess.Popen(
+                dask
+                + [
+                    "worker",
+                    address,
+                    "--host",
+                    "127.0.0.1",
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    "1",
+                    "--no-dashboard",
+                ],
+                **common,
+            )
+        )
         from distributed import Client
 
         with Client(address, timeout=30, set_as_default=False) as client:
@@ -246,9 +296,13 @@ def test_dask_runs_real_jobs_records_failures_and_writes_here(tmp_path, dask_sch
     import test_batch
 
     spec = batch.load_spec(test_batch.write_spec(tmp_path, test_batch.SPEC))
-    (tmp_path / "out").mkdir()
-    summary = batch.run_sweep(spec, scheduler=dask_scheduler, run_job=test_batch.flaky_run_job,
-                              reporter=test_batch.quiet())
+    (tmp_path / "out").mkdir(exist_ok=True)
+    summary = batch.run_sweep(
+        spec,
+        scheduler=dask_scheduler,
+        run_job=test_batch.flaky_run_job,
+        progress=test_batch.quiet(),
+    )
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 6, 1)
     records = [json.loads(x) for x in Path(spec.output).read_text().splitlines()]
     assert sorted(r["job_id"] for r in records) == sorted(j.job_id for j in spec.jobs)
@@ -269,7 +323,7 @@ def test_dask_from_the_cli_resumes_a_sweep_started_locally(tmp_path, dask_schedu
     local = batch.load_spec(spec)
     stop = batch.Stop()
 
-    class StopAfterThree(batch.Reporter):
+    class StopAfterThree(batch.SweepProgress):
         def job_done(self, job, record):
             super().job_done(job, record)
             if self.done == 3:
@@ -277,7 +331,8 @@ def test_dask_from_the_cli_resumes_a_sweep_started_locally(tmp_path, dask_schedu
 
     import io
 
-    batch.run_sweep(local, stop=stop, reporter=StopAfterThree(0, stream=io.StringIO(), tty=False))
+    line = ProgressLine("tmaze batch", stream=io.StringIO(), tty=False)
+    batch.run_sweep(local, stop=stop, progress=StopAfterThree(line))
     assert len(recorded(results)) == 3
     code, out, err = run_headless(["batch", spec, "--scheduler", dask_scheduler])
     assert code == 0, err
@@ -294,6 +349,7 @@ def test_unreachable_scheduler_is_a_clear_error(tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     spec = batch.load_spec(make_spec(tmp_path))
-    with pytest.raises(batch.TmazeError, match="cannot reach the Dask scheduler"):
-        list(batch.run_dask(spec.jobs, batch.Stop(), f"tcp://127.0.0.1:{port}",
-                            connect_timeout_s=2))
+    with pytest.raises(TmazeError, match="cannot reach the Dask scheduler"):
+        list(
+            batch.run_dask(spec.jobs, batch.Stop(), f"tcp://127.0.0.1:{port}", connect_timeout_s=2)
+        )

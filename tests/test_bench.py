@@ -11,7 +11,7 @@ import pytest
 from conftest import DATA, ROOT
 
 from tmaze import bench, report
-from tmaze import record as rec
+from tmaze import records as rec
 from tmaze import reference as ref
 from tmaze.cli import main
 from tmaze.cli.bench import run_bench

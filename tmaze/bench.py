@@ -11,7 +11,7 @@ size, repeat), so every machine learns the same mazes; every variant of a (size,
 same maze with the same learning seed. All runs share one process: Taichi starts once and the engine
 compiles once.
 
-Results are records (tmaze.record); tmaze.report draws tables and plots from records alone, so
+Results are records (tmaze.records); tmaze.report draws tables and plots from records alone, so
 `tmaze report` redraws them from a file. `run_experiment` (and `figure3`, `figure4`, `scale`) is the
 Python API: plan and sweep one experiment, return its records.
 """
@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 from tmaze import metrics, reference
-from tmaze import record as rec
+from tmaze import records as rec
 from tmaze.errors import TmazeError
 from tmaze.generate import MIN_SIZE, generate
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
@@ -462,7 +462,7 @@ def run_experiment(
     **config,
 ) -> list[dict]:
     """Run one experiment of EXPERIMENTS ("heuristics", "init" or "scale") and return its records
-    (plain dicts, the schema of tmaze.record; one per run). `sizes` defaults to the paper's,
+    (plain dicts, the schema of tmaze.records; one per run). `sizes` defaults to the paper's,
     `config` holds LearnConfig values on top of the experiment's preset (what the experiment
     varies stays its own); `reference_cap` also runs the numpy reference, capped at that many
     moves; `progress` prints a progress line on stderr. A Ctrl-C returns the finished runs."""

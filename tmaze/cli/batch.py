@@ -1,8 +1,23 @@
 """`tmaze batch`: run a sweep spec unattended, resumable and safe to interrupt."""
 
+import argparse
+import os
 import sys
 
 from tmaze.cli.common import make_subparser, positive_int
+from tmaze.errors import TmazeError
+from tmaze.records import dumps
+
+
+def retries_count(text: str) -> int:
+    """argparse type for --retries: an integer 0..100."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 100:
+        raise argparse.ArgumentTypeError(f"expected an integer 0..100, not {text!r}")
+    return value
 
 
 def add_batch_parser(subparsers) -> None:
@@ -17,12 +32,14 @@ def add_batch_parser(subparsers) -> None:
         "recorded. Progress goes to stderr (a bar on a terminal, plain lines in a "
         "log), nothing to stdout. "
         "SIGINT, SIGTERM and SIGHUP stop after writing what finished (exit 130, 143, "
-        "129); exit 1 when some job failed, 0 when all succeeded.",
+        "129; a SIGHUP ignored by nohup stays ignored); exit 1 when some job failed, 0 when "
+        "all succeeded. --detach runs it in a session of its own and returns at once.",
         examples="""
   tmaze batch bench/sweep-example.toml --dry-run
   tmaze batch sweep.toml -o results.jsonl
-  nohup tmaze batch sweep.toml --workers 2 > batch.log 2>&1 &
-  ssh lab 'tmaze batch sweep.toml -o results.jsonl' && scp lab:results.jsonl .
+  ssh lab 'cd tmaze && .venv/bin/tmaze batch sweep.toml --detach'
+  ssh lab 'cd tmaze && .venv/bin/tmaze batch sweep.toml --status'
+  tmaze batch sweep.toml --shard 2/3 --retries 1
   tmaze report results.jsonl
   tmaze batch sweep.toml --scheduler tcp://10.0.0.5:8786
 """,
@@ -51,6 +68,12 @@ def add_batch_parser(subparsers) -> None:
         action="store_true",
         help="run the jobs recorded as failed again (their failed lines are removed)",
     )
+    _add_run_options(p)
+    p.set_defaults(func=cmd_batch)
+
+
+def _add_run_options(p) -> None:
+    """Where and how the jobs run, and the other modes (status, detach)."""
     where = p.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
@@ -67,37 +90,136 @@ def add_batch_parser(subparsers) -> None:
         "tmaze[cluster]); the results are written here",
     )
     p.add_argument(
+        "--retries",
+        type=retries_count,
+        default=0,
+        metavar="N",
+        help="run a failed job up to N more times before recording it as failed (default: 0)",
+    )
+    p.add_argument(
+        "--shard",
+        metavar="K/N",
+        help="run only the K-th of N disjoint parts of the jobs (split by job_id, the same on "
+        "every host); the results go to STEM.K-of-N.jsonl unless -o is given; merge the "
+        "parts with `tmaze report a.jsonl b.jsonl ...`",
+    )
+    p.add_argument(
+        "--status",
+        action="store_true",
+        help="print where the sweep stands (jobs, done, failed, to do; while it runs: the "
+        "running jobs, the writer's pid and host, the time left); run nothing",
+    )
+    p.add_argument("--json", action="store_true", help="with --status: one JSON object on stdout")
+    p.add_argument(
+        "--detach",
+        action="store_true",
+        help="start the sweep in a session of its own (it survives a closed terminal or SSH "
+        "connection) with its log in STEM.log and its pid in STEM.pid, and return at once",
+    )
+    p.add_argument(
         "-q",
         "--quiet",
         action="store_true",
         help="no progress lines (failures and the summary still go to stderr)",
     )
-    p.set_defaults(func=cmd_batch)
+
+
+def _load(args):
+    from dataclasses import replace
+
+    from tmaze import batch
+
+    if args.scheduler:
+        from tmaze.batch.executors import require_dask
+
+        require_dask()  # before anything is planned or written
+    if args.json and not args.status:
+        raise TmazeError("--json goes with --status")
+    spec = batch.load_spec(args.spec, output=args.output)
+    if args.shard:
+        k, n = batch.parse_shard(args.shard)
+        spec = batch.shard(spec, k, n)
+        if not args.output:
+            stem, ext = os.path.splitext(spec.output)
+            spec = replace(spec, output=f"{stem}.{k}-of-{n}{ext or '.jsonl'}")
+    return spec
+
+
+def _child_argv(args, spec) -> list[str]:
+    """The same sweep, for the detached child: absolute paths, no --detach."""
+    argv = [os.path.abspath(args.spec), "-o", os.path.abspath(spec.output)]
+    if args.shard:
+        argv += ["--shard", args.shard]
+    if args.scheduler:
+        argv += ["--scheduler", args.scheduler]
+    elif args.workers > 1:
+        argv += ["--workers", str(args.workers)]
+    if args.retries:
+        argv += ["--retries", str(args.retries)]
+    if args.retry_failed:
+        argv.append("--retry-failed")
+    return argv + (["--quiet"] if args.quiet else [])
+
+
+def _dry_run(spec) -> int:
+    from tmaze import batch
+
+    records = batch.read_results(spec.output)
+    sys.stdout.write("".join(line + "\n" for line in batch.list_jobs(spec, records)))
+    todo = len(batch.pending_jobs(spec.jobs, records))
+    say(f"{len(spec.jobs)} jobs, {len(spec.jobs) - todo} already in {spec.output}, {todo} to run")
+    return 0
+
+
+def _detach(args, spec) -> int:
+    from tmaze.batch import detach
+    from tmaze.batch.results import ResultsFile
+
+    with ResultsFile(spec.output) as results:
+        results.take_lock()  # a sweep already writing it: refuse here, not in the log
+    pid, log, pidfile = detach.start(_child_argv(args, spec), spec.output)
+    print(
+        f"tmaze batch: started pid {pid} in the background; log {log}, pid in {pidfile}; "
+        f"see `tmaze batch {args.spec} --status`",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def say(text: str) -> None:
+    """`tmaze batch: text` on stderr; nothing (and no failure at exit) when nobody reads it."""
+    from tmaze.progress import silence
+
+    try:
+        print(f"tmaze batch: {text}", file=sys.stderr, flush=True)
+    except (OSError, ValueError):  # stderr's reader (an SSH session) is gone
+        silence(sys.stderr)
 
 
 def cmd_batch(args) -> int:
     import signal
 
     from tmaze import batch
+    from tmaze.batch.detach import pidfile_of_this_process
 
-    spec = batch.load_spec(args.spec, output=args.output)
+    spec = _load(args)
     if args.dry_run:
-        records, _ = batch.read_results(spec.output)
-        sys.stdout.write("".join(line + "\n" for line in batch.list_jobs(spec, records)))
-        todo = len(batch.pending_jobs(spec.jobs, records))
-        print(
-            f"tmaze batch: {len(spec.jobs)} jobs, {len(spec.jobs) - todo} already in "
-            f"{spec.output}, {todo} to run",
-            file=sys.stderr,
-        )
+        return _dry_run(spec)
+    if args.status:
+        status = batch.sweep_status(spec)
+        sys.stdout.write(dumps(status) + "\n" if args.json else batch.format_status(status))
         return 0
-    summary = batch.run_sweep(
-        spec,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        retry_failed=args.retry_failed,
-        reporter=batch.Reporter(0, quiet=args.quiet),
-    )
+    if args.detach:
+        return _detach(args, spec)
+    with pidfile_of_this_process():
+        summary = batch.run_sweep(
+            spec,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            retry_failed=args.retry_failed,
+            retries=args.retries,
+            progress=batch.SweepProgress(quiet=args.quiet),
+        )
     text = (
         f"{summary.ran} jobs run, {summary.skipped} already recorded, {summary.failed} "
         f"failed, of {summary.total}; results in {spec.output}"
@@ -107,8 +229,5 @@ def cmd_batch(args) -> int:
             f"stopped by {signal.Signals(summary.signum).name}: {text}; run the same command "
             "again to resume"
         )
-    try:
-        print(f"tmaze batch: {text}", file=sys.stderr)
-    except OSError:  # stderr's reader (an SSH session) is gone; the results file says it all
-        pass
+    say(text)
     return summary.exit_status

@@ -139,7 +139,7 @@ def run_bench(
     Returns the exit status (130 after a Ctrl-C, with the finished runs kept and written).
     `plan_args` are tmaze.bench.plan's, plus `runner` and `reference_cap` for the sweep."""
     from tmaze import bench, report
-    from tmaze import record as rec
+    from tmaze import records as rec
     from tmaze.progress import ProgressLine
 
     out = out or sys.stdout

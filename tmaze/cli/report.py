@@ -1,4 +1,4 @@
-"""`tmaze report`: the tables and plots of results files."""
+"""`tmaze report`: the tables and plots of results files, merged, filtered."""
 
 import sys
 
@@ -13,23 +13,38 @@ def add_report_parser(subparsers) -> None:
         help="tables and plots of results files (tmaze batch, bench --json)",
         description="Print the tables and plots of `tmaze bench` from results files: the JSON "
         "lines of `tmaze batch` (so a sweep run elsewhere is read here) or the output "
-        "of `tmaze bench --json`. Failed jobs are counted on stderr, not tabulated.",
+        "of `tmaze bench --json`. Several files are merged (the shards of a sweep): a job "
+        "recorded twice (the same job_id) counts once, with a warning. Failed jobs are "
+        "counted on stderr, not tabulated.",
         examples="""
   tmaze report results.jsonl
   tmaze report lab1.jsonl lab2.jsonl --no-plot
+  tmaze report results.1-of-2.jsonl results.2-of-2.jsonl --where config.heuristic=deadend
 """,
     )
     p.add_argument("results", nargs="+", metavar="RESULTS", help="results files")
     p.add_argument("--no-plot", action="store_true", help="tables only")
+    p.add_argument(
+        "--where",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="only the records whose KEY is VALUE (dotted for nested keys: "
+        "config.heuristic=deadend, maze.height=21, size=21); repeat to combine",
+    )
     p.set_defaults(func=cmd_report)
 
 
 def cmd_report(args) -> int:
     from tmaze import batch, report
+    from tmaze.records import parse_where, select
 
+    conditions = [parse_where(text) for text in args.where]
     records, failed, notes = batch.read_report(args.results)
     for note in notes:
         warn(note)
+    if conditions:
+        records, failed = select(records, conditions), select(failed, conditions)
     if failed:
         first = failed[0]
         warn(
@@ -37,7 +52,8 @@ def cmd_report(args) -> int:
             f"{first.get('job_id')}: {first.get('error')})"
         )
     if not records:
-        raise TmazeError(f"{', '.join(args.results)}: no finished runs to report")
+        which = f" matching {' and '.join(args.where)}" if conditions else ""
+        raise TmazeError(f"{', '.join(args.results)}: no finished runs{which} to report")
     text = report.render_tables(records)
     if not args.no_plot:
         plots = report.render_plots(records, color=sys.stdout.isatty())

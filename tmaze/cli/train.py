@@ -60,7 +60,7 @@ def cmd_train(args) -> int:
     from tmaze import policy as policies
     from tmaze.learn import Learner
     from tmaze.progress import ProgressLine
-    from tmaze.record import make_record
+    from tmaze.records import make_record
     from tmaze.sweep import PackedLearner
 
     maze = load_maze(args)

@@ -6,25 +6,40 @@ from dataclasses import asdict, fields
 import numpy as np
 import pytest
 
-from tmaze import record as rec
+from tmaze import records as rec
 from tmaze.errors import TmazeError
 from tmaze.learn import LearnConfig, Result, make_config
 from tmaze.maze import from_grid
 
-GRID = np.array([
-    [0, 0, 0, 0, 0],
-    [0, 1, 1, 1, 0],
-    [0, 1, 0, 1, 0],
-    [0, 1, 1, 1, 0],
-    [0, 0, 0, 0, 0],
-])
+GRID = np.array(
+    [
+        [0, 0, 0, 0, 0],
+        [0, 1, 1, 1, 0],
+        [0, 1, 0, 1, 0],
+        [0, 1, 1, 1, 0],
+        [0, 0, 0, 0, 0],
+    ]
+)
 
 
 def make_result(**over) -> Result:
     config = make_config("table1", heuristic="deadend", seed=3)
-    values = dict(episodes=12, moves=345, learning_time_s=0.5, compile_time_s=0.25, moves_per_s=690.0,
-                  solved=True, path_length=4, shortest_path_length=4, optimal=True, coverage_pct=100.0,
-                  pruned_actions=0, stop_reason="budget", config=config, threads=2)
+    values = dict(
+        episodes=12,
+        moves=345,
+        learning_time_s=0.5,
+        compile_time_s=0.25,
+        moves_per_s=690.0,
+        solved=True,
+        path_length=4,
+        shortest_path_length=4,
+        optimal=True,
+        coverage_pct=100.0,
+        pruned_actions=0,
+        stop_reason="budget",
+        config=config,
+        threads=2,
+    )
     values.update(over)
     return Result(**values)
 
@@ -35,12 +50,29 @@ def maze():
 
 
 def test_record_has_design_names_and_config(maze):
-    r = rec.make_record(maze, make_result(), experiment="heuristics", variant="deadend", size=5,
-                        repeat=0)
+    r = rec.make_record(
+        maze, make_result(), experiment="heuristics", variant="deadend", size=5, repeat=0
+    )
     rec.validate_record(r)
-    for key in ("episodes", "moves", "learning_time_s", "compile_time_s", "moves_per_s", "solved",
-                "path_length", "shortest_path_length", "optimal", "coverage_pct", "pruned_actions",
-                "config", "seed", "maze", "tmaze_version", "schema", "machine"):
+    for key in (
+        "episodes",
+        "moves",
+        "learning_time_s",
+        "compile_time_s",
+        "moves_per_s",
+        "solved",
+        "path_length",
+        "shortest_path_length",
+        "optimal",
+        "coverage_pct",
+        "pruned_actions",
+        "config",
+        "seed",
+        "maze",
+        "tmaze_version",
+        "schema",
+        "machine",
+    ):
         assert key in r, key
     assert r["schema"] == rec.SCHEMA
     assert set(r["config"]) == {f.name for f in fields(LearnConfig)}
@@ -69,19 +101,22 @@ def test_record_from_dict_with_numpy_values(maze):
     assert type(r["moves"]) is int and r["config"]["start"] == "varied"
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda r: r.pop("moves"), "missing key 'moves'"),
-    (lambda r: r.update(solved=1), "solved must be bool"),
-    (lambda r: r.update(episodes=True), "episodes must be int"),
-    (lambda r: r.update(episodes=-1), "episodes must be >= 0"),
-    (lambda r: r.update(path_length="4"), "path_length must be int or null"),
-    (lambda r: r.update(coverage_pct=101.0), "coverage_pct must be in 0..100"),
-    (lambda r: r.update(schema=99), "schema is 99"),
-    (lambda r: r["config"].pop("gamma"), "config lacks 'gamma'"),
-    (lambda r: r["config"].update(agents="8"), "config.agents must be int"),
-    (lambda r: r["maze"].pop("digest"), "maze.digest must be str"),
-    (lambda r: r.pop("machine"), "machine must be an object"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda r: r.pop("moves"), "missing key 'moves'"),
+        (lambda r: r.update(solved=1), "solved must be bool"),
+        (lambda r: r.update(episodes=True), "episodes must be int"),
+        (lambda r: r.update(episodes=-1), "episodes must be >= 0"),
+        (lambda r: r.update(path_length="4"), "path_length must be int or null"),
+        (lambda r: r.update(coverage_pct=101.0), "coverage_pct must be in 0..100"),
+        (lambda r: r.update(schema=99), "schema is 99"),
+        (lambda r: r["config"].pop("gamma"), "config lacks 'gamma'"),
+        (lambda r: r["config"].update(agents="8"), "config.agents must be int"),
+        (lambda r: r["maze"].pop("digest"), "maze.digest must be str"),
+        (lambda r: r.pop("machine"), "machine must be an object"),
+    ],
+)
 def test_validate_rejects(maze, change, message):
     r = rec.make_record(maze, make_result())
     change(r)
@@ -96,7 +131,9 @@ def test_null_path_length_is_valid(maze):
 
 @pytest.mark.parametrize("name", ["runs.json", "runs.jsonl"])
 def test_write_and_read_records(tmp_path, maze, name):
-    records = [rec.make_record(maze, make_result(moves=m), repeat=i) for i, m in enumerate((1, 2, 3))]
+    records = [
+        rec.make_record(maze, make_result(moves=m), repeat=i) for i, m in enumerate((1, 2, 3))
+    ]
     path = tmp_path / name
     rec.write_records(path, records)
     text = path.read_text()

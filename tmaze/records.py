@@ -1,13 +1,18 @@
-"""The versioned JSON result record: one learning run as plain JSON, shared by bench, batch and report.
+"""The versioned result record (one learning run as plain JSON) and its files: JSON, JSONL, CSV.
 
-A record holds DESIGN.md's metric names (`episodes`, `moves`, `learning_time_s`, `compile_time_s`,
-`moves_per_s`, `solved`, `path_length`, `shortest_path_length`, `optimal`, `coverage_pct`,
-`pruned_actions`), the full `config` (every LearnConfig field), the resolved `seed`, the `maze` (where it
-came from, its size and hash), the `machine` it ran on, `tmaze_version` and `schema`. Callers add their
-own keys (experiment, variant, size, repeat, job_id, ...) through `make_record(..., **extra)`.
+A record holds DESIGN.md's metric names (`episodes`, `moves`, `learning_time_s`,
+`compile_time_s`, `moves_per_s`, `solved`, `path_length`, `shortest_path_length`, `optimal`,
+`coverage_pct`, `pruned_actions`), the full `config` (every LearnConfig field), the resolved
+`seed`, the `maze` (where it came from, its size and hash), the `machine` it ran on,
+`tmaze_version` and `schema`. Callers add their own keys (experiment, variant, size, repeat,
+job_id, ...) through `make_record(..., **extra)`.
 
 Files of records: `write_records` writes a JSON array (or JSON Lines when the name ends in .jsonl),
-atomically; `read_records` reads either form. `SCHEMA` changes when a key changes meaning or goes away.
+atomically; `read_records` reads either form; CSV has one row per record with dotted nested keys.
+The JSON Lines primitives (`jsonl_line`, `split_lines`, `parse_record`) are the one reader and
+writer of lines that bench, batch and report share. Everything written is strict JSON (`dumps`:
+no NaN or Infinity); reading refuses non-objects and JSON nested deeper than MAX_DEPTH.
+`SCHEMA` changes when a key changes meaning or goes away.
 """
 
 import csv
@@ -17,6 +22,7 @@ import json
 import os
 import platform
 import socket
+import stat
 import time
 from dataclasses import asdict, fields, is_dataclass
 
@@ -60,7 +66,8 @@ class RecordError(TmazeError):
 
 
 def maze_info(maze, generator: str | None = None, seed: int | None = None, path=None) -> dict:
-    """Where a maze came from and what it is: source, (path | generator + seed), size, free cells, hash."""
+    """Where a maze came from and what it is: source, (path | generator + seed), size, free cells,
+    hash."""
     info = {
         "source": str(maze.source),
         "height": maze.height,
@@ -196,10 +203,24 @@ def validate_record(record) -> None:
         raise RecordError("machine must be an object")
 
 
+MAX_DEPTH = 64
+"""Deepest nesting read from a file: records are a few levels deep; deeper is hostile input."""
+
+
+def dumps(value, **kwargs) -> str:
+    """Strict JSON (never NaN or Infinity), keys sorted: the encoder of every file tmaze writes."""
+    return json.dumps(value, sort_keys=True, allow_nan=False, **kwargs)
+
+
+def jsonl_line(record: dict) -> bytes:
+    """One record as one JSON Lines line, newline included."""
+    return (dumps(record) + "\n").encode("utf-8")
+
+
 def dumps_records(records, jsonl: bool = False) -> str:
     if jsonl:
-        return "".join(json.dumps(r, sort_keys=True) + "\n" for r in records)
-    return json.dumps(list(records), indent=1, sort_keys=True) + "\n"
+        return "".join(dumps(r) + "\n" for r in records)
+    return dumps(list(records), indent=1) + "\n"
 
 
 def write_records(path, records) -> None:
@@ -209,38 +230,111 @@ def write_records(path, records) -> None:
     atomic_write(path, dumps_records(records, jsonl=os.fspath(path).endswith(".jsonl")))
 
 
+def read_bytes(path) -> bytes:
+    """A regular file's bytes; a FIFO, a device or a folder is refused at once (it could block or
+    never end). A missing file raises FileNotFoundError; other problems TmazeError."""
+    path = os.fspath(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise
+    except OSError as e:
+        raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
+    with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise TmazeError(f"{path}: not a regular file")
+        try:
+            return f.read()
+        except OSError as e:
+            raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
+
+
+def _too_deep(value) -> bool:
+    stack = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            return True
+        if isinstance(item, dict):
+            stack.extend((v, depth + 1) for v in item.values())
+        elif isinstance(item, list):
+            stack.extend((v, depth + 1) for v in item)
+    return False
+
+
+def parse_json(text: str | bytes):
+    """The value of a JSON text, or raise ValueError with a short reason (bad JSON, not UTF-8,
+    nested deeper than MAX_DEPTH, NaN or Infinity)."""
+
+    def refuse(word):
+        raise ValueError(f"{word} is not JSON")
+
+    try:
+        if isinstance(text, bytes):
+            text = text.decode("utf-8")
+        value = json.loads(text, parse_constant=refuse)
+    except UnicodeDecodeError:
+        raise ValueError("not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"not valid JSON: {e.msg}") from None
+    except RecursionError:
+        raise ValueError(f"JSON nested deeper than {MAX_DEPTH} levels") from None
+    if _too_deep(value):
+        raise ValueError(f"JSON nested deeper than {MAX_DEPTH} levels")
+    return value
+
+
+def split_lines(data: bytes) -> tuple[list[tuple[int, bytes]], bytes]:
+    """(line number, line) of every complete, non-blank line of JSON Lines data, and the bytes after
+    the last newline (a last line whose newline is missing, or a torn write)."""
+    *complete, tail = data.split(b"\n")
+    return [(n, raw) for n, raw in enumerate(complete, 1) if raw.strip()], tail
+
+
+def parse_record(raw: bytes, where: str) -> dict:
+    """One JSON Lines line as a record object, else TmazeError "WHERE: problem"."""
+    try:
+        value = parse_json(raw)
+    except ValueError as e:
+        raise TmazeError(f"{where}: {e}") from None
+    if not isinstance(value, dict):
+        raise TmazeError(f"{where}: a record is a JSON object, not {type(value).__name__}")
+    return value
+
+
 def read_records(path, validate: bool = True) -> list[dict]:
     """Records of a file written by write_records (a JSON array, one object, or JSON Lines).
     Problems raise TmazeError "FILE:LINE: problem"."""
     path = os.fspath(path)
     try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
-    except OSError as e:
-        raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
-    stripped = text.lstrip()
+        data = read_bytes(path)
+    except FileNotFoundError:
+        raise TmazeError(f"{path}: cannot read: no such file") from None
     items = []  # (line number, record)
-    if stripped.startswith("["):
+    if data.lstrip().startswith(b"["):
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise TmazeError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
-        items = [(1, r) for r in data]
+            values = parse_json(data)
+        except ValueError as e:
+            raise TmazeError(f"{path}: {e}") from None
+        for value in values:
+            if not isinstance(value, dict):
+                raise TmazeError(f"{path}: a record is a JSON object, not {type(value).__name__}")
+            items.append((1, value))
     else:
-        for lineno, line in enumerate(text.splitlines(), 1):
-            if not line.strip():
-                continue
-            try:
-                items.append((lineno, json.loads(line)))
-            except json.JSONDecodeError as e:
-                if not items and lineno == 1:
-                    # Maybe one pretty-printed object.
-                    try:
-                        items = [(1, json.loads(text))]
-                        break
-                    except json.JSONDecodeError:
-                        pass
-                raise TmazeError(f"{path}:{lineno}: not valid JSON: {e.msg}") from None
+        lines, tail = split_lines(data)
+        if tail.strip():
+            lines.append((len(lines) + 1, tail))
+        try:
+            items = [(n, parse_record(raw, f"{path}:{n}")) for n, raw in lines]
+        except TmazeError:
+            if len(lines) < 2:
+                raise
+            try:  # maybe one pretty-printed object
+                items = [(1, parse_record(data, path))]
+            except TmazeError:
+                pass
+            if not items:
+                raise
     if validate:
         for lineno, record in items:
             try:
@@ -256,9 +350,9 @@ def flatten(record: dict) -> dict:
     for key, value in record.items():
         if isinstance(value, dict):
             for sub, v in value.items():
-                out[f"{key}.{sub}"] = json.dumps(v) if isinstance(v, (list, dict)) else v
+                out[f"{key}.{sub}"] = dumps(v) if isinstance(v, (list, dict)) else v
         elif isinstance(value, list):
-            out[key] = json.dumps(value)
+            out[key] = dumps(value)
         else:
             out[key] = value
     return out
@@ -281,3 +375,36 @@ def write_csv(path, records) -> None:
     from tmaze.io import atomic_write
 
     atomic_write(path, dumps_csv(records))
+
+
+def parse_where(text: str) -> tuple[str, str]:
+    """`KEY=VALUE` of `--where` (KEY dotted for nested keys: config.heuristic); TmazeError else."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise TmazeError(f"--where {text!r}: expected KEY=VALUE, e.g. config.heuristic=deadend")
+    return key.strip(), value.strip()
+
+
+def _matches(value, wanted: str) -> bool:
+    if isinstance(value, bool):
+        return wanted.lower() == str(value).lower()
+    if isinstance(value, (int, float)):
+        try:
+            return float(wanted) == value
+        except ValueError:
+            return False
+    if value is None:
+        return wanted in ("", "null", "none")
+    return str(value) == wanted
+
+
+def select(records, conditions) -> list[dict]:
+    """The records matching every (KEY, VALUE) of `conditions`: KEY a flat or dotted key
+    (`size`, `config.heuristic`, `maze.generator`); numbers compare as numbers, true/false as
+    booleans. A record without the key does not match."""
+    out = []
+    for record in records:
+        flat = flatten(record)
+        if all(key in flat and _matches(flat[key], wanted) for key, wanted in conditions):
+            out.append(record)
+    return out

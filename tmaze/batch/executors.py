@@ -1,0 +1,248 @@
+"""Executors: jobs in, (job, record) out as each job ends. Serial in this process, a local pool of
+processes, or a Dask distributed cluster.
+
+Every executor has the same shape, `run_X(jobs, stop, run_job=run_payload, on_progress=None, ...)`:
+a generator that yields (job, record) as jobs finish and returns early once `stop` is set (the
+running jobs are abandoned, nothing of them is yielded). `on_progress(job, fraction)` is called
+at least about once a second for each running job, with the fraction of its episode budget done
+(None where the executor cannot know it: Dask), so the sweep can keep a log talking during long
+jobs. `run_job(payload, should_stop[, on_progress]) -> record` must be a module-level function:
+pool and Dask workers import it by name.
+"""
+
+import contextlib
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+
+from tmaze.batch.worker import Abandoned, call_job, failed_record, run_payload
+from tmaze.errors import TmazeError
+
+PROGRESS_EVERY_S = 1.0
+"""How often a pool worker sends its job's progress to the parent."""
+
+
+def cpu_count() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def threads_per_worker(workers: int, cores: int | None = None) -> int:
+    """Taichi threads for each of `workers` processes sharing this machine."""
+    return max(1, (cores or cpu_count()) // max(1, workers))
+
+
+def run_serial(jobs, stop, run_job=run_payload, on_progress=None):
+    """In this process, one job after the other; a stop abandons the running job."""
+    for job in jobs:
+        if stop.is_set():
+            return
+
+        def progress(fraction, job=job):
+            if on_progress is not None:
+                on_progress(job, fraction)
+
+        try:
+            record = call_job(run_job, job.payload(), stop.is_set, progress)
+        except Abandoned:
+            return
+        yield job, record
+
+
+# Pool workers: set up by _pool_init in each spawned process.
+_WORKER_STOP = None
+_WORKER_PROGRESS = None
+
+
+def _pool_init(stop_event, progress_queue, parent_pid: int) -> None:
+    global _WORKER_STOP, _WORKER_PROGRESS
+    _WORKER_STOP, _WORKER_PROGRESS = stop_event, progress_queue
+    # The parent owns stopping: a Ctrl-C or hang-up sent to the whole process group must not kill a
+    # worker mid-job (the parent sets stop_event and collects what finished).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "SIGHUP"):
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
+
+    def watch_parent():
+        # If the parent was killed (SIGKILL, OOM), nobody will read our result: do not linger.
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch_parent, daemon=True).start()
+
+
+def _pool_job(run_job, payload):
+    last = [0.0]
+
+    def progress(fraction):
+        now = time.monotonic()
+        if now - last[0] >= PROGRESS_EVERY_S:
+            last[0] = now
+            with contextlib.suppress(Exception):
+                _WORKER_PROGRESS.put_nowait((payload["job_id"], fraction))
+
+    try:
+        return call_job(run_job, payload, _WORKER_STOP.is_set, progress)
+    except Abandoned:
+        return None  # the parent asked to stop; it discards this
+
+
+def _drain(progress_queue, running: dict, fractions: dict, on_progress) -> None:
+    """Hand the workers' progress messages, and a tick for every running job, to on_progress."""
+    while True:
+        try:
+            jid, fraction = progress_queue.get_nowait()
+        except (queue.Empty, OSError, EOFError, ValueError):
+            break
+        fractions[jid] = fraction
+    if on_progress is not None:
+        for job in running.values():
+            on_progress(job, fractions.get(job.job_id))
+
+
+def _pool_round(ctx, todo: list, stop, workers: int, run_job, threads: int, on_progress):
+    """One pool's life: yields (job, record) until todo is empty, a stop, or a worker dies (then
+    returns True after failing the jobs that were running)."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    stop_event, progress_queue = ctx.Event(), ctx.Queue()
+    fractions, running, broken = {}, {}, False
+    initargs = (stop_event, progress_queue, os.getpid())
+    with ProcessPoolExecutor(
+        workers, mp_context=ctx, initializer=_pool_init, initargs=initargs
+    ) as pool:
+        try:
+            while (todo and not broken) or running:
+                # Submit only what can run now, so a stop or a crash leaves nothing queued.
+                while todo and len(running) < workers and not stop.is_set() and not broken:
+                    try:
+                        future = pool.submit(_pool_job, run_job, todo[-1].payload(threads))
+                    except BrokenProcessPool:  # broke since the last wait: the job never ran
+                        broken = True
+                        break
+                    running[future] = todo.pop()
+                if stop.is_set():
+                    return broken
+                done, _ = wait(running, timeout=0.2, return_when=FIRST_COMPLETED)
+                _drain(progress_queue, running, fractions, on_progress)
+                for future in done:
+                    job = running.pop(future)
+                    try:
+                        record = future.result()
+                    except BrokenProcessPool as e:
+                        broken = True
+                        record = failed_record(job.payload(threads), f"a worker process died: {e}")
+                    except Exception as e:  # e.g. an unpicklable result
+                        record = failed_record(job.payload(threads), e)
+                    if record is not None:
+                        yield job, record
+        finally:
+            # Leaving early (a stop, or the caller closed us): the running jobs return within a
+            # chunk, with nothing recorded, and the pool's shutdown waits for that.
+            stop_event.set()
+    return broken
+
+
+def run_pool(
+    jobs, stop, workers: int, run_job=run_payload, threads: int | None = None, on_progress=None
+):
+    """`workers` spawned processes (each its own Taichi), one job each at a time.
+
+    Threads per job default to cores // workers. A worker that dies fails the jobs it and its
+    siblings were running, and the pool is started again for the rest."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")  # never fork a process that may hold Taichi state
+    threads = threads or threads_per_worker(workers)
+    todo = list(jobs)
+    todo.reverse()
+    while todo and not stop.is_set():
+        broken = yield from _pool_round(ctx, todo, stop, workers, run_job, threads, on_progress)
+        if broken:
+            with contextlib.suppress(OSError, ValueError):
+                print(
+                    "tmaze batch: a worker process died; starting the pool again", file=sys.stderr
+                )
+
+
+_PROCESS_LOCK = threading.Lock()
+
+
+def _dask_job(run_job, payload):
+    """On a Dask worker: one learner at a time per process (one Taichi runtime per process), with
+    as many Taichi threads as the worker's own --nthreads, unless the config sets threads."""
+    with _PROCESS_LOCK:
+        if not payload["config"]["threads"]:
+            try:
+                from distributed import get_worker
+
+                worker = get_worker()
+                nthreads = getattr(getattr(worker, "state", None), "nthreads", None)
+                payload["config"]["threads"] = int(nthreads or worker.nthreads or 1)
+            except Exception:  # not on a worker (tests): keep "all cores"
+                pass
+        return call_job(run_job, payload, None)
+
+
+def require_dask() -> None:
+    """Refuse --scheduler at once (before anything is planned or written) when Dask is missing."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise TmazeError("--scheduler needs Dask: pip install 'tmaze[cluster]'") from None
+
+
+def run_dask(
+    jobs, stop, scheduler: str, run_job=run_payload, connect_timeout_s=10.0, on_progress=None
+):
+    """Jobs on a Dask distributed cluster; results come back here and are written here.
+
+    In flight: one job per connected worker process (at least one), so a stop leaves little to
+    cancel. A stop cancels what was sent; a job already running on a worker finishes there and its
+    result is dropped."""
+    require_dask()
+    from distributed import Client
+
+    try:
+        client = Client(scheduler, timeout=connect_timeout_s, set_as_default=False)
+    except (OSError, TimeoutError) as e:
+        raise TmazeError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
+    todo = list(jobs)
+    todo.reverse()
+    running = {}
+    try:
+        while todo or running:
+            if stop.is_set():
+                return
+            capacity = max(1, len(client.scheduler_info().get("workers", {})))
+            while todo and len(running) < capacity:
+                job = todo.pop()
+                running[client.submit(_dask_job, run_job, job.payload(), pure=False)] = job
+            done = [f for f in running if f.done()]
+            if not done:
+                if on_progress is not None:
+                    for job in running.values():
+                        on_progress(job, None)
+                time.sleep(0.1)
+                continue
+            for future in done:
+                job = running.pop(future)
+                try:
+                    record = future.result()
+                except Exception as e:  # KilledWorker, a lost connection, ...
+                    record = failed_record(job.payload(), e)
+                yield job, record
+    finally:
+        if running:
+            with contextlib.suppress(Exception):
+                client.cancel(list(running))
+        with contextlib.suppress(Exception):
+            client.close(timeout=5)

@@ -1,0 +1,296 @@
+"""The results file of a sweep: JSON Lines, one record per finished job, one writer at a time.
+
+`ResultsFile` appends one line per finished job (one write, flushed and fsynced), so a crash loses
+at most the running jobs and can only tear the last line. Opening it:
+- refuses a file that is not a tmaze results file (no line of it is a record with a job_id),
+  leaving it untouched;
+- keeps a last record whose newline is missing (the newline is restored);
+- removes only a truly torn tail (bytes that are not a whole record after the last record), and
+  keeps those bytes beside the file in `.NAME.torn`;
+- repairs the real file when the name is a symlink, never the link itself.
+
+The lock (`.NAME.lock`) and the status file (`.NAME.status.json`, which `--status` reads while the
+sweep runs) are named after the real file, so a second writer through another name or a symlink
+is refused too.
+"""
+
+import contextlib
+import os
+import socket
+import time
+from dataclasses import dataclass, field
+
+from tmaze.errors import TmazeError
+from tmaze.records import dumps, jsonl_line, parse_json, parse_record, read_bytes, split_lines
+
+
+def beside(path, suffix: str) -> str:
+    """`.NAME<suffix>` next to the real file `path` names (through symlinks)."""
+    folder, name = os.path.split(os.path.realpath(os.fspath(path)))
+    return os.path.join(folder, f".{name}{suffix}")
+
+
+@dataclass
+class Contents:
+    """What a results file holds: its records, and what opening it would repair."""
+
+    records: list = field(default_factory=list)
+    kept: bytes = b""
+    """The file's bytes without the torn tail, the missing newline restored."""
+    torn: bytes = b""
+    """A torn tail (a job cut off mid-write, or zeros after a power loss)."""
+    unterminated: bool = False
+    """The last record lacked its newline."""
+
+
+def _is_record(raw: bytes, require_job_id: bool) -> bool:
+    try:
+        value = parse_json(raw)
+    except ValueError:
+        return False
+    return isinstance(value, dict) and (not require_job_id or isinstance(value.get("job_id"), str))
+
+
+def _not_results(path, problem: str) -> TmazeError:
+    return TmazeError(
+        f"{path}: not a tmaze results file ({problem}); left untouched: give another -o FILE"
+    )
+
+
+def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
+    """Split a results file's bytes into records, the torn tail and what is kept. A file whose
+    first line is not a record is someone's, not ours: TmazeError, as for a bad line further on
+    ("FILE:LINE: problem"). Torn: the bytes after the last newline unless they are a whole record,
+    and lines of NULs at the end (zero-filled blocks after a power loss)."""
+    lines, tail = split_lines(data)
+    out = Contents()
+
+    def is_record(raw):
+        return _is_record(raw, require_job_id)
+
+    if is_record(tail):
+        lines.append((data.count(b"\n") + 1, tail))
+        out.unterminated = True
+    else:
+        out.torn = tail
+    # Zero-filled blocks after a power loss: complete lines of NULs at the end are torn too.
+    while lines and b"\0" in lines[-1][1] and not is_record(lines[-1][1]):
+        out.torn = lines.pop()[1] + b"\n" + out.torn
+    if lines and not is_record(lines[0][1]):  # someone's file, not ours
+        lineno, raw = lines[0]
+        try:
+            parse_record(raw, f"line {lineno}")
+            problem = f"line {lineno}: a record without job_id"
+        except TmazeError as e:
+            problem = str(e)
+        raise _not_results(path, problem)
+    text = out.torn.strip(b"\0 \t\r\n")
+    if text and not lines and not text.startswith(b"{"):
+        raise _not_results(path, "its text is not JSON records")
+    kept = []
+    for lineno, raw in lines:
+        record = parse_record(raw, f"{path}:{lineno}")
+        if require_job_id and not isinstance(record.get("job_id"), str):
+            raise TmazeError(f"{path}:{lineno}: not a batch record (no job_id)")
+        out.records.append(record)
+        kept.append(raw)
+    out.kept = b"".join(raw + b"\n" for raw in kept)
+    return out
+
+
+def read_contents(path, require_job_id: bool = True) -> Contents:
+    """The contents of a results file; a missing file holds nothing."""
+    path = os.fspath(path)
+    try:
+        data = read_bytes(path)
+    except FileNotFoundError:
+        return Contents()
+    return scan(path, data, require_job_id)
+
+
+def read_results(path) -> list[dict]:
+    """The records of a results file, without repairing anything (for --dry-run and --status)."""
+    return read_contents(path).records
+
+
+def _repair(path, contents: Contents) -> list[str]:
+    """Rewrite the real file without its torn tail (keeping the tail beside it) and with its last
+    newline; the lines to say on stderr."""
+    from tmaze.io import atomic_write
+
+    notes = []
+    real = os.path.realpath(path)
+    if contents.torn:
+        torn_path = beside(path, ".torn")
+        try:
+            with open(torn_path, "ab") as f:
+                f.write(contents.torn + b"\n")
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as e:
+            raise TmazeError(f"{torn_path}: cannot keep the torn tail: {e.strerror or e}") from None
+        notes.append(
+            f"{path}: removed a torn last line ({len(contents.torn)} bytes, a job cut off "
+            f"mid-write); its bytes are kept in {torn_path}"
+        )
+    if contents.torn or contents.unterminated:
+        atomic_write(real, contents.kept)
+    if contents.unterminated and not contents.torn:
+        notes.append(f"{path}: the last record had no newline; restored it")
+    return notes
+
+
+def _fsync_dir(folder: str) -> None:
+    with contextlib.suppress(OSError, AttributeError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+class ResultsFile:
+    """The JSONL results of a sweep, opened for appending by one writer (an exclusive lock).
+
+    `open()` repairs the file and returns the records already there (`notes` says what was
+    repaired); `append(record)` writes one line, flushed and fsynced before it returns."""
+
+    def __init__(self, path):
+        self.path = os.fspath(path)
+        self._file = None
+        self._lock = None
+        self.notes = []
+
+    def open(self, drop_failed_ids=()) -> list[dict]:
+        """Lock, repair, and read. Records whose job_id is in `drop_failed_ids` and that failed are
+        removed from the file (atomically), so those jobs run again."""
+        from tmaze.io import atomic_write
+
+        self.take_lock()
+        contents = read_contents(self.path)
+        self.notes = _repair(self.path, contents)
+        records = contents.records
+        drop = set(drop_failed_ids)
+        if any(r.get("status") == "failed" and r["job_id"] in drop for r in records):
+            records = [
+                r for r in records if not (r.get("status") == "failed" and r["job_id"] in drop)
+            ]
+            atomic_write(os.path.realpath(self.path), b"".join(jsonl_line(r) for r in records))
+        existed = os.path.exists(self.path)
+        try:
+            self._file = open(self.path, "ab")
+        except OSError as e:
+            raise TmazeError(f"{self.path}: cannot write: {e.strerror or e}") from None
+        if not existed:
+            _fsync_dir(os.path.dirname(os.path.realpath(self.path)))  # the new name is durable
+        return records
+
+    def take_lock(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock, single writer is the user's business
+            return
+        lock_path = beside(self.path, ".lock")
+        try:
+            self._lock = open(lock_path, "a")
+        except OSError as e:
+            raise TmazeError(f"{lock_path}: cannot create lock file: {e.strerror or e}") from None
+        try:
+            fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._lock.close()
+            self._lock = None
+            raise TmazeError(
+                f"{self.path}: another tmaze batch is writing it (lock held on {lock_path})"
+            ) from None
+
+    def append(self, record: dict) -> None:
+        # One write of one whole line: a crash can only tear the last line, which open() removes.
+        self._file.write(jsonl_line(record))
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        if self._lock is not None:
+            self._lock.close()  # releases the flock
+            self._lock = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def write_status(path, status: dict) -> None:
+    """The writer's status beside the results (atomic: a reader sees the old or the new one)."""
+    from tmaze.io import atomic_write
+
+    status = dict(status, pid=os.getpid(), host=socket.gethostname(), updated=time.time())
+    with contextlib.suppress(OSError, TmazeError):  # a status that cannot be written is no reason
+        atomic_write(beside(path, ".status.json"), dumps(status) + "\n")  # to stop the sweep
+
+
+def read_status(path) -> dict | None:
+    """The last status the writer left beside `path`, or None."""
+    try:
+        value = parse_json(read_bytes(beside(path, ".status.json")))
+    except (OSError, ValueError, TmazeError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def _report_items(path) -> tuple[list, list[str]]:
+    """(line number, record) of one file for `tmaze report`, and notes: the JSONL of `tmaze batch`
+    (a torn last line is skipped, not repaired) or the JSON / JSONL of `tmaze bench --json`."""
+    from tmaze.records import read_records
+
+    path = os.fspath(path)
+    try:
+        data = read_bytes(path)
+    except FileNotFoundError:
+        raise TmazeError(f"{path}: cannot read: no such file") from None
+    if data.lstrip().startswith(b"["):  # a JSON array (tmaze bench --json out.json)
+        return list(enumerate(read_records(path, validate=False), 1)), []
+    contents = scan(path, data, require_job_id=False)
+    numbers = [n for n, _ in split_lines(contents.kept)[0]]
+    notes = [f"{path}: skipped a torn last line (a job cut off mid-write)"] if contents.torn else []
+    return list(zip(numbers, contents.records, strict=True)), notes
+
+
+def read_report(paths) -> tuple[list[dict], list[dict], list[str]]:
+    """(finished records, failed records, notes) of results files, merged. Records of the same
+    job_id (a file given twice, shards that overlap) count once, with a note; a finished record
+    wins over a failed one. Finished records are validated: "FILE:LINE: problem"."""
+    from tmaze.records import RecordError, validate_record
+
+    ok, failed, notes = {}, {}, []
+    duplicates = 0
+    for path in paths:
+        items, file_notes = _report_items(path)
+        notes += file_notes
+        for lineno, record in items:
+            key = record.get("job_id")
+            if key is None:  # bench records have no job_id: each is its own run
+                key = ("line", os.fspath(path), lineno)
+            if key in ok or (key in failed and record.get("status") == "failed"):
+                duplicates += 1
+                continue
+            if record.get("status") == "failed":
+                failed[key] = record
+                continue
+            try:
+                validate_record(record)
+            except RecordError as e:
+                raise TmazeError(f"{path}:{lineno}: {e}") from None
+            duplicates += failed.pop(key, None) is not None
+            ok[key] = record
+    if duplicates:
+        notes.append(
+            f"ignored {duplicates} duplicate record{'s' * (duplicates > 1)} of the same "
+            "job_id (counted once)"
+        )
+    return list(ok.values()), list(failed.values()), notes

@@ -1,0 +1,251 @@
+"""The sweep: run a spec's jobs not yet recorded, append each record as it ends, keep talking.
+
+`run_sweep` opens the results file (one writer: a lock), picks the executor, retries failed jobs
+`retries` times, and stops on SIGINT, SIGTERM and SIGHUP (a SIGHUP ignored by the parent, as
+under nohup or --detach, stays ignored): the running jobs are abandoned, nothing half-done is
+written, and what finished stays recorded.
+
+Progress goes to one console progress line (tmaze.progress): on a terminal a bar that moves during
+a job, in a log a line when a job ends and a heartbeat line at least every 5 s while jobs run. The
+same facts go to a small status file beside the results, which `tmaze batch SPEC --status` reads
+while the sweep runs. A broken stderr (the SSH session that read it is gone) silences the progress
+and the sweep goes on.
+"""
+
+import time
+from dataclasses import dataclass
+
+from tmaze.batch import executors
+from tmaze.batch.jobs import Spec, pending_jobs
+from tmaze.batch.results import ResultsFile, write_status
+from tmaze.batch.stop import SIGNAL_EXIT, Stop
+from tmaze.progress import ProgressLine, clock
+
+STATUS_EVERY_S = 2.0
+"""How often a running sweep rewrites its status file between job ends."""
+
+
+class SweepProgress:
+    """A sweep's progress: the console line and the status file beside the results."""
+
+    def __init__(self, line: ProgressLine | None = None, quiet: bool = False):
+        self.line = line or ProgressLine("tmaze batch", quiet=quiet)
+        self.total = self.done = self.failed = 0
+        self.running = {}  # job_id -> (job, fraction or None, monotonic start)
+        self.t0 = time.monotonic()
+        self.status = {}
+        self.output = None
+        self._status_at = -float("inf")
+
+    def start(self, total: int, output=None, status: dict | None = None) -> None:
+        self.total, self.output, self.status = total, output, dict(status or {})
+        self.t0 = time.monotonic()
+        self._write_status(force=True)
+
+    def message(self, text: str, always: bool = False) -> None:
+        self.line.message(text, always=always)
+
+    def eta_s(self) -> float | None:
+        if not 0 < self.done < self.total:
+            return None
+        return (time.monotonic() - self.t0) / self.done * (self.total - self.done)
+
+    def _timing(self) -> str:
+        text = f"elapsed {clock(time.monotonic() - self.t0)}"
+        eta = self.eta_s()
+        return text + (f", about {clock(eta)} left" if eta is not None else "")
+
+    def _running_text(self) -> str:
+        now = time.monotonic()
+        parts = []
+        for job, fraction, since in self.running.values():
+            part = f"{job.job_id} {job.describe()}"
+            part += f" {100 * fraction:.0f}%" if fraction is not None else ""
+            parts.append(part + f" ({clock(now - since)})")
+        return "; ".join(parts)
+
+    def _fraction(self) -> float:
+        partial = sum(f or 0.0 for _, f, _ in self.running.values())
+        return (self.done + partial) / self.total if self.total else 1.0
+
+    def job_progress(self, job, fraction) -> None:
+        """A heartbeat from a running job (fraction of its budget, or None)."""
+        since = self.running.get(job.job_id, (None, None, time.monotonic()))[2]
+        self.running[job.job_id] = (job, fraction, since)
+        failed = f", {self.failed} failed" if self.failed else ""
+        self.line.update(
+            self._fraction(),
+            f"{self.done}/{self.total} jobs{failed}, running "
+            f"{self._running_text()} | {self._timing()}",
+        )
+        self._write_status()
+
+    def job_done(self, job, record: dict) -> None:
+        self.running.pop(job.job_id, None)
+        self.done += 1
+        ok = record.get("status") != "failed"
+        self.failed += not ok
+        if ok:
+            what = (
+                f"ok {record.get('learning_time_s', 0):.2f} s, "
+                f"{'solved' if record.get('solved') else 'not solved'}"
+            )
+        else:
+            what = f"FAILED: {record.get('error')}"
+        text = f"job {self.done} of {self.total} {job.job_id} {job.describe()}: {what}"
+        if self.line.tty:  # on a terminal only failures get a line of their own; the bar moves
+            if not ok:
+                self.message(text, always=True)
+            self.line.update(self._fraction(), f"{self.done}/{self.total} jobs", force=True)
+        else:
+            self.message(f"{text} | {self._timing()}", always=not ok)
+        self._write_status(force=True)
+
+    def _write_status(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.output is None or (not force and now - self._status_at < STATUS_EVERY_S):
+            return
+        self._status_at = now
+        running = [
+            {
+                "job_id": j.job_id,
+                "job": j.describe(),
+                "fraction": f,
+                "running_s": round(now - since, 1),
+            }
+            for j, f, since in self.running.values()
+        ]
+        write_status(
+            self.output,
+            dict(
+                self.status,
+                to_run=self.total,
+                ran=self.done,
+                failed_this_run=self.failed,
+                running=running,
+                eta_s=self.eta_s(),
+                elapsed_s=round(now - self.t0, 1),
+            ),
+        )
+
+    def finish(self, state: str) -> None:
+        self.running.clear()
+        self.status["state"] = state
+        self._write_status(force=True)
+        self.line.close()
+
+
+@dataclass
+class Summary:
+    total: int
+    """Jobs of the spec."""
+    skipped: int
+    """Already recorded before this run."""
+    ran: int = 0
+    failed: int = 0
+    """Jobs of the spec recorded as failed (this run or before)."""
+    retried: int = 0
+    """Attempts that failed and were run again (--retries)."""
+    signum: int | None = None
+
+    @property
+    def exit_status(self) -> int:
+        if self.signum:
+            return SIGNAL_EXIT.get(self.signum, 128 + self.signum)
+        return 1 if self.failed else 0
+
+
+def _executor(workers, scheduler, run_job, stop, on_progress):
+    if scheduler:
+        return "Dask at " + scheduler, lambda jobs: executors.run_dask(
+            jobs, stop, scheduler, run_job=run_job, on_progress=on_progress
+        )
+    if workers > 1:
+        threads = executors.threads_per_worker(workers)
+        return (
+            f"{workers} worker processes, {threads} threads each",
+            lambda jobs: executors.run_pool(
+                jobs, stop, workers, run_job=run_job, on_progress=on_progress
+            ),
+        )
+    return "in this process", lambda jobs: executors.run_serial(
+        jobs, stop, run_job=run_job, on_progress=on_progress
+    )
+
+
+def _run_rounds(todo, execute, results, summary, progress, retries: int, stop) -> None:
+    """Run `todo`; a failed job runs again up to `retries` times, and only its last failure is
+    recorded (so a stop between attempts leaves it to do, not failed)."""
+    for attempt in range(1, retries + 2):
+        if not todo or stop.is_set():
+            return
+        again = []
+        stream = execute(todo)
+        try:
+            for job, record in stream:
+                failed = record.get("status") == "failed"
+                if failed and attempt <= retries:
+                    again.append(job)
+                    summary.retried += 1
+                    progress.message(
+                        f"{job.job_id} {job.describe()}: attempt {attempt} of "
+                        f"{retries + 1} failed ({record.get('error')}); will retry"
+                    )
+                    continue
+                if retries:
+                    record["attempts"] = attempt
+                results.append(record)
+                summary.ran += 1
+                summary.failed += failed
+                progress.job_done(job, record)
+        finally:
+            stream.close()
+        todo = again
+
+
+def run_sweep(
+    spec: Spec,
+    workers: int = 1,
+    scheduler: str | None = None,
+    retry_failed=False,
+    run_job=None,
+    stop: Stop | None = None,
+    progress: SweepProgress | None = None,
+    retries: int = 0,
+) -> Summary:
+    """Run the spec's jobs not yet in its results file, appending each record as it finishes.
+
+    `run_job(payload, should_stop[, on_progress]) -> record` defaults to run_payload."""
+    run_job = run_job or executors.run_payload
+    stop = stop or Stop()
+    progress = progress or SweepProgress()
+    ids = {j.job_id for j in spec.jobs}
+    with ResultsFile(spec.output) as results, stop.on_signals():
+        records = results.open(drop_failed_ids=ids if retry_failed else ())
+        todo = pending_jobs(spec.jobs, records)
+        foreign = sum(r["job_id"] not in ids for r in records)
+        where, execute = _executor(workers, scheduler, run_job, stop, progress.job_progress)
+        summary = Summary(total=len(spec.jobs), skipped=len(spec.jobs) - len(todo))
+        summary.failed = sum(r.get("status") == "failed" and r["job_id"] in ids for r in records)
+        progress.start(
+            len(todo),
+            spec.output,
+            {"state": "running", "spec": spec.path, "output": spec.output, "where": where},
+        )
+        for note in results.notes:
+            progress.message(note, always=True)
+        progress.message(
+            f"{len(spec.jobs)} jobs, {summary.skipped} already in {spec.output}, "
+            f"{len(todo)} to run ({where})"
+        )
+        if foreign:
+            progress.message(
+                f"note: {spec.output} also holds {foreign} records of jobs not in this spec"
+            )
+        try:
+            _run_rounds(todo, execute, results, summary, progress, retries, stop)
+        finally:
+            summary.signum = stop.signum
+            state = "stopped" if stop.signum else "finished"
+            progress.finish(state)
+    return summary
