@@ -9,7 +9,7 @@ import pytest
 from conftest import DATA, ROOT
 
 import tmaze
-from tmaze import record as rec
+from tmaze import records as rec
 from tmaze.errors import TmazeError
 from tmaze.metrics import bfs_distances
 

@@ -46,8 +46,8 @@ _EXPORTS = {
     "render_tables": "tmaze.report",
     "render_plots": "tmaze.report",
     "table_rows": "tmaze.report",
-    "read_records": "tmaze.record",
-    "write_records": "tmaze.record",
+    "read_records": "tmaze.records",
+    "write_records": "tmaze.records",
     # errors
     "TmazeError": "tmaze.errors",
 }

@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from tmaze import record
+from tmaze import records
 from tmaze.config import LearnConfig, make_config
 from tmaze.errors import TmazeError
 from tmaze.learn import Learner
@@ -64,8 +64,8 @@ class Result:
         return self.stats.coverage_pct
 
     def record(self, **extra) -> dict:
-        """The run as a versioned JSON record (tmaze.record), `extra` keys added."""
-        return record.make_record(self.maze, self.stats, **extra)
+        """The run as a versioned JSON record (tmaze.records), `extra` keys added."""
+        return records.make_record(self.maze, self.stats, **extra)
 
     def __repr__(self) -> str:
         return f"<tmaze.Result: {self}>"

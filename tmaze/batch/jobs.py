@@ -21,7 +21,7 @@ class Job:
     maze: object
     """A tmaze.maze.Maze."""
     maze_meta: dict
-    """record.maze_info(...) of the maze: source, path or generator and seed, size, digest."""
+    """records.maze_info(...) of the maze: source, path or generator and seed, size, digest."""
     config: object
     """A tmaze.learn.LearnConfig, as the spec resolves it (threads 0 unless the spec sets them)."""
     repeat: int
