@@ -104,7 +104,7 @@ def load(path, maze: Maze) -> Policy:
                 if digest != maze.digest():
                     raise TmazeError(
                         f"{name}: the policy was learned on another maze (digest "
-                        f"{digest}, this maze {maze.digest()})"
+                        f"{digest!r}, this maze {maze.digest()!r})"
                     )
                 exact = bool(_array(z, "exact", "b", ()).item())
                 config_text = _text(z, "config", MAX_TEXT)
@@ -128,6 +128,9 @@ def load(path, maze: Maze) -> Policy:
     return Policy(value=value, mask=mask, exact=exact, maze_digest=digest, config=config)
 
 
+_KIND_NAMES = {"iu": "an integer", "b": "bool", "U": "text"}
+
+
 class _Bad(TmazeError):
     """A field of the file that is missing or of the wrong kind (load names the file)."""
 
@@ -149,14 +152,14 @@ def _array(z: zipfile.ZipFile, key: str, kinds: str, shape: tuple, dtype=None) -
             raise _Bad(f"{key!r} is stored in .npy format {version}, not 1.0 or 2.0")
         wrong_type = found_dtype.hasobject or found_dtype.kind not in kinds
         if wrong_type or (dtype is not None and found_dtype != dtype):
-            raise _Bad(
-                f"{key!r} has dtype {found_dtype}, not {dtype if dtype is not None else kinds}"
-            )
+            wanted = dtype if dtype is not None else _KIND_NAMES.get(kinds, kinds)
+            raise _Bad(f"{key!r} has dtype {found_dtype}, not {wanted}")
         if found != shape:
-            raise _Bad(
-                f"{key!r} has shape {found}, not {shape}: array shapes do not match the maze"
-            )
+            maze = " (array shapes do not match the maze)" if shape else ""
+            raise _Bad(f"{key!r} has shape {found}, not {shape}{maze}")
         nbytes = int(np.prod(shape, dtype=np.int64)) * found_dtype.itemsize
+        if nbytes > info.file_size:
+            raise _Bad(f"{key!r} is truncated")
         data = f.read(nbytes)  # bounded by the checked shape, whatever the deflate stream holds
     if len(data) != nbytes:
         raise _Bad(f"{key!r} is truncated")
