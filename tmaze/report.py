@@ -60,20 +60,27 @@ def _title(exp: str) -> str:
 
 
 def _short_title(exp: str) -> str:
-    """ "Figure 3 (heuristics)": what fits above a terminal plot."""
+    """What fits above a terminal plot: 'Figure 3 (heuristics)'."""
     known = EXPERIMENTS.get(exp)
     head = known.title.split(":")[0] if known else "experiment"
     return f"{head} ({exp})" if head != exp.capitalize() else head
 
 
-def _has_coverage(exp: str, runs) -> bool:
-    """The experiment plots coverage, or some run starts anywhere (coverage then says something)."""
-    known = EXPERIMENTS.get(exp)
-    return bool(known and known.coverage) or any(r["config"]["start"] == "varied" for r in runs)
-
-
 def _tmaze_runs(g) -> list:
     return [r for key, rs in g["cells"].items() if key[2] == "tmaze" for r in rs]
+
+
+def has_size_axis(g) -> bool:
+    """Every row is a square size (not a user's file of its own shape): a plot has an x axis."""
+    return all(isinstance(g["sizes"][row], int) for row in g["rows"])
+
+
+def has_coverage(exp: str, g) -> bool:
+    """The experiment plots coverage, or some run starts anywhere (coverage then says something)."""
+    known = EXPERIMENTS.get(exp)
+    return bool(known and known.coverage) or any(
+        r["config"]["start"] == "varied" for r in _tmaze_runs(g)
+    )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -219,7 +226,7 @@ def _experiment_tables(exp, g) -> str:
         "learning time [s], median ±half range",
         format_table(header, grid(_time_cell)),
     ]
-    if _has_coverage(exp, _tmaze_runs(g)):
+    if has_coverage(exp, g):
         lines += [
             "",
             "coverage [% of free cells whose greedy path reaches the goal], median "
@@ -268,9 +275,9 @@ def render_tables(records) -> str:
 # Terminal plots (plotext)
 
 
-def series(g, metric: str, impl: str = "tmaze", value=None) -> list[tuple[str, list, list]]:
-    """[(variant, sizes, medians)] of one group: the median of `metric` (or of `value(record)`)
-    per size, for every variant that has runs."""
+def series(g, metric: str, impl: str = "tmaze", value=None, reduce=median) -> list[tuple]:
+    """[(variant, sizes, values)] of one group: `reduce` (the median; min, max, ...) of `metric`
+    (or of `value(record)`) per size, for every variant that has runs."""
     get = value or (lambda r: r[metric])
     out = []
     for v in g["variants"]:
@@ -279,7 +286,7 @@ def series(g, metric: str, impl: str = "tmaze", value=None) -> list[tuple[str, l
             runs = g["cells"].get((row, v, impl), [])
             if runs:
                 xs.append(g["sizes"][row])
-                ys.append(median([get(r) for r in runs]))
+                ys.append(float(reduce([get(r) for r in runs])))
         if xs:
             out.append((v, xs, ys))
     return out
@@ -332,7 +339,7 @@ def render_plots(records, width=72, height=18, color=False, log=False) -> str:
     terminal plots, from records alone. `log` draws the time axis on a log scale."""
     blocks = []
     for exp, g in group_records(records).items():
-        if not all(isinstance(g["sizes"][row], int) for row in g["rows"]):
+        if not has_size_axis(g):
             continue  # user's files of mixed shapes: no size axis
         known = EXPERIMENTS.get(exp)
         markers = {v.name: v.marker for v in known.variants} if known else {}
@@ -347,7 +354,7 @@ def render_plots(records, width=72, height=18, color=False, log=False) -> str:
                 **opts,
             )
         )
-        if _has_coverage(exp, _tmaze_runs(g)):
+        if has_coverage(exp, g):
             blocks.append(
                 text_plot(
                     series(g, "coverage_pct"),

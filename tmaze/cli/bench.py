@@ -4,6 +4,11 @@ import sys
 import time
 
 from tmaze.cli.common import add_learn_arguments, learn_overrides, make_subparser, positive_int
+from tmaze.cli.figure_options import (
+    add_figure_options,
+    check_figure_options,
+    write_requested_figures,
+)
 from tmaze.errors import TmazeError
 
 
@@ -92,6 +97,7 @@ def add_bench_parser(subparsers) -> None:
         "(default: 2000000)",
     )
     o.add_argument("--no-plot", dest="plot", action="store_false", help="tables only")
+    add_figure_options(o)
     o.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_bench)
 
@@ -107,6 +113,7 @@ def cmd_bench(args) -> int:
     for path in (args.json, args.csv):
         if path is not None:
             check_output(path)  # refused now, not after the sweep
+    check_figure_options(args)
     overrides = learn_overrides(args)
     return run_bench(
         experiments,
@@ -121,6 +128,8 @@ def cmd_bench(args) -> int:
         csv_path=args.csv,
         reference_cap=args.reference_cap if args.reference else None,
         plot=args.plot,
+        figures_dir=args.figures,
+        log_scale=args.log_scale,
         quiet=args.quiet,
         same_maze=args.same_maze,
     )
@@ -131,11 +140,13 @@ def run_bench(
     json_path=None,
     csv_path=None,
     plot=True,
+    figures_dir=None,
+    log_scale=False,
     quiet=False,
     out=None,
     **plan_args,
 ) -> int:
-    """Plan, sweep with progress on stderr, write the records, print tables and plots.
+    """Plan, sweep with progress on stderr, write the records and figures, print tables and plots.
     Returns the exit status (130 after a Ctrl-C, with the finished runs kept and written).
     `plan_args` are tmaze.bench.plan's, plus `runner` and `reference_cap` for the sweep."""
     from tmaze import bench, report
@@ -159,9 +170,10 @@ def run_bench(
         rec.write_records(json_path, records)
     if csv_path:
         rec.write_csv(csv_path, records)
+    write_requested_figures(figures_dir, records, log=log_scale)
     text = report.render_tables(records)
     if plot and records:
-        text += "\n" + report.render_plots(records, color=out.isatty())
+        text += "\n" + report.render_plots(records, color=out.isatty(), log=log_scale)
     out.write(text)
     status = _status(records, result.runs_planned, wall_s, result.compile_time_s)
     if result.interrupted:

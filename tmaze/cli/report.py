@@ -2,6 +2,7 @@
 
 import sys
 
+from tmaze.cli import figure_options
 from tmaze.cli.common import make_subparser, warn
 from tmaze.errors import TmazeError
 
@@ -32,6 +33,7 @@ def add_report_parser(subparsers) -> None:
         help="only the records whose KEY is VALUE (dotted for nested keys: "
         "config.heuristic=deadend, maze.height=21, size=21); repeat to combine",
     )
+    figure_options.add_figure_options(p)
     p.set_defaults(func=cmd_report)
 
 
@@ -39,6 +41,7 @@ def cmd_report(args) -> int:
     from tmaze import batch, report
     from tmaze.records import parse_where, select
 
+    figure_options.check_figure_options(args)
     conditions = [parse_where(text) for text in args.where]
     records, failed, notes = batch.read_report(args.results)
     for note in notes:
@@ -54,9 +57,10 @@ def cmd_report(args) -> int:
     if not records:
         which = f" matching {' and '.join(args.where)}" if conditions else ""
         raise TmazeError(f"{', '.join(args.results)}: no finished runs{which} to report")
+    figure_options.write_requested_figures(args.figures, records, log=args.log_scale)
     text = report.render_tables(records)
     if not args.no_plot:
-        plots = report.render_plots(records, color=sys.stdout.isatty())
+        plots = report.render_plots(records, color=sys.stdout.isatty(), log=args.log_scale)
         if plots:
             text += "\n" + plots
     sys.stdout.write(text)

@@ -1,0 +1,41 @@
+"""`--figures DIR` and `--log-scale`, shared by `tmaze bench` and `tmaze report`."""
+
+import os
+import sys
+
+from tmaze.cli.common import PROG
+
+
+def add_figure_options(group) -> None:
+    """Add the figure options to an argument group (or parser)."""
+    group.add_argument(
+        "--figures",
+        metavar="DIR",
+        default=None,
+        help='write each experiment\'s figure into DIR as PNG and SVG (needs "tmaze[plot]": '
+        "matplotlib), the paper's numbers drawn beside tmaze's",
+    )
+    group.add_argument(
+        "--log-scale",
+        action="store_true",
+        help="time (and moves) on a log scale, in the terminal plots and the figures",
+    )
+
+
+def check_figure_options(args) -> None:
+    """Refuse --figures before any work when matplotlib is missing (one line, exit 2)."""
+    if args.figures is not None:
+        from tmaze.figures import require_matplotlib
+
+        require_matplotlib()
+
+
+def write_requested_figures(folder, records, log: bool = False) -> None:
+    """Write the figures of `records` into `folder` (nothing when None) and say which on stderr."""
+    if folder is None or not records:
+        return
+    from tmaze.figures import write_figures
+
+    paths = write_figures(records, folder, log=log)
+    names = ", ".join(os.path.basename(p) for p in paths) or "none (no size axis)"
+    print(f"{PROG}: figures in {folder}: {names}", file=sys.stderr)

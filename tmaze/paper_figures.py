@@ -1,0 +1,42 @@
+"""The paper's own numbers: the points of its Figures 3 and 4, drawn as reference curves.
+
+Read from the vector plots of the paper's PDF through the axis ticks (about ±0.01 s); each point
+is the mean of 5 learning runs on mazes of the authors' generator (the `paper` kind), start (1, 1),
+default goal. Figure 4's "reach" (the fraction of states from which the greedy path finds the goal)
+is given here as a percentage, comparable with tmaze's `coverage_pct`.
+"""
+
+FIGURE3_SIZES = (7, 17, 27, 37, 47, 57, 67, 77)
+FIGURE4_SIZES = (10, 15, 20, 25, 30, 35, 40, 45, 50, 55)
+
+PAPER = {
+    "heuristics": {
+        "learning_time_s": {
+            "default": (0.81, 3.74, 8.23, 11.86, 15.97, 20.17, 27.36, 31.68),
+            "greedy": (0.002, 0.06, 0.33, 0.81, 1.42, 3.30, 4.94, 8.55),
+            "deadend": (0.56, 3.23, 8.16, 11.44, 15.64, 19.61, 25.18, 28.72),
+            "greedy-deadend": (0.001, 0.06, 0.31, 1.02, 1.57, 2.66, 4.37, 6.20),
+        },
+    },
+    "init": {
+        "learning_time_s": {
+            "fixed": (0.65, 1.58, 2.21, 3.69, 4.15, 5.73, 6.52, 8.41, 8.68, 9.84),
+            "varied": (0.43, 0.95, 1.28, 2.24, 2.47, 3.74, 4.32, 5.03, 5.94, 5.92),
+        },
+        "coverage_pct": {
+            "fixed": (91.4, 99.1, 99.5, 99.1, 99.8, 99.9, 99.6, 99.9, 99.1, 99.3),
+            "varied": (97.1, 99.1, 99.5, 99.7, 99.8, 99.9, 99.9, 99.9, 99.9, 99.9),
+        },
+    },
+}
+"""{experiment: {metric: {variant: values at the figure's sizes}}}: tmaze's experiment, metric
+and variant names."""
+
+SIZES = {"heuristics": FIGURE3_SIZES, "init": FIGURE4_SIZES}
+"""The sizes each figure plots."""
+
+
+def paper_curve(experiment: str, metric: str, variant: str):
+    """(sizes, values) of the paper's curve, or None when the paper has none."""
+    values = PAPER.get(experiment, {}).get(metric, {}).get(variant)
+    return None if values is None else (SIZES[experiment], values)
