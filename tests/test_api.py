@@ -109,18 +109,31 @@ def test_experiments_as_functions_return_records():
         tmaze.run_experiment("figure9")
 
 
-def readme_python_block() -> str:
+def readme_python_blocks() -> list[str]:
     text = (ROOT / "README.md").read_text()
     section = text.split("## Python API", 1)[1].split("\n## ", 1)[0]
-    return section.split("```python\n", 1)[1].split("```", 1)[0]
+    return [part.split("```", 1)[0] for part in section.split("```python\n")[1:]]
 
 
-def test_readme_python_api_block_runs_as_pasted():
-    block = readme_python_block()
-    assert "tmaze.train(" in block
+def _run_block(block: str) -> str:
     out = subprocess.run(
         [sys.executable, "-c", block], cwd=ROOT, capture_output=True, text=True, timeout=300
     )
     assert out.returncode == 0, out.stderr
-    assert "21x21 maze: solved" in out.stdout
-    assert "moves to the goal" in out.stdout and "Figure 3: heuristics" in out.stdout
+    return out.stdout
+
+
+def test_readme_python_api_block_runs_as_pasted():
+    block = readme_python_blocks()[0]
+    assert "tmaze.train(" in block
+    out = _run_block(block)
+    assert "21x21 maze: solved" in out
+    assert "moves to the goal" in out and "Figure 3: heuristics" in out
+
+
+def test_readme_gymnasium_block_runs_as_pasted():
+    pytest.importorskip("gymnasium", reason='the "gym" extra (gymnasium) is absent')
+    block = readme_python_blocks()[1]
+    assert 'gymnasium.make("tmaze/Maze-v0"' in block
+    out = _run_block(block)
+    assert "at the goal: True" in out and "reward 100.0" in out
