@@ -24,20 +24,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tmaze import metrics
+from tmaze.engine.layout import MOVES, NEXT_EPISODE, PRUNED, STOP
+from tmaze.engine.packed import PackedEngine, PackedRun
+from tmaze.engine.packed_layout import QUANTUM, STOPPED_GREEDY
 from tmaze.errors import TmazeError
 from tmaze.learn import LearnConfig, Progress, Result, epsilon, validate
 from tmaze.maze import Maze
 from tmaze.metrics import scores
-from tmaze.packed_engine import (
-    MOVES,
-    NEXT_EPISODE,
-    PRUNED,
-    QUANTUM,
-    STOP,
-    STOPPED_GREEDY,
-    PackedEngine,
-    PackedRun,
-)
 
 PACKED_AGENTS = 8
 """Agents of a packed run whose config says 0: fixed (never taken from the host's core count), and
