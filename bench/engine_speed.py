@@ -7,8 +7,14 @@
 Workloads (the engine issue): the paper's Table I with all four heuristics on `paper` mazes of sizes
 21, 55 and 77; tmaze with threads 1 and 2 and agents 1 and N (--agents); the C reference qref (one
 thread) and qref_par (2 threads; 2 agents, and N agents) on the same maze files. Plus the target
-workload: default heuristic, a 55 x 55 perfect maze, 300 episodes of Table I, where tmaze should reach
->= 100 M moves/s with 2 threads and >= half the moves/s of the 2-thread C reference.
+workload: default heuristic, a 55 x 55 perfect maze, 300 episodes of Table I, where tmaze should
+reach >= 100 M moves/s with 2 threads and >= half the moves/s of the 2-thread C reference.
+
+At the end it prints the C-speed ratios of issue 11 on the target workload, medians of
+--repeats interleaved rounds (default 5): tmaze 1 thread 1 agent vs qref, tmaze 2 threads 8 agents
+vs qref_par 2 threads 8 agents (both first-index ties, as the C code), and the default options
+(random ties, 8 agents, 2 threads) vs the same qref_par; each per wall second and per CPU-second
+(the latter is steadier on a shared machine). The C reference needs ../shared/ref (or TMAZE_SHARED).
 
 Taichi fixes its thread count per ti.init, so every tmaze thread count runs in its own subprocess
 (this file with --worker; Taichi starts and compiles once there); the C binaries run as subprocesses
@@ -17,7 +23,8 @@ the tables show medians over --repeats rounds.
 
 `--scale` runs the scale benchmark instead (issue 7 hook): seconds to full coverage of perfect mazes
 of growing size with and without replay (tmaze/bench.py's `scale` experiment), next to
-scale_replay.c in the same run: `bench/engine_speed.py --scale --scale-sizes 101,201,401 --repeats 1`.
+scale_replay.c in the same run:
+`bench/engine_speed.py --scale --scale-sizes 101,201,401 --repeats 1`.
 """
 
 import argparse
@@ -42,7 +49,7 @@ TARGET_C_RATIO = 0.5
 
 def workloads(sizes, heuristics, folder: Path, target: bool = True) -> list[dict]:
     """[{name, maze (file path), config overrides}] with the maze files written into `folder`."""
-    from tmaze import bench, report
+    from tmaze import bench
     from tmaze.generate import generate
     from tmaze.maze import save
 
@@ -50,18 +57,30 @@ def workloads(sizes, heuristics, folder: Path, target: bool = True) -> list[dict
     if target:
         path = folder / "perfect55.txt"
         save(generate(55, 55, kind="perfect", seed=bench.maze_seed(0, 55, 0)), path, "paper")
-        out.append(dict(name=TARGET, label="default, perfect 55x55, 300 episodes (target)",
-                        maze=str(path), config=dict(heuristic="default", episodes=300)))
+        out.append(
+            dict(
+                name=TARGET,
+                label="default, perfect 55x55, 300 episodes (target)",
+                maze=str(path),
+                config=dict(heuristic="default", episodes=300),
+            )
+        )
     for size in sizes:
         path = folder / f"paper{size}.txt"
         save(generate(size, size, kind="paper", seed=bench.maze_seed(0, size, 0)), path, "paper")
         for h in heuristics:
-            out.append(dict(name=f"{h}-{size}", label=f"{h}, paper {size}x{size}, Table I",
-                            maze=str(path), config=dict(heuristic=h)))
+            out.append(
+                dict(
+                    name=f"{h}-{size}",
+                    label=f"{h}, paper {size}x{size}, Table I",
+                    maze=str(path),
+                    config=dict(heuristic=h),
+                )
+            )
     return out
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # tmaze in a subprocess per thread count
 
 
@@ -75,13 +94,32 @@ def worker(job_file: str) -> int:
         maze = load(job["maze"])
         config = make_config("table1", **job["config"])
         learner = Learner(maze, config)
-        for _ in learner.run(chunk_s=1.0):
-            pass
+        # CPU seconds from the first progress event on (compilation is over by then): on a
+        # loaded machine moves per CPU-second is steadier than moves per wall second
+        cpu0 = moves0 = None
+        for p in learner.run(chunk_s=1.0):
+            if cpu0 is None:
+                cpu0, moves0 = time.process_time(), p.moves
+        cpu_s = time.process_time() - cpu0
         r = learner.result()
-        print(json.dumps(dict(id=job["id"], episodes=r.episodes, moves=r.moves,
-                              learning_time_s=r.learning_time_s, compile_time_s=r.compile_time_s,
-                              moves_per_s=r.moves_per_s, solved=r.solved, optimal=r.optimal,
-                              threads=r.threads)), flush=True)
+        cpu_rate = (r.moves - moves0) / cpu_s if cpu_s > 0 else float("nan")
+        print(
+            json.dumps(
+                dict(
+                    id=job["id"],
+                    episodes=r.episodes,
+                    moves=r.moves,
+                    learning_time_s=r.learning_time_s,
+                    compile_time_s=r.compile_time_s,
+                    moves_per_s=r.moves_per_s,
+                    moves_per_cpu_s=cpu_rate,
+                    solved=r.solved,
+                    optimal=r.optimal,
+                    threads=r.threads,
+                )
+            ),
+            flush=True,
+        )
     return 0
 
 
@@ -89,8 +127,9 @@ def run_tmaze(jobs: list[dict], threads: int, folder: Path) -> dict:
     path = folder / f"jobs-t{threads}.json"
     path.write_text(json.dumps(jobs))
     env = dict(os.environ, ENABLE_TAICHI_HEADER_PRINT="0", TI_SKIP_VERSION_CHECK="ON")
-    proc = subprocess.run([sys.executable, __file__, "--worker", str(path)], capture_output=True,
-                          text=True, env=env)
+    proc = subprocess.run(
+        [sys.executable, __file__, "--worker", str(path)], capture_output=True, text=True, env=env
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"tmaze worker (threads {threads}) failed:\n{proc.stderr[-3000:]}")
     out = {}
@@ -101,13 +140,20 @@ def run_tmaze(jobs: list[dict], threads: int, folder: Path) -> dict:
     return out
 
 
-# ----------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # the matrix
 
 
 def columns(threads_list, agents_list, with_c: bool) -> list[dict]:
-    cols = [dict(key=f"tmaze t{t} a{a}", impl="tmaze", threads=t, agents=a)
-            for t in threads_list for a in agents_list]
+    """tmaze with first-index ties (as the C code) for every thread and agent count, plus the
+    default options (random ties, four agents per thread) on 2 threads; the C references."""
+    cols = [
+        dict(key=f"tmaze t{t} a{a}", impl="tmaze", threads=t, agents=a, tie="first")
+        for t in threads_list
+        for a in agents_list
+    ]
+    if 2 in threads_list:
+        cols.append(dict(key="tmaze t2 a8 random", impl="tmaze", threads=2, agents=8, tie="random"))
     if with_c:
         cols.append(dict(key="C qref", impl="c", threads=None, agents=None))
         par = sorted({2, *(a for a in agents_list if a > 1)})
@@ -127,8 +173,9 @@ def measure(loads, cols, repeats: int, folder: Path, log=print) -> dict:
             for w in loads:
                 for c in cols:
                     if c["impl"] == "tmaze" and c["threads"] == t:
-                        cfg = dict(w["config"], threads=t, agents=c["agents"], seed=rnd,
-                                   tie_break="first")
+                        cfg = dict(
+                            w["config"], threads=t, agents=c["agents"], seed=rnd, tie_break=c["tie"]
+                        )
                         jobs.append(dict(id=f"{w['name']}|{c['key']}", maze=w["maze"], config=cfg))
             for job_id, r in run_tmaze(jobs, t, folder).items():
                 name, key = job_id.split("|")
@@ -138,8 +185,11 @@ def measure(loads, cols, repeats: int, folder: Path, log=print) -> dict:
             for c in cols:
                 if c["impl"] != "c":
                     continue
-                r = c_reference.run_qref(w["maze"], config, threads=c["threads"], agents=c["agents"])
-                r.pop("c")
+                r = c_reference.run_qref(
+                    w["maze"], config, threads=c["threads"], agents=c["agents"]
+                )
+                raw = r.pop("c")
+                r["moves_per_cpu_s"] = r["moves"] / raw["cpu_time_s"] if raw["cpu_time_s"] else 0.0
                 runs.setdefault((w["name"], c["key"]), []).append(r)
         log(f"round {rnd + 1}/{repeats} done in {time.monotonic() - t0:.1f} s")
     return runs
@@ -152,23 +202,72 @@ def _median(runs, key):
 def render(loads, cols, runs) -> str:
     def table(title, fmt, key):
         head = ["workload"] + [c["key"] for c in cols]
-        rows = [[w["label"]] + [fmt(_median(runs.get((w["name"], c["key"]), []), key))
-                                for c in cols] for w in loads]
-        widths = [max(len(x) for x in col) for col in zip(head, *rows)]
-        lines = [title, " | ".join(h.ljust(wd) if i == 0 else h.rjust(wd)
-                                   for i, (h, wd) in enumerate(zip(head, widths)))]
+        rows = [
+            [w["label"]] + [fmt(_median(runs.get((w["name"], c["key"]), []), key)) for c in cols]
+            for w in loads
+        ]
+        widths = [max(len(x) for x in col) for col in zip(head, *rows, strict=True)]
+        lines = [
+            title,
+            " | ".join(
+                h.ljust(wd) if i == 0 else h.rjust(wd)
+                for i, (h, wd) in enumerate(zip(head, widths, strict=True))
+            ),
+        ]
         lines.append("-+-".join("-" * wd for wd in widths))
         for row in rows:
-            lines.append(" | ".join(x.ljust(wd) if i == 0 else x.rjust(wd)
-                                    for i, (x, wd) in enumerate(zip(row, widths))))
+            lines.append(
+                " | ".join(
+                    x.ljust(wd) if i == 0 else x.rjust(wd)
+                    for i, (x, wd) in enumerate(zip(row, widths, strict=True))
+                )
+            )
         return "\n".join(lines)
 
-    return "\n\n".join([
-        table("moves per second, median (M = 10^6)", lambda v: f"{v / 1e6:.1f}M", "moves_per_s"),
-        table("learning time [s], median (compilation excluded)", lambda v: f"{v:.4f}",
-              "learning_time_s"),
-        table("moves per run, median", lambda v: f"{v / 1e6:.2f}M", "moves"),
-    ])
+    return "\n\n".join(
+        [
+            table(
+                "moves per second, median (M = 10^6)", lambda v: f"{v / 1e6:.1f}M", "moves_per_s"
+            ),
+            table(
+                "learning time [s], median (compilation excluded)",
+                lambda v: f"{v:.4f}",
+                "learning_time_s",
+            ),
+            table(
+                "moves per CPU-second, median (all threads' CPU time)",
+                lambda v: f"{v / 1e6:.1f}M",
+                "moves_per_cpu_s",
+            ),
+            table("moves per run, median", lambda v: f"{v / 1e6:.2f}M", "moves"),
+        ]
+    )
+
+
+RATIOS = (
+    ("1 thread, 1 agent, first-index ties", "tmaze t1 a1", "C qref"),
+    ("2 threads, 8 agents, first-index ties", "tmaze t2 a8", "C par t2 a8"),
+    ("2 threads, 8 agents, default random ties", "tmaze t2 a8 random", "C par t2 a8"),
+)
+"""The engine issue's ratios on the target workload: (what, tmaze column, C column)."""
+
+
+def ratios(runs) -> tuple[str, dict]:
+    """tmaze / C of the medians on the target workload, per wall second and per CPU-second."""
+    lines = ["tmaze / C on the target workload (medians; 1.0 = C speed, goal >= 0.9):"]
+    facts = {}
+    for what, mine, theirs in RATIOS:
+        a, b = runs.get((TARGET, mine), []), runs.get((TARGET, theirs), [])
+        if not a or not b:
+            continue
+        wall = _median(a, "moves_per_s") / _median(b, "moves_per_s")
+        cpu = _median(a, "moves_per_cpu_s") / _median(b, "moves_per_cpu_s")
+        facts[what] = dict(tmaze=mine, c=theirs, wall_ratio=wall, cpu_ratio=cpu)
+        lines.append(
+            f"  {what:42s} {mine:18s} / {theirs:11s}: {wall:.2f} per wall second, "
+            f"{cpu:.2f} per CPU-second"
+        )
+    return "\n".join(lines), facts
 
 
 def verdict(runs, cols) -> tuple[str, dict]:
@@ -179,38 +278,51 @@ def verdict(runs, cols) -> tuple[str, dict]:
             v = _median(runs.get((TARGET, c["key"]), []), "moves_per_s")
             if best is None or v > best[1]:
                 best = (c["key"], v)
-    c_par = max((_median(runs.get((TARGET, c["key"]), []), "moves_per_s"), c["key"])
-                for c in cols if c["impl"] == "c" and c["threads"] == 2) if any(
-        c["impl"] == "c" and c["threads"] == 2 for c in cols) else None
+    c_par = (
+        max(
+            (_median(runs.get((TARGET, c["key"]), []), "moves_per_s"), c["key"])
+            for c in cols
+            if c["impl"] == "c" and c["threads"] == 2
+        )
+        if any(c["impl"] == "c" and c["threads"] == 2 for c in cols)
+        else None
+    )
     if best is None:
         return "target: no 2-thread tmaze column measured", {}
     facts = {"tmaze_column": best[0], "tmaze_moves_per_s": best[1]}
-    lines = [f"target workload (default, perfect 55x55, 300 episodes of Table I):",
-             f"  tmaze 2 threads, best column {best[0]}: {best[1] / 1e6:.1f} M moves/s "
-             f"(target >= {TARGET_MOVES_PER_S / 1e6:.0f} M): "
-             f"{'met' if best[1] >= TARGET_MOVES_PER_S else 'NOT met'}"]
+    lines = [
+        "target workload (default, perfect 55x55, 300 episodes of Table I):",
+        f"  tmaze 2 threads, best column {best[0]}: {best[1] / 1e6:.1f} M moves/s "
+        f"(target >= {TARGET_MOVES_PER_S / 1e6:.0f} M): "
+        f"{'met' if best[1] >= TARGET_MOVES_PER_S else 'NOT met'}",
+    ]
     if c_par is not None:
         ratio = best[1] / c_par[0] if c_par[0] > 0 else float("nan")
         facts.update(c_column=c_par[1], c_moves_per_s=c_par[0], ratio=ratio)
-        lines.append(f"  C reference 2 threads, best column {c_par[1]}: {c_par[0] / 1e6:.1f} M moves/s; "
-                     f"tmaze / C = {ratio:.2f} (target >= {TARGET_C_RATIO}): "
-                     f"{'met' if ratio >= TARGET_C_RATIO else 'NOT met'}")
+        lines.append(
+            f"  C reference 2 threads, best column {c_par[1]}: {c_par[0] / 1e6:.1f} M moves/s; "
+            f"tmaze / C = {ratio:.2f} (target >= {TARGET_C_RATIO}): "
+            f"{'met' if ratio >= TARGET_C_RATIO else 'NOT met'}"
+        )
     return "\n".join(lines), facts
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="tmaze engine speed vs the C reference (same run).")
     p.add_argument("--worker", help=argparse.SUPPRESS)
-    p.add_argument("--repeats", type=int, default=3, help="rounds; tables show medians (default 3)")
+    p.add_argument("--repeats", type=int, default=5, help="rounds; tables show medians (default 5)")
     p.add_argument("--sizes", default="21,55,77", help="paper maze sizes (default 21,55,77)")
     p.add_argument("--heuristics", default=",".join(HEURISTICS))
     p.add_argument("--threads", default="1,2", help="tmaze thread counts (default 1,2)")
-    p.add_argument("--agents", default="1,256", help="tmaze agent counts (default 1,256)")
+    p.add_argument("--agents", default="1,8", help="tmaze agent counts (default 1,8)")
     p.add_argument("--quick", action="store_true", help="only the target workload")
     p.add_argument("--no-c", action="store_true", help="skip the C reference")
     p.add_argument("--json", metavar="FILE", help="write every run and the medians as JSON")
-    p.add_argument("--scale", action="store_true",
-                   help="the scale benchmark instead (seconds to full coverage vs size)")
+    p.add_argument(
+        "--scale",
+        action="store_true",
+        help="the scale benchmark instead (seconds to full coverage vs size)",
+    )
     p.add_argument("--scale-sizes", default="101,201,401", help="for --scale (default 101,201,401)")
     a = p.parse_args(argv)
     if a.worker:
@@ -222,7 +334,9 @@ def main(argv=None) -> int:
     if with_c:
         problem = c_reference.available()
         if problem:
-            print(f"engine_speed: the C reference is missing, tmaze only: {problem}", file=sys.stderr)
+            print(
+                f"engine_speed: the C reference is missing, tmaze only: {problem}", file=sys.stderr
+            )
             with_c = False
     threads_list = [int(x) for x in a.threads.split(",")]
     agents_list = [int(x) for x in a.agents.split(",")]
@@ -233,19 +347,29 @@ def main(argv=None) -> int:
         folder = Path(tmp)
         loads = workloads(sizes, heuristics, folder)
         t0 = time.monotonic()
-        runs = measure(loads, cols, a.repeats, folder,
-                       log=lambda m: print(f"engine_speed: {m}", file=sys.stderr))
+        runs = measure(
+            loads,
+            cols,
+            a.repeats,
+            folder,
+            log=lambda m: print(f"engine_speed: {m}", file=sys.stderr),
+        )
     text = render(loads, cols, runs)
     lines, facts = verdict(runs, cols)
-    print(text + "\n\n" + lines)
+    ratio_lines, facts["ratios"] = ratios(runs)
+    print(text + "\n\n" + lines + "\n\n" + ratio_lines)
     print(f"\n{a.repeats} rounds in {time.monotonic() - t0:.0f} s on {os.cpu_count()} cores")
     if a.json:
         from tmaze.io import atomic_write
         from tmaze.records import machine_info
 
-        data = dict(machine=machine_info(), target=facts, columns=cols,
-                    workloads=[{k: v for k, v in w.items() if k != "maze"} for w in loads],
-                    runs=[dict(workload=n, column=k, runs=rs) for (n, k), rs in runs.items()])
+        data = dict(
+            machine=machine_info(),
+            target=facts,
+            columns=cols,
+            workloads=[{k: v for k, v in w.items() if k != "maze"} for w in loads],
+            runs=[dict(workload=n, column=k, runs=rs) for (n, k), rs in runs.items()],
+        )
         atomic_write(a.json, json.dumps(data, indent=1) + "\n")
     return 0
 
@@ -277,10 +401,14 @@ def scale_main(a) -> int:
                 for replay in (0, 2) if n <= 201 else (2,):
                     r = c_reference.run_scale(n, replay, C_SCALE_AGENTS, C_SCALE_EPS)
                     c_runs.append(r)
-                    rows.append(f"{n:>6} | {replay:>6} | {r['sec']:>8.2f} | {r['moves'] / 1e6:>9.1f} | "
-                                f"{r['coverage']:>8.2f} | {r['mps']:>7.1f}")
-            print(f"scale_replay.c (its own maze of each size, {C_SCALE_AGENTS} agents, constant eps "
-                  f"{C_SCALE_EPS}; one thread; gives up at 120 s)")
+                    rows.append(
+                        f"{n:>6} | {replay:>6} | {r['sec']:>8.2f} | {r['moves'] / 1e6:>9.1f} | "
+                        f"{r['coverage']:>8.2f} | {r['mps']:>7.1f}"
+                    )
+            print(
+                f"scale_replay.c (its own maze of each size, {C_SCALE_AGENTS} agents, constant eps "
+                f"{C_SCALE_EPS}; one thread; gives up at 120 s)"
+            )
             print("  size | replay |  time[s] | moves [M] | cover[%] | M mv/s")
             print("\n".join(rows))
     if a.json:

@@ -15,6 +15,7 @@ from tmaze.engine.layout import (
     AT_MAX_MOVES,
     EPISODES_ENDED,
     FINISHED,
+    FLOAT_WALL,
     IN_EPISODE,
     MOVES,
     N_COUNTERS,
@@ -26,6 +27,7 @@ from tmaze.engine.layout import (
     START_MODES,
     STOP,
     STRIDE,
+    WALL,
 )
 from tmaze.metrics import UNKNOWN, initial_mask, scores
 
@@ -106,6 +108,11 @@ class Engine:
         self._value = (
             np.full(4 * h * w, UNKNOWN, np.int32) if self.exact else np.zeros(4 * h * w, np.float64)
         )
+        if not p.deadend:
+            # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
+            # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
+            exists = ((self._mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1).astype(bool)
+            self._value[~exists.ravel()] = WALL if self.exact else FLOAT_WALL
         # cells an episode may start from when varied: free cells but the goal
         self._starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
         self._agent_i32 = np.zeros((p.agents, AGENT_I32_COLUMNS), np.int32)
@@ -179,8 +186,11 @@ class Engine:
         )
 
     def values(self) -> np.ndarray:
-        """(cells * 4,) copy of the values: int32 D in exact mode, float64 Q otherwise."""
-        return self._value.copy()
+        """(cells * 4,) copy of the values: int32 D in exact mode (UNKNOWN where not learned),
+        float64 Q otherwise (0 where not learned)."""
+        if self.exact:
+            return np.minimum(self._value, UNKNOWN)
+        return np.maximum(self._value, 0.0)
 
     def mask(self) -> np.ndarray:
         """(cells,) uint8 copy of the action mask."""

@@ -5,12 +5,15 @@ Representation (cell index s = r * W + c; action codes of tmaze.maze.Action, opp
   value[4s + a]  exact mode (learning rate 1): i32 D = moves to the goal after taking a, UNKNOWN if
                  not learned; Q = reward * gamma^D exactly, so a larger Q is a smaller D and the
                  Bellman update max is an atomic min. Float mode (alpha < 1): f64 Q itself (eq. 1).
-  Values of removed actions are never read (every max looks at the mask first).
+  Values of removed actions are never read (every max looks at the mask first). Without pruning
+  the mask never changes: non-actions then hold layout.WALL (FLOAT_WALL), so a cell's four values
+  alone give its mask and one cache line serves a step (`cell`, `walls`).
 An agent's state is a local struct with at least `z` (u64 random state), `head` and `tlen` (its
 trail ring); funcs that change it take it as ti.template() (by reference).
 """
 
 from tmaze.engine import runtime
+from tmaze.engine.layout import FLOAT_WALL, WALL
 from tmaze.maze import Action
 from tmaze.metrics import UNKNOWN
 
@@ -48,36 +51,62 @@ def uniform_index(bits32, n):
 # -- actions ---------------------------------------------------------------------------------------
 
 
+def _nth_bit_tables():
+    """For k = 0..3, 16 two-bit entries: the k-th set bit of each 4-bit mask m (0 past the last);
+    k = 0, 1 packed in one u64 constant, k = 2, 3 in another."""
+    tables = [0, 0, 0, 0]
+    for m in range(16):
+        bits = [a for a in range(4) if m >> a & 1]
+        for k, a in enumerate(bits):
+            tables[k] |= a << (2 * m)
+    return tables[0] | tables[1] << 32, tables[2] | tables[3] << 32
+
+
+NTH_01, NTH_23 = _nth_bit_tables()
+POPCOUNT4 = sum(bin(m).count("1") << (4 * m) for m in range(16))
+"""The set bits of each 4-bit mask m, at bits 4m..4m+3 of one constant."""
+
+
 @ti.func
 def nth_action(bits, n):
-    """The n-th (0-based) set bit of a 4-bit action mask."""
-    out = -1
-    k = n
-    for a in ti.static(range(4)):
-        if (bits >> a) & 1:
-            if k == 0:
-                out = a
-            k -= 1
-    return out
+    """The n-th (0-based) set bit of a 4-bit action mask (n < popcount4(bits)): a table lookup in
+    two constants, no loop and no branch."""
+    table = ti.select(n < 2, u64(NTH_01), u64(NTH_23))
+    return ti.cast((table >> ti.cast(2 * bits + 32 * (n & 1), u64)) & u64(3), i32)
 
 
 @ti.func
 def popcount4(bits):
-    return (bits & 1) + ((bits >> 1) & 1) + ((bits >> 2) & 1) + ((bits >> 3) & 1)
+    return ti.cast((u64(POPCOUNT4) >> ti.cast(4 * bits, u64)) & u64(15), i32)
 
 
 @ti.func
 def step(a, width):
-    """Cell index offset of action a (a chain of selects: no branch)."""
-    out = 0
-    for b in ti.static(list(Action)):
-        out = ti.select(
-            a == ti.static(int(b)), ti.static(b.offset[0]) * width + ti.static(b.offset[1]), out
-        )
-    return out
+    """Cell index offset of action a: -width, width, -1, 1 (Action's offsets) without a branch."""
+    ti.static_assert(ti.static([b.cell_step(7) for b in Action] == [-7, 7, -1, 1]))
+    d = 2 * (a & 1) - 1
+    return ti.select(a < 2, d * width, d)
 
 
 # -- values ----------------------------------------------------------------------------------------
+
+
+@ti.func
+def values4(value: ti.template(), s):
+    """The four action values at s (one 16- or 32-byte read)."""
+    return ti.Vector([value[4 * s + a] for a in ti.static(range(4))])
+
+
+@ti.func
+def wall_bits(v, exact: ti.template()):
+    """The action mask of a cell from its four values where non-actions hold the wall value."""
+    wall = WALL if ti.static(exact) else FLOAT_WALL
+    return (
+        ti.cast(v[0] != wall, i32)
+        | (ti.cast(v[1] != wall, i32) << 1)
+        | (ti.cast(v[2] != wall, i32) << 2)
+        | (ti.cast(v[3] != wall, i32) << 3)
+    )
 
 
 @ti.func
@@ -102,9 +131,26 @@ def best_of(v, exact: ti.template()):
 
 
 @ti.func
-def best_value(value: ti.template(), mask: ti.template(), s, exact: ti.template()):
+def cell(value: ti.template(), mask: ti.template(), s, exact: ti.template(), walls: ti.template()):
+    """(masked values, action mask) of cell s. With `walls` the values alone hold the mask (no
+    pruning: one cache line serves the step), else the mask array is read first."""
+    v = values4(value, s)
+    bits = 0
+    if ti.static(walls):
+        bits = wall_bits(v, exact)
+    else:
+        bits = ti.cast(mask[s], i32)
+        v = masked4(value, s, bits, exact)
+    return v, bits
+
+
+@ti.func
+def best_value(
+    value: ti.template(), mask: ti.template(), s, exact: ti.template(), walls: ti.template()
+):
     """max Q over the actions available at s: min D (UNKNOWN if none) or max Q (0 if none)."""
-    best = best_of(masked4(value, s, ti.cast(mask[s], i32), exact), exact)
+    v, _ = cell(value, mask, s, exact, walls)
+    best = best_of(v, exact)
     if ti.static(exact):
         best = ti.min(best, BIG)
     else:
@@ -113,13 +159,15 @@ def best_value(value: ti.template(), mask: ti.template(), s, exact: ti.template(
 
 
 @ti.func
-def is_valued(value: ti.template(), mask: ti.template(), s, exact: ti.template()):
+def is_valued(
+    value: ti.template(), mask: ti.template(), s, exact: ti.template(), walls: ti.template()
+):
     """Some available action at s has a learned value (Q > 0)."""
     known = False
     if ti.static(exact):
-        known = best_value(value, mask, s, True) < BIG
+        known = best_value(value, mask, s, True, walls) < BIG
     else:
-        known = best_value(value, mask, s, False) > 0.0
+        known = best_value(value, mask, s, False, walls) > 0.0
     return known
 
 
@@ -127,11 +175,9 @@ def is_valued(value: ti.template(), mask: ti.template(), s, exact: ti.template()
 
 
 @ti.func
-def greedy_action(
-    value: ti.template(), s, bits, bits32, exact: ti.template(), tie_first: ti.template()
-):
-    """argmax Q over the available actions; ties at random (or the first, as the paper's code)."""
-    v = masked4(value, s, bits, exact)
+def best_action(v, bits, bits32, exact: ti.template(), tie_first: ti.template()):
+    """argmax Q over the masked values v; ties at random (or the first, as the paper's code). The
+    random pick among n ties is the first when n = 1, so it needs no branch."""
     best = best_of(v, exact)
     ties = (
         ti.cast(v[0] == best, i32)
@@ -143,34 +189,37 @@ def greedy_action(
     if ti.static(tie_first):
         choice = nth_action(ties, 0)
     else:
-        n = popcount4(ties)
-        choice = nth_action(ties, 0)
-        if n > 1:
-            choice = nth_action(ties, uniform_index(bits32, n))
+        choice = nth_action(ties, uniform_index(bits32, popcount4(ties)))
     return choice
 
 
 @ti.func
-def choose_action(
-    value: ti.template(), s, bits, r, thr, exact: ti.template(), tie_first: ti.template()
+def greedy_action(
+    value: ti.template(), s, bits, bits32, exact: ti.template(), tie_first: ti.template()
 ):
-    """Epsilon-greedy from one 64-bit draw r: explore when its top 32 bits are below thr
-    (epsilon * 2^32); the low 32 bits pick the random action or break a tie."""
+    """argmax Q over the available actions at s (see best_action)."""
+    return best_action(masked4(value, s, bits, exact), bits, bits32, exact, tie_first)
+
+
+@ti.func
+def choose_action(v, bits, r, thr, exact: ti.template(), tie_first: ti.template()):
+    """Epsilon-greedy over the masked values v from one 64-bit draw r: explore when its top 32
+    bits are below thr (epsilon * 2^32); the low 32 bits pick the random action or break a tie."""
     low = r & u64(0xFFFFFFFF)
     a = 0
     if (r >> u64(32)) < thr:
         a = nth_action(bits, uniform_index(low, popcount4(bits)))
     else:
-        a = greedy_action(value, s, bits, low, exact, tie_first)
+        a = best_action(v, bits, low, exact, tie_first)
     return a
 
 
 @ti.func
-def exact_target(value: ti.template(), mask: ti.template(), s2, goal):
+def exact_target(value: ti.template(), mask: ti.template(), s2, goal, walls: ti.template()):
     """Bellman target of a move into s2, as D: 0 into the goal, else 1 + min D(s2), or UNKNOWN."""
     target = 0
     if s2 != goal:
-        target = best_value(value, mask, s2, True)
+        target = best_value(value, mask, s2, True, walls)
         if target < BIG:
             target += 1
     return target
@@ -184,7 +233,17 @@ def lower_value(value: ti.template(), sa, target):
 
 
 @ti.func
-def float_update(value: ti.template(), mask: ti.template(), sa, s2, goal, gamma, alpha, reward):
+def float_update(
+    value: ti.template(),
+    mask: ti.template(),
+    sa,
+    s2,
+    goal,
+    gamma,
+    alpha,
+    reward,
+    walls: ti.template(),
+):
     """Eq. 1: Q += alpha (r + gamma max Q(s2) - Q). Values only grow toward the fixed point, so
     racing agents write with an atomic max."""
     r2 = 0.0
@@ -192,7 +251,7 @@ def float_update(value: ti.template(), mask: ti.template(), sa, s2, goal, gamma,
     if s2 == goal:
         r2 = reward
     else:
-        future = best_value(value, mask, s2, False)
+        future = best_value(value, mask, s2, False, walls)
     q = value[sa]
     q_new = q + alpha * (r2 + gamma * future - q)
     if q_new > q:
@@ -236,7 +295,13 @@ def trail_record(trail: ti.template(), i, s, a, agent: ti.template()):
 
 @ti.func
 def trail_replay(
-    i, s, value: ti.template(), mask: ti.template(), trail: ti.template(), agent: ti.template()
+    i,
+    s,
+    value: ti.template(),
+    mask: ti.template(),
+    trail: ti.template(),
+    agent: ti.template(),
+    walls: ti.template(),
 ):
     """Walk agent i's recorded moves backwards from s, a Bellman update on each, and empty the
     trail. Exact for learning rate 1: each recorded move really happened."""
@@ -249,7 +314,7 @@ def trail_replay(
             slot -= K
         code = trail[i, slot]
         sj = code >> 2
-        lower_value(value, code, best_value(value, mask, nxt, True) + 1)
+        lower_value(value, code, best_value(value, mask, nxt, True, walls) + 1)
         # no early stop where nothing improves: a random walk doubles back all the time, and
         # the moves before such a loop still gain from the value the trail brought
         nxt = sj

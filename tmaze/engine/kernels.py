@@ -6,6 +6,7 @@ Imported lazily by tmaze.engine.async_engine (after runtime.init), never at pack
 from tmaze.engine import runtime
 from tmaze.engine.funcs import (
     BIG,
+    cell,
     choose_action,
     exact_target,
     float_update,
@@ -79,6 +80,9 @@ Run = ti.types.struct(
     decay=f64,
 )
 """The run's scalar parameters."""
+
+STOP_CHECK = 256
+"""Moves between two reads of the stop flag (greedy heuristic only; a power of two)."""
 
 
 @ti.func
@@ -189,23 +193,26 @@ def learn_move(
     trail: ti.template(),
     run: ti.template(),
     exact: ti.template(),
+    walls: ti.template(),
     replay: ti.template(),
     respawn: ti.template(),
 ):
     """The update of move s -> s2 (action a); returns True when it ends the episode (respawn)."""
     ended = False
     if ti.static(exact):
-        target = exact_target(value, mask, s2, run.goal)
+        target = exact_target(value, mask, s2, run.goal, walls)
         lower_value(value, 4 * ag.s + a, target)
         if ti.static(replay):
             if target < BIG:
-                trail_replay(i, ag.s, value, mask, trail, ag)
+                trail_replay(i, ag.s, value, mask, trail, ag, walls)
                 if ti.static(respawn):
                     ended = True
             else:
                 trail_record(trail, i, ag.s, a, ag)
     else:
-        float_update(value, mask, 4 * ag.s + a, s2, run.goal, run.gamma, run.alpha, run.reward)
+        float_update(
+            value, mask, 4 * ag.s + a, s2, run.goal, run.gamma, run.alpha, run.reward, walls
+        )
     return ended
 
 
@@ -225,12 +232,13 @@ def move(
     respawn: ti.template(),
 ):
     """One epsilon-greedy move with its update; returns True when the episode ends."""
-    bits = ti.cast(mask[ag.s], i32)
+    walls = ti.static(not deadend)
+    v, bits = cell(value, mask, ag.s, exact, walls)
     ended = False
     if bits == 0:
         ended = True  # a cell with no way out: the episode cannot go on
     else:
-        a = choose_action(value, ag.s, bits, next_random(ag.z), ag.thr, exact, tie_first)
+        a = choose_action(v, bits, next_random(ag.z), ag.thr, exact, tie_first)
         s2 = ag.s + step(a, run.width)
         ag.moves += 1
         ag.k += 1
@@ -245,7 +253,7 @@ def move(
                 if cut and ag.tlen > 0:
                     ag.tlen -= 1
         if not cut:
-            ended = learn_move(i, ag, s2, a, value, mask, trail, run, exact, replay, respawn)
+            ended = learn_move(i, ag, s2, a, value, mask, trail, run, exact, walls, replay, respawn)
         ag.prev = ag.s
         ag.s = s2
         if s2 == run.goal:
@@ -265,14 +273,47 @@ def end_episode(
     counters: ti.template(),
     run: ti.template(),
     exact: ti.template(),
+    deadend: ti.template(),
     greedy: ti.template(),
 ):
     ag.ended += 1
     ag.phase = NEEDS_EPISODE
     if ti.static(greedy):
         # greedy heuristic: stop once Q(start) has a value
-        if is_valued(value, mask, run.start, exact):
+        if is_valued(value, mask, run.start, exact, ti.static(not deadend)):
             counters[STOP * STRIDE] = 1
+
+
+@ti.func
+def run_episode(
+    i,
+    ag: ti.template(),
+    budget,
+    value: ti.template(),
+    mask: ti.template(),
+    trail: ti.template(),
+    counters: ti.template(),
+    run: ti.template(),
+    exact: ti.template(),
+    deadend: ti.template(),
+    greedy: ti.template(),
+    tie_first: ti.template(),
+    replay: ti.template(),
+    respawn: ti.template(),
+):
+    """Move until the episode ends or the chunk's budget is spent. Only the greedy heuristic
+    sets the stop flag, so only it reads the flag, every STOP_CHECK moves: episodes still in
+    flight are abandoned (one agent sees its own stop when it claims its next episode)."""
+    while ag.moves < budget:
+        if ti.static(greedy):
+            if (ag.k & (STOP_CHECK - 1)) == 0 and counters[STOP * STRIDE] != 0:
+                ag.phase = FINISHED
+                break
+        if move(
+            i, ag, value, mask, trail, counters, run, exact, deadend, tie_first, replay, respawn
+        ):
+            end_episode(ag, value, mask, counters, run, exact, deadend, greedy)
+            break
 
 
 @ti.kernel
@@ -308,44 +349,47 @@ def run_chunk(
     respawn: ti.template(),
 ):
     """Advance every agent by up to `budget` moves; worker w runs agents w, w + n_workers, ..."""
-    run = Run(
-        episodes=episodes,
-        max_moves=max_moves,
-        start=start_cell,
-        goal=goal_cell,
-        width=width,
-        gamma=gamma,
-        alpha=alpha,
-        reward=reward,
-        eps_min=eps_min,
-        eps_max=eps_max,
-        decay=decay,
-    )
     for w in range(n_workers * BLOCK):
         if w % BLOCK == 0:
+            # the scalars as locals of the worker (registers), not reread through the kernel's
+            # argument buffer after every store
+            run = Run(
+                episodes=episodes,
+                max_moves=max_moves,
+                start=start_cell,
+                goal=goal_cell,
+                width=width,
+                gamma=gamma,
+                alpha=alpha,
+                reward=reward,
+                eps_min=eps_min,
+                eps_max=eps_max,
+                decay=decay,
+            )
+            moves_budget = budget
             i = w // BLOCK
             while i < agent_i32.shape[0]:
                 ag = load_agent(i, agent_i32, agent_i64, agent_eps, rng)
-                while ag.moves < budget and ag.phase != FINISHED:
+                while ag.moves < moves_budget and ag.phase != FINISHED:
                     if ag.phase == NEEDS_EPISODE:
                         begin_episode(ag, starts, counters, run, start_mode)
-                    elif counters[STOP * STRIDE] != 0:
-                        ag.phase = FINISHED  # greedy stop: episodes still in flight are abandoned
-                    elif move(
-                        i,
-                        ag,
-                        value,
-                        mask,
-                        trail,
-                        counters,
-                        run,
-                        exact,
-                        deadend,
-                        tie_first,
-                        replay,
-                        respawn,
-                    ):
-                        end_episode(ag, value, mask, counters, run, exact, greedy)
+                    else:
+                        run_episode(
+                            i,
+                            ag,
+                            moves_budget,
+                            value,
+                            mask,
+                            trail,
+                            counters,
+                            run,
+                            exact,
+                            deadend,
+                            greedy,
+                            tie_first,
+                            replay,
+                            respawn,
+                        )
                 store_agent(i, ag, agent_i32, agent_i64, agent_eps, rng, counters)
                 i += n_workers
 
@@ -356,7 +400,7 @@ def count_valued(value: nd(dtype=i32, ndim=1), mask: nd(dtype=u8, ndim=1), goal_
     these are exactly the cells whose greedy path reaches the goal."""
     n = i64(0)
     for s in range(mask.shape[0]):
-        if s != goal_cell and is_valued(value, mask, s, True):
+        if s != goal_cell and is_valued(value, mask, s, True, False):
             n += 1
     return n
 

@@ -1,7 +1,9 @@
-"""The asynchronous engine's arrays: agent columns, phases, counters, and the start modes.
+"""The asynchronous engine's arrays: agent columns, phases, counters, wall values, start modes.
 
 Private to the engine package: the Learner reads state through Engine methods only.
 """
+
+from tmaze.metrics import UNKNOWN
 
 # agent_i32 columns
 POS, PREV, PHASE, TRAIL_HEAD, TRAIL_LEN = range(5)
@@ -25,3 +27,10 @@ often shared one thread: measured)."""
 START_MODES = ("fixed", "varied")
 """Where an episode starts (kernel code = index): the maze's start, or uniform over `starts`."""
 FIXED, VARIED = range(2)
+
+WALL = int(UNKNOWN) + 1
+"""Exact mode without pruning (the mask never changes): the value of a non-action, worse than any
+learned or unknown one, so a cell's four values alone give its mask and one cache line serves a
+step."""
+FLOAT_WALL = -1.0
+"""The same in float mode (every Q is >= 0)."""
