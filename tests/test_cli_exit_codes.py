@@ -27,9 +27,10 @@ def files(tmp_path):
     (tmp_path / "empty.txt").write_text("")
     (tmp_path / "bin.txt").write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00")
     (tmp_path / "x.txt").write_text("#####\n#S x#\n#  G#\n#####\n")
+    (tmp_path / "bom.txt").write_bytes(b"\xef\xbb\xbf\r\n")
     return {"RAGGED": tmp_path / "ragged.txt", "CUT": tmp_path / "cut.txt",
             "EMPTY": tmp_path / "empty.txt", "BIN": tmp_path / "bin.txt", "X": tmp_path / "x.txt",
-            "DIR": tmp_path, "MISSING": tmp_path / "missing.txt", "M7": M7,
+            "DIR": tmp_path, "BOM": tmp_path / "bom.txt", "MISSING": tmp_path / "missing.txt", "M7": M7,
             "OUT": tmp_path / "out.txt", "NODIR": tmp_path / "no" / "such" / "out.txt"}
 
 
@@ -63,6 +64,15 @@ CASES = [
     (["generate", "9", "-o", "{NODIR}"], 2, "err", "tmaze: error: {NODIR}: cannot write"),
     (["generate", "9", "-o", "{DIR}"], 2, "err", "tmaze: error: {DIR}: is a directory; refusing"),
     (["frobnicate"], 2, "err", "invalid choice: 'frobnicate'"),
+    (["info", "{BOM}"], 2, "err", "tmaze: error: {BOM}:1: empty file"),
+    (["generate", "100000"], 2, "err", "100000x100000 maze has 10000000000 cells, more than"),
+    (["generate", "5x100000000"], 2, "err", "more than --max-cells 16777216"),
+    (["generate", "21", "--max-cells", "400"], 2, "err", "more than --max-cells 400"),
+    (["generate", "21", "--seed", "-1"], 2, "err", "expected a seed in 0 .. 2**64-1"),
+    (["generate", "21", "--seed", str(2**64)], 2, "err", "expected a seed"),
+    (["bench", "--sizes", "100000"], 2, "err", "tmaze: error: a 100000x100000 maze has"),
+    (["bench", "--sizes", "7:1000000000000"], 2, "err", "more than --max-cells"),
+    (["bench", "--json", "{NODIR}"], 2, "err", "tmaze: error: {NODIR}: cannot write"),
     ([], 2, "err", "usage: tmaze"),
 ]
 

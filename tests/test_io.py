@@ -114,8 +114,12 @@ def test_inputs_are_regular_files_of_bounded_size(tmp_path):
         read_regular(path, 2)
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)  # nobody writes it: reading would block forever
-    for bad, kind in ((fifo, "a FIFO"), ("/dev/zero", "a character device"),
-                      (tmp_path, "a directory"), (tmp_path / "no", "no such file")):
+    for bad, kind in (
+        (fifo, "a FIFO"),
+        ("/dev/zero", "a character device"),
+        (tmp_path, "a directory"),
+        (tmp_path / "no", "no such file"),
+    ):
         with pytest.raises(TmazeError, match=kind):
             read_regular(bad, 10, "maze file")
     with pytest.raises(TmazeError, match="empty"):

@@ -49,7 +49,8 @@ def add_train_parser(subparsers) -> None:
         "--deterministic",
         action="store_true",
         help="learn through the packed engine: the result is the same with any --threads and on "
-        "any machine (one thread advances the run; no replay, until budget or solved, no time limit)",
+        "any machine (one thread advances the run; no replay, until budget or solved, no time "
+        "limit)",
     )
     p.set_defaults(func=cmd_train)
 
