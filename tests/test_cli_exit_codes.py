@@ -65,6 +65,7 @@ CASES = [
     (["generate", "9", "-o", "{DIR}"], 2, "err", "tmaze: error: {DIR}: is a directory; refusing"),
     (["frobnicate"], 2, "err", "invalid choice: 'frobnicate'"),
     (["info", "{BOM}"], 2, "err", "tmaze: error: {BOM}:1: empty file"),
+    (["info", "{M7}", "--max-cells", str(10**30)], 0, "out", "shortest path:  8 moves"),
     (["generate", "100000"], 2, "err", "100000x100000 maze has 10000000000 cells, more than"),
     (["generate", "5x100000000"], 2, "err", "more than --max-cells 16777216"),
     (["generate", "21", "--max-cells", "400"], 2, "err", "more than --max-cells 400"),

@@ -109,7 +109,7 @@ INT_RANGES = {
     "episodes": (0, 2**62),
     "max_moves": (1, 2**62),
     "agents": (0, I32_MAX),
-    "threads": (0, 65536),
+    "threads": (0, 1024),  # a thread pool this size is already far past any CPU we run on
     "seed": (0, 2**64 - 1),
     "trail_length": (2, I32_MAX),
 }

@@ -81,13 +81,15 @@ def open_regular(path, max_bytes: int | None = None, what: str = "file") -> Iter
 
 def read_regular(path, max_bytes: int, what: str = "file") -> bytes:
     """The bytes of a regular file of at most `max_bytes` (see open_regular)."""
-    with open_regular(path, max_bytes, what) as f:
+    name = os.fspath(path)
+    with open_regular(name, max_bytes, what) as f:
+        size = os.fstat(f.fileno()).st_size
         try:
-            data = f.read(max_bytes + 1)
+            data = f.read(size + 1)  # read(n) allocates n bytes first: the size, not the bound
         except OSError as e:
-            raise _os_error(os.fspath(path), e, "read") from None
-    if len(data) > max_bytes:  # it grew while we read
-        raise TmazeError(f"{os.fspath(path)}: more than {max_bytes} bytes")
+            raise _os_error(name, e, "read") from None
+    if len(data) > size:
+        raise TmazeError(f"{name}: the file grew while being read")
     return data
 
 

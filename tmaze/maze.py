@@ -326,7 +326,9 @@ def load(path, fmt: str | None = None, start: Cell | None = None, goal: Cell | N
             if size > limit:
                 raise MazeError(f"{source}:1: file of {size} bytes holds more than --max-cells "
                                 f"{max_cells} cells")
-            data = f.read(limit + 1)
+            data = f.read(size + 1)  # read(n) allocates n bytes first: the size, not the limit
+            if len(data) > size:
+                raise MazeError(f"{source}: the file grew while being read")
     except MazeError:
         raise
     except TmazeError as e:
