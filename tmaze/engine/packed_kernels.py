@@ -13,6 +13,7 @@ from tmaze.engine.funcs import (
     float_update,
     is_valued,
     lower_value,
+    masked4,
     next_random,
     prune_dead_end,
     step,
@@ -112,7 +113,7 @@ def move(
             counters[r, PRUNED] += 1
     if not cut:
         if ti.static(exact):
-            lower_value(value, 4 * s + a, exact_target(value, mask, s2, goal))
+            lower_value(value, 4 * s + a, exact_target(value, mask, s2, goal, False))
         else:
             float_update(
                 value,
@@ -123,12 +124,13 @@ def move(
                 run_f64[r, GAMMA],
                 run_f64[r, ALPHA],
                 run_f64[r, REWARD],
+                False,
             )
         # Q(start, .) changes only on a move from the start: `until solved` is seen at once
         if flags & STOP_SOLVED:
             start = mb + run_i32[r, START]
             if s == start:
-                if is_valued(value, mask, start, exact):
+                if is_valued(value, mask, start, exact, False):
                     counters[r, STOP] = STOPPED_SOLVED
     return s2
 
@@ -182,9 +184,9 @@ def agent_turn(
             draw = next_random(z)
             a = 0
             if flags & TIE_FIRST:
-                a = choose_action(value, s, bits, draw, thr, exact, True)
+                a = choose_action(masked4(value, s, bits, exact), bits, draw, thr, exact, True)
             else:
-                a = choose_action(value, s, bits, draw, thr, exact, False)
+                a = choose_action(masked4(value, s, bits, exact), bits, draw, thr, exact, False)
             s2 = move(r, s, prev, bits, a, value, mask, run_i32, run_f64, counters, exact)
             moves += 1
             k += 1
@@ -199,7 +201,7 @@ def agent_turn(
             counters[r, EPISODES_ENDED] += 1
             phase = NEEDS_EPISODE
             if flags & GREEDY:  # the greedy heuristic: stop once Q(start) has a value
-                if is_valued(value, mask, mb + run_i32[r, START], exact):
+                if is_valued(value, mask, mb + run_i32[r, START], exact, False):
                     counters[r, STOP] = STOPPED_GREEDY
     agent_i32[i, PHASE], agent_i32[i, POS] = phase, s - mb
     agent_i32[i, PREV] = ti.select(prev >= 0, prev - mb, -1)
