@@ -5,8 +5,8 @@
     .venv/bin/python bench/sweep_speed.py --old     # also the old path (one async run at a time)
 
 The issue's yardstick: a sweep's total moves / its wall time, against the moves/s of qref_par
-(../shared/ref, built by c_reference.py) on its best single run of the same workload: Table I,
-default heuristic, on the sweep's largest `paper` maze (55 x 55), --threads T --agents A. Target
+(../shared/ref, built by c_reference.py) on one long run, the engine's target workload (Table I,
+default heuristic, a perfect 55 x 55 maze, 300 episodes), --threads T --agents A. Target
 >= 0.8x, moonshot 1.0x. Workloads: `sizes` = `tmaze bench --sizes 10:55` (1,380 runs), `figures` =
 `tmaze bench` (Figures 3 + 4 at the paper's sizes, 260 runs).
 
@@ -56,6 +56,7 @@ def worker(workload: str, engine: str, threads: int) -> dict:
         runs=len(records),
         moves=sum(r["moves"] for r in records),
         wall_s=wall,
+        cpu_s=cpu,
         compile_s=compile_s,
     )
 
@@ -69,16 +70,17 @@ def run_worker(workload: str, engine: str, threads: int) -> dict:
 
 
 def c_best_run(folder: Path, threads: int, agents: int) -> dict:
-    """qref_par on the sweeps' largest maze, Table I, default heuristic (its best single run)."""
+    """qref_par on the engine's target workload (bench/engine_speed.py: default heuristic, a
+    perfect 55 x 55 maze, 300 episodes of Table I): a long run, at the C reference's best rate."""
     from tmaze import bench
     from tmaze.generate import generate
     from tmaze.learn import make_config
     from tmaze.maze import save
 
-    path = folder / "paper55.txt"
+    path = folder / "perfect55.txt"
     if not path.exists():
-        save(generate(55, 55, kind="paper", seed=bench.maze_seed(0, 55, 0)), path, "paper")
-    config = make_config("table1", heuristic="default", tie_break="first")
+        save(generate(55, 55, kind="perfect", seed=bench.maze_seed(0, 55, 0)), path, "paper")
+    config = make_config("table1", heuristic="default", episodes=300, tie_break="first")
     return c_reference.run_qref(path, config, threads=threads, agents=agents)
 
 
@@ -121,21 +123,26 @@ def main(argv=None) -> int:
 
 def table(rows, args) -> str:
     c_rate = statistics.median(r["moves_per_s"] for r in rows["c"])
+    c_cpu = statistics.median(r["moves"] / r["c"]["cpu_time_s"] for r in rows["c"])
     out = [
-        f"qref_par --threads {args.threads} --agents {args.c_agents}, Table I default on paper "
-        f"55x55: {c_rate / 1e6:.1f} M moves/s (median of {len(rows['c'])})",
+        f"qref_par --threads {args.threads} --agents {args.c_agents}, default, perfect 55x55, "
+        f"300 episodes: {c_rate / 1e6:.1f} M moves/s, {c_cpu / 1e6:.1f} M moves per CPU-s "
+        f"(median of {len(rows['c'])})",
         "",
-        "workload | engine | runs | moves | wall s | compile s | M moves/s | x C",
+        "workload | engine | runs | moves | wall s | compile s | M moves/s | x C | "
+        "M moves/CPU-s | x C per CPU-s",
     ]
     for key, rs in rows.items():
         if key == "c":
             continue
         wall = statistics.median(r["wall_s"] for r in rs)
         rate = statistics.median(r["moves"] / r["wall_s"] for r in rs)
+        per_cpu = statistics.median(r["moves"] / r["cpu_s"] for r in rs)
         compile_s = statistics.median(r["compile_s"] for r in rs)
         out.append(
             f"{key[0]} | {key[1]} | {rs[0]['runs']} | {rs[0]['moves'] / 1e9:.3f} G | "
-            f"{wall:.1f} | {compile_s:.2f} | {rate / 1e6:.1f} | {rate / c_rate:.2f}"
+            f"{wall:.1f} | {compile_s:.2f} | {rate / 1e6:.1f} | {rate / c_rate:.2f} | "
+            f"{per_cpu / 1e6:.1f} | {per_cpu / c_cpu:.2f}"
         )
     out.append(
         f"\ntarget {TARGET}x C (wall), moonshot {MOONSHOT}x; the per-CPU-second ratio "

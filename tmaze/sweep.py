@@ -32,6 +32,9 @@ from tmaze.learn import LearnConfig, Progress, Result, epsilon, validate
 from tmaze.maze import Maze
 from tmaze.metrics import scores
 
+CELLS_IN_FLIGHT = 2**24
+"""Cells of the runs in flight at most (about 300 MB of values and masks): big mazes pack fewer."""
+
 PACKED_AGENTS = 8
 """Agents of a packed run whose config says 0: fixed (never taken from the host's core count), and
 the asynchronous engine's default on 2 cores."""
@@ -144,7 +147,7 @@ class Sweep:
         self._slots = []
         rate = 20e6  # moves/s until launches say better (a low guess)
         while pending or self._slots:
-            while pending and len(self._slots) < self.in_flight and not self._cancelled:
+            while pending and self._room_for(pending[-1][1]) and not self._cancelled:
                 self._slots.append(self._slot(*pending.pop()))
                 engine.add(self._slots[-1].run)
             if self._cancelled:
@@ -168,6 +171,14 @@ class Sweep:
             self._slots = still
             if ticks:
                 yield None
+
+    def _room_for(self, job: Job) -> bool:
+        """Another run fits: fewer than `in_flight` runs, and their cells within CELLS_IN_FLIGHT
+        (big mazes: about 17 bytes a cell), or no run at all."""
+        cells = sum(s.run.cells for s in self._slots)
+        if not self._slots:
+            return True
+        return len(self._slots) < self.in_flight and cells + job.maze.grid.size <= CELLS_IN_FLIGHT
 
     def _launch(self, engine, rounds: int, rate: float) -> float:
         """One launch over the slots in flight; shares its thread time out among the runs by the

@@ -15,7 +15,7 @@ and the sweep goes on.
 import time
 from dataclasses import dataclass
 
-from tmaze.batch import executors
+from tmaze.batch import executors, packed, worker
 from tmaze.batch.jobs import Spec, pending_jobs
 from tmaze.batch.results import ResultsFile, write_status
 from tmaze.batch.stop import SIGNAL_EXIT, Stop
@@ -212,10 +212,15 @@ def run_sweep(
     stop: Stop | None = None,
     progress: SweepProgress | None = None,
     retries: int = 0,
+    threads: int = 0,
 ) -> Summary:
     """Run the spec's jobs not yet in its results file, appending each record as it finishes.
 
-    `run_job(payload, should_stop[, on_progress]) -> record` defaults to run_payload."""
+    `run_job(payload, should_stop[, on_progress]) -> record` defaults to run_payload. Local jobs
+    the packed engine can run go through one packed sweep in this process on `threads` threads
+    (0 = all cores; their records do not depend on it, nor on `workers`)."""
+    # the packed engine stands in for the default job runner only (not for one a caller replaced)
+    default_runner = run_job is None and executors.run_payload is worker.run_payload
     run_job = run_job or executors.run_payload
     stop = stop or Stop()
     progress = progress or SweepProgress()
@@ -224,7 +229,10 @@ def run_sweep(
         records = results.open(drop_failed_ids=ids if retry_failed else ())
         todo = pending_jobs(spec.jobs, records)
         foreign = sum(r["job_id"] not in ids for r in records)
-        where, execute = _executor(workers, scheduler, run_job, stop, progress.job_progress)
+        if scheduler is None and default_runner and packed.can_run(todo):
+            where, execute = packed.executor(stop, threads, progress.job_progress)
+        else:
+            where, execute = _executor(workers, scheduler, run_job, stop, progress.job_progress)
         summary = Summary(total=len(spec.jobs), skipped=len(spec.jobs) - len(todo))
         summary.failed = sum(r.get("status") == "failed" and r["job_id"] in ids for r in records)
         progress.start(

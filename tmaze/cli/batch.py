@@ -83,6 +83,13 @@ def _add_run_options(p) -> None:
         help="run N jobs at once in local processes, each with cores/N Taichi "
         "threads unless the spec sets threads (default: 1, in this process)",
     )
+    p.add_argument(
+        "--threads",
+        type=positive_int,
+        metavar="N",
+        help="threads of the packed engine, which runs local jobs without replay, time limit or "
+        "until optimal/covered (default: all cores; records are the same for any N)",
+    )
     where.add_argument(
         "--scheduler",
         metavar="tcp://HOST:PORT",
@@ -156,6 +163,8 @@ def _child_argv(args, spec) -> list[str]:
         argv += ["--workers", str(args.workers)]
     if args.retries:
         argv += ["--retries", str(args.retries)]
+    if args.threads:
+        argv += ["--threads", str(args.threads)]
     if args.retry_failed:
         argv.append("--retry-failed")
     return argv + (["--quiet"] if args.quiet else [])
@@ -218,6 +227,7 @@ def cmd_batch(args) -> int:
             scheduler=args.scheduler,
             retry_failed=args.retry_failed,
             retries=args.retries,
+            threads=args.threads or 0,
             progress=batch.SweepProgress(quiet=args.quiet),
         )
     text = (
