@@ -22,6 +22,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     # mazes
     "Maze": "tmaze.maze",
+    "Action": "tmaze.maze",
     "MazeError": "tmaze.maze",
     "load_maze": ("tmaze.maze", "load"),
     "loads_maze": ("tmaze.maze", "loads"),

@@ -7,9 +7,9 @@ Spaces
 ------
 * observation: the agent's cell index `row * W + col`, `Discrete(H * W)` as in FrozenLake; with
   `observation="cell"`, the pair (row, col) as `MultiDiscrete([H, W])`.
-* action: `Discrete(4)` in tmaze's codes, 0 up, 1 down, 2 left, 3 right. A move into a wall (or off
-  the grid) leaves the agent where it is; it still counts as a move. `info["action_mask"]` (int8,
-  4) says which actions lead into a free cell, as Taxi's does.
+* action: `Discrete(4)` in tmaze's codes (tmaze.maze.Action): 0 up, 1 down, 2 left, 3 right.
+  A move into a wall (or off the grid) leaves the agent where it is; it still counts as a move.
+  `info["action_mask"]` (int8, 4) says which actions lead into a free cell, as Taxi's does.
 
 Reward and episode end (the paper's, tmaze.maze's module docstring)
 -------------------------------------------------------------------
@@ -37,12 +37,12 @@ except ImportError as e:  # the optional extra is missing: say how to get it
 
 from tmaze.config import LearnConfig
 from tmaze.errors import TmazeError
-from tmaze.maze import Maze, load
+from tmaze.maze import Action, Maze, load
 
 ENV_ID = "tmaze/Maze-v0"
 
-STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1))
-"""(row, col) step of each action code: up, down, left, right (tmaze's codes)."""
+STEPS = tuple(action.offset for action in Action)
+"""(row, col) step of each action code: tmaze.maze.Action, 0 up, 1 down, 2 left, 3 right."""
 
 _COLOURS = {
     "wall": (40, 40, 40),

@@ -31,8 +31,11 @@ import time
 
 import numpy as np
 
-DR = (-1, 1, 0, 0)
-DC = (0, 0, -1, 1)
+from tmaze.maze import Action
+
+# the action codes (and so the mask bits) are tmaze's convention: up, down, left, right
+DR = tuple(action.offset[0] for action in Action)
+DC = tuple(action.offset[1] for action in Action)
 
 
 def action_mask(grid: np.ndarray) -> np.ndarray:
