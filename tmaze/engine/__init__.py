@@ -2,10 +2,11 @@
 CLI, parsing and metrics start instantly.
 
   runtime       import and init Taichi once per process (kernel modules get taichi from it)
-  layout        the asynchronous engine's array layout: agent columns, phases, counters
+  layout        the asynchronous engine's array layout: agent columns, phases, counters, walls
   funcs         per-move @ti.func building blocks: RNG, action choice, updates, pruning, trail
   kernels       the asynchronous engine's kernels (imported lazily)
   async_engine  Engine: N agents racing over one shared value array (numpy in, copies out)
+  packed, packed_kernels, packed_layout   the packed engine: many independent runs per launch
 """
 
 from tmaze.engine.async_engine import Engine, EngineParams, EngineStats, agent_seeds
