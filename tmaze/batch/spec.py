@@ -128,6 +128,8 @@ def _seeds(path, spec: dict) -> list[int]:
     repeats = spec.get("repeats", 1)
     if not _is_int(repeats) or repeats < 1:
         _fail(path, "repeats", f"must be an integer >= 1, not {repeats!r}")
+    if repeats > MAX_JOBS:
+        _fail(path, "repeats", f"{repeats} repeats is more than {MAX_JOBS} jobs")
     return list(range(repeats))
 
 
@@ -233,10 +235,24 @@ def _file_mazes(path, base_dir, files) -> list[tuple[object, dict]]:
     return out
 
 
+def _range_length(text: str) -> int:
+    """How many sizes `A:B[:STEP]` names, without listing them (0 when it is not such a text)."""
+    parts = text.split(":")
+    try:
+        a, b, step = int(parts[0]), int(parts[1]), int(parts[2]) if len(parts) == 3 else 1
+    except (ValueError, IndexError):
+        return 0
+    return (b - a) // step + 1 if step > 0 and b >= a else 0
+
+
 def _sizes(path, key, raw) -> list[int]:
+    from tmaze.maze import DEFAULT_MAX_CELLS
+
     if isinstance(raw, str):
         from tmaze.bench import parse_sizes
 
+        if _range_length(raw) > MAX_JOBS:
+            _fail(path, key, f"{raw!r} names more than {MAX_JOBS} sizes")
         try:
             sizes = parse_sizes(raw)
         except TmazeError as e:
@@ -250,6 +266,8 @@ def _sizes(path, key, raw) -> list[int]:
     for s in sizes:
         if s < 5:
             _fail(path, key, f"mazes are at least 5x5, not {s}")
+        if s * s > DEFAULT_MAX_CELLS:
+            _fail(path, key, f"{s}x{s} is more than {DEFAULT_MAX_CELLS} cells")
     return sizes
 
 
