@@ -353,3 +353,21 @@ def test_generated_sizes_are_bounded_before_anything_is_generated(tmp_path, size
     text = f"[mazes]\ngenerate = {{ sizes = {sizes} }}\n[config]\n{TINY}"
     with pytest.raises(TmazeError, match=problem):
         batch.load_spec(write_spec(tmp_path, text))
+
+
+def test_report_json_and_csv_give_the_aggregated_table_data(tmp_path, capsys):
+    import csv
+
+    spec = batch.load_spec(write_spec(tmp_path, SPEC))
+    batch.run_sweep(spec, progress=quiet())
+    assert main(["report", spec.output, "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert {r["variant"] for r in rows} == {"default", "deadend"}
+    assert sum(r["runs"] for r in rows) == len(spec.jobs)
+    assert all(r["runs"] == 2 for r in rows)  # two repeats per cell
+    assert main(["report", spec.output, "--csv", "--where", "config.heuristic=deadend"]) == 0
+    table = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    assert {r["variant"] for r in table} == {"deadend"} and len(table) == len(rows) // 2
+    assert main(["report", spec.output, spec.output, "--json"]) == 0
+    again = capsys.readouterr()
+    assert json.loads(again.out) == rows and "duplicate" in again.err  # counted once

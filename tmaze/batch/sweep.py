@@ -70,6 +70,7 @@ class SweepProgress:
 
     def job_progress(self, job, fraction) -> None:
         """A heartbeat from a running job (fraction of its budget, or None)."""
+        new = job.job_id not in self.running
         since = self.running.get(job.job_id, (None, None, time.monotonic()))[2]
         self.running[job.job_id] = (job, fraction, since)
         failed = f", {self.failed} failed" if self.failed else ""
@@ -78,7 +79,7 @@ class SweepProgress:
             f"{self.done}/{self.total} jobs{failed}, running "
             f"{self._running_text()} | {self._timing()}",
         )
-        self._write_status()
+        self._write_status(force=new)  # a job that starts is news for --status at once
 
     def job_done(self, job, record: dict) -> None:
         self.running.pop(job.job_id, None)

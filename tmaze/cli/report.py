@@ -21,10 +21,19 @@ def add_report_parser(subparsers) -> None:
   tmaze report results.jsonl
   tmaze report lab1.jsonl lab2.jsonl --no-plot
   tmaze report results.1-of-2.jsonl results.2-of-2.jsonl --where config.heuristic=deadend
+  tmaze report results.jsonl --csv > table.csv
 """,
     )
     p.add_argument("results", nargs="+", metavar="RESULTS", help="results files")
     p.add_argument("--no-plot", action="store_true", help="tables only")
+    data = p.add_mutually_exclusive_group()
+    data.add_argument(
+        "--json",
+        action="store_true",
+        help="the aggregated table data instead: a JSON array, one object per table cell "
+        "(experiment, row, size, variant, impl, runs, medians, solved, optimal, ...)",
+    )
+    data.add_argument("--csv", action="store_true", help="the same data as CSV, one row per cell")
     p.add_argument(
         "--where",
         action="append",
@@ -39,7 +48,7 @@ def add_report_parser(subparsers) -> None:
 
 def cmd_report(args) -> int:
     from tmaze import batch, report
-    from tmaze.records import parse_where, select
+    from tmaze.records import dumps, dumps_csv, parse_where, select
 
     figure_options.check_figure_options(args)
     conditions = [parse_where(text) for text in args.where]
@@ -58,6 +67,10 @@ def cmd_report(args) -> int:
         which = f" matching {' and '.join(args.where)}" if conditions else ""
         raise TmazeError(f"{', '.join(args.results)}: no finished runs{which} to report")
     figure_options.write_requested_figures(args.figures, records, log=args.log_scale)
+    if args.json or args.csv:
+        rows = report.table_rows(records)
+        sys.stdout.write(dumps(rows, indent=1) + "\n" if args.json else dumps_csv(rows))
+        return 0
     text = report.render_tables(records)
     if not args.no_plot:
         plots = report.render_plots(records, color=sys.stdout.isatty(), log=args.log_scale)
