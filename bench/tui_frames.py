@@ -1,12 +1,19 @@
-"""Frame cost of the TUI's maze view, and frames/s vs learning speed of the live app.
+"""Frame cost of the TUI's maze view, frames/s vs learning speed of the live app, and how long the
+UI thread is blocked when `n` makes a new big maze.
 
     .venv/bin/python bench/tui_frames.py [SIZE ...]      (default: 55 201)
+    .venv/bin/python bench/tui_frames.py --new-maze [SIZE] [ROUNDS]   (default: 1001, 3)
 
 Part 1 draws one frame of a learned SIZE x SIZE perfect maze the way the compositor does (update the
 snapshot, render every line of the view): cold (empty strip cache, every row new) and warm (the next
 frame of the same run). Part 2 runs the real app headless for a few seconds with an endless budget
 and reports the frames the UI received per second and the learner's moves/s, next to `Learner.run()`
 alone on the same thread budget.
+
+`--new-maze` learns a SIZE x SIZE maze in the app, presses `n`, and measures the UI event loop's
+longest stall (a task that sleeps 2 ms and records the gaps between its wake-ups: a key waits at
+most that long) from the key press until the new maze is learning and has shown a frame. The
+reference, in the same round, is the same window of plain learning with no key pressed.
 """
 
 import asyncio
@@ -18,6 +25,7 @@ from tmaze.learn import Learner, make_config
 from tui.app import make_app
 
 TERMINAL = (160, 50)
+DEBUG = False
 
 
 def learned_snapshots(maze, n=10):
@@ -50,9 +58,11 @@ async def frame_cost(size: int, terminal=TERMINAL) -> None:
                     view.render_line(y)
                 times.append(time.perf_counter() - t)
             times.sort()
-            print(f"{size}x{size} frame ({label}, {view.scale_text}, terminal "
-                  f"{terminal[0]}x{terminal[1]}): median {times[len(times) // 2] * 1e3:.1f} ms, "
-                  f"max {times[-1] * 1e3:.1f} ms")
+            print(
+                f"{size}x{size} frame ({label}, {view.scale_text}, terminal "
+                f"{terminal[0]}x{terminal[1]}): median {times[len(times) // 2] * 1e3:.1f} ms, "
+                f"max {times[-1] * 1e3:.1f} ms"
+            )
 
 
 async def live(size: int, seconds: float = 4.0) -> None:
@@ -66,8 +76,10 @@ async def live(size: int, seconds: float = 4.0) -> None:
         await pilot.pause(seconds)
         f1, m1, t1 = app.frames, app.progress.moves, time.perf_counter()
     ui_rate = (m1 - m0) / (t1 - t0)
-    print(f"{size}x{size} live app: {(f1 - f0) / (t1 - t0):.1f} frames/s, "
-          f"{ui_rate / 1e6:.1f} M moves/s")
+    print(
+        f"{size}x{size} live app: {(f1 - f0) / (t1 - t0):.1f} frames/s, "
+        f"{ui_rate / 1e6:.1f} M moves/s"
+    )
     learner = Learner(maze, config)
     events = learner.run(chunk_s=0.02)
     first = next(events)
@@ -79,6 +91,62 @@ async def live(size: int, seconds: float = 4.0) -> None:
     print(f"{size}x{size} headless Learner: {rate / 1e6:.1f} M moves/s")
 
 
+async def loop_gaps(seconds: float | None = None, phase=None, tick_s=0.002) -> dict:
+    """{phase: gaps (s)} between wake-ups of a task sleeping tick_s, for `seconds`, or until
+    phase() returns None: how long a key would have waited for the UI thread, per phase."""
+    gaps: dict[str, list[float]] = {}
+    start = last = time.perf_counter()
+    name = phase() if phase else "learning"
+    while name is not None and (seconds is None or last - start < seconds):
+        await asyncio.sleep(tick_s)
+        now = time.perf_counter()
+        gaps.setdefault(name, []).append(now - last - tick_s)
+        if DEBUG and now - last > 0.1:
+            print(f"  {name}: {1e3 * (now - last):.0f} ms stall at +{now - start:.2f} s")
+        last = now
+        assert now - start < 120.0, f"timed out in {name}"
+        name = phase() if phase else "learning"
+    return gaps
+
+
+def gap_summary(gaps: dict) -> str:
+    parts = []
+    for name, values in gaps.items():
+        values = sorted(values)
+        p99 = values[min(len(values) - 1, int(0.99 * len(values)))]
+        parts.append(f"{name}: max {values[-1] * 1e3:.0f} ms, p99 {p99 * 1e3:.0f} ms")
+    return "; ".join(parts)
+
+
+async def new_maze(size: int, rounds: int) -> None:
+    maze = generate(size, size, seed=1)
+    config = make_config(episodes=10**9, heuristic="deadend", start="varied")
+    app = make_app(maze, config, kind="perfect", maze_seed=1)
+    async with app.run_test(size=(170, 55)) as pilot:
+        while app.progress is None:
+            await pilot.pause(0.05)
+        for r in range(rounds):
+            await pilot.pause(0.5)
+            plain = await loop_gaps(3.0)
+            generation = app.generation
+            t = time.perf_counter()
+            app.simulate_key("n")  # as a terminal would: the key event is queued, not awaited
+
+            def phase(g=generation):
+                if app.generation == g:
+                    return "generating"
+                if app.learner is None:
+                    return "new learner"
+                return "first frame" if app.progress is None else None
+
+            gaps = await loop_gaps(phase=phase)
+            print(
+                f"round {r + 1}: {size}x{size} `n` -> new maze learning after "
+                f"{time.perf_counter() - t:.1f} s. UI loop stalls: {gap_summary(gaps)}. "
+                f"Plain learning before: {gap_summary(plain)}"
+            )
+
+
 async def main(sizes):
     for size in sizes:
         await frame_cost(size)
@@ -88,4 +156,9 @@ async def main(sizes):
 
 
 if __name__ == "__main__":
-    asyncio.run(main([int(a) for a in sys.argv[1:]] or [55, 201]))
+    args = sys.argv[1:]
+    if args[:1] == ["--new-maze"]:
+        numbers = [int(a) for a in args[1:]]
+        asyncio.run(new_maze(*(numbers + [1001, 3][len(numbers) :])))
+    else:
+        asyncio.run(main([int(a) for a in args] or [55, 201]))

@@ -11,9 +11,10 @@ from conftest import DATA
 
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, Snapshot, make_config
 from tmaze.maze import from_grid, load
-from tui import maze_view as mv
-from tui.app import SPEEDS, make_app
+from tui import raster as mv
+from tui.app import make_app
 from tui.help import HelpScreen, PathPrompt
+from tui.run_control import SPEEDS
 
 SIZE = (120, 40)
 TIMEOUT_S = 30.0
@@ -21,13 +22,16 @@ TIMEOUT_S = 30.0
 
 def sync(test):
     """Run an async test body with asyncio.run (no asyncio plugin needed); fixtures still work."""
+
     @functools.wraps(test)
     def run(*args, **kwargs):
         asyncio.run(asyncio.wait_for(test(*args, **kwargs), 3 * TIMEOUT_S))
+
     return run
 
 
 # -- the maze view, pure ---------------------------------------------------------------------------
+
 
 def corridor():
     """5x7, one corridor: start (1,1), goal (1,5); row 3 a dead-end branch off (1,3)."""
@@ -41,10 +45,13 @@ def snapshot_of(maze, value=None, agents=(), pruned=(), path=()):
     pruned_mask = np.zeros(maze.grid.shape, dtype=bool)
     for cell in pruned:
         pruned_mask[cell] = True
-    return Snapshot(agents=np.array(agents, dtype=np.int32).reshape(-1, 2),
-                    value=np.zeros(maze.grid.shape) if value is None else value,
-                    mask=np.zeros(maze.grid.shape, dtype=np.uint8), pruned=pruned_mask,
-                    greedy_path=list(path))
+    return Snapshot(
+        agents=np.array(agents, dtype=np.int32).reshape(-1, 2),
+        value=np.zeros(maze.grid.shape) if value is None else value,
+        mask=np.zeros(maze.grid.shape, dtype=np.uint8),
+        pruned=pruned_mask,
+        greedy_path=list(path),
+    )
 
 
 def test_cell_codes_layers_and_priorities():
@@ -79,33 +86,111 @@ def test_heat_levels_are_linear_in_moves_to_goal():
     assert mv.heat_codes(np.zeros((2, 2)), np.ones((2, 2), np.uint8)).max() == mv.WALL
 
 
-@pytest.mark.parametrize("h, w, cols, rows, half, expected", [
-    (7, 7, 70, 20, True, (5, 1)),     # 35 pixel rows fit 40
-    (55, 55, 118, 36, True, (1, 1)),
-    (201, 201, 118, 36, True, (1, 3)),  # 72 pixel rows: 201 / 72 -> 3
-    (201, 201, 118, 36, False, (1, 6)),
-    (7, 7, 70, 20, False, (1, 1)),    # ASCII never zooms
-])
-def test_fit_scale(h, w, cols, rows, half, expected):
-    zoom, shrink = mv.fit_scale(h, w, cols, rows, half_blocks=half)
-    assert (zoom, shrink) == expected
-    pixel_rows = rows * (2 if half else 1)
-    assert -(-h // shrink) * zoom <= pixel_rows and -(-w // shrink) * zoom <= cols
+@pytest.mark.parametrize(
+    "h, w, cols, rows, ascii, expected",
+    [
+        (7, 7, 70, 20, False, mv.Scale("half", 5, 1)),  # 35 pixel rows fit 40
+        (41, 41, 42, 21, False, mv.Scale("half", 1, 1)),  # maze41 in an 80x24 screen
+        (55, 55, 118, 36, False, mv.Scale("half", 1, 1)),
+        (201, 201, 122, 51, False, mv.Scale("braille", 1, 1)),  # 101 x 51 characters
+        (201, 201, 118, 36, False, mv.Scale("braille", 1, 2)),  # 144 dot rows: 201 / 144 -> 2
+        (1001, 1001, 46, 21, False, mv.Scale("braille", 1, 12)),  # 84 dot rows
+        (201, 201, 118, 36, True, mv.Scale("ascii", 1, 6)),
+        (7, 7, 70, 20, True, mv.Scale("ascii", 1, 1)),  # ASCII never zooms
+    ],
+)
+def test_fit_scale_prefers_half_blocks_then_braille_at_one_to_one(
+    h, w, cols, rows, ascii, expected
+):
+    scale = mv.fit_scale(h, w, cols, rows, ascii=ascii)
+    assert scale == expected
+    across, down = {"half": (1, 2), "braille": (2, 4), "ascii": (1, 1)}[scale.mode]
+    assert -(-h // scale.shrink) * scale.zoom <= rows * down
+    assert -(-w // scale.shrink) * scale.zoom <= cols * across
 
 
-def test_shrink_keeps_markers_visible():
-    codes = np.full((9, 9), mv.FREE, dtype=np.uint8)
-    codes[0, :] = mv.WALL
-    codes[4, 4] = mv.GOAL
-    codes[8, 8] = mv.AGENT
-    small = mv.scale_pixels(codes, 1, 3)
-    assert small.shape == (3, 3)
-    assert small[1, 1] == mv.GOAL and small[2, 2] == mv.AGENT and small[0, 0] == mv.FREE
-    big = mv.scale_pixels(codes, 2, 1)
-    assert big.shape == (18, 18) and big[8:10, 8:10].tolist() == [[mv.GOAL] * 2] * 2
+def test_scale_labels_say_ratio_and_mode():
+    assert mv.Scale("braille").label == "1:1 braille"
+    assert mv.Scale("braille", 1, 3).label == "1:3 braille"
+    assert mv.Scale("half", 2).label == "zoom 2x half blocks"
+    assert mv.Scale("ascii", 1, 2).label == "1:2 ascii"
+
+
+def test_braille_has_a_dot_for_every_open_cell_and_one_colour_per_character():
+    codes = np.full((4, 4), mv.WALL, dtype=np.uint8)
+    codes[0, 0] = mv.FREE  # left character: dots (0,0) and (3,1)
+    codes[3, 1] = mv.PATH
+    codes[1, 3] = mv.FREE  # right character: dot (1,1) only
+    keys = mv.braille_rows(codes)
+    assert keys.shape == (1, 2)
+    assert keys[0, 0] & 0xFF == 0x01 | 0x80 and keys[0, 0] >> 8 == mv.PATH  # the larger code
+    assert keys[0, 1] & 0xFF == 0x10 and keys[0, 1] >> 8 == mv.FREE
+    # a 5x3 maze pads to 8x4 with BLANK: the padding has no dots; all-padding characters are BLANK
+    keys = mv.braille_rows(np.full((5, 3), mv.FREE, dtype=np.uint8))
+    assert keys.shape == (2, 2)
+    assert keys[0, 0] & 0xFF == 0xFF and keys[0, 1] & 0xFF == 0x01 | 0x02 | 0x04 | 0x40
+    assert keys[1, 0] & 0xFF == 0x01 | 0x08 and keys[1, 1] & 0xFF == 0x01
+
+
+def test_braille_at_one_to_one_is_the_maze_cell_for_cell():
+    from tmaze.generate import generate
+
+    maze = generate(41, 41, seed=4)
+    keys = mv.braille_rows(mv.cell_codes(maze, None))
+    dots = np.zeros((keys.shape[0] * 4, keys.shape[1] * 2), dtype=bool)
+    for r in range(4):
+        for c in range(2):
+            dots[r::4, c::2] = (keys & 0xFF) & int(mv.BRAILLE_BITS[r, c]) != 0
+    assert np.array_equal(dots[:41, :41], maze.grid != 0)
+    assert not dots[41:].any() and not dots[:, 41:].any()
+
+
+def test_downscale_wall_wins_where_the_block_is_mostly_wall():
+    codes = np.full((6, 6), mv.WALL, dtype=np.uint8)
+    codes[0:3, 0] = mv.FREE  # 3 of 9: wall
+    codes[0:3, 3:5] = mv.FREE  # 6 of 9: free
+    codes[3, 4] = mv.HEAT0 + 2
+    codes[4:6, 3:6] = mv.FREE  # 7 of 9, with heat: the heat shows
+    codes[5, 1] = mv.AGENT  # 1 of 9 but an agent: always shown
+    small = mv.downscale(codes, 3)
+    assert small.tolist() == [[mv.WALL, mv.FREE], [mv.AGENT, mv.HEAT0 + 2]]
+    # a tie is free (corridors never vanish at a tie); padding does not count as wall
+    tie = np.array([[mv.FREE, mv.WALL], [mv.FREE, mv.WALL]], dtype=np.uint8)
+    assert mv.downscale(tie, 2).tolist() == [[mv.FREE]]
+    edge = np.full((3, 3), mv.WALL, dtype=np.uint8)
+    edge[2, 2] = mv.FREE
+    assert mv.downscale(edge, 2)[1, 1] == mv.FREE  # 1 real cell, free
+    assert mv.downscale(codes, 1) is codes
+    big = mv.zoomed(codes, 2)
+    assert big.shape == (12, 12) and big[10:12, 2:4].tolist() == [[mv.AGENT] * 2] * 2
+
+
+def test_layout_gives_the_maze_priority():
+    from textual.geometry import Size
+
+    from tui.layout import SIDE_MAX, plan_layout
+    from tui.maze_view import MazeView
+
+    def needed_for(h, w):
+        return MazeView(
+            from_grid(np.ones((h, w), np.uint8), start=(0, 0), goal=(h - 1, w - 1))
+        ).needed_size
+
+    plan = plan_layout(80, 24, needed_for(41, 41))  # maze41 at 1:1 in half blocks: 41 + border
+    assert plan.side_width == 80 - 43 and not plan.below and not plan.plots
+    plan = plan_layout(170, 55, needed_for(201, 201))  # 101 braille columns + border
+    assert plan.side_width == SIDE_MAX and plan.plots
+    assert 170 - plan.side_width >= 103
+    plan = plan_layout(80, 24, needed_for(201, 201))  # downscaled: the maze gets half
+    assert plan.side_width == 40
+    plan = plan_layout(50, 40, needed_for(41, 41))  # too narrow for a panel beside: below
+    assert plan.below and plan.side_width == 0 and plan.side_height >= 6
+    assert plan_layout(170, 55, needed_for(41, 41), panel=False).side_width == 0
+    assert needed_for(201, 201)(200, 60) == Size(101, 51)
 
 
 # -- the app ---------------------------------------------------------------------------------------
+
 
 class CountingLearner(Learner):
     """The real Learner, counting the chunks its run() generator hands out."""
@@ -173,8 +258,7 @@ async def test_learning_runs_to_the_end_and_shows_the_learners_result():
         assert app.progress.done and app.progress.coverage_pct == result.coverage_pct
         # the final state stays on screen
         await pilot.pause(0.2)
-        assert app.state == "done" and f"{result.coverage_pct:.1f} %" in str(
-            app.stats.render())
+        assert app.state == "done" and f"{result.coverage_pct:.1f} %" in str(app.stats.render())
         snapshot = app.view.snapshot
         assert snapshot is not None and snapshot.greedy_path[-1] == app.maze.goal
     # The same learner headless, one agent and one thread: the same run, whatever the chunking.
@@ -182,8 +266,14 @@ async def test_learning_runs_to_the_end_and_shows_the_learners_result():
     for _ in learner.run(chunk_s=0.05):
         pass
     headless = learner.result()
-    for name in ("episodes", "moves", "path_length", "coverage_pct", "pruned_actions",
-                 "stop_reason"):
+    for name in (
+        "episodes",
+        "moves",
+        "path_length",
+        "coverage_pct",
+        "pruned_actions",
+        "stop_reason",
+    ):
         assert getattr(result, name) == getattr(headless, name), name
 
 
@@ -191,8 +281,9 @@ async def test_learning_runs_to_the_end_and_shows_the_learners_result():
 async def test_pause_really_pauses_and_space_resumes():
     app = make_app(maze31(), endless_config(), learner_factory=CountingLearner, fps=50)
     async with app.run_test(size=SIZE) as pilot:
-        await wait_for(pilot, app, lambda: app.learner is not None and app.learner.chunks >= 3,
-                       "a few chunks")
+        await wait_for(
+            pilot, app, lambda: app.learner is not None and app.learner.chunks >= 3, "a few chunks"
+        )
         await pilot.press("space")
         assert app.state == "paused"
         await pilot.pause(0.3)  # the chunk under way ends
@@ -225,16 +316,22 @@ async def test_step_learns_exactly_one_chunk():
 
 @sync
 async def test_switching_heuristic_restarts_learning():
-    app = make_app(maze31(), endless_config(heuristic="default"), learner_factory=CountingLearner,
-                   fps=50)
+    app = make_app(
+        maze31(), endless_config(heuristic="default"), learner_factory=CountingLearner, fps=50
+    )
     async with app.run_test(size=SIZE) as pilot:
-        await wait_for(pilot, app, lambda: app.progress is not None and app.progress.episode > 0,
-                       "progress")
+        await wait_for(
+            pilot, app, lambda: app.progress is not None and app.progress.episode > 0, "progress"
+        )
         first, generation = app.learner, app.generation
         await pilot.press("h")
         assert app.config.heuristic == "greedy" and app.generation == generation + 1
-        await wait_for(pilot, app, lambda: app.learner not in (None, first)
-                       and app.progress is not None, "the restarted learner")
+        await wait_for(
+            pilot,
+            app,
+            lambda: app.learner not in (None, first) and app.progress is not None,
+            "the restarted learner",
+        )
         assert app.learner.config.heuristic == "greedy"
         await wait_for(pilot, app, lambda: app.state == "done", "the greedy stop")
         assert app.result.stop_reason == "greedy" and app.result.config.heuristic == "greedy"
@@ -293,9 +390,23 @@ async def test_every_footer_binding_does_what_it_says(tmp_path):
     async with app.run_test(size=SIZE) as pilot:
         await pilot.pause()
         shown = footer_keys(app)
-        expected = {"space": "Run/Pause", "s": "Step", "r": "Restart", "h": "Heuristic",
-                    "v": "Start", "+": "Faster", "-": "Slower", "m": "Heat", "p": "Path",
-                    "n": "New", "o": "Open", "w": "Save", "?": "Help", "q": "Quit"}
+        expected = {
+            "space": "Run/Pause",
+            "s": "Step",
+            "r": "Restart",
+            "h": "Heuristic",
+            "v": "Start",
+            "+": "Faster",
+            "-": "Slower",
+            "m": "Heat",
+            "p": "Path",
+            "i": "Panel",
+            "n": "New",
+            "o": "Open",
+            "w": "Save",
+            "?": "Help",
+            "q": "Quit",
+        }
         assert shown == expected
 
         await pilot.press("space")  # run
@@ -317,18 +428,31 @@ async def test_every_footer_binding_does_what_it_says(tmp_path):
             await pilot.press(key)
             assert getattr(app.view, f"show_{layer}") is not before
 
+        await pilot.press("i")  # the side panel hides, the maze gets the screen
+        await pilot.pause()
+        assert not app.side.display and app.view.region.width == SIZE[0]
+        await pilot.press("i")
+        await pilot.pause()
+        assert app.side.display and app.view.region.width == SIZE[0] - 44
+
         grid = app.maze.grid.copy()
-        await pilot.press("n")  # a new random maze of the same size
-        assert app.maze.grid.shape == grid.shape and not np.array_equal(app.maze.grid, grid)
+        await pilot.press("n")  # a new random maze of the same size, made by the maze worker
         assert app.maze_seed == 6
+        await wait_for(pilot, app, lambda: app.loading is None, "the new maze")
+        assert app.maze.grid.shape == grid.shape and not np.array_equal(app.maze.grid, grid)
 
         await pilot.press("o")
         assert isinstance(app.screen, PathPrompt)
         await pilot.press(*str(other), "enter")
-        assert app.maze.source == str(other) and app.maze.height == 5
+        await wait_for(pilot, app, lambda: app.maze.source == str(other), "the opened maze")
+        assert app.maze.height == 5
 
-        await wait_for(pilot, app, lambda: app.learner is not None and app.state == "done",
-                       "learning the opened maze")
+        await wait_for(
+            pilot,
+            app,
+            lambda: app.learner is not None and app.state == "done",
+            "learning the opened maze",
+        )
         await pilot.press("w")
         assert isinstance(app.screen, PathPrompt)
         target = tmp_path / "saved.npz"
@@ -356,9 +480,13 @@ async def test_open_a_bad_file_is_a_notification(tmp_path):
         await pilot.press("o")
         app.screen.query_one("#path").value = str(bad)
         await pilot.press("enter")
-        assert app.maze.source.endswith("maze7x7.txt")
-        messages = [n.message for n in app._notifications]
-        assert any("bad.txt:2:" in m for m in messages), messages
+
+        def refused():
+            return any("bad.txt:2:" in n.message for n in app._notifications)
+
+        await wait_for(pilot, app, refused, "the maze worker's refusal")
+        assert app.maze.source.endswith("maze7x7.txt") and app.loading is None
+        assert app.generation == 1  # the run goes on
 
 
 @sync
@@ -376,16 +504,18 @@ async def test_speed_keys_reach_the_running_learner():
 
 
 @sync
-async def test_big_maze_is_scaled_down_and_says_so():
+async def test_big_maze_is_drawn_in_braille_and_the_title_says_so():
     from tmaze.generate import generate
 
     app = make_app(generate(201, 201, seed=2), tiny_config(), autostart=False)
-    async with app.run_test(size=SIZE):
-        assert app.view.shrink > 1
-        assert f"scaled down 1:{app.view.shrink}" in app.view.border_title
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.pause()
+        scale = app.view.scale
+        assert scale.mode == "braille" and scale.shrink == 2
+        assert app.view.border_title == "201x201 · 1:2 braille"
         rows = [app.view.render_line(y) for y in range(app.view.content_size.height)]
         assert all(strip.cell_length == app.view.content_size.width for strip in rows)
-
+        assert any("\u2800" < ch <= "\u28ff" for strip in rows for ch in strip.text)
 
 
 @sync
@@ -434,6 +564,6 @@ async def test_ascii_view_fits_a_small_terminal_exactly():
         view = app.view
         lines = [view.render_line(y).text for y in range(view.content_size.height)]
         rows = [line.strip() for line in lines if line.strip()]
-        assert len(rows) == 21 and view.scale_text == "1:1"
+        assert len(rows) == 21 and view.scale_text == "1:1 ascii"
         assert rows[0] == rows[-1] == "#" * 21
         assert rows[1].startswith("#S") and rows[-2].endswith("G#")

@@ -27,8 +27,9 @@ def test_refuses_without_a_terminal(capsys):
 
 
 def test_installed_command_in_a_pipe_writes_no_escape_codes():
-    run = subprocess.run([TMAZE, "tui"], capture_output=True, text=True, timeout=60,
-                         stdin=subprocess.DEVNULL)
+    run = subprocess.run(
+        [TMAZE, "tui"], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL
+    )
     assert run.returncode == 2
     assert run.stdout == ""
     assert "\x1b" not in run.stderr and "ssh -t" in run.stderr
@@ -51,9 +52,11 @@ def test_impossible_options_are_refused_before_the_screen(capsys):
 
 # -- a real terminal -------------------------------------------------------------------------------
 
+
 def screen(tmux, target) -> str:
-    return subprocess.run([*tmux, "capture-pane", "-p", "-t", target], capture_output=True,
-                          text=True, timeout=10).stdout
+    return subprocess.run(
+        [*tmux, "capture-pane", "-p", "-t", target], capture_output=True, text=True, timeout=10
+    ).stdout
 
 
 def wait_screen(tmux, target, predicate, what, timeout_s=30.0) -> str:
@@ -67,17 +70,26 @@ def wait_screen(tmux, target, predicate, what, timeout_s=30.0) -> str:
         time.sleep(0.2)
 
 
-@pytest.mark.skipif(shutil.which("tmux") is None,
-                    reason="tmux is not installed (Debian package tmux; .ci/run installs it)")
+@pytest.mark.skipif(
+    shutil.which("tmux") is None,
+    reason="tmux is not installed (Debian package tmux; .ci/run installs it)",
+)
 def test_installed_tui_in_tmux(tmp_path):
     tmux = ["tmux", "-L", f"tmaze-test-{os.getpid()}", "-f", "/dev/null"]
     exit_file = tmp_path / "exit"
-    command = (f"{TMAZE} tui {DATA / 'maze15x15.txt'} --ascii --heuristic deadend "
-               f"--episodes 3000 --agents 2 --threads 1; echo $? > {exit_file}; sleep 30")
+    command = (
+        f"{TMAZE} tui {DATA / 'maze15x15.txt'} --ascii --heuristic deadend "
+        f"--episodes 3000 --agents 2 --threads 1; echo $? > {exit_file}; sleep 30"
+    )
     env = {**os.environ, "TERM": "xterm-256color"}
     try:
-        subprocess.run([*tmux, "new-session", "-d", "-s", "t", "-x", "120", "-y", "40", command],
-                       check=True, timeout=20, env=env, cwd=ROOT)
+        subprocess.run(
+            [*tmux, "new-session", "-d", "-s", "t", "-x", "120", "-y", "40", command],
+            check=True,
+            timeout=20,
+            env=env,
+            cwd=ROOT,
+        )
         text = wait_screen(tmux, "t", lambda s: "done" in s and "coverage" in s, "the run to end")
         lines = text.splitlines()
         rows = [line for line in lines if re.search(r"#[# ~.o@SG]{13}#", line)]
@@ -116,15 +128,35 @@ def captured_app(monkeypatch):
 
 
 def test_training_options_reach_the_app(captured_app):
-    argv = ["tui", str(DATA / "maze15x15.txt"), "--heuristic", "greedy-deadend", "--start", "fixed",
-            "--agents", "64", "--episodes", "123", "--gamma", "0.8", "--ascii", "--paused",
-            "--speed", "2"]
+    argv = [
+        "tui",
+        str(DATA / "maze15x15.txt"),
+        "--heuristic",
+        "greedy-deadend",
+        "--start",
+        "fixed",
+        "--agents",
+        "64",
+        "--episodes",
+        "123",
+        "--gamma",
+        "0.8",
+        "--ascii",
+        "--paused",
+        "--speed",
+        "2",
+    ]
     assert main(argv) == 0
     app = captured_app["app"]
     c = app.config
-    assert (c.heuristic, c.start, c.agents, c.episodes, c.gamma) == ("greedy-deadend", "fixed", 64,
-                                                                     123, 0.8)
-    assert app.ascii and not app._go_flag.is_set() and app.speed == 1
+    assert (c.heuristic, c.start, c.agents, c.episodes, c.gamma) == (
+        "greedy-deadend",
+        "fixed",
+        64,
+        123,
+        0.8,
+    )
+    assert app.ascii and not app.control.running and app.speed == 1
     assert app.maze.height == 15
 
 
@@ -136,10 +168,13 @@ def test_without_a_maze_a_generated_one(captured_app):
     assert captured_app["app"].maze.height == 21
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--speed", "9"], "--speed must be 1..8"),
-    (["--fps", "0"], "--fps must be > 0"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--speed", "9"], "--speed must be 1..8"),
+        (["--fps", "0"], "--fps must be > 0"),
+    ],
+)
 def test_bad_tui_options(capsys, argv, message):
     assert main(["tui", *argv]) == 2
     assert message in capsys.readouterr().err

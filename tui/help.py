@@ -8,7 +8,7 @@ from textual.containers import Vertical, VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label, Static
 
-from tui.maze_view import AGENT, COLORS, FREE, GOAL, HEAT_COLORS, PATH, PRUNED, START, WALL
+from tui.raster import AGENT, COLORS, FREE, GOAL, HEAT_COLORS, PATH, PRUNED, START, WALL
 
 LEGEND = [
     (COLORS[WALL], "#", "wall"),
@@ -21,6 +21,22 @@ LEGEND = [
     (COLORS[START], "S", "start"),
     (COLORS[GOAL], "G", "goal"),
 ]
+
+
+ABOUT = (
+    "\ncoverage: % of the free cells other than the goal from which the greedy path reaches the "
+    "goal, the same number for every start mode. With a fixed start episodes begin at the start, "
+    "so mostly the cells around its routes are learned; with a varied start they begin anywhere, "
+    "so coverage can reach 100 %.\n"
+    "path: the greedy path from the start; optimum: the BFS shortest path length.\n"
+    "Restarting (r, h, v, n, open) discards what was learned. Escape closes this."
+)
+DRAWING = (
+    "Half blocks show two cells per character. A maze too big for them is drawn in braille, "
+    "2 x 4 cells per character: a dot per open cell, one colour per character. Beyond that each "
+    "dot is a block of cells, wall where most of the block is wall (the box's title says the "
+    "scale). i hides the side panel to give the maze the whole screen."
+)
 
 
 class HelpScreen(ModalScreen[None]):
@@ -58,13 +74,9 @@ class HelpScreen(ModalScreen[None]):
             yield Static(keys)
             yield Static(Text("\nColours (ASCII mode: the characters)", style="bold"))
             yield Static(legend)
-            yield Static(Text(
-                "\ncoverage: % of the free cells other than the goal from which the greedy path "
-                "reaches the goal, the same number for both start modes. With a fixed start "
-                "episodes begin at the start, so mostly the cells around its routes are learned; "
-                "with a varied start they begin anywhere, so coverage can reach 100 %.\n"
-                "path: the greedy path from the start; optimum: the BFS shortest path length.\n"
-                "Restarting (r, h, v, n, open) discards what was learned. Escape closes this."))
+            yield Static(Text(ABOUT))
+            yield Static(Text("\nDrawing", style="bold"))
+            yield Static(Text(DRAWING))
 
     def action_dismiss(self) -> None:  # type: ignore[override]
         self.dismiss(None)

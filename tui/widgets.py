@@ -1,10 +1,15 @@
-"""Side-panel widgets: the numbers of a run, and small plots of coverage and episode length."""
+"""Side-panel widgets: the status line and the numbers of a run, formatted from the learner's
+Progress and Result."""
+
+from dataclasses import dataclass
 
 from rich.text import Text
-from textual.widget import Widget
 from textual.widgets import Static
 
-BARS = " ▁▂▃▄▅▆▇█"
+from tmaze.learn import UNBOUNDED_EPISODES, LearnConfig, Progress, Result
+
+LABEL_STYLE = "bold #6b7089"
+GOOD, BAD = "bold #4ac16d", "#ff3e7f"
 
 
 def si(number: float) -> str:
@@ -15,66 +20,113 @@ def si(number: float) -> str:
     return f"{number:.0f}"
 
 
-def resample(values: list[float], width: int) -> list[float]:
-    """At most `width` points: the last value of each of `width` equal buckets (newest kept)."""
-    n = len(values)
-    if n <= width:
-        return list(values)
-    return [values[min(n - 1, ((i + 1) * n) // width - 1)] for i in range(width)]
+@dataclass(frozen=True)
+class RunView:
+    """Everything the stats panel shows about the run, as the app knows it."""
+
+    config: LearnConfig
+    progress: Progress | None
+    result: Result | None
+    shortest: int | None
+    """BFS optimum, once the worker has computed it."""
+    agents: int
+    """Agents actually used (0: not known yet)."""
+    speed: str
+    maze: str
+    show_timings: bool = True
 
 
-class SeriesPlot(Widget):
-    """A bar chart of one series over time, several rows high, fixed or automatic y range."""
+def stats_text(run: RunView) -> Text:
+    """The numbers of the run, one per line: the Result's once finished, else the last
+    Progress's."""
+    c, p, r = run.config, run.progress, run.result
+    text = Text()
 
-    DEFAULT_CSS = """
-    SeriesPlot {
-        height: 5;
-        border: round $primary-darken-3;
-        border-title-align: left;
-        border-title-color: $text-muted;
-    }
-    """
+    def row(key: str, value: str, style: str = "") -> None:
+        text.append(f"{key:<11}", style=LABEL_STYLE)
+        text.append(value + "\n", style=style)
 
-    def __init__(self, title: str, *, y_max: float | None = None, unit: str = "",
-                 id: str | None = None) -> None:
-        super().__init__(id=id)
-        self.title = title
-        self.y_max = y_max
-        self.unit = unit
-        self.values: list[float] = []
-        self.border_title = title
+    def pick(result_value, progress_value, default):
+        return result_value if r else (progress_value if p else default)
 
-    def clear(self) -> None:
-        self.values = []
-        self.border_title = self.title
-        self.refresh()
+    budget = f"/ {c.episodes}" if c.episodes < UNBOUNDED_EPISODES else f"(until {c.until})"
+    row("episode", f"{pick(r and r.episodes, p and p.episode, 0)} {budget}")
+    row("epsilon", f"{p.epsilon:.3f}" if p else "-")
+    row("moves", si(pick(r and r.moves, p and p.moves, 0)))
+    if run.show_timings:
+        row("moves/s", si(pick(r and r.moves_per_s, p and p.moves_per_s, 0.0)))
+        row("elapsed", f"{pick(r and r.learning_time_s, p and p.elapsed_s, 0.0):.1f} s")
+    solved = pick(r and r.solved, p and p.solved, False)
+    row("solved", "yes" if solved else "no", GOOD if solved else BAD)
+    row(
+        "path",
+        path_text(
+            pick(r and r.path_length, p and p.path_length, None),
+            r.shortest_path_length if r else run.shortest,
+        ),
+    )
+    row("pruned", f"{pick(r and r.pruned_actions, p and p.pruned_actions, 0)} actions")
+    coverage = pick(r and r.coverage_pct, p and p.coverage_pct, None)
+    row("coverage", "-" if coverage is None else f"{coverage:.1f} %  ({c.start} start)")
+    text.append("\n")
+    row("heuristic", c.heuristic)
+    row("start", c.start)
+    row("agents", str(run.agents or c.agents) if (run.agents or c.agents) else "auto")
+    row("speed", run.speed)
+    row("maze", run.maze)
+    if r:
+        row("stopped", r.stop_reason)
+    text.rstrip()
+    return text
 
-    def append(self, value: float) -> None:
-        self.values.append(float(value))
-        top = self.y_max if self.y_max is not None else max(self.values)
-        self.border_title = f"{self.title} (now {value:.4g}{self.unit}, top {top:.4g}{self.unit})"
-        self.refresh()
 
-    def render(self) -> Text:
-        width, height = self.content_size.width, self.content_size.height
-        if width <= 0 or height <= 0 or not self.values:
-            return Text("")
-        points = resample(self.values, width)
-        top = self.y_max if self.y_max is not None else max(max(points), 1e-12)
-        levels = [max(0.0, min(1.0, v / top)) * height * 8 if top > 0 else 0.0 for v in points]
-        lines = []
-        for row in range(height):
-            floor = (height - 1 - row) * 8  # eighths below this row
-            chars = []
-            for level in levels:
-                fill = int(round(level - floor))
-                chars.append(BARS[max(0, min(8, fill))])
-            lines.append("".join(chars))
-        return Text("\n".join(lines), style="#4ac16d")
+def path_text(path: int | None, optimum: int | None) -> str:
+    """'57 (optimum 55)  +2', '55 (optimum 55)  optimal', '- (optimum ?)'."""
+    shown = "-" if path is None else str(path)
+    if optimum is None:
+        return f"{shown} (optimum ?)"
+    verdict = ""
+    if path is not None:
+        verdict = "  optimal" if path == optimum else f"  +{path - optimum}"
+    return f"{shown} (optimum {optimum}){verdict}"
+
+
+def summary(source: str, result: Result | None) -> str:
+    """One line about a finished run (printed by `tmaze tui` after the screen closes)."""
+    r = result
+    if r is None:
+        return f"{source}: no finished run"
+    path = "no path" if r.path_length is None else f"path {r.path_length}"
+    c = r.config
+    return (
+        f"{source}: {r.stop_reason} after {r.episodes} episodes, {r.moves} moves, {path} "
+        f"(optimum {r.shortest_path_length}), coverage {r.coverage_pct:.1f} %, "
+        f"{r.pruned_actions} pruned actions ({c.heuristic}, {c.start} start)"
+    )
+
+
+STATES = {
+    # state: (text, style)
+    "running": ("▶ learning", "bold #4ac16d"),
+    "paused": ("⏸ paused (space: run, s: step)", "bold #ff9f1c"),
+    "done": ("■ done", "bold #00e5ff"),
+    "error": ("✖ error (r: restart)", "bold #ff3e7f"),
+    "loading": ("⧗ {}", "bold #ff9f1c"),
+}
+
+
+class StatusLine(Static):
+    """One line: learning, paused, done, error, or what is loading."""
+
+    DEFAULT_CSS = "StatusLine { height: 1; padding: 0 1; text-style: bold; }"
+
+    def show(self, state: str, detail: str = "") -> None:
+        text, style = STATES[state]
+        self.update(Text(text.format(detail), style=style))
 
 
 class Stats(Static):
-    """The numbers of the run, one per line (a Rich Text built by the app)."""
+    """The numbers of the run, one per line."""
 
     DEFAULT_CSS = """
     Stats {
@@ -82,3 +134,6 @@ class Stats(Static):
         padding: 0 1;
     }
     """
+
+    def show(self, run: RunView) -> None:
+        self.update(stats_text(run))

@@ -89,7 +89,8 @@ def cmd_tui(args) -> int:
         maze = load_maze(args)
     config = config_from_args(args)
     require_reachable_goal(maze, config)
-    from tui.app import DEFAULT_SPEED, SPEEDS, make_app
+    from tui.app import make_app
+    from tui.run_control import DEFAULT_SPEED, SPEEDS
 
     speed = DEFAULT_SPEED if args.speed is None else args.speed - 1
     if not 0 <= speed < len(SPEEDS):

@@ -1,0 +1,51 @@
+"""Messages from the workers to the UI thread."""
+
+from textual.message import Message
+
+from tmaze.learn import Progress, Result
+from tmaze.maze import Maze
+
+
+class Frame(Message):
+    """One progress event of the learner (with its snapshot) for the UI."""
+
+    def __init__(self, generation: int, progress: Progress) -> None:
+        super().__init__()
+        self.generation = generation
+        self.progress = progress
+
+    def can_replace(self, message: Message) -> bool:
+        # A newer frame of the same run supersedes this one; the final frame is never dropped.
+        return (
+            isinstance(message, Frame)
+            and message.generation == self.generation
+            and not self.progress.done
+        )
+
+
+class Finished(Message):
+    def __init__(self, generation: int, result: Result) -> None:
+        super().__init__()
+        self.generation = generation
+        self.result = result
+
+
+class Failed(Message):
+    def __init__(self, generation: int, error: BaseException) -> None:
+        super().__init__()
+        self.generation = generation
+        self.error = error
+
+
+class MazeReady(Message):
+    """The maze worker's outcome: a maze, or the error that stopped it; `done` says what it did."""
+
+    def __init__(
+        self, maze: Maze | None, shortest: int | None, error: BaseException | None, done: str
+    ) -> None:
+        super().__init__()
+        self.maze = maze
+        self.shortest = shortest
+        """The maze's BFS optimum (None: unreachable goal, or no maze)."""
+        self.error = error
+        self.done = done
