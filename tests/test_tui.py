@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import DATA
 
+from tmaze.config import STARTS
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, Snapshot, make_config
 from tmaze.maze import from_grid, load
 from tui import raster as mv
@@ -357,8 +358,13 @@ async def test_varied_start_leaves_greedy_heuristics_out():
         assert app.config.start == "varied" and app.config.heuristic == "deadend"
         await pilot.press("h", "h")
         assert app.config.heuristic == "deadend"  # default, deadend: greedy ones skipped
+        seen = ["fixed", "varied"]
+        for _ in STARTS[2:]:  # every other start mode (frontier), then back to fixed
+            await pilot.press("v")
+            seen.append(app.config.start)
+            assert app.config.heuristic == "deadend"
         await pilot.press("v")
-        assert app.config.start == "fixed"
+        assert app.config.start == "fixed" and seen == list(STARTS)
 
 
 @sync
@@ -516,6 +522,46 @@ async def test_big_maze_is_drawn_in_braille_and_the_title_says_so():
         rows = [app.view.render_line(y) for y in range(app.view.content_size.height)]
         assert all(strip.cell_length == app.view.content_size.width for strip in rows)
         assert any("\u2800" < ch <= "\u28ff" for strip in rows for ch in strip.text)
+
+
+@pytest.mark.parametrize(
+    "size, maze_size, title, box_width",
+    [
+        ((80, 24), 41, "41x41 · 1:1 half blocks", 43),  # 1:1, and at least half the width
+        ((170, 55), 41, "41x41 · zoom 2x half blocks", 126),
+        ((80, 24), 201, "201x201 · 1:3 braille", 40),
+        ((170, 55), 201, "201x201 · 1:1 braille", 126),  # 101 x 51 characters
+    ],
+)
+def test_layout_and_scale_at_the_issue_sizes(size, maze_size, title, box_width):
+    @sync
+    async def run():
+        from tmaze.generate import generate
+
+        maze = (
+            load(DATA.parent.parent / "mazes" / "maze41.txt")
+            if maze_size == 41
+            else generate(201, 201, seed=0)
+        )
+        app = make_app(maze, tiny_config(), autostart=False)
+        async with app.run_test(size=size) as pilot:
+            await pilot.pause()
+            view = app.view
+            assert view.border_title == title
+            assert view.region.width == box_width and box_width >= size[0] / 2
+            assert app.side.region.x == box_width  # beside the maze, taking the rest
+            strips = [view.render_line(y) for y in range(view.content_size.height)]
+            drawn = [strip for strip in strips if any(seg.style is not None for seg in strip)]
+            expected_rows = {
+                "half": -(-maze_size * view.scale.zoom // 2),
+                "braille": -(-maze_size // (4 * view.scale.shrink)),
+            }
+            assert len(drawn) == expected_rows[view.scale.mode]
+            await pilot.press("i")  # the panel hides: the maze box takes the screen
+            await pilot.pause()
+            assert view.region.width == size[0] and not app.side.display
+
+    run()
 
 
 @sync

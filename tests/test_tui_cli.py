@@ -111,6 +111,67 @@ def test_installed_tui_in_tmux(tmp_path):
         subprocess.run([*tmux, "kill-server"], capture_output=True, timeout=10)
 
 
+BRAILLE_DOTS = [
+    (0, 0, 0x01),
+    (1, 0, 0x02),
+    (2, 0, 0x04),
+    (0, 1, 0x08),
+    (1, 1, 0x10),
+    (2, 1, 0x20),
+    (3, 0, 0x40),
+    (3, 1, 0x80),
+]
+
+
+def braille_grid(lines: list[str]):
+    """The dots of a block of braille text as a bool array (4 rows, 2 columns per character)."""
+    import numpy as np
+
+    width = max(len(line) for line in lines)
+    dots = np.zeros((4 * len(lines), 2 * width), dtype=bool)
+    for y, line in enumerate(lines):
+        for x, ch in enumerate(line):
+            bits = ord(ch) - 0x2800 if "\u2800" <= ch <= "\u28ff" else 0
+            for r, c, bit in BRAILLE_DOTS:
+                dots[4 * y + r, 2 * x + c] = bool(bits & bit)
+    return dots
+
+
+@pytest.mark.skipif(
+    shutil.which("tmux") is None,
+    reason="tmux is not installed (Debian package tmux; .ci/run installs it)",
+)
+def test_big_maze_in_tmux_is_braille_cell_for_cell():
+    from tmaze.generate import generate
+
+    tmux = ["tmux", "-L", f"tmaze-braille-{os.getpid()}", "-f", "/dev/null"]
+    env = {**os.environ, "TERM": "xterm-256color"}
+    command = f"{TMAZE} tui --size 201 --kind perfect --paused; sleep 30"
+    try:
+        subprocess.run(
+            [*tmux, "new-session", "-d", "-s", "t", "-x", "170", "-y", "55", command],
+            check=True,
+            timeout=20,
+            env=env,
+            cwd=ROOT,
+        )
+        text = wait_screen(tmux, "t", lambda s: "optimum 5600" in s, "the maze and its optimum")
+        assert "201x201 · 1:1 braille" in text, text
+        # the maze box: between the first two vertical borders of each line
+        inside = [line.split("│")[1] for line in text.splitlines() if line.count("│") >= 2]
+        first = next(
+            i for i, line in enumerate(inside) if any("\u2800" <= ch <= "\u28ff" for ch in line)
+        )
+        rows = inside[first : first + 51]  # 201 rows, 4 per character (the last one all wall)
+        left = min(len(line) - len(line.lstrip(" ")) for line in rows)
+        dots = braille_grid([line[left : left + 101] for line in rows])
+        maze = generate(201, 201, kind="perfect", seed=0)
+        assert (dots[:201, :201] == (maze.grid != 0)).all(), "the braille is not the maze"
+        assert not dots[201:].any() and not dots[:, 201:].any()
+    finally:
+        subprocess.run([*tmux, "kill-server"], capture_output=True, timeout=10)
+
+
 @pytest.fixture
 def captured_app(monkeypatch):
     """Pretend to have a terminal and capture the app `tmaze tui` would run."""

@@ -82,10 +82,15 @@ def test_maze41_finished(snap_compare, size):
 @pytest.mark.parametrize("size", [SMALL, LARGE], ids=["80x24", "170x55"])
 def test_maze201_before_learning(snap_compare, size):
     maze = generate(201, 201, kind="perfect", seed=0)
-    assert snap_compare(app_for(maze, autostart=False), terminal_size=size,
-                        run_before=OPTIMUM_KNOWN)
+    assert snap_compare(
+        app_for(maze, autostart=False), terminal_size=size, run_before=OPTIMUM_KNOWN
+    )
 
 
 def test_maze41_80x24_panel_hidden(snap_compare):
-    assert snap_compare(app_for(maze41(), autostart=False), terminal_size=SMALL, press=["i"],
-                        run_before=OPTIMUM_KNOWN)
+    assert snap_compare(
+        app_for(maze41(), autostart=False),
+        terminal_size=SMALL,
+        press=["i"],
+        run_before=OPTIMUM_KNOWN,
+    )

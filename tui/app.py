@@ -20,8 +20,9 @@ from textual.widgets import Footer, ProgressBar
 from textual.worker import get_current_worker
 
 from tmaze import metrics
+from tmaze.config import HEURISTICS, STARTS, LearnConfig, validate
 from tmaze.errors import TmazeError
-from tmaze.learn import HEURISTICS, STARTS, LearnConfig, Progress, Result, validate
+from tmaze.learn import Progress, Result
 from tmaze.maze import Maze
 from tui.help import HelpScreen, PathPrompt
 from tui.keys import BINDINGS, HELP_TEXT

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 from rich.text import Text
 from textual.widgets import Static
 
-from tmaze.learn import UNBOUNDED_EPISODES, LearnConfig, Progress, Result
+from tmaze.config import UNBOUNDED_EPISODES, LearnConfig
+from tmaze.learn import Progress, Result
 
 LABEL_STYLE = "bold #6b7089"
 GOOD, BAD = "bold #4ac16d", "#ff3e7f"
