@@ -62,6 +62,8 @@ def tiny_disk(tmp_path):
         ["info", M7, "--json"],
         ["generate", "301"],
         ["generate", "9", "--format", "ascii"],
+        ["--help"],
+        ["train", "--help"],
     ],
 )
 def test_stdout_on_a_full_disk_exits_1_with_one_line(argv):
@@ -93,7 +95,7 @@ def test_a_writer_raising_enospc_gives_exit_1(monkeypatch, tmp_path, capsys):
     assert os.listdir(tmp_path) == []
 
 
-def test_stderr_on_a_full_disk_still_exits_1_quietly():
+def test_an_error_line_into_a_full_stderr_keeps_its_exit_status():
     with open("/dev/full", "w") as full:
         r = tmaze("info", str(DATA / "missing.txt"), stdout=subprocess.PIPE, stderr=full)
     assert r.returncode == 2 and r.stdout == ""  # the error line could not be written: no crash

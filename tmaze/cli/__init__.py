@@ -49,6 +49,12 @@ class Parser(argparse.ArgumentParser):
             message += did_you_mean(m.group(1), re.findall(r"'([^']*)'", m.group(2)))
         super().error(message)
 
+    def _print_message(self, message, file=None):
+        # argparse swallows OSError here: `tmaze --help > /dev/full` would exit 0 having printed
+        # nothing. Let main() report it like any other write error.
+        if message:
+            (file or sys.stderr).write(message)
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
