@@ -22,7 +22,8 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-test: setup
+# lint first: a formatting slip fails in seconds, not after the whole suite
+test: setup lint
 	$(BIN)/python -m pytest
 
 bench: setup
