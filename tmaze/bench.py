@@ -88,12 +88,14 @@ EXPERIMENTS = {
     # plain one-step updates vs trail replay. Not part of `all`: its big mazes take minutes.
     "scale": Experiment(
         name="scale",
-        title="Scale: seconds to full coverage, perfect mazes, varied start, dead-end pruning",
+        title="Scale: seconds to full coverage, perfect mazes, dead-end pruning",
         preset="table1",
-        sizes=(101, 201, 401, 601, 1001),
+        sizes=(101, 201, 401, 1001, 2001, 4001),
         variants=(
             Variant("plain", dict(replay="off"), "P"),
             Variant("replay", dict(replay="respawn"), "R"),
+            # frontier starts (`--start frontier --replay --max-moves 1000`): bench/README.md
+            Variant("frontier", dict(replay="respawn", start="frontier", max_moves=1000), "F"),
         ),
         coverage=True,
         kind="perfect",

@@ -17,7 +17,7 @@ from dataclasses import dataclass, fields, replace
 from tmaze.errors import TmazeError, did_you_mean
 
 HEURISTICS = ("default", "greedy", "deadend", "greedy-deadend")
-STARTS = ("fixed", "varied")
+STARTS = ("fixed", "varied", "frontier")
 TIE_BREAKS = ("random", "first")
 UNTILS = ("budget", "solved", "optimal", "covered")
 REPLAYS = ("off", "trail", "respawn")
@@ -48,7 +48,8 @@ class LearnConfig:
     """default; greedy: stop once Q(start) > 0; deadend: prune dead ends; greedy-deadend: both."""
     start: str = "fixed"
     """fixed: every episode starts at the maze's start; varied: uniform over the free cells but the
-    goal."""
+    goal; frontier: a cell next to the learned region (no value yet, a valued neighbour), so the
+    region grows outward from the goal (pair it with --replay); uniform once nothing is left."""
     agents: int = 0
     """Independent agents stepping in parallel over the one shared Q field; 0 = four per thread
     (measured on 2 cores: with fewer, the last long episodes of a run leave a thread idle)."""
@@ -211,7 +212,7 @@ def validate(config: LearnConfig) -> None:
         (c.reward > 0.0, "reward must be > 0"),
         (c.time_limit_s >= 0.0, "time-limit-s must be >= 0"),
         (
-            not (c.greedy and c.start == "varied"),
+            not (c.greedy and c.start != "fixed"),
             "the greedy heuristic needs a fixed start: it stops once Q(start) > 0",
         ),
         (

@@ -89,7 +89,8 @@ class Result:
     coverage_pct: float
     pruned_actions: int
     stop_reason: str
-    """budget, greedy, solved, optimal, covered, time_limit or cancelled."""
+    """budget, greedy, solved, optimal, covered, frontier_empty (frontier starts: the cells left
+    cannot reach the goal), time_limit or cancelled."""
     config: LearnConfig = field(repr=False)
     threads: int = 0
     """Threads actually used."""
@@ -175,6 +176,11 @@ class Learner:
             # per agent still running: once most agents have finished, dividing by all of them
             # made the last episodes crawl a move or two per kernel call
             moves_per_agent = int(np.clip(rate * self.chunk_s / max(1, stats.running), 1, 2**40))
+            if engine.frontier_size():
+                # frontier starts: a chunk plans no more than the work left (a few tens of moves
+                # per cell still without a value), so a run stops close to its full coverage
+                left = 16 * (self.maze.free_cells - 1 - engine.valued_cells())
+                moves_per_agent = min(moves_per_agent, max(64, left // max(1, stats.running)))
             reason = self._stop_reason(engine, stats)
             self._learning_time_s += time.perf_counter() - t
             progress = self._progress(engine, stats, self.want_coverage or reason is not None,
@@ -205,6 +211,8 @@ class Learner:
             return "optimal"
         if c.until == "covered" and self._coverage_pct(engine) >= 100.0:
             return "covered"
+        if engine.frontier_size() == 0 and self._coverage_pct(engine) < 100.0:
+            return "frontier_empty"  # frontier starts: what is left cannot reach the goal
         if c.time_limit_s and self._learning_time_s >= c.time_limit_s:
             return "time_limit"
         if self._cancelled:

@@ -82,6 +82,8 @@ def unpackable(config: LearnConfig) -> str | None:
     """Why the packed engine cannot run this config, or None when it can."""
     if config.replay != "off":
         return "replay"
+    if config.start == "frontier":
+        return "frontier starts"
     if config.until not in ("budget", "solved"):
         return f"until {config.until}"
     if config.time_limit_s:

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmaze.engine import runtime
+from tmaze.engine.frontier import Frontier
 from tmaze.engine.layout import (
     AGENT_I32_COLUMNS,
     AGENT_I64_COLUMNS,
@@ -123,6 +124,7 @@ class Engine:
         self._rng = agent_seeds(p.seed, p.agents)
         self._trail = np.zeros((p.agents, p.trail_length if p.replay else 1), np.int32)
         self._counters = np.zeros(N_COUNTERS * STRIDE, np.int64)
+        self._frontier = Frontier(self._mask, goal, w, p.start_mode == "frontier")
         self._n_workers = max(1, min(p.agents, p.threads))
         self._path = None
         self._scalars = (
@@ -160,11 +162,16 @@ class Engine:
             self._rng,
             self._trail,
             self._counters,
+            self._frontier.cells,
+            self._frontier.state,
+            self._frontier.counts,
             self._n_workers,
             int(moves_per_agent),
             *self._scalars,
             *self._flags,
         )
+        if self._frontier.enabled:
+            self._frontier.compact()  # between chunks: no kernel is appending
 
     def _counter(self, index: int) -> int:
         return int(self._counters[index * STRIDE])
@@ -203,8 +210,20 @@ class Engine:
         return bool(np.isfinite(row[bits.astype(bool)]).any())
 
     def valued_cells(self) -> int:
-        """Exact mode: how many cells but the goal have a learned available action."""
+        """Exact mode: how many cells but the goal have a learned available action (frontier
+        starts count them as they learn: no scan)."""
+        if self._frontier.enabled:
+            return self._frontier.valued_cells
         return int(self._kernels.count_valued(self._value, self._mask, self.goal))
+
+    def frontier_size(self) -> int | None:
+        """Frontier starts: cells on the frontier after the last chunk (0: nothing reachable is
+        left to learn); None for the other start modes."""
+        return self._frontier.live if self._frontier.enabled else None
+
+    def frontier_cells(self) -> np.ndarray:
+        """Frontier starts: the cells on the frontier after the last chunk (a copy)."""
+        return self._frontier.cells[: self._frontier.live].copy()
 
     def greedy_path(self, start: int, max_moves: int) -> np.ndarray:
         """Cells of the greedy path from `start` (first best action, ties to the lowest index), at

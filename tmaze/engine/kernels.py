@@ -4,6 +4,7 @@ Imported lazily by tmaze.engine.async_engine (after runtime.init), never at pack
 """
 
 from tmaze.engine import runtime
+from tmaze.engine.frontier_funcs import FrontierArrays, frontier_start, mark_trail, mark_valued
 from tmaze.engine.funcs import (
     BIG,
     cell,
@@ -27,6 +28,7 @@ from tmaze.engine.layout import (
     EPISODE,
     EPISODES_ENDED,
     FINISHED,
+    FRONTIER,
     IN_EPISODE,
     MOVES,
     NEEDS_EPISODE,
@@ -149,13 +151,20 @@ def claim_episode(counters: ti.template(), episodes):
 
 @ti.func
 def episode_start(
-    ag: ti.template(), starts: ti.template(), run: ti.template(), start_mode: ti.template()
+    ag: ti.template(),
+    starts: ti.template(),
+    run: ti.template(),
+    start_mode: ti.template(),
+    fr: ti.template(),
 ):
-    """The cell an episode starts from: the maze's start, or (varied) uniform over `starts`."""
+    """The cell an episode starts from: the maze's start, (varied) uniform over `starts`, or
+    (frontier) a cell next to the learned region."""
     s = run.start
     if ti.static(start_mode == VARIED):
         r0 = next_random(ag.z)
         s = starts[uniform_index(r0 >> u64(32), starts.shape[0])]
+    elif ti.static(start_mode == FRONTIER):
+        s = frontier_start(ag.z, fr, starts)
     return s
 
 
@@ -166,6 +175,7 @@ def begin_episode(
     counters: ti.template(),
     run: ti.template(),
     start_mode: ti.template(),
+    fr: ti.template(),
 ):
     """Claim the next episode and place the agent at its start, or finish the agent."""
     ag.e = claim_episode(counters, run.episodes)
@@ -177,7 +187,7 @@ def begin_episode(
         ag.tlen = 0
         ag.eps = run.eps_min + (run.eps_max - run.eps_min) * ti.exp(-run.decay * ti.cast(ag.e, f64))
         ag.thr = ti.cast(ag.eps * 4294967296.0, u64)
-        ag.s = episode_start(ag, starts, run, start_mode)
+        ag.s = episode_start(ag, starts, run, start_mode, fr)
     else:
         ag.phase = FINISHED
 
@@ -196,15 +206,25 @@ def learn_move(
     walls: ti.template(),
     replay: ti.template(),
     respawn: ti.template(),
+    start_mode: ti.template(),
+    fr: ti.template(),
 ):
-    """The update of move s -> s2 (action a); returns True when it ends the episode (respawn)."""
+    """The update of move s -> s2 (action a); returns True when it ends the episode (respawn).
+    Frontier starts: every cell this gives a value is marked (the frontier grows past it)."""
     ended = False
+    frontier = ti.static(start_mode == FRONTIER)
     if ti.static(exact):
         target = exact_target(value, mask, s2, run.goal, walls)
         lower_value(value, 4 * ag.s + a, target)
+        if ti.static(frontier):
+            if target < BIG:
+                mark_valued(ag.s, mask, fr, run.width)
         if ti.static(replay):
             if target < BIG:
+                head, tlen = ag.head, ag.tlen
                 trail_replay(i, ag.s, value, mask, trail, ag, walls)
+                if ti.static(frontier):
+                    mark_trail(i, head, tlen, trail, mask, fr, run.width)
                 if ti.static(respawn):
                     ended = True
             else:
@@ -213,6 +233,9 @@ def learn_move(
         float_update(
             value, mask, 4 * ag.s + a, s2, run.goal, run.gamma, run.alpha, run.reward, walls
         )
+        if ti.static(frontier):
+            if value[4 * ag.s + a] > 0.0:
+                mark_valued(ag.s, mask, fr, run.width)
     return ended
 
 
@@ -230,6 +253,8 @@ def move(
     tie_first: ti.template(),
     replay: ti.template(),
     respawn: ti.template(),
+    start_mode: ti.template(),
+    fr: ti.template(),
 ):
     """One epsilon-greedy move with its update; returns True when the episode ends."""
     walls = ti.static(not deadend)
@@ -253,7 +278,9 @@ def move(
                 if cut and ag.tlen > 0:
                     ag.tlen -= 1
         if not cut:
-            ended = learn_move(i, ag, s2, a, value, mask, trail, run, exact, walls, replay, respawn)
+            ended = learn_move(
+                i, ag, s2, a, value, mask, trail, run, exact, walls, replay, respawn, start_mode, fr
+            )
         ag.prev = ag.s
         ag.s = s2
         if s2 == run.goal:
@@ -300,6 +327,8 @@ def run_episode(
     tie_first: ti.template(),
     replay: ti.template(),
     respawn: ti.template(),
+    start_mode: ti.template(),
+    fr: ti.template(),
 ):
     """Move until the episode ends or the chunk's budget is spent. Only the greedy heuristic
     sets the stop flag, so only it reads the flag, every STOP_CHECK moves: episodes still in
@@ -310,7 +339,20 @@ def run_episode(
                 ag.phase = FINISHED
                 break
         if move(
-            i, ag, value, mask, trail, counters, run, exact, deadend, tie_first, replay, respawn
+            i,
+            ag,
+            value,
+            mask,
+            trail,
+            counters,
+            run,
+            exact,
+            deadend,
+            tie_first,
+            replay,
+            respawn,
+            start_mode,
+            fr,
         ):
             end_episode(ag, value, mask, counters, run, exact, deadend, greedy)
             break
@@ -327,6 +369,9 @@ def run_chunk(
     rng: nd(dtype=u64, ndim=1),
     trail: nd(dtype=i32, ndim=2),
     counters: nd(dtype=i64, ndim=1),
+    frontier_cells: nd(dtype=i32, ndim=1),
+    frontier_state: nd(dtype=u8, ndim=1),
+    frontier_counts: nd(dtype=i64, ndim=1),
     n_workers: i32,
     budget: i64,
     episodes: i64,
@@ -349,6 +394,7 @@ def run_chunk(
     respawn: ti.template(),
 ):
     """Advance every agent by up to `budget` moves; worker w runs agents w, w + n_workers, ..."""
+    fr = ti.static(FrontierArrays(frontier_cells, frontier_state, frontier_counts))
     for w in range(n_workers * BLOCK):
         if w % BLOCK == 0:
             # the scalars as locals of the worker (registers), not reread through the kernel's
@@ -372,7 +418,7 @@ def run_chunk(
                 ag = load_agent(i, agent_i32, agent_i64, agent_eps, rng)
                 while ag.moves < moves_budget and ag.phase != FINISHED:
                     if ag.phase == NEEDS_EPISODE:
-                        begin_episode(ag, starts, counters, run, start_mode)
+                        begin_episode(ag, starts, counters, run, start_mode, fr)
                     else:
                         run_episode(
                             i,
@@ -389,6 +435,8 @@ def run_chunk(
                             tie_first,
                             replay,
                             respawn,
+                            start_mode,
+                            fr,
                         )
                 store_agent(i, ag, agent_i32, agent_i64, agent_eps, rng, counters)
                 i += n_workers

@@ -24,9 +24,10 @@ BLOCK = 1024
 over n_workers * BLOCK iterations and only every BLOCK-th one does work (with 512, two workers still
 often shared one thread: measured)."""
 
-START_MODES = ("fixed", "varied")
-"""Where an episode starts (kernel code = index): the maze's start, or uniform over `starts`."""
-FIXED, VARIED = range(2)
+START_MODES = ("fixed", "varied", "frontier")
+"""Where an episode starts (kernel code = index): the maze's start, uniform over `starts`, or next
+to the learned region (tmaze.engine.frontier)."""
+FIXED, VARIED, FRONTIER = range(3)
 
 WALL = int(UNKNOWN) + 1
 """Exact mode without pruning (the mask never changes): the value of a non-action, worse than any

@@ -1,0 +1,166 @@
+"""Frontier starts: every episode starts at a cell next to the learned region, read from the
+learner's own values. Reference values come from BFS (tmaze.metrics), never from the learner."""
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from tmaze import metrics
+from tmaze.errors import TmazeError
+from tmaze.generate import generate
+from tmaze.learn import Learner, make_config
+from tmaze.maze import from_grid, load
+from tmaze.metrics import UNKNOWN, initial_mask
+
+FRONTIER = dict(start="frontier", replay="respawn", max_moves=1000)
+
+
+def learn(maze, chunk_s=0.01, **options):
+    learner = Learner(maze, make_config(**{**FRONTIER, **options}))
+    progress = list(learner.run(chunk_s=chunk_s))
+    return learner, progress
+
+
+def best_d(learner):
+    """(cells,) least learned D over the available actions (UNKNOWN where nothing is learned)."""
+    p = learner.policy()
+    value = p.value.reshape(-1, 4)
+    bits = ((p.mask.ravel()[:, None] >> np.arange(4)) & 1).astype(bool)
+    return np.where(bits, value, UNKNOWN).min(axis=1)
+
+
+def bfs(maze):
+    return metrics.bfs_distances(maze.grid, maze.goal).ravel()
+
+
+def others(maze):
+    """(cells,) bool: free cells but the goal."""
+    free = np.asarray(maze.grid, bool).ravel().copy()
+    free[maze.goal[0] * maze.width + maze.goal[1]] = False
+    return free
+
+
+@pytest.mark.parametrize("heuristic", ["default", "deadend"])
+def test_a_tree_is_covered_with_every_value_its_bfs_distance(heuristic):
+    # In a tree a cell is valued only through its parent, so at coverage (the run's stop: the
+    # frontier is empty) every cell's value is already its exact distance.
+    maze = generate(41, 41, kind="perfect", seed=3)
+    learner, _ = learn(maze, heuristic=heuristic, until="covered", episodes=10**9)
+    r = learner.result()
+    assert r.stop_reason == "covered" and r.coverage_pct == 100.0
+    assert np.array_equal(best_d(learner)[others(maze)], bfs(maze)[others(maze)] - 1)
+    assert r.optimal
+
+
+def test_loops_converge_to_bfs_distances_after_coverage():
+    # Braided: a cell may first be valued through a detour. Once the frontier is empty the run goes
+    # on from uniform starts, and the values converge to the BFS distances (episodes to the goal:
+    # the updates along whole walks carry improvements far in few episodes).
+    maze = load(ROOT / "mazes" / "braid31.txt")
+    assert metrics.edge_count(maze.grid) > maze.free_cells - 1  # it has loops
+    learner, _ = learn(maze, heuristic="deadend", episodes=4000, replay="off")
+    r = learner.result()
+    assert r.stop_reason == "budget" and r.coverage_pct == 100.0
+    assert np.array_equal(best_d(learner)[others(maze)], bfs(maze)[others(maze)] - 1)
+
+
+def test_frontier_covers_a_perfect_maze_with_few_moves_per_cell():
+    # Not a timing test: the count of moves is what frontier starts buy. Varied starts spend
+    # hundreds of moves per cell here (bench/README.md); frontier starts a few tens at most.
+    maze = load(ROOT / "mazes" / "perfect101.txt")
+    learner, _ = learn(maze, heuristic="deadend", until="covered", episodes=10**9)
+    r = learner.result()
+    assert r.coverage_pct == 100.0
+    assert r.moves / (maze.free_cells - 1) < 60
+
+
+def walled_off_maze():
+    """A 9 x 13 maze: the left room holds the start and the goal; the right room is cut off."""
+    g = np.zeros((9, 13), np.uint8)
+    g[1:8, 1:6] = 1
+    g[1:8, 7:12] = 1
+    return from_grid(g, start=(1, 1), goal=(7, 5))
+
+
+def test_an_empty_frontier_with_cells_left_stops_the_run_and_says_so():
+    maze = walled_off_maze()
+    learner, progress = learn(maze, until="covered", episodes=10**9)
+    r = learner.result()
+    assert r.stop_reason == "frontier_empty"
+    reachable = 5 * 7 - 1
+    assert r.coverage_pct == pytest.approx(100.0 * reachable / (maze.free_cells - 1))
+    assert progress[-1].done
+    # every cell that can reach the goal has its value; the others have none
+    d, b = bfs(maze), best_d(learner)
+    assert np.array_equal(b[d > 0], d[d > 0] - 1)
+    assert np.all(b[others(maze) & (d < 0)] == UNKNOWN)
+
+
+def test_the_frontier_stop_is_printed_by_train(tmp_path, capsys):
+    from tmaze.cli import main
+    from tmaze.maze import save
+
+    path = tmp_path / "walled.txt"
+    save(walled_off_maze(), path)
+    code = main(
+        [
+            "train",
+            str(path),
+            "--start-cell",
+            "1,1",
+            "--goal-cell",
+            "7,5",
+            "--start",
+            "frontier",
+            "--replay",
+            "--until",
+            "covered",
+            "-q",
+        ]
+    )
+    assert code == 0
+    assert "frontier_empty" in capsys.readouterr().out
+
+
+def test_frontier_buffer_is_exactly_the_unvalued_cells_next_to_valued_ones():
+    # The engine keeps the frontier incrementally; after each chunk it must equal the definition
+    # computed here from the values alone.
+    maze = generate(101, 101, kind="perfect", seed=2, braid=0.3)
+    learner = Learner(
+        maze,
+        make_config(**FRONTIER, heuristic="deadend", until="covered", episodes=10**9),
+    )
+    h, w = maze.grid.shape
+    goal = maze.goal[0] * w + maze.goal[1]
+    checked = 0
+    for _ in learner.run(chunk_s=0.0005):
+        valued = best_d(learner) < UNKNOWN
+        valued[goal] = True
+        mask = learner.policy().mask.ravel()
+        nxt = np.arange(h * w)[:, None] + np.array([-w, w, -1, 1])
+        bits = ((mask[:, None] >> np.arange(4)) & 1).astype(bool)
+        into_valued = (bits & valued[np.clip(nxt, 0, h * w - 1)]).any(axis=1)
+        expected = set(np.flatnonzero(~valued & into_valued).tolist())
+        assert set(learner._engine.frontier_cells().tolist()) == expected
+        checked += 1
+    assert checked > 3
+
+
+def test_frontier_refuses_the_greedy_heuristic():
+    with pytest.raises(TmazeError, match="fixed start"):
+        make_config(start="frontier", heuristic="greedy")
+
+
+def test_initial_frontier_is_the_goal_s_neighbours():
+    maze = generate(21, 21, kind="perfect", seed=0)
+    learner = Learner(maze, make_config(**FRONTIER, episodes=0))
+    list(learner.run())
+    w = maze.width
+    goal = maze.goal[0] * w + maze.goal[1]
+    mask = initial_mask(maze.grid)
+    into_goal = {
+        goal + d
+        for a, d in enumerate((-w, w, -1, 1))
+        if 0 <= goal + d < mask.size and mask[goal + d] >> (a ^ 1) & 1
+    }
+    assert set(learner._engine.frontier_cells().tolist()) == into_goal
