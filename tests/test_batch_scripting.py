@@ -371,3 +371,17 @@ def test_report_json_and_csv_give_the_aggregated_table_data(tmp_path, capsys):
     assert main(["report", spec.output, spec.output, "--json"]) == 0
     again = capsys.readouterr()
     assert json.loads(again.out) == rows and "duplicate" in again.err  # counted once
+
+
+def test_time_limit_s_ends_learning_at_the_limit_not_a_chunk_past_it(tmp_path):
+    """Issue 14 I: time_limit_s = 1.5 used to learn 1.8-2.06 s in a sweep (chunks of 0.25 s ran
+    whole past the limit, and the stop rule saw the time one chunk late)."""
+    text = SLOW_JOBS.replace(f"repeats = {JOBS}", "repeats = 2").replace(
+        "time_limit_s = 0.3", "time_limit_s = 1.5"
+    )
+    spec = batch.load_spec(make_spec(tmp_path, text))
+    batch.run_sweep(spec, progress=quiet())
+    records = [json.loads(x) for x in open(spec.output)]
+    assert {r["stop_reason"] for r in records} == {"time_limit"}
+    for r in records:  # at most a small part of one 0.25 s chunk past the limit
+        assert 1.5 <= r["learning_time_s"] < 1.5 + 0.2, r["learning_time_s"]

@@ -173,16 +173,22 @@ class Learner:
                 measured = moved / kernel_s
                 planned_long = moved / rate >= 0.01
                 rate = max(measured, rate / 2) if planned_long else max(rate, measured)
+            chunk_s = self.chunk_s
+            chunk_time_s = time.perf_counter() - t
+            if c.time_limit_s:  # the last chunk ends at the limit, not a whole chunk past it
+                left = c.time_limit_s - self._learning_time_s - chunk_time_s
+                chunk_s = min(chunk_s, max(left, 0.001))
             # per agent still running: once most agents have finished, dividing by all of them
             # made the last episodes crawl a move or two per kernel call
-            moves_per_agent = int(np.clip(rate * self.chunk_s / max(1, stats.running), 1, 2**40))
+            moves_per_agent = int(np.clip(rate * chunk_s / max(1, stats.running), 1, 2**40))
             if engine.frontier_size():
                 # frontier starts: a chunk plans no more than the work left (a few tens of moves
                 # per cell still without a value), so a run stops close to its full coverage
                 left = 16 * (self.maze.free_cells - 1 - engine.valued_cells())
                 moves_per_agent = min(moves_per_agent, max(64, left // max(1, stats.running)))
+            self._learning_time_s += chunk_time_s  # the stop rules see this chunk's time too
             reason = self._stop_reason(engine, stats)
-            self._learning_time_s += time.perf_counter() - t
+            self._learning_time_s += time.perf_counter() - t - chunk_time_s
             progress = self._progress(engine, stats, self.want_coverage or reason is not None,
                                       self.want_snapshot or (snapshot and reason is not None),
                                       done=reason is not None)

@@ -34,10 +34,10 @@ import itertools
 import json
 import math
 import os
-from dataclasses import fields, replace
+from dataclasses import replace
 
 from tmaze.batch.jobs import Job, Spec, job_id
-from tmaze.errors import TmazeError
+from tmaze.errors import TmazeError, did_you_mean
 
 try:
     import tomllib
@@ -105,7 +105,7 @@ def _check_unknown(path, table: dict, known, prefix: str) -> None:
     for key in table:
         if key not in known:
             name = f"{prefix}{key}"
-            _fail(path, name, f"unknown key (known: {', '.join(known)})")
+            _fail(path, name, f"unknown key{did_you_mean(key, known)} (known: {', '.join(known)})")
 
 
 def _is_int(value) -> bool:
@@ -134,14 +134,13 @@ def _seeds(path, spec: dict) -> list[int]:
 
 
 def _config_axes(path, table) -> list[tuple[str, list]]:
-    """[config] as (key, values) pairs in the spec's order; a scalar is a one-value list."""
-    from tmaze.learn import PRESETS, LearnConfig
+    """[config] as (key, values) pairs in the spec's order; a scalar is a one-value list. Keys and
+    values are checked by tmaze.config, the one source of the knobs (the CLI flags use it too)."""
+    from tmaze.config import PRESETS, check_value, config_fields
 
     if not isinstance(table, dict):
         _fail(path, "config", "must be a table of LearnConfig fields")
-    types = {f.name: f.type for f in fields(LearnConfig)}
-    known = ("preset", *types)
-    _check_unknown(path, table, known, "config.")
+    _check_unknown(path, table, ("preset", *config_fields()), "config.")
     axes = []
     for key, raw in table.items():
         if key == "seed":
@@ -149,20 +148,20 @@ def _config_axes(path, table) -> list[tuple[str, list]]:
         values = raw if isinstance(raw, list) else [raw]
         if not values:
             _fail(path, f"config.{key}", "an empty list crosses nothing: give at least one value")
-        kind = str if key == "preset" else types[key]
-        kind = {"int": int, "float": float, "str": str}.get(kind, kind)
         for i, value in enumerate(values):
-            if kind is float and _is_int(value):
-                values[i] = value = float(value)
-            ok = _is_int(value) if kind is int else isinstance(value, kind)
-            if not ok:
-                _fail(path, f"config.{key}", f"must be {kind.__name__}, not {value!r}")
-            if key == "preset" and value not in PRESETS:
-                _fail(
-                    path,
-                    "config.preset",
-                    f"unknown preset {value!r} (choose from {', '.join(PRESETS)})",
-                )
+            if key == "preset":
+                if not isinstance(value, str) or value not in PRESETS:
+                    _fail(
+                        path,
+                        "config.preset",
+                        f"unknown preset {value!r} (choose from "
+                        f"{', '.join(PRESETS)}){did_you_mean(str(value), PRESETS)}",
+                    )
+                continue
+            try:
+                values[i] = check_value(key, value)
+            except TmazeError as e:
+                _fail(path, f"config.{key}", str(e))
         if len(set(values)) != len(values):
             _fail(path, f"config.{key}", "lists a value twice")
         axes.append((key, values))
@@ -171,7 +170,7 @@ def _config_axes(path, table) -> list[tuple[str, list]]:
 
 def _configs(path, table, seeds) -> list[tuple[dict, object]]:
     """Every (varied values, LearnConfig) of the cross product, seeds last; errors name the key."""
-    from tmaze.learn import make_config
+    from tmaze.config import make_config
 
     axes = _config_axes(path, table or {})
     # Each value alone first, so an error names the one key that is wrong.
