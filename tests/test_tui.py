@@ -368,6 +368,18 @@ async def test_varied_start_leaves_greedy_heuristics_out():
 
 
 @sync
+async def test_v_reaches_the_frontier_start_and_it_learns():
+    app = make_app(maze7(), tiny_config(), autostart=False, fps=50)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("v", "v")
+        assert app.config.start == "frontier"
+        await pilot.press("space")
+        await wait_for(pilot, app, lambda: app.state == "done", "the frontier run")
+        assert app.result.config.start == "frontier"
+        assert "(frontier start)" in str(app.stats.render())
+
+
+@sync
 async def test_learner_errors_become_a_notification():
     app = make_app(maze7(), tiny_config(), learner_factory=FailingLearner)
     async with app.run_test(size=SIZE) as pilot:
