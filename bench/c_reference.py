@@ -1,15 +1,16 @@
-"""Build and run the C reference of ../shared/ref (qref.c, qref_par.c, scale_replay.c); parse their JSON.
+"""Build and run the C reference of ../shared/ref (qref.c, qref_par.c, scale_replay.c); parse
+their JSON.
 
 The C sources are read-only in shared/: they are copied into a cache folder (TMAZE_CACHE, else
-$XDG_CACHE_HOME/tmaze or ~/.cache/tmaze, under cref/<hash of sources and flags>) and built there with
-gcc, once. shared/ is `<repo root>/../shared`, or TMAZE_SHARED.
+$XDG_CACHE_HOME/tmaze or ~/.cache/tmaze, under cref/<hash of sources and flags>) and built there
+with gcc, once. shared/ is `<repo root>/../shared`, or TMAZE_SHARED.
 
     from c_reference import run_qref, run_scale
     out = run_qref("maze55.txt", config, threads=2, agents=2)   # DESIGN.md names + the raw "c" dict
 
 From a shell: `python bench/c_reference.py MAZE [--mode M] [--start S] [--table 1|2] [--threads T
---agents A] [--seed N]` prints the normalised result as JSON, or `python bench/c_reference.py --check`
-says whether the reference is there and builds.
+--agents A] [--seed N]` prints the normalised result as JSON, or `python bench/c_reference.py
+--check` says whether the reference is there and builds.
 """
 
 import hashlib
@@ -25,8 +26,11 @@ REPO = Path(__file__).resolve().parent.parent
 
 SOURCES = {
     "qref": (["qref.c", "qref_common.h"], ["-O3", "-march=native", "-ffp-contract=off"], ["-lm"]),
-    "qref_par": (["qref_par.c", "qref_common.h"],
-                 ["-O3", "-march=native", "-ffp-contract=off", "-fopenmp"], ["-lm"]),
+    "qref_par": (
+        ["qref_par.c", "qref_common.h"],
+        ["-O3", "-march=native", "-ffp-contract=off", "-fopenmp"],
+        ["-lm"],
+    ),
     "scale_replay": (["scale_replay.c"], ["-O3", "-march=native"], []),
 }
 
@@ -45,7 +49,8 @@ def ref_dir() -> Path:
 
 def cache_dir() -> Path:
     base = os.environ.get("TMAZE_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tmaze")
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tmaze"
+    )
     return Path(base) / "cref"
 
 
@@ -57,7 +62,8 @@ def build(name: str) -> Path:
     if missing:
         raise CReferenceMissing(
             f"C reference not found: {src} lacks {', '.join(missing)} (set TMAZE_SHARED to the "
-            "folder holding ref/)")
+            "folder holding ref/)"
+        )
     cc = os.environ.get("CC", "gcc")
     if shutil.which(cc) is None:
         raise CReferenceMissing(f"C reference needs a C compiler: {cc!r} is not on PATH")
@@ -73,8 +79,9 @@ def build(name: str) -> Path:
         for f in files:
             shutil.copy(src / f, tmp)
         out = Path(tmp) / name
-        proc = subprocess.run([cc, *cflags, "-o", str(out), files[0], *libs], cwd=tmp,
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [cc, *cflags, "-o", str(out), files[0], *libs], cwd=tmp, capture_output=True, text=True
+        )
         if proc.returncode != 0:
             raise CReferenceMissing(f"building {name} failed:\n{proc.stderr.strip()}")
         os.replace(out, binary)  # atomic: a concurrent build finds a whole binary or none
@@ -92,11 +99,27 @@ def available() -> str | None:
 
 
 def config_args(config) -> list[str]:
-    """qref options of a tmaze LearnConfig (its episodes, moves, epsilon schedule, heuristic, start)."""
-    return ["--episodes", str(config.episodes), "--max-moves", str(config.max_moves),
-            "--gamma", repr(config.gamma), "--eps-max", repr(config.eps_max),
-            "--eps-min", repr(config.eps_min), "--decay", repr(config.decay),
-            "--mode", config.heuristic, "--start", config.start, "--seed", str(config.seed)]
+    """qref options of a LearnConfig (episodes, moves, epsilon schedule, heuristic, start)."""
+    return [
+        "--episodes",
+        str(config.episodes),
+        "--max-moves",
+        str(config.max_moves),
+        "--gamma",
+        repr(config.gamma),
+        "--eps-max",
+        repr(config.eps_max),
+        "--eps-min",
+        repr(config.eps_min),
+        "--decay",
+        repr(config.decay),
+        "--mode",
+        config.heuristic,
+        "--start",
+        config.start,
+        "--seed",
+        str(config.seed),
+    ]
 
 
 def normalise(c: dict) -> dict:
@@ -129,8 +152,14 @@ def _run_json(cmd: list[str], timeout_s: float | None) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def run_qref(maze_path, config=None, threads: int | None = None, agents: int | None = None,
-             extra=(), timeout_s: float | None = None) -> dict:
+def run_qref(
+    maze_path,
+    config=None,
+    threads: int | None = None,
+    agents: int | None = None,
+    extra=(),
+    timeout_s: float | None = None,
+) -> dict:
     """Run qref (threads None) or qref_par (threads/agents given) on a maze file; normalised result.
     `config` is a tmaze LearnConfig (None: qref's defaults, Table I)."""
     par = threads is not None or agents is not None
@@ -144,8 +173,15 @@ def run_qref(maze_path, config=None, threads: int | None = None, agents: int | N
     return normalise(_run_json(cmd, timeout_s))
 
 
-def run_scale(n: int, replay: int, agents: int, eps: float, trail: int | None = None,
-              max_moves: int | None = None, timeout_s: float | None = None) -> dict:
+def run_scale(
+    n: int,
+    replay: int,
+    agents: int,
+    eps: float,
+    trail: int | None = None,
+    max_moves: int | None = None,
+    timeout_s: float | None = None,
+) -> dict:
     """scale_replay on its own n x n perfect maze until 100 % coverage (it gives up after 120 s):
     {"n", "replay", "agents", "free", "moves", "episodes", "coverage", "sec", "mps"}."""
     cmd = [str(build("scale_replay")), str(n), str(replay), str(agents), repr(eps)]

@@ -1,4 +1,5 @@
-"""Timings of the maze tools: generating 1001 x 1001 mazes, parsing a 4096 x 4096 file, BFS on 1001 x 1001.
+"""Timings of the maze tools: generating 1001 x 1001 mazes, parsing a 4096 x 4096 file, BFS on
+1001 x 1001.
 
 Run: .venv/bin/python bench/maze_tools_timings.py   (best of --repeat runs, wall seconds)
 """
@@ -28,7 +29,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     repeat = ap.parse_args().repeat
-    metrics.bfs_distances(np.ones((3, 3)), (1, 1))  # import scipy.sparse.csgraph outside the timings
+    metrics.bfs_distances(
+        np.ones((3, 3)), (1, 1)
+    )  # import scipy.sparse.csgraph outside the timings
     for kind in ("perfect", "paper"):
         seconds = best_of(repeat, lambda k=kind: generate(1001, 1001, kind=k))
         print(f"generate 1001x1001 {kind:8}{seconds:8.3f} s")

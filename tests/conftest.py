@@ -15,11 +15,13 @@ PAPER_FILES = sorted(DATA.glob("maze*.txt"))
 
 @pytest.fixture
 def write_maze(tmp_path):
-    """write_maze(content, name="m.txt") -> path: a maze file (str as UTF-8, or raw bytes) in tmp_path."""
+    """write_maze(content, name="m.txt") -> path: a maze file (str as UTF-8, or bytes)."""
+
     def write(content, name="m.txt"):
         path = tmp_path / name
         path.write_bytes(content.encode("utf-8") if isinstance(content, str) else content)
         return path
+
     return write
 
 

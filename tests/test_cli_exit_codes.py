@@ -1,4 +1,4 @@
-"""The CLI as a table of argv -> exit code + message (info, generate, bad input), and the exit codes."""
+"""The CLI as a table of argv -> exit code + message (info, generate, bad input), and exit codes."""
 
 import json
 import os
@@ -28,10 +28,19 @@ def files(tmp_path):
     (tmp_path / "bin.txt").write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00")
     (tmp_path / "x.txt").write_text("#####\n#S x#\n#  G#\n#####\n")
     (tmp_path / "bom.txt").write_bytes(b"\xef\xbb\xbf\r\n")
-    return {"RAGGED": tmp_path / "ragged.txt", "CUT": tmp_path / "cut.txt",
-            "EMPTY": tmp_path / "empty.txt", "BIN": tmp_path / "bin.txt", "X": tmp_path / "x.txt",
-            "DIR": tmp_path, "BOM": tmp_path / "bom.txt", "MISSING": tmp_path / "missing.txt", "M7": M7,
-            "OUT": tmp_path / "out.txt", "NODIR": tmp_path / "no" / "such" / "out.txt"}
+    return {
+        "RAGGED": tmp_path / "ragged.txt",
+        "CUT": tmp_path / "cut.txt",
+        "EMPTY": tmp_path / "empty.txt",
+        "BIN": tmp_path / "bin.txt",
+        "X": tmp_path / "x.txt",
+        "DIR": tmp_path,
+        "BOM": tmp_path / "bom.txt",
+        "MISSING": tmp_path / "missing.txt",
+        "M7": M7,
+        "OUT": tmp_path / "out.txt",
+        "NODIR": tmp_path / "no" / "such" / "out.txt",
+    }
 
 
 CASES = [
@@ -40,17 +49,35 @@ CASES = [
     (["info", "{M7}"], 0, "out", "perfect"),
     (["info", str(DATA / "maze15x15MultiSol.txt")], 0, "out", "has loops"),
     (["info", "{M7}", "--goal-cell", "1,3"], 0, "out", "goal:           1,3"),
-    (["info", "{CUT}", "--goal-cell", "1,5"], 0, "err", "tmaze: warning: {CUT}: the start (1, 1) "
-                                                         "cannot reach the goal (1, 5)"),
+    (
+        ["info", "{CUT}", "--goal-cell", "1,5"],
+        0,
+        "err",
+        "tmaze: warning: {CUT}: the start (1, 1) cannot reach the goal (1, 5)",
+    ),
     (["info", "{MISSING}"], 2, "err", "tmaze: error: {MISSING}: no such file"),
     (["info", "{DIR}"], 2, "err", "tmaze: error: {DIR}: is a directory"),
     (["info", "{EMPTY}"], 2, "err", "tmaze: error: {EMPTY}:1: empty file"),
     (["info", "{BIN}"], 2, "err", "tmaze: error: {BIN}:1: not UTF-8"),
-    (["info", "{RAGGED}"], 2, "err", "tmaze: error: {RAGGED}:3: ragged rows: line 3 has 4 cells, "
-                                     "line 1 has 5"),
+    (
+        ["info", "{RAGGED}"],
+        2,
+        "err",
+        "tmaze: error: {RAGGED}:3: ragged rows: line 3 has 4 cells, line 1 has 5",
+    ),
     (["info", "{X}"], 2, "err", "tmaze: error: {X}:2: unknown character 'x' in column 4"),
-    (["info", "{M7}", "--format", "ascii"], 2, "err", "tmaze: error: {M7}:1: unknown character '0'"),
-    (["info", "{M7}", "--start-cell", "0,0"], 2, "err", "tmaze: error: {M7}:1: start (0,0) is on a wall"),
+    (
+        ["info", "{M7}", "--format", "ascii"],
+        2,
+        "err",
+        "tmaze: error: {M7}:1: unknown character '0'",
+    ),
+    (
+        ["info", "{M7}", "--start-cell", "0,0"],
+        2,
+        "err",
+        "tmaze: error: {M7}:1: start (0,0) is on a wall",
+    ),
     (["info", "{M7}", "--goal-cell", "7,7"], 2, "err", "goal (7,7) is outside the 7x7 grid"),
     (["info", "{M7}", "--goal-cell", "1,1"], 2, "err", "start and goal are the same cell (1,1)"),
     (["info", "{M7}", "--max-cells", "20"], 2, "err", "more than --max-cells 20"),
@@ -79,7 +106,7 @@ CASES = [
 
 
 def run(argv, capsys):
-    """main(argv) in-process -> (exit code, stdout, stderr); argparse's SystemExit becomes the code."""
+    """main(argv) in-process -> (exit code, stdout, stderr); argparse's SystemExit is the code."""
     try:
         code = main(argv)
     except SystemExit as e:
@@ -135,8 +162,9 @@ def test_generate_prints_the_generated_maze(capsys):
 
 def test_generate_ascii_to_a_file(tmp_path, capsys):
     path = tmp_path / "m.txt"
-    code, out, _ = run(["generate", "15", "--braid", "0.5", "--format", "ascii", "-o", str(path)],
-                       capsys)
+    code, out, _ = run(
+        ["generate", "15", "--braid", "0.5", "--format", "ascii", "-o", str(path)], capsys
+    )
     assert code == 0 and out == ""
     text = path.read_text()
     assert text.startswith("#") and "S" in text and "G" in text
@@ -148,6 +176,7 @@ def test_generate_ascii_to_a_file(tmp_path, capsys):
 def test_ctrl_c_exits_130(monkeypatch, capsys):
     def interrupted(args):
         raise KeyboardInterrupt
+
     monkeypatch.setattr("tmaze.generate.generate", lambda *a, **k: interrupted(None))
     code, _, err = run(["generate", "9"], capsys)
     assert code == 130
@@ -157,6 +186,7 @@ def test_ctrl_c_exits_130(monkeypatch, capsys):
 def test_real_bugs_keep_their_traceback(monkeypatch):
     def broken(*a, **k):
         raise ZeroDivisionError("a bug")
+
     monkeypatch.setattr("tmaze.generate.generate", broken)
     with pytest.raises(ZeroDivisionError):
         main(["generate", "9"])
@@ -187,13 +217,20 @@ def installed_tmaze() -> str:
 
 def test_installed_console_script_smoke(tmp_path):
     exe = installed_tmaze()
-    ok = subprocess.run([exe, "info", "mazes/maze21.txt", "--json"], cwd=ROOT, capture_output=True,
-                        text=True, timeout=60)
+    ok = subprocess.run(
+        [exe, "info", "mazes/maze21.txt", "--json"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout)["shortest_path_length"] == metrics.shortest_path_length(
-        load(ROOT / "mazes" / "maze21.txt"))
-    bad = subprocess.run([exe, "info", str(tmp_path / "nope.txt")], capture_output=True, text=True,
-                         timeout=60)
+        load(ROOT / "mazes" / "maze21.txt")
+    )
+    bad = subprocess.run(
+        [exe, "info", str(tmp_path / "nope.txt")], capture_output=True, text=True, timeout=60
+    )
     assert bad.returncode == 2
     assert bad.stderr == f"tmaze: error: {tmp_path / 'nope.txt'}: no such file\n"
     helped = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=60)

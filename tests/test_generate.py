@@ -83,13 +83,16 @@ def test_braid_makes_loops_and_removes_dead_ends():
     assert np.array_equal(half.grid, generate(41, 41, kind="perfect", seed=5, braid=0.5).grid)
 
 
-@pytest.mark.parametrize("args,words", [
-    ((4, 9), "at least 5x5"),
-    ((9, 3), "at least 5x5"),
-    ((9, 9, "kruskal"), "unknown maze kind"),
-    ((9, 9, "perfect", 0, 1.5), "between 0 and 1"),
-    ((9, 9, "paper", 0, -0.1), "between 0 and 1"),
-])
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        ((4, 9), "at least 5x5"),
+        ((9, 3), "at least 5x5"),
+        ((9, 9, "kruskal"), "unknown maze kind"),
+        ((9, 9, "perfect", 0, 1.5), "between 0 and 1"),
+        ((9, 9, "paper", 0, -0.1), "between 0 and 1"),
+    ],
+)
 def test_bad_arguments(args, words):
     with pytest.raises(MazeError, match=words):
         generate(*args)
@@ -120,7 +123,9 @@ def test_readme_lists_every_committed_maze():
     assert {7, 10, 11, 15, 21, 31, 41, 55, 77} <= sizes
 
 
-@pytest.mark.parametrize("file,argv", committed_mazes(), ids=lambda x: x if isinstance(x, str) else "")
+@pytest.mark.parametrize(
+    "file,argv", committed_mazes(), ids=lambda x: x if isinstance(x, str) else ""
+)
 def test_committed_maze_is_reproduced_by_its_readme_command(tmp_path, file, argv):
     from tmaze.cli import main
 

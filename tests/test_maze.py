@@ -10,16 +10,19 @@ from hypothesis import strategies as st
 
 from tmaze.maze import MazeError, default_goal, dumps, from_grid, load, loads, save
 
-GRID5 = np.array([
-    [0, 0, 0, 0, 0],
-    [0, 1, 1, 1, 0],
-    [0, 1, 0, 1, 0],
-    [0, 1, 0, 1, 0],
-    [0, 0, 0, 0, 0],
-], dtype=np.uint8)
+GRID5 = np.array(
+    [
+        [0, 0, 0, 0, 0],
+        [0, 1, 1, 1, 0],
+        [0, 1, 0, 1, 0],
+        [0, 1, 0, 1, 0],
+        [0, 0, 0, 0, 0],
+    ],
+    dtype=np.uint8,
+)
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Reading what exists
 
 
@@ -43,19 +46,33 @@ def test_writer_is_numpy_savetxt(tmp_path):
     assert dumps(m) == (tmp_path / "np.txt").read_text()
 
 
-@pytest.mark.parametrize("text", [
-    "00000\n01110\n01010\n01010\n00000\n",
-    "0\t0\t0\t0\t0\n0\t1\t1\t1\t0\n0\t1\t0\t1\t0\n0\t1\t0\t1\t0\n0\t0\t0\t0\t0",
-    "0 0 0 0 0\n0 1 1 1 0\n0 1 0 1 0\n0 1 0 1 0\n0 0 0 0 0\n",
-    "0,0,0,0,0\n0,1,1,1,0\n0,1,0,1,0\n0,1,0,1,0\n0,0,0,0,0\n",
-    "0, 0, 0, 0, 0\r\n0, 1, 1, 1, 0\r\n0, 1, 0, 1, 0\r\n0, 1, 0, 1, 0\r\n0, 0, 0, 0, 0\r\n",
-    "00000\n01110\n01010\n01010\n00000\n\n  \n\t\n",  # blank trailing lines
-    "\ufeff00000\n01110\n01010\n01010\n00000",  # a byte-order mark
-    "#####\n#   #\n# # #\n# # #\n#####\n",
-    "#####\n#...#\n#.#.#\n#.#.#\n#####",
-    "#####\r\n#   #\r\n# # #\r\n# # #\r\n#####\r\n\r\n",
-], ids=["paper-nosep", "paper-tab", "paper-space", "paper-comma", "paper-crlf", "blank-tail",
-        "bom", "ascii-space", "ascii-dot", "ascii-crlf"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "00000\n01110\n01010\n01010\n00000\n",
+        "0\t0\t0\t0\t0\n0\t1\t1\t1\t0\n0\t1\t0\t1\t0\n0\t1\t0\t1\t0\n0\t0\t0\t0\t0",
+        "0 0 0 0 0\n0 1 1 1 0\n0 1 0 1 0\n0 1 0 1 0\n0 0 0 0 0\n",
+        "0,0,0,0,0\n0,1,1,1,0\n0,1,0,1,0\n0,1,0,1,0\n0,0,0,0,0\n",
+        "0, 0, 0, 0, 0\r\n0, 1, 1, 1, 0\r\n0, 1, 0, 1, 0\r\n0, 1, 0, 1, 0\r\n0, 0, 0, 0, 0\r\n",
+        "00000\n01110\n01010\n01010\n00000\n\n  \n\t\n",  # blank trailing lines
+        "\ufeff00000\n01110\n01010\n01010\n00000",  # a byte-order mark
+        "#####\n#   #\n# # #\n# # #\n#####\n",
+        "#####\n#...#\n#.#.#\n#.#.#\n#####",
+        "#####\r\n#   #\r\n# # #\r\n# # #\r\n#####\r\n\r\n",
+    ],
+    ids=[
+        "paper-nosep",
+        "paper-tab",
+        "paper-space",
+        "paper-comma",
+        "paper-crlf",
+        "blank-tail",
+        "bom",
+        "ascii-space",
+        "ascii-dot",
+        "ascii-crlf",
+    ],
+)
 def test_every_spelling_reads_the_same_grid(text):
     m = loads(text, goal=(3, 3))
     assert np.array_equal(m.grid, GRID5)
@@ -119,7 +136,7 @@ def test_reading_a_4096_square_file_is_vectorised(tmp_path):
     assert np.array_equal(m.grid, g)
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Round trips
 
 
@@ -168,7 +185,7 @@ def test_round_trip_paper_defaults_through_a_file(tmp_path, maze7):
     assert back.digest() == maze7.digest()
 
 
-# ---------------------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------------------
 # Bad input: one line naming file and line
 
 
@@ -188,8 +205,12 @@ BAD = [
     (b"000\n000\n000\n", {}, 1, "no free cell"),
     (b"#####\n#   #\n#####\n", {"start": (0, 2), "goal": (1, 3)}, 1, "start (0,2) is on a wall"),
     (b"00000\n01110\n01110\n00000\n", {"goal": (3, 2)}, 4, "goal (3,2) is on a wall"),
-    (b"00000\n01110\n01110\n00000\n", {"goal": (2, 2), "start": (2, 2)}, 3,
-     "start and goal are the same cell (2,2)"),
+    (
+        b"00000\n01110\n01110\n00000\n",
+        {"goal": (2, 2), "start": (2, 2)},
+        3,
+        "start and goal are the same cell (2,2)",
+    ),
     (b"#####\n#S S#\n#  G#\n#####\n", {}, 2, "a second S marker in column 4"),
     (b"#####\n#S G#\n# E #\n#####\n", {}, 3, "a second goal (G or E) marker in column 3"),
     (b"00000\n01110\n01110\n01110\n00000\n", {"max_cells": 12}, 3, "more than --max-cells 12"),
@@ -207,10 +228,13 @@ def test_bad_input_names_file_and_line(write_maze, content, options, line, words
     assert "\n" not in msg
 
 
-@pytest.mark.parametrize("options,words", [
-    ({"start": (9, 1)}, "start (9,1) is outside the 4x5 grid"),
-    ({"goal": (-1, 1)}, "goal (-1,1) is outside the 4x5 grid"),
-])
+@pytest.mark.parametrize(
+    "options,words",
+    [
+        ({"start": (9, 1)}, "start (9,1) is outside the 4x5 grid"),
+        ({"goal": (-1, 1)}, "goal (-1,1) is outside the 4x5 grid"),
+    ],
+)
 def test_cells_outside_the_grid(write_maze, options, words):
     path = write_maze("00000\n01110\n01110\n00000\n")
     with pytest.raises(MazeError, match=rf"^{path}: ") as e:

@@ -39,7 +39,9 @@ def brute_distances(grid, goal):
     return out
 
 
-grids = arrays(np.uint8, st.tuples(st.integers(1, 9), st.integers(1, 9)), elements=st.integers(0, 1))
+grids = arrays(
+    np.uint8, st.tuples(st.integers(1, 9), st.integers(1, 9)), elements=st.integers(0, 1)
+)
 
 
 @settings(max_examples=300, deadline=None)
@@ -78,11 +80,14 @@ def test_shape_metrics_match_brute_force(grid):
 
 
 def test_path_length_and_reachability_on_a_split_maze():
-    grid = np.array([
-        [1, 1, 1, 0, 1],
-        [0, 0, 1, 0, 1],
-        [1, 1, 1, 0, 1],
-    ], dtype=np.uint8)
+    grid = np.array(
+        [
+            [1, 1, 1, 0, 1],
+            [0, 0, 1, 0, 1],
+            [1, 1, 1, 0, 1],
+        ],
+        dtype=np.uint8,
+    )
     m = from_grid(grid, start=(0, 0), goal=(2, 0))
     assert metrics.shortest_path_length(m) == 6
     assert metrics.reachable_mask(m).sum() == 7  # the left part, goal included
@@ -92,7 +97,8 @@ def test_path_length_and_reachability_on_a_split_maze():
 
 
 def test_bfs_on_a_big_perfect_maze_is_consistent():
-    # 1001 x 1001: every free cell reaches the goal; neighbours' distances differ by exactly 1 (a tree).
+    # 1001 x 1001: every free cell reaches the goal; neighbours' distances differ by exactly 1 (a
+    # tree).
     m = generate(1001, 1001, kind="perfect", seed=2)
     d = metrics.bfs_distances(m.grid, m.goal)
     assert (d[m.grid == 1] >= 0).all() and (d[m.grid == 0] == -1).all()

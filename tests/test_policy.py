@@ -76,11 +76,11 @@ def test_loaded_policy_leads_to_the_goal_from_every_cell(saved, maze):
     """Varied start learned every cell: the path from any free cell is a shortest path."""
     loaded = policies.load(saved, maze)
     dist = metrics.bfs_distances(maze.grid, maze.goal)
-    for r, c in zip(*np.nonzero(maze.grid)):
+    for r, c in zip(*np.nonzero(maze.grid), strict=True):
         route = loaded.path(maze, (r, c))
         assert route[-1] == maze.goal
         assert len(route) - 1 == dist[r, c]
-        for (r1, c1), (r2, c2) in zip(route, route[1:]):
+        for (r1, c1), (r2, c2) in zip(route, route[1:], strict=False):
             assert abs(r1 - r2) + abs(c1 - c2) == 1 and maze.grid[r2, c2]
 
 
@@ -144,9 +144,16 @@ def test_a_plain_npy_or_text_file_is_refused(maze, tmp_path):
 def test_pickled_content_is_never_loaded(maze, tmp_path):
     """allow_pickle=False: an object array (which would need pickle) is refused, not executed."""
     path = tmp_path / "pickle.npz"
-    np.savez(path, format=np.array(policies.FORMAT), version=np.array(policies.VERSION),
-             value=np.array([{"a": 1}], dtype=object), mask=np.zeros((11, 11), np.uint8),
-             exact=np.array(True), maze_digest=np.array(maze.digest()), config=np.array("{}"))
+    np.savez(
+        path,
+        format=np.array(policies.FORMAT),
+        version=np.array(policies.VERSION),
+        value=np.array([{"a": 1}], dtype=object),
+        mask=np.zeros((11, 11), np.uint8),
+        exact=np.array(True),
+        maze_digest=np.array(maze.digest()),
+        config=np.array("{}"),
+    )
     one_line_error(path, maze, "not a readable tmaze policy file")
 
 

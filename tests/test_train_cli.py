@@ -27,9 +27,24 @@ MAZE11 = str(DATA / "maze11x11.txt")
 MAZE7 = str(DATA / "maze7x7.txt")
 TMAZE = Path(sys.executable).with_name("tmaze")
 
-DESIGN_KEYS = {"episodes", "moves", "learning_time_s", "compile_time_s", "moves_per_s", "solved",
-               "path_length", "shortest_path_length", "optimal", "coverage_pct", "pruned_actions",
-               "config", "seed", "maze", "tmaze_version", "schema"}
+DESIGN_KEYS = {
+    "episodes",
+    "moves",
+    "learning_time_s",
+    "compile_time_s",
+    "moves_per_s",
+    "solved",
+    "path_length",
+    "shortest_path_length",
+    "optimal",
+    "coverage_pct",
+    "pruned_actions",
+    "config",
+    "seed",
+    "maze",
+    "tmaze_version",
+    "schema",
+}
 
 
 def run(argv, capsys):
@@ -75,8 +90,22 @@ def test_train_progress_goes_to_stderr(capsys):
 
 
 def test_train_json_has_designs_names_and_nothing_else(capsys):
-    code, out, err = run(["train", MAZE11, "--json", "--heuristic", "deadend", "--seed", "4",
-                          "--episodes", "3000", "--start", "varied"], capsys)
+    code, out, err = run(
+        [
+            "train",
+            MAZE11,
+            "--json",
+            "--heuristic",
+            "deadend",
+            "--seed",
+            "4",
+            "--episodes",
+            "3000",
+            "--start",
+            "varied",
+        ],
+        capsys,
+    )
     assert code == 0
     record = json.loads(out)  # the whole of stdout is one JSON object
     assert out.count("\n") == 1
@@ -99,8 +128,12 @@ def test_train_json_has_designs_names_and_nothing_else(capsys):
 
 def test_train_json_stdout_is_pure_in_a_real_process(tmp_path):
     """Taichi's banner and init messages must not reach stdout (fd 1, not just sys.stdout)."""
-    proc = subprocess.run([str(TMAZE), "train", MAZE7, "--json", "--episodes", "200"],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [str(TMAZE), "train", MAZE7, "--json", "--episodes", "200"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     record = json.loads(proc.stdout)
     assert record["episodes"] == 200
@@ -108,8 +141,10 @@ def test_train_json_stdout_is_pure_in_a_real_process(tmp_path):
 
 
 def test_train_until_without_episodes_is_unbounded_and_bare_replay_is_respawn(capsys):
-    code, out, _ = run(["train", MAZE11, "--until", "optimal", "--replay", "--start", "varied",
-                        "--json", "-q"], capsys)
+    code, out, _ = run(
+        ["train", MAZE11, "--until", "optimal", "--replay", "--start", "varied", "--json", "-q"],
+        capsys,
+    )
     assert code == 0
     record = json.loads(out)
     assert record["stop_reason"] == "optimal" and record["optimal"]
@@ -118,8 +153,9 @@ def test_train_until_without_episodes_is_unbounded_and_bare_replay_is_respawn(ca
 
 
 def test_train_preset_and_overrides(capsys):
-    code, out, _ = run(["train", MAZE7, "--preset", "table2", "--episodes", "100", "--json", "-q"],
-                       capsys)
+    code, out, _ = run(
+        ["train", MAZE7, "--preset", "table2", "--episodes", "100", "--json", "-q"], capsys
+    )
     assert code == 0
     config = json.loads(out)["config"]
     assert (config["episodes"], config["max_moves"], config["decay"]) == (100, 50000, 0.001)
@@ -134,31 +170,57 @@ def test_train_greedy_stops_early(capsys):
 
 def test_greedy_with_a_varied_start_is_refused(capsys):
     for heuristic in ("greedy", "greedy-deadend"):
-        code, out, err = run(["train", MAZE11, "--heuristic", heuristic, "--start", "varied"],
-                             capsys)
+        code, out, err = run(
+            ["train", MAZE11, "--heuristic", heuristic, "--start", "varied"], capsys
+        )
         assert code == 2 and out == ""
         line = one_error_line(err)
         assert line.startswith("tmaze: error:") and "fixed start" in line
 
 
-@pytest.mark.parametrize("options", [
-    ["--episodes", "-1"], ["--max-moves", "0"], ["--gamma", "1.5"], ["--gamma", "0"],
-    ["--alpha", "0"], ["--alpha", "1.2"], ["--eps-min", "0.9", "--eps-max", "0.5"],
-    ["--eps-max", "2"], ["--decay", "-1"], ["--reward", "0"], ["--seed", "-1"],
-    ["--threads", "-1"], ["--alpha", "0.5", "--replay", "trail"],
-], ids=lambda o: " ".join(o))
+@pytest.mark.parametrize(
+    "options",
+    [
+        ["--episodes", "-1"],
+        ["--max-moves", "0"],
+        ["--gamma", "1.5"],
+        ["--gamma", "0"],
+        ["--alpha", "0"],
+        ["--alpha", "1.2"],
+        ["--eps-min", "0.9", "--eps-max", "0.5"],
+        ["--eps-max", "2"],
+        ["--decay", "-1"],
+        ["--reward", "0"],
+        ["--seed", "-1"],
+        ["--threads", "-1"],
+        ["--alpha", "0.5", "--replay", "trail"],
+    ],
+    ids=lambda o: " ".join(o),
+)
 def test_impossible_option_values_exit_2_with_one_line(capsys, options):
     code, out, err = run(["train", MAZE7, *options], capsys)
     assert code == 2 and out == ""
     assert one_error_line(err).startswith("tmaze: error:")
 
 
-@pytest.mark.parametrize("options", [
-    ["--agents", "-1"], ["--agents", "x"], ["--episodes", "many"], ["--heuristic", "clever"],
-    ["--start", "random"], ["--tie-break", "last"], ["--until", "never"], ["--time-limit", "-1"],
-    ["--replay", "sometimes"], ["--trail-length", "0"], ["--preset", "table9"],
-    ["--start-cell", "1"],
-], ids=lambda o: " ".join(o))
+@pytest.mark.parametrize(
+    "options",
+    [
+        ["--agents", "-1"],
+        ["--agents", "x"],
+        ["--episodes", "many"],
+        ["--heuristic", "clever"],
+        ["--start", "random"],
+        ["--tie-break", "last"],
+        ["--until", "never"],
+        ["--time-limit", "-1"],
+        ["--replay", "sometimes"],
+        ["--trail-length", "0"],
+        ["--preset", "table9"],
+        ["--start-cell", "1"],
+    ],
+    ids=lambda o: " ".join(o),
+)
 def test_malformed_option_values_are_usage_errors(capsys, options):
     code, out, err = run(["train", MAZE7, *options], capsys)
     assert code == 2 and out == ""
@@ -187,8 +249,9 @@ def test_train_refuses_a_missing_maze_and_an_unreachable_goal(capsys, tmp_path):
 def policy_file(tmp_path_factory):
     """A policy learned with varied starts on the 11x11 maze (every cell knows the way)."""
     path = tmp_path_factory.mktemp("policy") / "p11.npz"
-    code = main(["train", MAZE11, "--start", "varied", "--episodes", "3000", "-q", "--save",
-                 str(path)])
+    code = main(
+        ["train", MAZE11, "--start", "varied", "--episodes", "3000", "-q", "--save", str(path)]
+    )
     assert code == 0
     return path
 
@@ -206,7 +269,7 @@ def test_solve_draws_the_path(policy_file, capsys):
     assert code == 0 and err == ""
     lines = out.rstrip("\n").splitlines()
     maze = load(MAZE11)
-    drawing = lines[:maze.height]
+    drawing = lines[: maze.height]
     assert all(len(row) == maze.width for row in drawing)
     assert drawing[1][1] == "S" and drawing[9][9] == "G"
     assert sum(row.count("*") for row in drawing) == 24 - 1  # moves minus the goal, start drawn S
@@ -220,8 +283,9 @@ def test_solve_draws_the_path(policy_file, capsys):
 
 
 def test_solve_json(policy_file, capsys):
-    code, out, _ = run(["solve", MAZE11, "--policy", policy_file, "--json", "--from", "5,5"],
-                       capsys)
+    code, out, _ = run(
+        ["solve", MAZE11, "--policy", policy_file, "--json", "--from", "5,5"], capsys
+    )
     assert code == 0
     record = json.loads(out)
     maze = load(MAZE11)
@@ -294,8 +358,20 @@ def interrupt_train(maze_file, *options):
     """Start `tmaze train` with an endless budget, wait for its first progress line, let it learn
     about 1.5 s, send SIGINT; returns (status, stdout, stderr, seconds from SIGINT to exit)."""
     proc = subprocess.Popen(
-        [str(TMAZE), "train", str(maze_file), "--episodes", str(10**9), "--max-moves", str(10**6),
-         *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        [
+            str(TMAZE),
+            "train",
+            str(maze_file),
+            "--episodes",
+            str(10**9),
+            "--max-moves",
+            str(10**6),
+            *options,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         first = proc.stderr.readline()  # progress lines start once learning does
         assert first.startswith("learning"), first

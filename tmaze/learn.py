@@ -3,8 +3,8 @@ LearnConfig and its validation live in tmaze.config (re-exported here).
 
 A Learner is driven through its generator `run()`: it yields a Progress after every chunk of moves
 (a chunk lasts about `chunk_s` wall seconds), so a caller pauses by not asking for the next event,
-steps by asking for one, and cancels with `cancel()` (the generator then ends after the current chunk).
-When `run()` is exhausted, `result()` holds the final Result.
+steps by asking for one, and cancels with `cancel()` (the generator then ends after the current
+chunk). When `run()` is exhausted, `result()` holds the final Result.
 """
 
 import time
@@ -42,7 +42,7 @@ class Snapshot:
     value: np.ndarray
     """(H, W) float64 max Q over the available actions (0 where nothing is known)."""
     mask: np.ndarray
-    """(H, W) uint8 bits of the actions still available (bit a: action a = up, down, left, right)."""
+    """(H, W) uint8 bits of the actions still available (bit a: action a, up, down, left, right)."""
     pruned: np.ndarray
     """(H, W) bool: cells that dead-end pruning cut off (some action into them was removed)."""
     greedy_path: list
@@ -106,11 +106,25 @@ def engine_params(config: LearnConfig) -> EngineParams:
     """The engine's knobs of a resolved config."""
     c = config
     return EngineParams(
-        agents=c.agents, threads=c.threads, seed=c.seed, episodes=c.episodes,
-        max_moves=c.max_moves, gamma=c.gamma, alpha=c.alpha, reward=c.reward, eps_min=c.eps_min,
-        eps_max=c.eps_max, decay=c.decay, deadend=c.deadend, greedy=c.greedy, start_mode=c.start,
-        tie_first=c.tie_break == "first", replay=c.replay != "off",
-        respawn=c.replay == "respawn", trail_length=c.trail_length)
+        agents=c.agents,
+        threads=c.threads,
+        seed=c.seed,
+        episodes=c.episodes,
+        max_moves=c.max_moves,
+        gamma=c.gamma,
+        alpha=c.alpha,
+        reward=c.reward,
+        eps_min=c.eps_min,
+        eps_max=c.eps_max,
+        decay=c.decay,
+        deadend=c.deadend,
+        greedy=c.greedy,
+        start_mode=c.start,
+        tie_first=c.tie_break == "first",
+        replay=c.replay != "off",
+        respawn=c.replay == "respawn",
+        trail_length=c.trail_length,
+    )
 
 
 class Learner:
@@ -141,8 +155,9 @@ class Learner:
         """Stop after the current chunk; the result is then partial (stop_reason "cancelled")."""
         self._cancelled = True
 
-    def run(self, chunk_s: float = 0.05, coverage: bool = False,
-            snapshot: bool = False) -> Iterator[Progress]:
+    def run(
+        self, chunk_s: float = 0.05, coverage: bool = False, snapshot: bool = False
+    ) -> Iterator[Progress]:
         """Learn, yielding a Progress after every chunk of about `chunk_s` seconds; the last one has
         done=True and `result()` is then set."""
         c = self.config
@@ -189,9 +204,13 @@ class Learner:
             self._learning_time_s += chunk_time_s  # the stop rules see this chunk's time too
             reason = self._stop_reason(engine, stats)
             self._learning_time_s += time.perf_counter() - t - chunk_time_s
-            progress = self._progress(engine, stats, self.want_coverage or reason is not None,
-                                      self.want_snapshot or (snapshot and reason is not None),
-                                      done=reason is not None)
+            progress = self._progress(
+                engine,
+                stats,
+                self.want_coverage or reason is not None,
+                self.want_snapshot or (snapshot and reason is not None),
+                done=reason is not None,
+            )
             if reason is not None:
                 self._result = self._make_result(engine, reason, progress)
                 yield progress
@@ -262,12 +281,19 @@ class Learner:
         t = self._learning_time_s
         episode = min(stats.episodes_claimed, c.episodes)
         return Progress(
-            episode=episode, episodes_total=c.episodes, moves=moves, elapsed_s=t,
-            moves_per_s=moves / t if t > 0 else 0.0, epsilon=epsilon(c, max(0, episode - 1)),
-            solved=self._solved(engine), pruned_actions=stats.pruned,
+            episode=episode,
+            episodes_total=c.episodes,
+            moves=moves,
+            elapsed_s=t,
+            moves_per_s=moves / t if t > 0 else 0.0,
+            epsilon=epsilon(c, max(0, episode - 1)),
+            solved=self._solved(engine),
+            pruned_actions=stats.pruned,
             coverage_pct=self._coverage_pct(engine) if coverage else None,
             path_length=self._path_length(engine) if coverage else None,
-            snapshot=self._snapshot(engine) if snapshot else None, done=done)
+            snapshot=self._snapshot(engine) if snapshot else None,
+            done=done,
+        )
 
     def _snapshot(self, engine) -> Snapshot:
         h, w = self.maze.height, self.maze.width
@@ -279,19 +305,28 @@ class Learner:
             value=self._q(best, engine.exact).reshape(h, w),
             mask=mask.reshape(h, w),
             pruned=metrics.pruned_cells(self._grid, mask),
-            greedy_path=[(s // w, s % w) for s in self._greedy_path(engine)])
+            greedy_path=[(s // w, s % w) for s in self._greedy_path(engine)],
+        )
 
     def _make_result(self, engine, reason: str, last: Progress) -> Result:
         """The result from the last Progress (which carries coverage and the path length)."""
         path_length = last.path_length
         return Result(
-            episodes=last.episode, moves=last.moves, learning_time_s=last.elapsed_s,
-            compile_time_s=self._compile_time_s, moves_per_s=last.moves_per_s,
-            solved=path_length is not None, path_length=path_length,
+            episodes=last.episode,
+            moves=last.moves,
+            learning_time_s=last.elapsed_s,
+            compile_time_s=self._compile_time_s,
+            moves_per_s=last.moves_per_s,
+            solved=path_length is not None,
+            path_length=path_length,
             shortest_path_length=self._shortest,
             optimal=path_length is not None and path_length == self._shortest,
-            coverage_pct=last.coverage_pct, pruned_actions=last.pruned_actions,
-            stop_reason=reason, config=self.config, threads=self.threads)
+            coverage_pct=last.coverage_pct,
+            pruned_actions=last.pruned_actions,
+            stop_reason=reason,
+            config=self.config,
+            threads=self.threads,
+        )
 
     def _q(self, score: np.ndarray, exact: bool) -> np.ndarray:
         return metrics.q_from_scores(score, exact, self.config.reward, self.config.gamma)
@@ -316,8 +351,13 @@ class Learner:
 
     def policy(self) -> Policy:
         """The learned greedy policy, numpy copies (see tmaze.policy)."""
-        return Policy(value=self.values(), mask=self.mask(), exact=self.exact,
-                      maze_digest=self.maze.digest(), config=self.config)
+        return Policy(
+            value=self.values(),
+            mask=self.mask(),
+            exact=self.exact,
+            maze_digest=self.maze.digest(),
+            config=self.config,
+        )
 
     def q_values(self) -> np.ndarray:
         """(H, W, 4) float64 Q of every action (0 where unknown or unavailable)."""
@@ -329,4 +369,3 @@ def epsilon(config: LearnConfig, episode: int) -> float:
     """Exploration rate of global episode `episode` (the paper's Algorithm 2)."""
     c = config
     return c.eps_min + (c.eps_max - c.eps_min) * float(np.exp(-c.decay * episode))
-

@@ -2,41 +2,42 @@
 
 The maze
 --------
-A maze is an H x W grid of cells, 0 = wall, 1 = free. A free cell is a state; the actions are up, down,
-left and right, and only moves into free cells exist. Free cells on the edge are allowed: moves off the
-grid are walls. Cells are (row, column), 0-based, row 0 at the top.
+A maze is an H x W grid of cells, 0 = wall, 1 = free. A free cell is a state; the actions are up,
+down, left and right, and only moves into free cells exist. Free cells on the edge are allowed:
+moves off the grid are walls. Cells are (row, column), 0-based, row 0 at the top.
 
-Start defaults to (1, 1); the goal defaults to (H-2, W-2), stepping diagonally up-left until a free cell
-is found, as the paper's code does. Both can be set (`--start-cell R,C`, `--goal-cell R,C`, or the S and
-G markers of the ASCII format; an option wins over a marker). Start and goal must be distinct free cells.
+Start defaults to (1, 1); the goal defaults to (H-2, W-2), stepping diagonally up-left until a free
+cell is found, as the paper's code does. Both can be set (`--start-cell R,C`, `--goal-cell R,C`, or
+the S and G markers of the ASCII format; an option wins over a marker). Start and goal must be
+distinct free cells.
 
 Rewards and termination
 -----------------------
-Entering the goal gives reward 100, every other move 0. An episode ends when the agent enters the goal,
-or after `max_moves` moves. The update is Q(s,a) = r + gamma * max_a' Q(s',a') (the paper's eq. 2,
-learning rate 1; eq. 1 with alpha < 1), the max over the actions still available at s'.
+Entering the goal gives reward 100, every other move 0. An episode ends when the agent enters the
+goal, or after `max_moves` moves. The update is Q(s,a) = r + gamma * max_a' Q(s',a') (the paper's
+eq. 2, learning rate 1; eq. 1 with alpha < 1), the max over the actions still available at s'.
 
 File formats
 ------------
 Both formats are UTF-8 text, one maze row per line; "\\r\\n" line ends are accepted; blank (or
-whitespace-only) lines at the end are ignored; an empty line inside the maze is an error. All rows must
-have the same number of cells. Line N of the file holds grid row N-1.
+whitespace-only) lines at the end are ignored; an empty line inside the maze is an error. All rows
+must have the same number of cells. Line N of the file holds grid row N-1.
 
 * paper: the format of the paper's code, what `numpy.savetxt(path, grid, fmt="%d", delimiter="\\t")`
-  writes: cells `0` (wall) and `1` (free) separated by tabs. Spaces, commas or no separator at all are
-  read too: every `0`/`1` character is one cell and separators are ignored. Start and goal are not
-  stored: they take the defaults unless given.
-* ascii: `#` wall, space or `.` free, `S` start, `G` or `E` goal (at most one of each). Every character
-  is a cell, spaces included, so the rows must have equal length *including trailing spaces*. The
-  writer therefore never ends a line in a space: a free cell at the end of a row is written `.`, so an
-  editor that strips trailing whitespace cannot change the maze.
+  writes: cells `0` (wall) and `1` (free) separated by tabs. Spaces, commas or no separator at all
+  are read too: every `0`/`1` character is one cell and separators are ignored. Start and goal are
+  not stored: they take the defaults unless given.
+* ascii: `#` wall, space or `.` free, `S` start, `G` or `E` goal (at most one of each). Every
+  character is a cell, spaces included, so the rows must have equal length *including trailing
+  spaces*. The writer therefore never ends a line in a space: a free cell at the end of a row is
+  written `.`, so an editor that strips trailing whitespace cannot change the maze.
 
 Detection: a file is read as paper when it contains a `0` or `1` and no `#`; otherwise as ascii.
 `fmt="paper"|"ascii"` (the CLI's `--format`) overrides it.
 
-The writer's default is the paper format (byte for byte what numpy.savetxt writes, a newline after every
-row); `fmt="ascii"` writes the ASCII art with S and G. Bad input raises MazeError with one line
-"FILE:LINE: problem".
+The writer's default is the paper format (byte for byte what numpy.savetxt writes, a newline after
+every row); `fmt="ascii"` writes the ASCII art with S and G. Bad input raises MazeError with one
+line "FILE:LINE: problem".
 """
 
 import hashlib
@@ -87,7 +88,7 @@ class MazeError(TmazeError):
 
 @dataclass(frozen=True, eq=False)
 class Maze:
-    """A validated maze: `grid` (H, W) uint8 with 1 = free, read-only; `start` and `goal` free cells."""
+    """A validated maze: `grid` (H, W) uint8, 1 = free, read-only; `start` and `goal` free cells."""
 
     grid: np.ndarray
     start: Cell
@@ -116,7 +117,7 @@ class Maze:
 
 
 def default_goal(grid: np.ndarray) -> Cell | None:
-    """(H-2, W-2), stepping diagonally up-left until free, as the paper's code does; None if none is."""
+    """(H-2, W-2), stepping diagonally up-left until free, as the paper's code does; else None."""
     r, c = grid.shape[0] - 2, grid.shape[1] - 2
     while r > 0 and c > 0:
         if grid[r, c]:
@@ -125,8 +126,9 @@ def default_goal(grid: np.ndarray) -> Cell | None:
     return None
 
 
-def from_grid(grid, start: Cell | None = None, goal: Cell | None = None,
-              source: str = "<memory>") -> Maze:
+def from_grid(
+    grid, start: Cell | None = None, goal: Cell | None = None, source: str = "<memory>"
+) -> Maze:
     """Validate a 0/1 grid and resolve the default start and goal into a Maze."""
     g = np.ascontiguousarray(np.asarray(grid) != 0, dtype=np.uint8)
     if g.ndim != 2 or g.shape[0] < 1 or g.shape[1] < 1:
@@ -137,22 +139,27 @@ def from_grid(grid, start: Cell | None = None, goal: Cell | None = None,
     if goal is None:
         goal = default_goal(g)
         if goal is None:
-            raise MazeError(f"{source}:{max(g.shape[0] - 1, 1)}: no free cell on the diagonal up-left "
-                            "of (H-2, W-2) for the default goal; give --goal-cell R,C")
+            raise MazeError(
+                f"{source}:{max(g.shape[0] - 1, 1)}: no free cell on the diagonal up-left "
+                "of (H-2, W-2) for the default goal; give --goal-cell R,C"
+            )
     goal = (int(goal[0]), int(goal[1]))
     for name, (r, c) in (("start", start), ("goal", goal)):
         if not (0 <= r < g.shape[0] and 0 <= c < g.shape[1]):
-            raise MazeError(f"{source}: {name} ({r},{c}) is outside the {g.shape[0]}x{g.shape[1]} grid")
+            raise MazeError(
+                f"{source}: {name} ({r},{c}) is outside the {g.shape[0]}x{g.shape[1]} grid"
+            )
         if not g[r, c]:
             raise MazeError(f"{source}:{r + 1}: {name} ({r},{c}) is on a wall")
     if start == goal:
-        raise MazeError(f"{source}:{start[0] + 1}: start and goal are the same cell "
-                        f"({start[0]},{start[1]})")
+        raise MazeError(
+            f"{source}:{start[0] + 1}: start and goal are the same cell ({start[0]},{start[1]})"
+        )
     g.setflags(write=False)
     return Maze(grid=g, start=start, goal=goal, source=source)
 
 
-# ----------------------------------------------------------------------------------------------------
+# ------------------------------------------------------------------------------------------------
 # Reading
 
 _NL, _CR, _TAB, _SPACE, _COMMA = 10, 13, 9, 32, 44
@@ -181,11 +188,13 @@ def _unknown_char(data: bytes, pos: int, allowed: str, source: str, fmt: str) ->
     """The error for the byte at `pos`: names line, column (in characters) and the character."""
     line_start = data.rfind(b"\n", 0, pos) + 1
     line_end = data.find(b"\n", pos)
-    line = data[line_start:len(data) if line_end < 0 else line_end].decode("utf-8")
+    line = data[line_start : len(data) if line_end < 0 else line_end].decode("utf-8")
     col = len(data[line_start:pos].decode("utf-8"))  # characters before it
     ch = line[col]
-    return MazeError(f"{source}:{_line_of(data, pos)}: unknown character {ch!r} in column {col + 1} "
-                     f"({fmt} format allows {allowed})")
+    return MazeError(
+        f"{source}:{_line_of(data, pos)}: unknown character {ch!r} in column {col + 1} "
+        f"({fmt} format allows {allowed})"
+    )
 
 
 # Parsing works on `cells`: the text with paper separators deleted, so that every byte but a newline
@@ -227,8 +236,10 @@ def _markers(cells: bytes, width: int, source: str) -> dict[str, Cell]:
         if len(hits) > 1:
             (r0, c0), (r1, c1) = hits
             what = "S" if name == "S" else "goal (G or E)"
-            raise MazeError(f"{source}:{r1 + 1}: a second {what} marker in column {c1 + 1} "
-                            f"(the first is on line {r0 + 1}, column {c0 + 1})")
+            raise MazeError(
+                f"{source}:{r1 + 1}: a second {what} marker in column {c1 + 1} "
+                f"(the first is on line {r0 + 1}, column {c0 + 1})"
+            )
         if hits:
             markers[name] = hits[0]
     return markers
@@ -241,10 +252,15 @@ def detect_format(data: bytes) -> str:
     return "ascii"
 
 
-def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
-          goal: Cell | None = None, max_cells: int = DEFAULT_MAX_CELLS,
-          source: str = "<string>") -> Maze:
-    """Parse a maze from text (str or raw bytes). `fmt` None/'auto' detects; see the module docstring."""
+def loads(
+    text: str | bytes,
+    fmt: str | None = None,
+    start: Cell | None = None,
+    goal: Cell | None = None,
+    max_cells: int = DEFAULT_MAX_CELLS,
+    source: str = "<string>",
+) -> Maze:
+    """Parse a maze from text (str or bytes); `fmt` None or 'auto' detects (see the module doc)."""
     data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
     if fmt in (None, "auto"):
         fmt = None
@@ -258,11 +274,15 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
         if not data.isascii():  # (decoding to check makes a copy: only when it can fail)
             data.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise MazeError(f"{source}:{_line_of(data, e.start)}: not UTF-8 text "
-                        f"(byte 0x{data[e.start]:02x}); is this a maze file?") from None
+        raise MazeError(
+            f"{source}:{_line_of(data, e.start)}: not UTF-8 text "
+            f"(byte 0x{data[e.start]:02x}); is this a maze file?"
+        ) from None
     nul = data.find(b"\x00")
     if nul >= 0:
-        raise MazeError(f"{source}:{_line_of(data, nul)}: binary data (NUL byte); is this a maze file?")
+        raise MazeError(
+            f"{source}:{_line_of(data, nul)}: binary data (NUL byte); is this a maze file?"
+        )
     if b"\r" in data:
         data = data.replace(b"\r\n", b"\n")
     if data.endswith(b"\r"):
@@ -288,11 +308,15 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
         hint = ""
         if fmt == "ascii":
             hint = " (ASCII rows count every character, trailing spaces too)"
-        raise MazeError(f"{source}:{i + 1}: ragged rows: line {i + 1} has {counts[i]} cells, "
-                        f"line 1 has {width}{hint}")
+        raise MazeError(
+            f"{source}:{i + 1}: ragged rows: line {i + 1} has {counts[i]} cells, "
+            f"line 1 has {width}{hint}"
+        )
     if n_rows * width > max_cells:
-        raise MazeError(f"{source}:{max_cells // width + 1}: the maze has {n_rows}x{width} = "
-                        f"{n_rows * width} cells, more than --max-cells {max_cells}")
+        raise MazeError(
+            f"{source}:{max_cells // width + 1}: the maze has {n_rows}x{width} = "
+            f"{n_rows * width} cells, more than --max-cells {max_cells}"
+        )
 
     view = _cell_view(cells, n_rows, width)
     markers: dict[str, Cell] = {}
@@ -308,11 +332,17 @@ def loads(text: str | bytes, fmt: str | None = None, start: Cell | None = None,
     return from_grid(grid, start=start, goal=goal, source=source)
 
 
-def load(path, fmt: str | None = None, start: Cell | None = None, goal: Cell | None = None,
-         max_cells: int = DEFAULT_MAX_CELLS) -> Maze:
+def load(
+    path,
+    fmt: str | None = None,
+    start: Cell | None = None,
+    goal: Cell | None = None,
+    max_cells: int = DEFAULT_MAX_CELLS,
+) -> Maze:
     """Read a maze file (see the module docstring); MazeError on any problem, naming file and line.
 
-    Only a regular file is read (a FIFO, device or folder is refused at once), and only when its size
+    Only a regular file is read (a FIFO, device or folder is refused at once), and only when its
+    size
     can hold at most `max_cells` cells."""
     from tmaze.io import open_regular
 
@@ -324,8 +354,10 @@ def load(path, fmt: str | None = None, start: Cell | None = None, goal: Cell | N
         with open_regular(source, what="maze file") as f:
             size = os.fstat(f.fileno()).st_size
             if size > limit:
-                raise MazeError(f"{source}:1: file of {size} bytes holds more than --max-cells "
-                                f"{max_cells} cells")
+                raise MazeError(
+                    f"{source}:1: file of {size} bytes holds more than --max-cells "
+                    f"{max_cells} cells"
+                )
             data = f.read(size + 1)  # read(n) allocates n bytes first: the size, not the limit
             if len(data) > size:
                 raise MazeError(f"{source}: the file grew while being read")
@@ -339,14 +371,15 @@ def load(path, fmt: str | None = None, start: Cell | None = None, goal: Cell | N
 
 
 def check_size(height: int, width: int, max_cells: int = DEFAULT_MAX_CELLS) -> None:
-    """Refuse (MazeError) a maze of more than `max_cells` cells before anything is allocated: the one
-    bound for loading (`--max-cells`) and for generating (`generate`, bench and batch sizes)."""
+    """Refuse (MazeError) a maze of more than `max_cells` cells before anything is allocated: the
+    one bound for loading (`--max-cells`) and for generating (`generate`, bench and batch sizes)."""
     if height * width > max_cells:
-        raise MazeError(f"a {height}x{width} maze has {height * width} cells, more than "
-                        f"--max-cells {max_cells}")
+        raise MazeError(
+            f"a {height}x{width} maze has {height * width} cells, more than --max-cells {max_cells}"
+        )
 
 
-# ----------------------------------------------------------------------------------------------------
+# ------------------------------------------------------------------------------------------------
 # Writing
 
 
