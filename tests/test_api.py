@@ -23,7 +23,7 @@ def test_every_public_name_resolves_and_is_documented():
             assert value.__doc__ and value.__doc__.strip(), f"tmaze.{name} has no docstring"
     assert set(tmaze.__all__) <= set(dir(tmaze))
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
-        tmaze.nothing  # noqa: B018
+        tmaze.nothing  # noqa: B018  (the attribute access is the test)
 
 
 def test_import_tmaze_is_light():

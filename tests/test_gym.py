@@ -13,7 +13,7 @@ from tmaze.maze import load
 from tmaze.metrics import bfs_distances
 
 gymnasium = pytest.importorskip("gymnasium", reason='the "gym" extra (gymnasium) is absent')
-from gymnasium.utils.env_checker import check_env  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402  (after the importorskip)
 
 import tmaze.gym  # noqa: E402  (registers tmaze/Maze-v0)
 

@@ -30,7 +30,7 @@ def require_matplotlib() -> None:
     """TmazeError (one line, with the install command) when matplotlib is missing; a command
     calls this before it starts work that would end in figures."""
     try:
-        import matplotlib  # noqa: F401
+        import matplotlib  # noqa: F401  (only whether it imports)
     except ImportError:
         raise TmazeError(_MISSING) from None
 

@@ -195,7 +195,7 @@ def _dask_job(run_job, payload):
 def require_dask() -> None:
     """Refuse --scheduler at once (before anything is planned or written) when Dask is missing."""
     try:
-        import distributed  # noqa: F401
+        import distributed  # noqa: F401  (only whether it imports)
     except ImportError:
         raise TmazeError("--scheduler needs Dask: pip install 'tmaze[cluster]'") from None
 
