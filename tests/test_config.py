@@ -132,3 +132,26 @@ def test_cli_refuses_non_finite_numbers(capsys, value):
     with pytest.raises(SystemExit):
         main(["train", "m.txt", f"--reward={value}"])
     assert "expected a finite number" in capsys.readouterr().err
+
+
+def test_every_learning_path_checks_memory_before_allocating():
+    # bench and batch build Learners and Sweeps directly: the check lives there, not only in the CLI
+    from tmaze.generate import generate
+    from tmaze.learn import Learner
+    from tmaze.sweep import Job, Sweep
+
+    maze = generate(7, 7)
+    huge = make_config(agents=10**9)
+    with pytest.raises(TmazeError, match="GiB"):
+        Learner(maze, huge)
+    with pytest.raises(TmazeError, match="GiB"):
+        Sweep([Job(maze, huge)])
+
+
+def test_bench_refuses_agents_beyond_memory_with_one_line(capsys):
+    from tmaze.cli import main
+
+    argv = ["bench", "--sizes", "7", "--repeats", "1", "--experiment", "init", "-q"]
+    assert main([*argv, "--agents", str(10**9)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("tmaze: error:") and "GiB" in err[0]

@@ -24,6 +24,7 @@ from tmaze.config import (  # noqa: F401  (re-exported: the config's historical 
     UNBOUNDED_EPISODES,
     UNTILS,
     LearnConfig,
+    check_memory,
     make_config,
     resolve,
     validate,
@@ -135,6 +136,7 @@ class Learner:
 
     def __init__(self, maze: Maze, config: LearnConfig):
         validate(config)
+        check_memory(config, maze.height * maze.width)  # before any array: --agents 10**9 in bench
         self.maze = maze
         self.config = resolve(config)
         self.threads = self.config.threads

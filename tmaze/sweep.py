@@ -24,6 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tmaze import metrics
+from tmaze.config import check_memory
 from tmaze.engine.layout import MOVES, NEXT_EPISODE, PRUNED, STOP
 from tmaze.engine.packed import PackedEngine, PackedRun
 from tmaze.engine.packed_layout import QUANTUM, STOPPED_GREEDY
@@ -108,6 +109,7 @@ class Sweep:
         self.jobs = list(jobs)
         for job in self.jobs:
             validate(job.config)
+            check_memory(job.config, job.maze.height * job.maze.width)
             why = unpackable(job.config)
             if why is not None:
                 raise TmazeError(f"the packed engine does not run {why} (only the async one does)")
