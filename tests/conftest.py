@@ -11,6 +11,29 @@ ROOT = TESTS.parent
 DATA = TESTS / "data"
 """The maze files that ship with the paper's own code (tab-separated 0/1, no final newline)."""
 PAPER_FILES = sorted(DATA.glob("maze*.txt"))
+DESIGN_RECORD_KEYS = frozenset(
+    {
+        "episodes",
+        "moves",
+        "learning_time_s",
+        "compile_time_s",
+        "moves_per_s",
+        "solved",
+        "path_length",
+        "shortest_path_length",
+        "optimal",
+        "coverage_pct",
+        "pruned_actions",
+        "config",
+        "seed",
+        "maze",
+        "tmaze_version",
+        "schema",
+    }
+)
+"""The result names of ../shared/DESIGN.md that every record carries."""
+RECORD_CONTEXT_KEYS = frozenset({"maze", "tmaze_version", "schema"})
+"""Of those, the ones a record adds to a Result's own fields."""
 
 
 @pytest.fixture

@@ -11,7 +11,13 @@ from collections import deque
 
 import numpy as np
 import pytest
-from conftest import DATA, PAPER_FILES, mask_reaches_goal
+from conftest import (
+    DATA,
+    DESIGN_RECORD_KEYS,
+    PAPER_FILES,
+    RECORD_CONTEXT_KEYS,
+    mask_reaches_goal,
+)
 
 from tmaze import metrics
 from tmaze.generate import generate
@@ -644,22 +650,7 @@ def test_until_stops_as_soon_as_the_rule_holds(until):
 def test_the_result_record_uses_designs_names():
     r = learn(SMALL[0], episodes=100, seed=17).result()
     record = r.to_record()
-    for key in (
-        "episodes",
-        "moves",
-        "learning_time_s",
-        "compile_time_s",
-        "moves_per_s",
-        "solved",
-        "path_length",
-        "shortest_path_length",
-        "optimal",
-        "coverage_pct",
-        "pruned_actions",
-        "config",
-        "seed",
-        "stop_reason",
-    ):
-        assert key in record
+    for key in (DESIGN_RECORD_KEYS - RECORD_CONTEXT_KEYS) | {"stop_reason"}:
+        assert key in record, key
     assert record["config"]["episodes"] == 100 and record["seed"] == 17
     assert record["config"]["agents"] >= 1 and record["config"]["threads"] >= 1  # resolved

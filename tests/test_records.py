@@ -5,6 +5,7 @@ from dataclasses import asdict, fields
 
 import numpy as np
 import pytest
+from conftest import DESIGN_RECORD_KEYS
 
 from tmaze import records as rec
 from tmaze.errors import TmazeError
@@ -54,25 +55,7 @@ def test_record_has_design_names_and_config(maze):
         maze, make_result(), experiment="heuristics", variant="deadend", size=5, repeat=0
     )
     rec.validate_record(r)
-    for key in (
-        "episodes",
-        "moves",
-        "learning_time_s",
-        "compile_time_s",
-        "moves_per_s",
-        "solved",
-        "path_length",
-        "shortest_path_length",
-        "optimal",
-        "coverage_pct",
-        "pruned_actions",
-        "config",
-        "seed",
-        "maze",
-        "tmaze_version",
-        "schema",
-        "machine",
-    ):
+    for key in DESIGN_RECORD_KEYS | {"machine"}:
         assert key in r, key
     assert r["schema"] == rec.SCHEMA
     assert set(r["config"]) == {f.name for f in fields(LearnConfig)}

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DATA
+from conftest import DATA, DESIGN_RECORD_KEYS
 
 from tmaze import metrics
 from tmaze.cli import main
@@ -26,25 +26,6 @@ from tmaze.maze import load, save
 MAZE11 = str(DATA / "maze11x11.txt")
 MAZE7 = str(DATA / "maze7x7.txt")
 TMAZE = Path(sys.executable).with_name("tmaze")
-
-DESIGN_KEYS = {
-    "episodes",
-    "moves",
-    "learning_time_s",
-    "compile_time_s",
-    "moves_per_s",
-    "solved",
-    "path_length",
-    "shortest_path_length",
-    "optimal",
-    "coverage_pct",
-    "pruned_actions",
-    "config",
-    "seed",
-    "maze",
-    "tmaze_version",
-    "schema",
-}
 
 
 def run(argv, capsys):
@@ -109,7 +90,7 @@ def test_train_json_has_designs_names_and_nothing_else(capsys):
     assert code == 0
     record = json.loads(out)  # the whole of stdout is one JSON object
     assert out.count("\n") == 1
-    assert DESIGN_KEYS <= set(record)
+    assert DESIGN_RECORD_KEYS <= set(record)
     assert set(record["config"]) == {f.name for f in fields(LearnConfig)}
     assert record["config"]["heuristic"] == "deadend" and record["config"]["start"] == "varied"
     assert record["seed"] == record["config"]["seed"] == 4
