@@ -51,33 +51,32 @@ def uniform_index(bits32, n):
 # -- actions ---------------------------------------------------------------------------------------
 
 
-def _nth_bit_tables():
-    """For k = 0..3, 16 two-bit entries: the k-th set bit of each 4-bit mask m (0 past the last);
-    k = 0, 1 packed in one u64 constant, k = 2, 3 in another."""
-    tables = [0, 0, 0, 0]
+def _set_bit_tables():
+    """For each 4-bit mask m, its set bits in ascending order, two bits each (the k-th at bit 2k),
+    in byte m % 8 of one of two u64 constants: masks 0-7 in the first, 8-15 in the second."""
+    tables = [0, 0]
     for m in range(16):
-        bits = [a for a in range(4) if m >> a & 1]
-        for k, a in enumerate(bits):
-            tables[k] |= a << (2 * m)
-    return tables[0] | tables[1] << 32, tables[2] | tables[3] << 32
+        code = sum(a << (2 * k) for k, a in enumerate(a for a in range(4) if m >> a & 1))
+        tables[m >> 3] |= code << (8 * (m & 7))
+    return tables
 
 
-NTH_01, NTH_23 = _nth_bit_tables()
-POPCOUNT4 = sum(bin(m).count("1") << (4 * m) for m in range(16))
-"""The set bits of each 4-bit mask m, at bits 4m..4m+3 of one constant."""
+SET_BITS_0_7, SET_BITS_8_15 = _set_bit_tables()
 
 
 @ti.func
-def nth_action(bits, n):
-    """The n-th (0-based) set bit of a 4-bit action mask (n < popcount4(bits)): a table lookup in
-    two constants, no loop and no branch."""
-    table = ti.select(n < 2, u64(NTH_01), u64(NTH_23))
-    return ti.cast((table >> ti.cast(2 * bits + 32 * (n & 1), u64)) & u64(3), i32)
+def nth_set_bit(bits, k):
+    """The k-th (0-based) set bit of a 4-bit mask (k < its popcount): a shift of a constant, no
+    memory read, no loop and no branch."""
+    table = ti.select(bits < 8, u64(SET_BITS_0_7), u64(SET_BITS_8_15))
+    return ti.cast((table >> ti.cast(8 * (bits & 7) + 2 * k, u64)) & u64(3), i32)
 
 
 @ti.func
-def popcount4(bits):
-    return ti.cast((u64(POPCOUNT4) >> ti.cast(4 * bits, u64)) & u64(15), i32)
+def random_set_bit(bits, bits32):
+    """A uniformly random set bit of a 4-bit mask (bits != 0) from 32 random bits: the k-th with
+    k = uniform_index(bits32, popcount), so the first when only one is set."""
+    return nth_set_bit(bits, uniform_index(bits32, ti.math.popcnt(bits)))
 
 
 @ti.func
@@ -175,22 +174,29 @@ def is_valued(
 
 
 @ti.func
-def best_action(v, bits, bits32, exact: ti.template(), tie_first: ti.template()):
-    """argmax Q over the masked values v; ties at random (or the first, as the paper's code). The
-    random pick among n ties is the first when n = 1, so it needs no branch."""
-    best = best_of(v, exact)
+def pick_best(v, best, bits32, tie_first: ti.template()):
+    """An action whose value is `best`, the best of the masked values v of a cell with at least
+    one action: ties at random (or the first, as the paper's code). Unavailable actions hold a
+    value worse than any, so they are never among the ties. The random pick among n ties is the
+    first when n = 1, so it needs no branch."""
     ties = (
         ti.cast(v[0] == best, i32)
         | (ti.cast(v[1] == best, i32) << 1)
         | (ti.cast(v[2] == best, i32) << 2)
         | (ti.cast(v[3] == best, i32) << 3)
-    ) & bits
+    )
     choice = 0
     if ti.static(tie_first):
-        choice = nth_action(ties, 0)
+        choice = nth_set_bit(ties, 0)
     else:
-        choice = nth_action(ties, uniform_index(bits32, popcount4(ties)))
+        choice = random_set_bit(ties, bits32)
     return choice
+
+
+@ti.func
+def best_action(v, bits, bits32, exact: ti.template(), tie_first: ti.template()):
+    """argmax Q over the masked values v (`bits` != 0: the cell has an action); see pick_best."""
+    return pick_best(v, best_of(v, exact), bits32, tie_first)
 
 
 @ti.func
@@ -208,7 +214,7 @@ def choose_action(v, bits, r, thr, exact: ti.template(), tie_first: ti.template(
     low = r & u64(0xFFFFFFFF)
     a = 0
     if (r >> u64(32)) < thr:
-        a = nth_action(bits, uniform_index(low, popcount4(bits)))
+        a = random_set_bit(bits, low)
     else:
         a = best_action(v, bits, low, exact, tie_first)
     return a

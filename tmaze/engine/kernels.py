@@ -7,6 +7,7 @@ from tmaze.engine import runtime
 from tmaze.engine.frontier_funcs import FrontierArrays, frontier_start, mark_trail, mark_valued
 from tmaze.engine.funcs import (
     BIG,
+    best_of,
     cell,
     choose_action,
     exact_target,
@@ -15,11 +16,14 @@ from tmaze.engine.funcs import (
     is_valued,
     lower_value,
     next_random,
+    pick_best,
     prune_dead_end,
+    random_set_bit,
     step,
     trail_record,
     trail_replay,
     uniform_index,
+    values4,
 )
 from tmaze.engine.layout import (
     AT_MAX_MOVES,
@@ -28,6 +32,7 @@ from tmaze.engine.layout import (
     EPISODE,
     EPISODES_ENDED,
     FINISHED,
+    FLOAT_WALL,
     FRONTIER,
     IN_EPISODE,
     MOVES,
@@ -43,6 +48,7 @@ from tmaze.engine.layout import (
     TRAIL_HEAD,
     TRAIL_LEN,
     VARIED,
+    WALL,
 )
 
 ti = runtime.taichi()
@@ -74,6 +80,7 @@ Run = ti.types.struct(
     start=i32,
     goal=i32,
     width=i32,
+    offsets=ti.types.vector(4, i32),
     gamma=f64,
     alpha=f64,
     reward=f64,
@@ -240,6 +247,37 @@ def learn_move(
 
 
 @ti.func
+def choose(
+    ag: ti.template(),
+    value: ti.template(),
+    mask: ti.template(),
+    exact: ti.template(),
+    walls: ti.template(),
+    tie_first: ti.template(),
+):
+    """The agent's epsilon-greedy action at its cell (-1: the cell has no way out) and, with
+    pruning, the cell's action mask. Without pruning (`walls`) the mask is not built for a greedy
+    move: the best value tells whether the cell has an action."""
+    a = -1
+    bits = 0
+    if ti.static(walls):
+        v = values4(value, ag.s)
+        best = best_of(v, exact)
+        if best != ti.static(WALL if exact else FLOAT_WALL):
+            r = next_random(ag.z)
+            low = r & u64(0xFFFFFFFF)
+            if (r >> u64(32)) < ag.thr:  # explore (same draw use as choose_action)
+                a = random_set_bit(ti.cast(mask[ag.s], i32), low)
+            else:
+                a = pick_best(v, best, low, tie_first)
+    else:
+        v, bits = cell(value, mask, ag.s, exact, False)
+        if bits != 0:
+            a = choose_action(v, bits, next_random(ag.z), ag.thr, exact, tie_first)
+    return a, bits
+
+
+@ti.func
 def move(
     i,
     ag: ti.template(),
@@ -256,16 +294,15 @@ def move(
     start_mode: ti.template(),
     fr: ti.template(),
 ):
-    """One epsilon-greedy move with its update; returns True when the episode ends."""
+    """One epsilon-greedy move with its update; returns True when it ends the episode (the move
+    limit is run_episode's)."""
     walls = ti.static(not deadend)
-    v, bits = cell(value, mask, ag.s, exact, walls)
+    a, bits = choose(ag, value, mask, exact, walls, tie_first)
     ended = False
-    if bits == 0:
+    if a < 0:
         ended = True  # a cell with no way out: the episode cannot go on
     else:
-        a = choose_action(v, bits, next_random(ag.z), ag.thr, exact, tie_first)
-        s2 = ag.s + step(a, run.width)
-        ag.moves += 1
+        s2 = ag.s + run.offsets[a]  # a read from the stack is quicker than step()
         ag.k += 1
         cut = False
         if ti.static(deadend):
@@ -286,9 +323,6 @@ def move(
         if s2 == run.goal:
             ended = True
             ag.reached += 1
-        elif ag.k >= run.max_moves:
-            ended = True
-            ag.maxed += 1
     return ended
 
 
@@ -332,13 +366,18 @@ def run_episode(
 ):
     """Move until the episode ends or the chunk's budget is spent. Only the greedy heuristic
     sets the stop flag, so only it reads the flag, every STOP_CHECK moves: episodes still in
-    flight are abandoned (one agent sees its own stop when it claims its next episode)."""
-    while ag.moves < budget:
+    flight are abandoned (one agent sees its own stop when it claims its next episode).
+    The loop counts one number, the episode's moves, up to where the first of the two limits
+    (max_moves, the chunk's budget) falls."""
+    k0 = ag.k
+    limit = k0 + ti.min(run.max_moves - k0, budget - ag.moves)
+    ended = False
+    while ag.k < limit:
         if ti.static(greedy):
             if (ag.k & (STOP_CHECK - 1)) == 0 and counters[STOP * STRIDE] != 0:
                 ag.phase = FINISHED
                 break
-        if move(
+        ended = move(
             i,
             ag,
             value,
@@ -353,9 +392,15 @@ def run_episode(
             respawn,
             start_mode,
             fr,
-        ):
-            end_episode(ag, value, mask, counters, run, exact, deadend, greedy)
+        )
+        if ended:
             break
+    ag.moves += ag.k - k0
+    if ag.k >= run.max_moves and ag.s != run.goal:
+        ended = True  # also when the last move respawned: it counts as at max moves too
+        ag.maxed += 1
+    if ended:
+        end_episode(ag, value, mask, counters, run, exact, deadend, greedy)
 
 
 @ti.kernel
@@ -405,6 +450,7 @@ def run_chunk(
                 start=start_cell,
                 goal=goal_cell,
                 width=width,
+                offsets=ti.Vector([step(a, width) for a in ti.static(range(4))]),
                 gamma=gamma,
                 alpha=alpha,
                 reward=reward,
