@@ -222,12 +222,13 @@ def choose_action(v, bits, r, thr, exact: ti.template(), tie_first: ti.template(
 
 @ti.func
 def exact_target(value: ti.template(), mask: ti.template(), s2, goal, walls: ti.template()):
-    """Bellman target of a move into s2, as D: 0 into the goal, else 1 + min D(s2), or UNKNOWN."""
+    """Bellman target of a move into s2, as D: 0 into the goal, else 1 + min D(s2), or UNKNOWN
+    (the sentinels of unknown and unavailable values are at least UNKNOWN, so one min with
+    UNKNOWN after the + 1 maps them all to UNKNOWN)."""
     target = 0
     if s2 != goal:
-        target = best_value(value, mask, s2, True, walls)
-        if target < BIG:
-            target += 1
+        v, _ = cell(value, mask, s2, True, walls)
+        target = ti.min(best_of(v, True) + 1, BIG)
     return target
 
 
