@@ -1,94 +1,81 @@
 """Big maze files: `tmaze generate N -o FILE` and loading FILE, wall seconds and peak memory.
 
-Each measurement runs in a fresh process, so its peak RSS is its own. `--reference` also times,
-in the same run, the list-based carve tmaze used before (a neighbour list per room, a candidate
-list per step): the ratio is what to read on a loaded machine.
+Each measurement is a fresh process, timed from outside (interpreter start to exit, writing the
+file included), with its own peak RSS. `--reference` also runs the same command with the carve
+forced to the pure-Python walk (tmaze.generate.KERNEL_MIN_ROOMS raised), interleaved with the
+default runs: the ratio is what to read on a loaded machine. Figures are medians of `--repeat`.
 
-Run: .venv/bin/python bench/big_files.py --sizes 1001,2001,4001 [--reference]
+Run: .venv/bin/python bench/big_files.py --sizes 1001,2001,4001 [--kind paper] [--reference]
 """
 
 import argparse
-import json
+import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-CHILD = r"""
-import json, resource, sys, time
-t = time.perf_counter()
-{body}
-seconds = time.perf_counter() - t
-rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-print(json.dumps({{"s": seconds, "rss_mb": rss_mb}}))
-"""
-
-GENERATE = "from tmaze.cli import main; assert main(['generate', '{n}', '-o', '{path}']) == 0"
-LOAD = "from tmaze.maze import load; load('{path}')"
-REFERENCE = """
-import numpy as np
-rows = cols = ({n} - 1) // 2
-nbrs = []
-for i in range(rows):
-    for j in range(cols):
-        k = i * cols + j
-        nbrs.append(tuple(m for ok, m in ((i > 0, k - cols), (i < rows - 1, k + cols),
-                                          (j > 0, k - 1), (j < cols - 1, k + 1)) if ok))
-buf = np.random.Generator(np.random.PCG64(0)).random(rows * cols).tolist()[::-1]
-visited = bytearray(rows * cols)
-visited[0] = 1
-unvisited = [len(n) for n in nbrs]
-for m in nbrs[0]:
-    unvisited[m] -= 1
-stack, src, dst = [0], [], []
-while stack:
-    cur = stack[-1]
-    if not unvisited[cur]:
-        stack.pop()
-        continue
-    cand = [m for m in nbrs[cur] if not visited[m]]
-    nxt = cand[int(buf.pop() * len(cand))]
-    src.append(cur)
-    dst.append(nxt)
-    visited[nxt] = 1
-    for m in nbrs[nxt]:
-        unvisited[m] -= 1
-    stack.append(nxt)
-"""
+GENERATE = "from tmaze.cli import main; raise SystemExit(main({argv!r}))"
+PYTHON_WALK = "import tmaze.generate as g; g.KERNEL_MIN_ROOMS = 1 << 62\n" + GENERATE
+LOAD = "from tmaze.maze import load; load({path!r})"
 
 
-def measure(body: str) -> dict:
-    code = CHILD.format(body=body)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def measure(code: str) -> tuple[float, float]:
+    """(wall seconds, peak RSS MB) of `python -c code` in a fresh process."""
+    t = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    seconds = time.perf_counter() - t
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise SystemExit(f"big_files: {code!r} exited {proc.returncode}")
+    return seconds, usage.ru_maxrss / 1024
+
+
+def median_of(runs: list[tuple[float, float]]) -> tuple[float, float]:
+    return statistics.median(s for s, _ in runs), max(mb for _, mb in runs)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1001,2001,4001")
-    ap.add_argument("--reference", action="store_true", help="also time the old list-based carve")
+    ap.add_argument("--kind", default="perfect", choices=["perfect", "paper"])
+    ap.add_argument("--braid", type=float, default=0.0)
+    ap.add_argument("--repeat", type=int, default=3, help="runs per figure (median; default 3)")
+    ap.add_argument(
+        "--reference", action="store_true", help="also time the pure-Python walk, interleaved"
+    )
     args = ap.parse_args()
     print(
-        "size   generate s  peak MB   load s  peak MB   file MB"
-        + ("   old carve s  ratio" if args.reference else "")
+        "size   generate s  peak MB"
+        + ("   python walk s  peak MB  ratio" if args.reference else "")
+        + "   load s  peak MB   file MB"
     )
     with tempfile.TemporaryDirectory() as tmp:
         for n in (int(s) for s in args.sizes.split(",")):
-            path = Path(tmp) / f"m{n}.txt"
-            gen = measure(GENERATE.format(n=n, path=path))
-            load = measure(LOAD.format(path=path))
-            line = (
-                f"{n:<6} {gen['s']:10.2f} {gen['rss_mb']:8.0f} {load['s']:8.2f} "
-                f"{load['rss_mb']:8.0f} {path.stat().st_size / 1e6:9.1f}"
-            )
+            path = str(Path(tmp) / f"m{n}.txt")
+            argv = ["generate", str(n), "--kind", args.kind, "-o", path]
+            argv += ["--braid", str(args.braid)] if args.braid else []
+            gen, ref = [], []
+            for _ in range(args.repeat):
+                gen.append(measure(GENERATE.format(argv=argv)))
+                if args.reference:
+                    ref.append(measure(PYTHON_WALK.format(argv=argv)))
+            load = median_of([measure(LOAD.format(path=path)) for _ in range(args.repeat)])
+            gen_s, gen_mb = median_of(gen)
+            line = f"{n:<6} {gen_s:10.2f} {gen_mb:8.0f}"
             if args.reference:
-                ref = measure(REFERENCE.format(n=n))
-                line += f" {ref['s']:13.2f} {ref['s'] / gen['s']:6.1f}"
+                ref_s, ref_mb = median_of(ref)
+                line += f" {ref_s:15.2f} {ref_mb:8.0f} {ref_s / gen_s:6.1f}"
+            line += f" {load[0]:8.2f} {load[1]:8.0f} {os.path.getsize(path) / 1e6:9.1f}"
             print(line, flush=True)
-            path.unlink()
     when = time.strftime("%Y-%m-%d %H:%M")
-    print(f"(wall seconds inside each process, from importing tmaze to done; {when})")
+    print(
+        f"(wall seconds of each whole process, median of {args.repeat}; peak RSS the largest; "
+        f"{args.kind}{f' braid {args.braid:g}' if args.braid else ''}; {when})"
+    )
 
 
 if __name__ == "__main__":

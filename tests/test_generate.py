@@ -91,6 +91,7 @@ def test_braid_makes_loops_and_removes_dead_ends():
         ((9, 9, "kruskal"), "unknown maze kind"),
         ((9, 9, "perfect", 0, 1.5), "between 0 and 1"),
         ((9, 9, "paper", 0, -0.1), "between 0 and 1"),
+        ((9, 9, "paper", 0, 0.0, "numba"), "unknown carver"),
     ],
 )
 def test_bad_arguments(args, words):
@@ -103,6 +104,36 @@ def test_1001_square_maze_generates():
     m = generate(1001, 1001, kind="perfect", seed=0)
     assert metrics.is_perfect(m.grid)
     assert m.free_cells == 2 * 500 * 500 - 1
+
+
+# (h, w) for the compiled carve: odd and even sides, and two that take several draw batches (more
+# than 65,536 steps), so the paper walk's refill and stack growth run too.
+COMPILED_SIZES = [(5, 5), (6, 6), (7, 12), (21, 35), (40, 41), (100, 101), (341, 341), (521, 520)]
+
+
+@pytest.mark.parametrize("kind", ["perfect", "paper"])
+@pytest.mark.parametrize("h,w", COMPILED_SIZES)
+def test_taichi_carve_gives_the_python_walks_maze_bit_for_bit(kind, h, w):
+    seeds_braids = [(0, 0.0), (7, 0.0), (3, 0.5)] if h * w < 20_000 else [(11, 0.3)]
+    for seed, braid in seeds_braids:
+        ref = generate(h, w, kind=kind, seed=seed, braid=braid, carver="python")
+        fast = generate(h, w, kind=kind, seed=seed, braid=braid, carver="taichi")
+        # Equal grids with braid also mean the carve left the generator in the same state.
+        assert np.array_equal(ref.grid, fast.grid), (seed, braid)
+        assert ref.digest() == fast.digest()
+
+
+def test_auto_carver_uses_the_kernels_from_the_room_threshold(monkeypatch):
+    from tmaze import generate as gen
+
+    used, real = [], gen._carve_compiled
+    monkeypatch.setattr(gen, "_carve_compiled", lambda *a: used.append(a) or real(*a))
+    reference = generate(21, 23, kind="paper", seed=2, carver="python")  # 10 x 11 rooms
+    for threshold, compiled in ((10 * 11 + 1, False), (10 * 11, True)):
+        monkeypatch.setattr(gen, "KERNEL_MIN_ROOMS", threshold)
+        used.clear()
+        assert np.array_equal(generate(21, 23, kind="paper", seed=2).grid, reference.grid)
+        assert len(used) == compiled
 
 
 def committed_mazes():

@@ -54,15 +54,32 @@ for argv in [['--help'], ['--version']] + [[name, '--help'] for name in names]:
     assert imported_heavy(code) == ""
 
 
-def test_info_and_generate_do_not_import_taichi():
+def test_info_and_generate_below_the_kernel_threshold_do_not_import_taichi():
+    # Below tmaze.generate.KERNEL_MIN_ROOMS rooms the carve is pure Python: small generates
+    # start instantly. 21 x 21 has 100 rooms.
     code = """
 import io, contextlib
 from tmaze.cli import main
+from tmaze.generate import KERNEL_MIN_ROOMS
+assert KERNEL_MIN_ROOMS > 100
 with contextlib.redirect_stdout(io.StringIO()):
     assert main(['info', 'mazes/maze21.txt']) == 0
     assert main(['generate', '21']) == 0
 """
     assert imported_heavy(code) == ""
+
+
+def test_generate_from_the_kernel_threshold_carves_with_taichi():
+    code = """
+import io, contextlib
+import tmaze.generate
+from tmaze.cli import main
+tmaze.generate.KERNEL_MIN_ROOMS = 100
+with contextlib.redirect_stdout(io.StringIO()) as out:
+    assert main(['generate', '21']) == 0
+assert out.getvalue().count('\\n') == 21  # the maze and nothing else (no Taichi banner)
+"""
+    assert "taichi" in imported_heavy(code).split(",")
 
 
 IMPORT = re.compile(r"^\s*(?:import|from)\s+([\w.]+)", re.MULTILINE)

@@ -18,6 +18,9 @@ Two kinds:
 `braid=P` then removes a fraction P of the dead ends by knocking down one more wall at each, which
 makes loops. Random numbers come from numpy.random.Generator(PCG64(seed)), drawn 65536 at a time,
 so a seed gives the same maze on every machine.
+
+The walks are pure Python; from KERNEL_MIN_ROOMS rooms they run as the serial Taichi kernels of
+tmaze.engine.carve instead, fed the same draws in the same batches: the same maze, bit for bit.
 """
 
 import itertools
@@ -30,6 +33,12 @@ from tmaze.maze import Maze, MazeError, from_grid
 KINDS = ("perfect", "paper")
 MIN_SIZE = 5
 _BATCH = 1 << 16  # random numbers drawn per refill: numpy per call is slow, per batch it is free
+CARVERS = ("auto", "python", "taichi")
+KERNEL_MIN_ROOMS = 500_000
+"""From this many rooms (about 1415 x 1415) `auto` carves with the Taichi kernels: importing and
+starting Taichi costs about a second, what the Python walk (about 2.5 us a step) spends on
+400,000 to 500,000 rooms (measured: break-even near 1401 x 1401, bench/big_files.py --reference).
+Below, `tmaze generate` never imports Taichi."""
 
 
 # The carve runs on the grid padded by two cells on every side, addressed by flat offsets, so a
@@ -46,9 +55,9 @@ _SENTINEL = 0
 def _choice_table(width: int) -> list[int]:
     """table[bits | code]: the half step (to the wall cell) of the candidate a draw picks.
 
-    A draw u picks candidate int(u * n) among the n neighbours set in `bits`; `code` packs int(u*2),
-    int(u*3) and int(u*4) (computed by _codes with the same float products), so any n from 1 to 4
-    is served by one lookup.
+    A draw u picks candidate int(u * n) among the n neighbours set in `bits`; `code` packs
+    int(u*2), int(u*3) and int(u*4) (computed by _code_array with the same float products), so any
+    n from 1 to 4 is served by one lookup.
     """
     halves = (-width, width, -1, 1)
     table = [0] * (16 << _SHIFT)
@@ -59,39 +68,67 @@ def _choice_table(width: int) -> list[int]:
     return table
 
 
-def _codes(rng: np.random.Generator, n: int = _BATCH) -> bytes:
-    """The next n draws u of rng.random, each as its choice-table code."""
+def _code_array(rng: np.random.Generator, n: int = _BATCH) -> np.ndarray:
+    """The next n draws u of rng.random, each as its choice-table code (uint8)."""
     u = rng.random(n)
     three, four = (u * 3).astype(np.uint8), (u * 4).astype(np.uint8)
-    return ((u * 2).astype(np.uint8) * 12 + three * 4 + four).tobytes()
+    return (u * 2).astype(np.uint8) * 12 + three * 4 + four
+
+
+def _codes(rng: np.random.Generator) -> bytes:
+    """The next batch of codes, as bytes (iterating bytes gives Python ints: the fastest loop)."""
+    return _code_array(rng).tobytes()
 
 
 def _lattice(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     """(rooms, neighbours) over the padded grid: room flags, and each room's neighbour bits."""
     hp, wp = 2 * rows + 1 + 2 * _PAD, 2 * cols + 1 + 2 * _PAD
+    at_rooms = np.s_[_PAD + 1 : hp - _PAD : 2, _PAD + 1 : wp - _PAD : 2]
     rooms = np.zeros((hp, wp), dtype=bool)
-    rooms[_PAD + 1 : hp - _PAD : 2, _PAD + 1 : wp - _PAD : 2] = True
+    rooms[at_rooms] = True
     bits = np.zeros((hp, wp), dtype=np.uint16)
-    for bit, dr, dc in ((_UP, -2, 0), (_DOWN, 2, 0), (_LEFT, 0, -2), (_RIGHT, 0, 2)):
-        there = np.roll(rooms, (-dr, -dc), axis=(0, 1))  # there[r, c] = rooms[r + dr, c + dc]
-        bits[rooms & there] |= bit
+    room_bits = bits[at_rooms]  # a view: (rows, cols), one entry per room
+    room_bits[1:, :] |= _UP
+    room_bits[:-1, :] |= _DOWN
+    room_bits[:, 1:] |= _LEFT
+    room_bits[:, :-1] |= _RIGHT
     bits.flat[_SENTINEL] = _UP
     return rooms, bits
 
 
-def _carve(rows: int, cols: int, kind: str, rng: np.random.Generator) -> np.ndarray:
+def _carve(rows: int, cols: int, kind: str, rng: np.random.Generator, carver: str) -> np.ndarray:
     """Run the backtracker on the room lattice; returns the (2*rows+1, 2*cols+1) carved grid."""
     rooms, bits = _lattice(rows, cols)
     hp, wp = rooms.shape
-    carved = bytearray(rooms.astype(np.uint8).tobytes())
-    unvisited = array("H", bits.tobytes())
     first = (_PAD + 1) * wp + _PAD + 1  # room (0, 0), grid cell (1, 1)
-    if kind == "perfect":
-        _walk_perfect(carved, unvisited, first, wp, rows * cols - 1, rng)
+    if carver == "taichi" or (carver == "auto" and rows * cols >= KERNEL_MIN_ROOMS):
+        grid = _carve_compiled(rooms, bits, first, kind, rng)
     else:
-        _walk_paper(carved, unvisited, array("H", bits.tobytes()), first, wp, rng)
-    grid = np.frombuffer(carved, dtype=np.uint8).reshape(hp, wp)
-    return grid[_PAD : hp - _PAD, _PAD : wp - _PAD]
+        carved = bytearray(rooms.astype(np.uint8).tobytes())
+        unvisited = array("H", bits.tobytes())
+        if kind == "perfect":
+            _walk_perfect(carved, unvisited, first, wp, rows * cols - 1, rng)
+        else:
+            _walk_paper(carved, unvisited, array("H", bits.tobytes()), first, wp, rng)
+        grid = np.frombuffer(carved, dtype=np.uint8)
+    return grid.reshape(hp, wp)[_PAD : hp - _PAD, _PAD : wp - _PAD]
+
+
+def _carve_compiled(rooms, bits, first: int, kind: str, rng: np.random.Generator) -> np.ndarray:
+    """The same walks as Taichi kernels, fed the same draws in the same batches: the same maze."""
+    from tmaze.engine import carve
+
+    wp = rooms.shape[1]
+    carved, unvisited = rooms.astype(np.uint8).ravel(), bits.ravel()
+    table = np.array(_choice_table(wp), dtype=np.int64)
+    if kind == "perfect":
+        moves = int(rooms.sum()) - 1
+        codes = np.concatenate([_code_array(rng) for _ in range(-(-moves // _BATCH))])[:moves]
+        carve.walk_perfect(carved, unvisited, first, wp, table, codes, _SHIFT)
+    else:
+        batches = (_code_array(rng) for _ in itertools.count())
+        carve.walk_paper(carved, unvisited, bits.ravel().copy(), first, wp, table, batches, _SHIFT)
+    return carved
 
 
 # The walks inline "visit a room" (clear its bit in its four neighbours' masks): a call per step
@@ -198,20 +235,31 @@ def _braid(
 
 
 def generate(
-    height: int, width: int, kind: str = "perfect", seed: int = 0, braid: float = 0.0
+    height: int,
+    width: int,
+    kind: str = "perfect",
+    seed: int = 0,
+    braid: float = 0.0,
+    carver: str = "auto",
 ) -> Maze:
-    """A height x width maze (each >= 5) of the given kind; start (1, 1), goal the default."""
+    """A height x width maze (each >= 5) of the given kind; start (1, 1), goal the default.
+
+    `carver` picks the walk's implementation, never the maze: "python", "taichi" (the kernels of
+    tmaze.engine.carve: worth it at any size once Taichi runs in the process), or "auto" (Taichi
+    from KERNEL_MIN_ROOMS rooms)."""
     if kind not in KINDS:
         raise MazeError(f"unknown maze kind {kind!r} (choose perfect or paper)")
     if int(height) < MIN_SIZE or int(width) < MIN_SIZE:
         raise MazeError(f"mazes are at least {MIN_SIZE}x{MIN_SIZE}, not {height}x{width}")
+    if carver not in CARVERS:
+        raise MazeError(f"unknown carver {carver!r} (choose auto, python or taichi)")
     if not 0.0 <= braid <= 1.0:
         raise MazeError(f"--braid is a fraction of dead ends between 0 and 1, not {braid}")
     h, w = int(height), int(width)
     rows, cols = (h - 1) // 2, (w - 1) // 2  # rooms at odd coordinates up to H-2 / W-2
     rng = np.random.Generator(np.random.PCG64(seed))
     grid = np.zeros((h, w), dtype=np.uint8)
-    grid[: 2 * rows + 1, : 2 * cols + 1] = _carve(rows, cols, kind, rng)
+    grid[: 2 * rows + 1, : 2 * cols + 1] = _carve(rows, cols, kind, rng, carver)
     if braid > 0:
         _braid(grid, rows, cols, braid, rng)
     source = f"generated:{kind}:{h}x{w}:seed={seed}" + (f":braid={braid:g}" if braid else "")

@@ -385,6 +385,11 @@ def check_size(height: int, width: int, max_cells: int = DEFAULT_MAX_CELLS) -> N
 
 def dumps(maze: Maze, fmt: str = "paper") -> str:
     """The maze as text: 'paper' (exactly numpy.savetxt(fmt='%d', delimiter='\\t')) or 'ascii'."""
+    return _text_bytes(maze, fmt).decode("ascii")
+
+
+def _text_bytes(maze: Maze, fmt: str) -> bytes:
+    """dumps as ASCII bytes (what save writes: no decode and encode of a 32 MB text)."""
     g = np.asarray(maze.grid, dtype=np.uint8)
     h, w = g.shape
     if fmt == "paper":
@@ -400,11 +405,11 @@ def dumps(maze: Maze, fmt: str = "paper") -> str:
         out[:, :w] = cells
     else:
         raise MazeError(f"unknown maze format {fmt!r} (choose paper or ascii)")
-    return out.tobytes().decode("ascii")
+    return out.tobytes()
 
 
 def save(maze: Maze, path, fmt: str = "paper") -> None:
     """Write the maze to `path` atomically (a temporary file beside it, then os.replace)."""
     from tmaze.io import atomic_write
 
-    atomic_write(path, dumps(maze, fmt))
+    atomic_write(path, _text_bytes(maze, fmt))
