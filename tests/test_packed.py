@@ -63,8 +63,12 @@ def test_one_agent_packed_run_is_the_one_thread_async_run(case):
         "shortest_path_length",
     ):
         assert getattr(got, name) == getattr(expected, name), name
-    assert np.array_equal(done.value, learner.values().ravel())
+    # equal values for every action left; a pruned action's value is never read again and the
+    # packed engine forgets it (its value becomes a wall, so a cell's values give its actions)
     assert np.array_equal(done.mask, learner.mask().ravel())
+    left = ((done.mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1).ravel() == 1
+    assert np.array_equal(done.value[left], learner.values().ravel()[left])
+    assert np.all(done.value[~left] == (UNKNOWN if config.exact else 0.0))
     assert got.stop_reason == expected.stop_reason
 
 

@@ -241,7 +241,7 @@ class Sweep:
 
     def _finished(self, s: _Slot, reason: str) -> Finished:
         run, c, maze = s.run, s.config, s.job.maze
-        value, mask = run.value.copy(), run.mask.copy()
+        value, mask = run.values(), run.mask.copy()
         path_length, coverage = outcome(maze, value, mask, c.exact)
         moves = run.counter(MOVES)
         t = s.learning_time_s
@@ -329,9 +329,7 @@ class PackedLearner:
     def _progress(self, slot: _Slot) -> Progress:
         run, c, s = slot.run, self.config, self._start
         episodes = min(run.counter(NEXT_EPISODE), c.episodes)
-        row = metrics.masked_scores(
-            scores(run.value[4 * s : 4 * s + 4], c.exact), run.mask[s : s + 1]
-        )
+        row = metrics.masked_scores(scores(run.values(s, 1), c.exact), run.mask[s : s + 1])
         t = slot.learning_time_s
         return Progress(
             episode=episodes,

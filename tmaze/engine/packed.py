@@ -17,7 +17,7 @@ import numpy as np
 
 from tmaze.engine import runtime
 from tmaze.engine.async_engine import agent_seeds
-from tmaze.engine.layout import N_COUNTERS, POS
+from tmaze.engine.layout import FLOAT_WALL, N_COUNTERS, POS, WALL
 from tmaze.engine.packed_layout import (
     AGENT_OFF,
     CELL_OFF,
@@ -68,6 +68,11 @@ class PackedRun:
         starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
         agent_i32 = np.zeros((agents, 5), np.int32)
         agent_i32[:, POS] = start
+        mask = initial_mask(grid)
+        value = np.full(4 * h * w, UNKNOWN, np.int32) if self.exact else np.zeros(4 * h * w)
+        # non-actions hold the wall value (the kernel reads a cell's actions from its values)
+        exists = (mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1
+        value[exists.ravel() == 0] = WALL if self.exact else FLOAT_WALL
         flags = (
             DEADEND * deadend
             | GREEDY * greedy
@@ -76,10 +81,8 @@ class PackedRun:
             | STOP_SOLVED * stop_solved
         )
         self.initial = {
-            "value": np.full(4 * h * w, UNKNOWN, np.int32)
-            if self.exact
-            else np.zeros(4 * h * w, np.float64),
-            "mask": initial_mask(grid),
+            "value": value,
+            "mask": mask,
             "starts": starts,
             "agent_i32": agent_i32,
             "agent_i64": np.zeros((agents, 2), np.int64),
@@ -102,11 +105,13 @@ class PackedRun:
         """No agent has an episode left."""
         return bool(self.counter(DONE))
 
-    @property
-    def value(self) -> np.ndarray:
-        """The run's values (a view of the engine's buffer)."""
-        at = self.engine.flat["run_i32"][self.row, CELL_OFF]
-        return self.engine.flat["value"][4 * at : 4 * (at + self.cells)]
+    def values(self, first: int = 0, cells: int | None = None) -> np.ndarray:
+        """A copy of the run's values of `cells` cells from cell `first` (all by default), walls
+        (non-actions and pruned ones) as not learned: UNKNOWN in exact mode, else 0."""
+        at = self.engine.flat["run_i32"][self.row, CELL_OFF] + first
+        n = self.cells - first if cells is None else cells
+        raw = self.engine.flat["value"][4 * at : 4 * (at + n)]
+        return np.minimum(raw, UNKNOWN) if self.exact else np.maximum(raw, 0.0)
 
     @property
     def mask(self) -> np.ndarray:

@@ -3,17 +3,22 @@
 Imported lazily by tmaze.engine.packed (after runtime.init), never at package import. Inside the
 kernel a cell is a global index (the run's first cell + r * W + c), so the asynchronous engine's
 @ti.funcs (tmaze.engine.funcs) read a run's slices of the flat value and mask buffers unchanged.
-One thread per run: their atomics never contend.
+One thread per run: their atomics never contend, and a run's parameters and counters live in
+registers while its thread advances it (stored back when it lets the run go).
+
+Every run's values hold a wall value for non-actions, and pruning writes it into the action it
+removes, so a cell's four values alone give its actions (one cache line per step, as the
+asynchronous engine without pruning); the mask array is kept for the results.
 """
 
 from tmaze.engine import runtime
 from tmaze.engine.funcs import (
+    cell,
     choose_action,
     exact_target,
     float_update,
     is_valued,
     lower_value,
-    masked4,
     next_random,
     prune_dead_end,
     step,
@@ -26,6 +31,7 @@ from tmaze.engine.layout import (
     EPISODE,
     EPISODES_ENDED,
     FINISHED,
+    FLOAT_WALL,
     IN_EPISODE,
     MOVES,
     NEEDS_EPISODE,
@@ -36,6 +42,7 @@ from tmaze.engine.layout import (
     PRUNED,
     REACHED_GOAL,
     STOP,
+    WALL,
 )
 from tmaze.engine.packed_layout import (
     AGENT_OFF,
@@ -70,75 +77,136 @@ ti = runtime.taichi()
 i32, i64, u8, u64, f64 = ti.i32, ti.i64, ti.u8, ti.u64, ti.f64
 nd = ti.types.ndarray
 
+Run = ti.types.struct(
+    mb=i32,
+    start=i32,
+    goal=i32,
+    width=i32,
+    flags=i32,
+    starts_at=i32,
+    n_starts=i32,
+    episodes=i64,
+    max_moves=i64,
+    gamma=f64,
+    alpha=f64,
+    reward=f64,
+    eps_min=f64,
+    eps_max=f64,
+    decay=f64,
+)
+"""A run's parameters, cells as global indices (mb: its first cell)."""
+
+Tally = ti.types.struct(
+    next_episode=i64,
+    stop=i64,
+    moves=i64,
+    ended=i64,
+    reached=i64,
+    maxed=i64,
+    pruned=i64,
+)
+"""A run's counters while its thread holds it (only that thread reads or writes them)."""
+
 
 @ti.func
-def start_episode(
-    r, e, run_i32: ti.template(), run_f64: ti.template(), starts: ti.template(), z: ti.template()
-):
+def load_run(r, run_i32: ti.template(), run_i64: ti.template(), run_f64: ti.template()):
+    mb = run_i32[r, CELL_OFF]
+    return Run(
+        mb=mb,
+        start=mb + run_i32[r, START],
+        goal=mb + run_i32[r, GOAL],
+        width=run_i32[r, WIDTH],
+        flags=run_i32[r, FLAGS],
+        starts_at=run_i32[r, START_OFF],
+        n_starts=run_i32[r, N_STARTS],
+        episodes=run_i64[r, EPISODES],
+        max_moves=run_i64[r, MAX_MOVES],
+        gamma=run_f64[r, GAMMA],
+        alpha=run_f64[r, ALPHA],
+        reward=run_f64[r, REWARD],
+        eps_min=run_f64[r, EPS_MIN],
+        eps_max=run_f64[r, EPS_MAX],
+        decay=run_f64[r, DECAY],
+    )
+
+
+@ti.func
+def load_tally(r, counters: ti.template()):
+    return Tally(
+        next_episode=counters[r, NEXT_EPISODE],
+        stop=counters[r, STOP],
+        moves=counters[r, MOVES],
+        ended=counters[r, EPISODES_ENDED],
+        reached=counters[r, REACHED_GOAL],
+        maxed=counters[r, AT_MAX_MOVES],
+        pruned=counters[r, PRUNED],
+    )
+
+
+@ti.func
+def store_tally(r, t: ti.template(), counters: ti.template()):
+    counters[r, NEXT_EPISODE] = t.next_episode
+    counters[r, STOP] = t.stop
+    counters[r, MOVES] = t.moves
+    counters[r, EPISODES_ENDED] = t.ended
+    counters[r, REACHED_GOAL] = t.reached
+    counters[r, AT_MAX_MOVES] = t.maxed
+    counters[r, PRUNED] = t.pruned
+
+
+@ti.func
+def start_episode(run: ti.template(), e, starts: ti.template(), z: ti.template()):
     """(first cell, epsilon) of global episode e: the start, or with a varied start a uniform
     draw over the run's start cells (from the agent's stream z)."""
-    mb = run_i32[r, CELL_OFF]
-    s = mb + run_i32[r, START]
-    if run_i32[r, FLAGS] & VARIED:
-        pick = uniform_index(next_random(z) >> u64(32), run_i32[r, N_STARTS])
-        s = mb + starts[run_i32[r, START_OFF] + pick]
-    eps_min, eps_max = run_f64[r, EPS_MIN], run_f64[r, EPS_MAX]
-    return s, eps_min + (eps_max - eps_min) * ti.exp(-run_f64[r, DECAY] * ti.cast(e, f64))
+    s = run.start
+    if run.flags & VARIED:
+        pick = uniform_index(next_random(z) >> u64(32), run.n_starts)
+        s = run.mb + starts[run.starts_at + pick]
+    return s, run.eps_min + (run.eps_max - run.eps_min) * ti.exp(-run.decay * ti.cast(e, f64))
 
 
 @ti.func
 def move(
-    r,
+    run: ti.template(),
+    t: ti.template(),
     s,
     prev,
     bits,
     a,
     value: ti.template(),
     mask: ti.template(),
-    run_i32: ti.template(),
-    run_f64: ti.template(),
-    counters: ti.template(),
     exact: ti.template(),
 ):
     """The move s -a-> s2: dead-end pruning or the Bellman update; returns s2."""
-    flags = run_i32[r, FLAGS]
-    mb = run_i32[r, CELL_OFF]
-    goal = mb + run_i32[r, GOAL]
-    s2 = s + step(a, run_i32[r, WIDTH])
+    s2 = s + step(a, run.width)
     cut = False
-    if flags & DEADEND:
+    if run.flags & DEADEND:
         removed = 0
-        cut, removed = prune_dead_end(mask, s, s2, prev, bits, a, goal)
+        cut, removed = prune_dead_end(mask, s, s2, prev, bits, a, run.goal)
+        if cut:  # the removed action's value becomes a wall: the values keep giving the mask
+            value[4 * s2 + (a ^ 1)] = WALL if ti.static(exact) else FLOAT_WALL
         if removed:  # the bit removed: count it once
-            counters[r, PRUNED] += 1
+            t.pruned += 1
     if not cut:
         if ti.static(exact):
-            lower_value(value, 4 * s + a, exact_target(value, mask, s2, goal, False))
+            lower_value(value, 4 * s + a, exact_target(value, mask, s2, run.goal, True))
         else:
             float_update(
-                value,
-                mask,
-                4 * s + a,
-                s2,
-                goal,
-                run_f64[r, GAMMA],
-                run_f64[r, ALPHA],
-                run_f64[r, REWARD],
-                False,
+                value, mask, 4 * s + a, s2, run.goal, run.gamma, run.alpha, run.reward, True
             )
         # Q(start, .) changes only on a move from the start: `until solved` is seen at once
-        if flags & STOP_SOLVED:
-            start = mb + run_i32[r, START]
-            if s == start:
-                if is_valued(value, mask, start, exact, False):
-                    counters[r, STOP] = STOPPED_SOLVED
+        if run.flags & STOP_SOLVED:
+            if s == run.start:
+                if is_valued(value, mask, run.start, exact, True):
+                    t.stop = STOPPED_SOLVED
     return s2
 
 
 @ti.func
 def agent_turn(
     i,
-    r,
+    run: ti.template(),
+    t: ti.template(),
     value: ti.template(),
     mask: ti.template(),
     starts: ti.template(),
@@ -146,17 +214,11 @@ def agent_turn(
     agent_i64: ti.template(),
     agent_eps: ti.template(),
     rng: ti.template(),
-    run_i32: ti.template(),
-    run_i64: ti.template(),
-    run_f64: ti.template(),
-    counters: ti.template(),
     exact: ti.template(),
 ):
-    """Agent i of run r takes up to QUANTUM moves; returns 1 while it has episodes left. Its
+    """Agent i of the run takes up to QUANTUM moves; returns 1 while it has episodes left. Its
     state is in registers for the turn (cells as global indices), stored back after it."""
-    mb = run_i32[r, CELL_OFF]
-    goal, flags = mb + run_i32[r, GOAL], run_i32[r, FLAGS]
-    episodes, max_moves = run_i64[r, EPISODES], run_i64[r, MAX_MOVES]
+    mb = run.mb
     phase, s, prev = agent_i32[i, PHASE], mb + agent_i32[i, POS], agent_i32[i, PREV]
     prev = ti.select(prev >= 0, mb + prev, -1)
     k, e, eps, z = agent_i64[i, EP_MOVES], agent_i64[i, EPISODE], agent_eps[i], rng[i]
@@ -165,48 +227,48 @@ def agent_turn(
     while moves < QUANTUM and phase != FINISHED:
         if phase == NEEDS_EPISODE:
             # the run's next episode: its counter keeps the budget exact whatever the agents
-            e = i64(episodes)
-            if counters[r, STOP] == 0:
-                e = counters[r, NEXT_EPISODE]
-                counters[r, NEXT_EPISODE] = e + 1
+            e = run.episodes
+            if t.stop == 0:
+                e = t.next_episode
+                t.next_episode = e + 1
             phase = FINISHED
-            if e < episodes:
+            if e < run.episodes:
                 phase, k, prev = IN_EPISODE, i64(0), -1
-                s, eps = start_episode(r, e, run_i32, run_f64, starts, z)
+                s, eps = start_episode(run, e, starts, z)
                 thr = ti.cast(eps * 4294967296.0, u64)
             continue
-        if counters[r, STOP] != 0:
+        if t.stop != 0:
             phase = FINISHED  # the run stopped: episodes in flight are abandoned
             continue
-        bits = ti.cast(mask[s], i32)
+        v, bits = cell(value, mask, s, exact, True)
         ended = bits == 0  # a cell with no way out: the episode cannot go on
         if not ended:
             draw = next_random(z)
             a = 0
-            if flags & TIE_FIRST:
-                a = choose_action(masked4(value, s, bits, exact), bits, draw, thr, exact, True)
+            if run.flags & TIE_FIRST:
+                a = choose_action(v, bits, draw, thr, exact, True)
             else:
-                a = choose_action(masked4(value, s, bits, exact), bits, draw, thr, exact, False)
-            s2 = move(r, s, prev, bits, a, value, mask, run_i32, run_f64, counters, exact)
+                a = choose_action(v, bits, draw, thr, exact, False)
+            s2 = move(run, t, s, prev, bits, a, value, mask, exact)
             moves += 1
             k += 1
             prev, s = s, s2
-            if s2 == goal:
+            if s2 == run.goal:
                 ended = True
-                counters[r, REACHED_GOAL] += 1
-            elif k >= max_moves:
+                t.reached += 1
+            elif k >= run.max_moves:
                 ended = True
-                counters[r, AT_MAX_MOVES] += 1
+                t.maxed += 1
         if ended:
-            counters[r, EPISODES_ENDED] += 1
+            t.ended += 1
             phase = NEEDS_EPISODE
-            if flags & GREEDY:  # the greedy heuristic: stop once Q(start) has a value
-                if is_valued(value, mask, mb + run_i32[r, START], exact, False):
-                    counters[r, STOP] = STOPPED_GREEDY
+            if run.flags & GREEDY:  # the greedy heuristic: stop once Q(start) has a value
+                if is_valued(value, mask, run.start, exact, True):
+                    t.stop = STOPPED_GREEDY
     agent_i32[i, PHASE], agent_i32[i, POS] = phase, s - mb
     agent_i32[i, PREV] = ti.select(prev >= 0, prev - mb, -1)
     agent_i64[i, EP_MOVES], agent_i64[i, EPISODE], agent_eps[i], rng[i] = k, e, eps, z
-    counters[r, MOVES] += moves
+    t.moves += moves
     return ti.cast(phase != FINISHED, i32)
 
 
@@ -235,28 +297,30 @@ def run_packed(
             # a worker claims whole runs, one at a time: which thread takes one never matters
             r = ti.atomic_add(claim[0], 1)
             while r < n_runs:
-                first, n = run_i32[r, AGENT_OFF], run_i32[r, N_AGENTS]
-                turn = 0
-                while turn < rounds and counters[r, DONE] == 0:
-                    running = 0
-                    for j in range(n):
-                        running += agent_turn(
-                            first + j,
-                            r,
-                            value,
-                            mask,
-                            starts,
-                            agent_i32,
-                            agent_i64,
-                            agent_eps,
-                            rng,
-                            run_i32,
-                            run_i64,
-                            run_f64,
-                            counters,
-                            exact,
-                        )
-                    if running == 0:
-                        counters[r, DONE] = 1
-                    turn += 1
+                if counters[r, DONE] == 0 and rounds > 0:
+                    run = load_run(r, run_i32, run_i64, run_f64)
+                    t = load_tally(r, counters)
+                    first, n = run_i32[r, AGENT_OFF], run_i32[r, N_AGENTS]
+                    turn, done = 0, 0
+                    while turn < rounds and done == 0:
+                        running = 0
+                        for j in range(n):
+                            running += agent_turn(
+                                first + j,
+                                run,
+                                t,
+                                value,
+                                mask,
+                                starts,
+                                agent_i32,
+                                agent_i64,
+                                agent_eps,
+                                rng,
+                                exact,
+                            )
+                        if running == 0:
+                            done = 1
+                        turn += 1
+                    store_tally(r, t, counters)
+                    counters[r, DONE] = done
                 r = ti.atomic_add(claim[0], 1)
