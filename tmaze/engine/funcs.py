@@ -194,8 +194,8 @@ def pick_best(v, best, bits32, tie_first: ti.template()):
 
 
 @ti.func
-def best_action(v, bits, bits32, exact: ti.template(), tie_first: ti.template()):
-    """argmax Q over the masked values v (`bits` != 0: the cell has an action); see pick_best."""
+def best_action(v, bits32, exact: ti.template(), tie_first: ti.template()):
+    """argmax Q over the masked values v of a cell with an action; see pick_best."""
     return pick_best(v, best_of(v, exact), bits32, tie_first)
 
 
@@ -204,7 +204,7 @@ def greedy_action(
     value: ti.template(), s, bits, bits32, exact: ti.template(), tie_first: ti.template()
 ):
     """argmax Q over the available actions at s (see best_action)."""
-    return best_action(masked4(value, s, bits, exact), bits, bits32, exact, tie_first)
+    return best_action(masked4(value, s, bits, exact), bits32, exact, tie_first)
 
 
 @ti.func
@@ -216,7 +216,7 @@ def choose_action(v, bits, r, thr, exact: ti.template(), tie_first: ti.template(
     if (r >> u64(32)) < thr:
         a = random_set_bit(bits, low)
     else:
-        a = best_action(v, bits, low, exact, tie_first)
+        a = best_action(v, low, exact, tie_first)
     return a
 
 
