@@ -106,15 +106,16 @@ def test_1001_square_maze_generates():
     assert m.free_cells == 2 * 500 * 500 - 1
 
 
-# (h, w) for the compiled carve: odd and even sides, and two that take several draw batches (more
-# than 65,536 steps), so the paper walk's refill and stack growth run too.
+# (h, w) for the compiled carve and braid: odd and even sides, and two that take several draw
+# batches (more than 65,536 steps), so the paper walk's refill and stack growth run too.
 COMPILED_SIZES = [(5, 5), (6, 6), (7, 12), (21, 35), (40, 41), (100, 101), (341, 341), (521, 520)]
 
 
 @pytest.mark.parametrize("kind", ["perfect", "paper"])
 @pytest.mark.parametrize("h,w", COMPILED_SIZES)
 def test_taichi_carve_gives_the_python_walks_maze_bit_for_bit(kind, h, w):
-    seeds_braids = [(0, 0.0), (7, 0.0), (3, 0.5)] if h * w < 20_000 else [(11, 0.3)]
+    # The big ones braid every dead end: more than one refill of the braid kernel's draws.
+    seeds_braids = [(0, 0.0), (7, 0.0), (3, 0.5)] if h * w < 20_000 else [(11, 1.0)]
     for seed, braid in seeds_braids:
         ref = generate(h, w, kind=kind, seed=seed, braid=braid, carver="python")
         fast = generate(h, w, kind=kind, seed=seed, braid=braid, carver="taichi")

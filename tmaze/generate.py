@@ -33,6 +33,7 @@ from tmaze.maze import Maze, MazeError, from_grid
 KINDS = ("perfect", "paper")
 MIN_SIZE = 5
 _BATCH = 1 << 16  # random numbers drawn per refill: numpy per call is slow, per batch it is free
+_BRAID_BATCH = 1 << 12  # 32-bit draws per refill of the braid kernel (one per braided dead end)
 CARVERS = ("auto", "python", "taichi")
 KERNEL_MIN_ROOMS = 500_000
 """From this many rooms (about 1415 x 1415) `auto` carves with the Taichi kernels: importing and
@@ -96,12 +97,12 @@ def _lattice(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
     return rooms, bits
 
 
-def _carve(rows: int, cols: int, kind: str, rng: np.random.Generator, carver: str) -> np.ndarray:
+def _carve(rows: int, cols: int, kind: str, rng: np.random.Generator, compiled: bool) -> np.ndarray:
     """Run the backtracker on the room lattice; returns the (2*rows+1, 2*cols+1) carved grid."""
     rooms, bits = _lattice(rows, cols)
     hp, wp = rooms.shape
     first = (_PAD + 1) * wp + _PAD + 1  # room (0, 0), grid cell (1, 1)
-    if carver == "taichi" or (carver == "auto" and rows * cols >= KERNEL_MIN_ROOMS):
+    if compiled:
         grid = _carve_compiled(rooms, bits, first, kind, rng)
     else:
         carved = bytearray(rooms.astype(np.uint8).tobytes())
@@ -202,25 +203,39 @@ _DIRS = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
 
 def _braid(
-    grid: np.ndarray, rows: int, cols: int, fraction: float, rng: np.random.Generator
+    grid: np.ndarray,
+    rows: int,
+    cols: int,
+    fraction: float,
+    rng: np.random.Generator,
+    compiled: bool,
 ) -> None:
     """Knock down one wall at a fraction of the dead ends (in place), preferring another dead end.
 
     Dead ends are always rooms (a knocked-down wall cell has two free neighbours). They are visited
     in random order; one an earlier knock already opened is skipped.
     """
-
-    def degree(r: int, c: int) -> int:  # free neighbours of the room at cell (r, c)
-        return int(grid[r - 1, c]) + int(grid[r + 1, c]) + int(grid[r, c - 1]) + int(grid[r, c + 1])
-
     free = np.pad(grid != 0, 1).astype(np.int8)  # room (i, j) is padded cell (2i + 2, 2j + 2)
     deg = sum(
         free[2 + dr : 2 * rows + 1 + dr : 2, 2 + dc : 2 * cols + 1 + dc : 2] for dr, dc in _DIRS
     )
-    ends = np.flatnonzero(deg.ravel() == 1).tolist()  # room indices i * cols + j, ascending
+    ends = np.flatnonzero(deg.ravel() == 1)  # room indices i * cols + j, ascending
     order = rng.permutation(len(ends))
-    for idx in order[: int(round(fraction * len(ends)))].tolist():
-        i, j = divmod(ends[idx], cols)
+    chosen = ends[order[: int(round(fraction * len(ends)))]]
+    if compiled:
+        from tmaze.engine import carve
+
+        carve.braid(grid, chosen, rows, cols, lambda: _uint32_draws(rng))
+    else:
+        _braid_python(grid, rows, cols, chosen.tolist(), rng)
+
+
+def _braid_python(grid: np.ndarray, rows: int, cols: int, ends: list[int], rng) -> None:
+    def degree(r: int, c: int) -> int:  # free neighbours of the room at cell (r, c)
+        return int(grid[r - 1, c]) + int(grid[r + 1, c]) + int(grid[r, c - 1]) + int(grid[r, c + 1])
+
+    for end in ends:
+        i, j = divmod(end, cols)
         r, c = 2 * i + 1, 2 * j + 1
         if degree(r, c) != 1:
             continue
@@ -232,6 +247,19 @@ def _braid(
         preferred = [x for x in closed if degree(x[2], x[3]) == 1] or closed
         wr, wc, _, _ = preferred[int(rng.integers(len(preferred)))]
         grid[wr, wc] = 1
+
+
+def _uint32_draws(rng: np.random.Generator, n: int = _BRAID_BATCH) -> np.ndarray:
+    """The next n 32-bit draws (as uint64) in the order rng.integers reads them: numpy's Lemire
+    method takes the bit generator's next_uint32, the held upper half of a 64-bit output first,
+    then each new output low half first. The braid is rng's last use: nothing reads it after."""
+    state = rng.bit_generator.state
+    held = [state["uinteger"]] if state["has_uint32"] else []
+    state["has_uint32"] = 0
+    rng.bit_generator.state = state
+    raw = rng.bit_generator.random_raw(n // 2)
+    halves = np.stack([raw & 0xFFFFFFFF, raw >> 32], axis=1).ravel()
+    return np.concatenate([np.array(held, dtype=np.uint64), halves])
 
 
 def generate(
@@ -259,8 +287,9 @@ def generate(
     rows, cols = (h - 1) // 2, (w - 1) // 2  # rooms at odd coordinates up to H-2 / W-2
     rng = np.random.Generator(np.random.PCG64(seed))
     grid = np.zeros((h, w), dtype=np.uint8)
-    grid[: 2 * rows + 1, : 2 * cols + 1] = _carve(rows, cols, kind, rng, carver)
+    compiled = carver == "taichi" or (carver == "auto" and rows * cols >= KERNEL_MIN_ROOMS)
+    grid[: 2 * rows + 1, : 2 * cols + 1] = _carve(rows, cols, kind, rng, compiled)
     if braid > 0:
-        _braid(grid, rows, cols, braid, rng)
+        _braid(grid, rows, cols, braid, rng, compiled)
     source = f"generated:{kind}:{h}x{w}:seed={seed}" + (f":braid={braid:g}" if braid else "")
     return from_grid(grid, source=source)
