@@ -168,7 +168,7 @@ class Learner:
         self.chunk_s, self.want_coverage, self.want_snapshot = chunk_s, coverage, snapshot
         t0 = time.perf_counter()
         engine = Engine(self._grid, self._start, self._goal, engine_params(c))
-        engine.run_chunk(0)  # compiles (or loads from Taichi's cache); moves nothing
+        engine.compile()
         self._engine = engine
         self._compile_time_s = time.perf_counter() - t0
 

@@ -173,6 +173,15 @@ class Engine:
         if self._frontier.enabled:
             self._frontier.compact()  # between chunks: no kernel is appending
 
+    def compile(self) -> None:
+        """Compile (or load from Taichi's offline cache) the kernels a run launches, moving
+        nothing: the chunk, and the greedy walk and valued-cell count its results read, so that
+        none compiles at the end of a run, outside the compile time a run reports."""
+        self.run_chunk(0)
+        self.greedy_path(self.goal, 0)
+        if self.exact:
+            self._kernels.count_valued(self._value, self._mask, self.goal)
+
     def _counter(self, index: int) -> int:
         return int(self._counters[index * STRIDE])
 
