@@ -53,17 +53,17 @@ _SENTINEL = 0
 """Padded cell (0, 0), never a room nor a room's neighbour: the bottom of the stack, 'unvisited'."""
 
 
-def _choice_table(width: int) -> list[int]:
-    """table[bits | code]: the half step (to the wall cell) of the candidate a draw picks.
+def _choice_table(steps: tuple[int, int, int, int]) -> list[int]:
+    """table[bits | code]: steps[d] for the candidate d (0-3: up, down, left, right) a draw picks.
 
+    The Python walks take the half steps (to the wall cell) as `steps`, the kernels directions.
     A draw u picks candidate int(u * n) among the n neighbours set in `bits`; `code` packs
     int(u*2), int(u*3) and int(u*4) (computed by _code_array with the same float products), so any
     n from 1 to 4 is served by one lookup.
     """
-    halves = (-width, width, -1, 1)
     table = [0] * (16 << _SHIFT)
     for bits in range(1, 16):
-        cand = [halves[b] for b in range(4) if bits >> b & 1]
+        cand = [steps[b] for b in range(4) if bits >> b & 1]
         for f2, f3, f4 in itertools.product(range(2), range(3), range(4)):
             table[bits << _SHIFT | (f2 * 12 + f3 * 4 + f4)] = cand[(0, 0, f2, f3, f4)[len(cand)]]
     return table
@@ -99,37 +99,32 @@ def _lattice(rows: int, cols: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _carve(rows: int, cols: int, kind: str, rng: np.random.Generator, compiled: bool) -> np.ndarray:
     """Run the backtracker on the room lattice; returns the (2*rows+1, 2*cols+1) carved grid."""
+    if compiled:
+        return _carve_compiled(rows, cols, kind, rng)
     rooms, bits = _lattice(rows, cols)
     hp, wp = rooms.shape
     first = (_PAD + 1) * wp + _PAD + 1  # room (0, 0), grid cell (1, 1)
-    if compiled:
-        grid = _carve_compiled(rooms, bits, first, kind, rng)
+    carved = bytearray(rooms.astype(np.uint8).tobytes())
+    unvisited = array("H", bits.tobytes())
+    if kind == "perfect":
+        _walk_perfect(carved, unvisited, first, wp, rows * cols - 1, rng)
     else:
-        carved = bytearray(rooms.astype(np.uint8).tobytes())
-        unvisited = array("H", bits.tobytes())
-        if kind == "perfect":
-            _walk_perfect(carved, unvisited, first, wp, rows * cols - 1, rng)
-        else:
-            _walk_paper(carved, unvisited, array("H", bits.tobytes()), first, wp, rng)
-        grid = np.frombuffer(carved, dtype=np.uint8)
-    return grid.reshape(hp, wp)[_PAD : hp - _PAD, _PAD : wp - _PAD]
+        _walk_paper(carved, unvisited, array("H", bits.tobytes()), first, wp, rng)
+    grid = np.frombuffer(carved, dtype=np.uint8).reshape(hp, wp)
+    return grid[_PAD : hp - _PAD, _PAD : wp - _PAD]
 
 
-def _carve_compiled(rooms, bits, first: int, kind: str, rng: np.random.Generator) -> np.ndarray:
+def _carve_compiled(rows: int, cols: int, kind: str, rng: np.random.Generator) -> np.ndarray:
     """The same walks as Taichi kernels, fed the same draws in the same batches: the same maze."""
     from tmaze.engine import carve
 
-    wp = rooms.shape[1]
-    carved, unvisited = rooms.astype(np.uint8).ravel(), bits.ravel()
-    table = np.array(_choice_table(wp), dtype=np.int64)
+    table = np.array(_choice_table((0, 1, 2, 3)), dtype=np.int32)
     if kind == "perfect":
-        moves = int(rooms.sum()) - 1
+        moves = rows * cols - 1
         codes = np.concatenate([_code_array(rng) for _ in range(-(-moves // _BATCH))])[:moves]
-        carve.walk_perfect(carved, unvisited, first, wp, table, codes, _SHIFT)
-    else:
-        batches = (_code_array(rng) for _ in itertools.count())
-        carve.walk_paper(carved, unvisited, bits.ravel().copy(), first, wp, table, batches, _SHIFT)
-    return carved
+        return carve.walk_perfect(rows, cols, table, codes, _SHIFT)
+    batches = (_code_array(rng) for _ in itertools.count())
+    return carve.walk_paper(rows, cols, table, batches, _SHIFT)
 
 
 # The walks inline "visit a room" (clear its bit in its four neighbours' masks): a call per step
@@ -139,7 +134,7 @@ def _carve_compiled(rooms, bits, first: int, kind: str, rng: np.random.Generator
 def _walk_perfect(carved, unvisited, cur: int, wp: int, moves: int, rng) -> None:
     """Algorithm 3: step to a random unvisited neighbour; with none, backtrack. A tree takes exactly
     `moves` (rooms - 1) steps, one draw each."""
-    table, wp2 = _choice_table(wp), 2 * wp
+    table, wp2 = _choice_table((-wp, wp, -1, 1)), 2 * wp
     not_up, not_down, not_left, not_right = ~_UP, ~_DOWN, ~_LEFT, ~_RIGHT
     stack = [_SENTINEL]
     push, pop = stack.append, stack.pop
@@ -170,7 +165,7 @@ def _walk_perfect(carved, unvisited, cur: int, wp: int, moves: int, rng) -> None
 def _walk_paper(carved, unvisited, inbounds, cur: int, wp: int, rng) -> None:
     """The authors' code: while some neighbour is unvisited, step to ANY in-bounds neighbour (a
     visited one is pushed again); with none unvisited, backtrack. Draws are taken as needed."""
-    table, wp2 = _choice_table(wp), 2 * wp
+    table, wp2 = _choice_table((-wp, wp, -1, 1)), 2 * wp
     not_up, not_down, not_left, not_right = ~_UP, ~_DOWN, ~_LEFT, ~_RIGHT
     visited = bytearray(len(carved))
     visited[cur] = 1

@@ -1,19 +1,19 @@
-"""The maze generators' backtracking walks and braid as serial Taichi kernels: the same steps as
-the pure-Python code of tmaze.generate, over the same arrays, 30 to 100 times faster.
+"""The maze generators' backtracking walks and braid as serial Taichi kernels: the same decisions
+as the pure-Python code of tmaze.generate, from the same draws, 30 to 100 times faster.
 
-tmaze.generate owns the lattice and the random numbers; it hands over numpy arrays (changed in
-place) and choice-table codes drawn exactly as its Python walks draw them, so both give the same
-maze bit for bit. Taichi is imported and, if nothing in the process did yet, initialised with one
-thread when this module is imported (tmaze.generate imports it lazily, for big mazes only).
+tmaze.generate owns the random numbers and the choice table; it hands over choice-table codes
+drawn exactly as its Python walks draw them, so both give the same maze bit for bit. Taichi is
+imported and, if nothing in the process did yet, initialised with one thread when this module is
+imported (tmaze.generate imports it lazily, for big mazes only).
 
-The arrays, over the padded grid addressed by flat offsets (see tmaze.generate):
-  carved     u8, 1 = free (rooms from the start; the walk frees the wall cells it knocks down)
-  unvisited  u16, per cell the bits of its unvisited 2-step neighbours (up, down, left, right)
-             at bit `shift` + 0..3; cell 0 is the stack's bottom and reads non-zero
-  table      i64, table[bits | code] = the half step (to the wall cell) a draw picks
+The walks run on the rooms alone, not on the grid's cells: one u16 per room, the lattice padded by
+a room on every side (rooms (i, j) at (i + 1) * (cols + 2) + j + 1), a quarter of the cells, so
+the random steps of the walk stay in cache. Per room, bits 0-3: its unvisited neighbours (up,
+down, left, right, the candidate order); 4-7: its in-bounds neighbours; 8 and 9: the walls below
+and to the right are knocked down; 10: visited (the paper walk). Pad room 0 reads "unvisited
+neighbours": it is the bottom of the stack. The choice table maps (bits << shift | code) to the
+direction (0-3) a draw picks.
 """
-
-from collections.abc import Iterator
 
 import numpy as np
 
@@ -25,124 +25,158 @@ if runtime.threads() is None:  # a walk is serial: one thread is all it needs
 i32, i64, u8, u16, u64 = ti.i32, ti.i64, ti.u8, ti.u16, ti.u64
 nd = ti.types.ndarray
 
+UNVISITED, IN_BOUNDS = 0xF, 4  # mask of bits 0-3; shift of bits 4-7
+DOWN_OPEN, RIGHT_OPEN, VISITED = 1 << 8, 1 << 9, 1 << 10
+
 
 @ti.func
-def visit(unvisited: ti.template(), cur, wp2, shift):
+def clear_bit(room: ti.template(), k, bit):
+    room[k] = ti.cast(ti.cast(room[k], i32) & ~bit, u16)
+
+
+@ti.func
+def set_bit(room: ti.template(), k, bit):
+    room[k] = ti.cast(ti.cast(room[k], i32) | bit, u16)
+
+
+@ti.func
+def visit(room: ti.template(), cur, cw):
     """Room `cur` is visited: clear its bit in its four neighbours' masks."""
-    up, down, left, right = 1 << shift, 2 << shift, 4 << shift, 8 << shift
-    unvisited[cur - wp2] = ti.cast(ti.cast(unvisited[cur - wp2], i32) & ~down, u16)
-    unvisited[cur + wp2] = ti.cast(ti.cast(unvisited[cur + wp2], i32) & ~up, u16)
-    unvisited[cur - 2] = ti.cast(ti.cast(unvisited[cur - 2], i32) & ~right, u16)
-    unvisited[cur + 2] = ti.cast(ti.cast(unvisited[cur + 2], i32) & ~left, u16)
+    clear_bit(room, cur - cw, 2)  # the room above loses its "down" neighbour
+    clear_bit(room, cur + cw, 1)
+    clear_bit(room, cur - 1, 8)
+    clear_bit(room, cur + 1, 4)
+
+
+@ti.func
+def knock(room: ti.template(), cur, d, cw):
+    """Knock down the wall from room `cur` in direction d; returns the room behind it."""
+    nxt = cur + 1
+    if d == 0:
+        nxt = cur - cw
+        set_bit(room, nxt, DOWN_OPEN)
+    elif d == 1:
+        nxt = cur + cw
+        set_bit(room, cur, DOWN_OPEN)
+    elif d == 2:
+        nxt = cur - 1
+        set_bit(room, nxt, RIGHT_OPEN)
+    else:
+        set_bit(room, cur, RIGHT_OPEN)
+    return nxt
+
+
+@ti.func
+def unvisited(room: ti.template(), k):
+    return ti.cast(room[k], i32) & UNVISITED
 
 
 @ti.kernel
 def _perfect(
-    carved: nd(dtype=u8, ndim=1),
-    unvisited: nd(dtype=u16, ndim=1),
+    room: nd(dtype=u16, ndim=1),
     stack: nd(dtype=i64, ndim=1),
     codes: nd(dtype=u8, ndim=1),
-    table: nd(dtype=i64, ndim=1),
+    table: nd(dtype=i32, ndim=1),
     first: i64,
-    wp: i64,
+    cw: i64,
     shift: i32,
 ):
-    cur, sp, wp2 = first, 0, 2 * wp
-    stack[0] = 0  # the bottom: cell 0, never a room
-    visit(unvisited, cur, wp2, shift)
-    bits = ti.cast(unvisited[cur], i32)
+    cur, sp = first, 0
+    stack[0] = 0  # pad room 0: the bottom
+    visit(room, cur, cw)
     k = ti.cast(0, i64)
     while k < codes.shape[0]:
-        half = table[bits | ti.cast(codes[k], i32)]
+        d = table[unvisited(room, cur) << shift | ti.cast(codes[k], i32)]
         sp += 1
         stack[sp] = cur
-        cur += half
-        carved[cur] = 1  # the wall between
-        cur += half
-        visit(unvisited, cur, wp2, shift)
-        bits = ti.cast(unvisited[cur], i32)
-        while bits == 0:  # backtrack
+        cur = knock(room, cur, d, cw)
+        visit(room, cur, cw)
+        while unvisited(room, cur) == 0:  # backtrack
             cur = stack[sp]
             sp -= 1
-            bits = ti.cast(unvisited[cur], i32)
         k += 1
 
 
 @ti.kernel
 def _paper(
-    carved: nd(dtype=u8, ndim=1),
-    unvisited: nd(dtype=u16, ndim=1),
-    inbounds: nd(dtype=u16, ndim=1),
-    visited: nd(dtype=u8, ndim=1),
+    room: nd(dtype=u16, ndim=1),
     stack: nd(dtype=i64, ndim=1),
     codes: nd(dtype=u8, ndim=1),
-    table: nd(dtype=i64, ndim=1),
+    table: nd(dtype=i32, ndim=1),
     state: nd(dtype=i64, ndim=1),
-    wp: i64,
+    cw: i64,
     shift: i32,
 ) -> i32:
-    """Consume `codes` from the walk's `state` (current room, stack top); 1 when the walk ended
-    (then state[2] is how many codes it used)."""
-    cur, sp, wp2 = state[0], state[1], 2 * wp
-    if visited[cur] == 0:  # the first call: the walk starts by visiting room `first`
-        visited[cur] = 1
-        visit(unvisited, cur, wp2, shift)
+    """Consume `codes` from the walk's `state` (current room, stack top); 1 when the walk ended."""
+    cur, sp = state[0], state[1]
+    if ti.cast(room[cur], i32) & VISITED == 0:  # the first call: start by visiting `first`
+        set_bit(room, cur, VISITED)
+        visit(room, cur, cw)
     done = 0
     k = ti.cast(0, i64)
     while k < codes.shape[0] and done == 0:
-        half = table[ti.cast(inbounds[cur], i32) | ti.cast(codes[k], i32)]
+        bounds = ti.cast(room[cur], i32) >> IN_BOUNDS & 0xF
+        d = table[bounds << shift | ti.cast(codes[k], i32)]
         sp += 1
         stack[sp] = cur
-        cur += half
-        carved[cur] = 1
-        cur += half
-        if visited[cur] == 0:
-            visited[cur] = 1
-            visit(unvisited, cur, wp2, shift)
-        while unvisited[cur] == 0:
+        cur = knock(room, cur, d, cw)
+        if ti.cast(room[cur], i32) & VISITED == 0:
+            set_bit(room, cur, VISITED)
+            visit(room, cur, cw)
+        while unvisited(room, cur) == 0:
             cur = stack[sp]
             sp -= 1
         if cur == 0:
             done = 1
         k += 1
-    state[0], state[1], state[2] = cur, sp, k
+    state[0], state[1] = cur, sp
     return done
 
 
-def walk_perfect(
-    carved: np.ndarray,
-    unvisited: np.ndarray,
-    first: int,
-    wp: int,
-    table: np.ndarray,
-    codes: np.ndarray,
-    shift: int,
-) -> None:
-    """Algorithm 3 from room `first`: one step per code (len(codes) = rooms - 1), in place."""
+def _rooms(rows: int, cols: int) -> np.ndarray:
+    """The padded room array before the walk: every neighbour unvisited and in bounds."""
+    room = np.zeros((rows + 2, cols + 2), dtype=np.uint16)
+    inner = room[1:-1, 1:-1]
+    inner[1:, :] |= 1
+    inner[:-1, :] |= 2
+    inner[:, 1:] |= 4
+    inner[:, :-1] |= 8
+    inner |= inner << IN_BOUNDS
+    room[0, 0] = UNVISITED
+    return room
+
+
+def _grid(room: np.ndarray) -> np.ndarray:
+    """The (2 rows + 1, 2 cols + 1) grid of a walked room array: rooms and knocked walls free."""
+    inner = room[1:-1, 1:-1]
+    rows, cols = inner.shape
+    grid = np.zeros((2 * rows + 1, 2 * cols + 1), dtype=np.uint8)
+    grid[1::2, 1::2] = 1
+    grid[2:-1:2, 1::2] = (inner[:-1, :] & DOWN_OPEN) != 0
+    grid[1::2, 2:-1:2] = (inner[:, :-1] & RIGHT_OPEN) != 0
+    return grid
+
+
+def walk_perfect(rows: int, cols: int, table: np.ndarray, codes: np.ndarray, shift: int):
+    """Algorithm 3 from room (0, 0), one step per code (len(codes) = rooms - 1); the grid."""
+    room = _rooms(rows, cols)
     stack = np.empty(len(codes) + 1, dtype=np.int64)  # a tree's path is at most every room
-    _perfect(carved, unvisited, stack, codes, table, first, wp, shift)
+    _perfect(room.ravel(), stack, codes, table, cols + 3, cols + 2, shift)
+    return _grid(room)
 
 
-def walk_paper(
-    carved: np.ndarray,
-    unvisited: np.ndarray,
-    inbounds: np.ndarray,
-    first: int,
-    wp: int,
-    table: np.ndarray,
-    batches: Iterator[np.ndarray],
-    shift: int,
-) -> None:
-    """The authors' walk from room `first`, taking code batches as it needs them (it ends within
-    the last one taken, as the Python walk does), in place."""
-    visited = np.zeros(len(carved), dtype=np.uint8)
-    state = np.array([first, 0, 0], dtype=np.int64)
+def walk_paper(rows: int, cols: int, table: np.ndarray, batches, shift: int) -> np.ndarray:
+    """The authors' walk from room (0, 0), taking code batches from the iterator `batches` as it
+    needs them (it ends within the last one taken, as the Python walk does); the grid."""
+    room = _rooms(rows, cols)
+    state = np.array([cols + 3, 0], dtype=np.int64)
     stack = np.zeros(1 << 16, dtype=np.int64)
     for codes in batches:
         if len(stack) < state[1] + len(codes) + 1:  # each code pushes at most once
             stack = np.concatenate([stack, np.zeros(max(len(stack), len(codes)), np.int64)])
-        if _paper(carved, unvisited, inbounds, visited, stack, codes, table, state, wp, shift):
-            return
+        if _paper(room.ravel(), stack, codes, table, state, cols + 2, shift):
+            return _grid(room)
+    raise ValueError("walk_paper: the batches ran out before the walk ended")
 
 
 _DIRS = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right: the candidate order
