@@ -6,7 +6,6 @@ import sys
 
 from tmaze.cli.common import make_subparser, positive_int
 from tmaze.errors import TmazeError
-from tmaze.records import dumps
 
 
 def retries_count(text: str) -> int:
@@ -215,6 +214,8 @@ def cmd_batch(args) -> int:
     if args.dry_run:
         return _dry_run(spec)
     if args.status:
+        from tmaze.records import dumps  # here: records pulls in the learner, every command paid it
+
         status = batch.sweep_status(spec)
         sys.stdout.write(dumps(status) + "\n" if args.json else batch.format_status(status))
         return 0
