@@ -3,9 +3,12 @@
 Each measurement is a fresh process, timed from outside (interpreter start to exit, writing the
 file included), with its own peak RSS. `--reference` also runs the same command with the carve
 forced to the pure-Python walk (tmaze.generate.KERNEL_MIN_ROOMS raised), interleaved with the
-default runs: the ratio is what to read on a loaded machine. Figures are medians of `--repeat`.
+default runs: the ratio is what to read on a loaded machine. `--before DIR` does the same with the
+tmaze package found in DIR (e.g. `git worktree add /tmp/before COMMIT`). Figures are medians of
+`--repeat`.
 
 Run: .venv/bin/python bench/big_files.py --sizes 1001,2001,4001 [--kind paper] [--reference]
+     [--before /tmp/before]
 """
 
 import argparse
@@ -20,6 +23,7 @@ from pathlib import Path
 GENERATE = "from tmaze.cli import main; raise SystemExit(main({argv!r}))"
 PYTHON_WALK = "import tmaze.generate as g; g.KERNEL_MIN_ROOMS = 1 << 62\n" + GENERATE
 LOAD = "from tmaze.maze import load; load({path!r})"
+BEFORE = "import sys; sys.path.insert(0, {tree!r})\n" + GENERATE
 
 
 def measure(code: str) -> tuple[float, float]:
@@ -47,10 +51,12 @@ def main() -> None:
     ap.add_argument(
         "--reference", action="store_true", help="also time the pure-Python walk, interleaved"
     )
+    ap.add_argument("--before", metavar="DIR", help="also time the tmaze package in DIR")
     args = ap.parse_args()
     print(
         "size   generate s  peak MB"
         + ("   python walk s  peak MB  ratio" if args.reference else "")
+        + ("   before s  peak MB  ratio" if args.before else "")
         + "   load s  peak MB   file MB"
     )
     with tempfile.TemporaryDirectory() as tmp:
@@ -58,17 +64,22 @@ def main() -> None:
             path = str(Path(tmp) / f"m{n}.txt")
             argv = ["generate", str(n), "--kind", args.kind, "-o", path]
             argv += ["--braid", str(args.braid)] if args.braid else []
-            gen, ref = [], []
+            gen, ref, old = [], [], []
             for _ in range(args.repeat):
                 gen.append(measure(GENERATE.format(argv=argv)))
                 if args.reference:
                     ref.append(measure(PYTHON_WALK.format(argv=argv)))
+                if args.before:
+                    old.append(measure(BEFORE.format(tree=args.before, argv=argv)))
             load = median_of([measure(LOAD.format(path=path)) for _ in range(args.repeat)])
             gen_s, gen_mb = median_of(gen)
             line = f"{n:<6} {gen_s:10.2f} {gen_mb:8.0f}"
             if args.reference:
                 ref_s, ref_mb = median_of(ref)
                 line += f" {ref_s:15.2f} {ref_mb:8.0f} {ref_s / gen_s:6.1f}"
+            if args.before:
+                old_s, old_mb = median_of(old)
+                line += f" {old_s:10.2f} {old_mb:8.0f} {old_s / gen_s:6.1f}"
             line += f" {load[0]:8.2f} {load[1]:8.0f} {os.path.getsize(path) / 1e6:9.1f}"
             print(line, flush=True)
     when = time.strftime("%Y-%m-%d %H:%M")
