@@ -3,6 +3,7 @@
     .venv/bin/python bench/sweep_speed.py                  # sizes 10:55 and Figures 3 + 4, 3 rounds
     .venv/bin/python bench/sweep_speed.py --rounds 1 --workloads figures
     .venv/bin/python bench/sweep_speed.py --old     # also the old path (one async run at a time)
+    .venv/bin/python bench/sweep_speed.py --baseline /tmp/old   # also the tmaze/ of /tmp/old
 
 The issue's yardstick: a sweep's total moves / its wall time, against the moves/s of qref_par
 (../shared/ref, built by c_reference.py) on one long run, the engine's target workload (Table I,
@@ -13,7 +14,10 @@ default heuristic, a perfect 55 x 55 maze, 300 episodes), --threads T --agents A
 Every sweep runs in a fresh subprocess (this file with --worker; Taichi starts once there, and its
 compile time is reported apart); wall is the sweep's own, without the process start. Each round
 runs the C reference and every sweep once, interleaved, so machine noise hits all of them; the
-table shows medians over the rounds. Output: one table on stdout, `--json FILE` for the raw figures.
+table shows medians over the rounds. `--baseline DIR` also times, in the same rounds, the tmaze
+package of another tree (e.g. `git worktree add /tmp/old COMMIT`): before/after figures that
+share their C reference and machine noise. Output: one table on stdout, `--json FILE` for the raw
+figures.
 """
 
 import argparse
@@ -61,9 +65,11 @@ def worker(workload: str, engine: str, threads: int) -> dict:
     )
 
 
-def run_worker(workload: str, engine: str, threads: int) -> dict:
+def run_worker(workload: str, engine: str, threads: int, tree: str | None = None) -> dict:
+    """One sweep in a fresh process; `tree`: a folder whose tmaze package it imports instead."""
     cmd = [sys.executable, __file__, "--worker", workload, engine, str(threads)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    env = dict(os.environ, PYTHONPATH=tree) if tree else None
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.strip()[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -91,6 +97,7 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--c-agents", type=int, default=2, help="qref_par --agents (default 2)")
     ap.add_argument("--old", action="store_true", help="also time the old one-run-at-a-time path")
+    ap.add_argument("--baseline", help="also time the tmaze package of this tree (before/after)")
     ap.add_argument("--json", help="write the raw measurements here")
     ap.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -102,14 +109,17 @@ def main(argv=None) -> int:
         print(f"sweep_speed: {missing}", file=sys.stderr)
         return 2
     workloads = [w.strip() for w in args.workloads.split(",")]
-    engines = ["packed"] + (["async"] if args.old else [])
+    engines = ["packed"] + (["async"] if args.old else []) + (["baseline"] if args.baseline else [])
     rows = {"c": []}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(args.rounds):
             rows["c"].append(c_best_run(Path(tmp), args.threads, args.c_agents))
             for w in workloads:
                 for e in engines:
-                    rows.setdefault((w, e), []).append(run_worker(w, e, args.threads))
+                    tree = args.baseline if e == "baseline" else None
+                    engine = "packed" if e == "baseline" else e
+                    row = run_worker(w, engine, args.threads, tree)
+                    rows.setdefault((w, e), []).append(dict(row, engine=e))
     print(table(rows, args))
     if args.json:
         with open(args.json, "w") as f:

@@ -91,6 +91,15 @@ def test_a_packed_run_equals_the_same_run_alone():
         assert outcome(alone) == outcome(together[k])
 
 
+def test_known_shortest_paths_are_taken_as_given():
+    maze = load(DATA / "maze11x11.txt")
+    job = Job(maze, make_config("table2", episodes=5, seed=1))
+    (found,) = run_all([job])
+    (given,) = run_all([job], shortest={maze.digest(): 3})  # no BFS for this maze
+    assert found.result.shortest_path_length == metrics.shortest_path_length(maze) != 3
+    assert given.result.shortest_path_length == 3
+
+
 @pytest.mark.slow
 def test_results_do_not_depend_on_the_thread_count():
     jobs = mixed_jobs()

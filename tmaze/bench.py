@@ -24,11 +24,13 @@ from dataclasses import dataclass, field, replace
 from tmaze import metrics, reference
 from tmaze import records as rec
 from tmaze.errors import TmazeError
-from tmaze.generate import MIN_SIZE, generate
+from tmaze.generate import MIN_SIZE
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
 from tmaze.maze import load
 from tmaze.progress import ProgressLine
-from tmaze.sweep import Job, Sweep, unpackable
+from tmaze.sweep import Job, Sweep, unpackable, warm_up
+from tmaze.sweep_mazes import make_maze as make_maze
+from tmaze.sweep_mazes import maze_meta, prepare
 from tmaze.training import drive
 
 # ------------------------------------------------------------------------------------------------
@@ -271,19 +273,6 @@ def _maze_files(folder) -> list[tuple[str, int]]:
     return [(p, load(p).height) for p in paths]
 
 
-def make_maze(spec: RunSpec):
-    """The spec's maze: generated (paper kind by default) or loaded from the user's file."""
-    if spec.path is not None:
-        return load(spec.path)
-    return generate(spec.size, spec.size, kind=spec.kind, seed=spec.maze_seed)
-
-
-def _maze_meta(spec: RunSpec, maze) -> dict:
-    if spec.path is not None:
-        return rec.maze_info(maze, path=spec.path)
-    return rec.maze_info(maze, generator=spec.kind, seed=spec.maze_seed)
-
-
 # ------------------------------------------------------------------------------------------------
 # Running
 
@@ -400,7 +389,7 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
             if key not in mazes:
                 mazes.clear()  # specs come grouped by maze: keep one
                 maze = make_maze(spec)
-                mazes[key] = (maze, _maze_meta(spec, maze))
+                mazes[key] = (maze, maze_meta(spec, maze))
             maze, meta = mazes[key]
             status.show(i, force=i == 0)
             result = runner(maze, spec.config, status.on_progress(i))
@@ -419,22 +408,26 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
 
 def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
     """Every spec through one packed sweep (tmaze.sweep, on the specs' --threads): each run's
-    result depends on its maze and config only; records come in plan order."""
+    result depends on its maze and config only; records come in plan order. With many mazes, a
+    child process makes them (and their BFS) while this one starts Taichi and compiles."""
     status = _SweepStatus(specs, progress or ProgressLine("bench", quiet=True))
-    mazes, jobs, records, last, interrupted = {}, [], {}, 0, False
-    for spec in specs:
-        if spec.maze_key() not in mazes:
-            maze = make_maze(spec)
-            mazes[spec.maze_key()] = (maze, _maze_meta(spec, maze))
-        jobs.append(Job(mazes[spec.maze_key()][0], spec.config))
-    packed = Sweep(jobs, threads=specs[0].config.threads if specs else 0)
+    threads = specs[0].config.threads if specs else 0
+    firsts = list({s.maze_key(): s for s in specs}.values())  # a spec of each maze
+    made = prepare(firsts)
+    try:
+        compile_s = warm_up(threads, {s.config.exact for s in specs})
+    finally:
+        mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
+    jobs = [Job(mazes[s.maze_key()][0], s.config) for s in specs]
+    packed = Sweep(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
+    records, last, interrupted = {}, 0, False
     try:
         for done in packed.run(ticks=True):
             if done is None:
                 status.show(last, f" ended, {len(records)} runs finished")
                 continue
             last, spec = done.index, specs[done.index]
-            maze, meta = mazes[spec.maze_key()]
+            maze, meta, _ = mazes[spec.maze_key()]
             extra = _spec_extra(spec)
             records[last] = [
                 rec.make_record(maze, done.result, maze_meta=meta, impl="tmaze", **extra)
@@ -446,7 +439,7 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
         interrupted = True
     status.progress.close()
     kept = [r for i in sorted(records) for r in records[i]]
-    return SweepResult(kept, interrupted, len(specs), packed.compile_time_s)
+    return SweepResult(kept, interrupted, len(specs), compile_s + packed.compile_time_s)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -92,6 +92,47 @@ def unpackable(config: LearnConfig) -> str | None:
     return None
 
 
+def packed_run(maze: Maze, config: LearnConfig) -> PackedRun:
+    """A packed_config's run on a maze, as the engine takes it."""
+    c, w = config, maze.width
+    return PackedRun(
+        np.asarray(maze.grid),
+        maze.start[0] * w + maze.start[1],
+        maze.goal[0] * w + maze.goal[1],
+        agents=c.agents,
+        seed=c.seed,
+        episodes=c.episodes,
+        max_moves=c.max_moves,
+        gamma=c.gamma,
+        alpha=c.alpha,
+        reward=c.reward,
+        eps_min=c.eps_min,
+        eps_max=c.eps_max,
+        decay=c.decay,
+        deadend=c.deadend,
+        greedy=c.greedy,
+        varied=c.start == "varied",
+        tie_first=c.tie_break == "first",
+        stop_solved=c.until == "solved",
+    )
+
+
+def warm_up(threads: int, exact_modes) -> float:
+    """Start Taichi on `threads` threads (0 = all cores) and compile the packed kernel for each
+    of `exact_modes` (True: exact values, False: float) on a tiny run, before the sweep's mazes
+    exist (they may be made meanwhile in another process); returns the compile seconds. A Sweep
+    in this process then finds its kernels compiled."""
+    maze = Maze(np.pad(np.ones((1, 3), np.uint8), 1), (1, 1), (1, 3))
+    seconds = 0.0
+    for exact in sorted(set(exact_modes)):
+        engine = PackedEngine(threads or os.cpu_count() or 1)
+        engine.add(packed_run(maze, LearnConfig(alpha=1.0 if exact else 0.5, agents=1)))
+        t = time.perf_counter()
+        engine.launch(0)
+        seconds += time.perf_counter() - t
+    return seconds
+
+
 class _Slot:
     """A job in flight: its engine state and what the result needs."""
 
@@ -103,9 +144,13 @@ class _Slot:
 
 class Sweep:
     """Learn every job with the packed engine on `threads` threads (0 = all cores), at most
-    `in_flight` runs per launch (default 64 per thread), launches of about `chunk_s` seconds."""
+    `in_flight` runs per launch (default 64 per thread), launches of about `chunk_s` seconds.
+    `shortest`: {maze digest: shortest path length} known already (each other maze gets one BFS
+    for all its jobs)."""
 
-    def __init__(self, jobs, threads: int = 0, in_flight: int = 0, chunk_s: float = 0.1):
+    def __init__(
+        self, jobs, threads: int = 0, in_flight: int = 0, chunk_s: float = 0.1, shortest=None
+    ):
         self.jobs = list(jobs)
         for job in self.jobs:
             validate(job.config)
@@ -121,7 +166,7 @@ class Sweep:
         self.learning_time_s = 0.0
         """Wall seconds spent in launches."""
         self.moves = 0
-        self._shortest: dict = {}
+        self._shortest: dict = dict(shortest or {})
         self._slots: list[_Slot] = []
         self._compiled: dict = {}
         self._cancelled = False
@@ -207,31 +252,11 @@ class Sweep:
     def _slot(self, index: int, job: Job) -> _Slot:
         c = packed_config(job.config)
         m = job.maze
-        w = m.width
-        run = PackedRun(
-            np.asarray(m.grid),
-            m.start[0] * w + m.start[1],
-            m.goal[0] * w + m.goal[1],
-            agents=c.agents,
-            seed=c.seed,
-            episodes=c.episodes,
-            max_moves=c.max_moves,
-            gamma=c.gamma,
-            alpha=c.alpha,
-            reward=c.reward,
-            eps_min=c.eps_min,
-            eps_max=c.eps_max,
-            decay=c.decay,
-            deadend=c.deadend,
-            greedy=c.greedy,
-            varied=c.start == "varied",
-            tie_first=c.tie_break == "first",
-            stop_solved=c.until == "solved",
-        )
-        key = id(m)
+        run = packed_run(m, c)
+        key = m.digest()
         if key not in self._shortest:
-            self._shortest = {key: (m, metrics.shortest_path_length(m))}  # jobs come by maze
-        return _Slot(index, job, c, run, self._shortest[key][1])
+            self._shortest[key] = metrics.shortest_path_length(m)
+        return _Slot(index, job, c, run, self._shortest[key])
 
     def _stop_reason(self, s: _Slot) -> str | None:
         if s.run.done:

@@ -1,0 +1,38 @@
+"""tmaze.background: a function run in a child interpreter while the caller goes on, and the
+mazes of a bench sweep made that way."""
+
+import sys
+
+import numpy as np
+import pytest
+
+from tmaze import background, bench, sweep_mazes
+from tmaze.errors import TmazeError
+
+
+def test_a_child_returns_what_the_function_returns():
+    later = background.start(np.arange, 5)
+    assert later().tolist() == [0, 1, 2, 3, 4]
+
+
+def test_a_child_re_raises_what_the_function_raised():
+    later = background.start(bench.parse_sizes, "9:3")
+    with pytest.raises(TmazeError, match="range is empty"):
+        later()
+
+
+def test_without_a_child_the_result_is_made_here(monkeypatch):
+    monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    assert background.start(divmod, 7, 2)() == (3, 1)
+
+
+def test_mazes_made_in_a_child_are_the_ones_made_here():
+    specs = list(
+        {s.maze_key(): s for s in bench.plan(("init",), sizes=[10, 13], repeats=2)}.values()
+    )
+    here = sweep_mazes.made(specs)
+    there = background.start(sweep_mazes.made, specs)()
+    assert len(here) == len(there) == 4
+    for (m1, meta1, d1), (m2, meta2, d2) in zip(here, there, strict=True):
+        assert np.array_equal(m1.grid, m2.grid) and (m1.start, m1.goal) == (m2.start, m2.goal)
+        assert meta1 == meta2 and d1 == d2 and d1 > 0
