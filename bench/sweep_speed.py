@@ -46,9 +46,9 @@ def worker(workload: str, engine: str, threads: int) -> dict:
         bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload], overrides=dict(threads=threads)
     )
     runner = bench.learn_tmaze if engine == "async" else None
-    t, cpu = time.perf_counter(), time.process_time()
+    t, cpu = time.perf_counter(), cpu_seconds()
     result = bench.sweep(specs, runner=runner)
-    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    wall, cpu = time.perf_counter() - t, cpu_seconds() - cpu
     records = result.records
     compile_s = result.compile_time_s
     if compile_s is None:
@@ -63,6 +63,12 @@ def worker(workload: str, engine: str, threads: int) -> dict:
         cpu_s=cpu,
         compile_s=compile_s,
     )
+
+
+def cpu_seconds() -> float:
+    """CPU seconds of this process and of its children waited for (a sweep's maze maker)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def run_worker(workload: str, engine: str, threads: int, tree: str | None = None) -> dict:

@@ -13,9 +13,9 @@ asynchronous engine without pruning); the mask array is kept for the results.
 
 from tmaze.engine import runtime
 from tmaze.engine.funcs import (
-    cell,
+    BIG,
+    best_of,
     choose_action,
-    exact_target,
     float_update,
     is_valued,
     lower_value,
@@ -23,6 +23,8 @@ from tmaze.engine.funcs import (
     prune_dead_end,
     step,
     uniform_index,
+    values4,
+    wall_bits,
 )
 from tmaze.engine.layout import (
     AT_MAX_MOVES,
@@ -177,8 +179,11 @@ def move(
     mask: ti.template(),
     exact: ti.template(),
 ):
-    """The move s -a-> s2: dead-end pruning or the Bellman update; returns s2."""
+    """The move s -a-> s2: dead-end pruning or the Bellman update. Returns (s2, the values of s2,
+    whether they are still s2's: the exact update read them and wrote only at s)."""
     s2 = s + step(a, run.width)
+    v2 = values4(value, s2)
+    fresh = False
     cut = False
     if run.flags & DEADEND:
         removed = 0
@@ -189,7 +194,11 @@ def move(
             t.pruned += 1
     if not cut:
         if ti.static(exact):
-            lower_value(value, 4 * s + a, exact_target(value, mask, s2, run.goal, True))
+            target = 0
+            if s2 != run.goal:  # funcs.exact_target on the values already read
+                target = ti.min(best_of(v2, True) + 1, BIG)
+            lower_value(value, 4 * s + a, target)
+            fresh = True
         else:
             float_update(
                 value, mask, 4 * s + a, s2, run.goal, run.gamma, run.alpha, run.reward, True
@@ -199,7 +208,7 @@ def move(
             if s == run.start:
                 if is_valued(value, mask, run.start, exact, True):
                     t.stop = STOPPED_SOLVED
-    return s2
+    return s2, v2, fresh
 
 
 @ti.func
@@ -224,6 +233,8 @@ def agent_turn(
     k, e, eps, z = agent_i64[i, EP_MOVES], agent_i64[i, EPISODE], agent_eps[i], rng[i]
     thr = ti.cast(eps * 4294967296.0, u64)
     moves = i64(0)
+    v = values4(value, s)  # s's values, read again only when a move did not leave them known
+    known = True
     while moves < QUANTUM and phase != FINISHED:
         if phase == NEEDS_EPISODE:
             # the run's next episode: its counter keeps the budget exact whatever the agents
@@ -236,11 +247,15 @@ def agent_turn(
                 phase, k, prev = IN_EPISODE, i64(0), -1
                 s, eps = start_episode(run, e, starts, z)
                 thr = ti.cast(eps * 4294967296.0, u64)
+                known = False
             continue
         if t.stop != 0:
             phase = FINISHED  # the run stopped: episodes in flight are abandoned
             continue
-        v, bits = cell(value, mask, s, exact, True)
+        if not known:
+            v = values4(value, s)
+        known = False
+        bits = wall_bits(v, exact)
         ended = bits == 0  # a cell with no way out: the episode cannot go on
         if not ended:
             draw = next_random(z)
@@ -249,7 +264,8 @@ def agent_turn(
                 a = choose_action(v, bits, draw, thr, exact, True)
             else:
                 a = choose_action(v, bits, draw, thr, exact, False)
-            s2 = move(run, t, s, prev, bits, a, value, mask, exact)
+            s2, v2, fresh = move(run, t, s, prev, bits, a, value, mask, exact)
+            v, known = v2, fresh
             moves += 1
             k += 1
             prev, s = s, s2
