@@ -604,14 +604,40 @@ def test_progress_events_and_snapshots():
         assert s.value.shape == s.mask.shape == s.pruned.shape == maze.grid.shape
         assert s.agents.ndim == 2 and s.agents.shape[1] == 2 and len(s.agents) <= 8
         assert all(maze.grid[r_, c_] for r_, c_ in s.agents)
-        assert s.greedy_path[0] == maze.start
-        assert (s.greedy_path[-1] == maze.goal) == p.solved
+        assert tuple(s.greedy_path[0]) == maze.start
+        assert (tuple(s.greedy_path[-1]) == maze.goal) == p.solved
         assert 0.05 <= p.epsilon <= 1.0
     # the last snapshot is the final state
     s = last.snapshot
     np.testing.assert_allclose(s.value.ravel(), best_q(learner))
     assert np.array_equal(s.mask, learner.policy().mask)
     assert len(s.greedy_path) - 1 == r.path_length
+
+
+@pytest.mark.parametrize(
+    "options",
+    [dict(heuristic="deadend", start="varied"), dict(start="varied"), dict(alpha=0.5)],
+    ids=["exact-deadend", "exact", "float"],
+)
+def test_snapshots_mid_run_match_the_numpy_definitions(options):
+    """The snapshot's kernel (values, pruning, coverage) against metrics' numpy definitions, at
+    points of a run where part of the maze is learned and part pruned."""
+    maze = generate(41, 41, "perfect", 7)
+    learner = Learner(maze, make_config(episodes=600, agents=4, seed=3, **options))
+    checked = 0
+    for p in learner.run(chunk_s=0.002, coverage=True, snapshot=True):
+        s = p.snapshot
+        q = learner.q_values()
+        np.testing.assert_allclose(s.value, q.max(axis=2), rtol=1e-12, atol=0)
+        mask = learner.mask()
+        assert np.array_equal(s.mask, mask)
+        assert np.array_equal(s.pruned, pruned_cells(maze.grid, mask.ravel()))
+        engine = learner._started_engine()
+        assert p.coverage_pct == learner._coverage_pct(engine)  # the kernel's count or the walk
+        path = [tuple(rc) for rc in s.greedy_path]
+        assert path[0] == maze.start and all(maze.grid[rc] for rc in path)
+        checked += 0 < p.coverage_pct < 100
+    assert checked >= 2
 
 
 def test_cancel_stops_after_the_current_chunk():

@@ -51,7 +51,7 @@ def snapshot_of(maze, value=None, agents=(), pruned=(), path=()):
         value=np.zeros(maze.grid.shape) if value is None else value,
         mask=np.zeros(maze.grid.shape, dtype=np.uint8),
         pruned=pruned_mask,
-        greedy_path=list(path),
+        greedy_path=np.array(path, dtype=np.int32).reshape(-1, 2),
     )
 
 
@@ -196,8 +196,8 @@ def test_layout_gives_the_maze_priority():
 class CountingLearner(Learner):
     """The real Learner, counting the chunks its run() generator hands out."""
 
-    def __init__(self, maze, config):
-        super().__init__(maze, config)
+    def __init__(self, maze, config, **options):
+        super().__init__(maze, config, **options)
         self.chunks = 0
 
     def run(self, *args, **kwargs):
@@ -207,7 +207,7 @@ class CountingLearner(Learner):
 
 
 class FailingLearner:
-    def __init__(self, maze, config):
+    def __init__(self, maze, config, **options):
         self.config = config
 
     def run(self, **kwargs):
@@ -261,7 +261,7 @@ async def test_learning_runs_to_the_end_and_shows_the_learners_result():
         await pilot.pause(0.2)
         assert app.state == "done" and f"{result.coverage_pct:.1f} %" in str(app.stats.render())
         snapshot = app.view.snapshot
-        assert snapshot is not None and snapshot.greedy_path[-1] == app.maze.goal
+        assert snapshot is not None and tuple(snapshot.greedy_path[-1]) == app.maze.goal
     # The same learner headless, one agent and one thread: the same run, whatever the chunking.
     learner = Learner(maze7(), config)
     for _ in learner.run(chunk_s=0.05):

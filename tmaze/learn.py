@@ -46,8 +46,9 @@ class Snapshot:
     """(H, W) uint8 bits of the actions still available (bit a: action a, up, down, left, right)."""
     pruned: np.ndarray
     """(H, W) bool: cells that dead-end pruning cut off (some action into them was removed)."""
-    greedy_path: list
-    """Cells (r, c) of the greedy path from the start (ends at the goal when solved)."""
+    greedy_path: np.ndarray
+    """(L, 2) int32 row, col of the cells of the greedy path from the start (ends at the goal
+    when solved)."""
 
 
 @dataclass(frozen=True)
@@ -134,7 +135,9 @@ class Learner:
     The Taichi engine is created when `run()` starts, on the thread that iterates it.
     """
 
-    def __init__(self, maze: Maze, config: LearnConfig):
+    def __init__(self, maze: Maze, config: LearnConfig, *, shortest: int | None | str = "bfs"):
+        """shortest: the maze's BFS shortest path length if the caller knows it (None: the goal
+        is out of reach); by default a BFS here (seconds of a 1001 x 1001 maze)."""
         validate(config)
         check_memory(config, maze.height * maze.width)  # before any array: --agents 10**9 in bench
         self.maze = maze
@@ -147,7 +150,7 @@ class Learner:
         w = maze.width
         self._start = maze.start[0] * w + maze.start[1]
         self._goal = maze.goal[0] * w + maze.goal[1]
-        self._shortest = metrics.shortest_path_length(maze)
+        self._shortest = metrics.shortest_path_length(maze) if shortest == "bfs" else shortest
         self._learning_time_s = 0.0
         self._compile_time_s = 0.0
 
@@ -269,11 +272,14 @@ class Learner:
     def _masked_scores(self, engine) -> np.ndarray:
         return metrics.masked_scores(self._scores(engine), engine.mask())
 
-    def _coverage_pct(self, engine) -> float:
+    def _coverage_pct(self, engine, valued: int | None = None) -> float:
+        """valued: the exact mode's count of valued cells if known (a snapshot counts them)."""
         if engine.exact:
             # each greedy step goes to a strictly smaller D: a cell reaches the goal exactly when
             # one of its available actions has a value (counted in a parallel kernel)
-            return 100.0 * engine.valued_cells() / (self.maze.free_cells - 1)
+            if valued is None:
+                valued = engine.valued_cells()
+            return 100.0 * valued / (self.maze.free_cells - 1)
         covered = metrics.covered_by_walk(self._actions(engine), self.maze.width, self._goal)
         return metrics.coverage_pct(covered, self._grid, self._goal)
 
@@ -282,6 +288,7 @@ class Learner:
         moves = stats.moves
         t = self._learning_time_s
         episode = min(stats.episodes_claimed, c.episodes)
+        snap, valued = self._snapshot(engine) if snapshot else (None, None)
         return Progress(
             episode=episode,
             episodes_total=c.episodes,
@@ -291,24 +298,36 @@ class Learner:
             epsilon=epsilon(c, max(0, episode - 1)),
             solved=self._solved(engine),
             pruned_actions=stats.pruned,
-            coverage_pct=self._coverage_pct(engine) if coverage else None,
+            coverage_pct=self._coverage_pct(engine, valued) if coverage else None,
             path_length=self._path_length(engine) if coverage else None,
-            snapshot=self._snapshot(engine) if snapshot else None,
+            snapshot=snap,
             done=done,
         )
 
-    def _snapshot(self, engine) -> Snapshot:
+    def _snapshot(self, engine) -> tuple[Snapshot, int]:
+        """The snapshot, and the cells but the goal with a learned available action (exact mode).
+
+        Cheap at every size, for a UI thread that runs beside this one: the per-cell values and
+        pruning come from one parallel kernel, and the rest is a few whole-array numpy operations,
+        which let other threads run (numpy over (cells, 4) scores took 0.3 s of a 1001 x 1001 maze
+        and stalled the TUI)."""
         h, w = self.maze.height, self.maze.width
-        cells = engine.agent_cells()
-        mask = engine.mask()
-        best = metrics.masked_scores(self._scores(engine), mask).max(axis=1)
-        return Snapshot(
-            agents=np.stack([cells // w, cells % w], axis=1).astype(np.int32),
-            value=self._q(best, engine.exact).reshape(h, w),
-            mask=mask.reshape(h, w),
-            pruned=metrics.pruned_cells(self._grid, mask),
-            greedy_path=[(s // w, s % w) for s in self._greedy_path(engine)],
+        best, pruned = engine.cell_view()
+        known = best < metrics.UNKNOWN if engine.exact else best > 0
+        valued = int(np.count_nonzero(known)) - int(known[self._goal])
+        if engine.exact:  # Q = reward * gamma^D as exp(D log gamma); 0 where nothing is learned
+            value = self.config.reward * np.exp(best * np.log(self.config.gamma)) * known
+        else:
+            value = best
+        agents, path = engine.agent_cells(), engine.greedy_path(self._start, self.maze.free_cells)
+        snapshot = Snapshot(
+            agents=np.stack([agents // w, agents % w], axis=1).astype(np.int32),
+            value=value.reshape(h, w),
+            mask=engine.mask().reshape(h, w),
+            pruned=pruned.reshape(h, w),
+            greedy_path=np.stack([path // w, path % w], axis=1).astype(np.int32),
         )
+        return snapshot, valued
 
     def _make_result(self, engine, reason: str, last: Progress) -> Result:
         """The result from the last Progress (which carries coverage and the path length)."""

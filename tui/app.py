@@ -28,7 +28,7 @@ from tui.help import HelpScreen, PathPrompt
 from tui.keys import BINDINGS, HELP_TEXT
 from tui.layout import Layout, plan_layout
 from tui.maze_maker import MazeMaker
-from tui.maze_view import MazeView
+from tui.maze_view import FrameRows, MazeView
 from tui.messages import Failed, Finished, Frame, MazeReady
 from tui.plots import SeriesPlot
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
@@ -48,10 +48,10 @@ def maze_name(source: str) -> str:
     return Path(source).name
 
 
-def default_learner_factory(maze: Maze, config: LearnConfig):
+def default_learner_factory(maze: Maze, config: LearnConfig, *, shortest: int | None):
     from tmaze.learn import Learner
 
-    return Learner(maze, config)
+    return Learner(maze, config, shortest=shortest)
 
 
 class TmazeApp(App):
@@ -86,8 +86,8 @@ class TmazeApp(App):
         """ascii: plain characters for the maze; autostart: learn at once (else paused); fps: frame
         rate cap (None: auto_fps); speed: index into SPEEDS; show_timings=False hides everything
         that depends on wall time (elapsed, moves/s, the plots) for deterministic screenshots;
-        kind, maze_seed: the generator of `n`; learner_factory(maze, config) -> a Learner (tests
-        may wrap it)."""
+        kind, maze_seed: the generator of `n`; learner_factory(maze, config, shortest=...) -> a
+        Learner (tests may wrap it)."""
         super().__init__()
         self.maze = maze
         self.config = config
@@ -107,6 +107,9 @@ class TmazeApp(App):
         self.result: Result | None = None
         self.learner = None
         self.shortest: int | None = None
+        self._optimum: tuple[Maze, int | None] | None = None
+        """(maze, its BFS shortest path length) of the last maze measured: a restart of the same
+        maze, and a new one from the maze maker, need no BFS (a second of a 1001 maze)."""
         self.frames = 0
         self.panel_shown = True
         self.layout_plan: Layout | None = None
@@ -183,9 +186,9 @@ class TmazeApp(App):
         return [(b.key_display or b.key, self.HELP_TEXT[b.action]) for b in self.BINDINGS]
 
     # -- the learner thread ------------------------------------------------------------------------
-    def start_learning(self, optimum_known: bool = False) -> None:
-        """(Re)start learning the current maze with the current config; the old run is discarded.
-        optimum_known: the caller sets the BFS optimum, the worker need not compute it."""
+    def start_learning(self, rows: FrameRows | None = None) -> None:
+        """(Re)start learning the current maze with the current config; the old run is
+        discarded. rows: the maze view's frame_rows(None, maze), if computed."""
         self.generation += 1
         self.progress = self.result = self.learner = self.shortest = None
         self.frames = self._last_episode = self._last_moves = 0
@@ -194,37 +197,48 @@ class TmazeApp(App):
             self.control.run()
         self.state = "running" if self.control.running else "paused"
         if self.is_mounted:
-            self.view.set_maze(self.maze)
+            self.view.set_maze(self.maze, rows)
             self.bar.update(total=self.bar_total(), progress=0)
             for plot in self.plots.values():
                 plot.clear()
             self.apply_layout()
-        self._learn(self.maze, self.config, self.generation, optimum_known)
+        self._learn(self.maze, self.config, self.generation)
         self.refresh_stats()
 
     @work(thread=True, exclusive=True, group="learn", exit_on_error=False)
-    def _learn(self, maze: Maze, config: LearnConfig, generation: int, optimum_known: bool) -> None:
+    def _learn(self, maze: Maze, config: LearnConfig, generation: int) -> None:
         worker = get_current_worker()
         with self.control.engine_lock:
             if worker.is_cancelled:
                 return
             try:
-                if not optimum_known:
-                    shortest = metrics.shortest_path_length(maze)
-                    self.call_from_thread(self._set_shortest, generation, shortest)
-                learner = self.learner_factory(maze, config)  # on this thread (TAICHI.md)
+                known = self._optimum
+                if known is None or known[0] is not maze:
+                    known = self._optimum = (maze, metrics.shortest_path_length(maze))
+                shortest = known[1]
+                self.call_from_thread(self._set_shortest, generation, shortest)
+                # on this thread (TAICHI.md)
+                learner = self.learner_factory(maze, config, shortest=shortest)
                 if generation == self.generation:  # (not if restarted meanwhile)
                     self.learner = learner
                 ended = self.control.drive(
                     learner,
                     fps=self.fps or auto_fps(maze.height * maze.width),
-                    post=lambda progress: self.post_message(Frame(generation, progress)),
+                    post=lambda progress: self.post_message(
+                        self._frame(generation, maze, progress)
+                    ),
                     cancelled=lambda: worker.is_cancelled,
                 )
                 if ended and not worker.is_cancelled:
                     self.post_message(Finished(generation, learner.result()))
             except Exception as error:  # noqa: BLE001 - shown as a notification, never a crash
                 self.post_message(Failed(generation, error))
+
+    def _frame(self, generation: int, maze: Maze, progress: Progress) -> Frame:
+        """On the worker thread: the frame, with the view's rows of its snapshot of the learner's
+        maze (tens of ms of numpy for a 1001 maze, which the UI thread need not spend)."""
+        snapshot = progress.snapshot
+        return Frame(generation, progress, snapshot and self.view.frame_rows(snapshot, maze))
 
     def _set_shortest(self, generation: int, shortest: int | None) -> None:
         if generation == self.generation:
@@ -256,7 +270,7 @@ class TmazeApp(App):
         self.progress = p
         self.frames += 1
         if p.snapshot is not None:
-            self.view.update_snapshot(p.snapshot)
+            self.view.update_snapshot(p.snapshot, message.rows)
         if self.config.until == "covered":
             if p.coverage_pct is not None:
                 self.bar.update(progress=p.coverage_pct)
@@ -411,8 +425,11 @@ class TmazeApp(App):
         """function(*args) -> Maze in the maze maker's process; the learner waits meanwhile."""
         self.loading = doing
         self.control.suspend()
-        self.view.loading = True
-        self.bar.update(total=None)  # an indeterminate bar: the maze worker is busy
+        # The status line and an indeterminate bar say it (also the maze box, for a hidden panel).
+        # Not Textual's loading indicator over the maze: redrawing it over a big box cost the UI
+        # thread 13 ms 16 times a second (bench/tui_frames.py --new-maze).
+        self.view.border_subtitle = f"⧗ {doing}"
+        self.bar.update(total=None)
         self.refresh_stats()
         self._maze_worker(done, function, args)
 
@@ -424,20 +441,21 @@ class TmazeApp(App):
         except Exception as caught:  # noqa: BLE001 - bad files and a lost process: a notification
             maze, shortest, error = None, None, caught
         if not worker.is_cancelled:
-            self.post_message(MazeReady(maze, shortest, error, done))
+            rows = self.view.frame_rows(None, maze) if maze is not None else None
+            self.post_message(MazeReady(maze, shortest, error, done, rows))
 
     def on_maze_ready(self, message: MazeReady) -> None:
         self.loading = None
         self.control.resume()
-        self.view.loading = False
+        self.view.border_subtitle = ""
         if message.maze is None:
             self.bar.update(total=self.bar_total())
             self.notify(str(message.error), title="cannot open", severity="error", timeout=8)
             self.refresh_stats()
             return
         self.maze = message.maze
-        self.start_learning(optimum_known=True)
-        self._set_shortest(self.generation, message.shortest)
+        self._optimum = (message.maze, message.shortest)
+        self.start_learning(message.rows)
         self.notify(message.done)
 
     # -- saving ------------------------------------------------------------------------------------

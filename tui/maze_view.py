@@ -1,9 +1,13 @@
 """The maze widget, drawn with Textual's line API from numpy arrays (a Maze and a learner Snapshot).
 
 tui/raster.py turns a frame into one integer key per terminal cell (half-block pair, braille dots
-and colour, or ASCII code); this widget turns runs of equal keys into Segments. Styles are cached
-per key and strips per row content, so a frame where only the agents moved re-renders little.
+and colour, or ASCII code); this widget turns runs of equal keys (of equal colour, in braille) into
+Segments. Styles are cached per key and strips per row content, so a frame where only the agents
+moved re-renders little. The keys of a frame are numpy work: `frame_rows` lets the learner's
+worker thread compute them, so the UI thread only builds the strips of the rows that changed.
 """
+
+from dataclasses import dataclass
 
 import numpy as np
 from rich.color import Color
@@ -28,6 +32,16 @@ from tui.raster import (
     fit_scale,
     terminal_rows,
 )
+
+
+@dataclass(frozen=True)
+class FrameRows:
+    """A frame's terminal keys, computed for a maze, scale and set of layers (see `frame_rows`)."""
+
+    maze: Maze
+    layers: tuple
+    """(scale, heat, path, agents) they were computed for."""
+    rows: np.ndarray
 
 
 class MazeView(Widget):
@@ -61,19 +75,46 @@ class MazeView(Widget):
         self.scale = Scale("ascii" if ascii else "half")
         self._rows: np.ndarray = np.zeros((0, 0), dtype=np.uint16)
         """Per terminal cell of the frame, its key (see tui.raster.terminal_rows)."""
-        self._size = Size(0, 0)
+        self._content_size = Size(0, 0)
         self._strips: dict[bytes, Strip] = {}
         self._styles: dict[tuple[str, int], Style] = {}
+        self._blank: FrameRows | None = None
+        """The last frame without a snapshot (a restart shows it again)."""
 
     # -- feeding -----------------------------------------------------------------------------------
-    def set_maze(self, maze: Maze) -> None:
+    def set_maze(self, maze: Maze, rows: FrameRows | None = None) -> None:
+        """rows: frame_rows(None, maze), if computed."""
         self.maze = maze
         self.snapshot = None
-        self._rebuild()
+        self._rebuild(frame=rows)
 
-    def update_snapshot(self, snapshot: Snapshot | None) -> None:
+    def update_snapshot(self, snapshot: Snapshot | None, rows: FrameRows | None = None) -> None:
+        """rows: this snapshot's frame_rows, if computed (used when the view has not changed its
+        maze, scale or layers since)."""
         self.snapshot = snapshot
-        self._rebuild()
+        self._rebuild(frame=rows)
+
+    def _layers(self, maze: Maze) -> tuple:
+        size = self._content_size
+        scale = fit_scale(maze.height, maze.width, size.width, size.height, ascii=self.ascii)
+        return (scale, self.show_heat, self.show_path, self.show_agents)
+
+    def frame_rows(self, snapshot: Snapshot | None, maze: Maze | None = None) -> FrameRows:
+        """The terminal keys of a frame showing `snapshot` on `maze` (default: the view's), at
+        the scale it gets in the box, with the current layers. Numpy only, and safe from any
+        thread (it reads a few attributes, writes none)."""
+        maze = self.maze if maze is None else maze
+        layers = self._layers(maze)
+        scale, heat, path, agents = layers
+        codes = cell_codes(maze, snapshot, heat=heat, path=path, agents=agents)
+        return FrameRows(maze, layers, terminal_rows(codes, scale))
+
+    def _fits(self, frame: FrameRows | None) -> bool:
+        return (
+            frame is not None
+            and frame.maze is self.maze
+            and frame.layers == self._layers(self.maze)
+        )
 
     def toggle(self, layer: str) -> bool:
         """Flip a layer ("heat", "path" or "agents"); returns its new state."""
@@ -100,11 +141,12 @@ class MazeView(Widget):
     def on_resize(self) -> None:
         self._rebuild()
 
-    def _rebuild(self, refresh: bool = True) -> None:
-        """Recompute the frame's terminal cells (numpy only); rows already drawn are cached."""
+    def _rebuild(self, refresh: bool = True, frame: FrameRows | None = None) -> None:
+        """Recompute the frame's terminal cells (numpy only; or take `frame`'s if it fits); rows
+        already drawn are cached."""
         size = self.content_size
-        if size != self._size:
-            self._size = size
+        if size != self._content_size:
+            self._content_size = size
             self._strips.clear()
         cols, rows = size.width, size.height
         h, w = self.maze.height, self.maze.width
@@ -114,14 +156,13 @@ class MazeView(Widget):
         if cols <= 0 or rows <= 0:
             self._rows = np.zeros((0, 0), dtype=np.uint16)
             return
-        codes = cell_codes(
-            self.maze,
-            self.snapshot,
-            heat=self.show_heat,
-            path=self.show_path,
-            agents=self.show_agents,
-        )
-        self._rows = terminal_rows(codes, self.scale)
+        if self.snapshot is None and frame is None:
+            frame = self._blank
+        if not self._fits(frame):
+            frame = self.frame_rows(self.snapshot)
+        if self.snapshot is None:
+            self._blank = frame
+        self._rows = frame.rows
         if len(self._strips) > 4 * max(rows, 1) + 64:
             self._strips.clear()
         if refresh:
@@ -144,21 +185,18 @@ class MazeView(Widget):
         return style
 
     def _text(self, key: int, n: int) -> str:
-        mode = self.scale.mode
-        if mode == "ascii":
+        """n characters of key in the half-block or ASCII mode (braille: braille_text)."""
+        if self.scale.mode == "ascii":
             return ASCII_CHARS[key] * n
-        if mode == "half":
-            return (" " if key // CODES == key % CODES else HALF_BLOCK) * n
-        bits = key & 0xFF
-        return (chr(BRAILLE0 + bits) if bits else " ") * n
+        return (" " if key // CODES == key % CODES else HALF_BLOCK) * n
 
     def render_line(self, y: int) -> Strip:
-        if self.content_size != self._size:
+        if self.content_size != self._content_size:
             # The content size can change with no Resize event (e.g. when the border style
             # arrives after the first layout).
             self._rebuild(refresh=False)
-        width = self._size.width
-        y -= max((self._size.height - len(self._rows)) // 2, 0)  # centred vertically
+        width = self._content_size.width
+        y -= max((self._content_size.height - len(self._rows)) // 2, 0)  # centred vertically
         if not 0 <= y < len(self._rows):
             return Strip.blank(width)
         row = self._rows[y]
@@ -172,14 +210,29 @@ class MazeView(Widget):
     def _render_row(self, row: np.ndarray, width: int) -> Strip:
         left = max((width - len(row)) // 2, 0)
         segments = [Segment(" " * left)] if left else []
-        cuts = np.flatnonzero(np.diff(row)) + 1
-        starts = [0, *cuts.tolist()]
-        ends = [*cuts.tolist(), len(row)]
-        for start, end in zip(starts, ends, strict=True):
-            key = int(row[start])
-            segments.append(Segment(self._text(key, end - start), self._style(key)))
+        if self.scale.mode == "braille":
+            # one segment per run of a colour (dots differ from character to character): a few
+            # segments a row, where runs of equal keys gave one per character
+            colors = row >> 8
+            cuts = np.flatnonzero(np.diff(colors)) + 1
+            text = braille_text(row & 0xFF)
+            runs = zip([0, *cuts.tolist()], [*cuts.tolist(), len(row)], strict=True)
+            for start, end in runs:
+                segments.append(Segment(text[start:end], self._style(int(colors[start]) << 8)))
+        else:
+            cuts = np.flatnonzero(np.diff(row)) + 1
+            runs = zip([0, *cuts.tolist()], [*cuts.tolist(), len(row)], strict=True)
+            for start, end in runs:
+                key = int(row[start])
+                segments.append(Segment(self._text(key, end - start), self._style(key)))
         strip = Strip(segments, left + len(row))
         return strip.adjust_cell_length(width)
+
+
+def braille_text(bits: np.ndarray) -> str:
+    """The braille characters of dot bits, a space where no dot is set (one numpy pass)."""
+    codes = np.where(bits != 0, BRAILLE0 + bits.astype(np.uint32), ord(" ")).astype("<u4")
+    return codes.tobytes().decode("utf-32-le")
 
 
 def ascii_style(background: str) -> Style:

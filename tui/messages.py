@@ -4,15 +4,18 @@ from textual.message import Message
 
 from tmaze.learn import Progress, Result
 from tmaze.maze import Maze
+from tui.maze_view import FrameRows
 
 
 class Frame(Message):
-    """One progress event of the learner (with its snapshot) for the UI."""
+    """One progress event of the learner (with its snapshot) for the UI, and the maze view's
+    terminal rows of that snapshot (computed on the worker thread) when it has one."""
 
-    def __init__(self, generation: int, progress: Progress) -> None:
+    def __init__(self, generation: int, progress: Progress, rows: FrameRows | None = None) -> None:
         super().__init__()
         self.generation = generation
         self.progress = progress
+        self.rows = rows
 
     def can_replace(self, message: Message) -> bool:
         # A newer frame of the same run supersedes this one; the final frame is never dropped.
@@ -41,10 +44,17 @@ class MazeReady(Message):
     """The maze worker's outcome: a maze, or the error that stopped it; `done` says what it did."""
 
     def __init__(
-        self, maze: Maze | None, shortest: int | None, error: BaseException | None, done: str
+        self,
+        maze: Maze | None,
+        shortest: int | None,
+        error: BaseException | None,
+        done: str,
+        rows: FrameRows | None = None,
     ) -> None:
         super().__init__()
         self.maze = maze
+        self.rows = rows
+        """The maze view's rows of the new maze (computed on the worker thread)."""
         self.shortest = shortest
         """The maze's BFS optimum (None: unreachable goal, or no maze)."""
         self.error = error

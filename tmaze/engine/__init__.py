@@ -6,6 +6,7 @@ CLI, parsing and metrics start instantly.
   funcs         per-move @ti.func building blocks: RNG, action choice, updates, pruning, trail
   kernels       the asynchronous engine's kernels (imported lazily)
   async_engine  Engine: N agents racing over one shared value array (numpy in, copies out)
+  view_kernels  one parallel pass reading the learned state for a live view (the TUI's frames)
   frontier, frontier_funcs   frontier starts: the buffer of cells next to the learned region
                 (numpy side) and the funcs that keep it and draw starts from it
   packed, packed_kernels, packed_layout   the packed engine: many independent runs per launch

@@ -97,15 +97,16 @@ class Engine:
         if params.start_mode not in START_MODES:
             raise ValueError(f"start_mode must be one of {START_MODES}")
         runtime.init(params.threads)
-        from tmaze.engine import kernels  # after init: it imports taichi
+        from tmaze.engine import kernels, view_kernels  # after init: they import taichi
 
-        self._kernels = kernels
+        self._kernels, self._view_kernels = kernels, view_kernels
         p = self.params = params
         h, w = grid.shape
         self.width, self.start, self.goal = w, start, goal
         self.exact = p.exact
         free = np.asarray(grid, dtype=bool).ravel()
         self._mask = initial_mask(grid)
+        self._initial_mask = self._mask.copy()  # what dead-end pruning removed is told against it
         self._value = (
             np.full(4 * h * w, UNKNOWN, np.int32) if self.exact else np.zeros(4 * h * w, np.float64)
         )
@@ -224,6 +225,18 @@ class Engine:
         if self._frontier.enabled:
             return self._frontier.valued_cells
         return int(self._kernels.count_valued(self._value, self._mask, self.goal))
+
+    def cell_view(self) -> tuple[np.ndarray, np.ndarray]:
+        """For a live view, in one parallel pass: (cells,) the best value over the available
+        actions (int32 least D, UNKNOWN where nothing is learned, in exact mode; else float64
+        largest Q, 0 where nothing is learned) and (cells,) bool pruned (dead-end pruning removed
+        an action into the cell)."""
+        best = np.empty(self._mask.size, self._value.dtype)
+        pruned = np.zeros(self._mask.size, np.uint8)
+        self._view_kernels.cell_view(
+            self._value, self._mask, self._initial_mask, best, pruned, self.width, self.exact
+        )
+        return best, pruned.view(bool)
 
     def frontier_size(self) -> int | None:
         """Frontier starts: cells on the frontier after the last chunk (0: nothing reachable is
