@@ -225,10 +225,16 @@ def exact_target(value: ti.template(), mask: ti.template(), s2, goal, walls: ti.
     """Bellman target of a move into s2, as D: 0 into the goal, else 1 + min D(s2), or UNKNOWN
     (the sentinels of unknown and unavailable values are at least UNKNOWN, so one min with
     UNKNOWN after the + 1 maps them all to UNKNOWN)."""
+    v, _ = cell(value, mask, s2, True, walls)
+    return target_from(v, s2, goal)
+
+
+@ti.func
+def target_from(v2, s2, goal):
+    """exact_target from the masked values v2 of s2."""
     target = 0
     if s2 != goal:
-        v, _ = cell(value, mask, s2, True, walls)
-        target = ti.min(best_of(v, True) + 1, BIG)
+        target = ti.min(best_of(v2, True) + 1, BIG)
     return target
 
 
@@ -253,12 +259,19 @@ def float_update(
 ):
     """Eq. 1: Q += alpha (r + gamma max Q(s2) - Q). Values only grow toward the fixed point, so
     racing agents write with an atomic max."""
+    v, _ = cell(value, mask, s2, False, walls)
+    float_update_from(value, sa, v, s2, goal, gamma, alpha, reward)
+
+
+@ti.func
+def float_update_from(value: ti.template(), sa, v2, s2, goal, gamma, alpha, reward):
+    """float_update from the masked values v2 of s2."""
     r2 = 0.0
     future = 0.0
     if s2 == goal:
         r2 = reward
     else:
-        future = best_value(value, mask, s2, False, walls)
+        future = ti.max(best_of(v2, False), 0.0)
     q = value[sa]
     q_new = q + alpha * (r2 + gamma * future - q)
     if q_new > q:

@@ -13,6 +13,7 @@ from tmaze.engine.funcs import (
     choose_action,
     exact_target,
     float_update,
+    float_update_from,
     greedy_action,
     is_valued,
     lower_value,
@@ -21,6 +22,7 @@ from tmaze.engine.funcs import (
     prune_dead_end,
     random_set_bit,
     step,
+    target_from,
     trail_record,
     trail_replay,
     values4,
@@ -50,6 +52,7 @@ def learn_move(
     i,
     ag: ti.template(),
     s2,
+    v2,
     a,
     value: ti.template(),
     mask: ti.template(),
@@ -62,12 +65,17 @@ def learn_move(
     start_mode: ti.template(),
     fr: ti.template(),
 ):
-    """The update of move s -> s2 (action a); returns True when it ends the episode (respawn).
-    Frontier starts: every cell this gives a value is marked (the frontier grows past it)."""
+    """The update of move s -> s2 (action a; v2: s2's values, read by move without pruning);
+    returns True when it ends the episode (respawn). Frontier starts: every cell this gives a
+    value is marked (the frontier grows past it)."""
     ended = False
     frontier = ti.static(start_mode == FRONTIER)
     if ti.static(exact):
-        target = exact_target(value, mask, s2, run.goal, walls)
+        target = 0
+        if ti.static(walls):
+            target = target_from(v2, s2, run.goal)
+        else:
+            target = exact_target(value, mask, s2, run.goal, False)
         lower_value(value, 4 * ag.s + a, target)
         if ti.static(frontier):
             if target < BIG:
@@ -83,9 +91,14 @@ def learn_move(
             else:
                 trail_record(trail, i, ag.s, a, ag)
     else:
-        float_update(
-            value, mask, 4 * ag.s + a, s2, run.goal, run.gamma, run.alpha, run.reward, walls
-        )
+        if ti.static(walls):
+            float_update_from(
+                value, 4 * ag.s + a, v2, s2, run.goal, run.gamma, run.alpha, run.reward
+            )
+        else:
+            float_update(
+                value, mask, 4 * ag.s + a, s2, run.goal, run.gamma, run.alpha, run.reward, False
+            )
         if ti.static(frontier):
             if value[4 * ag.s + a] > 0.0:
                 mark_valued(ag.s, mask, fr, run.width)
@@ -95,6 +108,7 @@ def learn_move(
 @ti.func
 def choose(
     ag: ti.template(),
+    v,
     value: ti.template(),
     mask: ti.template(),
     exact: ti.template(),
@@ -102,12 +116,12 @@ def choose(
     tie_first: ti.template(),
 ):
     """The agent's epsilon-greedy action at its cell (-1: the cell has no way out) and, with
-    pruning, the cell's action mask. Without pruning (`walls`) the mask is not built for a greedy
-    move: the best value tells whether the cell has an action."""
+    pruning, the cell's action mask. Without pruning (`walls`) the cell's values are v, read by
+    the move before, and the mask is not built for a greedy move: the best value tells whether
+    the cell has an action."""
     a = -1
     bits = 0
     if ti.static(walls):
-        v = values4(value, ag.s)
         best = best_of(v, exact)
         if best != ti.static(WALL if exact else FLOAT_WALL):
             r = next_random(ag.z)
@@ -117,9 +131,9 @@ def choose(
             else:
                 a = pick_best(v, best, low, tie_first)
     else:
-        v, bits = cell(value, mask, ag.s, exact, False)
+        vm, bits = cell(value, mask, ag.s, exact, False)
         if bits != 0:
-            a = choose_action(v, bits, next_random(ag.z), ag.thr, exact, tie_first)
+            a = choose_action(vm, bits, next_random(ag.z), ag.thr, exact, tie_first)
     return a, bits
 
 
@@ -139,17 +153,24 @@ def move(
     respawn: ti.template(),
     start_mode: ti.template(),
     fr: ti.template(),
+    v,
 ):
-    """One epsilon-greedy move with its update; returns True when it ends the episode (the move
-    limit is run_episode's)."""
+    """One epsilon-greedy move with its update from the cell's values v (without pruning); returns
+    (True when it ends the episode, the values of the cell it moved to). The move limit is
+    run_episode's."""
     walls = ti.static(not deadend)
-    a, bits = choose(ag, value, mask, exact, walls, tie_first)
+    a, bits = choose(ag, v, value, mask, exact, walls, tie_first)
     ended = False
+    v2 = v
     if a < 0:
         ended = True  # a cell with no way out: the episode cannot go on
     else:
         s2 = ag.s + run.offsets[a]  # a read from the stack is quicker than step()
         ag.k += 1
+        if ti.static(walls):
+            # read once for the update and the next move: the update writes at s only (a value
+            # another thread writes at s2 meanwhile is seen a move later, as if written later)
+            v2 = values4(value, s2)
         cut = False
         if ti.static(deadend):
             removed = 0
@@ -162,14 +183,30 @@ def move(
                     ag.tlen -= 1
         if not cut:
             ended = learn_move(
-                i, ag, s2, a, value, mask, trail, run, exact, walls, replay, respawn, start_mode, fr
+                i,
+                ag,
+                s2,
+                v2,
+                a,
+                value,
+                mask,
+                trail,
+                run,
+                exact,
+                walls,
+                replay,
+                respawn,
+                start_mode,
+                fr,
             )
+            if ti.static(walls and replay):
+                v2 = values4(value, s2)  # a replayed trail may have passed s2
         ag.prev = ag.s
         ag.s = s2
         if s2 == run.goal:
             ended = True
             ag.reached += 1
-    return ended
+    return ended, v2
 
 
 @ti.func
@@ -218,12 +255,13 @@ def run_episode(
     k0 = ag.k
     limit = k0 + ti.min(run.max_moves - k0, budget - ag.moves)
     ended = False
+    v = values4(value, ag.s)  # then each move hands the next one its cell's values
     while ag.k < limit:
         if ti.static(greedy):
             if (ag.k & (STOP_CHECK - 1)) == 0 and counters[STOP * STRIDE] != 0:
                 ag.phase = FINISHED
                 break
-        ended = move(
+        ended, v2 = move(
             i,
             ag,
             value,
@@ -238,7 +276,9 @@ def run_episode(
             respawn,
             start_mode,
             fr,
+            v,
         )
+        v = v2
         if ended:
             break
     ag.moves += ag.k - k0
