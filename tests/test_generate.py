@@ -124,6 +124,22 @@ def test_taichi_carve_gives_the_python_walks_maze_bit_for_bit(kind, h, w):
         assert ref.digest() == fast.digest()
 
 
+def test_taichi_carve_after_taichi_was_initialised_again():
+    # As in a sweep or bench process: the engine may init Taichi with another thread count after
+    # (or before) a carve; the carve kernels then recompile and still give the same maze.
+    from tmaze.engine import runtime
+
+    generate(21, 21, carver="taichi")
+    runtime.init(2 if runtime.threads() == 1 else 1)  # another thread count: a ti.reset
+    ref = generate(31, 41, kind="paper", seed=4, braid=0.5, carver="python")
+    assert np.array_equal(
+        generate(31, 41, kind="paper", seed=4, braid=0.5, carver="taichi").grid, ref.grid
+    )
+    assert np.array_equal(
+        generate(31, 41, seed=4, carver="taichi").grid, generate(31, 41, seed=4).grid
+    )
+
+
 def test_auto_carver_uses_the_kernels_from_the_room_threshold(monkeypatch):
     from tmaze import generate as gen
 
