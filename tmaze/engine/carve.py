@@ -1,5 +1,5 @@
 """The maze generators' backtracking walks and braid as serial Taichi kernels: the same decisions
-as the pure-Python code of tmaze.generate, from the same draws, 30 to 100 times faster.
+as the pure-Python code of tmaze.generate, from the same draws, 20 to 60 times faster.
 
 tmaze.generate owns the random numbers and the choice table; it hands over choice-table codes
 drawn exactly as its Python walks draw them, so both give the same maze bit for bit. Taichi is
