@@ -226,15 +226,15 @@ def exact_target(value: ti.template(), mask: ti.template(), s2, goal, walls: ti.
     (the sentinels of unknown and unavailable values are at least UNKNOWN, so one min with
     UNKNOWN after the + 1 maps them all to UNKNOWN)."""
     v, _ = cell(value, mask, s2, True, walls)
-    return target_from(v, s2, goal)
+    return target_from(best_of(v, True), s2, goal)
 
 
 @ti.func
-def target_from(v2, s2, goal):
-    """exact_target from the masked values v2 of s2."""
+def target_from(best2, s2, goal):
+    """exact_target from the best (least) of the masked values of s2."""
     target = 0
     if s2 != goal:
-        target = ti.min(best_of(v2, True) + 1, BIG)
+        target = ti.min(best2 + 1, BIG)
     return target
 
 
@@ -260,18 +260,18 @@ def float_update(
     """Eq. 1: Q += alpha (r + gamma max Q(s2) - Q). Values only grow toward the fixed point, so
     racing agents write with an atomic max."""
     v, _ = cell(value, mask, s2, False, walls)
-    float_update_from(value, sa, v, s2, goal, gamma, alpha, reward)
+    float_update_from(value, sa, best_of(v, False), s2, goal, gamma, alpha, reward)
 
 
 @ti.func
-def float_update_from(value: ti.template(), sa, v2, s2, goal, gamma, alpha, reward):
-    """float_update from the masked values v2 of s2."""
+def float_update_from(value: ti.template(), sa, best2, s2, goal, gamma, alpha, reward):
+    """float_update from the best (largest) of the masked values of s2."""
     r2 = 0.0
     future = 0.0
     if s2 == goal:
         r2 = reward
     else:
-        future = ti.max(best_of(v2, False), 0.0)
+        future = ti.max(best2, 0.0)
     q = value[sa]
     q_new = q + alpha * (r2 + gamma * future - q)
     if q_new > q:

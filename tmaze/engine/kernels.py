@@ -52,7 +52,7 @@ def learn_move(
     i,
     ag: ti.template(),
     s2,
-    v2,
+    best2,
     a,
     value: ti.template(),
     mask: ti.template(),
@@ -65,7 +65,7 @@ def learn_move(
     start_mode: ti.template(),
     fr: ti.template(),
 ):
-    """The update of move s -> s2 (action a; v2: s2's values, read by move without pruning);
+    """The update of move s -> s2 (action a; best2: the best of s2's values, without pruning);
     returns True when it ends the episode (respawn). Frontier starts: every cell this gives a
     value is marked (the frontier grows past it)."""
     ended = False
@@ -73,7 +73,7 @@ def learn_move(
     if ti.static(exact):
         target = 0
         if ti.static(walls):
-            target = target_from(v2, s2, run.goal)
+            target = target_from(best2, s2, run.goal)
         else:
             target = exact_target(value, mask, s2, run.goal, False)
         lower_value(value, 4 * ag.s + a, target)
@@ -93,7 +93,7 @@ def learn_move(
     else:
         if ti.static(walls):
             float_update_from(
-                value, 4 * ag.s + a, v2, s2, run.goal, run.gamma, run.alpha, run.reward
+                value, 4 * ag.s + a, best2, s2, run.goal, run.gamma, run.alpha, run.reward
             )
         else:
             float_update(
@@ -109,6 +109,7 @@ def learn_move(
 def choose(
     ag: ti.template(),
     v,
+    best,
     value: ti.template(),
     mask: ti.template(),
     exact: ti.template(),
@@ -116,13 +117,12 @@ def choose(
     tie_first: ti.template(),
 ):
     """The agent's epsilon-greedy action at its cell (-1: the cell has no way out) and, with
-    pruning, the cell's action mask. Without pruning (`walls`) the cell's values are v, read by
-    the move before, and the mask is not built for a greedy move: the best value tells whether
-    the cell has an action."""
+    pruning, the cell's action mask. Without pruning (`walls`) the cell's values v and their
+    best come from the move before, and the mask is not built for a greedy move: the best value
+    tells whether the cell has an action."""
     a = -1
     bits = 0
     if ti.static(walls):
-        best = best_of(v, exact)
         if best != ti.static(WALL if exact else FLOAT_WALL):
             r = next_random(ag.z)
             low = r & u64(0xFFFFFFFF)
@@ -154,14 +154,15 @@ def move(
     start_mode: ti.template(),
     fr: ti.template(),
     v,
+    best,
 ):
-    """One epsilon-greedy move with its update from the cell's values v (without pruning); returns
-    (True when it ends the episode, the values of the cell it moved to). The move limit is
-    run_episode's."""
+    """One epsilon-greedy move with its update from the cell's values v and their best (without
+    pruning); returns (True when it ends the episode, the values of the cell it moved to, their
+    best). The move limit is run_episode's."""
     walls = ti.static(not deadend)
-    a, bits = choose(ag, v, value, mask, exact, walls, tie_first)
+    a, bits = choose(ag, v, best, value, mask, exact, walls, tie_first)
     ended = False
-    v2 = v
+    v2, best2 = v, best
     if a < 0:
         ended = True  # a cell with no way out: the episode cannot go on
     else:
@@ -171,6 +172,7 @@ def move(
             # read once for the update and the next move: the update writes at s only (a value
             # another thread writes at s2 meanwhile is seen a move later, as if written later)
             v2 = values4(value, s2)
+            best2 = best_of(v2, exact)
         cut = False
         if ti.static(deadend):
             removed = 0
@@ -186,7 +188,7 @@ def move(
                 i,
                 ag,
                 s2,
-                v2,
+                best2,
                 a,
                 value,
                 mask,
@@ -201,12 +203,13 @@ def move(
             )
             if ti.static(walls and replay):
                 v2 = values4(value, s2)  # a replayed trail may have passed s2
+                best2 = best_of(v2, exact)
         ag.prev = ag.s
         ag.s = s2
         if s2 == run.goal:
             ended = True
             ag.reached += 1
-    return ended, v2
+    return ended, v2, best2
 
 
 @ti.func
@@ -256,12 +259,13 @@ def run_episode(
     limit = k0 + ti.min(run.max_moves - k0, budget - ag.moves)
     ended = False
     v = values4(value, ag.s)  # then each move hands the next one its cell's values
+    best = best_of(v, exact)
     while ag.k < limit:
         if ti.static(greedy):
             if (ag.k & (STOP_CHECK - 1)) == 0 and counters[STOP * STRIDE] != 0:
                 ag.phase = FINISHED
                 break
-        ended, v2 = move(
+        ended, v2, best2 = move(
             i,
             ag,
             value,
@@ -277,8 +281,9 @@ def run_episode(
             start_mode,
             fr,
             v,
+            best,
         )
-        v = v2
+        v, best = v2, best2
         if ended:
             break
     ag.moves += ag.k - k0
