@@ -122,6 +122,7 @@ async def new_maze(size: int, rounds: int) -> None:
     maze = generate(size, size, seed=1)
     config = make_config(episodes=10**9, heuristic="deadend", start="varied")
     app = make_app(maze, config, kind="perfect", maze_seed=1)
+    worst_n, worst_plain = [], []
     async with app.run_test(size=(170, 55)) as pilot:
         while app.progress is None:
             await pilot.pause(0.05)
@@ -140,11 +141,19 @@ async def new_maze(size: int, rounds: int) -> None:
                 return "first frame" if app.progress is None else None
 
             gaps = await loop_gaps(phase=phase)
+            worst_n.append(max(max(v) for v in gaps.values()))
+            worst_plain.append(max(plain["learning"]))
             print(
                 f"round {r + 1}: {size}x{size} `n` -> new maze learning after "
                 f"{time.perf_counter() - t:.1f} s. UI loop stalls: {gap_summary(gaps)}. "
                 f"Plain learning before: {gap_summary(plain)}"
             )
+    for name, worst in (("after `n`", worst_n), ("plain learning", worst_plain)):
+        worst = sorted(worst)
+        print(
+            f"longest stall {name}, over {rounds} rounds: median {worst[len(worst) // 2] * 1e3:.0f}"
+            f" ms, max {worst[-1] * 1e3:.0f} ms"
+        )
 
 
 async def main(sizes):

@@ -625,3 +625,22 @@ async def test_ascii_view_fits_a_small_terminal_exactly():
         assert len(rows) == 21 and view.scale_text == "1:1 ascii"
         assert rows[0] == rows[-1] == "#" * 21
         assert rows[1].startswith("#S") and rows[-2].endswith("G#")
+
+
+@sync
+async def test_a_plot_is_drawn_again_only_when_its_redraw_is_due():
+    """Textual renders every widget on each layout refresh (every frame): plotext runs only on a
+    timed redraw or a new size."""
+    app = make_app(maze7(), tiny_config(), autostart=False)
+    async with app.run_test(size=(170, 55)) as pilot:
+        await pilot.pause()
+        plot = app.plots["coverage"]
+        plot.append(1, 10.0)
+        plot._redraw()
+        first = plot.render()
+        assert plot.render() is first and "now 10 %" in first.plain
+        plot.append(2, 20.0)
+        assert plot.render() is first  # until the timed redraw
+        plot._redraw()
+        second = plot.render()
+        assert second is not first and "now 20 %" in second.plain

@@ -7,6 +7,7 @@ worker creates the Learner on its own thread and lets tui/run_control.py drive i
 worker generates or loads a new maze, so a big one never blocks the keys.
 """
 
+import gc
 import os
 import re
 from collections.abc import Callable
@@ -27,16 +28,15 @@ from tmaze.maze import Maze
 from tui.help import HelpScreen, PathPrompt
 from tui.keys import BINDINGS, HELP_TEXT
 from tui.layout import Layout, plan_layout
-from tui.maze_maker import MazeMaker
+from tui.maze_maker import PRESTART_CELLS, MazeMaker
 from tui.maze_view import FrameRows, MazeView
 from tui.messages import Failed, Finished, Frame, MazeReady
 from tui.plots import SeriesPlot
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
 from tui.widgets import RunView, Stats, StatusLine, summary
 
-# Textual replaces sys.stdout while it runs; taichi, imported later by the worker, would then log
-# "Graphical python shell detected" onto the screen and buffer kernel prints: off before that
-# import.
+# Textual replaces sys.stdout; taichi, imported later by the worker, would then log "Graphical
+# python shell detected" onto the screen and buffer kernel prints: off before that import.
 os.environ.setdefault("TI_ENABLE_PYBUF", "0")
 
 
@@ -108,8 +108,7 @@ class TmazeApp(App):
         self.learner = None
         self.shortest: int | None = None
         self._optimum: tuple[Maze, int | None] | None = None
-        """(maze, its BFS shortest path length) of the last maze measured: a restart of the same
-        maze, and a new one from the maze maker, need no BFS (a second of a 1001 maze)."""
+        """(maze, its BFS optimum) last measured: restarts and new mazes need no BFS here."""
         self.frames = 0
         self.panel_shown = True
         self.layout_plan: Layout | None = None
@@ -145,6 +144,8 @@ class TmazeApp(App):
 
     def on_mount(self) -> None:
         self.start_learning()
+        if self.maze.height * self.maze.width >= PRESTART_CELLS:
+            self.maze_maker.start_soon()
 
     def on_resize(self, event: events.Resize) -> None:
         self.apply_layout()
@@ -187,8 +188,8 @@ class TmazeApp(App):
 
     # -- the learner thread ------------------------------------------------------------------------
     def start_learning(self, rows: FrameRows | None = None) -> None:
-        """(Re)start learning the current maze with the current config; the old run is
-        discarded. rows: the maze view's frame_rows(None, maze), if computed."""
+        """(Re)start learning the maze with the config, dropping the old run. rows: the maze
+        view's frame_rows(None, maze), if computed."""
         self.generation += 1
         self.progress = self.result = self.learner = self.shortest = None
         self.frames = self._last_episode = self._last_moves = 0
@@ -235,8 +236,7 @@ class TmazeApp(App):
                 self.post_message(Failed(generation, error))
 
     def _frame(self, generation: int, maze: Maze, progress: Progress) -> Frame:
-        """On the worker thread: the frame, with the view's rows of its snapshot of the learner's
-        maze (tens of ms of numpy for a 1001 maze, which the UI thread need not spend)."""
+        """On the worker thread: the frame, with the view's rows of its snapshot (of `maze`)."""
         snapshot = progress.snapshot
         return Frame(generation, progress, snapshot and self.view.frame_rows(snapshot, maze))
 
@@ -269,6 +269,8 @@ class TmazeApp(App):
         p = message.progress
         self.progress = p
         self.frames += 1
+        if self.frames == 1 and self.generation == 1:
+            gc.freeze()  # the app's long-lived objects: a full collection of them took 240 ms
         if p.snapshot is not None:
             self.view.update_snapshot(p.snapshot, message.rows)
         if self.config.until == "covered":

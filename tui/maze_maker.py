@@ -7,7 +7,9 @@ process, started at the first use and kept, makes the maze; only the finished Ma
 comes back.
 """
 
+import contextlib
 import multiprocessing
+import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -15,6 +17,9 @@ from multiprocessing import resource_tracker
 
 from tmaze import metrics
 from tmaze.maze import Maze
+
+PRESTART_CELLS = 256 * 256
+"""From this size on the app starts the worker process at once (MazeMaker.start_soon)."""
 
 
 def maze_and_optimum(function: Callable[..., Maze], *args) -> tuple[Maze, int | None]:
@@ -30,19 +35,36 @@ class MazeMaker:
         resource tracker, which is started with the real stderr (once Textual has replaced
         sys.stderr, starting it fails with "bad value(s) in fds_to_keep")."""
         self._pool: ProcessPoolExecutor | None = None
+        self._lock = threading.Lock()
         resource_tracker.ensure_running()
+
+    def _started(self) -> ProcessPoolExecutor:
+        with self._lock:
+            if self._pool is None:
+                # spawn, not fork: the app's process has threads (Textual's, Taichi's)
+                context = multiprocessing.get_context("spawn")
+                self._pool = ProcessPoolExecutor(1, mp_context=context)
+            return self._pool
+
+    def start_soon(self) -> None:
+        """Start the worker process now, from a thread: starting it costs the UI a few hundred
+        ms (measured on a 1001 maze), which the first `n` need not wait for."""
+        threading.Thread(target=self._start, daemon=True).start()
+
+    def _start(self) -> None:
+        with contextlib.suppress(Exception):  # a process that cannot start fails `make` instead
+            self._started().submit(int).result()
 
     def make(self, function: Callable[..., Maze], *args) -> tuple[Maze, int | None]:
         """function(*args) in the worker process (both picklable), with its BFS optimum; blocks
         the calling thread, so call it from a thread worker. Errors raised there are raised
         here."""
-        if self._pool is None:
-            # spawn, not fork: the app's process has threads (Textual's, Taichi's)
-            self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        pool = self._started()
         try:
-            return self._pool.submit(maze_and_optimum, function, *args).result()
+            return pool.submit(maze_and_optimum, function, *args).result()
         except BrokenProcessPool:
-            self._pool = None  # the next call starts a new process
+            with self._lock:
+                self._pool = None  # the next call starts a new process
             raise
 
     def close(self) -> None:

@@ -80,9 +80,14 @@ class SeriesPlot(Widget):
         self.episodes: list[int] = []
         self.values: list[float] = []
         self._redraw_due = False
+        self._version = 0
+        """Bumped when the plot is to show the series anew (at most every REDRAW_S, or cleared):
+        the drawn plot is kept until then."""
+        self._drawn: tuple[tuple, Text] | None = None
 
     def clear(self) -> None:
         self.episodes, self.values = [], []
+        self._version += 1
         self.refresh()
 
     def on_mount(self) -> None:
@@ -91,6 +96,7 @@ class SeriesPlot(Widget):
     def _redraw(self) -> None:
         if self._redraw_due:
             self._redraw_due = False
+            self._version += 1
             self.refresh()
 
     def append(self, episode: int, value: float) -> None:
@@ -101,6 +107,14 @@ class SeriesPlot(Widget):
         self._redraw_due = True
 
     def render(self) -> Text:
+        # Textual renders every widget again on each layout refresh (the stats change theirs
+        # with every frame): plotext only when the size changed or a redraw is due.
+        key = (self.content_size, self._version)
+        if self._drawn is None or self._drawn[0] != key:
+            self._drawn = (key, self._plot())
+        return self._drawn[1]
+
+    def _plot(self) -> Text:
         width, height = self.content_size.width, self.content_size.height
         if width < 10 or height < 5:
             return Text("")
