@@ -414,10 +414,8 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
     threads = specs[0].config.threads if specs else 0
     firsts = list({s.maze_key(): s for s in specs}.values())  # a spec of each maze
     made = prepare(firsts)
-    try:
-        compile_s = warm_up(threads, {s.config.exact for s in specs})
-    finally:
-        mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
+    compile_s = warm_up(threads, {s.config.exact for s in specs})  # a Ctrl-C here ends it all
+    mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
     jobs = [Job(mazes[s.maze_key()][0], s.config) for s in specs]
     packed = Sweep(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
     records, last, interrupted = {}, 0, False
