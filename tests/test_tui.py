@@ -230,7 +230,9 @@ async def wait_for(pilot, app, predicate, what: str, timeout_s: float = TIMEOUT_
     deadline = time.monotonic() + timeout_s
     while not predicate():
         assert app.return_code is None, f"the app exited ({app.return_code}) waiting for {what}"
-        assert app.state != "error", f"learning failed waiting for {what}"
+        assert app.state != "error", (
+            f"learning failed waiting for {what}: {[n.message for n in app._notifications]}"
+        )
         assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
         await pilot.pause(0.02)
 

@@ -13,15 +13,15 @@ asynchronous engine without pruning); the mask array is kept for the results.
 
 from tmaze.engine import runtime
 from tmaze.engine.funcs import (
-    BIG,
     best_of,
     choose_action,
-    float_update,
+    float_update_from,
     is_valued,
     lower_value,
     next_random,
     prune_dead_end,
     step,
+    target_from,
     uniform_index,
     values4,
     wall_bits,
@@ -194,14 +194,11 @@ def move(
             t.pruned += 1
     if not cut:
         if ti.static(exact):
-            target = 0
-            if s2 != run.goal:  # funcs.exact_target on the values already read
-                target = ti.min(best_of(v2, True) + 1, BIG)
-            lower_value(value, 4 * s + a, target)
+            lower_value(value, 4 * s + a, target_from(best_of(v2, True), s2, run.goal))
             fresh = True
         else:
-            float_update(
-                value, mask, 4 * s + a, s2, run.goal, run.gamma, run.alpha, run.reward, True
+            float_update_from(
+                value, 4 * s + a, best_of(v2, False), s2, run.goal, run.gamma, run.alpha, run.reward
             )
         # Q(start, .) changes only on a move from the start: `until solved` is seen at once
         if run.flags & STOP_SOLVED:
