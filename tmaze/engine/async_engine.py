@@ -107,16 +107,19 @@ class Engine:
         free = np.asarray(grid, dtype=bool).ravel()
         self._mask = initial_mask(grid)
         self._initial_mask = self._mask.copy()  # what dead-end pruning removed is told against it
-        self._value = (
-            np.full(4 * h * w, UNKNOWN, np.int32) if self.exact else np.zeros(4 * h * w, np.float64)
-        )
-        if not p.deadend:
+        unknown, wall = (UNKNOWN, WALL) if self.exact else (0.0, FLOAT_WALL)
+        dtype = np.int32 if self.exact else np.float64
+        if p.deadend:
+            self._value = np.full(4 * h * w, unknown, dtype)
+        else:
             # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
-            # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
-            exists = ((self._mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1).astype(bool)
-            self._value[~exists.ravel()] = WALL if self.exact else FLOAT_WALL
+            # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there.
+            # One lookup per cell of its mask's four values (a 1001 x 1001 maze: 10 ms, not 100)
+            exists = (np.arange(16)[:, None] >> np.arange(4)) & 1
+            self._value = np.where(exists, unknown, wall).astype(dtype)[self._mask].ravel()
         # cells an episode may start from when varied: free cells but the goal
-        self._starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
+        free_cells = np.flatnonzero(free).astype(np.int32)
+        self._starts = free_cells[free_cells != goal]
         self._agent_i32 = np.zeros((p.agents, AGENT_I32_COLUMNS), np.int32)
         self._agent_i32[:, POS] = start
         self._agent_i64 = np.zeros((p.agents, AGENT_I64_COLUMNS), np.int64)
