@@ -208,16 +208,23 @@ def greedy_action(
 
 
 @ti.func
-def choose_action(v, bits, r, thr, exact: ti.template(), tie_first: ti.template()):
-    """Epsilon-greedy over the masked values v from one 64-bit draw r: explore when its top 32
-    bits are below thr (epsilon * 2^32); the low 32 bits pick the random action or break a tie."""
+def epsilon_greedy(v, best, bits, r, thr, tie_first: ti.template()):
+    """Epsilon-greedy over the masked values v (best: their best; bits: the action mask, read only
+    to explore) from one 64-bit draw r: explore when its top 32 bits are below thr (epsilon *
+    2^32); the low 32 bits pick the random action or break a tie."""
     low = r & u64(0xFFFFFFFF)
     a = 0
     if (r >> u64(32)) < thr:
         a = random_set_bit(bits, low)
     else:
-        a = best_action(v, low, exact, tie_first)
+        a = pick_best(v, best, low, tie_first)
     return a
+
+
+@ti.func
+def choose_action(v, bits, r, thr, exact: ti.template(), tie_first: ti.template()):
+    """epsilon_greedy over the masked values v of a cell with the action mask bits."""
+    return epsilon_greedy(v, best_of(v, exact), bits, r, thr, tie_first)
 
 
 @ti.func

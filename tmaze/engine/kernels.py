@@ -11,6 +11,7 @@ from tmaze.engine.funcs import (
     best_of,
     cell,
     choose_action,
+    epsilon_greedy,
     exact_target,
     float_update,
     float_update_from,
@@ -18,9 +19,7 @@ from tmaze.engine.funcs import (
     is_valued,
     lower_value,
     next_random,
-    pick_best,
     prune_dead_end,
-    random_set_bit,
     step,
     target_from,
     trail_record,
@@ -124,12 +123,8 @@ def choose(
     bits = 0
     if ti.static(walls):
         if best != ti.static(WALL if exact else FLOAT_WALL):
-            r = next_random(ag.z)
-            low = r & u64(0xFFFFFFFF)
-            if (r >> u64(32)) < ag.thr:  # explore (same draw use as choose_action)
-                a = random_set_bit(ti.cast(mask[ag.s], i32), low)
-            else:
-                a = pick_best(v, best, low, tie_first)
+            bits_if_exploring = ti.cast(mask[ag.s], i32)  # LLVM sinks the read into that branch
+            a = epsilon_greedy(v, best, bits_if_exploring, next_random(ag.z), ag.thr, tie_first)
     else:
         vm, bits = cell(value, mask, ag.s, exact, False)
         if bits != 0:
