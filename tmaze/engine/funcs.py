@@ -194,17 +194,12 @@ def pick_best(v, best, bits32, tie_first: ti.template()):
 
 
 @ti.func
-def best_action(v, bits32, exact: ti.template(), tie_first: ti.template()):
-    """argmax Q over the masked values v of a cell with an action; see pick_best."""
-    return pick_best(v, best_of(v, exact), bits32, tie_first)
-
-
-@ti.func
 def greedy_action(
     value: ti.template(), s, bits, bits32, exact: ti.template(), tie_first: ti.template()
 ):
-    """argmax Q over the available actions at s (see best_action)."""
-    return best_action(masked4(value, s, bits, exact), bits32, exact, tie_first)
+    """argmax Q over the available actions at s (bits != 0; see pick_best)."""
+    v = masked4(value, s, bits, exact)
+    return pick_best(v, best_of(v, exact), bits32, tie_first)
 
 
 @ti.func
