@@ -202,24 +202,34 @@ def greedy_action(
     return pick_best(v, best_of(v, exact), bits32, tie_first)
 
 
+RANDOM_TIES = 0xFFFFFFFF
+"""tie_bits for a uniformly random pick among the best actions; 0 picks the first (the paper's
+code). As a constant (the asynchronous engine compiles it in) the unused draw folds away."""
+
+
+def tie_bits(tie_first: bool) -> int:
+    return 0 if tie_first else RANDOM_TIES
+
+
 @ti.func
-def epsilon_greedy(v, best, bits, r, thr, tie_first: ti.template()):
+def epsilon_greedy(v, best, bits, r, thr, ties):
     """Epsilon-greedy over the masked values v (best: their best; bits: the action mask, read only
     to explore) from one 64-bit draw r: explore when its top 32 bits are below thr (epsilon *
-    2^32); the low 32 bits pick the random action or break a tie."""
+    2^32); the low 32 bits pick the random action, or (those of them in `ties`, see tie_bits)
+    break a tie: the pick among n ties with no bits is the first."""
     low = r & u64(0xFFFFFFFF)
     a = 0
     if (r >> u64(32)) < thr:
         a = random_set_bit(bits, low)
     else:
-        a = pick_best(v, best, low, tie_first)
+        a = pick_best(v, best, low & ti.cast(ties, u64), False)
     return a
 
 
 @ti.func
-def choose_action(v, bits, r, thr, exact: ti.template(), tie_first: ti.template()):
+def choose_action(v, bits, r, thr, exact: ti.template(), ties):
     """epsilon_greedy over the masked values v of a cell with the action mask bits."""
-    return epsilon_greedy(v, best_of(v, exact), bits, r, thr, tie_first)
+    return epsilon_greedy(v, best_of(v, exact), bits, r, thr, ties)
 
 
 @ti.func

@@ -22,6 +22,7 @@ from tmaze.engine.funcs import (
     prune_dead_end,
     step,
     target_from,
+    tie_bits,
     trail_record,
     trail_replay,
     values4,
@@ -121,14 +122,15 @@ def choose(
     tells whether the cell has an action."""
     a = -1
     bits = 0
+    ties = u64(ti.static(tie_bits(tie_first)))  # a constant: the unused tie draw folds away
     if ti.static(walls):
         if best != ti.static(WALL if exact else FLOAT_WALL):
             bits_if_exploring = ti.cast(mask[ag.s], i32)  # LLVM sinks the read into that branch
-            a = epsilon_greedy(v, best, bits_if_exploring, next_random(ag.z), ag.thr, tie_first)
+            a = epsilon_greedy(v, best, bits_if_exploring, next_random(ag.z), ag.thr, ties)
     else:
         vm, bits = cell(value, mask, ag.s, exact, False)
         if bits != 0:
-            a = choose_action(vm, bits, next_random(ag.z), ag.thr, exact, tie_first)
+            a = choose_action(vm, bits, next_random(ag.z), ag.thr, exact, ties)
     return a, bits
 
 

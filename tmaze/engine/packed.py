@@ -7,8 +7,9 @@ is a pure function of (maze, config, seed), whatever the threads, the packing or
 Threads parallelise across runs. The per-move semantics are the asynchronous engine's: the same
 @ti.funcs (tmaze.engine.funcs), the same random stream per agent, the same encoding of values.
 
-Flags that cost a predictable branch (dead-end pruning, greedy stop, varied start, tie-break, stop
-when solved) are per-run values; only exact vs float values (the values' dtype) is compiled in.
+The switches (dead-end pruning, greedy stop, varied start, tie-break, stop when solved) are
+per-run values: pruning picks one of the kernel's two move loops per episode, the others cost a
+predictable branch. Only exact vs float values (the values' dtype) is compiled in.
 This module is numpy only; the kernel (tmaze.engine.packed_kernels) is imported when an engine
 is made.
 """

@@ -8,13 +8,17 @@ registers while its thread advances it (stored back when it lets the run go).
 
 Every run's values hold a wall value for non-actions, and pruning writes it into the action it
 removes, so a cell's four values alone give its actions (one cache line per step, as the
-asynchronous engine without pruning); the mask array is kept for the results.
+asynchronous engine without pruning); the mask array is kept for the results and for exploring.
+An agent moves through an episode in a loop of its own (episode_moves, after the asynchronous
+engine's run_episode): the kernel holds one such loop with pruning and one without.
 """
 
 from tmaze.engine import runtime
+from tmaze.engine.agents import load_agent
 from tmaze.engine.funcs import (
+    RANDOM_TIES,
     best_of,
-    choose_action,
+    epsilon_greedy,
     float_update_from,
     is_valued,
     lower_value,
@@ -24,7 +28,6 @@ from tmaze.engine.funcs import (
     target_from,
     uniform_index,
     values4,
-    wall_bits,
 )
 from tmaze.engine.layout import (
     AT_MAX_MOVES,
@@ -83,8 +86,9 @@ Run = ti.types.struct(
     mb=i32,
     start=i32,
     goal=i32,
-    width=i32,
+    offsets=ti.types.vector(4, i32),
     flags=i32,
+    ties=u64,
     starts_at=i32,
     n_starts=i32,
     episodes=i64,
@@ -117,8 +121,9 @@ def load_run(r, run_i32: ti.template(), run_i64: ti.template(), run_f64: ti.temp
         mb=mb,
         start=mb + run_i32[r, START],
         goal=mb + run_i32[r, GOAL],
-        width=run_i32[r, WIDTH],
+        offsets=ti.Vector([step(a, run_i32[r, WIDTH]) for a in ti.static(range(4))]),
         flags=run_i32[r, FLAGS],
+        ties=ti.select(run_i32[r, FLAGS] & TIE_FIRST, u64(0), u64(RANDOM_TIES)),
         starts_at=run_i32[r, START_OFF],
         n_starts=run_i32[r, N_STARTS],
         episodes=run_i64[r, EPISODES],
@@ -168,44 +173,79 @@ def start_episode(run: ti.template(), e, starts: ti.template(), z: ti.template()
 
 
 @ti.func
-def move(
+def episode_moves(
     run: ti.template(),
     t: ti.template(),
-    s,
-    prev,
-    bits,
-    a,
+    ag: ti.template(),
+    quota,
     value: ti.template(),
     mask: ti.template(),
     exact: ti.template(),
+    deadend: ti.template(),
 ):
-    """The move s -a-> s2: dead-end pruning or the Bellman update. Returns (s2, the values of s2,
-    whether they are still s2's: the exact update read them and wrote only at s)."""
-    s2 = s + step(a, run.width)
-    v2 = values4(value, s2)
-    fresh = False
-    cut = False
-    if run.flags & DEADEND:
-        removed = 0
-        cut, removed = prune_dead_end(mask, s, s2, prev, bits, a, run.goal)
-        if cut:  # the removed action's value becomes a wall: the values keep giving the mask
-            value[4 * s2 + (a ^ 1)] = WALL if ti.static(exact) else FLOAT_WALL
-        if removed:  # the bit removed: count it once
-            t.pruned += 1
-    if not cut:
-        if ti.static(exact):
-            lower_value(value, 4 * s + a, target_from(best_of(v2, True), s2, run.goal))
-            fresh = True
-        else:
-            float_update_from(
-                value, 4 * s + a, best_of(v2, False), s2, run.goal, run.gamma, run.alpha, run.reward
-            )
-        # Q(start, .) changes only on a move from the start: `until solved` is seen at once
-        if run.flags & STOP_SOLVED:
-            if s == run.start:
-                if is_valued(value, mask, run.start, exact, True):
-                    t.stop = STOPPED_SOLVED
-    return s2, v2, fresh
+    """Move agent ag until its episode ends, it made `quota` moves or the run is solved (`until
+    solved`); returns True when the episode ended. The loop counts one number, the episode's
+    moves, up to the first of the two limits (max_moves, the quota). A cell's four values give
+    its actions (walls hold the wall value), and each move hands the next one the values of the
+    cell it moved to: only this thread writes the run's arrays, and a move writes at its own
+    cell (pruning also at the next, patched in the copy)."""
+    wall = ti.static(WALL if exact else FLOAT_WALL)
+    k0 = ag.k
+    limit = k0 + ti.min(run.max_moves - k0, quota)
+    v = values4(value, ag.s)
+    best = best_of(v, exact)
+    ended, solved = False, False
+    while ag.k < limit:
+        if best == wall:
+            ended = True  # a cell with no way out: the episode cannot go on
+            break
+        s = ag.s
+        bits = ti.cast(mask[s], i32)  # without pruning only an explore move needs it
+        a = epsilon_greedy(v, best, bits, next_random(ag.z), ag.thr, run.ties)
+        s2 = s + run.offsets[a]
+        ag.k += 1
+        v2 = values4(value, s2)
+        cut = False
+        if ti.static(deadend):
+            removed = 0
+            cut, removed = prune_dead_end(mask, s, s2, ag.prev, bits, a, run.goal)
+            if cut:  # the removed action's value becomes a wall: the values keep giving the mask
+                value[4 * s2 + (a ^ 1)] = wall
+                v2[a ^ 1] = wall
+            if removed:  # the bit removed: count it once
+                t.pruned += 1
+        if not cut:
+            if ti.static(exact):
+                lower_value(value, 4 * s + a, target_from(best_of(v2, True), s2, run.goal))
+            else:
+                float_update_from(
+                    value,
+                    4 * s + a,
+                    best_of(v2, False),
+                    s2,
+                    run.goal,
+                    run.gamma,
+                    run.alpha,
+                    run.reward,
+                )
+            # Q(start, .) changes only on a move from the start: `until solved` is seen at once
+            if run.flags & STOP_SOLVED:
+                if s == run.start:
+                    if is_valued(value, mask, run.start, exact, True):
+                        t.stop = STOPPED_SOLVED
+                        solved = True
+        ag.prev, ag.s = s, s2
+        v, best = v2, best_of(v2, exact)
+        if s2 == run.goal:
+            ended = True
+            t.reached += 1
+            break
+        if solved:
+            break
+    if not ended and ag.k >= run.max_moves:
+        ended = True
+        t.maxed += 1
+    return ended
 
 
 @ti.func
@@ -224,65 +264,45 @@ def agent_turn(
 ):
     """Agent i of the run takes up to QUANTUM moves; returns 1 while it has episodes left. Its
     state is in registers for the turn (cells as global indices), stored back after it."""
-    mb = run.mb
-    phase, s, prev = agent_i32[i, PHASE], mb + agent_i32[i, POS], agent_i32[i, PREV]
-    prev = ti.select(prev >= 0, mb + prev, -1)
-    k, e, eps, z = agent_i64[i, EP_MOVES], agent_i64[i, EPISODE], agent_eps[i], rng[i]
-    thr = ti.cast(eps * 4294967296.0, u64)
-    moves = i64(0)
-    v = values4(value, s)  # s's values, read again only when a move did not leave them known
-    known = True
-    while moves < QUANTUM and phase != FINISHED:
-        if phase == NEEDS_EPISODE:
+    ag = load_agent(i, agent_i32, agent_i64, agent_eps, rng)
+    ag.s += run.mb
+    ag.prev = ti.select(ag.prev >= 0, run.mb + ag.prev, -1)
+    quota = i64(QUANTUM)
+    while quota > 0 and ag.phase != FINISHED:
+        if ag.phase == NEEDS_EPISODE:
             # the run's next episode: its counter keeps the budget exact whatever the agents
-            e = run.episodes
+            ag.e = run.episodes
             if t.stop == 0:
-                e = t.next_episode
-                t.next_episode = e + 1
-            phase = FINISHED
-            if e < run.episodes:
-                phase, k, prev = IN_EPISODE, i64(0), -1
-                s, eps = start_episode(run, e, starts, z)
-                thr = ti.cast(eps * 4294967296.0, u64)
-                known = False
-            continue
-        if t.stop != 0:
-            phase = FINISHED  # the run stopped: episodes in flight are abandoned
-            continue
-        if not known:
-            v = values4(value, s)
-        known = False
-        bits = wall_bits(v, exact)
-        ended = bits == 0  # a cell with no way out: the episode cannot go on
-        if not ended:
-            draw = next_random(z)
-            a = 0
-            if run.flags & TIE_FIRST:
-                a = choose_action(v, bits, draw, thr, exact, True)
+                ag.e = t.next_episode
+                t.next_episode = ag.e + 1
+            ag.phase = FINISHED
+            if ag.e < run.episodes:
+                ag.phase, ag.k, ag.prev = IN_EPISODE, i64(0), -1
+                ag.s, ag.eps = start_episode(run, ag.e, starts, ag.z)
+                ag.thr = ti.cast(ag.eps * 4294967296.0, u64)
+        elif t.stop != 0:
+            ag.phase = FINISHED  # the run stopped: episodes in flight are abandoned
+        else:
+            k0 = ag.k
+            ended = False
+            # pruning shapes the move loop: one loop with it, one without, chosen per episode
+            if run.flags & DEADEND:
+                ended = episode_moves(run, t, ag, quota, value, mask, exact, True)
             else:
-                a = choose_action(v, bits, draw, thr, exact, False)
-            s2, v2, fresh = move(run, t, s, prev, bits, a, value, mask, exact)
-            v, known = v2, fresh
-            moves += 1
-            k += 1
-            prev, s = s, s2
-            if s2 == run.goal:
-                ended = True
-                t.reached += 1
-            elif k >= run.max_moves:
-                ended = True
-                t.maxed += 1
-        if ended:
-            t.ended += 1
-            phase = NEEDS_EPISODE
-            if run.flags & GREEDY:  # the greedy heuristic: stop once Q(start) has a value
-                if is_valued(value, mask, run.start, exact, True):
-                    t.stop = STOPPED_GREEDY
-    agent_i32[i, PHASE], agent_i32[i, POS] = phase, s - mb
-    agent_i32[i, PREV] = ti.select(prev >= 0, prev - mb, -1)
-    agent_i64[i, EP_MOVES], agent_i64[i, EPISODE], agent_eps[i], rng[i] = k, e, eps, z
-    t.moves += moves
-    return ti.cast(phase != FINISHED, i32)
+                ended = episode_moves(run, t, ag, quota, value, mask, exact, False)
+            quota -= ag.k - k0
+            t.moves += ag.k - k0
+            if ended:
+                t.ended += 1
+                ag.phase = NEEDS_EPISODE
+                if run.flags & GREEDY:  # the greedy heuristic: stop once Q(start) has a value
+                    if is_valued(value, mask, run.start, exact, True):
+                        t.stop = STOPPED_GREEDY
+    agent_i32[i, PHASE], agent_i32[i, POS] = ag.phase, ag.s - run.mb
+    agent_i32[i, PREV] = ti.select(ag.prev >= 0, ag.prev - run.mb, -1)
+    agent_i64[i, EP_MOVES], agent_i64[i, EPISODE] = ag.k, ag.e
+    agent_eps[i], rng[i] = ag.eps, ag.z
+    return ti.cast(ag.phase != FINISHED, i32)
 
 
 @ti.kernel
