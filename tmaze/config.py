@@ -143,10 +143,15 @@ def field_docs() -> dict[str, str]:
     return docs
 
 
+@functools.cache
+def _field_types() -> dict:
+    return {f.name: f.type for f in fields(LearnConfig)}
+
+
 def check_value(name: str, value):
     """`value` as the type of field `name` (an int for a float field becomes a float); TmazeError
     naming the knob when it has the wrong type, is not finite or is out of range."""
-    kinds = {f.name: f.type for f in fields(LearnConfig)}
+    kinds = _field_types()
     if name not in kinds:
         raise TmazeError(f"unknown learning option {name!r}{did_you_mean(name, kinds)}")
     kind, flag = kinds[name], name.replace("_", "-")
@@ -201,8 +206,8 @@ def make_config(preset: str | None = None, **overrides) -> LearnConfig:
 
 def validate(config: LearnConfig) -> None:
     """Refuse wrong types, non-finite numbers and impossible combinations with one clear line."""
-    for f in fields(LearnConfig):
-        check_value(f.name, getattr(config, f.name))
+    for name in _field_types():
+        check_value(name, getattr(config, name))
     c = config
     checks = [
         (0.0 < c.gamma < 1.0, "gamma must be in (0, 1)"),

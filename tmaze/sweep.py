@@ -27,7 +27,7 @@ from tmaze import metrics
 from tmaze.config import check_memory
 from tmaze.engine.layout import MOVES, NEXT_EPISODE, PRUNED, STOP
 from tmaze.engine.packed import PackedEngine, PackedRun
-from tmaze.engine.packed_layout import QUANTUM, STOPPED_GREEDY
+from tmaze.engine.packed_layout import DONE, QUANTUM, STOPPED_GREEDY
 from tmaze.errors import TmazeError
 from tmaze.learn import LearnConfig, Progress, Result, epsilon, validate
 from tmaze.maze import Maze
@@ -194,11 +194,13 @@ class Sweep:
     def _run_group(self, engine, group, ticks: bool) -> Iterator[Finished | None]:
         pending = list(reversed(group))
         self._slots = []
+        self._cells = 0  # of the runs in flight
         rate = 20e6  # moves/s until launches say better (a low guess)
         while pending or self._slots:
             while pending and self._room_for(pending[-1][1]) and not self._cancelled:
                 self._slots.append(self._slot(*pending.pop()))
                 engine.add(self._slots[-1].run)
+                self._cells += self._slots[-1].run.cells
             if self._cancelled:
                 pending = []
             if not self._compiled.get(engine.exact):
@@ -209,14 +211,16 @@ class Sweep:
             per_round = sum(s.run.agents for s in self._slots) * QUANTUM
             rounds = int(np.clip(rate * self.chunk_s / per_round, 1, 2**30))
             rate = self._launch(engine, rounds, rate)
+            done = engine.flat["counters"][[s.run.row for s in self._slots], DONE]
             still = []
-            for s in self._slots:
-                reason = "cancelled" if self._cancelled else self._stop_reason(s)
+            for s, ended in zip(self._slots, done.tolist(), strict=True):
+                reason = "cancelled" if self._cancelled else self._stop_reason(s, ended)
                 if reason is None:
                     still.append(s)
                 else:
                     yield self._finished(s, reason)
                     engine.remove(s.run)
+                    self._cells -= s.run.cells
             self._slots = still
             if ticks:
                 yield None
@@ -224,10 +228,10 @@ class Sweep:
     def _room_for(self, job: Job) -> bool:
         """Another run fits: fewer than `in_flight` runs, and their cells within CELLS_IN_FLIGHT
         (big mazes: about 17 bytes a cell), or no run at all."""
-        cells = sum(s.run.cells for s in self._slots)
         if not self._slots:
             return True
-        return len(self._slots) < self.in_flight and cells + job.maze.grid.size <= CELLS_IN_FLIGHT
+        fits = self._cells + job.maze.grid.size <= CELLS_IN_FLIGHT
+        return len(self._slots) < self.in_flight and fits
 
     def _launch(self, engine, rounds: int, rate: float) -> float:
         """One launch over the slots in flight; shares its thread time out among the runs by the
@@ -258,8 +262,8 @@ class Sweep:
             self._shortest[key] = metrics.shortest_path_length(m)
         return _Slot(index, job, c, run, self._shortest[key])
 
-    def _stop_reason(self, s: _Slot) -> str | None:
-        if s.run.done:
+    def _stop_reason(self, s: _Slot, done: bool) -> str | None:
+        if done:
             stop = s.run.counter(STOP)
             return "budget" if stop == 0 else "greedy" if stop == STOPPED_GREEDY else "solved"
         return None

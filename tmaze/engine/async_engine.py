@@ -107,16 +107,12 @@ class Engine:
         free = np.asarray(grid, dtype=bool).ravel()
         self._mask = initial_mask(grid)
         self._initial_mask = self._mask.copy()  # what dead-end pruning removed is told against it
-        unknown, wall = (UNKNOWN, WALL) if self.exact else (0.0, FLOAT_WALL)
-        dtype = np.int32 if self.exact else np.float64
         if p.deadend:
-            self._value = np.full(4 * h * w, unknown, dtype)
+            self._value = np.full(4 * h * w, UNKNOWN) if self.exact else np.zeros(4 * h * w)
         else:
             # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
-            # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there.
-            # One lookup per cell of its mask's four values (a 1001 x 1001 maze: 10 ms, not 100)
-            exists = (np.arange(16)[:, None] >> np.arange(4)) & 1
-            self._value = np.where(exists, unknown, wall).astype(dtype)[self._mask].ravel()
+            # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
+            self._value = wall_values(self._mask, self.exact)
         # cells an episode may start from when varied: free cells but the goal
         free_cells = np.flatnonzero(free).astype(np.int32)
         self._starts = free_cells[free_cells != goal]
@@ -263,6 +259,15 @@ class Engine:
     def agent_cells(self) -> np.ndarray:
         """Cell indices of the agents in an episode."""
         return self._agent_i32[self._agent_i32[:, PHASE] == IN_EPISODE, POS].copy()
+
+
+def wall_values(mask: np.ndarray, exact: bool) -> np.ndarray:
+    """Initial values of cells with these masks: not learned (UNKNOWN, or 0.0) for an action, the
+    wall value for a non-action. One lookup per cell of its mask's four values (a 1001 x 1001
+    maze: 10 ms, not 100)."""
+    unknown, wall, dtype = (UNKNOWN, WALL, np.int32) if exact else (0.0, FLOAT_WALL, np.float64)
+    exists = (np.arange(16)[:, None] >> np.arange(4)) & 1
+    return np.where(exists, unknown, wall).astype(dtype)[mask].ravel()
 
 
 def agent_seeds(seed: int, agents: int) -> np.ndarray:

@@ -17,8 +17,8 @@ is made.
 import numpy as np
 
 from tmaze.engine import runtime
-from tmaze.engine.async_engine import agent_seeds
-from tmaze.engine.layout import FLOAT_WALL, N_COUNTERS, POS, WALL
+from tmaze.engine.async_engine import agent_seeds, wall_values
+from tmaze.engine.layout import N_COUNTERS, POS
 from tmaze.engine.packed_layout import (
     AGENT_OFF,
     CELL_OFF,
@@ -70,10 +70,7 @@ class PackedRun:
         agent_i32 = np.zeros((agents, 5), np.int32)
         agent_i32[:, POS] = start
         mask = initial_mask(grid)
-        value = np.full(4 * h * w, UNKNOWN, np.int32) if self.exact else np.zeros(4 * h * w)
-        # non-actions hold the wall value (the kernel reads a cell's actions from its values)
-        exists = (mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1
-        value[exists.ravel() == 0] = WALL if self.exact else FLOAT_WALL
+        value = wall_values(mask, self.exact)  # the kernel reads a cell's actions from its values
         flags = (
             DEADEND * deadend
             | GREEDY * greedy
@@ -100,11 +97,6 @@ class PackedRun:
 
     def counter(self, index: int) -> int:
         return int(self.engine.flat["counters"][self.row, index])
-
-    @property
-    def done(self) -> bool:
-        """No agent has an episode left."""
-        return bool(self.counter(DONE))
 
     def values(self, first: int = 0, cells: int | None = None) -> np.ndarray:
         """A copy of the run's values of `cells` cells from cell `first` (all by default), walls
