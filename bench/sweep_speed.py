@@ -9,7 +9,9 @@ The issue's yardstick: a sweep's total moves / its wall time, against the moves/
 (../shared/ref, built by c_reference.py) on one long run, the engine's target workload (Table I,
 default heuristic, a perfect 55 x 55 maze, 300 episodes), --threads T --agents A. Target
 >= 0.8x, moonshot 1.0x. Workloads: `sizes` = `tmaze bench --sizes 10:55` (1,380 runs), `figures` =
-`tmaze bench` (Figures 3 + 4 at the paper's sizes, 260 runs).
+`tmaze bench` (Figures 3 + 4 at the paper's sizes, 260 runs). `--c-sweep` also runs each
+workload's own runs (same mazes, configs and seeds) through single-threaded qref, --threads
+processes at a time: how fast C itself goes on the sweep's workload, against its best run.
 
 Every sweep runs in a fresh subprocess (this file with --worker; Taichi starts once there, and its
 compile time is reported apart); wall is the sweep's own, without the process start. Each round
@@ -96,12 +98,42 @@ def c_best_run(folder: Path, threads: int, agents: int) -> dict:
     return c_reference.run_qref(path, config, threads=threads, agents=agents)
 
 
+def c_sweep(workload: str, folder: Path, threads: int) -> dict:
+    """The same runs as the sweep (its plan: mazes, configs, seeds) through single-threaded qref,
+    `threads` processes at a time: what C itself makes of this workload. Its moves differ (its
+    own random stream and float values), so its rate, not its time, is what compares."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from tmaze import bench
+    from tmaze.maze import save
+    from tmaze.sweep_mazes import make_maze
+
+    specs = bench.plan(bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload])
+    paths = {}
+    for spec in specs:
+        if spec.maze_key() not in paths:
+            paths[spec.maze_key()] = folder / f"sweep{len(paths)}.txt"
+            save(make_maze(spec), paths[spec.maze_key()], "paper")
+    t = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        runs = list(pool.map(lambda s: c_reference.run_qref(paths[s.maze_key()], s.config), specs))
+    wall = time.perf_counter() - t
+    moves = sum(r["moves"] for r in runs)
+    cpu = sum(r["c"]["cpu_time_s"] for r in runs)
+    return dict(workload=workload, runs=len(runs), moves=moves, wall_s=wall, cpu_s=cpu)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--workloads", default="sizes,figures", help="comma list of: sizes, figures")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--c-agents", type=int, default=2, help="qref_par --agents (default 2)")
+    ap.add_argument(
+        "--c-sweep",
+        action="store_true",
+        help="also run the sweep's own runs through qref, --threads processes at a time",
+    )
     ap.add_argument("--old", action="store_true", help="also time the old one-run-at-a-time path")
     ap.add_argument("--baseline", help="also time the tmaze package of this tree (before/after)")
     ap.add_argument("--json", help="write the raw measurements here")
@@ -121,6 +153,8 @@ def main(argv=None) -> int:
         for _ in range(args.rounds):
             rows["c"].append(c_best_run(Path(tmp), args.threads, args.c_agents))
             for w in workloads:
+                if args.c_sweep:
+                    rows.setdefault(("c-sweep", w), []).append(c_sweep(w, Path(tmp), args.threads))
                 for e in engines:
                     tree = args.baseline if e == "baseline" else None
                     engine = "packed" if e == "baseline" else e
@@ -149,7 +183,7 @@ def table(rows, args) -> str:
         "M moves/CPU-s | x C per CPU-s",
     ]
     for key, rs in rows.items():
-        if key == "c":
+        if key == "c" or key[0] == "c-sweep":
             continue
         wall = statistics.median(r["wall_s"] for r in rs)
         rate = statistics.median(r["moves"] / r["wall_s"] for r in rs)
@@ -160,6 +194,17 @@ def table(rows, args) -> str:
             f"{wall:.1f} | {compile_s:.2f} | {rate / 1e6:.1f} | {rate / c_rate:.2f} | "
             f"{per_cpu / 1e6:.1f} | {per_cpu / c_cpu:.2f}"
         )
+    for key, rs in rows.items():
+        if key[0] == "c-sweep":
+            wall = statistics.median(r["wall_s"] for r in rs)
+            rate = statistics.median(r["moves"] / r["wall_s"] for r in rs)
+            per_cpu = statistics.median(r["moves"] / r["cpu_s"] for r in rs)
+            out.append(
+                f"{key[1]} | qref x {args.threads} processes | {rs[0]['runs']} | "
+                f"{rs[0]['moves'] / 1e9:.3f} G | {wall:.1f} | 0 | {rate / 1e6:.1f} | "
+                f"{rate / c_rate:.2f} | {per_cpu / 1e6:.1f} (learning only) | "
+                f"{per_cpu / c_cpu:.2f}"
+            )
     out.append(
         f"\ntarget {TARGET}x C (wall), moonshot {MOONSHOT}x; the per-CPU-second ratio "
         f"is the one that survives a loaded machine; medians of {args.rounds} rounds, "

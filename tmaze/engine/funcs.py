@@ -298,7 +298,10 @@ def prune_dead_end(mask: ti.template(), s, s2, prev, bits, a, goal):
     rule applied, so the move's update is skipped; removed: 1 if this agent removed the action)."""
     cut = False
     removed = 0
-    if s2 == prev and bits == (1 << a) and s2 != goal:
+    # s2 == prev and bits == 1 << a as one test (zero only if both terms are: the second is
+    # below 16): going back is a coin flip when exploring, so a branch on s2 == prev alone is
+    # often mispredicted, and LLVM splits `and`, even of xors, into branches
+    if (s2 - prev) * 16 + (bits ^ (1 << a)) == 0 and s2 != goal:
         back = 1 << (a ^ 1)
         old = ti.atomic_and(mask[s2], ti.cast(~back & 15, u8))
         removed = ti.cast(old, i32) & back

@@ -89,6 +89,7 @@ Run = ti.types.struct(
     offsets=ti.types.vector(4, i32),
     flags=i32,
     ties=u64,
+    solve_at=i32,
     starts_at=i32,
     n_starts=i32,
     episodes=i64,
@@ -100,7 +101,8 @@ Run = ti.types.struct(
     eps_max=f64,
     decay=f64,
 )
-"""A run's parameters, cells as global indices (mb: its first cell)."""
+"""A run's parameters, cells as global indices (mb: its first cell); solve_at: the start when the
+run stops once solved, else -1 (one test per move, no flag)."""
 
 Tally = ti.types.struct(
     next_episode=i64,
@@ -124,6 +126,7 @@ def load_run(r, run_i32: ti.template(), run_i64: ti.template(), run_f64: ti.temp
         offsets=ti.Vector([step(a, run_i32[r, WIDTH]) for a in ti.static(range(4))]),
         flags=run_i32[r, FLAGS],
         ties=ti.select(run_i32[r, FLAGS] & TIE_FIRST, u64(0), u64(RANDOM_TIES)),
+        solve_at=ti.select(run_i32[r, FLAGS] & STOP_SOLVED, mb + run_i32[r, START], -1),
         starts_at=run_i32[r, START_OFF],
         n_starts=run_i32[r, N_STARTS],
         episodes=run_i64[r, EPISODES],
@@ -211,7 +214,8 @@ def episode_moves(
             cut, removed = prune_dead_end(mask, s, s2, ag.prev, bits, a, run.goal)
             if cut:  # the removed action's value becomes a wall: the values keep giving the mask
                 value[4 * s2 + (a ^ 1)] = wall
-                v2[a ^ 1] = wall
+                v2 = values4(value, s2)  # read again (rare): a write at a variable index of
+                # the vector would keep it in memory for every move
             if removed:  # the bit removed: count it once
                 t.pruned += 1
         if not cut:
@@ -229,11 +233,10 @@ def episode_moves(
                     run.reward,
                 )
             # Q(start, .) changes only on a move from the start: `until solved` is seen at once
-            if run.flags & STOP_SOLVED:
-                if s == run.start:
-                    if is_valued(value, mask, run.start, exact, True):
-                        t.stop = STOPPED_SOLVED
-                        solved = True
+            if s == run.solve_at:
+                if is_valued(value, mask, run.start, exact, True):
+                    t.stop = STOPPED_SOLVED
+                    solved = True
         ag.prev, ag.s = s, s2
         v, best = v2, best_of(v2, exact)
         if s2 == run.goal:
