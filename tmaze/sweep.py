@@ -144,7 +144,8 @@ class _Slot:
 
 class Sweep:
     """Learn every job with the packed engine on `threads` threads (0 = all cores), at most
-    `in_flight` runs per launch (default 64 per thread), launches of about `chunk_s` seconds.
+    `in_flight` runs per launch (default 64 per thread), launches of about `chunk_s` seconds;
+    runs start biggest maze first.
     `shortest`: {maze digest: shortest path length} known already (each other maze gets one BFS
     for all its jobs)."""
 
@@ -192,7 +193,11 @@ class Sweep:
                 yield from self._run_group(PackedEngine(self.threads), group, ticks)
 
     def _run_group(self, engine, group, ticks: bool) -> Iterator[Finished | None]:
-        pending = list(reversed(group))
+        # Biggest mazes first, in job order among equals (pop takes the last): a run is advanced
+        # by one thread, so a long one started late leaves the other threads idle at the end (in
+        # sizes 10:55, two runs of 53 x 53 and 54 x 54 make 0.49 G of the 1.7 G moves); small
+        # runs last fill the threads to the end.
+        pending = sorted(group, key=lambda job: (job[1].maze.grid.size, -job[0]))
         self._slots = []
         self._cells = 0  # of the runs in flight
         rate = 20e6  # moves/s until launches say better (a low guess)
