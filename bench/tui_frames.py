@@ -18,6 +18,7 @@ reference, in the same round, is the same window of plain learning with no key p
 
 import asyncio
 import sys
+import threading
 import time
 
 from tmaze.generate import generate
@@ -91,13 +92,49 @@ async def live(size: int, seconds: float = 4.0) -> None:
     print(f"{size}x{size} headless Learner: {rate / 1e6:.1f} M moves/s")
 
 
-async def loop_gaps(seconds: float | None = None, phase=None, tick_s=0.002) -> dict:
-    """{phase: gaps (s)} between wake-ups of a task sleeping tick_s, for `seconds`, or until
-    phase() returns None: how long a key would have waited for the UI thread, per phase."""
+class KeyProbe:
+    """Latencies of key-like events: a thread (like Textual's input thread) hands the UI's loop a
+    callback every few ms, as a terminal's key is handed to it, and records how long it took to
+    run. It needs the GIL to post and the loop to be free to run, as a key does."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, every_s: float = 0.005) -> None:
+        self.loop, self.every_s = loop, every_s
+        self.phase = "learning"
+        self.latencies: dict[str, list[float]] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.every_s):
+            handled = threading.Event()
+            t, phase = time.perf_counter(), self.phase
+
+            def record(t=t, phase=phase, handled=handled):
+                self.latencies.setdefault(phase, []).append(time.perf_counter() - t)
+                handled.set()
+
+            self.loop.call_soon_threadsafe(record)
+            handled.wait(10.0)
+
+    def take(self) -> dict[str, list[float]]:
+        taken, self.latencies = self.latencies, {}
+        return taken
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+async def loop_gaps(probe: KeyProbe, seconds: float | None = None, phase=None, tick_s=0.002):
+    """({phase: gaps (s)} between wake-ups of a task sleeping tick_s, {phase: probe latencies}),
+    for `seconds`, or until phase() returns None."""
     gaps: dict[str, list[float]] = {}
+    probe.take()
     start = last = time.perf_counter()
     name = phase() if phase else "learning"
     while name is not None and (seconds is None or last - start < seconds):
+        probe.phase = name
         await asyncio.sleep(tick_s)
         now = time.perf_counter()
         gaps.setdefault(name, []).append(now - last - tick_s)
@@ -106,7 +143,7 @@ async def loop_gaps(seconds: float | None = None, phase=None, tick_s=0.002) -> d
         last = now
         assert now - start < 120.0, f"timed out in {name}"
         name = phase() if phase else "learning"
-    return gaps
+    return gaps, probe.take()
 
 
 def gap_summary(gaps: dict) -> str:
@@ -118,42 +155,80 @@ def gap_summary(gaps: dict) -> str:
     return "; ".join(parts)
 
 
+def longest(measures: dict) -> float:
+    return max(max(values) for values in measures.values())
+
+
+AFTER_FIRST_FRAME_S = 1.0
+"""How long the window after `n` goes on once the new maze has shown its first frame."""
+
+
+async def new_maze_round(app, pilot, probe: KeyProbe, label: str) -> tuple[dict, tuple]:
+    """3 s of plain learning, then `n` and the window until the new maze has learned for
+    AFTER_FIRST_FRAME_S: ({measure: longest}, (moves/s, frames/s) of the plain learning)."""
+    await pilot.pause(0.5)
+    m0, f0, t0 = app.progress.moves, app.frames, time.perf_counter()
+    plain, plain_keys = await loop_gaps(probe, 3.0)
+    seconds = time.perf_counter() - t0
+    rates = ((app.progress.moves - m0) / seconds, (app.frames - f0) / seconds)
+    generation = app.generation
+    t = time.perf_counter()
+    app.simulate_key("n")  # as a terminal would: the key event is queued, not awaited
+    shown = []
+
+    def phase(g=generation):
+        if app.generation == g:
+            return "generating"
+        if app.learner is None:
+            return "new learner"
+        if app.progress is None:
+            return "first frame"
+        if not shown:
+            shown.append(time.perf_counter())
+        return "learning" if time.perf_counter() - shown[0] < AFTER_FIRST_FRAME_S else None
+
+    gaps, keys = await loop_gaps(probe, phase=phase)
+    print(
+        f"{label}: `n` -> new maze shown after {shown[0] - t:.1f} s. UI loop stalls: "
+        f"{gap_summary(gaps)}. Key latency: {gap_summary(keys)}. Plain learning before: "
+        f"{gap_summary(plain)}; key latency {gap_summary(plain_keys)}"
+    )
+    longest_of = {
+        "loop stall after `n`": longest(gaps),
+        "key latency after `n`": longest(keys),
+        "loop stall, plain learning": longest(plain),
+        "key latency, plain learning": longest(plain_keys),
+    }
+    return longest_of, rates
+
+
 async def new_maze(size: int, rounds: int) -> None:
     maze = generate(size, size, seed=1)
     config = make_config(episodes=10**9, heuristic="deadend", start="varied")
     app = make_app(maze, config, kind="perfect", maze_seed=1)
-    worst_n, worst_plain = [], []
+    worst: dict[str, list[float]] = {}
+    rates = []
     async with app.run_test(size=(170, 55)) as pilot:
-        while app.progress is None:
-            await pilot.pause(0.05)
-        for r in range(rounds):
-            await pilot.pause(0.5)
-            plain = await loop_gaps(3.0)
-            generation = app.generation
-            t = time.perf_counter()
-            app.simulate_key("n")  # as a terminal would: the key event is queued, not awaited
-
-            def phase(g=generation):
-                if app.generation == g:
-                    return "generating"
-                if app.learner is None:
-                    return "new learner"
-                return "first frame" if app.progress is None else None
-
-            gaps = await loop_gaps(phase=phase)
-            worst_n.append(max(max(v) for v in gaps.values()))
-            worst_plain.append(max(plain["learning"]))
-            print(
-                f"round {r + 1}: {size}x{size} `n` -> new maze learning after "
-                f"{time.perf_counter() - t:.1f} s. UI loop stalls: {gap_summary(gaps)}. "
-                f"Plain learning before: {gap_summary(plain)}"
-            )
-    for name, worst in (("after `n`", worst_n), ("plain learning", worst_plain)):
-        worst = sorted(worst)
+        probe = KeyProbe(asyncio.get_running_loop())
+        try:
+            while app.progress is None:
+                await pilot.pause(0.05)
+            for r in range(rounds):
+                label = f"round {r + 1}: {size}x{size}"
+                longest_of, rate = await new_maze_round(app, pilot, probe, label)
+                for name, value in longest_of.items():
+                    worst.setdefault(name, []).append(value)
+                rates.append(rate)
+        finally:
+            probe.close()
+    for name, values in worst.items():
+        values = sorted(values)
         print(
-            f"longest stall {name}, over {rounds} rounds: median {worst[len(worst) // 2] * 1e3:.0f}"
-            f" ms, max {worst[-1] * 1e3:.0f} ms"
+            f"longest {name}, over {rounds} rounds: median {values[len(values) // 2] * 1e3:.0f}"
+            f" ms, max {values[-1] * 1e3:.0f} ms"
         )
+    moves, frames = (sorted(x)[len(x) // 2] for x in zip(*rates, strict=True))
+    print(f"plain learning in the app: median {moves / 1e6:.1f} M moves/s, {frames:.1f} frames/s")
 
 
 async def main(sizes):

@@ -7,9 +7,9 @@ worker creates the Learner on its own thread and lets tui/run_control.py drive i
 worker generates or loads a new maze, so a big one never blocks the keys.
 """
 
+import asyncio
 import gc
 import os
-import re
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -31,21 +31,13 @@ from tui.layout import Layout, plan_layout
 from tui.maze_maker import PRESTART_CELLS, MazeMaker
 from tui.maze_view import FrameRows, MazeView
 from tui.messages import Failed, Finished, Frame, MazeReady
-from tui.plots import SeriesPlot
+from tui.plots import REDRAW_S, SeriesPlot
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
-from tui.widgets import RunView, Stats, StatusLine, summary
+from tui.widgets import RunView, Stats, StatusLine, maze_name, summary
 
 # Textual replaces sys.stdout; taichi, imported later by the worker, would then log "Graphical
 # python shell detected" onto the screen and buffer kernel prints: off before that import.
 os.environ.setdefault("TI_ENABLE_PYBUF", "0")
-
-
-def maze_name(source: str) -> str:
-    """A file's name, or a generated maze's kind and seed (its size is in the maze box's title)."""
-    if source.startswith("generated:"):
-        parts = source.split(":")[1:]
-        return " ".join(p.replace("=", " ") for p in parts if not re.fullmatch(r"\d+x\d+", p))
-    return Path(source).name
 
 
 def default_learner_factory(maze: Maze, config: LearnConfig, *, shortest: int | None):
@@ -131,8 +123,10 @@ class TmazeApp(App):
         self.plots = {}
         if self.show_timings:  # the plots follow the frames' timing: not in a deterministic screen
             self.plots = {
-                "coverage": SeriesPlot("coverage", "%", unit=" %", y_max=100.0, id="coverage-plot"),
-                "length": SeriesPlot("episode length", "moves", unit=" moves", id="length-plot"),
+                "coverage": SeriesPlot("coverage", "%", unit=" %", y_max=100.0),
+                "length": SeriesPlot(
+                    "episode length", "moves", unit=" moves", offset_s=REDRAW_S / 2
+                ),
             }
         yield self.view
         with Vertical(id="side") as self.side:
@@ -143,6 +137,7 @@ class TmazeApp(App):
         yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
+        self.control.call_on_ui = asyncio.get_running_loop().call_soon_threadsafe
         self.start_learning()
         if self.maze.height * self.maze.width >= PRESTART_CELLS:
             self.maze_maker.start_soon()

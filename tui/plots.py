@@ -5,14 +5,21 @@ A thin widget over plotext itself rather than textual-plotext: that package pins
 which conflicts with the plotext 6 that bench and report use (tmaze/report.py).
 """
 
+import functools
+import re
+
 import plotext
+from rich.segment import Segment
+from rich.style import Style
 from rich.text import Text
+from textual.strip import Strip
 from textual.widget import Widget
 
 MAX_POINTS = 2000
 """Past this many points every other one is dropped, so a long run stays cheap to keep."""
 REDRAW_S = 0.25
-"""plotext takes milliseconds per plot: a plot is redrawn at most this often."""
+"""plotext takes about 10 ms per plot: a plot is redrawn at most this often (the app starts its
+two plots half a period apart, so a redraw holds the UI thread for one plot at a time)."""
 
 
 def thinned(xs: list, ys: list, n: int) -> tuple[list, list]:
@@ -70,9 +77,12 @@ class SeriesPlot(Widget):
         *,
         unit: str = "",
         y_max: float | None = None,
+        offset_s: float = 0.0,
         id: str | None = None,
     ) -> None:
+        """offset_s: when the timed redraws start, after mounting."""
         super().__init__(id=id)
+        self.offset_s = offset_s
         self.title = title
         self.y_label = y_label
         self.unit = unit
@@ -83,7 +93,7 @@ class SeriesPlot(Widget):
         self._version = 0
         """Bumped when the plot is to show the series anew (at most every REDRAW_S, or cleared):
         the drawn plot is kept until then."""
-        self._drawn: tuple[tuple, Text] | None = None
+        self._drawn: tuple[tuple, list[Strip]] | None = None
 
     def clear(self) -> None:
         self.episodes, self.values = [], []
@@ -91,6 +101,12 @@ class SeriesPlot(Widget):
         self.refresh()
 
     def on_mount(self) -> None:
+        if self.offset_s > 0:
+            self.set_timer(self.offset_s, self._start_redraws)
+        else:
+            self._start_redraws()
+
+    def _start_redraws(self) -> None:
         self.set_interval(REDRAW_S, self._redraw)
 
     def _redraw(self) -> None:
@@ -106,20 +122,29 @@ class SeriesPlot(Widget):
             self.episodes, self.values = self.episodes[::2], self.values[::2]
         self._redraw_due = True
 
-    def render(self) -> Text:
-        # Textual renders every widget again on each layout refresh (the stats change theirs
-        # with every frame): plotext only when the size changed or a redraw is due.
-        key = (self.content_size, self._version)
+    def lines(self) -> list[Strip]:
+        """The plot's lines, drawn anew only when the size changed or a redraw is due (Textual
+        renders every widget again on each layout refresh, and the stats change theirs with
+        every frame)."""
+        style = self.rich_style  # the box's colours (the line API does not add them)
+        key = (self.content_size, self._version, style)
         if self._drawn is None or self._drawn[0] != key:
-            self._drawn = (key, self._plot())
+            width, height = self.content_size
+            lines = self._plot().split("\n")[:height]
+            lines += [""] * (height - len(lines))
+            self._drawn = (key, [ansi_strip(line, width, style) for line in lines])
         return self._drawn[1]
 
-    def _plot(self) -> Text:
+    def render_line(self, y: int) -> Strip:
+        lines = self.lines()
+        return lines[y] if y < len(lines) else Strip.blank(self.content_size.width)
+
+    def _plot(self) -> str:
         width, height = self.content_size.width, self.content_size.height
         if width < 10 or height < 5:
-            return Text("")
+            return ""
         now = f" (now {self.values[-1]:.4g}{self.unit})" if self.values else ""
-        text = plot_text(
+        return plot_text(
             self.title + now,
             "episode",
             self.y_label,
@@ -129,4 +154,27 @@ class SeriesPlot(Widget):
             height,
             self.y_max,
         )
-        return Text.from_ansi(text, no_wrap=True)
+
+
+ANSI_CODE = re.compile(r"\x1b\[([0-9;]*)m")
+
+
+def ansi_strip(line: str, width: int, base: Style) -> Strip:
+    """One line of plotext's output as a Strip on the base style. plotext's "simple" theme
+    colours only the series, with SGR codes that rich parses at a cost as high as plotext's own
+    (Text.from_ansi and rendering a Text took 60 % of a redraw): split on the codes here."""
+    parts = ANSI_CODE.split(line)  # text, code, text, code, ..., text
+    segments, style = [], base
+    for i, part in enumerate(parts):
+        if i % 2:
+            style = base if part in ("", "0") else base + sgr_style(part)
+        elif part:
+            segments.append(Segment(part, style))
+    return Strip(segments).adjust_cell_length(width, base)
+
+
+@functools.cache
+def sgr_style(code: str) -> Style:
+    """The style of an SGR code (rich's parser, once per code)."""
+    spans = Text.from_ansi(f"\x1b[{code}mx").spans
+    return Style.parse(str(spans[0].style)) if spans else Style()

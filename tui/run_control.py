@@ -4,7 +4,10 @@ The UI thread calls `run`, `pause`, `step`, `faster`, `slower` and `ui_drew`; th
 calls `drive(learner, ...)`, which asks the Learner's `run()` generator for one chunk at a time
 (pause = not asking, step = asking once) and hands progress to the UI at a capped frame rate.
 A Taichi kernel holds the GIL while it runs, so chunks are short, and after a frame or a key the
-worker waits until the UI has drawn before it starts the next chunk.
+worker waits until the UI has drawn before it starts the next chunk. Before each GIL-heavy step
+(a chunk, a frame's rows) it also waits until the UI thread has finished what it was doing (a
+paint, a plot's redraw, a key's handler): the two share one GIL, so the UI's work is done first
+and in one go instead of in slices between kernels (bench/tui_frames.py --new-maze).
 """
 
 import threading
@@ -62,6 +65,8 @@ class RunControl:
         self._steps_lock = threading.Lock()
         self.engine_lock = threading.Lock()
         """One learner at a time: a cancelled worker finishes its chunk and lets go first."""
+        self.call_on_ui: Callable[[Callable[[], None]], object] | None = None
+        """Schedules a callable on the UI thread's event loop (set by the app once it runs)."""
 
     # -- the UI's side ---------------------------------------------------------------------------
     @property
@@ -110,6 +115,18 @@ class RunControl:
         self._drawn.set()
 
     # -- the worker's side -----------------------------------------------------------------------
+    def wait_for_ui(self) -> None:
+        """Block until the UI's event loop has run what was queued before (at most DRAW_WAIT_S):
+        a paint or handler in progress ends before the worker takes the GIL again."""
+        if self.call_on_ui is None:
+            return
+        idle = threading.Event()
+        try:
+            self.call_on_ui(idle.set)
+        except RuntimeError:  # the loop has closed
+            return
+        idle.wait(DRAW_WAIT_S)
+
     def _wait_turn(self, cancelled: Callable[[], bool]) -> tuple[bool, bool]:
         """Block until running or a step is asked for, and not suspended; (go on, this chunk is a
         single step)."""
@@ -155,11 +172,13 @@ class RunControl:
                 due = single or time.monotonic() + chunk_s >= last_post + frame_s
                 learner.chunk_s = chunk_s
                 learner.want_coverage = learner.want_snapshot = due
+                self.wait_for_ui()
                 progress = next(chunks, None)
                 if progress is None:
                     return True
                 if due or progress.done:
                     self._drawn.clear()
+                    self.wait_for_ui()  # post computes the frame's rows: numpy over the maze
                     post(progress)
                     last_post, pending = time.monotonic(), None
                 else:

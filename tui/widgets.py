@@ -1,7 +1,9 @@
 """Side-panel widgets: the status line and the numbers of a run, formatted from the learner's
 Progress and Result."""
 
+import re
 from dataclasses import dataclass
+from pathlib import Path
 
 from rich.text import Text
 from textual.widgets import Static
@@ -19,6 +21,14 @@ def si(number: float) -> str:
         if abs(number) >= factor:
             return f"{number / factor:.1f}{suffix}"
     return f"{number:.0f}"
+
+
+def maze_name(source: str) -> str:
+    """A file's name, or a generated maze's kind and seed (its size is in the maze box's title)."""
+    if source.startswith("generated:"):
+        parts = source.split(":")[1:]
+        return " ".join(p.replace("=", " ") for p in parts if not re.fullmatch(r"\d+x\d+", p))
+    return Path(source).name
 
 
 @dataclass(frozen=True)
