@@ -91,6 +91,14 @@ def test_a_packed_run_equals_the_same_run_alone():
         assert outcome(alone) == outcome(together[k])
 
 
+def test_runs_start_biggest_maze_first_in_job_order_among_equals():
+    # one run in flight at a time: runs end in the order they start
+    mazes = [generate(n, n, kind="paper", seed=n) for n in (9, 21, 15, 21)]
+    jobs = [Job(m, make_config("table2", episodes=3, seed=i)) for i, m in enumerate(mazes)]
+    order = [d.index for d in Sweep(jobs, threads=1, in_flight=1).run()]
+    assert order == [1, 3, 2, 0]
+
+
 def test_known_shortest_paths_are_taken_as_given():
     maze = load(DATA / "maze11x11.txt")
     job = Job(maze, make_config("table2", episodes=5, seed=1))
