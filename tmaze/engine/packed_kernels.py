@@ -191,7 +191,7 @@ def episode_moves(
     moves, up to the first of the two limits (max_moves, the quota). A cell's four values give
     its actions (walls hold the wall value), and each move hands the next one the values of the
     cell it moved to: only this thread writes the run's arrays, and a move writes at its own
-    cell (pruning also at the next, patched in the copy)."""
+    cell (pruning also at the next, whose values are read again then)."""
     wall = ti.static(WALL if exact else FLOAT_WALL)
     k0 = ag.k
     limit = k0 + ti.min(run.max_moves - k0, quota)
