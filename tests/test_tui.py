@@ -638,14 +638,14 @@ async def test_a_plot_is_drawn_again_only_when_its_redraw_is_due():
         await pilot.pause()
         plot = app.plots["coverage"]
         plot.append(1, 10.0)
-        plot._redraw()
+        plot.redraw()
         first = plot.lines()
         assert plot.lines() is first and "now 10 %" in strips_text(first)
         assert len(first) == plot.content_size.height
         assert all(strip.cell_length == plot.content_size.width for strip in first)
         plot.append(2, 20.0)
         assert plot.lines() is first  # until the timed redraw
-        plot._redraw()
+        plot.redraw()
         second = plot.lines()
         assert second is not first and "now 20 %" in strips_text(second)
 

@@ -31,7 +31,7 @@ from tui.layout import Layout, plan_layout
 from tui.maze_maker import PRESTART_CELLS, MazeMaker
 from tui.maze_view import FrameRows, MazeView
 from tui.messages import Failed, Finished, Frame, MazeReady
-from tui.plots import REDRAW_S, SeriesPlot
+from tui.plots import REDRAW_S, SeriesPlot, redraw_in_turn
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
 from tui.widgets import RunView, Stats, StatusLine, maze_name, summary
 
@@ -124,9 +124,7 @@ class TmazeApp(App):
         if self.show_timings:  # the plots follow the frames' timing: not in a deterministic screen
             self.plots = {
                 "coverage": SeriesPlot("coverage", "%", unit=" %", y_max=100.0),
-                "length": SeriesPlot(
-                    "episode length", "moves", unit=" moves", offset_s=REDRAW_S / 2
-                ),
+                "length": SeriesPlot("episode length", "moves", unit=" moves"),
             }
         yield self.view
         with Vertical(id="side") as self.side:
@@ -138,6 +136,8 @@ class TmazeApp(App):
 
     def on_mount(self) -> None:
         self.control.call_on_ui = asyncio.get_running_loop().call_soon_threadsafe
+        if self.plots:
+            self.set_interval(REDRAW_S / len(self.plots), redraw_in_turn([*self.plots.values()]))
         self.start_learning()
         if self.maze.height * self.maze.width >= PRESTART_CELLS:
             self.maze_maker.start_soon()

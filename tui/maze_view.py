@@ -107,7 +107,13 @@ class MazeView(Widget):
         layers = self._layers(maze)
         scale, heat, path, agents = layers
         codes = cell_codes(maze, snapshot, heat=heat, path=path, agents=agents)
-        return FrameRows(maze, layers, terminal_rows(codes, scale))
+        rows = terminal_rows(codes, scale)
+        # The rows' strips too, into the cache render_line reads (Python objects: the UI thread
+        # then only looks them up; a frame of a 1001 maze's rows cost it 12-30 ms).
+        width = self._content_size.width
+        for row in rows:
+            self._strip(row, width, scale.mode)
+        return FrameRows(maze, layers, rows)
 
     def _fits(self, frame: FrameRows | None) -> bool:
         return (
@@ -163,14 +169,14 @@ class MazeView(Widget):
         if self.snapshot is None:
             self._blank = frame
         self._rows = frame.rows
-        if len(self._strips) > 4 * max(rows, 1) + 64:
-            self._strips.clear()
+        if len(self._strips) > 4 * max(rows, 1) + 64:  # keep the strips of the rows shown
+            keys = (self._row_key(row, cols, self.scale.mode) for row in self._rows)
+            self._strips = {key: self._strips[key] for key in keys if key in self._strips}
         if refresh:
             self.refresh()
 
     # -- drawing -----------------------------------------------------------------------------------
-    def _style(self, key: int) -> Style | None:
-        mode = self.scale.mode
+    def _style(self, key: int, mode: str) -> Style | None:
         style = self._styles.get((mode, key))
         if style is None and (mode, key) not in self._styles:
             if mode == "ascii":
@@ -184,9 +190,9 @@ class MazeView(Widget):
             self._styles[mode, key] = style
         return style
 
-    def _text(self, key: int, n: int) -> str:
+    def _text(self, key: int, n: int, mode: str) -> str:
         """n characters of key in the half-block or ASCII mode (braille: braille_text)."""
-        if self.scale.mode == "ascii":
+        if mode == "ascii":
             return ASCII_CHARS[key] * n
         return (" " if key // CODES == key % CODES else HALF_BLOCK) * n
 
@@ -199,18 +205,26 @@ class MazeView(Widget):
         y -= max((self._content_size.height - len(self._rows)) // 2, 0)  # centred vertically
         if not 0 <= y < len(self._rows):
             return Strip.blank(width)
-        row = self._rows[y]
-        key = self.scale.mode.encode() + row.tobytes()
+        return self._strip(self._rows[y], width, self.scale.mode)
+
+    @staticmethod
+    def _row_key(row: np.ndarray, width: int, mode: str) -> bytes:
+        return f"{mode} {width} ".encode() + row.tobytes()
+
+    def _strip(self, row: np.ndarray, width: int, mode: str) -> Strip:
+        """The row's strip, from the cache or made and cached (on either thread: one dict get
+        and set, atomic under the GIL)."""
+        key = self._row_key(row, width, mode)
         strip = self._strips.get(key)
         if strip is None:
-            strip = self._render_row(row, width)
+            strip = self._render_row(row, width, mode)
             self._strips[key] = strip
         return strip
 
-    def _render_row(self, row: np.ndarray, width: int) -> Strip:
+    def _render_row(self, row: np.ndarray, width: int, mode: str) -> Strip:
         left = max((width - len(row)) // 2, 0)
         segments = [Segment(" " * left)] if left else []
-        if self.scale.mode == "braille":
+        if mode == "braille":
             # one segment per run of a colour (dots differ from character to character): a few
             # segments a row, where runs of equal keys gave one per character
             colors = row >> 8
@@ -218,13 +232,14 @@ class MazeView(Widget):
             text = braille_text(row & 0xFF)
             runs = zip([0, *cuts.tolist()], [*cuts.tolist(), len(row)], strict=True)
             for start, end in runs:
-                segments.append(Segment(text[start:end], self._style(int(colors[start]) << 8)))
+                style = self._style(int(colors[start]) << 8, mode)
+                segments.append(Segment(text[start:end], style))
         else:
             cuts = np.flatnonzero(np.diff(row)) + 1
             runs = zip([0, *cuts.tolist()], [*cuts.tolist(), len(row)], strict=True)
             for start, end in runs:
                 key = int(row[start])
-                segments.append(Segment(self._text(key, end - start), self._style(key)))
+                segments.append(Segment(self._text(key, end - start, mode), self._style(key, mode)))
         strip = Strip(segments, left + len(row))
         return strip.adjust_cell_length(width)
 

@@ -6,7 +6,9 @@ which conflicts with the plotext 6 that bench and report use (tmaze/report.py).
 """
 
 import functools
+import itertools
 import re
+from collections.abc import Callable
 
 import plotext
 from rich.segment import Segment
@@ -18,8 +20,7 @@ from textual.widget import Widget
 MAX_POINTS = 2000
 """Past this many points every other one is dropped, so a long run stays cheap to keep."""
 REDRAW_S = 0.25
-"""plotext takes about 10 ms per plot: a plot is redrawn at most this often (the app starts its
-two plots half a period apart, so a redraw holds the UI thread for one plot at a time)."""
+"""plotext takes about 10 ms per plot: a plot is redrawn at most this often."""
 
 
 def thinned(xs: list, ys: list, n: int) -> tuple[list, list]:
@@ -77,12 +78,9 @@ class SeriesPlot(Widget):
         *,
         unit: str = "",
         y_max: float | None = None,
-        offset_s: float = 0.0,
         id: str | None = None,
     ) -> None:
-        """offset_s: when the timed redraws start, after mounting."""
         super().__init__(id=id)
-        self.offset_s = offset_s
         self.title = title
         self.y_label = y_label
         self.unit = unit
@@ -100,16 +98,8 @@ class SeriesPlot(Widget):
         self._version += 1
         self.refresh()
 
-    def on_mount(self) -> None:
-        if self.offset_s > 0:
-            self.set_timer(self.offset_s, self._start_redraws)
-        else:
-            self._start_redraws()
-
-    def _start_redraws(self) -> None:
-        self.set_interval(REDRAW_S, self._redraw)
-
-    def _redraw(self) -> None:
+    def redraw(self) -> None:
+        """Show the points appended since the last redraw (the app calls it on a timer)."""
         if self._redraw_due:
             self._redraw_due = False
             self._version += 1
@@ -178,3 +168,11 @@ def sgr_style(code: str) -> Style:
     """The style of an SGR code (rich's parser, once per code)."""
     spans = Text.from_ansi(f"\x1b[{code}mx").spans
     return Style.parse(str(spans[0].style)) if spans else Style()
+
+
+def redraw_in_turn(plots: list[SeriesPlot]) -> Callable[[], None]:
+    """A timer callback that redraws the next plot of `plots` at each call (call it every
+    REDRAW_S / len(plots)): one plot's drawing at a time holds the UI thread, even when a stall
+    makes timers fire late."""
+    turns = itertools.cycle(plots)
+    return lambda: next(turns).redraw()

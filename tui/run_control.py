@@ -173,6 +173,8 @@ class RunControl:
                 learner.chunk_s = chunk_s
                 learner.want_coverage = learner.want_snapshot = due
                 self.wait_for_ui()
+                if self._suspended.is_set() and not single:
+                    continue  # a new maze came while waiting: this run is about to be dropped
                 progress = next(chunks, None)
                 if progress is None:
                     return True

@@ -146,5 +146,13 @@ class Stats(Static):
     }
     """
 
+    _shape: tuple[int, int] | None = None
+
     def show(self, run: RunView) -> None:
-        self.update(stats_text(run))
+        text = stats_text(run)
+        # A layout pass renders every widget of the screen again (5-10 ms a frame): only when
+        # the text's shape, so its height where lines wrap, may have changed.
+        lines = text.plain.split("\n")
+        shape = (len(lines), max(len(line) for line in lines))
+        self.update(text, layout=shape != self._shape)
+        self._shape = shape
