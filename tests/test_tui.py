@@ -652,3 +652,23 @@ async def test_a_plot_is_drawn_again_only_when_its_redraw_is_due():
 
 def strips_text(strips) -> str:
     return "\n".join("".join(segment.text for segment in strip) for strip in strips)
+
+
+@sync
+async def test_a_frames_rows_come_with_their_lines_made_off_the_ui_thread():
+    """frame_rows (the worker's side) makes the strips too: drawing that frame makes none."""
+    maze = maze31()
+    app = make_app(maze, tiny_config(), autostart=False)
+    async with app.run_test(size=(170, 55)) as pilot:
+        await pilot.pause()
+        view = app.view
+        value = np.where(maze.grid != 0, 50.0, 0.0)
+        snap = snapshot_of(maze, value=value, agents=[(1, 1)], path=[(1, 1), (1, 2)])
+        rows = view.frame_rows(snap)
+        made = []
+        real = view._render_row
+        view._render_row = lambda *args: made.append(args) or real(*args)
+        view.update_snapshot(snap, rows)
+        lines = [view.render_line(y) for y in range(view.content_size.height)]
+        assert made == [] and len(lines) == view.content_size.height
+        assert any(segment.style is not None for line in lines for segment in line)

@@ -1,0 +1,92 @@
+"""RunControl's pacing of the learner worker against the UI thread, with a fake learner and a fake
+UI loop (no Textual, no Taichi)."""
+
+import threading
+from dataclasses import dataclass
+
+from tui import run_control
+from tui.run_control import RunControl
+
+WAIT_S = 10.0  # longer than any test needs: a wait that ends early ended for its reason
+
+
+@dataclass
+class FakeProgress:
+    done: bool = False
+
+
+class FakeLearner:
+    """run() yields one progress per chunk and logs it; the last of `chunks` is done."""
+
+    def __init__(self, log: list, chunks: int) -> None:
+        self.log, self.chunks = log, chunks
+        self.chunk_s = 0.0
+        self.want_coverage = self.want_snapshot = False
+
+    def run(self, chunk_s, coverage, snapshot):
+        for i in range(self.chunks):
+            self.log.append("chunk")
+            yield FakeProgress(done=i == self.chunks - 1)
+
+    def cancel(self) -> None:
+        self.log.append("cancel")
+
+
+def test_wait_for_ui_blocks_until_the_ui_loop_has_run_its_callback(monkeypatch):
+    monkeypatch.setattr(run_control, "DRAW_WAIT_S", WAIT_S)
+    control = RunControl()
+    queued, queued_event = [], threading.Event()
+    control.call_on_ui = lambda callback: (queued.append(callback), queued_event.set())
+    returned = threading.Event()
+    worker = threading.Thread(target=lambda: (control.wait_for_ui(), returned.set()))
+    worker.start()
+    assert queued_event.wait(WAIT_S)
+    assert not returned.wait(0.05)  # the UI is busy: its callback has not run yet
+    queued[0]()  # the UI loop gets to it
+    assert returned.wait(WAIT_S)
+    worker.join()
+
+
+def test_wait_for_ui_returns_at_once_without_a_loop_or_with_a_closed_one():
+    control = RunControl()
+    control.wait_for_ui()  # before the app runs: nothing to wait for
+
+    def closed(callback):
+        raise RuntimeError("Event loop is closed")
+
+    control.call_on_ui = closed
+    control.wait_for_ui()
+
+
+def test_drive_asks_the_ui_before_every_chunk_and_every_posted_frame():
+    control = RunControl()
+    log = []
+    control.call_on_ui = lambda callback: (log.append("ui"), callback())
+    ended = control.drive(
+        FakeLearner(log, chunks=3),
+        fps=1e9,  # every chunk ends a frame
+        post=lambda progress: (log.append("post"), control.ui_drew()),
+        cancelled=lambda: False,
+    )
+    assert ended
+    assert log == ["ui", "chunk", "ui", "post"] * 3
+
+
+def test_a_chunk_is_dropped_when_a_new_maze_comes_while_the_worker_waits():
+    control = RunControl()
+    log, cancelled = [], threading.Event()
+
+    def ui_call(callback):
+        log.append("ui")
+        control.suspend()  # `n` pressed while the worker waited for the UI
+        cancelled.set()  # and the app then drops this run
+        callback()
+
+    control.call_on_ui = ui_call
+    ended = control.drive(
+        FakeLearner(log, chunks=3),
+        fps=1e9,
+        post=lambda progress: log.append("post"),
+        cancelled=cancelled.is_set,
+    )
+    assert not ended and log == ["ui", "cancel"]  # no chunk of the run about to be dropped
