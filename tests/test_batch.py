@@ -278,11 +278,12 @@ def test_real_sweep_in_process_writes_valid_records_once(tmp_path):
     (tmp_path / "out").mkdir(exist_ok=True)
     summary = batch.run_sweep(spec, progress=quiet())
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 0, 0)
-    records = lines(spec.output)
+    records = {r["job_id"]: r for r in lines(spec.output)}  # written as runs end, in any order
     assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
-    for r, job in zip(records, spec.jobs, strict=True):
+    for job in spec.jobs:
+        r = records[job.job_id]
         validate_record(r)
-        assert r["status"] == "ok" and r["job_id"] == job.job_id
+        assert r["status"] == "ok"
         assert r["maze"]["digest"] == job.maze.digest() and r["seed"] == job.config.seed
         assert r["config"]["heuristic"] == job.config.heuristic and r["episodes"] == 30
         assert r["experiment"] == "sweep" and r["variant"] == job.config.heuristic
