@@ -197,7 +197,7 @@ class Sweep:
         # by one thread, so a long one started late leaves the other threads idle at the end (in
         # sizes 10:55, two runs of 53 x 53 and 54 x 54 make 0.49 G of the 1.7 G moves); small
         # runs last fill the threads to the end.
-        pending = sorted(group, key=lambda job: (job[1].maze.grid.size, -job[0]))
+        pending = sorted(group, key=lambda ij: (ij[1].maze.grid.size, -ij[0]))
         self._slots = []
         self._cells = 0  # of the runs in flight
         rate = 20e6  # moves/s until launches say better (a low guess)

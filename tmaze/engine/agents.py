@@ -68,6 +68,19 @@ Run = ti.types.struct(
 
 
 @ti.func
+def explore_threshold(eps):
+    """An explore move is a draw whose top 32 bits fall below epsilon * 2^32."""
+    return ti.cast(eps * 4294967296.0, u64)
+
+
+@ti.func
+def episode_epsilon(run: ti.template(), e):
+    """(epsilon, its explore threshold) of global episode e under the run's decay schedule."""
+    eps = run.eps_min + (run.eps_max - run.eps_min) * ti.exp(-run.decay * ti.cast(e, f64))
+    return eps, explore_threshold(eps)
+
+
+@ti.func
 def load_agent(
     i,
     agent_i32: ti.template(),
@@ -85,7 +98,7 @@ def load_agent(
         k=agent_i64[i, EP_MOVES],
         e=agent_i64[i, EPISODE],
         eps=eps,
-        thr=ti.cast(eps * 4294967296.0, u64),
+        thr=explore_threshold(eps),
         z=rng[i],
         moves=0,
         ended=0,
@@ -165,8 +178,7 @@ def begin_episode(
         ag.prev = -1
         ag.head = 0
         ag.tlen = 0
-        ag.eps = run.eps_min + (run.eps_max - run.eps_min) * ti.exp(-run.decay * ti.cast(ag.e, f64))
-        ag.thr = ti.cast(ag.eps * 4294967296.0, u64)
+        ag.eps, ag.thr = episode_epsilon(run, ag.e)
         ag.s = episode_start(ag, starts, run, start_mode, fr)
     else:
         ag.phase = FINISHED

@@ -14,7 +14,7 @@ engine's run_episode): the kernel holds one such loop with pruning and one witho
 """
 
 from tmaze.engine import runtime
-from tmaze.engine.agents import load_agent
+from tmaze.engine.agents import episode_epsilon, load_agent
 from tmaze.engine.funcs import (
     RANDOM_TIES,
     best_of,
@@ -165,14 +165,14 @@ def store_tally(r, t: ti.template(), counters: ti.template()):
 
 
 @ti.func
-def start_episode(run: ti.template(), e, starts: ti.template(), z: ti.template()):
-    """(first cell, epsilon) of global episode e: the start, or with a varied start a uniform
-    draw over the run's start cells (from the agent's stream z)."""
+def start_episode(run: ti.template(), starts: ti.template(), z: ti.template()):
+    """The first cell of an episode: the start, or with a varied start a uniform draw over the
+    run's start cells (from the agent's stream z)."""
     s = run.start
     if run.flags & VARIED:
         pick = uniform_index(next_random(z) >> u64(32), run.n_starts)
         s = run.mb + starts[run.starts_at + pick]
-    return s, run.eps_min + (run.eps_max - run.eps_min) * ti.exp(-run.decay * ti.cast(e, f64))
+    return s
 
 
 @ti.func
@@ -281,8 +281,8 @@ def agent_turn(
             ag.phase = FINISHED
             if ag.e < run.episodes:
                 ag.phase, ag.k, ag.prev = IN_EPISODE, i64(0), -1
-                ag.s, ag.eps = start_episode(run, ag.e, starts, ag.z)
-                ag.thr = ti.cast(ag.eps * 4294967296.0, u64)
+                ag.s = start_episode(run, starts, ag.z)
+                ag.eps, ag.thr = episode_epsilon(run, ag.e)
         elif t.stop != 0:
             ag.phase = FINISHED  # the run stopped: episodes in flight are abandoned
         else:
