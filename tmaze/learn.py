@@ -9,7 +9,7 @@ chunk). When `run()` is exhausted, `result()` holds the final Result.
 
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -98,8 +98,10 @@ class Result:
     """Threads actually used."""
 
     def to_record(self) -> dict:
-        record = asdict(self)
-        record["config"] = asdict(self.config)
+        # shallow: every field, the config's included, is a plain value (asdict deep-copies every
+        # one, about 0.25 ms a record: 0.35 s of `tmaze bench --sizes 10:55`)
+        record = {f.name: getattr(self, f.name) for f in fields(self)}
+        record["config"] = {f.name: getattr(self.config, f.name) for f in fields(self.config)}
         record["seed"] = self.config.seed
         return record
 

@@ -108,8 +108,13 @@ def machine_info() -> dict:
     }
 
 
+_PLAIN_TYPES = frozenset((bool, int, float, str, type(None)))
+
+
 def _plain(value):
     """JSON-friendly copy: numpy scalars to Python numbers, tuples to lists."""
+    if type(value) in _PLAIN_TYPES:  # most values: the exact type (numpy's float64 is a float)
+        return value
     if hasattr(value, "item") and not isinstance(value, (list, dict, str)):
         return value.item()
     if isinstance(value, dict):

@@ -22,8 +22,28 @@ def taichi():
         os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
         import taichi
 
+        _short_source_positions()
         _ti = taichi
     return _ti
+
+
+def _short_source_positions():
+    """Taichi's frontend formats a caret diagram of the source for every AST node it compiles,
+    wrapped by textwrap: a third of the packed kernel's compile time, even from the offline cache
+    (measured 0.33 -> 0.21 s a kernel). Only its error messages show them: keep the file, line,
+    function and source line there, without the carets."""
+    from taichi.lang.ast import ast_transformer_utils
+
+    context = getattr(ast_transformer_utils, "ASTTransformerContext", None)
+    if context is None or not hasattr(context, "get_pos_info"):
+        return  # another Taichi: leave it as it is
+
+    def get_pos_info(self, node):
+        line = node.lineno + self.lineno_offset
+        source = self.src[node.lineno - 1].strip()
+        return f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n{source}\n'
+
+    context.get_pos_info = get_pos_info
 
 
 def init(threads: int):
