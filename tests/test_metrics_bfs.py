@@ -1,5 +1,8 @@
 """BFS reference metrics against brute force on small random grids."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -52,9 +55,12 @@ def test_bfs_matches_brute_force(grid, data):
         goal = (0, 0)  # on a wall: nothing reaches it
     else:
         goal = tuple(int(x) for x in free[data.draw(st.integers(0, len(free) - 1))])
-    d = metrics.bfs_distances(grid, goal)
-    assert d.dtype == np.int32 and d.shape == grid.shape
-    assert np.array_equal(d, brute_distances(grid, goal) if grid[goal] else -np.ones_like(d))
+    expected = brute_distances(grid, goal) if grid[goal] else -np.ones(grid.shape, np.int64)
+    # small grids take the Python walk; the scipy one (big grids) must agree with it
+    for bfs in (metrics.bfs_distances, metrics._bfs_python, metrics._bfs_scipy):
+        d = bfs(grid, goal)
+        assert d.dtype == np.int32 and d.shape == grid.shape
+        assert np.array_equal(d, expected)
 
 
 @settings(max_examples=200, deadline=None)
@@ -106,6 +112,17 @@ def test_bfs_on_a_big_perfect_maze_is_consistent():
     both = (d[:, :-1] >= 0) & (d[:, 1:] >= 0)
     assert (np.abs(d[:, :-1] - d[:, 1:])[both] == 1).all()
     assert metrics.shortest_path_length(m) == d[m.start]
+    assert np.array_equal(metrics._bfs_python(m.grid, m.goal), d)
+
+
+def test_a_small_maze_s_bfs_does_not_import_scipy():
+    # importing scipy costs more than the walk: a sweep's maze maker and `tmaze train` skip it
+    code = (
+        "import sys; from tmaze import metrics; from tmaze.generate import generate; "
+        "m = generate(201, 201, kind='paper', seed=1); metrics.shortest_path_length(m); "
+        "assert 'scipy' not in sys.modules, 'scipy imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_precomputed_distances_give_the_same_answers():

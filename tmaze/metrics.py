@@ -9,7 +9,7 @@ import numpy as np
 
 from tmaze.maze import Action, Cell, Maze
 
-# scipy is imported inside the functions that need it: it costs ~0.1 s, and `tmaze --help` (whose
+# scipy is imported inside the functions that need it: it costs ~0.36 s, and `tmaze --help` (whose
 # parsers import tmaze.learn, which imports this module) must start fast.
 
 
@@ -41,9 +41,42 @@ def _free_graph(grid: np.ndarray):
     return index[1:-1, 1:-1], adj
 
 
+PYTHON_BFS_CELLS = 1 << 18
+"""Up to this many cells (512 x 512) bfs_distances walks in Python: about 0.3 us a cell, less
+than importing scipy (0.36 s) costs, which a sweep's maze maker and a small maze's `tmaze train`
+are then spared; above, scipy's BFS in C."""
+
+
 def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
     """Moves from every cell to `goal` (int32, shape of grid); -1 for walls and cells that cannot
     reach it."""
+    grid = np.asarray(grid)
+    if grid.size <= PYTHON_BFS_CELLS:
+        return _bfs_python(grid, goal)
+    return _bfs_scipy(grid, goal)
+
+
+def _bfs_python(grid: np.ndarray, goal: Cell) -> np.ndarray:
+    """bfs_distances as a queue walk over the grid in a ring of walls, as flat Python lists."""
+    h, w = grid.shape
+    width = w + 2
+    free = np.pad(grid != 0, 1).ravel().tolist()
+    dist = [-1] * len(free)
+    g = (goal[0] + 1) * width + goal[1] + 1
+    if free[g]:
+        dist[g] = 0
+        queue = [g]
+        for s in queue:  # the list grows as it is walked: a FIFO queue
+            d = dist[s] + 1
+            for t in (s - width, s + width, s - 1, s + 1):
+                if free[t] and dist[t] < 0:
+                    dist[t] = d
+                    queue.append(t)
+    return np.array(dist, dtype=np.int32).reshape(h + 2, width)[1:-1, 1:-1].copy()
+
+
+def _bfs_scipy(grid: np.ndarray, goal: Cell) -> np.ndarray:
+    """bfs_distances by scipy's BFS (in C) and its tree's depths."""
     from scipy.sparse.csgraph import breadth_first_order
 
     index, adj = _free_graph(grid)
