@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import DATA, mask_reaches_goal
 
-from tmaze import metrics
+from tmaze import config, metrics
 from tmaze.errors import TmazeError
 from tmaze.generate import generate
 from tmaze.learn import Learner, make_config
@@ -159,6 +159,18 @@ def test_what_the_packed_engine_does_not_run_is_refused(bad):
     maze = load(DATA / "maze7x7.txt")
     with pytest.raises(TmazeError, match="packed engine"):
         Sweep([Job(maze, make_config(**bad))])
+
+
+def test_a_sweep_whose_biggest_maze_would_not_fit_in_memory_is_refused(monkeypatch):
+    small, big = load(DATA / "maze7x7.txt"), generate(41, 41, kind="paper", seed=1)
+    c = make_config(agents=8)
+    jobs = [Job(small, c), Job(big, c), Job(small, c)]
+    need = config.memory_needed(c, big.height * big.width)
+    monkeypatch.setattr(config, "available_memory", lambda: need - 1)
+    with pytest.raises(TmazeError, match="GiB"):
+        Sweep(jobs)
+    monkeypatch.setattr(config, "available_memory", lambda: need)
+    Sweep(jobs)
 
 
 def test_train_deterministic_gives_one_result_for_any_threads(capsys):

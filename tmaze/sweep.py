@@ -155,10 +155,12 @@ class Sweep:
         self.jobs = list(jobs)
         for job in self.jobs:
             validate(job.config)
-            check_memory(job.config, job.maze.height * job.maze.width)
             why = unpackable(job.config)
             if why is not None:
                 raise TmazeError(f"the packed engine does not run {why} (only the async one does)")
+        if self.jobs:  # a packed run's memory is its cells' (no trails): the biggest maze's run
+            biggest = max(self.jobs, key=lambda j: (j.maze.grid.size, j.config.agents))
+            check_memory(biggest.config, biggest.maze.grid.size)
         self.threads = threads or os.cpu_count() or 1
         self.in_flight = in_flight or 64 * self.threads
         self.chunk_s = chunk_s

@@ -265,9 +265,15 @@ def wall_values(mask: np.ndarray, exact: bool) -> np.ndarray:
     """Initial values of cells with these masks: not learned (UNKNOWN, or 0.0) for an action, the
     wall value for a non-action. One lookup per cell of its mask's four values (a 1001 x 1001
     maze: 10 ms, not 100)."""
-    unknown, wall, dtype = (UNKNOWN, WALL, np.int32) if exact else (0.0, FLOAT_WALL, np.float64)
-    exists = (np.arange(16)[:, None] >> np.arange(4)) & 1
-    return np.where(exists, unknown, wall).astype(dtype)[mask].ravel()
+    return _WALL_VALUES[exact][mask].ravel()
+
+
+_EXISTS = (np.arange(16)[:, None] >> np.arange(4)) & 1
+_WALL_VALUES = {
+    True: np.where(_EXISTS, UNKNOWN, WALL).astype(np.int32),
+    False: np.where(_EXISTS, 0.0, FLOAT_WALL),
+}
+"""wall_values' (16, 4) table of each mask's four values, exact and float."""
 
 
 def agent_seeds(seed: int, agents: int) -> np.ndarray:
