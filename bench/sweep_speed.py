@@ -19,7 +19,8 @@ runs the C reference and every sweep once, interleaved, so machine noise hits al
 table shows medians over the rounds. `--baseline DIR` also times, in the same rounds, the tmaze
 package of another tree (e.g. `git worktree add /tmp/old COMMIT`): before/after figures that
 share their C reference and machine noise. Output: one table on stdout, `--json FILE` for the raw
-figures.
+figures. For the packed engine, "in launches" is the wall time of its learning launches (the rest
+is Python between them and Taichi's start before them) and their moves per second against C.
 """
 
 import argparse
@@ -64,6 +65,7 @@ def worker(workload: str, engine: str, threads: int) -> dict:
         wall_s=wall,
         cpu_s=cpu,
         compile_s=compile_s,
+        launch_s=getattr(result, "launch_time_s", None),  # a --baseline tree may not say
     )
 
 
@@ -180,7 +182,7 @@ def table(rows, args) -> str:
         f"(median of {len(rows['c'])})",
         "",
         "workload | engine | runs | moves | wall s | compile s | M moves/s | x C | "
-        "M moves/CPU-s | x C per CPU-s",
+        "M moves/CPU-s | x C per CPU-s | in launches s | x C in launches",
     ]
     for key, rs in rows.items():
         if key == "c" or key[0] == "c-sweep":
@@ -189,10 +191,15 @@ def table(rows, args) -> str:
         rate = statistics.median(r["moves"] / r["wall_s"] for r in rs)
         per_cpu = statistics.median(r["moves"] / r["cpu_s"] for r in rs)
         compile_s = statistics.median(r["compile_s"] for r in rs)
+        launches = "- | -"
+        if rs[0].get("launch_s"):  # the packed engine: the rest of the wall is Python and Taichi
+            launch_s = statistics.median(r["launch_s"] for r in rs)
+            in_launches = statistics.median(r["moves"] / r["launch_s"] for r in rs)
+            launches = f"{launch_s:.1f} | {in_launches / c_rate:.2f}"
         out.append(
             f"{key[0]} | {key[1]} | {rs[0]['runs']} | {rs[0]['moves'] / 1e9:.3f} G | "
             f"{wall:.1f} | {compile_s:.2f} | {rate / 1e6:.1f} | {rate / c_rate:.2f} | "
-            f"{per_cpu / 1e6:.1f} | {per_cpu / c_cpu:.2f}"
+            f"{per_cpu / 1e6:.1f} | {per_cpu / c_cpu:.2f} | {launches}"
         )
     for key, rs in rows.items():
         if key[0] == "c-sweep":
@@ -203,7 +210,7 @@ def table(rows, args) -> str:
                 f"{key[1]} | qref x {args.threads} processes | {rs[0]['runs']} | "
                 f"{rs[0]['moves'] / 1e9:.3f} G | {wall:.1f} | 0 | {rate / 1e6:.1f} | "
                 f"{rate / c_rate:.2f} | {per_cpu / 1e6:.1f} (learning only) | "
-                f"{per_cpu / c_cpu:.2f}"
+                f"{per_cpu / c_cpu:.2f} | - | -"
             )
     out.append(
         f"\ntarget {TARGET}x C (wall), moonshot {MOONSHOT}x; the per-CPU-second ratio "

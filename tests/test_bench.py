@@ -5,6 +5,7 @@ import importlib.util
 import io
 import json
 import re
+import time
 
 import numpy as np
 import pytest
@@ -211,6 +212,16 @@ def test_tiny_sweep_plot(tiny_sweep):
     records = rec.read_records(folder / "runs.json")
     assert report.render_tables(records) in text
     assert report.render_plots(records) in text
+
+
+def test_a_packed_sweep_reports_its_launch_and_compile_time_once():
+    specs = bench.plan(("heuristics",), sizes=[7, 9], repeats=1, overrides=dict(episodes=40))
+    t = time.perf_counter()
+    result = bench.sweep(specs)
+    wall = time.perf_counter() - t
+    assert len(result.records) == 8
+    assert 0 < result.launch_time_s < wall and 0 < result.compile_time_s < wall
+    assert all(r["compile_time_s"] == 0 for r in result.records)
 
 
 def test_interrupted_sweep_keeps_finished_runs(tmp_path, capsys):

@@ -324,6 +324,9 @@ class SweepResult:
     runs_planned: int = 0
     compile_time_s: float | None = None
     """A packed sweep's compilation, once (its records say 0)."""
+    launch_time_s: float | None = None
+    """A packed sweep's wall seconds in its learning launches (what is not is Python and
+    Taichi's start)."""
 
 
 def _work(spec: RunSpec) -> float:
@@ -437,7 +440,8 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
         interrupted = True
     status.progress.close()
     kept = [r for i in sorted(records) for r in records[i]]
-    return SweepResult(kept, interrupted, len(specs), compile_s + packed.compile_time_s)
+    compile_s += packed.compile_time_s
+    return SweepResult(kept, interrupted, len(specs), compile_s, packed.learning_time_s)
 
 
 # ------------------------------------------------------------------------------------------------
