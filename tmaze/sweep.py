@@ -29,7 +29,7 @@ from tmaze.engine.layout import MOVES, NEXT_EPISODE, PRUNED, STOP
 from tmaze.engine.packed import PackedEngine, PackedRun
 from tmaze.engine.packed_layout import DONE, QUANTUM, STOPPED_GREEDY
 from tmaze.errors import TmazeError
-from tmaze.learn import LearnConfig, Progress, Result, epsilon, validate
+from tmaze.learn import LearnConfig, Progress, Result, engine_params, epsilon, validate
 from tmaze.maze import Maze
 from tmaze.metrics import scores
 
@@ -94,26 +94,13 @@ def unpackable(config: LearnConfig) -> str | None:
 
 def packed_run(maze: Maze, config: LearnConfig) -> PackedRun:
     """A packed_config's run on a maze, as the engine takes it."""
-    c, w = config, maze.width
+    w = maze.width
     return PackedRun(
         np.asarray(maze.grid),
         maze.start[0] * w + maze.start[1],
         maze.goal[0] * w + maze.goal[1],
-        agents=c.agents,
-        seed=c.seed,
-        episodes=c.episodes,
-        max_moves=c.max_moves,
-        gamma=c.gamma,
-        alpha=c.alpha,
-        reward=c.reward,
-        eps_min=c.eps_min,
-        eps_max=c.eps_max,
-        decay=c.decay,
-        deadend=c.deadend,
-        greedy=c.greedy,
-        varied=c.start == "varied",
-        tie_first=c.tie_break == "first",
-        stop_solved=c.until == "solved",
+        engine_params(config),
+        stop_solved=config.until == "solved",
     )
 
 

@@ -17,7 +17,7 @@ is made.
 import numpy as np
 
 from tmaze.engine import runtime
-from tmaze.engine.async_engine import agent_seeds, wall_values
+from tmaze.engine.async_engine import EngineParams, agent_seeds, wall_values
 from tmaze.engine.layout import N_COUNTERS, POS
 from tmaze.engine.packed_layout import (
     AGENT_OFF,
@@ -37,45 +37,26 @@ from tmaze.metrics import UNKNOWN, initial_mask
 
 class PackedRun:
     """One run of the packed engine: its initial numpy state until a PackedEngine takes it, then
-    a row of the engine's flat buffers (see Engine for the arguments; `stop_solved` ends the run
-    as soon as Q(start) has a value, as `until solved`)."""
+    a row of the engine's flat buffers. The arguments are Engine's (params.threads is not used: one
+    thread advances a run); `stop_solved` ends the run as soon as Q(start) has a value, as
+    `until solved`."""
 
-    def __init__(
-        self,
-        grid,
-        start,
-        goal,
-        *,
-        agents,
-        seed,
-        episodes,
-        max_moves,
-        gamma,
-        alpha,
-        reward,
-        eps_min,
-        eps_max,
-        decay,
-        deadend,
-        greedy,
-        varied,
-        tie_first,
-        stop_solved,
-    ):
+    def __init__(self, grid, start: int, goal: int, params: EngineParams, stop_solved: bool):
+        p = params
         h, w = grid.shape
-        self.exact = alpha == 1.0
+        self.exact = p.exact
         self.cells = h * w
         free = np.asarray(grid, dtype=bool).ravel()
         starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
-        agent_i32 = np.zeros((agents, 5), np.int32)
+        agent_i32 = np.zeros((p.agents, 5), np.int32)
         agent_i32[:, POS] = start
         mask = initial_mask(grid)
         value = wall_values(mask, self.exact)  # the kernel reads a cell's actions from its values
         flags = (
-            DEADEND * deadend
-            | GREEDY * greedy
-            | VARIED * varied
-            | TIE_FIRST * tie_first
+            DEADEND * p.deadend
+            | GREEDY * p.greedy
+            | VARIED * (p.start_mode == "varied")
+            | TIE_FIRST * p.tie_first
             | STOP_SOLVED * stop_solved
         )
         self.initial = {
@@ -83,15 +64,19 @@ class PackedRun:
             "mask": mask,
             "starts": starts,
             "agent_i32": agent_i32,
-            "agent_i64": np.zeros((agents, 2), np.int64),
-            "agent_eps": np.zeros(agents, np.float64),
-            "rng": agent_seeds(seed, agents),  # the async engine's streams, agent for agent
-            "run_i32": np.array([[0, 0, starts.size, 0, agents, w, start, goal, flags]], np.int32),
-            "run_i64": np.array([[episodes, max_moves]], np.int64),
-            "run_f64": np.array([[gamma, alpha, reward, eps_min, eps_max, decay]], np.float64),
+            "agent_i64": np.zeros((p.agents, 2), np.int64),
+            "agent_eps": np.zeros(p.agents, np.float64),
+            "rng": agent_seeds(p.seed, p.agents),  # the async engine's streams, agent for agent
+            "run_i32": np.array(
+                [[0, 0, starts.size, 0, p.agents, w, start, goal, flags]], np.int32
+            ),
+            "run_i64": np.array([[p.episodes, p.max_moves]], np.int64),
+            "run_f64": np.array(
+                [[p.gamma, p.alpha, p.reward, p.eps_min, p.eps_max, p.decay]], np.float64
+            ),
             "counters": np.zeros((1, N_COUNTERS), np.int64),
         }
-        self.agents = agents
+        self.agents = p.agents
         self.engine = None
         self.row = -1
 
