@@ -155,15 +155,16 @@ def check_value(name: str, value):
     if name not in kinds:
         raise TmazeError(f"unknown learning option {name!r}{did_you_mean(name, kinds)}")
     kind, flag = kinds[name], name.replace("_", "-")
-    integral = isinstance(value, numbers.Integral) and not isinstance(value, bool)
-    if (
-        kind is float
-        and (integral or isinstance(value, numbers.Real))
-        and not isinstance(value, bool)
-    ):
-        value = float(value)
-    elif kind is int and integral:
-        value = int(value)
+    if type(value) is not kind:  # (the ABC checks are slow: a sweep validates every job)
+        integral = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+        if (
+            kind is float
+            and (integral or isinstance(value, numbers.Real))
+            and not isinstance(value, bool)
+        ):
+            value = float(value)
+        elif kind is int and integral:
+            value = int(value)
     if type(value) is not kind:
         raise TmazeError(f"{flag} must be {kind.__name__}, not {value!r}")
     if kind is float and not math.isfinite(value):

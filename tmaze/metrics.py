@@ -268,8 +268,9 @@ def greedy_path(actions: np.ndarray, width: int, start: int, goal: int, max_move
     s = start
     seen = {start}
     step = [a.cell_step(width) for a in Action]
+    action = actions.item  # a Python int at once (int(actions[s]) makes a numpy scalar first)
     while s != goal and len(path) <= max_moves:
-        a = int(actions[s])
+        a = action(s)
         if a < 0:
             break
         s += step[a]
