@@ -99,7 +99,7 @@ class Result:
 
     def to_record(self) -> dict:
         # shallow: every field, the config's included, is a plain value (asdict deep-copies every
-        # one, about 0.25 ms a record: 0.35 s of `tmaze bench --sizes 10:55`)
+        # one: 0.1 s of the records of `tmaze bench --sizes 10:55`)
         record = {f.name: getattr(self, f.name) for f in fields(self)}
         record["config"] = {f.name: getattr(self.config, f.name) for f in fields(self.config)}
         record["seed"] = self.config.seed
