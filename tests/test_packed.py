@@ -171,6 +171,10 @@ def test_a_sweep_whose_biggest_maze_would_not_fit_in_memory_is_refused(monkeypat
         Sweep(jobs)
     monkeypatch.setattr(config, "available_memory", lambda: need)
     Sweep(jobs)
+    # a float run of the same maze needs more (8-byte values) than the exact one: it is checked
+    floats = [Job(big, c), Job(big, make_config(agents=8, alpha=0.5))]
+    with pytest.raises(TmazeError, match="GiB"):
+        Sweep(floats)
 
 
 def test_train_deterministic_gives_one_result_for_any_threads(capsys):

@@ -231,15 +231,15 @@ def pruned_cells(grid: np.ndarray, mask: np.ndarray) -> np.ndarray:
 # these actions and ends at the goal or at a cell without one.
 
 
-_MASK_BITS = (np.arange(16)[:, None] >> np.arange(4)) & 1 == 1
-"""(16, 4) bool: the actions of each 4-bit mask."""
+MASK_BITS = (np.arange(16)[:, None] >> np.arange(4)) & 1 == 1
+"""(16, 4) bool: the actions of each 4-bit mask (row m: which bits of m are set)."""
 
 
 def masked_scores(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """score: (cells, 4) float, higher is better, -inf where nothing is learned; mask: (cells,)
     uint8 bits of the available actions. Returns the scores with -inf where an action is not
     available."""
-    return np.where(_MASK_BITS[mask], score, -np.inf)
+    return np.where(MASK_BITS[mask], score, -np.inf)
 
 
 def greedy_actions(score: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tmaze import metrics
-from tmaze.config import check_memory
+from tmaze.config import check_memory, memory_needed
 from tmaze.engine.layout import MOVES, NEXT_EPISODE, PRUNED, STOP
 from tmaze.engine.packed import PackedEngine, PackedRun
 from tmaze.engine.packed_layout import DONE, QUANTUM, STOPPED_GREEDY
@@ -145,8 +145,10 @@ class Sweep:
             why = unpackable(job.config)
             if why is not None:
                 raise TmazeError(f"the packed engine does not run {why} (only the async one does)")
-        if self.jobs:  # a packed run's memory is its cells' (no trails): the biggest maze's run
-            biggest = max(self.jobs, key=lambda j: (j.maze.grid.size, j.config.agents))
+        if (
+            self.jobs
+        ):  # one check, for the run that needs the most (reading meminfo per job is slow)
+            biggest = max(self.jobs, key=lambda j: memory_needed(j.config, j.maze.grid.size))
             check_memory(biggest.config, biggest.maze.grid.size)
         self.threads = threads or os.cpu_count() or 1
         self.in_flight = in_flight or 64 * self.threads

@@ -30,7 +30,7 @@ from tmaze.engine.layout import (
     STRIDE,
     WALL,
 )
-from tmaze.metrics import UNKNOWN, initial_mask, scores
+from tmaze.metrics import MASK_BITS, UNKNOWN, initial_mask, scores
 
 
 @dataclass(frozen=True)
@@ -268,10 +268,9 @@ def wall_values(mask: np.ndarray, exact: bool) -> np.ndarray:
     return _WALL_VALUES[exact][mask].ravel()
 
 
-_EXISTS = (np.arange(16)[:, None] >> np.arange(4)) & 1
 _WALL_VALUES = {
-    True: np.where(_EXISTS, UNKNOWN, WALL).astype(np.int32),
-    False: np.where(_EXISTS, 0.0, FLOAT_WALL),
+    True: np.where(MASK_BITS, UNKNOWN, WALL).astype(np.int32),
+    False: np.where(MASK_BITS, 0.0, FLOAT_WALL),
 }
 """wall_values' (16, 4) table of each mask's four values, exact and float."""
 
