@@ -82,11 +82,16 @@ def walled_off_maze():
     return from_grid(g, start=(1, 1), goal=(7, 5))
 
 
-def test_an_empty_frontier_with_cells_left_stops_the_run_and_says_so():
+@pytest.mark.parametrize(
+    ("until", "reason"), [("budget", "frontier_empty"), ("covered", "covered")]
+)
+def test_an_empty_frontier_with_cells_left_stops_the_run_and_says_so(until, reason):
+    # `until covered` holds once the cells that can reach the goal are covered; without it the
+    # empty frontier says that what is left cannot reach the goal
     maze = walled_off_maze()
-    learner, progress = learn(maze, until="covered", episodes=10**9)
+    learner, progress = learn(maze, until=until, episodes=10**6)
     r = learner.result()
-    assert r.stop_reason == "frontier_empty"
+    assert r.stop_reason == reason
     reachable = 5 * 7 - 1
     assert r.coverage_pct == pytest.approx(100.0 * reachable / (maze.free_cells - 1))
     assert progress[-1].done
@@ -113,8 +118,8 @@ def test_the_frontier_stop_is_printed_by_train(tmp_path, capsys):
             "--start",
             "frontier",
             "--replay",
-            "--until",
-            "covered",
+            "--episodes",
+            "1000000",
             "-q",
         ]
     )

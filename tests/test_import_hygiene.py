@@ -106,3 +106,20 @@ def test_only_the_engine_package_imports_taichi():
     importers = [p for p in sorted((ROOT / "tmaze").rglob("*.py")) if "taichi" in imports_of(p)]
     assert importers  # the check itself still sees the engine's import
     assert [p.name for p in importers if engine not in p.parents] == []
+
+
+def test_importing_any_tmaze_module_initialises_no_taichi():
+    # kernel modules import taichi (they define kernels) but only a learning run or a carve may
+    # start it: an import that did would fix the thread count before the run chose it
+    code = """
+import importlib, pkgutil
+import tmaze
+from tmaze.engine import runtime
+names = [m.name for m in pkgutil.walk_packages(tmaze.__path__, 'tmaze.')]
+names = [n for n in names if not n.endswith('__main__')]  # that one runs the CLI
+for name in names:
+    importlib.import_module(name)
+assert 'tmaze.engine.carve' in names and 'tmaze.engine.packed_kernels' in names, names
+assert runtime.threads() is None, 'taichi was initialised at import'
+"""
+    imported_heavy(code)

@@ -12,7 +12,7 @@ from tmaze import config, metrics
 from tmaze.errors import TmazeError
 from tmaze.generate import generate
 from tmaze.learn import Learner, make_config
-from tmaze.maze import load
+from tmaze.maze import from_grid, load
 from tmaze.metrics import UNKNOWN
 from tmaze.sweep import PACKED_AGENTS, Job, Sweep, packed_config
 
@@ -70,6 +70,66 @@ def test_one_agent_packed_run_is_the_one_thread_async_run(case):
     assert np.array_equal(done.value[left], learner.values().ravel()[left])
     assert np.all(done.value[~left] == (UNKNOWN if config.exact else 0.0))
     assert got.stop_reason == expected.stop_reason
+
+
+NEW_CASES = [
+    dict(heuristic="default", start="varied", replay="trail", trail_length=32),
+    dict(heuristic="deadend", start="fixed", replay="respawn", trail_length=8),
+    dict(heuristic="deadend", start="frontier", replay="respawn", trail_length=16),
+    dict(heuristic="default", start="frontier", alpha=0.5),
+]
+
+
+@pytest.mark.parametrize("case", NEW_CASES, ids=lambda c: "-".join(map(str, c.values())))
+def test_replay_and_frontier_runs_of_one_agent_are_the_one_thread_async_run(case):
+    # one agent: the packed run's moves are the async run's, move for move. Frontier starts
+    # draw from a buffer compacted at other points (between the async engine's chunks, after each
+    # round of the packed run's turns): the same kind of result, not the same moves.
+    maze = generate(13, 13, kind="perfect", seed=4)
+    config = make_config("table2", episodes=60, agents=1, threads=1, seed=3, **case)
+    learner = Learner(maze, config)
+    for _ in learner.run(chunk_s=1e9):
+        pass
+    expected = learner.result()
+    (done,) = run_all([Job(maze, config)])
+    if case["start"] != "frontier":
+        assert done.result.moves == expected.moves
+        assert done.result.coverage_pct == expected.coverage_pct
+        assert done.result.solved == expected.solved
+    else:
+        assert done.result.coverage_pct > 90 and expected.coverage_pct > 90
+    assert done.result.stop_reason == expected.stop_reason == "budget"
+
+
+@pytest.mark.parametrize("until", ["optimal", "covered"])
+def test_until_optimal_and_covered_stop_the_packed_run_when_they_hold(until):
+    maze = load(DATA / "maze15x15.txt")
+    config = make_config(heuristic="deadend", start="varied", until=until, seed=2, agents=4)
+    (done,) = run_all([Job(maze, config)], threads=2)
+    r = done.result
+    assert r.stop_reason == until
+    if until == "optimal":
+        assert r.optimal
+    else:
+        assert r.coverage_pct == 100.0
+
+
+def test_until_covered_stops_at_the_coverage_the_maze_allows():
+    # a free pocket walled off from the goal: full coverage is out of reach, the reachable
+    # cells' coverage is what `until covered` waits for
+    grid = np.zeros((7, 9), np.uint8)
+    grid[1, 1:6] = grid[1:6, 5] = 1  # the start's corridor to the goal
+    grid[5, 1:4] = 1  # the pocket
+    maze = from_grid(grid, (1, 1), (5, 5))
+    config = make_config(start="varied", until="covered", seed=1, agents=2)
+    (done,) = run_all([Job(maze, config)])
+    assert done.result.stop_reason == "covered"
+    assert done.result.coverage_pct == pytest.approx(metrics.reachable_pct(maze))
+    learner = Learner(maze, config)
+    for _ in learner.run():
+        pass
+    assert learner.result().stop_reason == "covered"
+    assert learner.result().coverage_pct == done.result.coverage_pct
 
 
 def mixed_jobs():
@@ -152,13 +212,10 @@ def test_stop_reasons_and_default_agents():
     assert packed_config(replace(jobs[0].config, threads=7)) == greedy.result.config
 
 
-@pytest.mark.parametrize(
-    "bad", [dict(replay="respawn"), dict(until="covered"), dict(time_limit_s=1.0)]
-)
-def test_what_the_packed_engine_does_not_run_is_refused(bad):
+def test_a_time_limit_is_what_the_packed_engine_refuses():
     maze = load(DATA / "maze7x7.txt")
     with pytest.raises(TmazeError, match="packed engine"):
-        Sweep([Job(maze, make_config(**bad))])
+        Sweep([Job(maze, make_config(time_limit_s=1.0))])
 
 
 def test_a_sweep_whose_biggest_maze_would_not_fit_in_memory_is_refused(monkeypatch):
@@ -206,11 +263,29 @@ def test_train_deterministic_gives_one_result_for_any_threads(capsys):
     assert out[0]["episodes"] == 80 and out[0]["stop_reason"] == "budget"
 
 
-def test_train_deterministic_refuses_replay(capsys):
+def test_train_deterministic_with_replay_and_frontier_is_the_same_for_any_threads(capsys):
+    import json
+
     from tmaze.cli import main
 
-    assert main(["train", str(DATA / "maze7x7.txt"), "--deterministic", "--replay"]) == 2
-    assert "packed engine" in capsys.readouterr().err
+    out = []
+    for threads in ("1", "2"):
+        argv = ["train", str(DATA / "maze15x15.txt"), "--deterministic", "--json", "--quiet"]
+        argv += ["--threads", threads, "--start", "frontier", "--replay", "respawn"]
+        argv += ["--agents", "4", "--episodes", "300", "--heuristic", "deadend"]
+        assert main(argv) == 0
+        record = json.loads(capsys.readouterr().out)
+        out.append({k: v for k, v in record.items() if k not in TIMINGS + ("time", "machine")})
+    assert out[0] == out[1]
+    assert out[0]["config"]["replay"] == "respawn" and out[0]["config"]["start"] == "frontier"
+
+
+def test_train_deterministic_refuses_a_time_limit(capsys):
+    from tmaze.cli import main
+
+    argv = ["train", str(DATA / "maze7x7.txt"), "--deterministic", "--time-limit-s", "1"]
+    assert main(argv) == 2
+    assert "time limit" in capsys.readouterr().err
 
 
 def bench_records(threads: int) -> list:

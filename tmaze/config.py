@@ -61,7 +61,8 @@ class LearnConfig:
     """Among equal Q values: random, or first (lowest action index, as the paper's code)."""
     until: str = "budget"
     """Stop rule on top of the budget: budget, solved (greedy path exists), optimal, covered
-    (100 %); a stop rule without an episode budget given runs until it holds."""
+    (every cell that can reach the goal does: 100 % unless some are cut off from it); a stop rule
+    without an episode budget given runs until it holds."""
     time_limit_s: float = 0.0
     """Stop after this many seconds of learning; 0 = no limit."""
     replay: str = "off"

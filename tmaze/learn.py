@@ -155,6 +155,7 @@ class Learner:
         self._shortest = metrics.shortest_path_length(maze) if shortest == "bfs" else shortest
         self._learning_time_s = 0.0
         self._compile_time_s = 0.0
+        self._reachable_pct = None
 
     # -- driving -------------------------------------------------------------------------------
 
@@ -241,7 +242,7 @@ class Learner:
             return "solved"
         if c.until == "optimal" and self._path_length(engine) == self._shortest:
             return "optimal"
-        if c.until == "covered" and self._coverage_pct(engine) >= 100.0:
+        if c.until == "covered" and self._coverage_pct(engine) >= self._most_coverage():
             return "covered"
         if engine.frontier_size() == 0 and self._coverage_pct(engine) < 100.0:
             return "frontier_empty"  # frontier starts: what is left cannot reach the goal
@@ -250,6 +251,13 @@ class Learner:
         if self._cancelled:
             return "cancelled"
         return None
+
+    def _most_coverage(self) -> float:
+        """The coverage once every cell that can reach the goal does (100 % unless some cells are
+        cut off from it): what `until covered` waits for."""
+        if self._reachable_pct is None:
+            self._reachable_pct = metrics.reachable_pct(self.maze)
+        return self._reachable_pct
 
     def _scores(self, engine) -> np.ndarray:
         """(cells, 4) float: higher is better, -inf where nothing is learned."""

@@ -25,9 +25,7 @@ import numpy as np
 
 from tmaze import metrics
 from tmaze.config import check_memory, memory_needed
-from tmaze.engine.layout import MOVES, NEXT_EPISODE, PRUNED, STOP
 from tmaze.engine.packed import PackedEngine, PackedRun
-from tmaze.engine.packed_layout import DONE, QUANTUM, STOPPED_GREEDY
 from tmaze.errors import TmazeError
 from tmaze.learn import LearnConfig, Progress, Result, engine_params, epsilon, validate
 from tmaze.maze import Maze
@@ -80,27 +78,28 @@ def packed_config(config: LearnConfig) -> LearnConfig:
 
 
 def unpackable(config: LearnConfig) -> str | None:
-    """Why the packed engine cannot run this config, or None when it can."""
-    if config.replay != "off":
-        return "replay"
-    if config.start == "frontier":
-        return "frontier starts"
-    if config.until not in ("budget", "solved"):
-        return f"until {config.until}"
+    """Why the packed engine cannot run this config, or None when it can: only a time limit,
+    whose result depends on the machine's speed by definition."""
     if config.time_limit_s:
         return "a time limit (a result that depends on the machine's speed)"
     return None
 
 
-def packed_run(maze: Maze, config: LearnConfig) -> PackedRun:
-    """A packed_config's run on a maze, as the engine takes it."""
+def packed_run(
+    maze: Maze, config: LearnConfig, shortest: int | None = None, reachable: int = 0
+) -> PackedRun:
+    """A packed_config's run on a maze, as the engine takes it; `shortest` (the BFS shortest path
+    length) serves `until optimal`, `reachable` (cells but the goal that can reach it) `until
+    covered`."""
     w = maze.width
     return PackedRun(
         np.asarray(maze.grid),
         maze.start[0] * w + maze.start[1],
         maze.goal[0] * w + maze.goal[1],
         engine_params(config),
-        stop_solved=config.until == "solved",
+        until=config.until,
+        shortest=shortest,
+        reachable=reachable,
     )
 
 
@@ -159,6 +158,7 @@ class Sweep:
         """Wall seconds spent in launches."""
         self.moves = 0
         self._shortest: dict = dict(shortest or {})
+        self._reachable: dict = {}
         self._slots: list[_Slot] = []
         self._compiled: dict = {}
         self._cancelled = False
@@ -171,7 +171,7 @@ class Sweep:
     def progress(self) -> list[tuple[int, float]]:
         """(job index, fraction of its episode budget started) of every run in flight."""
         return [
-            (s.index, min(1.0, s.run.counter(NEXT_EPISODE) / max(1, s.config.episodes)))
+            (s.index, min(1.0, s.run.episodes_started() / max(1, s.config.episodes)))
             for s in self._slots
         ]
 
@@ -204,13 +204,12 @@ class Sweep:
                 engine.launch(0)
                 self.compile_time_s += time.perf_counter() - t
                 self._compiled[engine.exact] = True
-            per_round = sum(s.run.agents for s in self._slots) * QUANTUM
+            per_round = engine.round_moves([s.run for s in self._slots])
             rounds = int(np.clip(rate * self.chunk_s / per_round, 1, 2**30))
             rate = self._launch(engine, rounds, rate)
-            done = engine.flat["counters"][[s.run.row for s in self._slots], DONE]
             still = []
-            for s, ended in zip(self._slots, done.tolist(), strict=True):
-                reason = "cancelled" if self._cancelled else self._stop_reason(s, ended)
+            for s in self._slots:
+                reason = "cancelled" if self._cancelled else s.run.stop_reason()
                 if reason is None:
                     still.append(s)
                 else:
@@ -232,13 +231,12 @@ class Sweep:
     def _launch(self, engine, rounds: int, rate: float) -> float:
         """One launch over the slots in flight; shares its thread time out among the runs by the
         moves each made. Returns the new estimate of the moves/s."""
-        moves = engine.flat["counters"][:, MOVES]
-        rows = [s.run.row for s in self._slots]
-        before = moves[rows]
+        runs = [s.run for s in self._slots]
+        before = engine.moves(runs)
         t = time.perf_counter()
         engine.launch(rounds)
         wall = time.perf_counter() - t
-        moved = engine.flat["counters"][rows, MOVES] - before
+        moved = engine.moves(runs) - before
         total = int(moved.sum())
         self.learning_time_s += wall
         self.moves += total
@@ -252,26 +250,22 @@ class Sweep:
     def _slot(self, index: int, job: Job) -> _Slot:
         c = packed_config(job.config)
         m = job.maze
-        run = packed_run(m, c)
         key = m.digest()
-        if key not in self._shortest:
-            self._shortest[key] = metrics.shortest_path_length(m)
+        if key not in self._shortest or (c.until == "covered" and key not in self._reachable):
+            d = metrics.bfs_distances(m.grid, m.goal)  # one BFS for all the jobs of a maze
+            self._shortest.setdefault(key, metrics.shortest_path_length(m, d))
+            self._reachable[key] = int(metrics.reachable_mask(m, d).sum()) - 1
+        run = packed_run(m, c, self._shortest[key], self._reachable.get(key, 0))
         return _Slot(index, job, c, run, self._shortest[key])
-
-    def _stop_reason(self, s: _Slot, done: bool) -> str | None:
-        if done:
-            stop = s.run.counter(STOP)
-            return "budget" if stop == 0 else "greedy" if stop == STOPPED_GREEDY else "solved"
-        return None
 
     def _finished(self, s: _Slot, reason: str) -> Finished:
         run, c, maze = s.run, s.config, s.job.maze
         value, mask = run.values(), run.mask.copy()
         path_length, coverage = outcome(maze, value, mask, c.exact)
-        moves = run.counter(MOVES)
+        moves = run.moves()
         t = s.learning_time_s
         result = Result(
-            episodes=min(run.counter(NEXT_EPISODE), c.episodes),
+            episodes=min(run.episodes_started(), c.episodes),
             moves=moves,
             learning_time_s=t,
             compile_time_s=0.0,
@@ -281,7 +275,7 @@ class Sweep:
             shortest_path_length=s.shortest,
             optimal=path_length is not None and path_length == s.shortest,
             coverage_pct=coverage,
-            pruned_actions=run.counter(PRUNED),
+            pruned_actions=run.pruned(),
             stop_reason=reason,
             config=c,
             threads=1,
@@ -353,18 +347,18 @@ class PackedLearner:
 
     def _progress(self, slot: _Slot) -> Progress:
         run, c, s = slot.run, self.config, self._start
-        episodes = min(run.counter(NEXT_EPISODE), c.episodes)
+        episodes = min(run.episodes_started(), c.episodes)
         row = metrics.masked_scores(scores(run.values(s, 1), c.exact), run.mask[s : s + 1])
         t = slot.learning_time_s
         return Progress(
             episode=episodes,
             episodes_total=c.episodes,
-            moves=run.counter(MOVES),
+            moves=run.moves(),
             elapsed_s=t,
-            moves_per_s=run.counter(MOVES) / t if t > 0 else 0.0,
+            moves_per_s=run.moves() / t if t > 0 else 0.0,
             epsilon=self._epsilon(episodes),
             solved=bool(np.isfinite(row).any()),
-            pruned_actions=run.counter(PRUNED),
+            pruned_actions=run.pruned(),
         )
 
     def result(self) -> Result:

@@ -49,8 +49,7 @@ def add_train_parser(subparsers) -> None:
         "--deterministic",
         action="store_true",
         help="learn through the packed engine: the result is the same with any --threads and on "
-        "any machine (one thread advances the run; no replay, until budget or solved, no time "
-        "limit)",
+        "any machine (one thread advances the run; every option but --time-limit-s)",
     )
     p.set_defaults(func=cmd_train)
 
@@ -88,13 +87,15 @@ def cmd_train(args) -> int:
     covered = config.until == "covered"
     try:
         for p in learner.run(chunk_s=0.1, coverage=covered):
-            fraction = p.coverage_pct / 100 if covered else p.episode / max(1, p.episodes_total)
+            fraction = (
+                (p.coverage_pct or 0.0) / 100 if covered else p.episode / max(1, p.episodes_total)
+            )
             bar.update(
                 fraction,
                 f"episode {p.episode}/{p.episodes_total}  {p.moves:,} moves  "
                 f"{p.moves_per_s / 1e6:.1f} M moves/s  eps {p.epsilon:.3f}  "
                 + (
-                    f"coverage {p.coverage_pct:.1f} %"
+                    f"coverage {p.coverage_pct or 0.0:.1f} %"
                     if covered
                     else "solved"
                     if p.solved

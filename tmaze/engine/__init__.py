@@ -2,14 +2,20 @@
 CLI, parsing and metrics start instantly.
 
   runtime       import and init Taichi once per process (kernel modules get taichi from it)
-  layout        the asynchronous engine's array layout: agent columns, phases, counters, walls
-  funcs         per-move @ti.func building blocks: RNG, action choice, updates, pruning, trail
-  kernels       the asynchronous engine's kernels (imported lazily)
+  layout        both engines' array layout: runs' tables, agent columns, counters, flags, walls,
+                and Compiled, the one static struct of what a kernel compiles in
+  funcs         per-move @ti.func building blocks: RNG, action choice, the Bellman target and
+                update, pruning, trail
+  episodes      the episode protocol both engines share: run and agent structs, claim, start,
+                epsilon, a move's update with replay and frontier marks, episode end, greedy check
+  kernels       the asynchronous engine's scheduling (all threads on one run), its greedy walk
+  packed_kernels  the packed engine's scheduling (one thread per run, agents in turn)
+  advance       the one kernel both engines launch (imported lazily, as every kernel module)
   async_engine  Engine: N agents racing over one shared value array (numpy in, copies out)
+  packed        PackedEngine: many independent runs per launch, reproducible (numpy side)
   view_kernels  one parallel pass reading the learned state for a live view (the TUI's frames)
   frontier, frontier_funcs   frontier starts: the buffer of cells next to the learned region
                 (numpy side) and the funcs that keep it and draw starts from it
-  packed, packed_kernels, packed_layout   the packed engine: many independent runs per launch
   carve         the maze generators' walks and braid as serial kernels (tmaze.generate, big mazes)
 """
 

@@ -9,26 +9,48 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmaze.engine import runtime
-from tmaze.engine.frontier import Frontier
+from tmaze.engine.frontier import Frontier, start_frontier
 from tmaze.engine.layout import (
     AGENT_I32_COLUMNS,
     AGENT_I64_COLUMNS,
+    ALPHA,
     AT_MAX_MOVES,
+    CELLS,
+    DECAY,
+    EPISODES,
     EPISODES_ENDED,
+    EPS_MAX,
+    EPS_MIN,
     FINISHED,
     FLOAT_WALL,
+    FRONTIER_LEN,
+    GAMMA,
+    GOAL,
     IN_EPISODE,
+    MAX_MOVES,
     MOVES,
-    N_COUNTERS,
+    N_AGENTS,
+    N_STARTS,
     NEXT_EPISODE,
     PHASE,
     POS,
     PRUNED,
     REACHED_GOAL,
+    REWARD,
+    RNG,
+    RUN_F64_COLUMNS,
+    RUN_I32_COLUMNS,
+    RUN_I64_COLUMNS,
+    START,
+    START_MODE,
     START_MODES,
     STOP,
     STRIDE,
+    TRAIL_K,
     WALL,
+    WIDTH,
+    WORKERS,
+    Compiled,
 )
 from tmaze.metrics import MASK_BITS, UNKNOWN, initial_mask, scores
 
@@ -97,15 +119,18 @@ class Engine:
         if params.start_mode not in START_MODES:
             raise ValueError(f"start_mode must be one of {START_MODES}")
         runtime.init(params.threads)
-        from tmaze.engine import kernels, view_kernels  # after init: they import taichi
+        from tmaze.engine import advance, kernels, view_kernels  # after init: they use taichi
 
+        self._advance = advance.advance
         self._kernels, self._view_kernels = kernels, view_kernels
         p = self.params = params
         h, w = grid.shape
         self.width, self.start, self.goal = w, start, goal
         self.exact = p.exact
-        free = np.asarray(grid, dtype=bool).ravel()
-        self._mask = initial_mask(grid)
+        frontier = p.start_mode == "frontier"
+        k = p.trail_length if p.replay else 1
+        arrays = run_arrays(grid, start, goal, p, STRIDE, frontier, k, all_seen=False)
+        self._mask = arrays["mask"]
         self._initial_mask = self._mask.copy()  # what dead-end pruning removed is told against it
         if p.deadend:
             self._value = np.full(4 * h * w, UNKNOWN) if self.exact else np.zeros(4 * h * w)
@@ -113,62 +138,45 @@ class Engine:
             # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
             # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
             self._value = wall_values(self._mask, self.exact)
-        # cells an episode may start from when varied: free cells but the goal
-        free_cells = np.flatnonzero(free).astype(np.int32)
-        self._starts = free_cells[free_cells != goal]
-        self._agent_i32 = np.zeros((p.agents, AGENT_I32_COLUMNS), np.int32)
-        self._agent_i32[:, POS] = start
-        self._agent_i64 = np.zeros((p.agents, AGENT_I64_COLUMNS), np.int64)
-        self._agent_eps = np.zeros(p.agents, np.float64)
-        # agent i's stream starts at a splitmix64 hash of (seed, i): independent per agent
-        self._rng = agent_seeds(p.seed, p.agents)
-        self._trail = np.zeros((p.agents, p.trail_length if p.replay else 1), np.int32)
-        self._counters = np.zeros(N_COUNTERS * STRIDE, np.int64)
-        self._frontier = Frontier(self._mask, goal, w, p.start_mode == "frontier")
-        self._n_workers = max(1, min(p.agents, p.threads))
-        self._path = None
-        self._scalars = (
-            p.episodes,
-            p.max_moves,
-            start,
-            goal,
-            w,
-            p.gamma,
-            p.alpha,
-            p.reward,
-            p.eps_min,
-            p.eps_max,
-            p.decay,
+        self._lists, self._seen = arrays["lists"], arrays["seen"]
+        self._agent_i32, self._agent_i64 = arrays["agent_i32"], arrays["agent_i64"]
+        self._trail = arrays["trail"]
+        self._run_i32, self._run_i64, self._run_f64 = (arrays[n] for n in RUN_TABLES)
+        self._run_i32[0, WORKERS] = max(1, min(p.agents, p.threads))
+        n_starts = int(self._run_i32[0, N_STARTS])
+        self._frontier = Frontier(
+            self._seen, self._lists[n_starts:], self._run_i64[0], STRIDE, frontier
         )
-        self._flags = (
-            self.exact,
-            p.deadend,
-            p.greedy,
-            START_MODES.index(p.start_mode),
-            p.tie_first,
-            p.replay,
-            p.respawn,
+        self._control = np.zeros(1, np.int64)
+        self._path = None
+        self._compiled = Compiled(
+            exact=self.exact,
+            stride=STRIDE,
+            deadend=p.deadend,
+            greedy=p.greedy,
+            start_mode=START_MODES.index(p.start_mode),
+            tie_first=p.tie_first,
+            replay=p.replay,
+            respawn=p.respawn,
+            track=frontier,
         )
 
     def run_chunk(self, moves_per_agent: int) -> None:
         """Advance every agent by up to `moves_per_agent` moves (0 compiles and does nothing)."""
-        self._kernels.run_chunk(
+        self._control[0] = moves_per_agent
+        self._advance(
             self._value,
             self._mask,
-            self._starts,
+            self._lists,
+            self._seen,
             self._agent_i32,
             self._agent_i64,
-            self._agent_eps,
-            self._rng,
             self._trail,
-            self._counters,
-            self._frontier.cells,
-            self._frontier.state,
-            self._frontier.counts,
-            self._n_workers,
-            int(moves_per_agent),
-            *self._scalars,
-            *self._flags,
+            self._run_i32,
+            self._run_i64,
+            self._run_f64,
+            self._control,
+            self._compiled,
         )
         if self._frontier.enabled:
             self._frontier.compact()  # between chunks: no kernel is appending
@@ -183,7 +191,7 @@ class Engine:
             self._kernels.count_valued(self._value, self._mask, self.goal)
 
     def _counter(self, index: int) -> int:
-        return int(self._counters[index * STRIDE])
+        return int(self._run_i64[0, index * STRIDE])
 
     def moves(self) -> int:
         """Moves so far (cheaper than stats() where only this is needed)."""
@@ -259,6 +267,59 @@ class Engine:
     def agent_cells(self) -> np.ndarray:
         """Cell indices of the agents in an episode."""
         return self._agent_i32[self._agent_i32[:, PHASE] == IN_EPISODE, POS].copy()
+
+
+RUN_TABLES = ("run_i32", "run_i64", "run_f64")
+
+
+def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_seen) -> dict:
+    """A run's initial arrays but its values (tmaze.engine.layout), both engines' layout: mask,
+    lists (the start cells: free cells but the goal; then with `track` the frontier buffer), seen
+    (frontier flags: every cell's with `track` or `all_seen`, else a placeholder), agent_i32,
+    agent_i64, trail (`trail_k` moves per agent) and the run's row of each table (its counters
+    `stride` apart); offsets into the flat buffers are 0."""
+    h, w = grid.shape
+    cells = h * w
+    free = np.asarray(grid, dtype=bool).ravel()
+    starts = np.flatnonzero(free & (np.arange(cells) != goal)).astype(np.int32)
+    mask = initial_mask(grid)
+    lists = np.full(starts.size + (cells if track else 0), -1, np.int32)
+    lists[: starts.size] = starts
+    seen = np.zeros(cells if track or all_seen else 1, np.uint8)
+    agent_i32 = np.zeros((p.agents, AGENT_I32_COLUMNS), np.int32)
+    agent_i32[:, POS] = start
+    agent_i64 = np.zeros((p.agents, AGENT_I64_COLUMNS), np.int64)
+    # agent i's stream starts at a splitmix64 hash of (seed, i): independent per agent
+    agent_i64[:, RNG] = agent_seeds(p.seed, p.agents).view(np.int64)
+    run_i32 = np.zeros((1, RUN_I32_COLUMNS), np.int32)
+    columns = [N_STARTS, N_AGENTS, WIDTH, START, GOAL, CELLS, START_MODE, TRAIL_K]
+    run_i32[0, columns] = (starts.size, p.agents, w, start, goal, cells, 0, trail_k)
+    run_i32[0, START_MODE] = START_MODES.index(p.start_mode)
+    run_i64 = np.zeros((1, RUN_I64_COLUMNS * stride), np.int64)
+    run_i64[0, [EPISODES * stride, MAX_MOVES * stride]] = p.episodes, p.max_moves
+    if track:
+        first = start_frontier(seen, lists[starts.size :], mask, goal, w)
+        run_i64[0, FRONTIER_LEN * stride] = first
+    run_f64 = np.zeros((1, RUN_F64_COLUMNS), np.float64)
+    run_f64[0, [GAMMA, ALPHA, REWARD, EPS_MIN, EPS_MAX, DECAY]] = (
+        p.gamma,
+        p.alpha,
+        p.reward,
+        p.eps_min,
+        p.eps_max,
+        p.decay,
+    )
+    return {
+        "mask": mask,
+        "lists": lists,
+        "seen": seen,
+        "agent_i32": agent_i32,
+        "agent_i64": agent_i64,
+        "trail": np.zeros(p.agents * trail_k, np.int32),
+        "run_i32": run_i32,
+        "run_i64": run_i64,
+        "run_f64": run_f64,
+    }
 
 
 def wall_values(mask: np.ndarray, exact: bool) -> np.ndarray:

@@ -3,8 +3,8 @@ as the pure-Python code of tmaze.generate, from the same draws, 20 to 60 times f
 
 tmaze.generate owns the random numbers and the choice table; it hands over choice-table codes
 drawn exactly as its Python walks draw them, so both give the same maze bit for bit. Taichi is
-imported and, if nothing in the process did yet, initialised with one thread when this module is
-imported (tmaze.generate imports it lazily, for big mazes only).
+imported with this module (tmaze.generate imports it lazily, for big mazes only) and, if nothing
+in the process did yet, initialised with one thread when a walk or a braid is asked for.
 
 The walks run on the rooms alone, not on the grid's cells: one u16 per room, the lattice padded by
 a room on every side (rooms (i, j) at (i + 1) * (cols + 2) + j + 1), a quarter of the cells, so
@@ -20,8 +20,6 @@ import numpy as np
 from tmaze.engine import runtime
 
 ti = runtime.taichi()
-if runtime.threads() is None:  # a walk is serial: one thread is all it needs
-    runtime.init(1)
 i32, i64, u8, u16, u64 = ti.i32, ti.i64, ti.u8, ti.u16, ti.u64
 nd = ti.types.ndarray
 
@@ -157,8 +155,16 @@ def _grid(room: np.ndarray) -> np.ndarray:
     return grid
 
 
+def _ready() -> None:
+    """Taichi running: a walk is serial, one thread is all it needs (a run that started it with
+    more keeps them)."""
+    if runtime.threads() is None:
+        runtime.init(1)
+
+
 def walk_perfect(rows: int, cols: int, table: np.ndarray, codes: np.ndarray, shift: int):
     """Algorithm 3 from room (0, 0), one step per code (len(codes) = rooms - 1); the grid."""
+    _ready()
     room = _rooms(rows, cols)
     stack = np.empty(len(codes) + 1, dtype=np.int64)  # a tree's path is at most every room
     _perfect(room.ravel(), stack, codes, table, cols + 3, cols + 2, shift)
@@ -168,6 +174,7 @@ def walk_perfect(rows: int, cols: int, table: np.ndarray, codes: np.ndarray, shi
 def walk_paper(rows: int, cols: int, table: np.ndarray, batches, shift: int) -> np.ndarray:
     """The authors' walk from room (0, 0), taking code batches from the iterator `batches` as it
     needs them (it ends within the last one taken, as the Python walk does); the grid."""
+    _ready()
     room = _rooms(rows, cols)
     state = np.array([cols + 3, 0], dtype=np.int64)
     stack = np.zeros(1 << 16, dtype=np.int64)
@@ -261,6 +268,7 @@ def braid(grid: np.ndarray, ends: np.ndarray, rows: int, cols: int, more) -> Non
     preferring a wall onto another dead end, in place: tmaze.generate's braid, bit for bit.
 
     `more()` gives the next 32-bit draws (uint64) as numpy's Generator.integers reads them."""
+    _ready()
     ends = np.ascontiguousarray(ends, dtype=np.int64)
     draws, state = more(), np.zeros(2, dtype=np.int64)
     while not _braid(grid, ends, draws, state, rows, cols):

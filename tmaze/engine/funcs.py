@@ -1,15 +1,25 @@
-"""The per-move building blocks shared by the engine's kernels, as @ti.func (inlined by Taichi).
+"""The per-move building blocks shared by both engines' kernels, as @ti.func (inlined by Taichi).
 
 Representation (cell index s = r * W + c; action codes of tmaze.maze.Action, opposite = a ^ 1):
-  mask[s]        u8, bit a set while action a exists (it leads into a free cell and was not pruned)
-  value[4s + a]  exact mode (learning rate 1): i32 D = moves to the goal after taking a, UNKNOWN if
-                 not learned; Q = reward * gamma^D exactly, so a larger Q is a smaller D and the
-                 Bellman update max is an atomic min. Float mode (alpha < 1): f64 Q itself (eq. 1).
+  mask[s]           u8, bit a set while action a exists (it leads into a free cell and was not
+                    pruned)
+  value[slot(s, a)] exact mode (learning rate 1): i32 D = moves to the goal after taking a,
+                    UNKNOWN if not learned; Q = reward * gamma^D exactly, so a larger Q is a
+                    smaller D and the Bellman update max is an atomic min. Float mode (alpha < 1):
+                    f64 Q itself (eq. 1).
   Values of removed actions are never read (every max looks at the mask first). Without pruning
   the mask never changes: non-actions then hold layout.WALL (FLOAT_WALL), so a cell's four values
-  alone give its mask and one cache line serves a step (`cell`, `walls`).
-An agent's state is a local struct with at least `z` (u64 random state), `head` and `tlen` (its
-trail ring); funcs that change it take it as ti.template() (by reference).
+  alone give its mask and one cache line serves a step (`cell`, `walls`). `slot` is the one place
+  that maps (cell, action) to a value's index.
+An agent's state is a local struct (tmaze.engine.episodes.Agent); funcs that change it take it as
+ti.template() (by reference).
+
+Changing the update: the Bellman target of a move is `target` (one per value mode) and its write
+is `update`; both engines and trail replay call only these two. Keep the float arithmetic as it
+is written (the packed engine's records are compared bit for bit), then run tests/test_engine.py
+(converged values equal 100 gamma^d against BFS distances), tests/test_packed.py (a one-agent
+packed run is the one-thread asynchronous run; results the same for any threads and packing) and
+tests/test_frontier.py (replay and frontier starts).
 """
 
 from tmaze.engine import runtime
@@ -91,9 +101,15 @@ def step(a, width):
 
 
 @ti.func
+def slot(s, a):
+    """The index of action a's value at cell s: a cell's four values are adjacent."""
+    return 4 * s + a
+
+
+@ti.func
 def values4(value: ti.template(), s):
     """The four action values at s (one 16- or 32-byte read)."""
-    return ti.Vector([value[4 * s + a] for a in ti.static(range(4))])
+    return ti.Vector([value[slot(s, a)] for a in ti.static(range(4))])
 
 
 @ti.func
@@ -114,7 +130,7 @@ def masked4(value: ti.template(), s, bits, exact: ti.template()):
     available (they share a cache line: reading and selecting beats branching per action)."""
     worst = BIG + 1 if ti.static(exact) else -1.0
     return ti.Vector(
-        [ti.select((bits >> a) & 1, value[4 * s + a], worst) for a in ti.static(range(4))]
+        [ti.select((bits >> a) & 1, value[slot(s, a)], worst) for a in ti.static(range(4))]
     )
 
 
@@ -233,61 +249,47 @@ def choose_action(v, bits, r, thr, exact: ti.template(), ties):
 
 
 @ti.func
-def exact_target(value: ti.template(), mask: ti.template(), s2, goal, walls: ti.template()):
-    """Bellman target of a move into s2, as D: 0 into the goal, else 1 + min D(s2), or UNKNOWN
-    (the sentinels of unknown and unavailable values are at least UNKNOWN, so one min with
-    UNKNOWN after the + 1 maps them all to UNKNOWN)."""
-    v, _ = cell(value, mask, s2, True, walls)
-    return target_from(best_of(v, True), s2, goal)
-
-
-@ti.func
-def target_from(best2, s2, goal):
-    """exact_target from the best (least) of the masked values of s2."""
-    target = 0
-    if s2 != goal:
-        target = ti.min(best2 + 1, BIG)
-    return target
-
-
-@ti.func
-def lower_value(value: ti.template(), sa, target):
-    """Exact update D(s, a) = min(D, target): racing agents keep the best, never lose a value."""
-    if target < value[sa]:
-        ti.atomic_min(value[sa], target)
-
-
-@ti.func
-def float_update(
-    value: ti.template(),
-    mask: ti.template(),
-    sa,
-    s2,
-    goal,
-    gamma,
-    alpha,
-    reward,
-    walls: ti.template(),
-):
-    """Eq. 1: Q += alpha (r + gamma max Q(s2) - Q). Values only grow toward the fixed point, so
-    racing agents write with an atomic max."""
-    v, _ = cell(value, mask, s2, False, walls)
-    float_update_from(value, sa, best_of(v, False), s2, goal, gamma, alpha, reward)
-
-
-@ti.func
-def float_update_from(value: ti.template(), sa, best2, s2, goal, gamma, alpha, reward):
-    """float_update from the best (largest) of the masked values of s2."""
-    r2 = 0.0
-    future = 0.0
-    if s2 == goal:
-        r2 = reward
+def target(best2, s2, run: ti.template(), exact: ti.template()):
+    """The Bellman target of a move into s2 whose (masked) values' best is best2. Exact: as D, 0
+    into the goal, else 1 + min D(s2), or UNKNOWN (the sentinels of unknown and unavailable values
+    are at least UNKNOWN, so one min with UNKNOWN after the + 1 maps them all to UNKNOWN). Float:
+    r + gamma max Q(s2), max over the available actions (0 when none has a value)."""
+    t = 0 if ti.static(exact) else 0.0
+    if ti.static(exact):
+        if s2 != run.goal:
+            t = ti.min(best2 + 1, BIG)
     else:
-        future = ti.max(best2, 0.0)
-    q = value[sa]
-    q_new = q + alpha * (r2 + gamma * future - q)
-    if q_new > q:
-        ti.atomic_max(value[sa], q_new)
+        if s2 == run.goal:
+            t = run.reward
+        else:
+            t = run.gamma * ti.max(best2, 0.0)
+    return t
+
+
+@ti.func
+def update(value: ti.template(), sa, t, run: ti.template(), exact: ti.template()):
+    """Write target t into value sa. Exact: D = min(D, t). Float, eq. 1: Q += alpha (t - Q).
+    Values only improve (D falls, Q grows toward its fixed point), so racing agents write with an
+    atomic min (max) and never lose a value."""
+    if ti.static(exact):
+        if t < value[sa]:
+            ti.atomic_min(value[sa], t)
+    else:
+        q = value[sa]
+        q_new = q + run.alpha * (t - q)
+        if q_new > q:
+            ti.atomic_max(value[sa], q_new)
+
+
+@ti.func
+def learns(t, exact: ti.template()):
+    """A target that gives a value."""
+    ok = False
+    if ti.static(exact):
+        ok = t < BIG
+    else:
+        ok = t > 0.0
+    return ok
 
 
 @ti.func
@@ -313,46 +315,45 @@ def prune_dead_end(mask: ti.template(), s, s2, prev, bits, a, goal):
 
 
 @ti.func
-def trail_record(trail: ti.template(), i, s, a, agent: ti.template()):
-    """Append move (s, a) to agent i's trail ring; when full, the oldest move is forgotten."""
-    K = trail.shape[1]
-    slot = agent.head + agent.tlen
-    if slot >= K:
-        slot -= K
-    trail[i, slot] = (s << 2) | a
-    if agent.tlen < K:
-        agent.tlen += 1
+def trail_record(trail: ti.template(), k, s, a, ag: ti.template()):
+    """Append move (s, a) to the agent's trail ring (k moves from trail[ag.tb]); when full, the
+    oldest move is forgotten."""
+    at = ag.head + ag.tlen
+    if at >= k:
+        at -= k
+    trail[ag.tb + at] = (s << 2) | a
+    if ag.tlen < k:
+        ag.tlen += 1
     else:
-        agent.head += 1
-        if agent.head == K:
-            agent.head = 0
+        ag.head += 1
+        if ag.head == k:
+            ag.head = 0
+
+
+@ti.func
+def trail_cell(trail: ti.template(), k, ag: ti.template(), j):
+    """(cell, action) of the agent's j-th recorded move (0: the oldest kept)."""
+    at = ag.head + j
+    if at >= k:
+        at -= k
+    code = trail[ag.tb + at]
+    return code >> 2, code & 3
 
 
 @ti.func
 def trail_replay(
-    i,
-    s,
-    value: ti.template(),
-    mask: ti.template(),
-    trail: ti.template(),
-    agent: ti.template(),
-    walls: ti.template(),
+    b: ti.template(), k, ag: ti.template(), s, run: ti.template(), exact: ti.template()
 ):
-    """Walk agent i's recorded moves backwards from s, a Bellman update on each, and empty the
-    trail. Exact for learning rate 1: each recorded move really happened."""
-    K = trail.shape[1]
+    """Walk the agent's recorded moves backwards from s, a Bellman update on each from the values
+    of the move's next cell. Exact for learning rate 1: each recorded move really happened. The
+    caller empties the trail (frontier starts first mark its cells as valued)."""
     nxt = s
-    j = agent.tlen - 1
+    j = ag.tlen - 1
     while j >= 0:
-        slot = agent.head + j
-        if slot >= K:
-            slot -= K
-        code = trail[i, slot]
-        sj = code >> 2
-        lower_value(value, code, best_value(value, mask, nxt, True, walls) + 1)
+        sj, a = trail_cell(b.trail, k, ag, j)
+        best = best_value(b.value, b.mask, nxt, exact, False)
+        update(b.value, slot(sj, a), target(best, nxt, run, exact), run, exact)
         # no early stop where nothing improves: a random walk doubles back all the time, and
         # the moves before such a loop still gain from the value the trail brought
         nxt = sj
         j -= 1
-    agent.head = 0
-    agent.tlen = 0

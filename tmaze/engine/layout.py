@@ -1,7 +1,23 @@
-"""The asynchronous engine's arrays: agent columns, phases, counters, wall values, start modes.
+"""The engines' arrays: one layout for both schedulers (all threads on one run; one thread per run).
 
-Private to the engine package: the Learner reads state through Engine methods only.
+Private to the engine package: the learning layer reads state through engine methods only.
+
+A run is a row of three tables (`run_i32`, `run_i64`, `run_f64`): where its slices of the flat
+buffers begin, its parameters and its counters. The asynchronous engine has one row; the packed
+engine one per run. Its cells, agents, start cells and trail are slices of flat buffers:
+
+  value[slot(s, a)]  the values (tmaze.engine.funcs), s a global cell index: BASE + r * W + c
+  mask[s], seen[s]   actions left; frontier flags (tmaze.engine.frontier)
+  lists              per run its start cells, then its frontier buffer (cells local to the run)
+  agent_i32/_i64     one row per agent
+  trail              TRAIL_K moves per agent of a run that replays
+
+In `run_i64` the counters of the asynchronous engine are STRIDE entries apart (its threads write
+them); in the packed engine's rows they are adjacent (one thread holds a run). Column k of a
+row is at k * stride: Compiled.stride says which.
 """
+
+from typing import NamedTuple
 
 from tmaze.metrics import UNKNOWN
 
@@ -10,23 +26,53 @@ POS, PREV, PHASE, TRAIL_HEAD, TRAIL_LEN = range(5)
 AGENT_I32_COLUMNS = 5
 # agent phases
 NEEDS_EPISODE, IN_EPISODE, FINISHED = 0, 1, 2
-# agent_i64 columns
-EP_MOVES, EPISODE = range(2)
-AGENT_I64_COLUMNS = 2
-# counters
-NEXT_EPISODE, MOVES, EPISODES_ENDED, PRUNED, STOP, AT_MAX_MOVES, REACHED_GOAL = range(7)
-N_COUNTERS = 8
+# agent_i64 columns (RNG: the u64 random state's bits)
+EP_MOVES, EPISODE, RNG = range(3)
+AGENT_I64_COLUMNS = 3
+
+# run_i32 columns
+BASE, START_OFF, N_STARTS, AGENT_OFF, N_AGENTS, WIDTH, START, GOAL = range(8)
+FLAGS, START_MODE, TRAIL_OFF, TRAIL_K, SHORTEST, WORKERS, CELLS = range(8, 15)
+RUN_I32_COLUMNS = 15
+# run_i64 columns: counters, then parameters
+NEXT_EPISODE, MOVES, EPISODES_ENDED, PRUNED, STOP, AT_MAX_MOVES, REACHED_GOAL, DONE = range(8)
+FRONTIER_LEN, VALUED_CELLS, EPISODES, MAX_MOVES, COVER_TARGET = range(8, 13)
+RUN_I64_COLUMNS = 13
+# run_f64 columns
+GAMMA, ALPHA, REWARD, EPS_MIN, EPS_MAX, DECAY = range(6)
+RUN_F64_COLUMNS = 6
+
+# FLAGS bits: per-run switches
+DEADEND, GREEDY, TIE_FIRST, REPLAY, RESPAWN, TRACK = 1, 2, 4, 8, 16, 32
+"""TRACK: the run keeps the frontier flags and counts its valued cells (frontier starts, `until
+covered`)."""
+STOP_SOLVED, STOP_OPTIMAL, STOP_COVERED = 64, 128, 256
+"""The run's `until` rule (none: the budget)."""
+# STOP values (0: running)
+STOPPED_GREEDY, STOPPED_SOLVED, STOPPED_OPTIMAL, STOPPED_COVERED, STOPPED_FRONTIER = range(1, 6)
+STOP_REASONS = {
+    STOPPED_GREEDY: "greedy",
+    STOPPED_SOLVED: "solved",
+    STOPPED_OPTIMAL: "optimal",
+    STOPPED_COVERED: "covered",
+    STOPPED_FRONTIER: "frontier_empty",
+}
+
 STRIDE = 8
-"""Counters sit 64 bytes apart: the stop flag is read every move, the others written often."""
+"""The asynchronous engine's counters sit 64 bytes apart: the stop flag is read every move, the
+others written often."""
 
 BLOCK = 1024
 """A parallel range-for of fewer than ~1024 iterations runs on one thread, so the worker loop runs
 over n_workers * BLOCK iterations and only every BLOCK-th one does work (with 512, two workers still
 often shared one thread: measured)."""
 
+QUANTUM = 64
+"""Moves a packed run's agent takes per turn before the next agent: part of a run's semantics."""
+
 START_MODES = ("fixed", "varied", "frontier")
-"""Where an episode starts (kernel code = index): the maze's start, uniform over `starts`, or next
-to the learned region (tmaze.engine.frontier)."""
+"""Where an episode starts (kernel code = index): the maze's start, uniform over the start cells,
+or next to the learned region (tmaze.engine.frontier)."""
 FIXED, VARIED, FRONTIER = range(3)
 
 WALL = int(UNKNOWN) + 1
@@ -35,3 +81,23 @@ learned or unknown one, so a cell's four values alone give its mask and one cach
 step."""
 FLOAT_WALL = -1.0
 """The same in float mode (every Q is >= 0)."""
+
+
+class Compiled(NamedTuple):
+    """What a kernel compiles in, as one static argument (each combination compiles once). The
+    packed engine compiles in only the values' dtype and reads its switches from FLAGS."""
+
+    exact: bool
+    stride: int = 1
+    """Spacing of run_i64's columns."""
+    deadend: bool = False
+    greedy: bool = False
+    start_mode: int = FIXED
+    tie_first: bool = False
+    replay: bool = False
+    respawn: bool = False
+    track: bool = False
+    """Frontier flags and valued cells kept (frontier starts, until covered)."""
+    per_run: bool = False
+    """deadend, replay, respawn and track are read from each run's FLAGS (the packed engine's loop
+    for runs that replay or track), not compiled in."""

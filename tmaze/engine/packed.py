@@ -4,12 +4,15 @@ Every run has its own slices of flat buffers (mazes of any size share them throu
 mask, start cells, agents and their random streams, counters. A worker thread claims a whole run and
 advances it alone: its agents take turns in a fixed order, QUANTUM moves each, so a run's result
 is a pure function of (maze, config, seed), whatever the threads, the packing or the machine.
-Threads parallelise across runs. The per-move semantics are the asynchronous engine's: the same
-@ti.funcs (tmaze.engine.funcs), the same random stream per agent, the same encoding of values.
+Threads parallelise across runs. The per-move and per-episode semantics are the asynchronous
+engine's: the same @ti.funcs (tmaze.engine.funcs, tmaze.engine.episodes), the same random stream
+per agent, the same encoding of values.
 
-The switches (dead-end pruning, greedy stop, varied start, tie-break, stop when solved) are
-per-run values: pruning picks one of the kernel's two move loops per episode, the others cost a
-predictable branch. Only exact vs float values (the values' dtype) is compiled in.
+Every option but a time limit runs here. The switches (dead-end pruning, greedy stop, start mode,
+tie-break, replay, the `until` rule) are per-run values: pruning, or replay and frontier
+tracking, pick one of the kernel's three move loops per episode, the others cost a predictable
+branch; until optimal and covered and an empty frontier are checked after every round of a run's
+agents' turns. Only exact vs float values (the values' dtype) is compiled in.
 This module is numpy only; the kernel (tmaze.engine.packed_kernels) is imported when an engine
 is made.
 """
@@ -17,101 +20,141 @@ is made.
 import numpy as np
 
 from tmaze.engine import runtime
-from tmaze.engine.async_engine import EngineParams, agent_seeds, wall_values
-from tmaze.engine.layout import N_COUNTERS, POS
-from tmaze.engine.packed_layout import (
+from tmaze.engine.async_engine import EngineParams, run_arrays, wall_values
+from tmaze.engine.layout import (
     AGENT_OFF,
-    CELL_OFF,
+    BASE,
+    COVER_TARGET,
     DEADEND,
     DONE,
+    FLAGS,
     GREEDY,
+    MOVES,
     N_AGENTS,
     N_STARTS,
+    NEXT_EPISODE,
+    PRUNED,
+    QUANTUM,
+    REPLAY,
+    RESPAWN,
+    SHORTEST,
     START_OFF,
+    STOP,
+    STOP_COVERED,
+    STOP_OPTIMAL,
+    STOP_REASONS,
     STOP_SOLVED,
     TIE_FIRST,
-    VARIED,
+    TRACK,
+    TRAIL_K,
+    TRAIL_OFF,
+    Compiled,
 )
-from tmaze.metrics import UNKNOWN, initial_mask
+from tmaze.metrics import UNKNOWN
+
+UNTIL_FLAGS = {"budget": 0, "solved": STOP_SOLVED, "optimal": STOP_OPTIMAL, "covered": STOP_COVERED}
 
 
 class PackedRun:
     """One run of the packed engine: its initial numpy state until a PackedEngine takes it, then
     a row of the engine's flat buffers. The arguments are Engine's (params.threads is not used: one
-    thread advances a run); `stop_solved` ends the run as soon as Q(start) has a value, as
-    `until solved`."""
+    thread advances a run), and the run's stop rule: `until` (budget, solved, optimal, covered),
+    with `shortest` (the BFS shortest path length, None when the goal is out of reach: optimal
+    never holds) and `reachable` (the cells but the goal that can reach it: covered holds once
+    they all have a value)."""
 
-    def __init__(self, grid, start: int, goal: int, params: EngineParams, stop_solved: bool):
+    def __init__(
+        self,
+        grid,
+        start: int,
+        goal: int,
+        params: EngineParams,
+        until: str = "budget",
+        shortest: int | None = None,
+        reachable: int = 0,
+    ):
         p = params
         h, w = grid.shape
         self.exact = p.exact
         self.cells = h * w
-        free = np.asarray(grid, dtype=bool).ravel()
-        starts = np.flatnonzero(free & (np.arange(h * w) != goal)).astype(np.int32)
-        agent_i32 = np.zeros((p.agents, 5), np.int32)
-        agent_i32[:, POS] = start
-        mask = initial_mask(grid)
-        value = wall_values(mask, self.exact)  # the kernel reads a cell's actions from its values
-        flags = (
+        frontier = p.start_mode == "frontier"
+        if until == "optimal" and shortest is None:
+            until = "budget"  # never holds: the budget ends the run
+        track = frontier or until == "covered"
+        k = p.trail_length if p.replay else 0
+        arrays = run_arrays(grid, start, goal, p, 1, track, k, all_seen=True)
+        arrays["run_i32"][0, [FLAGS, SHORTEST]] = (
             DEADEND * p.deadend
             | GREEDY * p.greedy
-            | VARIED * (p.start_mode == "varied")
             | TIE_FIRST * p.tie_first
-            | STOP_SOLVED * stop_solved
+            | REPLAY * p.replay
+            | RESPAWN * p.respawn
+            | TRACK * track
+            | UNTIL_FLAGS[until],
+            -1 if shortest is None else shortest,
         )
-        self.initial = {
-            "value": value,
-            "mask": mask,
-            "starts": starts,
-            "agent_i32": agent_i32,
-            "agent_i64": np.zeros((p.agents, 2), np.int64),
-            "agent_eps": np.zeros(p.agents, np.float64),
-            "rng": agent_seeds(p.seed, p.agents),  # the async engine's streams, agent for agent
-            "run_i32": np.array(
-                [[0, 0, starts.size, 0, p.agents, w, start, goal, flags]], np.int32
-            ),
-            "run_i64": np.array([[p.episodes, p.max_moves]], np.int64),
-            "run_f64": np.array(
-                [[p.gamma, p.alpha, p.reward, p.eps_min, p.eps_max, p.decay]], np.float64
-            ),
-            "counters": np.zeros((1, N_COUNTERS), np.int64),
-        }
+        arrays["run_i64"][0, COVER_TARGET] = reachable
+        # the kernel reads a cell's actions from its values
+        arrays["value"] = wall_values(arrays["mask"], self.exact)
+        self.initial = arrays
         self.agents = p.agents
         self.engine = None
         self.row = -1
 
-    def counter(self, index: int) -> int:
-        return int(self.engine.flat["counters"][self.row, index])
+    def _counter(self, column: int) -> int:
+        return int(self.engine.flat["run_i64"][self.row, column])
+
+    def episodes_started(self) -> int:
+        """Episodes claimed so far (may pass the budget by the agents' claims)."""
+        return self._counter(NEXT_EPISODE)
+
+    def moves(self) -> int:
+        return self._counter(MOVES)
+
+    def pruned(self) -> int:
+        """Actions removed by dead-end pruning."""
+        return self._counter(PRUNED)
+
+    def done(self) -> bool:
+        """No agent has an episode left (or the engine let the run go)."""
+        return bool(self._counter(DONE))
+
+    def stop_reason(self) -> str | None:
+        """Why a done run ended: budget, greedy, solved, optimal, covered or frontier_empty (None
+        while it runs)."""
+        if not self.done():
+            return None
+        return STOP_REASONS.get(self._counter(STOP), "budget")
 
     def values(self, first: int = 0, cells: int | None = None) -> np.ndarray:
         """A copy of the run's values of `cells` cells from cell `first` (all by default), walls
         (non-actions and pruned ones) as not learned: UNKNOWN in exact mode, else 0."""
-        at = self.engine.flat["run_i32"][self.row, CELL_OFF] + first
+        at = self.engine.flat["run_i32"][self.row, BASE] + first
         n = self.cells - first if cells is None else cells
         raw = self.engine.flat["value"][4 * at : 4 * (at + n)]
         return np.minimum(raw, UNKNOWN) if self.exact else np.maximum(raw, 0.0)
 
     @property
     def mask(self) -> np.ndarray:
-        at = self.engine.flat["run_i32"][self.row, CELL_OFF]
+        at = self.engine.flat["run_i32"][self.row, BASE]
         return self.engine.flat["mask"][at : at + self.cells]
 
 
 _FIELDS = (
     "value",
     "mask",
-    "starts",
+    "lists",
+    "seen",
     "agent_i32",
     "agent_i64",
-    "agent_eps",
-    "rng",
+    "trail",
     "run_i32",
     "run_i64",
     "run_f64",
-    "counters",
 )
-_OFFSET_OF = {"mask": CELL_OFF, "starts": START_OFF, "agent_i32": AGENT_OFF}
-"""run_i32 columns that say where a run's slice of a buffer begins."""
+_OFFSET_OF = {"mask": BASE, "lists": START_OFF, "agent_i32": AGENT_OFF, "trail": TRAIL_OFF}
+"""run_i32 columns that say where a run's slice of a buffer begins (value and seen: as mask's)."""
+_ROWS = ("run_i32", "run_i64", "run_f64")
 
 
 class PackedEngine:
@@ -121,15 +164,15 @@ class PackedEngine:
 
     def __init__(self, threads: int):
         runtime.init(threads)
-        from tmaze.engine import packed_kernels  # defines the kernel: taichi must be there
+        from tmaze.engine import advance  # defines the kernel: taichi must be there
 
         self.threads = threads
-        self._kernel = packed_kernels.run_packed
+        self._kernel = advance.advance
         self.runs: list = []
         """Row r of the buffers holds runs[r] (None once removed)."""
         self.flat: dict = {}
         self._used: dict = {}
-        self._claim = np.zeros(1, np.int32)
+        self._control = np.zeros(3, np.int64)
 
     def add(self, run) -> None:
         if not self.flat or any(
@@ -150,8 +193,16 @@ class PackedEngine:
 
     def remove(self, run) -> None:
         """Forget a run (its row is skipped from now on); its arrays are read before this."""
-        self.flat["counters"][run.row, DONE] = 1
+        self.flat["run_i64"][run.row, DONE] = 1
         self.runs[run.row] = None
+
+    def moves(self, runs) -> np.ndarray:
+        """Moves so far of each of `runs`."""
+        return self.flat["run_i64"][[r.row for r in runs], MOVES]
+
+    def round_moves(self, runs) -> int:
+        """Moves of one round of `runs` at most: each agent takes up to QUANTUM moves a turn."""
+        return QUANTUM * sum(r.agents for r in runs)
 
     def _repack(self, extra) -> None:
         """New buffers with room for twice the live runs and `extra`; the live runs move there."""
@@ -165,7 +216,7 @@ class PackedEngine:
         for n in _FIELDS:
             proto = extra.initial[n]
             new[n] = np.zeros((2 * sizes[n] + 8,) + proto.shape[1:], proto.dtype)
-        new["counters"][:, DONE] = 1  # rows not in use are skipped by the kernel
+        new["run_i64"][:, DONE] = 1  # rows not in use are skipped by the kernel
         used = dict.fromkeys(_FIELDS, 0)
         at = {}
         for row, r in enumerate(live):
@@ -182,40 +233,27 @@ class PackedEngine:
     def _extent(self, run, name) -> tuple[int, int]:
         """(first index, length) of a run's slice of buffer `name`."""
         meta = self.flat["run_i32"][run.row]
-        if name in ("run_i32", "run_i64", "run_f64", "counters"):
+        if name in _ROWS:
             return run.row, 1
-        if name in ("agent_i32", "agent_i64", "agent_eps", "rng"):
+        if name in ("agent_i32", "agent_i64"):
             return int(meta[AGENT_OFF]), int(meta[N_AGENTS])
-        if name == "starts":
-            return int(meta[START_OFF]), int(meta[N_STARTS])
+        if name == "trail":
+            return int(meta[TRAIL_OFF]), int(meta[N_AGENTS]) * int(meta[TRAIL_K])
+        if name == "lists":
+            track = bool(meta[FLAGS] & TRACK)
+            return int(meta[START_OFF]), int(meta[N_STARTS]) + run.cells * track
         scale = 4 if name == "value" else 1
-        return scale * int(meta[CELL_OFF]), scale * run.cells
+        return scale * int(meta[BASE]), scale * run.cells
 
     def launch(self, rounds: int) -> None:
         """Advance every run not done by up to `rounds` turns of each of its agents (rounds = 0
         compiles and moves nothing)."""
         if not self.flat:
             return
-        self._claim[0] = 0
-        fl = self.flat
         live = sum(r is not None for r in self.runs)
-        self._kernel(
-            fl["value"],
-            fl["mask"],
-            fl["starts"],
-            fl["agent_i32"],
-            fl["agent_i64"],
-            fl["agent_eps"],
-            fl["rng"],
-            fl["run_i32"],
-            fl["run_i64"],
-            fl["run_f64"],
-            fl["counters"],
-            self._claim,
-            max(1, min(self.threads, live)),
-            int(rounds),
-            self.exact,
-        )
+        self._control[:] = 0, max(1, min(self.threads, live)), int(rounds)
+        fl = self.flat
+        self._kernel(*(fl[n] for n in _FIELDS), self._control, Compiled(exact=self.exact))
 
     @property
     def exact(self) -> bool:

@@ -1,362 +1,191 @@
-"""The packed engine's kernel: many independent runs per launch, each advanced by one thread.
+"""The packed engine's scheduling: many independent runs per launch, each advanced by one thread,
+its agents in turn. The episode protocol and the moves' updates are the shared funcs
+(tmaze.engine.episodes, tmaze.engine.funcs).
 
 Imported lazily by tmaze.engine.packed (after runtime.init), never at package import. Inside the
-kernel a cell is a global index (the run's first cell + r * W + c), so the asynchronous engine's
-@ti.funcs (tmaze.engine.funcs) read a run's slices of the flat value and mask buffers unchanged.
-One thread per run: their atomics never contend, and a run's parameters and counters live in
-registers while its thread advances it (stored back when it lets the run go).
+kernel a cell is a global index (the run's first cell + r * W + c), so the shared funcs read a
+run's slices of the flat buffers unchanged. One thread per run: their atomics never contend, and a
+run's parameters and counters live in registers while its thread advances it (stored back when it
+lets the run go).
 
 Every run's values hold a wall value for non-actions, and pruning writes it into the action it
-removes, so a cell's four values alone give its actions (one cache line per step, as the
-asynchronous engine without pruning); the mask array is kept for the results and for exploring.
-An agent moves through an episode in a loop of its own (episode_moves, after the asynchronous
-engine's run_episode): the kernel holds one such loop with pruning and one without.
+removes, so a cell's four values alone give its actions (one cache line per step); the mask array
+is kept for the results and for exploring. The kernel holds three move loops: with pruning,
+without, and one that reads every switch from the run's flags (replay, frontier, until covered).
+Rules that look at the whole run (until optimal, until covered, an empty frontier) are checked
+after every round of its agents' turns: a point of the run's own schedule, whatever the launches.
 """
 
-from tmaze.engine import runtime
-from tmaze.engine.agents import episode_epsilon, load_agent
-from tmaze.engine.funcs import (
-    RANDOM_TIES,
-    best_of,
-    epsilon_greedy,
-    float_update_from,
-    is_valued,
-    lower_value,
-    next_random,
-    prune_dead_end,
-    step,
-    target_from,
-    uniform_index,
-    values4,
-)
+from tmaze.engine import episodes, runtime
+from tmaze.engine.frontier_funcs import compact_frontier
+from tmaze.engine.funcs import best_of, epsilon_greedy, next_random, slot, values4
 from tmaze.engine.layout import (
-    AT_MAX_MOVES,
     BLOCK,
-    EP_MOVES,
-    EPISODE,
-    EPISODES_ENDED,
+    DEADEND,
+    DONE,
     FINISHED,
     FLOAT_WALL,
-    IN_EPISODE,
-    MOVES,
+    FRONTIER,
+    GREEDY,
+    N_AGENTS,
     NEEDS_EPISODE,
     NEXT_EPISODE,
-    PHASE,
-    POS,
-    PREV,
-    PRUNED,
-    REACHED_GOAL,
-    STOP,
-    WALL,
-)
-from tmaze.engine.packed_layout import (
-    AGENT_OFF,
-    ALPHA,
-    CELL_OFF,
-    DEADEND,
-    DECAY,
-    DONE,
-    EPISODES,
-    EPS_MAX,
-    EPS_MIN,
-    FLAGS,
-    GAMMA,
-    GOAL,
-    GREEDY,
-    MAX_MOVES,
-    N_AGENTS,
-    N_STARTS,
     QUANTUM,
-    REWARD,
-    START,
-    START_OFF,
-    STOP_SOLVED,
+    REPLAY,
+    STOP,
+    STOP_COVERED,
+    STOP_OPTIMAL,
+    STOPPED_COVERED,
+    STOPPED_FRONTIER,
     STOPPED_GREEDY,
+    STOPPED_OPTIMAL,
     STOPPED_SOLVED,
-    TIE_FIRST,
-    VARIED,
-    WIDTH,
+    TRACK,
+    VALUED_CELLS,
+    WALL,
 )
 
 ti = runtime.taichi()
-i32, i64, u8, u64, f64 = ti.i32, ti.i64, ti.u8, ti.u64, ti.f64
-nd = ti.types.ndarray
+i32, i64 = ti.i32, ti.i64
 
-Run = ti.types.struct(
-    mb=i32,
-    start=i32,
-    goal=i32,
-    offsets=ti.types.vector(4, i32),
-    flags=i32,
-    ties=u64,
-    solve_at=i32,
-    starts_at=i32,
-    n_starts=i32,
-    episodes=i64,
-    max_moves=i64,
-    gamma=f64,
-    alpha=f64,
-    reward=f64,
-    eps_min=f64,
-    eps_max=f64,
-    decay=f64,
-)
-"""A run's parameters, cells as global indices (mb: its first cell); solve_at: the start when the
-run stops once solved, else -1 (one test per move, no flag)."""
-
-Tally = ti.types.struct(
-    next_episode=i64,
-    stop=i64,
-    moves=i64,
-    ended=i64,
-    reached=i64,
-    maxed=i64,
-    pruned=i64,
-)
-"""A run's counters while its thread holds it (only that thread reads or writes them)."""
+Tally = ti.types.struct(next_episode=i64, stop=i64)
+"""A run's episode counter and stop flag while its thread holds it (only that thread reads or
+writes them)."""
 
 
 @ti.func
-def load_run(r, run_i32: ti.template(), run_i64: ti.template(), run_f64: ti.template()):
-    mb = run_i32[r, CELL_OFF]
-    return Run(
-        mb=mb,
-        start=mb + run_i32[r, START],
-        goal=mb + run_i32[r, GOAL],
-        offsets=ti.Vector([step(a, run_i32[r, WIDTH]) for a in ti.static(range(4))]),
-        flags=run_i32[r, FLAGS],
-        ties=ti.select(run_i32[r, FLAGS] & TIE_FIRST, u64(0), u64(RANDOM_TIES)),
-        solve_at=ti.select(run_i32[r, FLAGS] & STOP_SOLVED, mb + run_i32[r, START], -1),
-        starts_at=run_i32[r, START_OFF],
-        n_starts=run_i32[r, N_STARTS],
-        episodes=run_i64[r, EPISODES],
-        max_moves=run_i64[r, MAX_MOVES],
-        gamma=run_f64[r, GAMMA],
-        alpha=run_f64[r, ALPHA],
-        reward=run_f64[r, REWARD],
-        eps_min=run_f64[r, EPS_MIN],
-        eps_max=run_f64[r, EPS_MAX],
-        decay=run_f64[r, DECAY],
-    )
-
-
-@ti.func
-def load_tally(r, counters: ti.template()):
-    return Tally(
-        next_episode=counters[r, NEXT_EPISODE],
-        stop=counters[r, STOP],
-        moves=counters[r, MOVES],
-        ended=counters[r, EPISODES_ENDED],
-        reached=counters[r, REACHED_GOAL],
-        maxed=counters[r, AT_MAX_MOVES],
-        pruned=counters[r, PRUNED],
-    )
-
-
-@ti.func
-def store_tally(r, t: ti.template(), counters: ti.template()):
-    counters[r, NEXT_EPISODE] = t.next_episode
-    counters[r, STOP] = t.stop
-    counters[r, MOVES] = t.moves
-    counters[r, EPISODES_ENDED] = t.ended
-    counters[r, REACHED_GOAL] = t.reached
-    counters[r, AT_MAX_MOVES] = t.maxed
-    counters[r, PRUNED] = t.pruned
-
-
-@ti.func
-def start_episode(run: ti.template(), starts: ti.template(), z: ti.template()):
-    """The first cell of an episode: the start, or with a varied start a uniform draw over the
-    run's start cells (from the agent's stream z)."""
-    s = run.start
-    if run.flags & VARIED:
-        pick = uniform_index(next_random(z) >> u64(32), run.n_starts)
-        s = run.mb + starts[run.starts_at + pick]
-    return s
-
-
-@ti.func
-def episode_moves(
-    run: ti.template(),
-    t: ti.template(),
-    ag: ti.template(),
-    quota,
-    value: ti.template(),
-    mask: ti.template(),
-    exact: ti.template(),
-    deadend: ti.template(),
-):
+def episode_moves(ag: ti.template(), quota, b: ti.template(), run: ti.template(), m: ti.template()):
     """Move agent ag until its episode ends, it made `quota` moves or the run is solved (`until
-    solved`); returns True when the episode ended. The loop counts one number, the episode's
-    moves, up to the first of the two limits (max_moves, the quota). A cell's four values give
-    its actions (walls hold the wall value), and each move hands the next one the values of the
-    cell it moved to: only this thread writes the run's arrays, and a move writes at its own
-    cell (pruning also at the next, whose values are read again then)."""
-    wall = ti.static(WALL if exact else FLOAT_WALL)
+    solved`); returns (the episode ended, the run is solved). The loop counts one number, the
+    episode's moves, up to the first of the two limits (max_moves, the quota). A cell's four
+    values give its actions (walls hold the wall value), and each move hands the next one the
+    values of the cell it moved to: only this thread writes the run's arrays, and a move writes
+    at its own cell (pruning also at the next, a replay along the trail: read again then)."""
+    wall = ti.static(WALL if m.exact else FLOAT_WALL)
     k0 = ag.k
     limit = k0 + ti.min(run.max_moves - k0, quota)
-    v = values4(value, ag.s)
-    best = best_of(v, exact)
+    v = values4(b.value, ag.s)
+    best = best_of(v, m.exact)
     ended, solved = False, False
     while ag.k < limit:
         if best == wall:
             ended = True  # a cell with no way out: the episode cannot go on
             break
         s = ag.s
-        bits = ti.cast(mask[s], i32)  # without pruning only an explore move needs it
+        bits = ti.cast(b.mask[s], i32)  # without pruning only an explore move needs it
         a = epsilon_greedy(v, best, bits, next_random(ag.z), ag.thr, run.ties)
         s2 = s + run.offsets[a]
         ag.k += 1
-        v2 = values4(value, s2)
+        v2 = values4(b.value, s2)
         cut = False
-        if ti.static(deadend):
-            removed = 0
-            cut, removed = prune_dead_end(mask, s, s2, ag.prev, bits, a, run.goal)
-            if cut:  # the removed action's value becomes a wall: the values keep giving the mask
-                value[4 * s2 + (a ^ 1)] = wall
-                v2 = values4(value, s2)  # read again (rare): a write at a variable index of
-                # the vector would keep it in memory for every move
-            if removed:  # the bit removed: count it once
-                t.pruned += 1
+        if ti.static(m.per_run or m.deadend):
+            if episodes.switch(m.deadend, run, DEADEND, m):
+                cut = episodes.prune(ag, s2, bits, a, b, run, m)
+                if cut:  # the removed action's value becomes a wall: the values keep giving the
+                    b.value[slot(s2, a ^ 1)] = wall  # mask
+                    v2 = values4(b.value, s2)  # read again (rare): a write at a variable index
+                    # of the vector would keep it in memory for every move
         if not cut:
-            if ti.static(exact):
-                lower_value(value, 4 * s + a, target_from(best_of(v2, True), s2, run.goal))
-            else:
-                float_update_from(
-                    value,
-                    4 * s + a,
-                    best_of(v2, False),
-                    s2,
-                    run.goal,
-                    run.gamma,
-                    run.alpha,
-                    run.reward,
-                )
+            ended = episodes.learn(ag, a, s2, best_of(v2, m.exact), b, run, m)
+            if ti.static(m.per_run):
+                if run.flags & REPLAY:
+                    v2 = values4(b.value, s2)  # a replayed trail may have passed s2
             # Q(start, .) changes only on a move from the start: `until solved` is seen at once
             if s == run.solve_at:
-                if is_valued(value, mask, run.start, exact, True):
-                    t.stop = STOPPED_SOLVED
-                    solved = True
+                solved = episodes.start_valued(b, run, m.exact)
         ag.prev, ag.s = s, s2
-        v, best = v2, best_of(v2, exact)
+        v, best = v2, best_of(v2, m.exact)
         if s2 == run.goal:
             ended = True
-            t.reached += 1
+            ag.reached += 1
+        if ended or solved:
             break
-        if solved:
-            break
-    if not ended and ag.k >= run.max_moves:
-        ended = True
-        t.maxed += 1
-    return ended
+    return ended, solved
 
 
 @ti.func
-def agent_turn(
-    i,
-    run: ti.template(),
-    t: ti.template(),
-    value: ti.template(),
-    mask: ti.template(),
-    starts: ti.template(),
-    agent_i32: ti.template(),
-    agent_i64: ti.template(),
-    agent_eps: ti.template(),
-    rng: ti.template(),
-    exact: ti.template(),
-):
+def agent_turn(i, t: ti.template(), b: ti.template(), run: ti.template(), m: ti.template()):
     """Agent i of the run takes up to QUANTUM moves; returns 1 while it has episodes left. Its
-    state is in registers for the turn (cells as global indices), stored back after it."""
-    ag = load_agent(i, agent_i32, agent_i64, agent_eps, rng)
-    ag.s += run.mb
-    ag.prev = ti.select(ag.prev >= 0, run.mb + ag.prev, -1)
+    state is in registers for the turn, stored back after it."""
+    ag = episodes.load_agent(i, b, run)
     quota = i64(QUANTUM)
     while quota > 0 and ag.phase != FINISHED:
         if ag.phase == NEEDS_EPISODE:
-            # the run's next episode: its counter keeps the budget exact whatever the agents
-            ag.e = run.episodes
-            if t.stop == 0:
-                ag.e = t.next_episode
-                t.next_episode = ag.e + 1
-            ag.phase = FINISHED
-            if ag.e < run.episodes:
-                ag.phase, ag.k, ag.prev = IN_EPISODE, i64(0), -1
-                ag.s = start_episode(run, starts, ag.z)
-                ag.eps, ag.thr = episode_epsilon(run, ag.e)
+            e = episodes.claim_episode(t.next_episode, t.stop != 0, run.episodes)
+            episodes.begin_episode(ag, e, b, run, m, run.start_mode)
         elif t.stop != 0:
             ag.phase = FINISHED  # the run stopped: episodes in flight are abandoned
         else:
             k0 = ag.k
-            ended = False
-            # pruning shapes the move loop: one loop with it, one without, chosen per episode
-            if run.flags & DEADEND:
-                ended = episode_moves(run, t, ag, quota, value, mask, exact, True)
+            ended, solved = False, False
+            # the switches shape the move loop: one loop with pruning, one without, one reading
+            # them all from the run's flags; chosen per episode
+            if run.flags & (REPLAY | TRACK):
+                ended, solved = episode_moves(
+                    ag, quota, b, run, ti.static(m._replace(per_run=True))
+                )
+            elif run.flags & DEADEND:
+                ended, solved = episode_moves(
+                    ag, quota, b, run, ti.static(m._replace(deadend=True))
+                )
             else:
-                ended = episode_moves(run, t, ag, quota, value, mask, exact, False)
+                ended, solved = episode_moves(ag, quota, b, run, m)
             quota -= ag.k - k0
-            t.moves += ag.k - k0
-            if ended:
-                t.ended += 1
+            ag.moves += ag.k - k0
+            if solved:
+                t.stop = STOPPED_SOLVED
+            if episodes.end_moves(ag, run, ended):
                 ag.phase = NEEDS_EPISODE
                 if run.flags & GREEDY:  # the greedy heuristic: stop once Q(start) has a value
-                    if is_valued(value, mask, run.start, exact, True):
+                    if episodes.start_valued(b, run, m.exact):
                         t.stop = STOPPED_GREEDY
-    agent_i32[i, PHASE], agent_i32[i, POS] = ag.phase, ag.s - run.mb
-    agent_i32[i, PREV] = ti.select(ag.prev >= 0, ag.prev - run.mb, -1)
-    agent_i64[i, EP_MOVES], agent_i64[i, EPISODE] = ag.k, ag.e
-    agent_eps[i], rng[i] = ag.eps, ag.z
+    episodes.store_agent(i, ag, b, run, m)
     return ti.cast(ag.phase != FINISHED, i32)
 
 
-@ti.kernel
-def run_packed(
-    value: nd(),
-    mask: nd(dtype=u8, ndim=1),
-    starts: nd(dtype=i32, ndim=1),
-    agent_i32: nd(dtype=i32, ndim=2),
-    agent_i64: nd(dtype=i64, ndim=2),
-    agent_eps: nd(dtype=f64, ndim=1),
-    rng: nd(dtype=u64, ndim=1),
-    run_i32: nd(dtype=i32, ndim=2),
-    run_i64: nd(dtype=i64, ndim=2),
-    run_f64: nd(dtype=f64, ndim=2),
-    counters: nd(dtype=i64, ndim=2),
-    claim: nd(dtype=i32, ndim=1),
-    n_workers: i32,
-    rounds: i32,
-    exact: ti.template(),
-):
-    """Advance every run not done by up to `rounds` turns of each of its agents, in order."""
-    n_runs = run_i32.shape[0]
-    for w in range(n_workers * BLOCK):
+@ti.func
+def round_end(t: ti.template(), b: ti.template(), run: ti.template(), m: ti.template()):
+    """The rules checked after every round of a running run: until covered (every cell that can
+    reach the goal has a value), an empty frontier (what is left cannot reach the goal), until
+    optimal (the greedy path is a shortest one)."""
+    if run.flags & TRACK:
+        live = compact_frontier(b, run, m)
+        valued = b.run_i64[run.row, VALUED_CELLS]
+        if run.flags & STOP_COVERED and valued >= run.cover_target:
+            t.stop = STOPPED_COVERED
+        elif run.start_mode == FRONTIER and live == 0 and valued < run.n_starts:
+            t.stop = STOPPED_FRONTIER
+    if t.stop == 0 and run.flags & STOP_OPTIMAL:
+        if episodes.greedy_length(b, run, m.exact) == run.shortest:
+            t.stop = STOPPED_OPTIMAL
+
+
+@ti.func
+def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
+    """Advance every run not done by up to control[2] turns of each of its agents, in order, on
+    control[1] worker threads (control[0]: the claim counter, 0; the outermost loop of
+    tmaze.engine.advance's kernel)."""
+    n_runs = b.run_i32.shape[0]
+    for w in range(ti.cast(control[1], i32) * BLOCK):
         if w % BLOCK == 0:
+            rounds = control[2]
             # a worker claims whole runs, one at a time: which thread takes one never matters
-            r = ti.atomic_add(claim[0], 1)
+            r = ti.cast(ti.atomic_add(control[0], 1), i32)
             while r < n_runs:
-                if counters[r, DONE] == 0 and rounds > 0:
-                    run = load_run(r, run_i32, run_i64, run_f64)
-                    t = load_tally(r, counters)
-                    first, n = run_i32[r, AGENT_OFF], run_i32[r, N_AGENTS]
+                if b.run_i64[r, DONE] == 0 and rounds > 0:
+                    run = episodes.load_run(b, r, m)
+                    t = Tally(next_episode=b.run_i64[r, NEXT_EPISODE], stop=b.run_i64[r, STOP])
                     turn, done = 0, 0
                     while turn < rounds and done == 0:
                         running = 0
-                        for j in range(n):
-                            running += agent_turn(
-                                first + j,
-                                run,
-                                t,
-                                value,
-                                mask,
-                                starts,
-                                agent_i32,
-                                agent_i64,
-                                agent_eps,
-                                rng,
-                                exact,
-                            )
+                        for j in range(b.run_i32[r, N_AGENTS]):
+                            running += agent_turn(run.agent_at + j, t, b, run, m)
                         if running == 0:
                             done = 1
+                        elif t.stop == 0:
+                            round_end(t, b, run, m)
                         turn += 1
-                    store_tally(r, t, counters)
-                    counters[r, DONE] = done
-                r = ti.atomic_add(claim[0], 1)
+                    b.run_i64[r, NEXT_EPISODE] = t.next_episode
+                    b.run_i64[r, STOP] = t.stop
+                    b.run_i64[r, DONE] = done
+                r = ti.cast(ti.atomic_add(control[0], 1), i32)
