@@ -2,7 +2,7 @@
 
 Each measurement is a fresh process, timed from outside (interpreter start to exit, writing the
 file included), with its own peak RSS. `--reference` also runs the same command with the carve
-forced to the pure-Python walk (tmaze.generate.KERNEL_MIN_ROOMS raised), interleaved with the
+forced to the pure-Python walk (tmaze.core.generate.KERNEL_MIN_ROOMS raised), interleaved with the
 default runs: the ratio is what to read on a loaded machine. `--before DIR` does the same with the
 tmaze package found in DIR (e.g. `git worktree add /tmp/before COMMIT`). Figures are medians of
 `--repeat`.
@@ -21,8 +21,8 @@ import time
 from pathlib import Path
 
 GENERATE = "from tmaze.cli import main; raise SystemExit(main({argv!r}))"
-PYTHON_WALK = "import tmaze.generate as g; g.KERNEL_MIN_ROOMS = 1 << 62\n" + GENERATE
-LOAD = "from tmaze.maze import load; load({path!r})"
+PYTHON_WALK = "import tmaze.core.generate as g; g.KERNEL_MIN_ROOMS = 1 << 62\n" + GENERATE
+LOAD = "from tmaze.core.maze import load; load({path!r})"
 BEFORE = "import sys; sys.path.insert(0, {tree!r})\n" + GENERATE
 
 

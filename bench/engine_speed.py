@@ -22,7 +22,7 @@ too. Each round runs every configuration once, tmaze and C interleaved, so machi
 the tables show medians over --repeats rounds.
 
 `--scale` runs the scale benchmark instead (issue 7 hook): seconds to full coverage of perfect mazes
-of growing size with and without replay (tmaze/bench.py's `scale` experiment), next to
+of growing size with and without replay (tmaze/experiments/paper.py's `scale` experiment), next to
 scale_replay.c in the same run:
 `bench/engine_speed.py --scale --scale-sizes 101,201,401 --repeats 1`.
 """
@@ -49,9 +49,9 @@ TARGET_C_RATIO = 0.5
 
 def workloads(sizes, heuristics, folder: Path, target: bool = True) -> list[dict]:
     """[{name, maze (file path), config overrides}] with the maze files written into `folder`."""
-    from tmaze import bench
-    from tmaze.generate import generate
-    from tmaze.maze import save
+    from tmaze.core.generate import generate
+    from tmaze.core.maze import save
+    from tmaze.experiments import paper as bench
 
     out = []
     if target:
@@ -86,8 +86,8 @@ def workloads(sizes, heuristics, folder: Path, target: bool = True) -> list[dict
 
 def worker(job_file: str) -> int:
     """Run the jobs of one thread count in this process; one JSON line per job on stdout."""
-    from tmaze.learn import Learner, make_config
-    from tmaze.maze import load
+    from tmaze.core.maze import load
+    from tmaze.learning.learner import Learner, make_config
 
     jobs = json.loads(Path(job_file).read_text())
     for job in jobs:
@@ -163,7 +163,7 @@ def columns(threads_list, agents_list, with_c: bool) -> list[dict]:
 
 def measure(loads, cols, repeats: int, folder: Path, log=print) -> dict:
     """{(workload name, column key): [run dicts]} over `repeats` rounds."""
-    from tmaze.learn import make_config
+    from tmaze.learning.learner import make_config
 
     runs = {}
     for rnd in range(repeats):
@@ -360,8 +360,8 @@ def main(argv=None) -> int:
     print(text + "\n\n" + lines + "\n\n" + ratio_lines)
     print(f"\n{a.repeats} rounds in {time.monotonic() - t0:.0f} s on {os.cpu_count()} cores")
     if a.json:
-        from tmaze.io import atomic_write
-        from tmaze.records import machine_info
+        from tmaze.core.io import atomic_write
+        from tmaze.records.record import machine_info
 
         data = dict(
             machine=machine_info(),
@@ -381,11 +381,12 @@ C_SCALE_AGENTS, C_SCALE_EPS = 64, 0.3
 def scale_main(a) -> int:
     """Seconds to full coverage vs size: tmaze's `scale` experiment (plain vs replay) and
     scale_replay.c (REPLAY 0 and 2) in the same run."""
-    from tmaze import bench, report
+    from tmaze.experiments import paper as bench
+    from tmaze.records import report
 
     sizes = [int(x) for x in a.scale_sizes.split(",")]
     specs = bench.plan(("scale",), sizes=sizes, repeats=a.repeats)
-    from tmaze.progress import ProgressLine
+    from tmaze.core.progress import ProgressLine
 
     result = bench.sweep(specs, progress=ProgressLine("scale"))
     print(report.render_tables(result.records))
@@ -412,7 +413,7 @@ def scale_main(a) -> int:
             print("  size | replay |  time[s] | moves [M] | cover[%] | M mv/s")
             print("\n".join(rows))
     if a.json:
-        from tmaze.io import atomic_write
+        from tmaze.core.io import atomic_write
 
         atomic_write(a.json, json.dumps(dict(tmaze=result.records, c=c_runs), indent=1) + "\n")
     return 0

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.maze import dumps, from_grid, load
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import dumps, from_grid, load
 
 
 def best_of(repeat, fn):

@@ -1,18 +1,18 @@
-"""Run the plain Python + NumPy reference (tmaze.reference) on one maze file and print its result
-as JSON: `python bench/reference_numpy.py MAZE [--heuristic H] [--start S] [--preset table1|table2]
-[--seed N] [--episodes N] [--move-cap N] [--time-cap S]`."""
+"""Run the plain Python + NumPy reference (tmaze.experiments.numpy_reference) on one maze file and
+print its result as JSON: `python bench/reference_numpy.py MAZE [--heuristic H] [--start S]
+[--preset table1|table2] [--seed N] [--episodes N] [--move-cap N] [--time-cap S]`."""
 
 import sys
 
-from tmaze.reference import learn
+from tmaze.experiments.numpy_reference import learn
 
 
 def main(argv=None) -> int:
     import argparse
     import json
 
-    from tmaze.learn import make_config
-    from tmaze.maze import load
+    from tmaze.core.maze import load
+    from tmaze.learning.learner import make_config
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("maze")

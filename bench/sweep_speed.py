@@ -43,7 +43,7 @@ TARGET, MOONSHOT = 0.8, 1.0
 
 def worker(workload: str, engine: str, threads: int) -> dict:
     """One sweep in this process: plan `tmaze bench`'s runs, learn them all, time the sweep."""
-    from tmaze import bench
+    from tmaze.experiments import paper as bench
 
     specs = bench.plan(
         bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload], overrides=dict(threads=threads)
@@ -88,10 +88,10 @@ def run_worker(workload: str, engine: str, threads: int, tree: str | None = None
 def c_best_run(folder: Path, threads: int, agents: int) -> dict:
     """qref_par on the engine's target workload (bench/engine_speed.py: default heuristic, a
     perfect 55 x 55 maze, 300 episodes of Table I): a long run, at the C reference's best rate."""
-    from tmaze import bench
-    from tmaze.generate import generate
-    from tmaze.learn import make_config
-    from tmaze.maze import save
+    from tmaze.core.generate import generate
+    from tmaze.core.maze import save
+    from tmaze.experiments import paper as bench
+    from tmaze.learning.learner import make_config
 
     path = folder / "perfect55.txt"
     if not path.exists():
@@ -106,9 +106,9 @@ def c_sweep(workload: str, folder: Path, threads: int) -> dict:
     own random stream and float values), so its rate, not its time, is what compares."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from tmaze import bench
-    from tmaze.maze import save
-    from tmaze.sweep_mazes import make_maze
+    from tmaze.core.maze import save
+    from tmaze.experiments import paper as bench
+    from tmaze.experiments.maze_prep import make_maze
 
     specs = bench.plan(bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload])
     paths = {}

@@ -21,8 +21,8 @@ import sys
 import threading
 import time
 
-from tmaze.generate import generate
-from tmaze.learn import Learner, make_config
+from tmaze.core.generate import generate
+from tmaze.learning.learner import Learner, make_config
 from tui.app import make_app
 
 TERMINAL = (160, 50)

@@ -51,7 +51,7 @@ def write_maze(tmp_path):
 @pytest.fixture
 def maze7():
     """The paper's 7x7 maze, loaded."""
-    from tmaze.maze import load
+    from tmaze.core.maze import load
 
     return load(DATA / "maze7x7.txt")
 

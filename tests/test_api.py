@@ -9,9 +9,9 @@ import pytest
 from conftest import DATA, ROOT
 
 import tmaze
-from tmaze import records as rec
-from tmaze.errors import TmazeError
-from tmaze.metrics import bfs_distances
+from tmaze.core.errors import TmazeError
+from tmaze.core.metrics import bfs_distances
+from tmaze.records import record as rec
 
 
 def test_every_public_name_resolves_and_is_documented():

@@ -1,4 +1,4 @@
-"""tmaze.background: a function run in a child interpreter while the caller goes on, and the
+"""tmaze.core.background: a function run in a child interpreter while the caller goes on, and the
 mazes of a bench sweep made that way."""
 
 import sys
@@ -6,8 +6,10 @@ import sys
 import numpy as np
 import pytest
 
-from tmaze import background, bench, sweep_mazes
-from tmaze.errors import TmazeError
+from tmaze.core import background
+from tmaze.core.errors import TmazeError
+from tmaze.experiments import maze_prep as sweep_mazes
+from tmaze.experiments import paper as bench
 
 
 def test_a_child_returns_what_the_function_returns():

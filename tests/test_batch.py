@@ -14,9 +14,9 @@ import pytest
 from tmaze import batch
 from tmaze.batch.results import read_contents
 from tmaze.cli import main
-from tmaze.errors import TmazeError
-from tmaze.progress import ProgressLine
-from tmaze.records import validate_record
+from tmaze.core.errors import TmazeError
+from tmaze.core.progress import ProgressLine
+from tmaze.records.record import validate_record
 
 ROOT = Path(__file__).resolve().parent.parent
 MAZE7 = ROOT / "tests" / "data" / "maze7x7.txt"
@@ -423,13 +423,13 @@ def test_threads_split_among_workers():
 
 
 def batch_config(**kw):
-    from tmaze.learn import make_config
+    from tmaze.learning.learner import make_config
 
     return make_config(**kw)
 
 
 def batch_payload_threads(job, threads):
-    from tmaze.maze import load
+    from tmaze.core.maze import load
 
     job = batch.Job(job.job_id, load(MAZE7), {"digest": "d"}, job.config, repeat=0)
     return job.payload(threads)["config"]["threads"]
@@ -484,7 +484,7 @@ def test_report_prints_bench_tables_from_a_results_file(tmp_path, capsys):
 
 
 def test_report_reads_bench_json_and_refuses_nothing_to_report(tmp_path, capsys):
-    from tmaze.records import write_records
+    from tmaze.records.record import write_records
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     (tmp_path / "out").mkdir(exist_ok=True)

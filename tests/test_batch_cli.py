@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 
 from tmaze import batch
-from tmaze.errors import TmazeError
-from tmaze.progress import ProgressLine
-from tmaze.records import validate_record
+from tmaze.core.errors import TmazeError
+from tmaze.core.progress import ProgressLine
+from tmaze.records.record import validate_record
 
 TESTS = Path(__file__).resolve().parent
 MAZE7 = TESTS / "data" / "maze7x7.txt"

@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 from tmaze import batch
 from tmaze.batch.results import ResultsFile, read_contents
 from tmaze.cli import main
-from tmaze.errors import TmazeError
-from tmaze.records import dumps, parse_json, parse_record
+from tmaze.core.errors import TmazeError
+from tmaze.records.record import dumps, parse_json, parse_record
 
 A = b'{"job_id": "a", "status": "ok"}\n'
 B = b'{"job_id": "b", "status": "ok"}'

@@ -17,8 +17,8 @@ from test_batch_cli import JOBS, SLOW_JOBS, headless, kill_group, make_spec, rec
 
 from tmaze import batch
 from tmaze.cli import main
-from tmaze.errors import TmazeError
-from tmaze.progress import ProgressLine
+from tmaze.core.errors import TmazeError
+from tmaze.core.progress import ProgressLine
 
 WALLED = "#####\n#S#.#\n###.#\n#..G#\n#####\n"
 """A maze whose start cannot reach its goal."""

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tmaze import batch
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 MAZE7 = Path(__file__).resolve().parent / "data" / "maze7x7.txt"
 

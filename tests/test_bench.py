@@ -1,5 +1,6 @@
 """tmaze bench: size parsing, planning, a tiny real sweep (tables, records, plot), interruption,
-the numpy reference (and its converged Q against BFS); tmaze.report's tables, rows and plots."""
+the numpy reference (and its converged Q against BFS); tmaze.records.report's tables, rows and
+plots."""
 
 import importlib.util
 import io
@@ -11,14 +12,15 @@ import numpy as np
 import pytest
 from conftest import DATA, ROOT
 
-from tmaze import bench, report
-from tmaze import records as rec
-from tmaze import reference as ref
 from tmaze.cli import main
-from tmaze.cli.bench import run_bench
-from tmaze.errors import TmazeError
-from tmaze.maze import load
-from tmaze.metrics import bfs_distances
+from tmaze.cli.bench_command import run_bench
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import load
+from tmaze.core.metrics import bfs_distances
+from tmaze.experiments import numpy_reference as ref
+from tmaze.experiments import paper as bench
+from tmaze.records import record as rec
+from tmaze.records import report
 
 # ---------------------------------------------------------------------------------- sizes
 
@@ -321,13 +323,13 @@ def test_table_rows_aggregate_each_cell(maze7):
 
 
 def _hand_built_records(maze7):
-    from tmaze.learn import Result, make_config
+    from tmaze.learning.learner import RunStats, make_config
 
     records = []
     for variant, t in (("fixed", 0.5), ("varied", 0.25)):
         for repeat, scale in enumerate((1.0, 2.0, 3.0)):
             config = make_config("table2", start=variant)
-            result = Result(
+            result = RunStats(
                 episodes=5000,
                 moves=1000,
                 learning_time_s=t * scale,
@@ -372,7 +374,7 @@ def test_render_from_hand_built_records(maze7):
 
 @pytest.mark.parametrize("name", ["maze7x7.txt", "maze11x11.txt", "maze15x15MultiSol.txt"])
 def test_reference_converges_to_bfs_values(name):
-    from tmaze.learn import make_config
+    from tmaze.learning.learner import make_config
 
     maze = load(DATA / name)
     out = ref.learn(
@@ -390,7 +392,7 @@ def test_reference_converges_to_bfs_values(name):
 
 
 def test_reference_deadend_prunes_branches_and_caps():
-    from tmaze.learn import make_config
+    from tmaze.learning.learner import make_config
 
     maze = load(DATA / "maze7x7.txt")
     out = ref.learn(maze, make_config("table1", heuristic="deadend", episodes=200, seed=2))
@@ -429,7 +431,7 @@ def test_c_reference_runs_and_agrees_with_bfs(tmp_path):
     cref = _script("c_reference")
     if cref.available():
         pytest.skip(f"C reference unavailable: {cref.available()}")
-    from tmaze.learn import make_config
+    from tmaze.learning.learner import make_config
 
     maze = load(DATA / "maze11x11.txt")
     spl = int(bfs_distances(maze.grid, maze.goal)[maze.start])

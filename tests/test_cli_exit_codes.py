@@ -11,10 +11,10 @@ import pytest
 from conftest import DATA, ROOT
 
 import tmaze
-from tmaze import metrics
 from tmaze.cli import COMMANDS, build_parser, main
-from tmaze.generate import generate
-from tmaze.maze import load, loads
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import load, loads
 
 M7 = str(DATA / "maze7x7.txt")
 
@@ -177,7 +177,7 @@ def test_ctrl_c_exits_130(monkeypatch, capsys):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("tmaze.generate.generate", lambda *a, **k: interrupted(None))
+    monkeypatch.setattr("tmaze.core.generate.generate", lambda *a, **k: interrupted(None))
     code, _, err = run(["generate", "9"], capsys)
     assert code == 130
     assert "Traceback" not in err
@@ -187,7 +187,7 @@ def test_real_bugs_keep_their_traceback(monkeypatch):
     def broken(*a, **k):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr("tmaze.generate.generate", broken)
+    monkeypatch.setattr("tmaze.core.generate.generate", broken)
     with pytest.raises(ZeroDivisionError):
         main(["generate", "9"])
 

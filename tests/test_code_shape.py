@@ -1,7 +1,9 @@
 """The house rules that keep the code readable, checked on the source itself: modules of at most 500
-lines, functions of at most 90 lines of their own, and no import circles (lazy imports included)."""
+lines, functions of at most 90 lines of their own, no import circles (lazy imports included), and
+one name per concept in the library (no two modules of one name, no public class defined twice)."""
 
 import ast
+from collections import defaultdict
 
 import pytest
 from conftest import ROOT
@@ -108,3 +110,40 @@ def test_no_import_circles():
 def test_the_cycle_finder_finds_cycles():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def library_sources():
+    return sorted((ROOT / "tmaze").rglob("*.py"))
+
+
+def test_no_two_library_modules_share_a_name():
+    # A module is a file (its stem) or a package (its folder): `tmaze.cli.batch` beside
+    # `tmaze.batch` is as confusing as two files of one name.
+    where = defaultdict(list)
+    for path in library_sources():
+        if path.name == "__init__.py":
+            if path.parent != ROOT / "tmaze":
+                where[path.parent.name].append(module_name(path))
+        elif path.name != "__main__.py":
+            where[path.stem].append(module_name(path))
+    assert {name: mods for name, mods in where.items() if len(mods) > 1} == {}
+
+
+def public_classes(path) -> list[str]:
+    """Classes a module defines under a public name, at any depth (nested ones included)."""
+    tree = ast.parse(path.read_text())
+    return [n.name for n in ast.walk(tree) if isinstance(n, ast.ClassDef) and n.name[0] != "_"]
+
+
+def test_no_public_class_name_is_defined_twice_in_the_library():
+    where = defaultdict(list)
+    for path in library_sources():
+        for name in public_classes(path):
+            where[name].append(module_name(path))
+    assert {name: mods for name, mods in where.items() if len(mods) > 1} == {}
+
+
+def test_the_name_checks_see_the_library():
+    # the checks above pass vacuously if the walk finds nothing: it must see known names
+    assert "Learner" in public_classes(ROOT / "tmaze" / "learning" / "learner.py")
+    assert len(library_sources()) > 40

@@ -7,7 +7,7 @@ import pytest
 
 from tmaze.cli import build_parser, main
 from tmaze.cli.common import config_from_args, option_name
-from tmaze.config import (
+from tmaze.core.config import (
     INT_RANGES,
     LearnConfig,
     check_memory,
@@ -16,7 +16,7 @@ from tmaze.config import (
     make_config,
     memory_needed,
 )
-from tmaze.errors import TmazeError, did_you_mean
+from tmaze.core.errors import TmazeError, did_you_mean
 
 
 def test_every_field_has_a_docstring_and_a_flag_with_that_help():
@@ -136,16 +136,16 @@ def test_cli_refuses_non_finite_numbers(capsys, value):
 
 def test_every_learning_path_checks_memory_before_allocating():
     # bench and batch build Learners and Sweeps directly: the check lives there, not only in the CLI
-    from tmaze.generate import generate
-    from tmaze.learn import Learner
-    from tmaze.sweep import Job, Sweep
+    from tmaze.core.generate import generate
+    from tmaze.learning.learner import Learner
+    from tmaze.learning.many_runs import PackedRuns, RunRequest
 
     maze = generate(7, 7)
     huge = make_config(agents=10**9)
     with pytest.raises(TmazeError, match="GiB"):
         Learner(maze, huge)
     with pytest.raises(TmazeError, match="GiB"):
-        Sweep([Job(maze, huge)])
+        PackedRuns([RunRequest(maze, huge)])
 
 
 def test_bench_refuses_agents_beyond_memory_with_one_line(capsys):

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from conftest import DATA, mask_reaches_goal
 
-from tmaze import metrics
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import load
+from tmaze.core.metrics import UNKNOWN, initial_mask, pruned_cells
 from tmaze.engine import Engine, EngineParams, agent_seeds
-from tmaze.generate import generate
-from tmaze.learn import Learner, make_config
-from tmaze.maze import load
-from tmaze.metrics import UNKNOWN, initial_mask, pruned_cells
+from tmaze.learning.learner import Learner, make_config
 
 M64 = (1 << 64) - 1
 GOLDEN = 0x9E3779B97F4A7C15

@@ -185,9 +185,9 @@ def test_bad_save_paths_are_refused_before_learning(tmp_path, save, words):
 
 SIGTERM_DURING_WRITE = """
 import os, signal, sys
-from tmaze import io
+from tmaze.core import io
 from tmaze.cli import _raise_on_sigterm
-from tmaze.errors import Terminated
+from tmaze.core.errors import Terminated
 _raise_on_sigterm(True)  # what main() installs: SIGTERM raises Terminated
 try:
     with io.atomic_open(os.environ["OUT"], "w") as f:

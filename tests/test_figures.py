@@ -6,11 +6,12 @@ import sys
 
 import pytest
 
-from tmaze import figures, report
-from tmaze import records as rec
 from tmaze.cli import main
-from tmaze.learn import Result, make_config
-from tmaze.paper_figures import FIGURE3_SIZES, PAPER
+from tmaze.experiments import figures
+from tmaze.experiments.paper_curves import FIGURE3_SIZES, PAPER
+from tmaze.learning.learner import RunStats, make_config
+from tmaze.records import record as rec
+from tmaze.records import report
 
 matplotlib = pytest.importorskip("matplotlib", reason='the "plot" extra (matplotlib) is absent')
 
@@ -25,7 +26,7 @@ def _records(maze, experiment, preset, variants, sizes=(7, 9), repeats=2):
                 if experiment == "init":
                     override = dict(start=variant)
                 config = make_config(preset, **override)
-                result = Result(
+                result = RunStats(
                     episodes=100,
                     moves=1000 * size,
                     learning_time_s=0.01 * size * (k + 1 + repeat),

@@ -1,16 +1,17 @@
 """Frontier starts: every episode starts at a cell next to the learned region, read from the
-learner's own values. Reference values come from BFS (tmaze.metrics), never from the learner."""
+learner's own values. Reference values come from BFS (tmaze.core.metrics), never from the
+learner."""
 
 import numpy as np
 import pytest
 from conftest import ROOT
 
-from tmaze import metrics
-from tmaze.errors import TmazeError
-from tmaze.generate import generate
-from tmaze.learn import Learner, make_config
-from tmaze.maze import from_grid, load
-from tmaze.metrics import UNKNOWN, initial_mask
+from tmaze.core import metrics
+from tmaze.core.errors import TmazeError
+from tmaze.core.generate import generate
+from tmaze.core.maze import from_grid, load
+from tmaze.core.metrics import UNKNOWN, initial_mask
+from tmaze.learning.learner import Learner, make_config
 
 FRONTIER = dict(start="frontier", replay="respawn", max_moves=1000)
 
@@ -98,7 +99,7 @@ def test_an_empty_frontier_with_cells_left_stops_the_run_and_says_so():
 
 def test_the_frontier_stop_is_printed_by_train(tmp_path, capsys):
     from tmaze.cli import main
-    from tmaze.maze import save
+    from tmaze.core.maze import save
 
     path = tmp_path / "walled.txt"
     save(walled_off_maze(), path)

@@ -11,13 +11,13 @@ from conftest import DATA
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tmaze import policy as policies
 from tmaze.cli import build_parser
 from tmaze.cli.common import config_from_args, option_name
-from tmaze.config import LearnConfig, config_fields, make_config
-from tmaze.errors import TmazeError
-from tmaze.maze import Maze, MazeError, loads
-from tmaze.policy import Policy
+from tmaze.core.config import LearnConfig, config_fields, make_config
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import Maze, MazeError, loads
+from tmaze.learning import policy as policies
+from tmaze.learning.policy import Policy
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -110,7 +110,7 @@ def test_learning_options_parse_or_exit_2(options):
 
 @pytest.fixture(scope="module")
 def maze():
-    from tmaze.maze import load
+    from tmaze.core.maze import load
 
     return load(DATA / "maze7x7.txt")
 
@@ -120,7 +120,7 @@ def good_arrays(maze) -> dict:
     import json
     from dataclasses import asdict
 
-    from tmaze.metrics import initial_mask
+    from tmaze.core.metrics import initial_mask
 
     h, w = maze.height, maze.width
     return dict(

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.maze import MazeError, load
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import MazeError, load
 
 SIZES = [(5, 5), (6, 6), (7, 7), (10, 10), (11, 15), (12, 9), (21, 35), (35, 21), (8, 13)]
 
@@ -141,7 +141,7 @@ def test_taichi_carve_after_taichi_was_initialised_again():
 
 
 def test_auto_carver_uses_the_kernels_from_the_room_threshold(monkeypatch):
-    from tmaze import generate as gen
+    from tmaze.core import generate as gen
 
     used, real = [], gen._carve_compiled
     monkeypatch.setattr(gen, "_carve_compiled", lambda *a: used.append(a) or real(*a))

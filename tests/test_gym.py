@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from conftest import DATA, ROOT
 
-from tmaze.errors import TmazeError
-from tmaze.maze import load
-from tmaze.metrics import bfs_distances
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import load
+from tmaze.core.metrics import bfs_distances
 
 gymnasium = pytest.importorskip("gymnasium", reason='the "gym" extra (gymnasium) is absent')
 from gymnasium.utils.env_checker import check_env  # noqa: E402  (after the importorskip)

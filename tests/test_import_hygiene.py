@@ -28,14 +28,12 @@ def imported_heavy(code: str) -> str:
 
 
 def test_core_modules_pull_in_neither_taichi_nor_textual():
-    assert (
-        imported_heavy("import tmaze.maze, tmaze.metrics, tmaze.generate, tmaze.io, tmaze.cli")
-        == ""
-    )
+    core = "tmaze.core.maze, tmaze.core.metrics, tmaze.core.generate, tmaze.core.io"
+    assert imported_heavy(f"import {core}, tmaze.cli") == ""
 
 
 def test_importing_the_engine_package_does_not_import_taichi():
-    assert imported_heavy("import tmaze.engine, tmaze.learn") == ""
+    assert imported_heavy("import tmaze.engine, tmaze.learning.learner") == ""
 
 
 def test_help_and_version_do_not_import_taichi():
@@ -55,12 +53,12 @@ for argv in [['--help'], ['--version']] + [[name, '--help'] for name in names]:
 
 
 def test_info_and_generate_below_the_kernel_threshold_do_not_import_taichi():
-    # Below tmaze.generate.KERNEL_MIN_ROOMS rooms the carve is pure Python: small generates
+    # Below tmaze.core.generate.KERNEL_MIN_ROOMS rooms the carve is pure Python: small generates
     # start instantly. 21 x 21 has 100 rooms.
     code = """
 import io, contextlib
 from tmaze.cli import main
-from tmaze.generate import KERNEL_MIN_ROOMS
+from tmaze.core.generate import KERNEL_MIN_ROOMS
 assert KERNEL_MIN_ROOMS > 100
 with contextlib.redirect_stdout(io.StringIO()):
     assert main(['info', 'mazes/maze21.txt']) == 0
@@ -72,9 +70,9 @@ with contextlib.redirect_stdout(io.StringIO()):
 def test_generate_from_the_kernel_threshold_carves_with_taichi():
     code = """
 import io, contextlib
-import tmaze.generate
+import tmaze.core.generate
 from tmaze.cli import main
-tmaze.generate.KERNEL_MIN_ROOMS = 100
+tmaze.core.generate.KERNEL_MIN_ROOMS = 100
 with contextlib.redirect_stdout(io.StringIO()) as out:
     assert main(['generate', '21']) == 0
 assert out.getvalue().count('\\n') == 21  # the maze and nothing else (no Taichi banner)

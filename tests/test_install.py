@@ -44,8 +44,8 @@ def installed(tmp_path_factory):
         "tmaze/cli/__init__.py",
         "tmaze/engine/__init__.py",
         "tmaze/batch/__init__.py",
-        "tmaze/reference.py",
-        "tmaze/report.py",
+        "tmaze/experiments/numpy_reference.py",
+        "tmaze/records/report.py",
         "tmaze/gym.py",
         "tui/__init__.py",
     ):
@@ -71,7 +71,11 @@ def installed(tmp_path_factory):
 def test_import_finds_the_installed_wheel(installed):
     venv, elsewhere, env = installed
     where = _run(
-        [venv / "bin" / "python", "-c", "import tmaze.reference; print(tmaze.__file__)"],
+        [
+            venv / "bin" / "python",
+            "-c",
+            "import tmaze.experiments.numpy_reference; print(tmaze.__file__)",
+        ],
         cwd=elsewhere,
         env=env,
     ).strip()

@@ -8,8 +8,8 @@ import stat
 
 import pytest
 
-from tmaze.errors import EnvironmentFailure, TmazeError
-from tmaze.io import atomic_open, atomic_write, check_output, read_regular, strict_json
+from tmaze.core.errors import EnvironmentFailure, TmazeError
+from tmaze.core.io import atomic_open, atomic_write, check_output, read_regular, strict_json
 
 
 def test_atomic_write_text_and_bytes(tmp_path):

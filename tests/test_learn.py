@@ -1,8 +1,8 @@
 """Learning outcomes: converged values, the paper's heuristics, dead-end pruning, coverage, agent
 counts, replay, and mazes whose paths are far longer than float32 can value.
 
-Reference values come from BFS (tmaze.metrics), never from the learner: with learning rate 1 the
-converged Q of a state-action is reward * gamma^d(s'), so the best action of a cell s is worth
+Reference values come from BFS (tmaze.core.metrics), never from the learner: with learning rate 1
+the converged Q of a state-action is reward * gamma^d(s'), so the best action of a cell s is worth
 reward * gamma^(d(s) - 1), and the exact mode's integer D(s, a) is d(s').
 """
 
@@ -19,11 +19,11 @@ from conftest import (
     mask_reaches_goal,
 )
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.learn import Learner, make_config
-from tmaze.maze import from_grid, load
-from tmaze.metrics import UNKNOWN, initial_mask, pruned_cells
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import from_grid, load
+from tmaze.core.metrics import UNKNOWN, initial_mask, pruned_cells
+from tmaze.learning.learner import Learner, make_config
 
 STEP_RC = ((-1, 0), (1, 0), (0, -1), (0, 1))  # actions 0 up, 1 down, 2 left, 3 right
 

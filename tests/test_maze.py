@@ -8,7 +8,7 @@ from conftest import DATA, PAPER_FILES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tmaze.maze import MazeError, default_goal, dumps, from_grid, load, loads, save
+from tmaze.core.maze import MazeError, default_goal, dumps, from_grid, load, loads, save
 
 GRID5 = np.array(
     [

@@ -9,9 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.maze import from_grid
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import from_grid
 
 
 def neighbours(grid, r, c):
@@ -118,7 +118,7 @@ def test_bfs_on_a_big_perfect_maze_is_consistent():
 def test_a_small_maze_s_bfs_does_not_import_scipy():
     # importing scipy costs more than the walk: a sweep's maze maker and `tmaze train` skip it
     code = (
-        "import sys; from tmaze import metrics; from tmaze.generate import generate; "
+        "import sys; from tmaze.core import metrics; from tmaze.core.generate import generate; "
         "m = generate(201, 201, kind='paper', seed=1); metrics.shortest_path_length(m); "
         "assert 'scipy' not in sys.modules, 'scipy imported'"
     )

@@ -1,6 +1,6 @@
-"""The packed engine and the Sweep API: a one-agent packed run is the one-agent, one-thread async
-run; a run's result is the same alone or packed with others, on any thread count; invariants with
-many agents; stop reasons."""
+"""The packed engine and the PackedRuns API: a one-agent packed run is the one-agent, one-thread
+async run; a run's result is the same alone or packed with others, on any thread count; invariants
+with many agents; stop reasons."""
 
 from dataclasses import asdict, replace
 
@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from conftest import DATA, mask_reaches_goal
 
-from tmaze import config, metrics
-from tmaze.errors import TmazeError
-from tmaze.generate import generate
-from tmaze.learn import Learner, make_config
-from tmaze.maze import load
-from tmaze.metrics import UNKNOWN
-from tmaze.sweep import PACKED_AGENTS, Job, Sweep, packed_config
+from tmaze.core import config, metrics
+from tmaze.core.errors import TmazeError
+from tmaze.core.generate import generate
+from tmaze.core.maze import load
+from tmaze.core.metrics import UNKNOWN
+from tmaze.learning.learner import Learner, make_config
+from tmaze.learning.many_runs import PACKED_AGENTS, PackedRuns, RunRequest, packed_config
 
 TIMINGS = ("learning_time_s", "compile_time_s", "moves_per_s")
 
@@ -27,7 +27,7 @@ def outcome(done) -> dict:
 
 def run_all(jobs, threads=1, **kw) -> list:
     """Finished runs in job order (each job exactly once)."""
-    out = list(Sweep(jobs, threads=threads, **kw).run())
+    out = list(PackedRuns(jobs, threads=threads, **kw).run())
     assert sorted(d.index for d in out) == list(range(len(jobs)))
     return sorted(out, key=lambda d: d.index)
 
@@ -50,7 +50,7 @@ def test_one_agent_packed_run_is_the_one_thread_async_run(case):
     for _ in learner.run():
         pass
     expected = learner.result()
-    (done,) = run_all([Job(maze, config)])
+    (done,) = run_all([RunRequest(maze, config)])
     got = done.result
     for name in (
         "episodes",
@@ -78,8 +78,12 @@ def mixed_jobs():
     for i, size in enumerate((7, 21, 12, 31)):
         maze = generate(size, size, kind="paper", seed=100 + i)
         for case in CASES[:4]:
-            jobs.append(Job(maze, make_config("table2", episodes=120, seed=i, agents=3, **case)))
-    jobs.append(Job(load(DATA / "maze11x11.txt"), make_config(alpha=0.5, episodes=50, seed=5)))
+            jobs.append(
+                RunRequest(maze, make_config("table2", episodes=120, seed=i, agents=3, **case))
+            )
+    jobs.append(
+        RunRequest(load(DATA / "maze11x11.txt"), make_config(alpha=0.5, episodes=50, seed=5))
+    )
     return jobs
 
 
@@ -94,14 +98,14 @@ def test_a_packed_run_equals_the_same_run_alone():
 def test_runs_start_biggest_maze_first_in_job_order_among_equals():
     # one run in flight at a time: runs end in the order they start
     mazes = [generate(n, n, kind="paper", seed=n) for n in (9, 21, 15, 21)]
-    jobs = [Job(m, make_config("table2", episodes=3, seed=i)) for i, m in enumerate(mazes)]
-    order = [d.index for d in Sweep(jobs, threads=1, in_flight=1).run()]
+    jobs = [RunRequest(m, make_config("table2", episodes=3, seed=i)) for i, m in enumerate(mazes)]
+    order = [d.index for d in PackedRuns(jobs, threads=1, in_flight=1).run()]
     assert order == [1, 3, 2, 0]
 
 
 def test_known_shortest_paths_are_taken_as_given():
     maze = load(DATA / "maze11x11.txt")
-    job = Job(maze, make_config("table2", episodes=5, seed=1))
+    job = RunRequest(maze, make_config("table2", episodes=5, seed=1))
     (found,) = run_all([job])
     (given,) = run_all([job], shortest={maze.digest(): 3})  # no BFS for this maze
     assert found.result.shortest_path_length == metrics.shortest_path_length(maze) != 3
@@ -119,7 +123,7 @@ def test_results_do_not_depend_on_the_thread_count():
 def test_many_agents_keep_the_invariants():
     maze = generate(25, 25, kind="perfect", seed=3)
     config = make_config("table2", heuristic="deadend", start="varied", episodes=400, agents=16)
-    (done,) = run_all([Job(maze, config)], threads=2)
+    (done,) = run_all([RunRequest(maze, config)], threads=2)
     r = done.result
     assert r.episodes == 400 and r.stop_reason == "budget"
     assert done.result.config.agents == 16 and done.result.threads == 1
@@ -139,9 +143,9 @@ def test_many_agents_keep_the_invariants():
 def test_stop_reasons_and_default_agents():
     maze = load(DATA / "maze31x31.txt")
     jobs = [
-        Job(maze, make_config(heuristic="greedy", seed=1)),
-        Job(maze, make_config(until="solved", episodes=10**9, seed=2)),
-        Job(maze, make_config("table2", episodes=30, seed=3)),
+        RunRequest(maze, make_config(heuristic="greedy", seed=1)),
+        RunRequest(maze, make_config(until="solved", episodes=10**9, seed=2)),
+        RunRequest(maze, make_config("table2", episodes=30, seed=3)),
     ]
     greedy, solved, budget = run_all(jobs, threads=2)
     assert greedy.result.stop_reason == "greedy" and greedy.result.solved
@@ -158,23 +162,23 @@ def test_stop_reasons_and_default_agents():
 def test_what_the_packed_engine_does_not_run_is_refused(bad):
     maze = load(DATA / "maze7x7.txt")
     with pytest.raises(TmazeError, match="packed engine"):
-        Sweep([Job(maze, make_config(**bad))])
+        PackedRuns([RunRequest(maze, make_config(**bad))])
 
 
 def test_a_sweep_whose_biggest_maze_would_not_fit_in_memory_is_refused(monkeypatch):
     small, big = load(DATA / "maze7x7.txt"), generate(41, 41, kind="paper", seed=1)
     c = make_config(agents=8)
-    jobs = [Job(small, c), Job(big, c), Job(small, c)]
+    jobs = [RunRequest(small, c), RunRequest(big, c), RunRequest(small, c)]
     need = config.memory_needed(c, big.height * big.width)
     monkeypatch.setattr(config, "available_memory", lambda: need - 1)
     with pytest.raises(TmazeError, match="GiB"):
-        Sweep(jobs)
+        PackedRuns(jobs)
     monkeypatch.setattr(config, "available_memory", lambda: need)
-    Sweep(jobs)
+    PackedRuns(jobs)
     # a float run of the same maze needs more (8-byte values) than the exact one: it is checked
-    floats = [Job(big, c), Job(big, make_config(agents=8, alpha=0.5))]
+    floats = [RunRequest(big, c), RunRequest(big, make_config(agents=8, alpha=0.5))]
     with pytest.raises(TmazeError, match="GiB"):
-        Sweep(floats)
+        PackedRuns(floats)
 
 
 def test_train_deterministic_gives_one_result_for_any_threads(capsys):
@@ -214,7 +218,7 @@ def test_train_deterministic_refuses_replay(capsys):
 
 
 def bench_records(threads: int) -> list:
-    from tmaze import bench
+    from tmaze.experiments import paper as bench
 
     specs = bench.plan(
         ("heuristics", "init"),

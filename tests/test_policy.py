@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from conftest import DATA
 
-from tmaze import metrics
-from tmaze import policy as policies
-from tmaze.errors import TmazeError
-from tmaze.generate import generate
-from tmaze.learn import Learner, make_config
-from tmaze.maze import load
+from tmaze.core import metrics
+from tmaze.core.errors import TmazeError
+from tmaze.core.generate import generate
+from tmaze.core.maze import load
+from tmaze.learning import policy as policies
+from tmaze.learning.learner import Learner, make_config
 
 
 def train(maze, **options):

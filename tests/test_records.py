@@ -1,4 +1,4 @@
-"""The result record: built from a Result, validated, written and read back (no taichi needed)."""
+"""The result record: built from a RunStats, validated, written and read back (no taichi needed)."""
 
 import json
 from dataclasses import asdict, fields
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from conftest import DESIGN_RECORD_KEYS
 
-from tmaze import records as rec
-from tmaze.errors import TmazeError
-from tmaze.learn import LearnConfig, Result, make_config
-from tmaze.maze import from_grid
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import from_grid
+from tmaze.learning.learner import LearnConfig, RunStats, make_config
+from tmaze.records import record as rec
 
 GRID = np.array(
     [
@@ -23,7 +23,7 @@ GRID = np.array(
 )
 
 
-def make_result(**over) -> Result:
+def make_result(**over) -> RunStats:
     config = make_config("table1", heuristic="deadend", seed=3)
     values = dict(
         episodes=12,
@@ -42,7 +42,7 @@ def make_result(**over) -> Result:
         threads=2,
     )
     values.update(over)
-    return Result(**values)
+    return RunStats(**values)
 
 
 @pytest.fixture

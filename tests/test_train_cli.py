@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 from conftest import DATA, DESIGN_RECORD_KEYS
 
-from tmaze import metrics
 from tmaze.cli import main
-from tmaze.generate import generate
-from tmaze.learn import LearnConfig
-from tmaze.maze import load, save
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import load, save
+from tmaze.learning.learner import LearnConfig
 
 MAZE11 = str(DATA / "maze11x11.txt")
 MAZE7 = str(DATA / "maze7x7.txt")
@@ -379,7 +379,7 @@ def test_ctrl_c_stops_cleanly_with_a_partial_summary(big_maze_file, tmp_path):
     episodes = int(rows["stopped"].split("after")[1].split("of")[0])
     assert 0 < episodes < 10**9
     assert saved.exists()  # the partial policy is saved, and whole
-    from tmaze import policy as policies
+    from tmaze.learning import policy as policies
 
     assert policies.load(saved, load(big_maze_file)).mask.shape == (151, 151)
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from conftest import DATA
 
-from tmaze.config import STARTS
-from tmaze.learn import UNBOUNDED_EPISODES, Learner, Snapshot, make_config
-from tmaze.maze import from_grid, load
+from tmaze.core.config import STARTS
+from tmaze.core.maze import from_grid, load
+from tmaze.learning.learner import UNBOUNDED_EPISODES, Learner, Snapshot, make_config
 from tui import raster as mv
 from tui.app import make_app
 from tui.help import HelpScreen, PathPrompt
@@ -134,7 +134,7 @@ def test_braille_has_a_dot_for_every_open_cell_and_one_colour_per_character():
 
 
 def test_braille_at_one_to_one_is_the_maze_cell_for_cell():
-    from tmaze.generate import generate
+    from tmaze.core.generate import generate
 
     maze = generate(41, 41, seed=4)
     keys = mv.braille_rows(mv.cell_codes(maze, None))
@@ -478,7 +478,7 @@ async def test_every_footer_binding_does_what_it_says(tmp_path):
         target = tmp_path / "saved.npz"
         app.screen.query_one("#path").value = str(target)
         await pilot.press("enter")
-        from tmaze.policy import load as load_policy
+        from tmaze.learning.policy import load as load_policy
 
         assert load_policy(target, app.maze).mask.shape == (5, 7)
 
@@ -525,7 +525,7 @@ async def test_speed_keys_reach_the_running_learner():
 
 @sync
 async def test_big_maze_is_drawn_in_braille_and_the_title_says_so():
-    from tmaze.generate import generate
+    from tmaze.core.generate import generate
 
     app = make_app(generate(201, 201, seed=2), tiny_config(), autostart=False)
     async with app.run_test(size=SIZE) as pilot:
@@ -550,7 +550,7 @@ async def test_big_maze_is_drawn_in_braille_and_the_title_says_so():
 def test_layout_and_scale_at_the_issue_sizes(size, maze_size, title, box_width):
     @sync
     async def run():
-        from tmaze.generate import generate
+        from tmaze.core.generate import generate
 
         maze = (
             load(DATA.parent.parent / "mazes" / "maze41.txt")

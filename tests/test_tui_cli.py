@@ -142,7 +142,7 @@ def braille_grid(lines: list[str]):
     reason="tmux is not installed (Debian package tmux; .ci/run installs it)",
 )
 def test_big_maze_in_tmux_is_braille_cell_for_cell():
-    from tmaze.generate import generate
+    from tmaze.core.generate import generate
 
     tmux = ["tmux", "-L", f"tmaze-braille-{os.getpid()}", "-f", "/dev/null"]
     env = {**os.environ, "TERM": "xterm-256color"}

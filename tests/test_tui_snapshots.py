@@ -11,9 +11,9 @@ import time
 import pytest
 from conftest import DATA, ROOT
 
-from tmaze.generate import generate
-from tmaze.learn import make_config
-from tmaze.maze import load
+from tmaze.core.generate import generate
+from tmaze.core.maze import load
+from tmaze.learning.learner import make_config
 from tui.app import make_app
 
 SIZE = (110, 34)

@@ -21,36 +21,39 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     # mazes
-    "Maze": "tmaze.maze",
-    "Action": "tmaze.maze",
-    "MazeError": "tmaze.maze",
-    "load_maze": ("tmaze.maze", "load"),
-    "loads_maze": ("tmaze.maze", "loads"),
-    "save_maze": ("tmaze.maze", "save"),
-    "from_grid": "tmaze.maze",
-    "generate_maze": ("tmaze.generate", "generate"),  # not "generate": that is a submodule's name
+    "Maze": "tmaze.core.maze",
+    "Action": "tmaze.core.maze",
+    "MazeError": "tmaze.core.maze",
+    "load_maze": ("tmaze.core.maze", "load"),
+    "loads_maze": ("tmaze.core.maze", "loads"),
+    "save_maze": ("tmaze.core.maze", "save"),
+    "from_grid": "tmaze.core.maze",
+    "generate_maze": (
+        "tmaze.core.generate",
+        "generate",
+    ),  # not "generate": that is a submodule's name
     # learning
-    "LearnConfig": "tmaze.config",
-    "PRESETS": "tmaze.config",
-    "make_config": "tmaze.config",
-    "train": "tmaze.training",
-    "Result": "tmaze.training",
-    "Learner": "tmaze.learn",
-    "Progress": "tmaze.learn",
-    "Policy": "tmaze.policy",
+    "LearnConfig": "tmaze.core.config",
+    "PRESETS": "tmaze.core.config",
+    "make_config": "tmaze.core.config",
+    "train": "tmaze.learning.training",
+    "Result": "tmaze.learning.training",
+    "Learner": "tmaze.learning.learner",
+    "Progress": "tmaze.learning.learner",
+    "Policy": "tmaze.learning.policy",
     # experiments and their reports
-    "EXPERIMENTS": "tmaze.bench",
-    "run_experiment": "tmaze.bench",
-    "figure3": "tmaze.bench",
-    "figure4": "tmaze.bench",
-    "scale": "tmaze.bench",
-    "render_tables": "tmaze.report",
-    "render_plots": "tmaze.report",
-    "table_rows": "tmaze.report",
-    "read_records": "tmaze.records",
-    "write_records": "tmaze.records",
+    "EXPERIMENTS": "tmaze.experiments.paper",
+    "run_experiment": "tmaze.experiments.paper",
+    "figure3": "tmaze.experiments.paper",
+    "figure4": "tmaze.experiments.paper",
+    "scale": "tmaze.experiments.paper",
+    "render_tables": "tmaze.records.report",
+    "render_plots": "tmaze.records.report",
+    "table_rows": "tmaze.records.report",
+    "read_records": "tmaze.records.record",
+    "write_records": "tmaze.records.record",
     # errors
-    "TmazeError": "tmaze.errors",
+    "TmazeError": "tmaze.core.errors",
 }
 """Public name -> the module that defines it (or (module, name there))."""
 

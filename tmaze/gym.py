@@ -7,11 +7,11 @@ Spaces
 ------
 * observation: the agent's cell index `row * W + col`, `Discrete(H * W)` as in FrozenLake; with
   `observation="cell"`, the pair (row, col) as `MultiDiscrete([H, W])`.
-* action: `Discrete(4)` in tmaze's codes (tmaze.maze.Action): 0 up, 1 down, 2 left, 3 right.
+* action: `Discrete(4)` in tmaze's codes (tmaze.core.maze.Action): 0 up, 1 down, 2 left, 3 right.
   A move into a wall (or off the grid) leaves the agent where it is; it still counts as a move.
   `info["action_mask"]` (int8, 4) says which actions lead into a free cell, as Taxi's does.
 
-Reward and episode end (the paper's, tmaze.maze's module docstring)
+Reward and episode end (the paper's, tmaze.core.maze's module docstring)
 -------------------------------------------------------------------
 `reward` (100) on entering the goal, 0 for every other move; the episode terminates on entering the
 goal and is truncated after `max_moves` moves. The start is the maze's start (`start="fixed"`) or
@@ -35,14 +35,14 @@ except ImportError as e:  # the optional extra is missing: say how to get it
         'tmaze.gym needs gymnasium, which is not installed: pip install "tmaze[gym]"'
     ) from e
 
-from tmaze.config import LearnConfig
-from tmaze.errors import TmazeError
-from tmaze.maze import Action, Maze, load
+from tmaze.core.config import LearnConfig
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import Action, Maze, load
 
 ENV_ID = "tmaze/Maze-v0"
 
 STEPS = tuple(action.offset for action in Action)
-"""(row, col) step of each action code: tmaze.maze.Action, 0 up, 1 down, 2 left, 3 right."""
+"""(row, col) step of each action code: tmaze.core.maze.Action, 0 up, 1 down, 2 left, 3 right."""
 
 _COLOURS = {
     "wall": (40, 40, 40),

@@ -20,11 +20,11 @@ from textual.containers import Vertical
 from textual.widgets import Footer, ProgressBar
 from textual.worker import get_current_worker
 
-from tmaze import metrics
-from tmaze.config import HEURISTICS, STARTS, LearnConfig, validate
-from tmaze.errors import TmazeError
-from tmaze.learn import Progress, Result
-from tmaze.maze import Maze
+from tmaze.core import metrics
+from tmaze.core.config import HEURISTICS, STARTS, LearnConfig, validate
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import Maze
+from tmaze.learning.learner import Progress, RunStats
 from tui.help import HelpScreen, PathPrompt
 from tui.keys import BINDINGS, HELP_TEXT
 from tui.layout import Layout, plan_layout
@@ -41,7 +41,7 @@ os.environ.setdefault("TI_ENABLE_PYBUF", "0")
 
 
 def default_learner_factory(maze: Maze, config: LearnConfig, *, shortest: int | None):
-    from tmaze.learn import Learner
+    from tmaze.learning.learner import Learner
 
     return Learner(maze, config, shortest=shortest)
 
@@ -96,7 +96,7 @@ class TmazeApp(App):
         self.loading: str | None = None
         """What the maze worker is doing (generating, loading), or None."""
         self.progress: Progress | None = None
-        self.result: Result | None = None
+        self.result: RunStats | None = None
         self.learner = None
         self.shortest: int | None = None
         self._optimum: tuple[Maze, int | None] | None = None
@@ -402,7 +402,7 @@ class TmazeApp(App):
 
     # -- new mazes, off the UI thread --------------------------------------------------------------
     def action_new_maze(self) -> None:
-        from tmaze.generate import generate
+        from tmaze.core.generate import generate
 
         self.maze_seed += 1
         h, w, kind, seed = self.maze.height, self.maze.width, self.kind, self.maze_seed
@@ -414,7 +414,7 @@ class TmazeApp(App):
 
     def open_maze(self, path: str | None) -> None:
         if path:
-            from tmaze.maze import load
+            from tmaze.core.maze import load
 
             self._load_maze(f"loading {Path(path).name}", f"opened {path}", load, path)
 
@@ -473,7 +473,7 @@ class TmazeApp(App):
         if not path or self.learner is None:
             return
         try:
-            from tmaze import policy as policy_module
+            from tmaze.learning import policy as policy_module
 
             policy_module.save(self.learner.policy(), path)
         except (TmazeError, OSError, RuntimeError) as error:  # RuntimeError: not started yet

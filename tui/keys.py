@@ -3,7 +3,7 @@ palette)."""
 
 from textual.binding import Binding
 
-from tmaze.config import STARTS
+from tmaze.core.config import STARTS
 
 BINDINGS = [  # quit and help first: a narrow terminal's footer still shows them
     Binding("q", "quit", "Quit"),

@@ -15,8 +15,8 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import resource_tracker
 
-from tmaze import metrics
-from tmaze.maze import Maze
+from tmaze.core import metrics
+from tmaze.core.maze import Maze
 
 PRESTART_CELLS = 256 * 256
 """From this size on the app starts the worker process at once (MazeMaker.start_soon)."""

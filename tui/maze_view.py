@@ -17,8 +17,8 @@ from textual.geometry import Size
 from textual.strip import Strip
 from textual.widget import Widget
 
-from tmaze.learn import Snapshot
-from tmaze.maze import Maze
+from tmaze.core.maze import Maze
+from tmaze.learning.learner import Snapshot
 from tui.raster import (
     ASCII_CHARS,
     BLANK,

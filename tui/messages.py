@@ -2,8 +2,8 @@
 
 from textual.message import Message
 
-from tmaze.learn import Progress, Result
-from tmaze.maze import Maze
+from tmaze.core.maze import Maze
+from tmaze.learning.learner import Progress, RunStats
 from tui.maze_view import FrameRows
 
 
@@ -27,7 +27,7 @@ class Frame(Message):
 
 
 class Finished(Message):
-    def __init__(self, generation: int, result: Result) -> None:
+    def __init__(self, generation: int, result: RunStats) -> None:
         super().__init__()
         self.generation = generation
         self.result = result

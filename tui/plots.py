@@ -2,7 +2,7 @@
 plot filling its box whatever the box's size.
 
 A thin widget over plotext itself rather than textual-plotext: that package pins plotext < 6,
-which conflicts with the plotext 6 that bench and report use (tmaze/report.py).
+which conflicts with the plotext 6 that bench and report use (tmaze/records/report.py).
 """
 
 import functools

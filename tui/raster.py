@@ -21,8 +21,8 @@ from typing import NamedTuple
 import numpy as np
 from rich.color import Color
 
-from tmaze.learn import Snapshot
-from tmaze.maze import Maze
+from tmaze.core.maze import Maze
+from tmaze.learning.learner import Snapshot
 
 # Cell codes, ordered by priority: a character shared by several cells shows the largest code.
 WALL = 0

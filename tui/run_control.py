@@ -14,7 +14,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from tmaze.learn import Progress
+from tmaze.learning.learner import Progress
 
 SPEEDS = [
     # (chunk budget s, pause after each chunk s): the learner sizes a chunk's moves by wall time,

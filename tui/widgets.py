@@ -1,5 +1,5 @@
 """Side-panel widgets: the status line and the numbers of a run, formatted from the learner's
-Progress and Result."""
+Progress and RunStats."""
 
 import re
 from dataclasses import dataclass
@@ -8,8 +8,8 @@ from pathlib import Path
 from rich.text import Text
 from textual.widgets import Static
 
-from tmaze.config import UNBOUNDED_EPISODES, LearnConfig
-from tmaze.learn import Progress, Result
+from tmaze.core.config import UNBOUNDED_EPISODES, LearnConfig
+from tmaze.learning.learner import Progress, RunStats
 
 LABEL_STYLE = "bold #6b7089"
 GOOD, BAD = "bold #4ac16d", "#ff3e7f"
@@ -37,7 +37,7 @@ class RunView:
 
     config: LearnConfig
     progress: Progress | None
-    result: Result | None
+    result: RunStats | None
     shortest: int | None
     """BFS optimum, once the worker has computed it."""
     agents: int
@@ -48,7 +48,7 @@ class RunView:
 
 
 def stats_text(run: RunView) -> Text:
-    """The numbers of the run, one per line: the Result's once finished, else the last
+    """The numbers of the run, one per line: the RunStats's once finished, else the last
     Progress's."""
     c, p, r = run.config, run.progress, run.result
     text = Text()
@@ -102,7 +102,7 @@ def path_text(path: int | None, optimum: int | None) -> str:
     return f"{shown} (optimum {optimum}){verdict}"
 
 
-def summary(source: str, result: Result | None) -> str:
+def summary(source: str, result: RunStats | None) -> str:
     """One line about a finished run (printed by `tmaze tui` after the screen closes)."""
     r = result
     if r is None:

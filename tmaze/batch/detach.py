@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 START_WAIT_S = 1.0
 """How long --detach watches the child for an early failure (a lock held, a bad spec) before
@@ -41,7 +41,7 @@ def _tail(path, lines: int = 3) -> str:
 def start(argv: list[str], output) -> tuple[int, str, str]:
     """Start `tmaze batch *argv` detached; (pid, log, pidfile). An early failure of the child
     raises TmazeError with the end of its log."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     log_path, pid_path = log_and_pid_paths(output)
     try:

@@ -19,7 +19,7 @@ import threading
 import time
 
 from tmaze.batch.worker import Abandoned, call_job, failed_record, run_payload
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 PROGRESS_EVERY_S = 1.0
 """How often a pool worker sends its job's progress to the parent."""

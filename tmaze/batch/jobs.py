@@ -10,7 +10,7 @@ import json
 import os
 from dataclasses import asdict, dataclass, field, replace
 
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 
 @dataclass(frozen=True)
@@ -19,11 +19,12 @@ class Job:
 
     job_id: str
     maze: object
-    """A tmaze.maze.Maze."""
+    """A tmaze.core.maze.Maze."""
     maze_meta: dict
     """records.maze_info(...) of the maze: source, path or generator and seed, size, digest."""
     config: object
-    """A tmaze.learn.LearnConfig, as the spec resolves it (threads 0 unless the spec sets them)."""
+    """A tmaze.core.config.LearnConfig, as the spec resolves it (threads 0 unless the spec sets
+    them)."""
     repeat: int
     varied: dict = field(default_factory=dict)
     """The crossed config values of this job (for listings and records)."""

@@ -20,8 +20,15 @@ import socket
 import time
 from dataclasses import dataclass, field
 
-from tmaze.errors import TmazeError
-from tmaze.records import dumps, jsonl_line, parse_json, parse_record, read_bytes, split_lines
+from tmaze.core.errors import TmazeError
+from tmaze.records.record import (
+    dumps,
+    jsonl_line,
+    parse_json,
+    parse_record,
+    read_bytes,
+    split_lines,
+)
 
 
 def beside(path, suffix: str) -> str:
@@ -116,7 +123,7 @@ def read_results(path) -> list[dict]:
 def _repair(path, contents: Contents) -> list[str]:
     """Rewrite the real file without its torn tail (keeping the tail beside it) and with its last
     newline; the lines to say on stderr."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     notes = []
     real = os.path.realpath(path)
@@ -164,7 +171,7 @@ class ResultsFile:
     def open(self, drop_failed_ids=()) -> list[dict]:
         """Lock, repair, and read. Records whose job_id is in `drop_failed_ids` and that failed are
         removed from the file (atomically), so those jobs run again."""
-        from tmaze.io import atomic_write
+        from tmaze.core.io import atomic_write
 
         self.take_lock()
         contents = read_contents(self.path)
@@ -227,7 +234,7 @@ class ResultsFile:
 
 def write_status(path, status: dict) -> None:
     """The writer's status beside the results (atomic: a reader sees the old or the new one)."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     status = dict(status, pid=os.getpid(), host=socket.gethostname(), updated=time.time())
     with contextlib.suppress(OSError, TmazeError):  # a status that cannot be written is no reason
@@ -246,7 +253,7 @@ def read_status(path) -> dict | None:
 def _report_items(path) -> tuple[list, list[str]]:
     """(line number, record) of one file for `tmaze report`, and notes: the JSONL of `tmaze batch`
     (a torn last line is skipped, not repaired) or the JSON / JSONL of `tmaze bench --json`."""
-    from tmaze.records import read_records
+    from tmaze.records.record import read_records
 
     path = os.fspath(path)
     try:
@@ -265,7 +272,7 @@ def read_report(paths) -> tuple[list[dict], list[dict], list[str]]:
     """(finished records, failed records, notes) of results files, merged. Records of the same
     job_id (a file given twice, shards that overlap) count once, with a note; a finished record
     wins over a failed one. Finished records are validated: "FILE:LINE: problem"."""
-    from tmaze.records import RecordError, validate_record
+    from tmaze.records.record import RecordError, validate_record
 
     ok, failed, notes = {}, {}, []
     duplicates = 0

@@ -37,7 +37,7 @@ import os
 from dataclasses import replace
 
 from tmaze.batch.jobs import Job, Spec, job_id
-from tmaze.errors import TmazeError, did_you_mean
+from tmaze.core.errors import TmazeError, did_you_mean
 
 try:
     import tomllib
@@ -135,8 +135,9 @@ def _seeds(path, spec: dict) -> list[int]:
 
 def _config_axes(path, table) -> list[tuple[str, list]]:
     """[config] as (key, values) pairs in the spec's order; a scalar is a one-value list. Keys and
-    values are checked by tmaze.config, the one source of the knobs (the CLI flags use it too)."""
-    from tmaze.config import PRESETS, check_value, config_fields
+    values are checked by tmaze.core.config, the one source of the knobs (the CLI flags use it
+    too)."""
+    from tmaze.core.config import PRESETS, check_value, config_fields
 
     if not isinstance(table, dict):
         _fail(path, "config", "must be a table of LearnConfig fields")
@@ -170,7 +171,7 @@ def _config_axes(path, table) -> list[tuple[str, list]]:
 
 def _configs(path, table, seeds) -> list[tuple[dict, object]]:
     """Every (varied values, LearnConfig) of the cross product, seeds last; errors name the key."""
-    from tmaze.config import make_config
+    from tmaze.core.config import make_config
 
     axes = _config_axes(path, table or {})
     # Each value alone first, so an error names the one key that is wrong.
@@ -211,8 +212,8 @@ def _resolve(base_dir: str, name: str) -> str:
 
 
 def _file_mazes(path, base_dir, files) -> list[tuple[object, dict]]:
-    from tmaze.maze import load
-    from tmaze.records import maze_info
+    from tmaze.core.maze import load
+    from tmaze.records.record import maze_info
 
     if isinstance(files, str):
         files = [files]
@@ -245,10 +246,10 @@ def _range_length(text: str) -> int:
 
 
 def _sizes(path, key, raw) -> list[int]:
-    from tmaze.maze import DEFAULT_MAX_CELLS
+    from tmaze.core.maze import DEFAULT_MAX_CELLS
 
     if isinstance(raw, str):
-        from tmaze.bench import parse_sizes
+        from tmaze.experiments.paper import parse_sizes
 
         if _range_length(raw) > MAX_JOBS:
             _fail(path, key, f"{raw!r} names more than {MAX_JOBS} sizes")
@@ -271,8 +272,8 @@ def _sizes(path, key, raw) -> list[int]:
 
 
 def _generated_mazes(path, generate) -> list[tuple[object, dict]]:
-    from tmaze.generate import generate as make_maze
-    from tmaze.records import maze_info
+    from tmaze.core.generate import generate as make_maze
+    from tmaze.records.record import maze_info
 
     tables = generate if isinstance(generate, list) else [generate]
     out = []
@@ -351,7 +352,7 @@ def _mazes(path, base_dir, spec) -> list[tuple[object, dict]]:
 def _require_reachable(path, maze, meta) -> None:
     """As `tmaze train` refuses it: from a fixed start that cannot reach the goal nothing is
     learned, so the whole sweep is refused before it runs rather than recording empty jobs."""
-    from tmaze.metrics import shortest_path_length
+    from tmaze.core.metrics import shortest_path_length
 
     if shortest_path_length(maze) is None:
         where = meta.get("path") or f"{meta.get('generator')} {maze.height}x{maze.width}"

@@ -11,7 +11,7 @@ import time
 
 from tmaze.batch.jobs import Spec
 from tmaze.batch.results import read_results, read_status
-from tmaze.progress import clock
+from tmaze.core.progress import clock
 
 
 def _alive(pid) -> bool:

@@ -22,7 +22,7 @@ class Abandoned(Exception):
 def failed_record(payload: dict, error: BaseException | str, tb: str | None = None) -> dict:
     """The line a failed job leaves: job_id, status "failed", error, and what the job was."""
     from tmaze import __version__
-    from tmaze.records import SCHEMA, machine_info
+    from tmaze.records.record import SCHEMA, machine_info
 
     if isinstance(error, BaseException):
         tb = tb or "".join(traceback.format_exception(type(error), error, error.__traceback__))
@@ -54,9 +54,9 @@ def run_payload(payload: dict, should_stop=None, on_progress=None) -> dict:
     is cancelled and recorded as failed."""
     import numpy as np
 
-    from tmaze.learn import Learner, make_config
-    from tmaze.maze import from_grid
-    from tmaze.records import make_record
+    from tmaze.core.maze import from_grid
+    from tmaze.learning.learner import Learner, make_config
+    from tmaze.records.record import make_record
 
     t0 = time.monotonic()
     timeout_s = payload.get("timeout_s") or 0.0

@@ -18,14 +18,14 @@ import signal
 import sys
 
 import tmaze
-from tmaze.cli.batch import add_batch_parser
-from tmaze.cli.bench import add_bench_parser
+from tmaze.cli.batch_command import add_batch_parser
+from tmaze.cli.bench_command import add_bench_parser
 from tmaze.cli.common import PROG
 from tmaze.cli.maze_commands import add_generate_parser, add_info_parser, add_solve_parser
-from tmaze.cli.report import add_report_parser
-from tmaze.cli.train import add_train_parser
-from tmaze.cli.tui import add_tui_parser
-from tmaze.errors import Terminated, TmazeError, did_you_mean
+from tmaze.cli.report_command import add_report_parser
+from tmaze.cli.train_command import add_train_parser
+from tmaze.cli.tui_command import add_tui_parser
+from tmaze.core.errors import Terminated, TmazeError, did_you_mean
 
 # One add_<cmd>_parser per command, in the order --help lists them.
 COMMANDS = [

@@ -4,7 +4,7 @@ import argparse
 import math
 import sys
 
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 PROG = "tmaze"
 
@@ -89,7 +89,7 @@ def maze_size(text: str) -> tuple[int, int]:
 
 def add_maze_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
     """MAZE, --format, --start-cell, --goal-cell, --max-cells: for every command reading a maze."""
-    from tmaze.maze import DEFAULT_MAX_CELLS
+    from tmaze.core.maze import DEFAULT_MAX_CELLS
 
     if required:
         parser.add_argument(
@@ -135,7 +135,7 @@ def add_maze_arguments(parser: argparse.ArgumentParser, required: bool = True) -
 
 def load_maze(args: argparse.Namespace):
     """The Maze named by add_maze_arguments' options (MazeError on bad input)."""
-    from tmaze.maze import load
+    from tmaze.core.maze import load
 
     return load(
         args.maze,
@@ -177,7 +177,7 @@ def add_learn_arguments(parser: argparse.ArgumentParser) -> None:
     docstring; unset ones keep the preset's (or the paper's Table I) value."""
     from dataclasses import fields
 
-    from tmaze.config import CHOICES, PRESETS, LearnConfig, field_docs
+    from tmaze.core.config import CHOICES, PRESETS, LearnConfig, field_docs
 
     defaults, docs = LearnConfig(), field_docs()
     g = parser.add_argument_group("learning options (defaults: the paper's Table I)")
@@ -209,14 +209,14 @@ def option_name(field: str) -> str:
 
 def learn_overrides(args: argparse.Namespace) -> dict:
     """{field: value} of add_learn_arguments' options (None where not given)."""
-    from tmaze.config import config_fields
+    from tmaze.core.config import config_fields
 
     return {name: getattr(args, name) for name in config_fields()}
 
 
 def config_from_args(args: argparse.Namespace):
     """The LearnConfig of add_learn_arguments' options (TmazeError on an impossible combination)."""
-    from tmaze.config import UNBOUNDED_EPISODES, make_config
+    from tmaze.core.config import UNBOUNDED_EPISODES, make_config
 
     overrides = learn_overrides(args)
     if overrides["episodes"] is None and args.until not in (None, "budget"):
@@ -227,13 +227,13 @@ def config_from_args(args: argparse.Namespace):
 def require_learnable(maze, config) -> None:
     """Refuse (TmazeError) a run that cannot work: it would not fit in memory, or a fixed start
     cannot reach the goal (it would learn nothing)."""
-    from tmaze import metrics
-    from tmaze.config import check_memory
+    from tmaze.core import metrics
+    from tmaze.core.config import check_memory
 
     check_memory(config, maze.height * maze.width)
     if config.start == "fixed" and metrics.shortest_path_length(maze) is None:
         raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
 
 
-# The tui command's name for it (kept so cli/tui.py needs no change).
+# The tui command's name for it (kept so cli/tui_command.py needs no change).
 require_reachable_goal = require_learnable

@@ -25,7 +25,7 @@ def add_figure_options(group) -> None:
 def check_figure_options(args) -> None:
     """Refuse --figures before any work when matplotlib is missing (one line, exit 2)."""
     if args.figures is not None:
-        from tmaze.figures import require_matplotlib
+        from tmaze.experiments.figures import require_matplotlib
 
         require_matplotlib()
 
@@ -34,7 +34,7 @@ def write_requested_figures(folder, records, log: bool = False) -> None:
     """Write the figures of `records` into `folder` (nothing when None) and say which on stderr."""
     if folder is None or not records:
         return
-    from tmaze.figures import write_figures
+    from tmaze.experiments.figures import write_figures
 
     paths = write_figures(records, folder, log=log)
     names = ", ".join(os.path.basename(p) for p in paths) or "none (no size axis)"

@@ -12,9 +12,9 @@ from tmaze.cli.common import (
     seed_int,
     warn,
 )
-from tmaze.errors import TmazeError
-from tmaze.io import strict_json
-from tmaze.maze import DEFAULT_MAX_CELLS
+from tmaze.core.errors import TmazeError
+from tmaze.core.io import strict_json
+from tmaze.core.maze import DEFAULT_MAX_CELLS
 
 
 def add_info_parser(subparsers) -> None:
@@ -39,7 +39,7 @@ def add_info_parser(subparsers) -> None:
 
 def maze_info(maze) -> dict:
     """The facts `tmaze info` reports, as JSON-ready values."""
-    from tmaze import metrics
+    from tmaze.core import metrics
 
     dist = metrics.bfs_distances(maze.grid, maze.goal)  # once: the slow part on a big maze
     spl = metrics.shortest_path_length(maze, dist)
@@ -144,9 +144,9 @@ def add_generate_parser(subparsers) -> None:
 
 
 def cmd_generate(args) -> int:
-    from tmaze.generate import generate
-    from tmaze.io import check_output
-    from tmaze.maze import check_size, dumps, save
+    from tmaze.core.generate import generate
+    from tmaze.core.io import check_output
+    from tmaze.core.maze import check_size, dumps, save
 
     h, w = args.size
     check_size(h, w, args.max_cells)
@@ -198,8 +198,8 @@ def add_solve_parser(subparsers) -> None:
 
 
 def cmd_solve(args) -> int:
-    from tmaze import metrics
-    from tmaze import policy as policies
+    from tmaze.core import metrics
+    from tmaze.learning import policy as policies
 
     maze = load_maze(args)
     policy = policies.load(args.policy, maze)

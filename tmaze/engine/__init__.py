@@ -10,7 +10,7 @@ CLI, parsing and metrics start instantly.
   frontier, frontier_funcs   frontier starts: the buffer of cells next to the learned region
                 (numpy side) and the funcs that keep it and draw starts from it
   packed, packed_kernels, packed_layout   the packed engine: many independent runs per launch
-  carve         the maze generators' walks and braid as serial kernels (tmaze.generate, big mazes)
+  carve         the maze generators' walks and braid as kernels (tmaze.core.generate's big mazes)
 """
 
 from tmaze.engine.async_engine import Engine, EngineParams, EngineStats, agent_seeds

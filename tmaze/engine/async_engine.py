@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tmaze.core.metrics import MASK_BITS, UNKNOWN, initial_mask, scores
 from tmaze.engine import runtime
 from tmaze.engine.frontier import Frontier
 from tmaze.engine.layout import (
@@ -30,12 +31,11 @@ from tmaze.engine.layout import (
     STRIDE,
     WALL,
 )
-from tmaze.metrics import MASK_BITS, UNKNOWN, initial_mask, scores
 
 
 @dataclass(frozen=True)
 class EngineParams:
-    """The engine's knobs (tmaze.learn.LearnConfig documents their meaning)."""
+    """The engine's knobs (tmaze.core.config.LearnConfig documents their meaning)."""
 
     agents: int
     threads: int

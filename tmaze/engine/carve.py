@@ -1,10 +1,10 @@
 """The maze generators' backtracking walks and braid as serial Taichi kernels: the same decisions
-as the pure-Python code of tmaze.generate, from the same draws, 20 to 60 times faster.
+as the pure-Python code of tmaze.core.generate, from the same draws, 20 to 60 times faster.
 
-tmaze.generate owns the random numbers and the choice table; it hands over choice-table codes
+tmaze.core.generate owns the random numbers and the choice table; it hands over choice-table codes
 drawn exactly as its Python walks draw them, so both give the same maze bit for bit. Taichi is
 imported and, if nothing in the process did yet, initialised with one thread when this module is
-imported (tmaze.generate imports it lazily, for big mazes only).
+imported (tmaze.core.generate imports it lazily, for big mazes only).
 
 The walks run on the rooms alone, not on the grid's cells: one u16 per room, the lattice padded by
 a room on every side (rooms (i, j) at (i + 1) * (cols + 2) + j + 1), a quarter of the cells, so
@@ -258,7 +258,7 @@ def _braid(
 
 def braid(grid: np.ndarray, ends: np.ndarray, rows: int, cols: int, more) -> None:
     """Knock down one wall at each dead end of `ends` (room indices, in order) that is still one,
-    preferring a wall onto another dead end, in place: tmaze.generate's braid, bit for bit.
+    preferring a wall onto another dead end, in place: tmaze.core.generate's braid, bit for bit.
 
     `more()` gives the next 32-bit draws (uint64) as numpy's Generator.integers reads them."""
     ends = np.ascontiguousarray(ends, dtype=np.int64)

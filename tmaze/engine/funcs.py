@@ -1,6 +1,6 @@
 """The per-move building blocks shared by the engine's kernels, as @ti.func (inlined by Taichi).
 
-Representation (cell index s = r * W + c; action codes of tmaze.maze.Action, opposite = a ^ 1):
+Representation (cell index s = r * W + c; action codes of tmaze.core.maze.Action, opposite = a ^ 1):
   mask[s]        u8, bit a set while action a exists (it leads into a free cell and was not pruned)
   value[4s + a]  exact mode (learning rate 1): i32 D = moves to the goal after taking a, UNKNOWN if
                  not learned; Q = reward * gamma^D exactly, so a larger Q is a smaller D and the
@@ -12,10 +12,10 @@ An agent's state is a local struct with at least `z` (u64 random state), `head` 
 trail ring); funcs that change it take it as ti.template() (by reference).
 """
 
+from tmaze.core.maze import Action
+from tmaze.core.metrics import UNKNOWN
 from tmaze.engine import runtime
 from tmaze.engine.layout import FLOAT_WALL, WALL
-from tmaze.maze import Action
-from tmaze.metrics import UNKNOWN
 
 ti = runtime.taichi()
 i32, u8, u64, f64 = ti.i32, ti.u8, ti.u64, ti.f64

@@ -3,7 +3,7 @@
 Private to the engine package: the Learner reads state through Engine methods only.
 """
 
-from tmaze.metrics import UNKNOWN
+from tmaze.core.metrics import UNKNOWN
 
 # agent_i32 columns
 POS, PREV, PHASE, TRAIL_HEAD, TRAIL_LEN = range(5)

@@ -16,6 +16,7 @@ is made.
 
 import numpy as np
 
+from tmaze.core.metrics import UNKNOWN, initial_mask
 from tmaze.engine import runtime
 from tmaze.engine.async_engine import EngineParams, agent_seeds, wall_values
 from tmaze.engine.layout import N_COUNTERS, POS
@@ -32,7 +33,6 @@ from tmaze.engine.packed_layout import (
     TIE_FIRST,
     VARIED,
 )
-from tmaze.metrics import UNKNOWN, initial_mask
 
 
 class PackedRun:

@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from tmaze.maze import Action
+from tmaze.core.maze import Action
 
 # the action codes (and so the mask bits) are tmaze's convention: up, down, left, right
 DR = tuple(action.offset[0] for action in Action)
@@ -90,9 +90,9 @@ def coverage_pct(q: np.ndarray, mask: np.ndarray, grid: np.ndarray, goal) -> flo
 
 
 def learn(maze, config, move_cap: int | None = None, time_cap_s: float | None = None) -> dict:
-    """Learn `maze` (tmaze.maze.Maze) with `config` (tmaze.learn.LearnConfig; agents, threads and
-    tie_break are ignored: one agent, first-index ties). Stops early (capped=True) once `move_cap`
-    moves or `time_cap_s` seconds of learning are spent."""
+    """Learn `maze` (tmaze.core.maze.Maze) with `config` (tmaze.core.config.LearnConfig;
+    agents, threads and tie_break are ignored: one agent, first-index ties). Stops early
+    (capped=True) once `move_cap` moves or `time_cap_s` seconds of learning are spent."""
     grid = np.asarray(maze.grid)
     h, w = grid.shape
     goal = tuple(maze.goal)

@@ -4,7 +4,7 @@ import sys
 
 from tmaze.cli import figure_options
 from tmaze.cli.common import make_subparser, warn
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 
 def add_report_parser(subparsers) -> None:
@@ -47,8 +47,9 @@ def add_report_parser(subparsers) -> None:
 
 
 def cmd_report(args) -> int:
-    from tmaze import batch, report
-    from tmaze.records import dumps, dumps_csv, parse_where, select
+    from tmaze import batch
+    from tmaze.records import report
+    from tmaze.records.record import dumps, dumps_csv, parse_where, select
 
     figure_options.check_figure_options(args)
     conditions = [parse_where(text) for text in args.where]

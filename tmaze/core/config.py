@@ -14,7 +14,7 @@ import os
 import textwrap
 from dataclasses import dataclass, fields, replace
 
-from tmaze.errors import TmazeError, did_you_mean
+from tmaze.core.errors import TmazeError, did_you_mean
 
 HEURISTICS = ("default", "greedy", "deadend", "greedy-deadend")
 STARTS = ("fixed", "varied", "frontier")

@@ -21,7 +21,7 @@ import tempfile
 from collections.abc import Iterator
 from typing import IO
 
-from tmaze.errors import EnvironmentFailure, TmazeError
+from tmaze.core.errors import EnvironmentFailure, TmazeError
 
 # errno of a write that failed because of the machine (exit 1), not because of the path (exit 2)
 ENVIRONMENT_ERRNOS = frozenset(

@@ -10,13 +10,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from tmaze import records
-from tmaze.config import LearnConfig, make_config
-from tmaze.errors import TmazeError
-from tmaze.learn import Learner
-from tmaze.learn import Result as RunStats
-from tmaze.maze import Maze, load
-from tmaze.policy import Policy
+from tmaze.core.config import LearnConfig, make_config
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import Maze, load
+from tmaze.learning.learner import Learner, RunStats
+from tmaze.learning.policy import Policy
+from tmaze.records import record as records
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -64,7 +63,7 @@ class Result:
         return self.stats.coverage_pct
 
     def record(self, **extra) -> dict:
-        """The run as a versioned JSON record (tmaze.records), `extra` keys added."""
+        """The run as a versioned JSON record (tmaze.records.record), `extra` keys added."""
         return records.make_record(self.maze, self.stats, **extra)
 
     def __repr__(self) -> str:

@@ -10,10 +10,10 @@ mazes meanwhile).
 
 import functools
 
-from tmaze import background, metrics
-from tmaze import records as rec
-from tmaze.generate import generate
-from tmaze.maze import load
+from tmaze.core import background, metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import load
+from tmaze.records import record as rec
 
 IN_BACKGROUND = 32
 """From this many mazes on they are made in a child process (starting one costs about as much

@@ -6,14 +6,14 @@ Two experiments (DESIGN.md, "Parameters of the paper"):
 * `init`: the paper's Figure 4. Fixed vs varied start, Table II; time and coverage % vs size.
 
 A sweep is a list of RunSpecs (experiment, variant, size, repeat, seeds, config). Mazes are the
-`paper` kind of tmaze.generate (what made the figures), square, with a seed derived from (base seed,
-size, repeat), so every machine learns the same mazes; every variant of a (size, repeat) learns the
-same maze with the same learning seed. All runs share one process: Taichi starts once and the engine
-compiles once.
+`paper` kind of tmaze.core.generate (what made the figures), square, with a seed derived from (base
+seed, size, repeat), so every machine learns the same mazes; every variant of a (size, repeat)
+learns the same maze with the same learning seed. All runs share one process: Taichi starts once and
+the engine compiles once.
 
-Results are records (tmaze.records); tmaze.report draws tables and plots from records alone, so
-`tmaze report` redraws them from a file. `run_experiment` (and `figure3`, `figure4`, `scale`) is the
-Python API: plan and sweep one experiment, return its records.
+Results are records (tmaze.records.record); tmaze.records.report draws tables and plots from records
+alone, so `tmaze report` redraws them from a file. `run_experiment` (and `figure3`, `figure4`,
+`scale`) is the Python API: plan and sweep one experiment, return its records.
 """
 
 import hashlib
@@ -21,17 +21,18 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 
-from tmaze import metrics, reference
-from tmaze import records as rec
-from tmaze.errors import TmazeError
-from tmaze.generate import MIN_SIZE
-from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
-from tmaze.maze import load
-from tmaze.progress import ProgressLine
-from tmaze.sweep import Job, Sweep, unpackable, warm_up
-from tmaze.sweep_mazes import make_maze as make_maze
-from tmaze.sweep_mazes import maze_meta, prepare
-from tmaze.training import drive
+from tmaze.core import metrics
+from tmaze.core.errors import TmazeError
+from tmaze.core.generate import MIN_SIZE
+from tmaze.core.maze import load
+from tmaze.core.progress import ProgressLine
+from tmaze.experiments import numpy_reference as reference
+from tmaze.experiments.maze_prep import make_maze as make_maze
+from tmaze.experiments.maze_prep import maze_meta, prepare
+from tmaze.learning.learner import UNBOUNDED_EPISODES, Learner, make_config
+from tmaze.learning.many_runs import PackedRuns, RunRequest, unpackable, warm_up
+from tmaze.learning.training import drive
+from tmaze.records import record as rec
 
 # ------------------------------------------------------------------------------------------------
 # The experiments
@@ -128,7 +129,7 @@ BASE = dict(tie_break="first")
 def parse_sizes(text: str) -> list[int]:
     """`A:B` (every size A..B), `A:B:STEP`, or a list `7,11,21`; sizes >= 5. TmazeError
     otherwise."""
-    from tmaze.maze import check_size
+    from tmaze.core.maze import check_size
 
     text = text.strip()
     form = "expected A:B, A:B:STEP or a list like 7,11,21"
@@ -410,8 +411,8 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
 
 
 def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
-    """Every spec through one packed sweep (tmaze.sweep, on the specs' --threads): each run's
-    result depends on its maze and config only; records come in plan order. With many mazes, a
+    """Every spec through one packed sweep (tmaze.learning.many_runs, on the specs' --threads): each
+    run's result depends on its maze and config only; records come in plan order. With many mazes, a
     child process makes them (and their BFS) while this one starts Taichi and compiles."""
     status = _SweepStatus(specs, progress or ProgressLine("bench", quiet=True))
     threads = specs[0].config.threads if specs else 0
@@ -419,8 +420,8 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
     made = prepare(firsts)
     compile_s = warm_up(threads, {s.config.exact for s in specs})  # a Ctrl-C here ends it all
     mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
-    jobs = [Job(mazes[s.maze_key()][0], s.config) for s in specs]
-    packed = Sweep(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
+    jobs = [RunRequest(mazes[s.maze_key()][0], s.config) for s in specs]
+    packed = PackedRuns(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
     records, last, interrupted = {}, 0, False
     try:
         for done in packed.run(ticks=True):
@@ -459,7 +460,7 @@ def run_experiment(
     **config,
 ) -> list[dict]:
     """Run one experiment of EXPERIMENTS ("heuristics", "init" or "scale") and return its records
-    (plain dicts, the schema of tmaze.records; one per run). `sizes` defaults to the paper's,
+    (plain dicts, the schema of tmaze.records.record; one per run). `sizes` defaults to the paper's,
     `config` holds LearnConfig values on top of the experiment's preset (what the experiment
     varies stays its own); `reference_cap` also runs the numpy reference, capped at that many
     moves; `progress` prints a progress line on stderr. A Ctrl-C returns the finished runs."""

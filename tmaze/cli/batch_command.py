@@ -5,7 +5,7 @@ import os
 import sys
 
 from tmaze.cli.common import make_subparser, positive_int
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 
 def retries_count(text: str) -> int:
@@ -196,7 +196,7 @@ def _detach(args, spec) -> int:
 
 def say(text: str) -> None:
     """`tmaze batch: text` on stderr; nothing (and no failure at exit) when nobody reads it."""
-    from tmaze.progress import silence
+    from tmaze.core.progress import silence
 
     try:
         print(f"tmaze batch: {text}", file=sys.stderr, flush=True)
@@ -214,7 +214,9 @@ def cmd_batch(args) -> int:
     if args.dry_run:
         return _dry_run(spec)
     if args.status:
-        from tmaze.records import dumps  # here: records pulls in the learner, every command paid it
+        from tmaze.records.record import (
+            dumps,  # here: records pulls in the learner, every command paid it
+        )
 
         status = batch.sweep_status(spec)
         sys.stdout.write(dumps(status) + "\n" if args.json else batch.format_status(status))

@@ -28,7 +28,7 @@ from array import array
 
 import numpy as np
 
-from tmaze.maze import Maze, MazeError, from_grid
+from tmaze.core.maze import Maze, MazeError, from_grid
 
 KINDS = ("perfect", "paper")
 MIN_SIZE = 5

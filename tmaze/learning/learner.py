@@ -1,10 +1,10 @@
 """Learning: the Learner's episode loop around the kernels, stop rules and progress events.
-LearnConfig and its validation live in tmaze.config (re-exported here).
+LearnConfig and its validation live in tmaze.core.config (re-exported here).
 
 A Learner is driven through its generator `run()`: it yields a Progress after every chunk of moves
 (a chunk lasts about `chunk_s` wall seconds), so a caller pauses by not asking for the next event,
 steps by asking for one, and cancels with `cancel()` (the generator then ends after the current
-chunk). When `run()` is exhausted, `result()` holds the final Result.
+chunk). When `run()` is exhausted, `result()` holds the final RunStats.
 """
 
 import time
@@ -13,8 +13,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from tmaze import metrics
-from tmaze.config import (  # noqa: F401  (re-exported: the config's historical home)
+from tmaze.core import metrics
+from tmaze.core.config import (  # noqa: F401  (re-exported: the config's historical home)
     CHOICES,
     HEURISTICS,
     PRESETS,
@@ -29,9 +29,9 @@ from tmaze.config import (  # noqa: F401  (re-exported: the config's historical 
     resolve,
     validate,
 )
+from tmaze.core.maze import Maze
 from tmaze.engine import Engine, EngineParams
-from tmaze.maze import Maze
-from tmaze.policy import Policy
+from tmaze.learning.policy import Policy
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,7 @@ class Progress:
 
 
 @dataclass(frozen=True)
-class Result:
+class RunStats:
     """The outcome of a run; `to_record()` gives the JSON names of DESIGN.md."""
 
     episodes: int
@@ -147,7 +147,7 @@ class Learner:
         self.threads = self.config.threads
         self._engine = None
         self._cancelled = False
-        self._result: Result | None = None
+        self._result: RunStats | None = None
         self._grid = np.asarray(maze.grid)
         w = maze.width
         self._start = maze.start[0] * w + maze.start[1]
@@ -224,7 +224,7 @@ class Learner:
                 return
             yield progress
 
-    def result(self) -> Result:
+    def result(self) -> RunStats:
         if self._result is None:
             raise RuntimeError("result() before run() finished")
         return self._result
@@ -331,10 +331,10 @@ class Learner:
         )
         return snapshot, valued
 
-    def _make_result(self, engine, reason: str, last: Progress) -> Result:
+    def _make_result(self, engine, reason: str, last: Progress) -> RunStats:
         """The result from the last Progress (which carries coverage and the path length)."""
         path_length = last.path_length
-        return Result(
+        return RunStats(
             episodes=last.episode,
             moves=last.moves,
             learning_time_s=last.elapsed_s,
@@ -365,7 +365,8 @@ class Learner:
         return self.config.exact
 
     def values(self) -> np.ndarray:
-        """(H, W, 4) copy of the learned values in the engine's encoding (see tmaze.metrics)."""
+        """(H, W, 4) copy of the learned values in the engine's encoding (see
+        tmaze.core.metrics)."""
         return self._started_engine().values().reshape(self.maze.height, self.maze.width, 4)
 
     def mask(self) -> np.ndarray:
@@ -373,7 +374,7 @@ class Learner:
         return self._started_engine().mask().reshape(self.maze.height, self.maze.width)
 
     def policy(self) -> Policy:
-        """The learned greedy policy, numpy copies (see tmaze.policy)."""
+        """The learned greedy policy, numpy copies (see tmaze.learning.policy)."""
         return Policy(
             value=self.values(),
             mask=self.mask(),

@@ -13,11 +13,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from tmaze import io, metrics
-from tmaze.config import LearnConfig, config_fields, make_config
-from tmaze.errors import TmazeError
-from tmaze.maze import Maze
-from tmaze.metrics import initial_mask
+from tmaze.core import io, metrics
+from tmaze.core.config import LearnConfig, config_fields, make_config
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import Maze
+from tmaze.core.metrics import initial_mask
 
 FORMAT = "tmaze-policy"
 VERSION = 1
@@ -64,7 +64,7 @@ class Policy:
 
 
 def save(policy: Policy, path) -> None:
-    """Write atomically (nothing half-written on interruption; see tmaze.io)."""
+    """Write atomically (nothing half-written on interruption; see tmaze.core.io)."""
     with io.atomic_open(path, "wb") as f:
         np.savez_compressed(
             f,

@@ -2,15 +2,16 @@
 path; the value encoding (how the engine's values and action masks read as scores and Q).
 
 Pure numpy/scipy (no taichi): these are the ground truth that optimality and coverage are measured
-against. Moves follow tmaze.maze.Action: up/down/left/right into free cells; off the grid is wall.
+against. Moves follow tmaze.core.maze.Action: up/down/left/right into free cells; off the grid is
+wall.
 """
 
 import numpy as np
 
-from tmaze.maze import Action, Cell, Maze
+from tmaze.core.maze import Action, Cell, Maze
 
 # scipy is imported inside the functions that need it: it costs ~0.36 s, and `tmaze --help` (whose
-# parsers import tmaze.learn, which imports this module) must start fast.
+# parsers import tmaze.learning.learner, which imports this module) must start fast.
 
 
 def _free_graph(grid: np.ndarray):

@@ -6,7 +6,7 @@ Python, so another core makes the mazes meanwhile).
     ...                      # other work here
     result = later()         # waits for the child; re-raises what fn raised
 
-The child is a fresh interpreter (`python -m tmaze.background`) fed (fn, args) as a pickle on
+The child is a fresh interpreter (`python -m tmaze.core.background`) fed (fn, args) as a pickle on
 stdin: never a fork (this process may hold Taichi's threads), and unlike multiprocessing's spawn
 it does not re-run the caller's main script (a script without a __main__ guard would run its
 sweep again in the child).
@@ -27,7 +27,7 @@ def start(fn, *args):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
     try:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "tmaze.background"],
+            [sys.executable, "-m", "tmaze.core.background"],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,

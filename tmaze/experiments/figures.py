@@ -9,18 +9,19 @@ One figure per experiment found in the records:
 * any other experiment (a batch sweep): learning time (and coverage) against size per variant.
 
 Each curve is the median over repeats with the range shaded; where the paper has numbers
-(tmaze.paper_figures) they are drawn dashed in the same colour. `log` puts time (and moves) on a
-log scale. matplotlib is the optional extra `plot`; it draws through its Agg canvas, no display
-needed.
+(tmaze.experiments.paper_curves) they are drawn dashed in the same colour. `log` puts time (and
+moves) on a log scale. matplotlib is the optional extra `plot`; it draws through its Agg canvas, no
+display needed.
 """
 
 import functools
 import os
 import re
 
-from tmaze import io, report
-from tmaze.errors import TmazeError
-from tmaze.paper_figures import paper_curve
+from tmaze.core import io
+from tmaze.core.errors import TmazeError
+from tmaze.experiments.paper_curves import paper_curve
+from tmaze.records import report
 
 FORMATS = ("png", "svg")
 _MISSING = 'figures need matplotlib, which is not installed: pip install "tmaze[plot]"'

@@ -1,19 +1,19 @@
 """Many learning runs through the packed engine: a list of (maze, config) jobs in, each run's
-Result out as soon as it ends.
+RunStats out as soon as it ends.
 
 A run's result is a pure function of its maze and config (seed included): the same whatever the
 thread count, the other runs packed with it or the machine. Jobs are grouped by what the kernels
 compile in (exact vs float values); everything else is a per-run value, so a sweep compiles once
 per group (and Taichi's offline cache makes that fast in a fresh process).
 
-    sweep = Sweep([Job(maze, config) for ...], threads=2)
+    sweep = PackedRuns([RunRequest(maze, config) for ...], threads=2)
     for done in sweep.run():
         print(done.index, done.result.moves)
     sweep.compile_time_s
 
 Timings: a packed run shares its launches with other runs, so its `learning_time_s` is its share
 of the thread time of every launch it took part in, in proportion to the moves it made there; its
-`compile_time_s` is 0 (the sweep's compile time is `Sweep.compile_time_s`).
+`compile_time_s` is 0 (the sweep's compile time is `PackedRuns.compile_time_s`).
 """
 
 import os
@@ -23,15 +23,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from tmaze import metrics
-from tmaze.config import check_memory, memory_needed
+from tmaze.core import metrics
+from tmaze.core.config import check_memory, memory_needed
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import Maze
+from tmaze.core.metrics import scores
 from tmaze.engine.layout import MOVES, NEXT_EPISODE, PRUNED, STOP
 from tmaze.engine.packed import PackedEngine, PackedRun
 from tmaze.engine.packed_layout import DONE, QUANTUM, STOPPED_GREEDY
-from tmaze.errors import TmazeError
-from tmaze.learn import LearnConfig, Progress, Result, engine_params, epsilon, validate
-from tmaze.maze import Maze
-from tmaze.metrics import scores
+from tmaze.learning.learner import LearnConfig, Progress, RunStats, engine_params, epsilon, validate
 
 CELLS_IN_FLIGHT = 2**24
 """Cells of the runs in flight at most (about 300 MB of values and masks): big mazes pack fewer."""
@@ -42,7 +42,7 @@ the asynchronous engine's default on 2 cores."""
 
 
 @dataclass(frozen=True)
-class Job:
+class RunRequest:
     maze: Maze
     config: LearnConfig
 
@@ -52,16 +52,16 @@ class Finished:
     """A finished run: its position in the job list, the job, the result, the learned arrays."""
 
     index: int
-    job: Job
-    result: Result
+    job: RunRequest
+    result: RunStats
     value: np.ndarray
     """(H * W * 4,) the engine's values (see tmaze.engine): D in exact mode, else Q."""
     mask: np.ndarray
     """(H * W,) uint8 actions left."""
 
     def policy(self):
-        """The learned policy (see tmaze.policy)."""
-        from tmaze.policy import Policy
+        """The learned policy (see tmaze.learning.policy)."""
+        from tmaze.learning.policy import Policy
 
         m = self.job.maze
         return Policy(
@@ -107,7 +107,7 @@ def packed_run(maze: Maze, config: LearnConfig) -> PackedRun:
 def warm_up(threads: int, exact_modes) -> float:
     """Start Taichi on `threads` threads (0 = all cores) and compile the packed kernel for each
     of `exact_modes` (True: exact values, False: float) on a tiny run, before the sweep's mazes
-    exist (they may be made meanwhile in another process); returns the compile seconds. A Sweep
+    exist (they may be made meanwhile in another process); returns the compile seconds. A PackedRuns
     in this process then finds its kernels compiled."""
     maze = Maze(np.pad(np.ones((1, 3), np.uint8), 1), (1, 1), (1, 3))
     seconds = 0.0
@@ -123,13 +123,13 @@ def warm_up(threads: int, exact_modes) -> float:
 class _Slot:
     """A job in flight: its engine state and what the result needs."""
 
-    def __init__(self, index: int, job: Job, config: LearnConfig, run, shortest):
+    def __init__(self, index: int, job: RunRequest, config: LearnConfig, run, shortest):
         self.index, self.job, self.config, self.run = index, job, config, run
         self.shortest = shortest
         self.learning_time_s = 0.0
 
 
-class Sweep:
+class PackedRuns:
     """Learn every job with the packed engine on `threads` threads (0 = all cores), at most
     `in_flight` runs per launch (default 64 per thread), launches of about `chunk_s` seconds;
     runs start biggest maze first.
@@ -221,7 +221,7 @@ class Sweep:
             if ticks:
                 yield None
 
-    def _room_for(self, job: Job) -> bool:
+    def _room_for(self, job: RunRequest) -> bool:
         """Another run fits: fewer than `in_flight` runs, and their cells within CELLS_IN_FLIGHT
         (big mazes: about 17 bytes a cell), or no run at all."""
         if not self._slots:
@@ -249,7 +249,7 @@ class Sweep:
             s.learning_time_s += share * m
         return max(total / wall, rate / 2)
 
-    def _slot(self, index: int, job: Job) -> _Slot:
+    def _slot(self, index: int, job: RunRequest) -> _Slot:
         c = packed_config(job.config)
         m = job.maze
         run = packed_run(m, c)
@@ -270,7 +270,7 @@ class Sweep:
         path_length, coverage = outcome(maze, value, mask, c.exact)
         moves = run.counter(MOVES)
         t = s.learning_time_s
-        result = Result(
+        result = RunStats(
             episodes=min(run.counter(NEXT_EPISODE), c.episodes),
             moves=moves,
             learning_time_s=t,
@@ -316,7 +316,9 @@ class PackedLearner:
     def __init__(self, maze: Maze, config: LearnConfig):
         self.maze = maze
         self.config = packed_config(config)
-        self._sweep = Sweep([Job(maze, config)], threads=1)  # one run: one thread advances it
+        self._sweep = PackedRuns(
+            [RunRequest(maze, config)], threads=1
+        )  # one run: one thread advances it
         self._done: Finished | None = None
         w = maze.width
         self._start = maze.start[0] * w + maze.start[1]
@@ -367,7 +369,7 @@ class PackedLearner:
             pruned_actions=run.counter(PRUNED),
         )
 
-    def result(self) -> Result:
+    def result(self) -> RunStats:
         if self._done is None:
             raise RuntimeError("result() before run() finished")
         return replace(self._done.result, compile_time_s=self._sweep.compile_time_s)

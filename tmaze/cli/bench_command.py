@@ -9,7 +9,7 @@ from tmaze.cli.figure_options import (
     check_figure_options,
     write_requested_figures,
 )
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 
 def add_bench_parser(subparsers) -> None:
@@ -86,7 +86,7 @@ def add_bench_parser(subparsers) -> None:
         "--reference",
         action="store_true",
         help="also run every maze and seed through the plain Python + numpy reference "
-        "(tmaze.reference) and print the speedup per row",
+        "(tmaze.experiments.numpy_reference) and print the speedup per row",
     )
     o.add_argument(
         "--reference-cap",
@@ -103,8 +103,8 @@ def add_bench_parser(subparsers) -> None:
 
 
 def cmd_bench(args) -> int:
-    from tmaze import bench
-    from tmaze.io import check_output
+    from tmaze.core.io import check_output
+    from tmaze.experiments import paper as bench
 
     experiments = bench.PAPER_EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     sizes = bench.parse_sizes(args.sizes) if args.sizes is not None else None
@@ -148,10 +148,12 @@ def run_bench(
 ) -> int:
     """Plan, sweep with progress on stderr, write the records and figures, print tables and plots.
     Returns the exit status (130 after a Ctrl-C, with the finished runs kept and written).
-    `plan_args` are tmaze.bench.plan's, plus `runner` and `reference_cap` for the sweep."""
-    from tmaze import bench, report
-    from tmaze import records as rec
-    from tmaze.progress import ProgressLine
+    `plan_args` are tmaze.experiments.paper.plan's, plus `runner` and `reference_cap` for the
+    sweep."""
+    from tmaze.core.progress import ProgressLine
+    from tmaze.experiments import paper as bench
+    from tmaze.records import record as rec
+    from tmaze.records import report
 
     out = out or sys.stdout
     runner = plan_args.pop("runner", None)

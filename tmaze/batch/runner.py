@@ -5,21 +5,22 @@
 under nohup or --detach, stays ignored): the running jobs are abandoned, nothing half-done is
 written, and what finished stays recorded.
 
-Progress goes to one console progress line (tmaze.progress): on a terminal a bar that moves during
-a job, in a log a line when a job ends and a heartbeat line at least every 5 s while jobs run. The
-same facts go to a small status file beside the results, which `tmaze batch SPEC --status` reads
-while the sweep runs. A broken stderr (the SSH session that read it is gone) silences the progress
-and the sweep goes on.
+Progress goes to one console progress line (tmaze.core.progress): on a terminal a bar that moves
+during a job, in a log a line when a job ends and a heartbeat line at least every 5 s while jobs
+run. The same facts go to a small status file beside the results, which `tmaze batch SPEC --status`
+reads while the sweep runs. A broken stderr (the SSH session that read it is gone) silences the
+progress and the sweep goes on.
 """
 
 import time
 from dataclasses import dataclass
 
-from tmaze.batch import executors, packed, worker
+from tmaze.batch import executors, worker
+from tmaze.batch import packed_jobs as packed
 from tmaze.batch.jobs import Spec, pending_jobs
 from tmaze.batch.results import ResultsFile, write_status
 from tmaze.batch.stop import SIGNAL_EXIT, Stop
-from tmaze.progress import ProgressLine, clock
+from tmaze.core.progress import ProgressLine, clock
 
 STATUS_EVERY_S = 2.0
 """How often a running sweep rewrites its status file between job ends."""

@@ -11,7 +11,7 @@ from tmaze.cli.common import (
     maze_size,
     require_reachable_goal,
 )
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 
 def add_tui_parser(subparsers) -> None:
@@ -80,7 +80,7 @@ def add_tui_parser(subparsers) -> None:
 
 
 def cmd_tui(args) -> int:
-    from tmaze.generate import generate
+    from tmaze.core.generate import generate
 
     if args.maze is None:
         h, w = args.size

@@ -11,7 +11,7 @@ from tmaze.cli.common import (
     require_learnable,
     warn,
 )
-from tmaze.io import check_output, strict_json
+from tmaze.core.io import check_output, strict_json
 
 
 def add_train_parser(subparsers) -> None:
@@ -58,11 +58,11 @@ def add_train_parser(subparsers) -> None:
 def cmd_train(args) -> int:
     import signal
 
-    from tmaze import policy as policies
-    from tmaze.learn import Learner
-    from tmaze.progress import ProgressLine
-    from tmaze.records import make_record
-    from tmaze.sweep import PackedLearner
+    from tmaze.core.progress import ProgressLine
+    from tmaze.learning import policy as policies
+    from tmaze.learning.learner import Learner
+    from tmaze.learning.many_runs import PackedLearner
+    from tmaze.records.record import make_record
 
     maze = load_maze(args)
     config = config_from_args(args)

@@ -27,8 +27,8 @@ import time
 from dataclasses import asdict, fields, is_dataclass
 
 from tmaze import __version__
-from tmaze.errors import TmazeError
-from tmaze.learn import LearnConfig
+from tmaze.core.config import LearnConfig
+from tmaze.core.errors import TmazeError
 
 SCHEMA = 1
 
@@ -125,9 +125,10 @@ def _plain(value):
 
 
 def make_record(maze, result, maze_meta: dict | None = None, **extra) -> dict:
-    """One run as a record. `result` is a tmaze.learn.Result (or a dict with the same names and a
-    `config`); `maze_meta` is `maze_info(...)` when the caller knows more (generator, seed, path);
-    `extra` keys (experiment, variant, size, repeat, job_id, ...) are added as they are."""
+    """One run as a record. `result` is a tmaze.learning.learner.RunStats (or a dict with the same
+    names and a `config`); `maze_meta` is `maze_info(...)` when the caller knows more (generator,
+    seed, path); `extra` keys (experiment, variant, size, repeat, job_id, ...) are added as they
+    are."""
     if hasattr(result, "to_record"):
         base = result.to_record()
     elif isinstance(result, dict):
@@ -230,7 +231,7 @@ def dumps_records(records, jsonl: bool = False) -> str:
 
 def write_records(path, records) -> None:
     """Write records atomically: JSON Lines when the name ends in .jsonl, else one JSON array."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     atomic_write(path, dumps_records(records, jsonl=os.fspath(path).endswith(".jsonl")))
 
@@ -377,7 +378,7 @@ def dumps_csv(records) -> str:
 
 def write_csv(path, records) -> None:
     """Records as CSV (one row per run, nested keys dotted), written atomically."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     atomic_write(path, dumps_csv(records))
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from tmaze.bench import EXPERIMENTS
+from tmaze.experiments.paper import EXPERIMENTS
 
 REFERENCE_IMPL = "numpy-reference"
 _SPARE_MARKERS = "ABCEHKMNPRSTUWYZ"

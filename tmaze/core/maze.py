@@ -47,7 +47,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 Cell = tuple[int, int]
 
@@ -344,7 +344,7 @@ def load(
     Only a regular file is read (a FIFO, device or folder is refused at once), and only when its
     size
     can hold at most `max_cells` cells."""
-    from tmaze.io import open_regular
+    from tmaze.core.io import open_regular
 
     source = os.fspath(path)
     # Even the most verbose format ("1, " per cell) needs < 8 bytes a cell: refuse to slurp a file
@@ -410,6 +410,6 @@ def _text_bytes(maze: Maze, fmt: str) -> bytes:
 
 def save(maze: Maze, path, fmt: str = "paper") -> None:
     """Write the maze to `path` atomically (a temporary file beside it, then os.replace)."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     atomic_write(path, _text_bytes(maze, fmt))

@@ -1,4 +1,5 @@
-"""The packed executor: a local sweep's jobs through one packed sweep (tmaze.sweep) in this process.
+"""The packed executor: a local sweep's jobs through one packed sweep (tmaze.learning.many_runs) in
+this process.
 
 A job's record then depends on its maze and config alone: the same for any --threads, any
 --workers (the packed engine fills the threads with runs; there are no worker processes) and any
@@ -8,8 +9,7 @@ once; a stop abandons the runs in flight, which stay to do.
 
 import time
 
-from tmaze.sweep import Job as Run
-from tmaze.sweep import Sweep, unpackable
+from tmaze.learning.many_runs import PackedRuns, RunRequest, unpackable
 
 PROGRESS_EVERY_S = 1.0
 
@@ -28,10 +28,10 @@ def executor(stop, threads: int, on_progress):
 
 def run_packed(jobs, stop, threads: int = 0, on_progress=None):
     """The executor (see tmaze.batch.executors): yields (job, record) as runs end."""
-    from tmaze.records import make_record
+    from tmaze.records.record import make_record
 
     jobs = list(jobs)
-    sweep = Sweep([Run(j.maze, j.config) for j in jobs], threads=threads)
+    sweep = PackedRuns([RunRequest(j.maze, j.config) for j in jobs], threads=threads)
     stream = sweep.run(ticks=True)
     last = time.monotonic()
     try:
