@@ -14,6 +14,12 @@ from tmaze.generate import generate
 from tmaze.maze import from_grid
 
 
+def compiled_bfs():
+    from tmaze.engine import bfs
+
+    return bfs
+
+
 def neighbours(grid, r, c):
     h, w = grid.shape
     for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
@@ -56,8 +62,8 @@ def test_bfs_matches_brute_force(grid, data):
     else:
         goal = tuple(int(x) for x in free[data.draw(st.integers(0, len(free) - 1))])
     expected = brute_distances(grid, goal) if grid[goal] else -np.ones(grid.shape, np.int64)
-    # small grids take the Python walk; the scipy one (big grids) must agree with it
-    for bfs in (metrics.bfs_distances, metrics._bfs_python, metrics._bfs_scipy):
+    # small grids take the Python walk; the compiled one (big grids) must agree with it
+    for bfs in (metrics.bfs_distances, metrics._bfs_python, compiled_bfs().distances):
         d = bfs(grid, goal)
         assert d.dtype == np.int32 and d.shape == grid.shape
         assert np.array_equal(d, expected)
@@ -115,12 +121,43 @@ def test_bfs_on_a_big_perfect_maze_is_consistent():
     assert np.array_equal(metrics._bfs_python(m.grid, m.goal), d)
 
 
-def test_a_small_maze_s_bfs_does_not_import_scipy():
-    # importing scipy costs more than the walk: a sweep's maze maker and `tmaze train` skip it
+def random_grid(rng, h, w):
+    """A generated maze of either kind, braided or not, with a share of its free cells walled up
+    again (cut-off parts and dead ends), or plain noise: what the two walks must agree on."""
+    kind = rng.choice(["noise", "perfect", "paper"])
+    if kind == "noise" or min(h, w) < 5:
+        return (rng.random((h, w)) < rng.uniform(0.4, 0.9)).astype(np.uint8)
+    braid = float(rng.choice([0.0, 0.5]))
+    grid = generate(h, w, kind=kind, seed=int(rng.integers(1 << 30)), braid=braid).grid.copy()
+    grid[rng.random((h, w)) < rng.uniform(0, 0.05)] = 0
+    return grid
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_compiled_bfs_equals_the_python_walk_on_random_mazes(seed):
+    # the big-maze BFS (a compiled kernel) against the small-maze walk, up to 600 x 600: any goal,
+    # free or wall, with parts that cannot reach it
+    rng = np.random.default_rng(seed)
+    sizes = [(1, 1), (1, 7), (9, 1)] + [tuple(rng.integers(2, 601, 2)) for _ in range(3)]
+    sizes.append((600, 600) if seed == 0 else tuple(rng.integers(2, 60, 2)))
+    for h, w in sizes:
+        grid = random_grid(rng, int(h), int(w))
+        free = np.argwhere(grid)
+        pick = free[rng.integers(len(free))] if len(free) and rng.random() < 0.9 else (0, 0)
+        goal = (int(pick[0]), int(pick[1]))
+        expected = metrics._bfs_python(grid, goal)
+        got = compiled_bfs().distances(grid, goal)
+        assert got.dtype == np.int32 and got.shape == grid.shape
+        assert np.array_equal(got, expected), (h, w, goal)
+
+
+def test_a_small_maze_s_bfs_imports_neither_scipy_nor_taichi():
+    # importing either costs more than the walk: a sweep's maze maker and `tmaze train` skip them
     code = (
         "import sys; from tmaze import metrics; from tmaze.generate import generate; "
         "m = generate(201, 201, kind='paper', seed=1); metrics.shortest_path_length(m); "
-        "assert 'scipy' not in sys.modules, 'scipy imported'"
+        "assert 'scipy' not in sys.modules, 'scipy imported'; "
+        "assert 'taichi' not in sys.modules, 'taichi imported'"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
 

@@ -152,7 +152,9 @@ class Learner:
         w = maze.width
         self._start = maze.start[0] * w + maze.start[1]
         self._goal = maze.goal[0] * w + maze.goal[1]
-        self._shortest = metrics.shortest_path_length(maze) if shortest == "bfs" else shortest
+        # "bfs": computed once run() has started Taichi (a big maze's BFS is a kernel, which
+        # would otherwise start Taichi first with another thread count)
+        self._shortest = shortest
         self._learning_time_s = 0.0
         self._compile_time_s = 0.0
 
@@ -176,6 +178,8 @@ class Learner:
         engine.compile()
         self._engine = engine
         self._compile_time_s = time.perf_counter() - t0
+        if self._shortest == "bfs":
+            self._shortest = metrics.shortest_path_length(self.maze)
 
         moves_per_agent = max(1, 20_000 // c.agents)  # first chunk small; then sized by wall time
         rate = 20e6  # moves/s until chunks long enough to time say better (a low guess)
@@ -262,14 +266,11 @@ class Learner:
         """Q(start) has a value."""
         return engine.is_valued(self._start)
 
-    def _greedy_path(self, engine) -> list:
-        return engine.greedy_path(self._start, self.maze.free_cells).tolist()
-
     def _path_length(self, engine) -> int | None:
         if not self._solved(engine):
             return None
-        path = self._greedy_path(engine)
-        return len(path) - 1 if path[-1] == self._goal else None
+        path = engine.greedy_path(self._start, self.maze.free_cells)
+        return path.size - 1 if path[-1] == self._goal else None
 
     def _masked_scores(self, engine) -> np.ndarray:
         return metrics.masked_scores(self._scores(engine), engine.mask())

@@ -40,6 +40,7 @@ every row); `fmt="ascii"` writes the ASCII art with S and G. Bad input raises Ma
 line "FILE:LINE: problem".
 """
 
+import functools
 import hashlib
 import os
 from dataclasses import dataclass
@@ -104,8 +105,10 @@ class Maze:
     def width(self) -> int:
         return int(self.grid.shape[1])
 
-    @property
+    @functools.cached_property
     def free_cells(self) -> int:
+        """Free cells of the grid (counted once: the grid is read-only, and a big maze's count
+        is a pass over all its cells)."""
         return int(np.count_nonzero(self.grid))
 
     def digest(self) -> str:

@@ -1,8 +1,10 @@
 """Reference metrics: BFS distances to the goal, shortest path, reachability, maze shape; the greedy
 path; the value encoding (how the engine's values and action masks read as scores and Q).
 
-Pure numpy/scipy (no taichi): these are the ground truth that optimality and coverage are measured
-against. Moves follow tmaze.maze.Action: up/down/left/right into free cells; off the grid is wall.
+Numpy and scipy, no taichi but for big mazes' BFS: that is the same queue walk as a compiled
+kernel (tmaze.engine.bfs, imported only then). These are the ground truth that optimality and
+coverage are measured against. Moves follow tmaze.maze.Action: up/down/left/right into free
+cells; off the grid is wall.
 """
 
 import numpy as np
@@ -43,8 +45,8 @@ def _free_graph(grid: np.ndarray):
 
 PYTHON_BFS_CELLS = 1 << 18
 """Up to this many cells (512 x 512) bfs_distances walks in Python: about 0.3 us a cell, less
-than importing scipy (0.36 s) costs, which a sweep's maze maker and a small maze's `tmaze train`
-are then spared; above, scipy's BFS in C."""
+than importing and starting Taichi costs, which a sweep's maze maker and a small maze's `tmaze
+train` are then spared; above, the same walk as a compiled kernel (tmaze.engine.bfs)."""
 
 
 def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
@@ -53,7 +55,9 @@ def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
     grid = np.asarray(grid)
     if grid.size <= PYTHON_BFS_CELLS:
         return _bfs_python(grid, goal)
-    return _bfs_scipy(grid, goal)
+    from tmaze.engine import bfs
+
+    return bfs.distances(grid, goal)
 
 
 def _bfs_python(grid: np.ndarray, goal: Cell) -> np.ndarray:
@@ -73,39 +77,6 @@ def _bfs_python(grid: np.ndarray, goal: Cell) -> np.ndarray:
                     dist[t] = d
                     queue.append(t)
     return np.array(dist, dtype=np.int32).reshape(h + 2, width)[1:-1, 1:-1].copy()
-
-
-def _bfs_scipy(grid: np.ndarray, goal: Cell) -> np.ndarray:
-    """bfs_distances by scipy's BFS (in C) and its tree's depths."""
-    from scipy.sparse.csgraph import breadth_first_order
-
-    index, adj = _free_graph(grid)
-    out = np.full(index.shape, -1, dtype=np.int32)
-    g = int(index[goal])
-    if g < 0:
-        return out
-    # The BFS tree from the goal, in C; a cell's distance is its depth in that tree. Depths by
-    # pointer jumping: each round adds the ancestor's partial depth and doubles the jump, so
-    # log2(depth) vectorised rounds instead of a Python loop over cells (paths can be 100,000
-    # moves long). directed=True: adj already holds both directions, and scipy would otherwise
-    # symmetrise it again.
-    order, pred = breadth_first_order(adj, g, directed=True, return_predecessors=True)
-    up = pred[order].astype(np.int64)  # parent of each reached cell; the goal has none (< 0)
-    pos = np.full(adj.shape[0], -1, dtype=np.int64)
-    pos[order] = np.arange(order.size)  # cell -> its slot in `order`
-    jump = np.where(up >= 0, pos[np.maximum(up, 0)], -1)  # slot of the parent, -1 for the goal
-    depth = (jump >= 0).astype(np.int64)
-    live = np.flatnonzero(jump >= 0)
-    while live.size:
-        target = jump[live]
-        depth[live] += depth[target]
-        jump[live] = jump[target]
-        live = live[jump[live] >= 0]
-    dist = np.full(adj.shape[0], -1, dtype=np.int32)
-    dist[order] = depth
-    free = index >= 0
-    out[free] = dist[index[free]]
-    return out
 
 
 def shortest_path_length(maze: Maze, distances: np.ndarray | None = None) -> int | None:
