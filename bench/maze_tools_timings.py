@@ -29,9 +29,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     repeat = ap.parse_args().repeat
-    metrics.bfs_distances(
-        np.ones((3, 3)), (1, 1)
-    )  # import scipy.sparse.csgraph outside the timings
+    # start Taichi and compile the big-maze BFS outside the timings
+    metrics.bfs_distances(np.ones((1024, 1024), np.uint8), (1, 1))
     for kind in ("perfect", "paper"):
         seconds = best_of(repeat, lambda k=kind: generate(1001, 1001, kind=k))
         print(f"generate 1001x1001 {kind:8}{seconds:8.3f} s")
