@@ -286,7 +286,9 @@ def test_status_counts_jobs_and_says_whether_a_sweep_runs(tmp_path, capsys):
     status = json.loads(capsys.readouterr().out)
     assert status["done"] + status["failed"] == len(batch.shard(spec, 1, 2).jobs)
     assert status["done"] + status["failed"] + status["todo"] == 12
-    assert status["state"] == "finished" and status["pid"] == os.getpid()
+    # the half that ran finished, the spec did not: jobs are left, so it is not "finished"
+    assert status["state"] == "stopped" and status["pid"] == os.getpid()
+    assert f"without {status['todo']} of these jobs" in status["reason"]
     assert main(["batch", str(path), "--status"]) == 0
     text = capsys.readouterr().out
     assert f"12 jobs, {status['done']} done, {status['failed']} failed" in text
@@ -318,7 +320,7 @@ def test_status_of_a_writer_that_died_says_so(tmp_path):
     from tmaze.batch.results import beside
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
-    batch.run_sweep(spec, run_job=fake_ok, progress=quiet())
+    batch.run_sweep(batch.shard(spec, 1, 2), run_job=fake_ok, progress=quiet())  # jobs left
     status_path = beside(spec.output, ".status.json")
     data = json.loads(open(status_path).read())
     dead = subprocess.run(

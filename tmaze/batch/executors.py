@@ -19,7 +19,7 @@ import threading
 import time
 
 from tmaze.batch.worker import Abandoned, call_job, failed_record, run_payload
-from tmaze.errors import TmazeError
+from tmaze.errors import EnvironmentFailure, TmazeError
 
 PROGRESS_EVERY_S = 1.0
 """How often a pool worker sends its job's progress to the parent."""
@@ -214,7 +214,7 @@ def run_dask(
     try:
         client = Client(scheduler, timeout=connect_timeout_s, set_as_default=False)
     except (OSError, TimeoutError) as e:
-        raise TmazeError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
+        raise EnvironmentFailure(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
     todo = list(jobs)
     todo.reverse()
     running = {}

@@ -20,6 +20,7 @@ import socket
 import time
 from dataclasses import dataclass, field
 
+from tmaze.batch.process import start_token
 from tmaze.errors import TmazeError
 from tmaze.records import dumps, jsonl_line, parse_json, parse_record, read_bytes, split_lines
 
@@ -155,10 +156,13 @@ class ResultsFile:
     `open()` repairs the file and returns the records already there (`notes` says what was
     repaired); `append(record)` writes one line, flushed and fsynced before it returns."""
 
-    def __init__(self, path):
+    def __init__(self, path, inherited_lock: int | None = None):
+        """`inherited_lock`: the descriptor of this file's lock, already held, handed over by
+        the process that started this one (tmaze.batch.detach)."""
         self.path = os.fspath(path)
         self._file = None
         self._lock = None
+        self._inherited_lock = inherited_lock
         self.notes = []
 
     def open(self, drop_failed_ids=()) -> list[dict]:
@@ -191,6 +195,8 @@ class ResultsFile:
         except ImportError:  # not POSIX: no lock, single writer is the user's business
             return
         lock_path = beside(self.path, ".lock")
+        if self._adopt_lock(lock_path):
+            return
         try:
             self._lock = open(lock_path, "a")
         except OSError as e:
@@ -203,6 +209,29 @@ class ResultsFile:
             raise TmazeError(
                 f"{self.path}: another tmaze batch is writing it (lock held on {lock_path})"
             ) from None
+
+    def _adopt_lock(self, lock_path: str) -> bool:
+        """Keep the inherited lock when it is this file's lock (the same file), else drop it."""
+        import fcntl
+
+        fd, self._inherited_lock = self._inherited_lock, None
+        if fd is None:
+            return False
+        try:
+            held, here = os.fstat(fd), os.stat(lock_path)
+            if (held.st_dev, held.st_ino) == (here.st_dev, here.st_ino):
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # ours already: succeeds at once
+                self._lock = os.fdopen(fd, "a")
+                return True
+        except OSError:
+            pass
+        with contextlib.suppress(OSError):
+            os.close(fd)
+        return False
+
+    def lock_fileno(self) -> int | None:
+        """The descriptor of the lock held (to hand it to a detached sweep), or None."""
+        return self._lock.fileno() if self._lock is not None else None
 
     def append(self, record: dict) -> None:
         # One write of one whole line: a crash can only tear the last line, which open() removes.
@@ -229,7 +258,10 @@ def write_status(path, status: dict) -> None:
     """The writer's status beside the results (atomic: a reader sees the old or the new one)."""
     from tmaze.io import atomic_write
 
-    status = dict(status, pid=os.getpid(), host=socket.gethostname(), updated=time.time())
+    pid = os.getpid()
+    status = dict(
+        status, pid=pid, token=start_token(pid), host=socket.gethostname(), updated=time.time()
+    )
     with contextlib.suppress(OSError, TmazeError):  # a status that cannot be written is no reason
         atomic_write(beside(path, ".status.json"), dumps(status) + "\n")  # to stop the sweep
 

@@ -12,6 +12,7 @@ while the sweep runs. A broken stderr (the SSH session that read it is gone) sil
 and the sweep goes on.
 """
 
+import signal
 import time
 from dataclasses import dataclass
 
@@ -19,6 +20,7 @@ from tmaze.batch import executors, packed, worker
 from tmaze.batch.jobs import Spec, pending_jobs
 from tmaze.batch.results import ResultsFile, write_status
 from tmaze.batch.stop import SIGNAL_EXIT, Stop
+from tmaze.errors import Terminated
 from tmaze.progress import ProgressLine, clock
 
 STATUS_EVERY_S = 2.0
@@ -129,9 +131,17 @@ class SweepProgress:
             ),
         )
 
-    def finish(self, state: str) -> None:
+    def job_retry(self, job) -> None:
+        """A failed attempt that will run again: not running until its retry starts (whose
+        time then counts from its own start)."""
+        self.running.pop(job.job_id, None)
+        self._write_status(force=True)
+
+    def finish(self, state: str, reason: str | None = None) -> None:
+        """The last status: finished, stopped (by a signal) or failed (an error ended the sweep),
+        with the reason of the last two."""
         self.running.clear()
-        self.status["state"] = state
+        self.status.update(state=state, reason=reason)
         self._write_status(force=True)
         self.line.close()
 
@@ -188,6 +198,7 @@ def _run_rounds(todo, execute, results, summary, progress, retries: int, stop) -
                 if failed and attempt <= retries:
                     again.append(job)
                     summary.retried += 1
+                    progress.job_retry(job)
                     progress.message(
                         f"{job.job_id} {job.describe()}: attempt {attempt} of "
                         f"{retries + 1} failed ({record.get('error')}); will retry"
@@ -214,20 +225,26 @@ def run_sweep(
     progress: SweepProgress | None = None,
     retries: int = 0,
     threads: int = 0,
+    inherited_lock: int | None = None,
+    on_open=None,
 ) -> Summary:
     """Run the spec's jobs not yet in its results file, appending each record as it finishes.
 
     `run_job(payload, should_stop[, on_progress]) -> record` defaults to run_payload. Local jobs
     the packed engine can run go through one packed sweep in this process on `threads` threads
-    (0 = all cores; their records do not depend on it, nor on `workers`)."""
+    (0 = all cores; their records do not depend on it, nor on `workers`). `inherited_lock` is
+    the results file's lock handed over by a starting command (tmaze.batch.detach), and
+    `on_open()` is called once the results file is open and locked."""
     # the packed engine stands in for the default job runner only (not for one a caller replaced)
     default_runner = run_job is None and executors.run_payload is worker.run_payload
     run_job = run_job or executors.run_payload
     stop = stop or Stop()
     progress = progress or SweepProgress()
     ids = {j.job_id for j in spec.jobs}
-    with ResultsFile(spec.output) as results, stop.on_signals():
+    with ResultsFile(spec.output, inherited_lock) as results, stop.on_signals():
         records = results.open(drop_failed_ids=ids if retry_failed else ())
+        if on_open is not None:
+            on_open()
         todo = pending_jobs(spec.jobs, records)
         foreign = sum(r["job_id"] not in ids for r in records)
         if scheduler is None and default_runner and packed.can_run(todo):
@@ -253,8 +270,25 @@ def run_sweep(
             )
         try:
             _run_rounds(todo, execute, results, summary, progress, retries, stop)
-        finally:
+        except BaseException as e:
             summary.signum = stop.signum
-            state = "stopped" if stop.signum else "finished"
-            progress.finish(state)
+            progress.finish("stopped" if stop.signum else "failed", _ending(e, stop))
+            raise
+        summary.signum = stop.signum
+        if stop.signum:
+            progress.finish("stopped", _ending(None, stop))
+        else:
+            progress.finish("finished")
     return summary
+
+
+def _ending(error: BaseException | None, stop: Stop) -> str:
+    """Why a sweep ended before its jobs did, for --status: the signal, else the error."""
+    if stop.signum:
+        return f"stopped by {signal.Signals(stop.signum).name}"
+    if isinstance(error, KeyboardInterrupt):
+        return "stopped by SIGINT"
+    if isinstance(error, Terminated):
+        return "stopped by SIGTERM"
+    text = str(error).strip().splitlines()
+    return f"ended by an error: {text[0] if text else type(error).__name__}"

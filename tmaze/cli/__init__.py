@@ -84,6 +84,9 @@ _ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status (argparse usage errors exit 2 through SystemExit)."""
+    from tmaze.cli.streams import ensure_std_streams
+
+    ensure_std_streams()  # before any file is opened: none may take descriptor 0, 1 or 2
     try:
         return _parse_and_run(argv)
     except TmazeError as e:
@@ -100,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
         _silence(sys.stdout)
         return 1
     except OSError as e:
+        if e.errno == errno.EBADF and e.filename == "stdout":  # tmaze.cli.streams.ClosedStdout
+            _say(f"{PROG}: error: stdout: cannot write: it was closed")
+            return 1
         if e.errno not in _ENVIRONMENT_ERRNOS:
             raise  # a bug, or a failure no one planned for: keep the traceback
         _silence(sys.stdout)  # so the interpreter's final flush does not fail again

@@ -142,7 +142,7 @@ def _load(args):
     if args.json and not args.status:
         raise TmazeError("--json goes with --status")
     spec = batch.load_spec(args.spec, output=args.output)
-    if args.shard:
+    if args.shard is not None:  # `--shard ''` is a mistake, not "no shard"
         k, n = batch.parse_shard(args.shard)
         spec = batch.shard(spec, k, n)
         if not args.output:
@@ -154,7 +154,7 @@ def _load(args):
 def _child_argv(args, spec) -> list[str]:
     """The same sweep, for the detached child: absolute paths, no --detach."""
     argv = [os.path.abspath(args.spec), "-o", os.path.abspath(spec.output)]
-    if args.shard:
+    if args.shard is not None:
         argv += ["--shard", args.shard]
     if args.scheduler:
         argv += ["--scheduler", args.scheduler]
@@ -179,17 +179,31 @@ def _dry_run(spec) -> int:
     return 0
 
 
+def _status_command(args) -> str:
+    """`tmaze batch SPEC [-o FILE] [--shard K/N] --status`: the status of this very sweep."""
+    import shlex
+
+    words = ["tmaze", "batch", args.spec]
+    if args.output is not None:
+        words += ["-o", args.output]
+    if args.shard is not None:
+        words += ["--shard", args.shard]
+    return shlex.join(words + ["--status"])
+
+
 def _detach(args, spec) -> int:
     from tmaze.batch import detach
     from tmaze.batch.results import ResultsFile
 
     with ResultsFile(spec.output) as results:
         results.take_lock()  # a sweep already writing it: refuse here, not in the log
-    pid, log, pidfile = detach.start(_child_argv(args, spec), spec.output)
-    print(
-        f"tmaze batch: started pid {pid} in the background; log {log}, pid in {pidfile}; "
-        f"see `tmaze batch {args.spec} --status`",
-        file=sys.stderr,
+        # the child inherits the lock: no second sweep can start in between
+        pid, log, pidfile = detach.start(
+            _child_argv(args, spec), spec.output, results.lock_fileno()
+        )
+    say(
+        f"started pid {pid} in the background; log {log}, pid in {pidfile}; "
+        f"see `{_status_command(args)}`"
     )
     return 0
 
@@ -208,8 +222,11 @@ def cmd_batch(args) -> int:
     import signal
 
     from tmaze import batch
-    from tmaze.batch.detach import pidfile_of_this_process
+    from tmaze.batch import detach
 
+    handover = detach.Handover.from_environment()  # set in a detached sweep only
+    if handover is not None and not handover.wait_for_go():
+        return 1  # the starting command could not write the pidfile; it says why
     spec = _load(args)
     if args.dry_run:
         return _dry_run(spec)
@@ -221,7 +238,7 @@ def cmd_batch(args) -> int:
         return 0
     if args.detach:
         return _detach(args, spec)
-    with pidfile_of_this_process():
+    with detach.pidfile_of_this_process():
         summary = batch.run_sweep(
             spec,
             workers=args.workers,
@@ -230,6 +247,8 @@ def cmd_batch(args) -> int:
             retries=args.retries,
             threads=args.threads or 0,
             progress=batch.SweepProgress(quiet=args.quiet),
+            inherited_lock=handover.lock_fd if handover else None,
+            on_open=handover.ready if handover else None,
         )
     text = (
         f"{summary.ran} jobs run, {summary.skipped} already recorded, {summary.failed} "
