@@ -104,6 +104,15 @@ def test_memory_check_refuses_what_cannot_be_allocated():
     check_memory(make_config(agents=8), 10_000)  # a normal run passes
 
 
+def test_the_memory_estimate_counts_the_frontier_and_the_bfs():
+    cells = 10**6
+    fixed, frontier = make_config(start="fixed"), make_config(start="frontier")
+    # a frontier run holds a state byte and a 4-byte buffer slot a cell on top
+    assert memory_needed(frontier, cells) - memory_needed(fixed, cells) == 5 * cells
+    # the grid, 16-byte exact values, two masks, start list and path, the BFS beside them
+    assert memory_needed(fixed, cells) >= 36 * cells
+
+
 def test_did_you_mean():
     assert did_you_mean("epsiodes", ["episodes", "seed"]) == " (did you mean 'episodes'?)"
     assert did_you_mean("zzz", ["episodes"]) == ""

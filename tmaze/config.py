@@ -239,9 +239,15 @@ def resolve(config: LearnConfig) -> LearnConfig:
 
 
 def memory_needed(config: LearnConfig, cells: int) -> int:
-    """Bytes the engine allocates for a maze of `cells` cells: values, mask, agents, trails."""
+    """Bytes a run of a maze of `cells` cells holds at its peak: the maze, the engine's values,
+    masks, start list, greedy path, frontier and agents, and the BFS of the shortest path, which
+    runs beside them."""
     c = resolve(config)
-    per_cell = 4 * (4 if c.exact else 8) + 1 + 4 + 4  # values, mask, start list, greedy path
+    # values, the mask and the initial one, the start list, the greedy path
+    engine = 4 * (4 if c.exact else 8) + 1 + 1 + 4 + 4
+    frontier = 1 + 4 if c.start == "frontier" else 0  # a state byte and a buffer slot a cell
+    bfs = 4 + 4 + 1  # distances, queue, free flags
+    per_cell = 1 + engine + frontier + bfs  # the maze's grid first
     per_agent = 5 * 4 + 2 * 8 + 8 + 8 + 4 * (c.trail_length if c.replay != "off" else 1)
     return cells * per_cell + c.agents * per_agent
 
