@@ -660,6 +660,34 @@ def test_time_limit_stops_the_run():
     assert 0.3 <= r.learning_time_s < 2.0
 
 
+def test_progress_events_walk_the_greedy_path_only_within_their_share(monkeypatch):
+    """A big maze's greedy path is millions of moves: progress events walk it again only while
+    walks stay within PATH_WALK_SHARE of the learning time, and the result walks it afresh."""
+    from tmaze import learn as learn_module
+    from tmaze.engine import Engine
+
+    walks = []
+    walk = Engine.greedy_path
+
+    def counted(engine, start, max_moves):
+        walks.append(start)
+        return walk(engine, start, max_moves)
+
+    monkeypatch.setattr(Engine, "greedy_path", counted)
+    monkeypatch.setattr(learn_module, "PATH_WALK_SHARE", 0.0)
+    maze = load(DATA / "maze31x31.txt")
+    config = make_config(heuristic="deadend", start="varied", episodes=3000, agents=4, seed=3)
+    learner = Learner(maze, config)
+    events = list(learner.run(chunk_s=0.0005, coverage=True))
+    solved = [p for p in events if p.solved]
+    assert len(solved) >= 3
+    start = cell(maze, maze.start)
+    assert walks.count(start) == 2  # the first solved event's walk, then the result's
+    assert {p.path_length for p in solved[:-1]} == {solved[0].path_length}
+    route = learner.policy().path(maze, maze.start)
+    assert learner.result().path_length == events[-1].path_length == len(route) - 1
+
+
 @pytest.mark.parametrize("until", ["solved", "optimal", "covered"])
 def test_until_stops_as_soon_as_the_rule_holds(until):
     maze = load(DATA / "maze31x31.txt")

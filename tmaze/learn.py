@@ -70,7 +70,8 @@ class Progress:
     coverage_pct: float | None = None
     """Only when asked for (`run(coverage=True)`)."""
     path_length: int | None = None
-    """Greedy path length from the start, when solved and coverage was asked for."""
+    """Greedy path length from the start, when solved and coverage was asked for (on big mazes
+    it may be that of a walk a few chunks ago: see PATH_WALK_SHARE)."""
     snapshot: Snapshot | None = None
     done: bool = False
 
@@ -131,6 +132,11 @@ def engine_params(config: LearnConfig) -> EngineParams:
     )
 
 
+PATH_WALK_SHARE = 0.02
+"""Progress events and stop rules walk the greedy path while walks have taken at most this share
+of the learning time; past it they give the last walk's length (the final result walks again)."""
+
+
 class Learner:
     """Learns one maze with one config: construct, iterate `run()`, then read `result()`.
 
@@ -156,6 +162,8 @@ class Learner:
         # would otherwise start Taichi first with another thread count)
         self._shortest = shortest
         self._learning_time_s = 0.0
+        self._path_walks_s = 0.0  # spent walking the greedy path (see PATH_WALK_SHARE)
+        self._walked: tuple[int, int | None] | None = None  # (moves then, length) of the last walk
         self._compile_time_s = 0.0
 
     # -- driving -------------------------------------------------------------------------------
@@ -266,11 +274,24 @@ class Learner:
         """Q(start) has a value."""
         return engine.is_valued(self._start)
 
-    def _path_length(self, engine) -> int | None:
+    def _path_length(self, engine, fresh: bool = True) -> int | None:
+        """The greedy path's length (None: it does not reach the goal). The walk is serial and as
+        long as the path (millions of moves in a big maze), so it is not repeated while nothing
+        moved, and unless `fresh` (progress events, not stop rules) it is skipped, giving the last
+        walk's length, while walks have taken PATH_WALK_SHARE of the learning time."""
         if not self._solved(engine):
             return None
+        moves = engine.moves()
+        if self._walked is not None and (
+            self._walked[0] == moves
+            or (not fresh and self._path_walks_s > PATH_WALK_SHARE * self._learning_time_s)
+        ):
+            return self._walked[1]
+        t = time.perf_counter()
         path = engine.greedy_path(self._start, self.maze.free_cells)
-        return path.size - 1 if path[-1] == self._goal else None
+        self._walked = moves, path.size - 1 if path[-1] == self._goal else None
+        self._path_walks_s += time.perf_counter() - t
+        return self._walked[1]
 
     def _masked_scores(self, engine) -> np.ndarray:
         return metrics.masked_scores(self._scores(engine), engine.mask())
@@ -302,7 +323,7 @@ class Learner:
             solved=self._solved(engine),
             pruned_actions=stats.pruned,
             coverage_pct=self._coverage_pct(engine, valued) if coverage else None,
-            path_length=self._path_length(engine) if coverage else None,
+            path_length=self._path_length(engine, fresh=done) if coverage else None,
             snapshot=snap,
             done=done,
         )
