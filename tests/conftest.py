@@ -74,3 +74,11 @@ def mask_reaches_goal(maze, mask):
                 seen[s] = True
                 queue.append(s)
     return seen
+
+
+@pytest.fixture(autouse=True)
+def full_colour_terminal(monkeypatch):
+    """The TUI draws as in a true-colour terminal unless a test sets NO_COLOR or TERM itself (the
+    shell running pytest may have TERM=xterm, which means 16 colours and the glyph drawing)."""
+    monkeypatch.setenv("COLORTERM", "truecolor")
+    monkeypatch.delenv("NO_COLOR", raising=False)

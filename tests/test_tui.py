@@ -565,7 +565,11 @@ def test_layout_and_scale_at_the_issue_sizes(size, maze_size, title, box_width):
             assert view.region.width == box_width and box_width >= size[0] / 2
             assert app.side.region.x == box_width  # beside the maze, taking the rest
             strips = [view.render_line(y) for y in range(view.content_size.height)]
-            drawn = [strip for strip in strips if any(seg.style is not None for seg in strip)]
+            drawn = [
+                strip
+                for strip in strips
+                if any(seg.style.color or seg.style.bgcolor for seg in strip)
+            ]
             expected_rows = {
                 "half": -(-maze_size * view.scale.zoom // 2),
                 "braille": -(-maze_size // (4 * view.scale.shrink)),

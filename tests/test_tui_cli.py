@@ -234,8 +234,138 @@ def test_without_a_maze_a_generated_one(captured_app):
     [
         (["--speed", "9"], "--speed must be 1..8"),
         (["--fps", "0"], "--fps must be > 0"),
+        (["--size", "100000"], "--size 100000x100000 is 10000000000 cells, more than --max-cells"),
+        (["--maze-seed=-1"], "--maze-seed must be in 0..18446744073709551615, not -1"),
+        (["--maze-seed", str(2**64)], "--maze-seed must be in 0.."),
     ],
 )
 def test_bad_tui_options(capsys, argv, message):
     assert main(["tui", *argv]) == 2
-    assert message in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err  # one line, before any work
+
+
+# -- any terminal, and signals ------------------------------------------------------------------
+
+needs_tmux = pytest.mark.skipif(
+    shutil.which("tmux") is None,
+    reason="tmux is not installed (Debian package tmux; .ci/run installs it)",
+)
+
+
+def plain_environment() -> dict[str, str]:
+    """os.environ without what says how many colours the terminal has (the test sets TERM)."""
+    return {k: v for k, v in os.environ.items() if k not in ("COLORTERM", "NO_COLOR")}
+
+
+class Tmux:
+    """One tmux server with one session running `command` in a cols x rows terminal."""
+
+    def __init__(self, name: str, command: str, cols: int, rows: int, env=None) -> None:
+        self.tmux = ["tmux", "-L", f"tmaze-{name}-{os.getpid()}", "-f", "/dev/null"]
+        subprocess.run(
+            [*self.tmux, "new-session", "-d", "-s", "t", "-x", str(cols), "-y", str(rows)]
+            + [command],
+            check=True,
+            timeout=20,
+            env={**plain_environment(), "TERM": "xterm-256color", **(env or {})},
+            cwd=ROOT,
+        )
+
+    def screen(self) -> str:
+        return screen(self.tmux, "t")
+
+    def wait(self, predicate, what: str, timeout_s: float = 60.0) -> str:
+        return wait_screen(self.tmux, "t", predicate, what, timeout_s)
+
+    def flags(self) -> dict[str, str]:
+        """tmux's view of the pane: alternate screen, mouse reporting, cursor shown."""
+        out = subprocess.run(
+            [*self.tmux, "display", "-p", "-t", "t"]
+            + ["#{alternate_on} #{mouse_any_flag} #{cursor_flag} #{pane_pid}"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.split()
+        return dict(zip(["alternate", "mouse", "cursor", "pid"], out, strict=True))
+
+    def send(self, *keys: str) -> None:
+        subprocess.run([*self.tmux, "send-keys", "-t", "t", *keys], check=True, timeout=10)
+
+    def close(self) -> None:
+        subprocess.run([*self.tmux, "kill-server"], capture_output=True, timeout=10)
+
+
+def children(pid: int) -> list[int]:
+    """The pids whose parent is pid (from /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def maze_rows(text: str) -> list[str]:
+    """The lines of the screen holding a row of wall glyphs of maze21 (ASCII drawing)."""
+    return [line for line in text.splitlines() if re.search(r"#[# ~.o@SG]{19}#", line)]
+
+
+@needs_tmux
+@pytest.mark.parametrize(
+    "env, cols, rows",
+    [
+        ({"NO_COLOR": "1"}, 80, 24),
+        ({"NO_COLOR": "1"}, 120, 40),
+        ({"TERM": "xterm-mono"}, 100, 34),
+        ({"TERM": "xterm-16color"}, 120, 40),
+    ],
+    ids=["NO_COLOR-80x24", "NO_COLOR-120x40", "xterm-mono", "xterm-16color"],
+)
+def test_terminals_without_full_colour_get_a_glyph_maze(env, cols, rows):
+    setting = " ".join(f"{k}={v}" for k, v in env.items())
+    command = (
+        f"env {setting} {TMAZE} tui mazes/maze21.txt --episodes 300 --agents 2 --threads 1; "
+        "echo exit=$?; sleep 30"
+    )
+    term = Tmux("mono", command, cols, rows)
+    try:
+        text = term.wait(lambda s: "done" in s or "Traceback" in s, "the run to end")
+        assert "Traceback" not in text and "Error" not in text, text
+        walls = maze_rows(text)
+        assert len(walls) == 21, text  # every row of the maze, in glyphs
+        assert "#S" in walls[1] and "G#" in walls[-2], text
+        term.send("q")
+        text = term.wait(lambda s: "exit=" in s, "the exit")
+        assert "exit=0" in text and "Traceback" not in text, text
+    finally:
+        term.close()
+
+
+@needs_tmux
+@pytest.mark.parametrize("signal_name, status", [("TERM", 143), ("HUP", 129), ("INT", 130)])
+def test_a_signal_restores_the_terminal_and_exits_with_its_status(signal_name, status):
+    import signal
+
+    command = (
+        f"sh -c '{TMAZE} tui mazes/maze21.txt --paused; echo exit=$?; "
+        'stty -a | tr " ;" "\\n\\n" | grep -x -- "-\\?icanon"; sleep 30\''
+    )
+    term = Tmux("signal", command, 100, 34)
+    try:
+        term.wait(lambda s: "optimum 36" in s, "the app")
+        before = term.flags()
+        assert (before["alternate"], before["mouse"], before["cursor"]) == ("1", "1", "0")
+        (pid,) = children(int(before["pid"]))
+        os.kill(pid, getattr(signal, f"SIG{signal_name}"))
+        text = term.wait(lambda s: "exit=" in s and "icanon" in s, "the exit")
+        assert f"exit={status}" in text, text
+        assert "-icanon" not in text, text  # the line discipline is cooked again
+        after = term.flags()
+        assert (after["alternate"], after["mouse"], after["cursor"]) == ("0", "0", "1")
+    finally:
+        term.close()

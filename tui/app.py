@@ -33,6 +33,7 @@ from tui.maze_view import FrameRows, MazeView
 from tui.messages import Failed, Finished, Frame, MazeReady
 from tui.plots import REDRAW_S, SeriesPlot, redraw_in_turn
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
+from tui.terminal import colour_level, exit_on_signals, remove_signal_handlers
 from tui.widgets import RunView, Stats, StatusLine, maze_name, summary
 
 # Textual replaces sys.stdout; taichi, imported later by the worker, would then log "Graphical
@@ -67,6 +68,7 @@ class TmazeApp(App):
         config: LearnConfig,
         *,
         ascii: bool = False,
+        colours: str | None = None,
         autostart: bool = True,
         fps: float | None = None,
         speed: int = DEFAULT_SPEED,
@@ -75,12 +77,15 @@ class TmazeApp(App):
         maze_seed: int = 0,
         learner_factory: Callable | None = None,
     ) -> None:
-        """ascii: plain characters for the maze; autostart: learn at once (else paused); fps: frame
+        """ascii: plain characters for the maze; colours: "full", "16" or "mono" (default: what
+        the terminal has, tui/terminal.py); autostart: learn at once (else paused); fps: frame
         rate cap (None: auto_fps); speed: index into SPEEDS; show_timings=False hides everything
         that depends on wall time (elapsed, moves/s, the plots) for deterministic screenshots;
         kind, maze_seed: the generator of `n`; learner_factory(maze, config, shortest=...) -> a
         Learner (tests may wrap it)."""
         super().__init__()
+        # Textual takes NO_COLOR out of the environment it keeps: its own reading first.
+        self.colours = colours or ("mono" if self.no_color else colour_level())
         self.maze = maze
         self.config = config
         self.ascii = ascii
@@ -107,6 +112,7 @@ class TmazeApp(App):
         self.maze_maker = MazeMaker()
         self._last_episode = 0
         self._last_moves = 0
+        self._signals: list[int] = []
 
     @property
     def speed(self) -> int:
@@ -116,7 +122,7 @@ class TmazeApp(App):
     def compose(self) -> ComposeResult:
         # Kept as attributes: a frame may arrive while a modal screen (help, prompt) is on top,
         # where the app's query_one would search the modal.
-        self.view = MazeView(self.maze, ascii=self.ascii, id="maze")
+        self.view = MazeView(self.maze, ascii=self.ascii, colours=self.colours, id="maze")
         self.bar = ProgressBar(total=self.bar_total(), show_eta=False, id="bar")
         self.stats = Stats(id="stats")
         self.status = StatusLine(id="status")
@@ -135,7 +141,9 @@ class TmazeApp(App):
         yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
-        self.control.call_on_ui = asyncio.get_running_loop().call_soon_threadsafe
+        loop = asyncio.get_running_loop()
+        self.control.call_on_ui = loop.call_soon_threadsafe
+        self._signals = exit_on_signals(loop, self.exit_on_signal)
         if self.plots:
             self.set_interval(REDRAW_S / len(self.plots), redraw_in_turn([*self.plots.values()]))
         self.start_learning()
@@ -484,8 +492,14 @@ class TmazeApp(App):
     def action_help(self) -> None:
         self.push_screen(HelpScreen(self.help_rows()))
 
+    def exit_on_signal(self, status: int) -> None:
+        """SIGINT, SIGTERM or SIGHUP: leave through Textual's teardown, which restores the
+        terminal, with the signal's exit status."""
+        self.exit(return_code=status)
+
     def on_unmount(self) -> None:
         # Let the worker leave its wait loop; exclusive workers are cancelled with the app.
+        remove_signal_handlers(asyncio.get_running_loop(), self._signals)
         self.control.pause()
         self.maze_maker.close()
 

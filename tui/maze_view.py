@@ -26,12 +26,16 @@ from tui.raster import (
     CODES,
     COLORS,
     HALF_BLOCK,
+    PATH,
     WALL_COLOR,
     Scale,
     cell_codes,
     fit_scale,
     terminal_rows,
 )
+
+NO_STYLE = Style()
+BOLD = Style(bold=True)
 
 
 @dataclass(frozen=True)
@@ -61,18 +65,22 @@ class MazeView(Widget):
         maze: Maze,
         *,
         ascii: bool = False,
+        colours: str = "full",
         name: str | None = None,
         id: str | None = None,
         classes: str | None = None,
     ) -> None:
+        """ascii: one glyph per cell; colours: "full", "16" or "mono" (tui/terminal.py): all but
+        "full" draw glyphs, and "mono" draws them with no colour."""
         super().__init__(name=name, id=id, classes=classes)
-        self.ascii = ascii
+        self.colours = colours
+        self.ascii = ascii or colours != "full"
         self.show_heat = True
         self.show_path = True
         self.show_agents = True
         self.maze = maze
         self.snapshot: Snapshot | None = None
-        self.scale = Scale("ascii" if ascii else "half")
+        self.scale = Scale("ascii" if self.ascii else "half")
         self._rows: np.ndarray = np.zeros((0, 0), dtype=np.uint16)
         """Per terminal cell of the frame, its key (see tui.raster.terminal_rows)."""
         self._content_size = Size(0, 0)
@@ -176,17 +184,24 @@ class MazeView(Widget):
             self.refresh()
 
     # -- drawing -----------------------------------------------------------------------------------
-    def _style(self, key: int, mode: str) -> Style | None:
+    def _style(self, key: int, mode: str) -> Style:
+        """Every segment gets a Style, never None (Textual's monochrome filter reads it)."""
         style = self._styles.get((mode, key))
-        if style is None and (mode, key) not in self._styles:
+        if style is None:
             if mode == "ascii":
-                style = None if key == BLANK else ascii_style(COLORS[key] or WALL_COLOR)
+                if key == BLANK:
+                    style = NO_STYLE
+                elif self.colours == "mono":
+                    style = BOLD if key >= PATH else NO_STYLE
+                else:
+                    style = ascii_style(COLORS[key] or WALL_COLOR)
             elif mode == "half":
                 top, bottom = COLORS[key // CODES], COLORS[key % CODES]
-                style = None if top is None and bottom is None else Style(color=top, bgcolor=bottom)
+                style = Style(color=top, bgcolor=bottom)
             else:
                 color = key >> 8
-                style = None if color == BLANK else Style(color=COLORS[color], bgcolor=WALL_COLOR)
+                fg = COLORS[color]
+                style = NO_STYLE if color == BLANK else Style(color=fg, bgcolor=WALL_COLOR)
             self._styles[mode, key] = style
         return style
 
@@ -204,7 +219,7 @@ class MazeView(Widget):
         width = self._content_size.width
         y -= max((self._content_size.height - len(self._rows)) // 2, 0)  # centred vertically
         if not 0 <= y < len(self._rows):
-            return Strip.blank(width)
+            return Strip.blank(width, NO_STYLE)
         return self._strip(self._rows[y], width, self.scale.mode)
 
     @staticmethod
@@ -223,7 +238,7 @@ class MazeView(Widget):
 
     def _render_row(self, row: np.ndarray, width: int, mode: str) -> Strip:
         left = max((width - len(row)) // 2, 0)
-        segments = [Segment(" " * left)] if left else []
+        segments = [Segment(" " * left, NO_STYLE)] if left else []
         if mode == "braille":
             # one segment per run of a colour (dots differ from character to character): a few
             # segments a row, where runs of equal keys gave one per character
@@ -241,7 +256,7 @@ class MazeView(Widget):
                 key = int(row[start])
                 segments.append(Segment(self._text(key, end - start, mode), self._style(key, mode)))
         strip = Strip(segments, left + len(row))
-        return strip.adjust_cell_length(width)
+        return strip.adjust_cell_length(width, NO_STYLE)
 
 
 def braille_text(bits: np.ndarray) -> str:

@@ -127,7 +127,7 @@ class SeriesPlot(Widget):
 
     def render_line(self, y: int) -> Strip:
         lines = self.lines()
-        return lines[y] if y < len(lines) else Strip.blank(self.content_size.width)
+        return lines[y] if y < len(lines) else Strip.blank(self.content_size.width, self.rich_style)
 
     def _plot(self) -> str:
         width, height = self.content_size.width, self.content_size.height

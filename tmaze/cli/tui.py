@@ -1,5 +1,6 @@
 """`tmaze tui`: the Textual app (tui/ is imported only here, lazily, inside cmd_tui)."""
 
+import os
 import sys
 
 from tmaze.cli.common import (
@@ -82,8 +83,12 @@ def add_tui_parser(subparsers) -> None:
 def cmd_tui(args) -> int:
     from tmaze.generate import generate
 
+    if not 0 <= args.maze_seed < 2**64:  # what the generator takes
+        raise TmazeError(f"--maze-seed must be in 0..{2**64 - 1}, not {args.maze_seed}")
+    h, w = args.size
+    if h * w > args.max_cells:  # the generated maze, and every maze of `n`
+        raise TmazeError(f"--size {h}x{w} is {h * w} cells, more than --max-cells {args.max_cells}")
     if args.maze is None:
-        h, w = args.size
         maze = generate(h, w, kind=args.kind, seed=args.maze_seed)
     else:
         maze = load_maze(args)
@@ -91,6 +96,7 @@ def cmd_tui(args) -> int:
     require_reachable_goal(maze, config)
     from tui.app import make_app
     from tui.run_control import DEFAULT_SPEED, SPEEDS
+    from tui.terminal import colour_level
 
     speed = DEFAULT_SPEED if args.speed is None else args.speed - 1
     if not 0 <= speed < len(SPEEDS):
@@ -103,10 +109,14 @@ def cmd_tui(args) -> int:
             "tmaze tui needs a terminal (stdin and stdout are not both a TTY): "
             "use ssh -t, or tmaze train for headless runs"
         )
+    colours = colour_level()
+    if colours == "mono":
+        os.environ.setdefault("NO_COLOR", "1")  # a terminal without colours: Textual's greys too
     app = make_app(
         maze,
         config,
         ascii=args.ascii,
+        colours=colours,
         autostart=not args.paused,
         speed=speed,
         fps=args.fps,
