@@ -117,7 +117,7 @@ def library_sources():
 
 
 def test_no_two_library_modules_share_a_name():
-    # A module is a file (its stem) or a package (its folder): `tmaze.cli.batch` beside
+    # A module is a file (its stem) or a package (its folder): a module cli/batch.py beside
     # `tmaze.batch` is as confusing as two files of one name.
     where = defaultdict(list)
     for path in library_sources():
