@@ -200,24 +200,55 @@ def require_dask() -> None:
         raise TmazeError("--scheduler needs Dask: pip install 'tmaze[cluster]'") from None
 
 
+WHERE_EVERY_S = 1.0
+"""How often the Dask executor asks the scheduler which worker runs each job (on_worker)."""
+
+
+def _tell_workers(client, futures: dict, on_worker, done: bool = False) -> None:
+    """on_worker(job, worker name) for each future (job by future) running, or done, on a
+    worker. Best effort: a scheduler that does not answer tells nothing."""
+    try:
+        names = {a: w.get("name", a) for a, w in client.scheduler_info()["workers"].items()}
+        if done:
+            where = {k: addrs[0] for k, addrs in client.who_has(list(futures)).items() if addrs}
+        else:
+            where = {k: a for a, keys in client.processing().items() for k in keys}
+    except Exception:
+        return
+    for future, job in futures.items():
+        if future.key in where:
+            on_worker(job, names.get(where[future.key], where[future.key]))
+
+
 def run_dask(
-    jobs, stop, scheduler: str, run_job=run_payload, connect_timeout_s=10.0, on_progress=None
+    jobs,
+    stop,
+    scheduler: str,
+    run_job=run_payload,
+    connect_timeout_s=10.0,
+    on_progress=None,
+    security=None,
+    on_worker=None,
 ):
     """Jobs on a Dask distributed cluster; results come back here and are written here.
 
     In flight: one job per connected worker process (at least one), so a stop leaves little to
     cancel. A stop cancels what was sent; a job already running on a worker finishes there and its
-    result is dropped."""
+    result is dropped. `security` (a distributed Security) is the client's TLS; `on_worker(job,
+    name)` hears which worker runs each job, and which ran it just before it is yielded."""
     require_dask()
     from distributed import Client
 
     try:
-        client = Client(scheduler, timeout=connect_timeout_s, set_as_default=False)
+        client = Client(
+            scheduler, timeout=connect_timeout_s, set_as_default=False, security=security
+        )
     except (OSError, TimeoutError) as e:
         raise TmazeError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from None
     todo = list(jobs)
     todo.reverse()
     running = {}
+    asked = -float("inf")
     try:
         while todo or running:
             if stop.is_set():
@@ -228,11 +259,16 @@ def run_dask(
                 running[client.submit(_dask_job, run_job, job.payload(), pure=False)] = job
             done = [f for f in running if f.done()]
             if not done:
+                if on_worker is not None and time.monotonic() - asked >= WHERE_EVERY_S:
+                    asked = time.monotonic()
+                    _tell_workers(client, running, on_worker)
                 if on_progress is not None:
                     for job in running.values():
                         on_progress(job, None)
                 time.sleep(0.1)
                 continue
+            if on_worker is not None:
+                _tell_workers(client, {f: running[f] for f in done}, on_worker, done=True)
             for future in done:
                 job = running.pop(future)
                 try:

@@ -83,6 +83,9 @@ class Spec:
     output: str
     """Results file (the spec's `output` relative to the spec's folder, else SPEC with .jsonl)."""
     jobs: list
+    hosts: tuple = ()
+    """The spec's `hosts = [...]` (tmaze.batch.hosts.Host): where `tmaze batch` runs it over SSH
+    unless the command line says otherwise."""
 
 
 def job_id(maze_digest: str, config) -> str:

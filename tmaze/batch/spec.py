@@ -5,6 +5,7 @@ these values", repeats (learner seeds) and an optional per-job wall-clock limit:
 
     name = "heuristics"           # groups the records in `tmaze report` (default: the file's stem)
     output = "results.jsonl"      # relative to the spec's folder; -o overrides it
+    hosts = ["lab1", "lab2"]      # run it there over SSH (as --hosts; the command line wins)
     repeats = 3                   # learner seeds 0, 1, 2 (or seeds = [4, 7])
     timeout_s = 600               # a job still running after this many seconds fails
     [mazes]
@@ -44,7 +45,7 @@ try:
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-SPEC_KEYS = ("name", "output", "repeats", "seeds", "timeout_s", "mazes", "config")
+SPEC_KEYS = ("name", "output", "repeats", "seeds", "timeout_s", "hosts", "mazes", "config")
 MAZES_KEYS = ("files", "generate")
 GENERATE_KEYS = ("sizes", "kind", "seed", "braid")
 GENERATE_KINDS = ("perfect", "paper")
@@ -406,4 +407,16 @@ def parse_spec(spec: dict, path="<spec>", output=None) -> Spec:
                     timeout_s=timeout_s,
                 )
             )
-    return Spec(path=path, output=output, jobs=jobs)
+    return Spec(path=path, output=output, jobs=jobs, hosts=_hosts(path, spec))
+
+
+def _hosts(path, spec) -> tuple:
+    """`hosts = ["lab1", "alice@lab2:2222"]`: where `tmaze batch` runs the sweep over SSH."""
+    from tmaze.batch.hosts import parse_hosts
+
+    if "hosts" not in spec:
+        return ()
+    value = spec["hosts"]
+    if not isinstance(value, list) or not value or not all(isinstance(h, str) for h in value):
+        _fail(path, "hosts", f"must be a non-empty list of host names, not {value!r}")
+    return tuple(parse_hosts(value, where=f"{path}: hosts"))

@@ -26,7 +26,8 @@ def _alive(pid) -> bool:
 
 def sweep_status(spec: Spec) -> dict:
     """jobs, done, failed, todo, state (running, finished, stopped, died, not started), and while
-    running: running jobs, pid, host, eta_s."""
+    running: running jobs, pid, host, eta_s (and hosts, for a sweep over SSH: each one's workers,
+    jobs done there by this run and running there)."""
     records = read_results(spec.output)
     ids = {j.job_id for j in spec.jobs}
     state = {}
@@ -61,6 +62,8 @@ def sweep_status(spec: Spec) -> dict:
         out["state"] = "died"  # killed (SIGKILL, a reboot) before it could say so
         return out
     out["running"] = writer.get("running") or []
+    if writer.get("hosts"):
+        out["hosts"] = writer["hosts"]
     eta = writer.get("eta_s")
     if isinstance(eta, (int, float)) and isinstance(writer.get("updated"), (int, float)):
         out["eta_s"] = max(0.0, eta - (time.time() - writer["updated"]))
@@ -84,6 +87,13 @@ def format_status(status: dict) -> str:
             lines.append(
                 f"  {job.get('job_id')} {job.get('job')}{done}, "
                 f"{clock(job.get('running_s') or 0)} so far"
+                + (f" on {job['host']}" if job.get("host") else "")
+            )
+        for host in status.get("hosts") or []:
+            workers = host.get("workers")
+            lines.append(
+                f"  host {host.get('host')}: {workers} worker{'' if workers == 1 else 's'}, "
+                f"{host.get('done')} done here, {host.get('running')} running"
             )
     elif state == "died":
         lines.append(

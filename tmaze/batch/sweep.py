@@ -12,6 +12,7 @@ while the sweep runs. A broken stderr (the SSH session that read it is gone) sil
 and the sweep goes on.
 """
 
+import contextlib
 import time
 from dataclasses import dataclass
 
@@ -36,6 +37,17 @@ class SweepProgress:
         self.status = {}
         self.output = None
         self._status_at = -float("inf")
+        self.hosts = {}  # host -> {"workers": n, "done": jobs done there} (a sweep over SSH)
+        self.job_hosts = {}  # job_id -> host running it
+
+    def set_hosts(self, workers: dict) -> None:
+        """The hosts of a sweep over SSH, with the workers each has now (host -> count)."""
+        for host, count in workers.items():
+            self.hosts.setdefault(host, {"workers": 0, "done": 0})["workers"] = count
+
+    def job_host(self, job, host: str) -> None:
+        """The host that runs `job` (or ran it, just before job_done)."""
+        self.job_hosts[job.job_id] = host
 
     def start(self, total: int, output=None, status: dict | None = None) -> None:
         self.total, self.output, self.status = total, output, dict(status or {})
@@ -60,6 +72,7 @@ class SweepProgress:
         parts = []
         for job, fraction, since in self.running.values():
             part = f"{job.job_id} {job.describe()}"
+            part += f" on {self.job_hosts[job.job_id]}" if job.job_id in self.job_hosts else ""
             part += f" {100 * fraction:.0f}%" if fraction is not None else ""
             parts.append(part + f" ({clock(now - since)})")
         return "; ".join(parts)
@@ -83,6 +96,9 @@ class SweepProgress:
 
     def job_done(self, job, record: dict) -> None:
         self.running.pop(job.job_id, None)
+        host = self.job_hosts.pop(job.job_id, None)
+        if host in self.hosts:
+            self.hosts[host]["done"] += 1
         self.done += 1
         ok = record.get("status") != "failed"
         self.failed += not ok
@@ -93,7 +109,8 @@ class SweepProgress:
             )
         else:
             what = f"FAILED: {record.get('error')}"
-        text = f"job {self.done} of {self.total} {job.job_id} {job.describe()}: {what}"
+        on = f" on {host}" if host else ""
+        text = f"job {self.done} of {self.total} {job.job_id} {job.describe()}{on}: {what}"
         if self.line.tty:  # on a terminal only failures get a line of their own; the bar moves
             if not ok:
                 self.message(text, always=True)
@@ -113,9 +130,17 @@ class SweepProgress:
                 "job": j.describe(),
                 "fraction": f,
                 "running_s": round(now - since, 1),
+                **({"host": self.job_hosts[j.job_id]} if j.job_id in self.job_hosts else {}),
             }
             for j, f, since in self.running.values()
         ]
+        hosts = {}
+        if self.hosts:
+            busy = [self.job_hosts.get(j) for j in self.running]
+            hosts["hosts"] = [
+                dict(host=h, workers=v["workers"], done=v["done"], running=busy.count(h))
+                for h, v in self.hosts.items()
+            ]
         write_status(
             self.output,
             dict(
@@ -126,6 +151,7 @@ class SweepProgress:
                 running=running,
                 eta_s=self.eta_s(),
                 elapsed_s=round(now - self.t0, 1),
+                **hosts,
             ),
         )
 
@@ -214,23 +240,33 @@ def run_sweep(
     progress: SweepProgress | None = None,
     retries: int = 0,
     threads: int = 0,
+    hosts=None,
 ) -> Summary:
     """Run the spec's jobs not yet in its results file, appending each record as it finishes.
 
     `run_job(payload, should_stop[, on_progress]) -> record` defaults to run_payload. Local jobs
     the packed engine can run go through one packed sweep in this process on `threads` threads
-    (0 = all cores; their records do not depend on it, nor on `workers`)."""
+    (0 = all cores; their records do not depend on it, nor on `workers`). `hosts` (a
+    tmaze.batch.ssh_cluster.Plan) runs the jobs on a Dask cluster over SSH started for them."""
     # the packed engine stands in for the default job runner only (not for one a caller replaced)
     default_runner = run_job is None and executors.run_payload is worker.run_payload
     run_job = run_job or executors.run_payload
     stop = stop or Stop()
     progress = progress or SweepProgress()
     ids = {j.job_id for j in spec.jobs}
-    with ResultsFile(spec.output) as results, stop.on_signals():
+    with ResultsFile(spec.output) as results, stop.on_signals(), contextlib.ExitStack() as stack:
         records = results.open(drop_failed_ids=ids if retry_failed else ())
         todo = pending_jobs(spec.jobs, records)
         foreign = sum(r["job_id"] not in ids for r in records)
-        if scheduler is None and default_runner and packed.can_run(todo):
+        if hosts is not None:
+            from tmaze.batch import ssh_cluster
+
+            where, execute = "Dask over SSH", lambda jobs: iter(())
+            if todo:
+                say = lambda line: progress.message(line, always=True)  # noqa: E731
+                cluster = stack.enter_context(ssh_cluster.start(hosts, say))
+                where, execute = cluster.executor(stop, run_job, progress)
+        elif scheduler is None and default_runner and packed.can_run(todo):
             where, execute = packed.executor(stop, threads, progress.job_progress)
         else:
             where, execute = _executor(workers, scheduler, run_job, stop, progress.job_progress)

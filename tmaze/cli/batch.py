@@ -40,6 +40,8 @@ def add_batch_parser(subparsers) -> None:
   ssh lab 'cd tmaze && .venv/bin/tmaze batch sweep.toml --status'
   tmaze batch sweep.toml --shard 2/3 --retries 1
   tmaze report results.jsonl
+  tmaze batch sweep.toml --hosts lab1,lab2,alice@lab3:2222
+  tmaze batch sweep.toml --hosts-file hosts.txt --detach
   tmaze batch sweep.toml --scheduler tcp://10.0.0.5:8786
 """,
     )
@@ -94,6 +96,30 @@ def _add_run_options(p) -> None:
         metavar="tcp://HOST:PORT",
         help="send the jobs to a running Dask distributed scheduler (needs "
         "tmaze[cluster]); the results are written here",
+    )
+    where.add_argument(
+        "--hosts",
+        metavar="HOST[,HOST...]",
+        help="run the jobs on these hosts over SSH ([user@]host[:port] or ~/.ssh/config "
+        "aliases; needs tmaze[cluster] here and there): a Dask cluster with TLS is started for "
+        "the sweep, one worker process per host, and torn down after it; the results are "
+        "written here (default: the spec's hosts = [...])",
+    )
+    where.add_argument(
+        "--hosts-file",
+        metavar="FILE",
+        help="as --hosts, one host a line, with :N at the end for N worker processes there",
+    )
+    p.add_argument(
+        "--remote-python",
+        metavar="PATH",
+        help="with --hosts: the Python that has tmaze on the hosts (default: this one's path "
+        "where it exists there, else python3)",
+    )
+    p.add_argument(
+        "--scheduler-host",
+        metavar="HOST",
+        help="with --hosts: run the Dask scheduler on HOST over SSH (default: in this process)",
     )
     p.add_argument(
         "--retries",
@@ -158,15 +184,50 @@ def _child_argv(args, spec) -> list[str]:
         argv += ["--shard", args.shard]
     if args.scheduler:
         argv += ["--scheduler", args.scheduler]
+    elif args.hosts:
+        argv += ["--hosts", args.hosts]
+    elif args.hosts_file:
+        argv += ["--hosts-file", os.path.abspath(args.hosts_file)]
     elif args.workers > 1:
         argv += ["--workers", str(args.workers)]
     if args.retries:
         argv += ["--retries", str(args.retries)]
     if args.threads:
         argv += ["--threads", str(args.threads)]
+    if args.remote_python:
+        argv += ["--remote-python", args.remote_python]
+    if args.scheduler_host:
+        argv += ["--scheduler-host", args.scheduler_host]
     if args.retry_failed:
         argv.append("--retry-failed")
     return argv + (["--quiet"] if args.quiet else [])
+
+
+def _hosts_plan(args, spec):
+    """Where the sweep runs over SSH (a tmaze.batch.ssh_cluster.Plan), or None."""
+    from tmaze.batch.hosts import parse_host, parse_hosts, read_hosts_file
+
+    hosts = None
+    if args.hosts is not None:
+        hosts = parse_hosts(args.hosts)
+    elif args.hosts_file is not None:
+        hosts = read_hosts_file(args.hosts_file)
+    elif spec.hosts and not args.scheduler and args.workers == 1:
+        hosts = list(spec.hosts)
+    if hosts is None:
+        if args.remote_python or args.scheduler_host:
+            raise TmazeError(
+                "--remote-python and --scheduler-host go with --hosts, --hosts-file or the "
+                "spec's hosts"
+            )
+        return None
+    from tmaze.batch import ssh_cluster
+
+    ssh_cluster.require_asyncssh()  # before anything is planned or written
+    scheduler_host = None
+    if args.scheduler_host:
+        scheduler_host = parse_host(args.scheduler_host, "--scheduler-host")
+    return ssh_cluster.Plan(hosts, args.remote_python, scheduler_host)
 
 
 def _dry_run(spec) -> int:
@@ -219,6 +280,7 @@ def cmd_batch(args) -> int:
         status = batch.sweep_status(spec)
         sys.stdout.write(dumps(status) + "\n" if args.json else batch.format_status(status))
         return 0
+    plan = _hosts_plan(args, spec)
     if args.detach:
         return _detach(args, spec)
     with pidfile_of_this_process():
@@ -230,6 +292,7 @@ def cmd_batch(args) -> int:
             retries=args.retries,
             threads=args.threads or 0,
             progress=batch.SweepProgress(quiet=args.quiet),
+            hosts=plan,
         )
     text = (
         f"{summary.ran} jobs run, {summary.skipped} already recorded, {summary.failed} "
