@@ -53,6 +53,7 @@ def _running_job(item) -> dict | None:
         "job": _text(item.get("job")) or "",
         "fraction": _number(item.get("fraction"), 0.0, 1.0),
         "running_s": _number(item.get("running_s")),
+        "host": _text(item.get("host")),
     }
 
 
@@ -62,6 +63,7 @@ def writer_status(raw) -> dict | None:
         return None
     running = raw.get("running")
     state = raw.get("state")
+    hosts = raw.get("hosts")
     return {
         "state": state if state in WRITER_STATES else None,
         "pid": raw.get("pid") if valid_pid(raw.get("pid")) else None,
@@ -73,13 +75,15 @@ def writer_status(raw) -> dict | None:
         "eta_s": _number(raw.get("eta_s")),
         "updated": _number(raw.get("updated")),
         "reason": _text(raw.get("reason")),
+        "hosts": [h for h in hosts if isinstance(h, dict)] if isinstance(hosts, list) else [],
     }
 
 
 def sweep_status(spec: Spec) -> dict:
     """jobs, done, failed, todo, state (running, finished, stopped, died, not started), reason
     (why a sweep with jobs left is not running, or None), and the last writer's pid and host;
-    while running: the running jobs and eta_s."""
+    while running: the running jobs and eta_s (and hosts, for a sweep over SSH: each one's
+    workers, jobs done there by this run and running there)."""
     records = read_results(spec.output)
     ids = {j.job_id for j in spec.jobs}
     outcome = {}
@@ -116,6 +120,8 @@ def sweep_status(spec: Spec) -> dict:
     if alive:
         out["state"] = "running"
         out["running"] = writer["running"]
+        if writer["hosts"]:
+            out["hosts"] = writer["hosts"]
         if not here:
             age = time.time() - writer["updated"] if writer["updated"] is not None else None
             heard = f"last heard from {clock(max(0.0, age))} ago" if age is not None else "unheard"
@@ -158,7 +164,15 @@ def format_status(status: dict) -> str:
             fraction = job.get("fraction")
             done = f" {100 * fraction:.0f}%" if fraction is not None else ""
             lines.append(
-                f"  {job['job_id']} {job['job']}{done}, {clock(job['running_s'] or 0)} so far"
+                f"  {job.get('job_id')} {job.get('job')}{done}, "
+                f"{clock(job.get('running_s') or 0)} so far"
+                + (f" on {job['host']}" if job.get("host") else "")
+            )
+        for host in status.get("hosts") or []:
+            workers = host.get("workers")
+            lines.append(
+                f"  host {host.get('host')}: {workers} worker{'' if workers == 1 else 's'}, "
+                f"{host.get('done')} done here, {host.get('running')} running"
             )
     elif state == "died":
         lines.append(
