@@ -5,6 +5,9 @@ Two experiments (DESIGN.md, "Parameters of the paper"):
 * `heuristics`: the paper's Figure 3. Fixed start, Table I, the four heuristics; time vs size.
 * `init`: the paper's Figure 4. Fixed vs varied start, Table II; time and coverage % vs size.
 
+Both follow the paper's protocol unless the user says otherwise: one agent per run (PAPER_PROTOCOL),
+first-index ties, the table's parameters. The `scale` experiment (not the paper) has its own.
+
 A sweep is a list of RunSpecs (experiment, variant, size, repeat, seeds, config). Mazes are the
 `paper` kind of tmaze.generate (what made the figures), square, with a seed derived from (base seed,
 size, repeat), so every machine learns the same mazes; every variant of a (size, repeat) learns the
@@ -61,6 +64,12 @@ class Experiment:
     """LearnConfig values on top of the preset, below the user's overrides."""
 
 
+PAPER_PROTOCOL = dict(agents=1)
+"""What the paper's experiments set on top of BASE: one agent per run, as the paper's code. More
+agents over one Q field change what is measured (with the greedy stop, episodes in flight in other
+agents also finish; the heuristics' order and a fixed start's coverage shift: bench/README.md), so
+`--agents N` is the many-agent variant."""
+
 EXPERIMENTS = {
     "heuristics": Experiment(
         name="heuristics",
@@ -73,6 +82,7 @@ EXPERIMENTS = {
             Variant("deadend", dict(heuristic="deadend", start="fixed"), "X"),
             Variant("greedy-deadend", dict(heuristic="greedy-deadend", start="fixed"), "+"),
         ),
+        base=PAPER_PROTOCOL,
     ),
     "init": Experiment(
         name="init",
@@ -85,6 +95,7 @@ EXPERIMENTS = {
             Variant("varied", dict(start="varied"), "V"),
         ),
         coverage=True,
+        base=PAPER_PROTOCOL,
     ),
     # Not the paper: how far tabular learning scales (seconds to 100 % coverage of a perfect maze),
     # plain one-step updates vs trail replay. Not part of `all`: its big mazes take minutes.

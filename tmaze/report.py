@@ -201,15 +201,51 @@ def _reference_cell(ref, ours) -> str:
     return cell
 
 
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'s' * (n != 1)}"
+
+
+def protocol(g) -> dict:
+    """How a group's tmaze runs were made, from their records: agents per run, repeats per cell,
+    and which mazes (a maze per size and repeat, one maze per size learned every repeat, or the
+    user's files). Tables, figures and the reproduced block name it."""
+    tm = _tmaze_runs(g)
+    agents = sorted({r["config"]["agents"] for r in tm})
+    repeats = max((len(rs) for k, rs in g["cells"].items() if k[2] == "tmaze"), default=0)
+    mazes_per_row = {
+        len({r["maze"]["digest"] for r in rs if "digest" in r["maze"]})
+        for k, rs in g["cells"].items()
+        if k[2] == "tmaze"
+    }
+    if not has_size_axis(g):
+        mazes = "the maze files given"
+    elif repeats > 1 and mazes_per_row == {1}:
+        mazes = "one maze per size, learned every repeat"
+    else:
+        mazes = "a maze per size and repeat"
+    return {"agents": agents, "repeats": repeats, "mazes": mazes}
+
+
+def agents_text(agents) -> str:
+    """'1 agent', '8 agents', or '1-8 agents' of the sorted agent counts of some runs."""
+    low, high = agents[0], agents[-1]
+    return _plural(low, "agent") if low == high else f"{low}-{high} agents"
+
+
+def protocol_text(g) -> str:
+    """'1 agent, 5 repeats, a maze per size and repeat'."""
+    p = protocol(g)
+    return f"{agents_text(p['agents'])}, {_plural(p['repeats'], 'repeat')}, {p['mazes']}"
+
+
 def _heading(exp, g) -> str:
     tm = _tmaze_runs(g)
     c0 = tm[0]["config"]
-    repeats = max(len(rs) for k, rs in g["cells"].items() if k[2] == "tmaze")
+    threads = tm[0].get("threads") or c0["threads"] or "all"
     return (
         f"{_title(exp)}: {c0['episodes']} episodes, {c0['max_moves']} max moves, decay "
-        f"{c0['decay']:g}, gamma {c0['gamma']:g}, {c0['agents']} agents, "
-        f"{tm[0].get('threads') or c0['threads'] or 'all'} threads, ties "
-        f"{c0['tie_break']}; {repeats} repeat{'s' * (repeats > 1)} per cell"
+        f"{c0['decay']:g}, gamma {c0['gamma']:g}, ties {c0['tie_break']}, {threads} "
+        f"thread{'s' * (threads != 1)}; {protocol_text(g)}"
     )
 
 
