@@ -10,7 +10,7 @@ from tmaze import figures, report
 from tmaze import records as rec
 from tmaze.cli import main
 from tmaze.learn import Result, make_config
-from tmaze.paper_figures import FIGURE3_SIZES, PAPER
+from tmaze.paper_figures import FIGURE3_SIZES, PAPER, PAPER_SECONDS_PER_MOVE
 
 matplotlib = pytest.importorskip("matplotlib", reason='the "plot" extra (matplotlib) is absent')
 
@@ -63,7 +63,7 @@ def _group(records, exp):
     return report.group_records(records)[exp]
 
 
-def test_figure3_draws_each_heuristic_and_the_papers_curve(maze7):
+def test_figure3_draws_each_heuristic_and_the_papers_curve_in_moves(maze7):
     records = _records(maze7, "heuristics", "table1", HEURISTICS)
     fig = figures._figure3(_group(records, "heuristics"), log=False)
     (ax,) = fig.axes
@@ -71,21 +71,36 @@ def test_figure3_draws_each_heuristic_and_the_papers_curve(maze7):
     assert labels == [x for v in HEURISTICS for x in (v, f"{v} (paper)")]
     ours = ax.get_lines()[0]
     assert list(ours.get_xdata()) == [7, 9]
-    assert list(ours.get_ydata()) == pytest.approx([0.07 * 1.5, 0.09 * 1.5])  # medians
+    assert list(ours.get_ydata()) == pytest.approx([7000e-6, 9000e-6])  # millions of moves
     paper = ax.get_lines()[1]
     assert tuple(paper.get_xdata()) == FIGURE3_SIZES
-    assert tuple(paper.get_ydata()) == PAPER["heuristics"]["learning_time_s"]["default"]
+    seconds = PAPER["heuristics"]["learning_time_s"]["default"]
+    assert list(paper.get_ydata()) == pytest.approx(
+        [t / PAPER_SECONDS_PER_MOVE * 1e-6 for t in seconds]
+    )
+    assert paper.get_ydata()[-1] == pytest.approx(5.8)  # 77 x 77 default: 5.8 M moves
     assert paper.get_linestyle() == "--" and paper.get_color() == ours.get_color()
-    assert ax.get_yscale() == "linear" and "time" in ax.get_ylabel()
+    assert ax.get_yscale() == "linear" and ax.get_ylabel() == "learning work [million moves]"
     log = figures._figure3(_group(records, "heuristics"), log=True)
     assert log.axes[0].get_yscale() == "log"
 
 
-def test_figure4_has_time_and_coverage_side_by_side(maze7):
+def test_figure3_in_seconds_draws_the_papers_times(maze7):
+    records = _records(maze7, "heuristics", "table1", HEURISTICS)
+    fig = figures._figure3(_group(records, "heuristics"), log=False, measure="time")
+    (ax,) = fig.axes
+    assert ax.get_ylabel() == "learning time [s]"
+    assert list(ax.get_lines()[0].get_ydata()) == pytest.approx([0.07 * 1.5, 0.09 * 1.5])
+    paper = ax.get_lines()[1].get_ydata()
+    assert tuple(paper) == PAPER["heuristics"]["learning_time_s"]["default"]
+
+
+def test_figure4_has_work_and_mean_coverage_side_by_side(maze7):
     records = _records(maze7, "init", "table2", ("fixed", "varied"))
     fig = figures._figure4(_group(records, "init"), log=True)
-    time_ax, cov_ax = fig.axes
-    assert time_ax.get_yscale() == "log" and cov_ax.get_yscale() == "linear"
+    work_ax, cov_ax = fig.axes
+    assert work_ax.get_yscale() == "log" and cov_ax.get_yscale() == "linear"
+    assert "moves" in work_ax.get_ylabel()
     assert [line.get_label() for line in cov_ax.get_lines()] == [
         "fixed",
         "fixed (paper)",

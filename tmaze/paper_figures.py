@@ -4,6 +4,13 @@ Read from the vector plots of the paper's PDF through the axis ticks (about ±0.
 is the mean of 5 learning runs on mazes of the authors' generator (the `paper` kind), start (1, 1),
 default goal. Figure 4's "reach" (the fraction of states from which the greedy path finds the goal)
 is given here as a percentage, comparable with tmaze's `coverage_pct`.
+
+The paper reports seconds only. Its learning work in moves is estimated from them at the paper's
+own time per move, PAPER_SECONDS_PER_MOVE: its code, run unchanged, takes 5.8 million moves for
+77 x 77 default (and 1.9 million for 55 x 55 Table II fixed), which the paper timed at 31.68 s
+(and 9.84 s): 5.5 (and 5.2) microseconds per move. The same code here runs at 3.6 microseconds
+per move; that is this machine's rate, not the paper's, and would put the paper's curves 1.5x too
+high.
 """
 
 FIGURE3_SIZES = (7, 17, 27, 37, 47, 57, 67, 77)
@@ -35,8 +42,18 @@ and variant names."""
 SIZES = {"heuristics": FIGURE3_SIZES, "init": FIGURE4_SIZES}
 """The sizes each figure plots."""
 
+PAPER_SECONDS_PER_MOVE = 31.68 / 5.8e6
+"""The paper's machine's time per agent move (about 5.5 microseconds): Figure 3's 77 x 77 default
+time over the moves its code takes for that run."""
+
 
 def paper_curve(experiment: str, metric: str, variant: str):
-    """(sizes, values) of the paper's curve, or None when the paper has none."""
+    """(sizes, values) of the paper's curve, or None when the paper has none. `moves` is
+    estimated from its times at PAPER_SECONDS_PER_MOVE."""
+    if metric == "moves":
+        curve = paper_curve(experiment, "learning_time_s", variant)
+        if curve is None:
+            return None
+        return curve[0], tuple(t / PAPER_SECONDS_PER_MOVE for t in curve[1])
     values = PAPER.get(experiment, {}).get(metric, {}).get(variant)
     return None if values is None else (SIZES[experiment], values)

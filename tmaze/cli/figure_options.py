@@ -1,4 +1,4 @@
-"""`--figures DIR` and `--log-scale`, shared by `tmaze bench` and `tmaze report`."""
+"""`--figures DIR`, `--figures-time` and `--log-scale`: shared by `tmaze bench` and `report`."""
 
 import os
 import sys
@@ -13,7 +13,13 @@ def add_figure_options(group) -> None:
         metavar="DIR",
         default=None,
         help='write each experiment\'s figure into DIR as PNG and SVG (needs "tmaze[plot]": '
-        "matplotlib), the paper's numbers drawn beside tmaze's",
+        "matplotlib), the paper's numbers drawn beside tmaze's; learning work in moves (the "
+        "paper's estimated from its times), which compares across tmaze's 100x speed",
+    )
+    group.add_argument(
+        "--figures-time",
+        action="store_true",
+        help="plot learning time in seconds in the figures instead of moves",
     )
     group.add_argument(
         "--log-scale",
@@ -23,19 +29,25 @@ def add_figure_options(group) -> None:
 
 
 def check_figure_options(args) -> None:
-    """Refuse --figures before any work when matplotlib is missing (one line, exit 2)."""
+    """Refuse --figures before any work when matplotlib is missing, and --figures-time without
+    --figures (one line, exit 2)."""
+    if args.figures_time and args.figures is None:
+        from tmaze.errors import TmazeError
+
+        raise TmazeError("--figures-time needs --figures DIR (it changes what the figures plot)")
     if args.figures is not None:
         from tmaze.figures import require_matplotlib
 
         require_matplotlib()
 
 
-def write_requested_figures(folder, records, log: bool = False) -> None:
-    """Write the figures of `records` into `folder` (nothing when None) and say which on stderr."""
+def write_requested_figures(folder, records, log: bool = False, time: bool = False) -> None:
+    """Write the figures of `records` into `folder` (nothing when None) and say which on stderr;
+    `time` plots seconds instead of moves."""
     if folder is None or not records:
         return
     from tmaze.figures import write_figures
 
-    paths = write_figures(records, folder, log=log)
+    paths = write_figures(records, folder, log=log, measure="time" if time else "moves")
     names = ", ".join(os.path.basename(p) for p in paths) or "none (no size axis)"
     print(f"{PROG}: figures in {folder}: {names}", file=sys.stderr)
