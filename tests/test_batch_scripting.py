@@ -361,7 +361,9 @@ def test_report_json_and_csv_give_the_aggregated_table_data(tmp_path, capsys):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     batch.run_sweep(spec, progress=quiet())
     assert main(["report", spec.output, "--json"]) == 0
-    rows = json.loads(capsys.readouterr().out)
+    data = json.loads(capsys.readouterr().out)
+    rows = data["cells"]
+    assert data["reproduced"]["findings"] == []  # not the paper's experiments
     assert {r["variant"] for r in rows} == {"default", "deadend"}
     assert sum(r["runs"] for r in rows) == len(spec.jobs)
     assert all(r["runs"] == 2 for r in rows)  # two repeats per cell
@@ -370,7 +372,7 @@ def test_report_json_and_csv_give_the_aggregated_table_data(tmp_path, capsys):
     assert {r["variant"] for r in table} == {"deadend"} and len(table) == len(rows) // 2
     assert main(["report", spec.output, spec.output, "--json"]) == 0
     again = capsys.readouterr()
-    assert json.loads(again.out) == rows and "duplicate" in again.err  # counted once
+    assert json.loads(again.out)["cells"] == rows and "duplicate" in again.err  # counted once
 
 
 def test_time_limit_s_ends_learning_at_the_limit_not_a_chunk_past_it(tmp_path):

@@ -47,6 +47,7 @@ _EXPORTS = {
     "render_tables": "tmaze.report",
     "render_plots": "tmaze.report",
     "table_rows": "tmaze.report",
+    "paper_findings": "tmaze.findings",
     "read_records": "tmaze.records",
     "write_records": "tmaze.records",
     # errors

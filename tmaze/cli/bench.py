@@ -22,15 +22,20 @@ def add_bench_parser(subparsers) -> None:
         "coverage). Square mazes of the paper's generator, a seed per size and repeat "
         "(the same mazes on every machine), or --mazes DIR. Prints one table per "
         "experiment (median learning time ±half range, coverage, episodes, moves/s, "
-        "solved/optimal) and a terminal plot. Progress on stderr. Ctrl-C keeps the "
-        "finished runs, writes their files, prints their table and exits 130. "
+        'solved/optimal), a terminal plot and a "reproduced?" block: each of the paper\'s '
+        "findings with a tick or a cross and its numbers. One agent per run, first-index "
+        "ties, Table I / II, as the paper (--agents N for many agents). Progress on "
+        "stderr. Ctrl-C keeps the finished runs, writes their files, prints their table "
+        "and exits 130. "
         "--heuristic and --start apply where the experiment does not vary them.",
         examples="""
   tmaze bench                                   # both figures at the paper's sizes, 5 repeats
   tmaze bench --experiment init --sizes 10:55:5
   tmaze bench --sizes 10:55 --json runs.jsonl --csv runs.csv
   tmaze bench --experiment heuristics --sizes 7,17,27 --repeats 1 --reference
-  tmaze bench --mazes mazes/ --repeats 3 --agents 1 --threads 1
+  tmaze bench --mazes mazes/ --repeats 3 --threads 1
+  tmaze bench --agents 8 --figures figs/        # many agents per run; figures in moves
+  tmaze bench --figures figs/ --figures-time --log-scale   # the figures in seconds
 """,
     )
     p.add_argument(
@@ -129,6 +134,7 @@ def cmd_bench(args) -> int:
         reference_cap=args.reference_cap if args.reference else None,
         plot=args.plot,
         figures_dir=args.figures,
+        figures_time=args.figures_time,
         log_scale=args.log_scale,
         quiet=args.quiet,
         same_maze=args.same_maze,
@@ -141,15 +147,17 @@ def run_bench(
     csv_path=None,
     plot=True,
     figures_dir=None,
+    figures_time=False,
     log_scale=False,
     quiet=False,
     out=None,
     **plan_args,
 ) -> int:
-    """Plan, sweep with progress on stderr, write the records and figures, print tables and plots.
-    Returns the exit status (130 after a Ctrl-C, with the finished runs kept and written).
+    """Plan, sweep with progress on stderr, write the records and figures, print tables, plots
+    and the "reproduced?" block of the paper's findings. Returns the exit status (130 after a
+    Ctrl-C, with the finished runs kept and written).
     `plan_args` are tmaze.bench.plan's, plus `runner` and `reference_cap` for the sweep."""
-    from tmaze import bench, report
+    from tmaze import bench, findings, report
     from tmaze import records as rec
     from tmaze.progress import ProgressLine
 
@@ -170,10 +178,13 @@ def run_bench(
         rec.write_records(json_path, records)
     if csv_path:
         rec.write_csv(csv_path, records)
-    write_requested_figures(figures_dir, records, log=log_scale)
+    write_requested_figures(figures_dir, records, log=log_scale, time=figures_time)
     text = report.render_tables(records)
     if plot and records:
         text += "\n" + report.render_plots(records, color=out.isatty(), log=log_scale)
+    block = findings.paper_findings(records)
+    if block["findings"]:
+        text += "\n" + findings.render_findings(block, findings.can_encode(out, "\u2714\u2718"))
     out.write(text)
     status = _status(records, result.runs_planned, wall_s, result.compile_time_s)
     if result.interrupted:

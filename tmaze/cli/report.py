@@ -16,7 +16,8 @@ def add_report_parser(subparsers) -> None:
         "lines of `tmaze batch` (so a sweep run elsewhere is read here) or the output "
         "of `tmaze bench --json`. Several files are merged (the shards of a sweep): a job "
         "recorded twice (the same job_id) counts once, with a warning. Failed jobs are "
-        "counted on stderr, not tabulated.",
+        "counted on stderr, not tabulated. Runs of the paper's experiments end with the "
+        '"reproduced?" block of `tmaze bench`.',
         examples="""
   tmaze report results.jsonl
   tmaze report lab1.jsonl lab2.jsonl --no-plot
@@ -30,8 +31,9 @@ def add_report_parser(subparsers) -> None:
     data.add_argument(
         "--json",
         action="store_true",
-        help="the aggregated table data instead: a JSON array, one object per table cell "
-        "(experiment, row, size, variant, impl, runs, medians, solved, optimal, ...)",
+        help="the aggregated data instead: a JSON object with `cells`, one object per table "
+        "cell (experiment, row, size, variant, impl, runs, medians, solved, optimal, ...), "
+        "and `reproduced`, the block of the paper's findings",
     )
     data.add_argument("--csv", action="store_true", help="the same data as CSV, one row per cell")
     p.add_argument(
@@ -47,7 +49,7 @@ def add_report_parser(subparsers) -> None:
 
 
 def cmd_report(args) -> int:
-    from tmaze import batch, report
+    from tmaze import batch, findings, report
     from tmaze.records import dumps, dumps_csv, parse_where, select
 
     figure_options.check_figure_options(args)
@@ -66,15 +68,24 @@ def cmd_report(args) -> int:
     if not records:
         which = f" matching {' and '.join(args.where)}" if conditions else ""
         raise TmazeError(f"{', '.join(args.results)}: no finished runs{which} to report")
-    figure_options.write_requested_figures(args.figures, records, log=args.log_scale)
-    if args.json or args.csv:
-        rows = report.table_rows(records)
-        sys.stdout.write(dumps(rows, indent=1) + "\n" if args.json else dumps_csv(rows))
+    figure_options.write_requested_figures(
+        args.figures, records, log=args.log_scale, time=args.figures_time
+    )
+    block = findings.paper_findings(records)
+    if args.json:
+        data = {"cells": report.table_rows(records), "reproduced": block}
+        sys.stdout.write(dumps(data, indent=1) + "\n")
+        return 0
+    if args.csv:
+        sys.stdout.write(dumps_csv(report.table_rows(records)))
         return 0
     text = report.render_tables(records)
     if not args.no_plot:
         plots = report.render_plots(records, color=sys.stdout.isatty(), log=args.log_scale)
         if plots:
             text += "\n" + plots
+    if block["findings"]:
+        unicode = findings.can_encode(sys.stdout, "\u2714\u2718")
+        text += "\n" + findings.render_findings(block, unicode)
     sys.stdout.write(text)
     return 0
