@@ -50,6 +50,7 @@ _EXPORTS = {
     "render_tables": "tmaze.records.report",
     "render_plots": "tmaze.records.report",
     "table_rows": "tmaze.records.report",
+    "paper_findings": "tmaze.experiments.findings",
     "read_records": "tmaze.records.record",
     "write_records": "tmaze.records.record",
     # errors
