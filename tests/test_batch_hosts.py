@@ -445,6 +445,7 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
         os.kill(victim, signal.SIGKILL)
     _wait(lambda: not any(_alive(p) for p in victims), timeout=30, what="the kill")
     _wait(lambda: not _alive(pid), timeout=300, what="the sweep to finish")
+    assert "lab2: its workers are gone" in (tmp_path / "results.log").read_text()
     ids = recorded(results)
     assert len(ids) == 8 and len(set(ids)) == 8 and before < 8
     assert {r["status"] for r in _records(results)} == {"ok"}
@@ -458,7 +459,7 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
 @pytest.mark.timeout(600)
 def test_bad_hosts_are_named_and_left_out(lab, tmp_path):
     """An unknown host key refuses its host; a remote Python without tmaze leaves its host out;
-    the sweep runs on the host left."""
+    the sweep runs on the host left, with the scheduler on another host (--scheduler-host)."""
     bare = tmp_path / "bare"
     subprocess.run(
         [getattr(sys, "_base_executable", sys.executable), "-m", "venv", "--without-pip", bare],
@@ -476,9 +477,13 @@ def test_bad_hosts_are_named_and_left_out(lab, tmp_path):
     python.chmod(0o755)
     spec = _spec(tmp_path, SMALL_JOBS)
     args = ["batch", spec, "--hosts", "lab1,stranger,bare", "--remote-python", python]
-    code, out, err = lab.run(args)
+    code, out, err = lab.run(args + ["--scheduler-host", "lab2"])
     assert code == 0, err
     lines = err.splitlines()
+    first = next(line for line in lines if "to run" in line)
+    assert "on lab1 (1 worker" in first and "scheduler tls://127.0.0.1:" in first
+    assert "lab2" not in first.split("scheduler")[0]  # the scheduler's host runs no worker
+    assert not _dask_processes(lab)
     stranger = [line for line in lines if "stranger" in line]
     assert len(stranger) == 1 and "host key" in stranger[0] and "left out" in stranger[0]
     named = [line for line in lines if line.startswith("tmaze batch: bare:")]

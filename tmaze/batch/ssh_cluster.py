@@ -266,12 +266,23 @@ class Cluster:
 
         progress.set_hosts(self.workers)
         counted = [time.monotonic()]
+        counts = dict(self.workers)
 
         def on_worker(job, name):
             progress.job_host(job, worker_host(name))
-            if time.monotonic() - counted[0] >= COUNT_EVERY_S:
-                counted[0] = time.monotonic()
-                progress.set_hosts(self.live_workers())
+            if time.monotonic() - counted[0] < COUNT_EVERY_S:
+                return
+            counted[0] = time.monotonic()
+            now = self.live_workers()
+            for host, count in now.items():
+                if count == 0 < counts.get(host, 0):
+                    progress.message(
+                        f"{host}: its workers are gone; the jobs it was running run again on "
+                        "the other hosts",
+                        always=True,
+                    )
+            counts.update(now)
+            progress.set_hosts(now)
 
         return self.where(), lambda jobs: executors.run_dask(
             jobs,
