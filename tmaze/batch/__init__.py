@@ -9,7 +9,9 @@ One job per module:
 - stop: the signals that stop a sweep;
 - sweep: the orchestration (resume, retries) and its progress;
 - status: `--status`, readable while a sweep runs;
-- detach: `--detach`, a sweep in a session of its own.
+- detach: `--detach`, a sweep in a session of its own;
+- hosts, ssh_cluster, on_host: `--hosts`, a Dask cluster over SSH for one sweep (the host forms,
+  the cluster and its teardown, the remote processes' side).
 
 The names below are the package's API.
 """
