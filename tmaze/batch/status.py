@@ -57,11 +57,20 @@ def _running_job(item) -> dict | None:
     }
 
 
+def _host(item) -> dict | None:
+    """One host of a sweep over SSH: its name, workers, jobs done there and running there."""
+    if not isinstance(item, dict) or _text(item.get("host")) is None:
+        return None
+    counts = {k: _number(item.get(k), 0, 1e9) for k in ("workers", "done", "running")}
+    return {"host": _text(item["host"]), **{k: int(v or 0) for k, v in counts.items()}}
+
+
 def writer_status(raw) -> dict | None:
     """The fields of a status file that have their types; None when it is not a table at all."""
     if not isinstance(raw, dict):
         return None
     running = raw.get("running")
+    hosts = raw.get("hosts")
     state = raw.get("state")
     hosts = raw.get("hosts")
     return {
@@ -75,7 +84,7 @@ def writer_status(raw) -> dict | None:
         "eta_s": _number(raw.get("eta_s")),
         "updated": _number(raw.get("updated")),
         "reason": _text(raw.get("reason")),
-        "hosts": [h for h in hosts if isinstance(h, dict)] if isinstance(hosts, list) else [],
+        "hosts": [h for h in map(_host, hosts if isinstance(hosts, list) else []) if h],
     }
 
 
@@ -83,7 +92,7 @@ def sweep_status(spec: Spec) -> dict:
     """jobs, done, failed, todo, state (running, finished, stopped, died, not started), reason
     (why a sweep with jobs left is not running, or None), and the last writer's pid and host;
     while running: the running jobs and eta_s (and hosts, for a sweep over SSH: each one's
-    workers, jobs done there by this run and running there)."""
+    workers, the jobs this run did there and the jobs running there)."""
     records = read_results(spec.output)
     ids = {j.job_id for j in spec.jobs}
     outcome = {}
@@ -163,16 +172,15 @@ def format_status(status: dict) -> str:
         for job in status["running"]:
             fraction = job.get("fraction")
             done = f" {100 * fraction:.0f}%" if fraction is not None else ""
+            on = f" on {job['host']}" if job.get("host") else ""
             lines.append(
-                f"  {job.get('job_id')} {job.get('job')}{done}, "
-                f"{clock(job.get('running_s') or 0)} so far"
-                + (f" on {job['host']}" if job.get("host") else "")
+                f"  {job['job_id']} {job['job']}{done}, {clock(job['running_s'] or 0)} so far{on}"
             )
         for host in status.get("hosts") or []:
-            workers = host.get("workers")
+            workers = host["workers"]
             lines.append(
-                f"  host {host.get('host')}: {workers} worker{'' if workers == 1 else 's'}, "
-                f"{host.get('done')} done here, {host.get('running')} running"
+                f"  host {host['host']}: {workers} worker{'' if workers == 1 else 's'}, "
+                f"{host['done']} done there, {host['running']} running"
             )
     elif state == "died":
         lines.append(
