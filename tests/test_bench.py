@@ -490,3 +490,59 @@ def test_reference_script_prints_json():
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert out["episodes"] == 50 and out["moves"] > 0 and out["solved"]
+
+
+def test_sigterm_keeps_finished_runs_as_ctrl_c_does(tmp_path, capsys):
+    from tmaze.errors import Terminated
+
+    calls = []
+
+    def runner(maze, config, on_progress):
+        calls.append(config)
+        if len(calls) == 3:
+            raise Terminated  # what the CLI's SIGTERM handler raises
+        return bench.learn_tmaze(maze, config, on_progress)
+
+    code = run_bench(
+        ("heuristics",),
+        sizes=[7],
+        repeats=1,
+        quiet=True,
+        overrides=dict(episodes=20, max_moves=1000, agents=1),
+        json_path=tmp_path / "runs.json",
+        out=io.StringIO(),
+        runner=runner,
+    )
+    assert code == 143
+    assert [r["variant"] for r in rec.read_records(tmp_path / "runs.json")] == ["default", "greedy"]
+    assert "terminated: kept 2 of 4 runs" in capsys.readouterr().err
+
+
+@pytest.mark.timeout(120)
+def test_sigterm_during_bench_json_writes_the_finished_runs(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "runs.json"
+    argv = [sys.executable, "-m", "tmaze.cli", "bench", "--experiment", "heuristics"]
+    argv += ["--sizes", "7", "--repeats", "5", "--episodes", "100000000", "--max-moves", "50"]
+    argv += ["--time-limit", "0.4", "--agents", "1", "--json", str(out), "--no-plot"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        while True:  # progress lines "bench: ... run K/20: ..." until two runs have finished
+            line = proc.stderr.readline()
+            assert line, "bench ended before two runs finished"
+            m = re.search(r"run (\d+)/20", line)
+            if m and int(m.group(1)) >= 3:
+                break
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, err
+    records = rec.read_records(out)
+    assert 2 <= len(records) < 20
+    assert f"tmaze: terminated: kept {len(records)} of 20 runs" in err
+    assert "Traceback" not in err

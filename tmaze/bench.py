@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 from tmaze import metrics, reference
 from tmaze import records as rec
-from tmaze.errors import TmazeError
+from tmaze.errors import Terminated, TmazeError
 from tmaze.generate import MIN_SIZE
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
 from tmaze.maze import load
@@ -322,6 +322,8 @@ class SweepResult:
     records: list
     interrupted: bool = False
     runs_planned: int = 0
+    exit_status: int = 0
+    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM)."""
     compile_time_s: float | None = None
     """A packed sweep's compilation, once (its records say 0)."""
     launch_time_s: float | None = None
@@ -373,8 +375,9 @@ class _SweepStatus:
 
 
 def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
-    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) ends
-    the sweep after dropping the run in flight: the result then has interrupted=True.
+    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) or
+    the CLI's SIGTERM (Terminated) ends the sweep after dropping the run in flight: the result
+    then has interrupted=True and the signal's exit status.
 
     `runner(maze, config, on_progress) -> Result` defaults to the packed engine (learn_tmaze
     when a spec needs the async one); `reference_cap` (moves) also runs each spec through the
@@ -402,9 +405,9 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
                 status.show(i, ", numpy reference")
                 records.append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as e:
         progress.close()
-        return SweepResult(records, interrupted=True, runs_planned=len(specs))
+        return SweepResult(records, True, len(specs), exit_status=_signal_exit(e))
     progress.close()
     return SweepResult(records, runs_planned=len(specs))
 
@@ -421,7 +424,7 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
     mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
     jobs = [Job(mazes[s.maze_key()][0], s.config) for s in specs]
     packed = Sweep(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
-    records, last, interrupted = {}, 0, False
+    records, last, interrupted, code = {}, 0, False, 0
     try:
         for done in packed.run(ticks=True):
             if done is None:
@@ -436,12 +439,24 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
             if reference_cap is not None:
                 records[last].append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
-    except KeyboardInterrupt:  # the runs in flight are dropped, the finished ones kept
-        interrupted = True
+    except (KeyboardInterrupt, Terminated) as e:  # the runs in flight dropped, the finished kept
+        interrupted, code = True, _signal_exit(e)
     status.progress.close()
     kept = [r for i in sorted(records) for r in records[i]]
     compile_s += packed.compile_time_s
-    return SweepResult(kept, interrupted, len(specs), compile_s, packed.learning_time_s)
+    return SweepResult(
+        kept,
+        interrupted,
+        len(specs),
+        exit_status=code,
+        compile_time_s=compile_s,
+        launch_time_s=packed.learning_time_s,
+    )
+
+
+def _signal_exit(stop: BaseException) -> int:
+    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143)."""
+    return 143 if isinstance(stop, Terminated) else 130
 
 
 # ------------------------------------------------------------------------------------------------

@@ -245,9 +245,12 @@ def read_bytes(path) -> bytes:
         raise
     except OSError as e:
         raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):  # before fdopen, which refuses a folder with IsADirectoryError
+        os.close(fd)
+        folder = "is a folder, " if stat.S_ISDIR(mode) else ""
+        raise TmazeError(f"{path}: {folder}not a regular file")
     with os.fdopen(fd, "rb") as f:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise TmazeError(f"{path}: not a regular file")
         try:
             return f.read()
         except OSError as e:

@@ -28,27 +28,98 @@ def median(values) -> float:
     return float(np.median(values)) if len(values) else float("nan")
 
 
+NOT_CONDITIONS = ("seed", "threads")
+"""Config keys that do not make runs different conditions: the repeat's seed, the cores used."""
+
+
+def _row_of(r) -> str:
+    return str(r.get("row") or r.get("size") or r["maze"]["height"])
+
+
+def _variant_of(r) -> str:
+    """The record's own column label, unless its config says otherwise: a batch record's crossed
+    values (`varied`) are read from its config, so a label never names values it does not have."""
+    config = r["config"]
+    varied = r.get("varied")
+    if isinstance(varied, dict) and varied:
+        actual = [config.get(k, v) for k, v in varied.items()]
+        if actual != list(varied.values()):
+            return "/".join(str(v) for v in actual)
+    return r.get("variant") or config["heuristic"]
+
+
+def _show(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def config_differences(records) -> dict:
+    """{experiment: [config keys]}: the keys whose values differ between records that would
+    share one table cell (the same experiment, row, column and impl), seeds and threads aside;
+    such records are kept in separate columns."""
+    cells = {}
+    for r in records:
+        key = (r.get("experiment") or "runs", _row_of(r), _variant_of(r), r.get("impl", "tmaze"))
+        cells.setdefault(key, []).append(r["config"])
+    out = {}
+    for (exp, *_), configs in cells.items():
+        names = {k for c in configs for k in c if k not in NOT_CONDITIONS}
+        for name in names:
+            if len({repr(c.get(name)) for c in configs}) > 1:
+                out.setdefault(exp, set()).add(name)
+    order = list(records[0]["config"]) if records else []
+    return {
+        exp: sorted(keys, key=lambda k: order.index(k) if k in order else len(order))
+        for exp, keys in out.items()
+    }
+
+
+def config_notes(records) -> list[str]:
+    """One line per experiment whose records differ in config where they would share a column:
+    which keys, with their values (for `tmaze report` to warn)."""
+    notes = []
+    for exp, keys in config_differences(records).items():
+        runs = [r for r in records if (r.get("experiment") or "runs") == exp]
+        values = "; ".join(
+            f"{k}: {', '.join(_distinct(_show(r['config'].get(k)) for r in runs))}" for k in keys
+        )
+        notes.append(f"{exp}: records of different configs ({values}) are kept in separate columns")
+    return notes
+
+
+def _distinct(values) -> list:
+    return list(dict.fromkeys(values))
+
+
 def group_records(records) -> dict:
     """{experiment: {"rows", "variants", "sizes": {row: size}, "cells": {(row, variant, impl):
-    [records]}}}, rows sorted by size and variants in the experiment's order when known."""
+    [records]}, "base": {variant: the records' own variant}}}, rows sorted by size and variants
+    in the experiment's order when known. Records whose configs differ where they would share a
+    column (config_differences) get a column each, labelled with those keys' values."""
+    split = config_differences(records)
     out = {}
     for r in records:
-        g = out.setdefault(
-            r.get("experiment") or "runs", {"rows": [], "variants": [], "cells": {}, "sizes": {}}
-        )
-        row = str(r.get("row") or r.get("size") or r["maze"]["height"])
-        variant = r.get("variant") or r["config"]["heuristic"]
+        exp = r.get("experiment") or "runs"
+        g = out.setdefault(exp, {"rows": [], "variants": [], "cells": {}, "sizes": {}, "base": {}})
+        row = _row_of(r)
+        base = _variant_of(r)
+        keys = split.get(exp, ())
+        variant = base
+        if keys:
+            variant += " " + ",".join(f"{k}={_show(r['config'].get(k))}" for k in keys)
         if row not in g["rows"]:
             g["rows"].append(row)
             g["sizes"][row] = r.get("size") or r["maze"]["height"]
         if variant not in g["variants"]:
             g["variants"].append(variant)
+            g["base"][variant] = base
         g["cells"].setdefault((row, variant, r.get("impl", "tmaze")), []).append(r)
     for exp, g in out.items():
+        # the experiment's order when known, else the order of arrival, of the records' own
+        # variants: the columns split from one variant stay side by side (a stable sort)
         known = EXPERIMENTS.get(exp)
-        if known:  # the experiment's order, not the order of arrival
-            order = [v.name for v in known.variants]
-            g["variants"].sort(key=lambda v: order.index(v) if v in order else len(order))
+        order = [v.name for v in known.variants] if known else []
+        order += [b for b in _distinct(g["base"].values()) if b not in order]
+        g["variants"].sort(key=lambda v: order.index(g["base"][v]))
         if all(isinstance(g["sizes"][row], int) for row in g["rows"]):
             g["rows"].sort(key=lambda row: g["sizes"][row])
     return out
@@ -202,14 +273,24 @@ def _reference_cell(ref, ours) -> str:
 
 
 def _heading(exp, g) -> str:
+    """The settings of the block's runs: each value as the runs have it (`3000 or 4000` where
+    they differ), and the runs per cell as counted."""
     tm = _tmaze_runs(g)
-    c0 = tm[0]["config"]
-    repeats = max(len(rs) for k, rs in g["cells"].items() if k[2] == "tmaze")
+
+    def values(get) -> str:
+        return " or ".join(_distinct(_show(get(r)) for r in tm))
+
+    def config(key) -> str:
+        return values(lambda r: r["config"][key])
+
+    counts = [len(rs) for k, rs in g["cells"].items() if k[2] == "tmaze"]
+    low, high = min(counts), max(counts)
+    repeats = f"{low}" if low == high else f"{low}-{high}"
     return (
-        f"{_title(exp)}: {c0['episodes']} episodes, {c0['max_moves']} max moves, decay "
-        f"{c0['decay']:g}, gamma {c0['gamma']:g}, {c0['agents']} agents, "
-        f"{tm[0].get('threads') or c0['threads'] or 'all'} threads, ties "
-        f"{c0['tie_break']}; {repeats} repeat{'s' * (repeats > 1)} per cell"
+        f"{_title(exp)}: {config('episodes')} episodes, {config('max_moves')} max moves, decay "
+        f"{config('decay')}, gamma {config('gamma')}, {config('agents')} agents, "
+        f"{values(lambda r: r.get('threads') or r['config']['threads'] or 'all')} threads, ties "
+        f"{config('tie_break')}; {repeats} repeat{'s' * (high > 1)} per cell"
     )
 
 

@@ -52,10 +52,11 @@ def _is_record(raw: bytes, require_job_id: bool) -> bool:
     return isinstance(value, dict) and (not require_job_id or isinstance(value.get("job_id"), str))
 
 
-def _not_results(path, problem: str) -> TmazeError:
-    return TmazeError(
-        f"{path}: not a tmaze results file ({problem}); left untouched: give another -o FILE"
-    )
+def _not_results(path, problem: str, for_batch: bool) -> TmazeError:
+    """Someone else's file: `tmaze batch` leaves it untouched and can be given another -o FILE
+    (`tmaze report`, which writes nothing and has no -o, just says what it is)."""
+    hint = "; left untouched: give another -o FILE" if for_batch else ""
+    return TmazeError(f"{path}: not a tmaze results file ({problem}){hint}")
 
 
 def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
@@ -84,10 +85,10 @@ def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
             problem = f"line {lineno}: a record without job_id"
         except TmazeError as e:
             problem = str(e)
-        raise _not_results(path, problem)
+        raise _not_results(path, problem, require_job_id)
     text = out.torn.strip(b"\0 \t\r\n")
     if text and not lines and not text.startswith(b"{"):
-        raise _not_results(path, "its text is not JSON records")
+        raise _not_results(path, "its text is not JSON records", require_job_id)
     kept = []
     for lineno, raw in lines:
         record = parse_record(raw, f"{path}:{lineno}")

@@ -22,8 +22,8 @@ def add_bench_parser(subparsers) -> None:
         "coverage). Square mazes of the paper's generator, a seed per size and repeat "
         "(the same mazes on every machine), or --mazes DIR. Prints one table per "
         "experiment (median learning time ±half range, coverage, episodes, moves/s, "
-        "solved/optimal) and a terminal plot. Progress on stderr. Ctrl-C keeps the "
-        "finished runs, writes their files, prints their table and exits 130. "
+        "solved/optimal) and a terminal plot. Progress on stderr. Ctrl-C (or SIGTERM) keeps "
+        "the finished runs, writes their files, prints their table and exits 130 (143). "
         "--heuristic and --start apply where the experiment does not vary them.",
         examples="""
   tmaze bench                                   # both figures at the paper's sizes, 5 repeats
@@ -147,7 +147,8 @@ def run_bench(
     **plan_args,
 ) -> int:
     """Plan, sweep with progress on stderr, write the records and figures, print tables and plots.
-    Returns the exit status (130 after a Ctrl-C, with the finished runs kept and written).
+    Returns the exit status (130 after a Ctrl-C, 143 after SIGTERM, with the finished runs kept
+    and written).
     `plan_args` are tmaze.bench.plan's, plus `runner` and `reference_cap` for the sweep."""
     from tmaze import bench, report
     from tmaze import records as rec
@@ -177,8 +178,9 @@ def run_bench(
     out.write(text)
     status = _status(records, result.runs_planned, wall_s, result.compile_time_s)
     if result.interrupted:
-        print(f"tmaze: interrupted: kept {status}", file=sys.stderr)
-        return 130
+        how = "terminated" if result.exit_status == 143 else "interrupted"
+        print(f"tmaze: {how}: kept {status}", file=sys.stderr)
+        return result.exit_status
     out.write(status + "\n")
     out.flush()
     return 0

@@ -57,6 +57,8 @@ def cmd_report(args) -> int:
         warn(note)
     if conditions:
         records, failed = select(records, conditions), select(failed, conditions)
+    for note in report.config_notes(records):
+        warn(note)
     if failed:
         first = failed[0]
         warn(

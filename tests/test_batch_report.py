@@ -1,0 +1,103 @@
+"""`tmaze report` says what its records hold: records of different configs where they would
+share a column (a spec edited between runs into one results file) get a column each and one
+warning line; headings and labels give only values the records have; files it cannot read are
+refused in one line without a hint of options report does not have."""
+
+import json
+
+import pytest
+from test_batch import MAZE7, quiet
+
+from tmaze import batch
+from tmaze.cli import main
+
+SPEC = """
+repeats = 2
+output = "results.jsonl"
+[mazes]
+files = ["m7.txt"]
+[config]
+heuristic = ["default", "deadend"]
+episodes = EPISODES
+max_moves = 200
+agents = 2
+"""
+
+
+@pytest.fixture
+def edited_sweep(tmp_path):
+    """One results file of a spec run with 30 episodes, edited to 40 and run again."""
+    (tmp_path / "m7.txt").write_text(MAZE7.read_text())
+    path = tmp_path / "sweep.toml"
+    for episodes in (30, 40):
+        path.write_text(SPEC.replace("EPISODES", str(episodes)))
+        batch.run_sweep(batch.load_spec(path), progress=quiet())
+    return tmp_path / "results.jsonl"
+
+
+def test_records_of_different_configs_get_columns_of_their_own(edited_sweep, capsys):
+    assert main(["report", str(edited_sweep), "--no-plot"]) == 0
+    out, err = capsys.readouterr()
+    assert err == (
+        "tmaze: warning: sweep: records of different configs (episodes: 30, 40) are kept in "
+        "separate columns\n"
+    )
+    heading = out.splitlines()[0]
+    assert "30 or 40 episodes" in heading and "2 repeats per cell" in heading
+    header = next(line for line in out.splitlines() if line.lstrip().startswith("size"))
+    columns = [c.strip() for c in header.split("|")[1:]]
+    assert columns == [  # the columns of one variant side by side
+        "default episodes=30",
+        "default episodes=40",
+        "deadend episodes=30",
+        "deadend episodes=40",
+    ]
+    assert main(["report", str(edited_sweep), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 4 and all(r["runs"] == 2 for r in rows)
+    for r in rows:  # each column's episodes are its label's, never a median of both
+        assert r["episodes_median"] == int(r["variant"].split("episodes=")[1])
+
+
+def test_one_config_keeps_plain_columns_and_no_warning(tmp_path, capsys):
+    (tmp_path / "m7.txt").write_text(MAZE7.read_text())
+    path = tmp_path / "sweep.toml"
+    path.write_text(SPEC.replace("EPISODES", "30"))
+    batch.run_sweep(batch.load_spec(path), progress=quiet())
+    assert main(["report", str(tmp_path / "results.jsonl"), "--no-plot"]) == 0
+    out, err = capsys.readouterr()
+    assert err == ""
+    assert "30 episodes" in out and "2 repeats per cell" in out and "episodes=" not in out
+
+
+def test_a_label_frozen_in_a_record_that_its_config_denies_is_not_shown(edited_sweep, capsys):
+    records = [json.loads(x) for x in edited_sweep.read_text().splitlines()]
+    for r in records:  # as if the labels had been frozen by another spec
+        r["variant"] = "greedy"
+        r["varied"] = {"heuristic": "greedy"}
+    edited_sweep.write_text("".join(json.dumps(r) + "\n" for r in records))
+    assert main(["report", str(edited_sweep), "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "greedy" not in out and "default episodes=30" in out
+
+
+def test_report_of_a_folder_is_one_line(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"tmaze: error: {tmp_path}: is a folder, not a regular file\n"
+
+
+def test_report_of_a_non_results_file_names_no_option_report_lacks(tmp_path, capsys):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("hello\n")
+    assert main(["report", str(notes)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"tmaze: error: {notes}: not a tmaze results file") and " -o " not in err
+    assert err.count("\n") == 1
+    # tmaze batch, which has -o, still says to give another
+    spec = tmp_path / "s.toml"
+    (tmp_path / "m7.txt").write_text(MAZE7.read_text())
+    spec.write_text(SPEC.replace("EPISODES", "30"))
+    assert main(["batch", str(spec), "-o", str(notes)]) == 2
+    assert "give another -o FILE" in capsys.readouterr().err
+    assert notes.read_text() == "hello\n"
