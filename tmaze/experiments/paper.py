@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 from tmaze.core import metrics
-from tmaze.core.errors import TmazeError
+from tmaze.core.errors import Terminated, TmazeError
 from tmaze.core.generate import MIN_SIZE
 from tmaze.core.maze import load
 from tmaze.core.progress import ProgressLine
@@ -334,6 +334,8 @@ class SweepResult:
     records: list
     interrupted: bool = False
     runs_planned: int = 0
+    exit_status: int = 0
+    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM)."""
     compile_time_s: float | None = None
     """A packed sweep's compilation, once (its records say 0)."""
     launch_time_s: float | None = None
@@ -385,8 +387,9 @@ class _SweepStatus:
 
 
 def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
-    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) ends
-    the sweep after dropping the run in flight: the result then has interrupted=True.
+    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) or
+    the CLI's SIGTERM (Terminated) ends the sweep after dropping the run in flight: the result
+    then has interrupted=True and the signal's exit status.
 
     `runner(maze, config, on_progress) -> Result` defaults to the packed engine (learn_tmaze
     when a spec needs the async one); `reference_cap` (moves) also runs each spec through the
@@ -414,9 +417,9 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
                 status.show(i, ", numpy reference")
                 records.append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as e:
         progress.close()
-        return SweepResult(records, interrupted=True, runs_planned=len(specs))
+        return SweepResult(records, True, len(specs), exit_status=_signal_exit(e))
     progress.close()
     return SweepResult(records, runs_planned=len(specs))
 
@@ -433,7 +436,7 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
     mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
     jobs = [RunRequest(mazes[s.maze_key()][0], s.config) for s in specs]
     packed = PackedRuns(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
-    records, last, interrupted = {}, 0, False
+    records, last, interrupted, code = {}, 0, False, 0
     try:
         for done in packed.run(ticks=True):
             if done is None:
@@ -448,12 +451,24 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
             if reference_cap is not None:
                 records[last].append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
-    except KeyboardInterrupt:  # the runs in flight are dropped, the finished ones kept
-        interrupted = True
+    except (KeyboardInterrupt, Terminated) as e:  # the runs in flight dropped, the finished kept
+        interrupted, code = True, _signal_exit(e)
     status.progress.close()
     kept = [r for i in sorted(records) for r in records[i]]
     compile_s += packed.compile_time_s
-    return SweepResult(kept, interrupted, len(specs), compile_s, packed.learning_time_s)
+    return SweepResult(
+        kept,
+        interrupted,
+        len(specs),
+        exit_status=code,
+        compile_time_s=compile_s,
+        launch_time_s=packed.learning_time_s,
+    )
+
+
+def _signal_exit(stop: BaseException) -> int:
+    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143)."""
+    return 143 if isinstance(stop, Terminated) else 130
 
 
 # ------------------------------------------------------------------------------------------------
