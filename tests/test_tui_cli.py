@@ -339,6 +339,13 @@ def test_terminals_without_full_colour_get_a_glyph_maze(env, cols, rows):
         walls = maze_rows(text)
         assert len(walls) == 21, text  # every row of the maze, in glyphs
         assert "#S" in walls[1] and "G#" in walls[-2], text
+        legend = next(line for line in text.splitlines() if "╰" in line)
+        words = ("wall", "valued", "path", "agents", "pruned", "start", "goal")
+        if cols >= 120:  # the legend's full form, glyph and word
+            pairs = zip("#.o@~SG", words, strict=True)
+            assert all(f"{glyph} {word}" in legend for glyph, word in pairs), legend
+        else:  # a short form
+            assert all(word in legend for word in ("val", "path", "start", "goal")), legend
         term.send("q")
         text = term.wait(lambda s: "exit=" in s, "the exit")
         assert "exit=0" in text and "Traceback" not in text, text
@@ -367,5 +374,29 @@ def test_a_signal_restores_the_terminal_and_exits_with_its_status(signal_name, s
         assert "-icanon" not in text, text  # the line discipline is cooked again
         after = term.flags()
         assert (after["alternate"], after["mouse"], after["cursor"]) == ("0", "0", "1")
+    finally:
+        term.close()
+
+
+LEGEND_WORDS = ("far", "near", "path", "agents", "pruned", "start", "goal")
+
+
+@needs_tmux
+def test_the_legend_names_what_is_drawn_and_m_p_update_it():
+    command = f"{TMAZE} tui mazes/maze21.txt --paused; sleep 30"
+    term = Tmux("legend", command, 120, 40, env={"COLORTERM": "truecolor"})
+    try:
+        text = term.wait(lambda s: "optimum 36" in s, "the app")
+        legend = next(line for line in text.splitlines() if "╰" in line and "far" in line)
+        assert all(word in legend for word in LEGEND_WORDS), legend
+        term.send("m")
+        term.send("p")
+        text = term.wait(
+            lambda s: any(
+                "╰" in line and "agents" in line and "far" not in line and "path" not in line
+                for line in s.splitlines()
+            ),
+            "the legend without the heat scale and the path",
+        )
     finally:
         term.close()

@@ -2,6 +2,7 @@
 and the glyph drawing under NO_COLOR."""
 
 import asyncio
+import re
 
 import pytest
 from conftest import ROOT
@@ -10,7 +11,10 @@ from tmaze.learn import make_config
 from tmaze.maze import load
 from tui.app import make_app
 from tui.maze_view import MazeView
+from tui.plots import human, nice_ticks, plot_text
 from tui.terminal import colour_level
+
+ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 @pytest.mark.parametrize(
@@ -80,3 +84,44 @@ def test_no_color_runs_with_the_plots_and_draws_glyphs(monkeypatch):
             return app.view.scale_text
 
     assert asyncio.run(asyncio.wait_for(run(), 120)) == "1:1 ascii"
+
+
+@pytest.mark.parametrize(
+    "value, label",
+    [(8, "8"), (1700, "1.7k"), (3300, "3.3k"), (65_000, "65k"), (1_500_000, "1.5M"), (0, "0")]
+    + [(0.5, "0.5"), (250, "250"), (100, "100"), (12_345, "12k"), (2e9, "2G")],
+)
+def test_plot_tick_labels_read_like_people_write_them(value, label):
+    assert human(value) == label
+
+
+def test_ticks_are_round_steps_inside_the_range():
+    assert nice_ticks(8, 3258, 5, whole=True) == [1000, 2000, 3000]
+    assert nice_ticks(0, 100, 4) == [0, 25, 50, 75, 100]
+    assert nice_ticks(5, 6, 5, whole=True) == [5, 6]  # counts: whole steps
+    text = ANSI.sub("", plot_text("moves", "episode", "moves", [8, 3300], [160, 65_000], 40, 12))
+    assert "e+" not in text and "e3" not in text and "e4" not in text
+    assert "1k" in text and "3k" in text and "60k" in text
+
+
+def test_m_and_p_take_their_layer_out_of_the_legend():
+    maze = load(ROOT / "mazes" / "maze21.txt")
+
+    async def run():
+        app = make_app(maze, tiny(), autostart=False, show_timings=False)
+        async with app.run_test(size=(120, 40)) as pilot:
+            await pilot.pause()
+            seen = [app.view.subtitle.plain]
+            await pilot.press("m")
+            seen.append(app.view.subtitle.plain)
+            await pilot.press("p")
+            seen.append(app.view.subtitle.plain)
+            await pilot.press("m", "p")
+            seen.append(app.view.subtitle.plain)
+            return seen
+
+    full, no_heat, neither, again = asyncio.run(asyncio.wait_for(run(), 60))
+    assert full == "far ████████ near  █ path  █ agents  █ pruned  █ start  █ goal"
+    assert "far" not in no_heat and "path" in no_heat
+    assert "far" not in neither and "path" not in neither and "goal" in neither
+    assert again == full

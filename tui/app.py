@@ -433,7 +433,7 @@ class TmazeApp(App):
         # The status line and an indeterminate bar say it (also the maze box, for a hidden panel).
         # Not Textual's loading indicator over the maze: redrawing it over a big box cost the UI
         # thread 13 ms 16 times a second (bench/tui_frames.py --new-maze).
-        self.view.border_subtitle = f"⧗ {doing}"
+        self.view.set_busy(doing)
         self.bar.update(total=None)
         self.refresh_stats()
         self._maze_worker(done, function, args)
@@ -452,7 +452,7 @@ class TmazeApp(App):
     def on_maze_ready(self, message: MazeReady) -> None:
         self.loading = None
         self.control.resume()
-        self.view.border_subtitle = ""
+        self.view.set_busy(None)
         if message.maze is None:
             self.bar.update(total=self.bar_total())
             self.notify(str(message.error), title="cannot open", severity="error", timeout=8)

@@ -13,6 +13,7 @@ import numpy as np
 from rich.color import Color
 from rich.segment import Segment
 from rich.style import Style
+from rich.text import Text
 from textual.geometry import Size
 from textual.strip import Strip
 from textual.widget import Widget
@@ -20,13 +21,20 @@ from textual.widget import Widget
 from tmaze.learn import Snapshot
 from tmaze.maze import Maze
 from tui.raster import (
+    AGENT,
     ASCII_CHARS,
     BLANK,
     BRAILLE0,
     CODES,
     COLORS,
+    GOAL,
     HALF_BLOCK,
+    HEAT0,
+    HEAT_COLORS,
     PATH,
+    PRUNED,
+    START,
+    WALL,
     WALL_COLOR,
     Scale,
     cell_codes,
@@ -57,6 +65,7 @@ class MazeView(Widget):
         height: 1fr;
         border: round $primary-darken-2;
         border-title-align: left;
+        border-subtitle-align: left;
     }
     """
 
@@ -88,6 +97,10 @@ class MazeView(Widget):
         self._styles: dict[tuple[str, int], Style] = {}
         self._blank: FrameRows | None = None
         """The last frame without a snapshot (a restart shows it again)."""
+        self.busy: str | None = None
+        """What is being made (shown in the border instead of the legend), or None."""
+        self.subtitle = Text()
+        """The bottom border's text: the legend, or what is being made."""
 
     # -- feeding -----------------------------------------------------------------------------------
     def set_maze(self, maze: Maze, rows: FrameRows | None = None) -> None:
@@ -137,6 +150,66 @@ class MazeView(Widget):
         self._rebuild()
         return getattr(self, attribute)
 
+    def set_busy(self, doing: str | None) -> None:
+        """Say in the border what is being made (None: the legend again)."""
+        self.busy = doing
+        self._show_legend()
+
+    def legend(self, width: int) -> Text:
+        """The key to what is drawn, with the layers shown, in at most `width` cells if one of
+        its forms fits (longest first): the value scale far to near, path, agents, pruned, start
+        and goal, as colour swatches or as the glyphs of the glyph drawing."""
+        forms = [self._legend_form(short) for short in range(4)]
+        return next((form for form in forms if form.cell_len <= width), forms[-1])
+
+    def _legend_form(self, short: int) -> Text:
+        glyphs = self.scale.mode == "ascii"
+        heat_swatches = (8, 8, 4, 2)[short]
+        names = {  # per layer, its name in each form (the glyph forms keep start and goal)
+            PATH: ("path", "path", "path", "path"),
+            AGENT: ("agents", "agents", "agent", "agt"),
+            PRUNED: ("pruned", "pruned", "pruned", "prn"),
+            START: ("start", "start", "start", "start" if glyphs else "S"),
+            GOAL: ("goal", "goal", "goal", "goal" if glyphs else "G"),
+        }
+        gap = "  " if short == 0 else " "
+        sep = " " if short == 0 else ""
+        text = Text()
+        items = []
+        if glyphs and short < 2:
+            items.append(("#", self._style(WALL, "ascii"), "wall"))
+        if self.show_heat:
+            if glyphs:
+                items.append(
+                    (".", self._style(HEAT0, "ascii"), ("valued", "valued", "val", "val")[short])
+                )
+            else:
+                text.append("far" + sep, NO_STYLE)
+                step = len(HEAT_COLORS) // heat_swatches
+                for color in HEAT_COLORS[step - 1 :: step]:
+                    text.append("█", Style(color=color))
+                text.append(sep + "near", NO_STYLE)
+        shown = {PATH: self.show_path, AGENT: self.show_agents}
+        for code, name in names.items():
+            if shown.get(code, True):
+                if glyphs:
+                    items.append((ASCII_CHARS[code], self._style(code, "ascii"), name[short]))
+                else:
+                    items.append(("█", Style(color=COLORS[code]), name[short]))
+        for glyph, style, name in items:
+            if text:
+                text.append(gap, NO_STYLE)
+            text.append(glyph, style)
+            text.append(sep + name, NO_STYLE)
+        return text
+
+    def _show_legend(self) -> None:
+        if self.busy:
+            self.subtitle = Text(f"⧗ {self.busy}", NO_STYLE)
+        else:
+            self.subtitle = self.legend(max(self.size.width - 6, 0))
+        self.border_subtitle = self.subtitle
+
     @property
     def scale_text(self) -> str:
         return self.scale.label
@@ -167,6 +240,7 @@ class MazeView(Widget):
         self.scale = fit_scale(h, w, cols, rows, ascii=self.ascii)
         # The size and the scale first: a narrow box truncates the end of its title.
         self.border_title = f"{h}x{w} · {self.scale.label}"
+        self._show_legend()
         if cols <= 0 or rows <= 0:
             self._rows = np.zeros((0, 0), dtype=np.uint16)
             return

@@ -7,6 +7,7 @@ which conflicts with the plotext 6 that bench and report use (tmaze/report.py).
 
 import functools
 import itertools
+import math
 import re
 from collections.abc import Callable
 
@@ -33,6 +34,44 @@ def thinned(xs: list, ys: list, n: int) -> tuple[list, list]:
     return [xs[i] for i in picks], [ys[i] for i in picks]
 
 
+def human(value: float) -> str:
+    """A tick label people read: 8, 0.5, 250, 1.7k, 3.3k, 65k, 1.5M, 2G."""
+    for factor, suffix in ((1e9, "G"), (1e6, "M"), (1e3, "k"), (1, "")):
+        if abs(value) >= factor or factor == 1:
+            x = value / factor
+            if x == int(x):
+                return f"{int(x)}{suffix}"
+            return f"{x:.0f}{suffix}" if abs(x) >= 100 else f"{x:.2g}{suffix}"
+    raise AssertionError("unreachable")
+
+
+def nice_ticks(low: float, high: float, count: int, whole: bool = False) -> list[float]:
+    """About `count` ticks at round steps (1, 2, 2.5 or 5 times a power of ten) in [low, high];
+    whole: steps of at least 1 (counts)."""
+    if not high > low:
+        return [low]
+    raw = (high - low) / max(count, 1)
+    magnitude = 10 ** math.floor(math.log10(raw))
+    step = next(m * magnitude for m in (1, 2, 2.5, 5, 10) if m * magnitude >= raw)
+    if step >= 1 or whole:
+        step = max(1, round(step))
+    first = math.ceil(low / step) * step
+    return [first + i * step for i in range(int((high - first) // step) + 1)]
+
+
+def set_human_ticks(
+    fig, axis: str, low: float, high: float, count: int, whole: bool = False
+) -> None:
+    """The axis from low to high, with round ticks labelled by `human` (plotext's own labels are
+    scientific notation for counts: 8.0e0 1.7e3)."""
+    if not high > low:
+        high = low + 1
+    ticks = nice_ticks(low, high, count, whole)
+    ruler = fig.ruler(axis)
+    ruler.lim(low, high)
+    ruler.ticks(ticks, [human(t) for t in ticks])
+
+
 def plot_text(
     title: str,
     x_label: str,
@@ -54,8 +93,13 @@ def plot_text(
     fig.title(title)
     fig.label(x_label, axis="x")
     fig.label(y_label, axis="y")
-    if y_max is not None:
-        fig.ruler("y").lim(0, y_max)
+    if xs:
+        set_human_ticks(fig, "x", min(xs), max(xs), max(2, width // 8), whole=True)
+        y_low = 0 if y_max is not None else min(ys)
+        y_high = y_max if y_max is not None else max(ys)
+        set_human_ticks(fig, "y", y_low, y_high, max(2, height // 3))
+    elif y_max is not None:
+        set_human_ticks(fig, "y", 0, y_max, max(2, height // 3))
     text = fig.build().string()
     fig.clear()
     return text
