@@ -424,6 +424,7 @@ async def test_every_footer_binding_does_what_it_says(tmp_path):
             "n": "New",
             "o": "Open",
             "w": "Save",
+            "c": "Cell",
             "?": "Help",
             "q": "Quit",
         }
@@ -447,6 +448,11 @@ async def test_every_footer_binding_does_what_it_says(tmp_path):
             before = getattr(app.view, f"show_{layer}")
             await pilot.press(key)
             assert getattr(app.view, f"show_{layer}") is not before
+
+        await pilot.press("c")  # the cell inspector, at the start; escape leaves it
+        assert app.inspect_cell == app.maze.start and app.inspector.display
+        await pilot.press("escape")
+        assert app.inspect_cell is None and not app.inspector.display
 
         await pilot.press("i")  # the side panel hides, the maze gets the screen
         await pilot.pause()

@@ -400,3 +400,39 @@ def test_the_legend_names_what_is_drawn_and_m_p_update_it():
         )
     finally:
         term.close()
+
+
+@needs_tmux
+def test_the_inspector_in_a_terminal_shows_the_engines_values_and_the_bfs_distance():
+    """Arrow keys to cell (3, 3) of maze21 after a deterministic run (one agent, one thread): the
+    panel's four values are those of the same run's Learner.values(), its distance metrics'."""
+    from tmaze import metrics
+    from tmaze.learn import Learner, make_config
+    from tmaze.maze import load
+    from tui.inspector import value_text
+
+    options = "--episodes 300 --max-moves 3000 --agents 1 --threads 1 --seed 3 --heuristic deadend"
+    command = f"{TMAZE} tui mazes/maze21.txt {options}; sleep 30"
+    term = Tmux("inspect", command, 120, 40, env={"COLORTERM": "truecolor"})
+    try:
+        term.wait(lambda s: "■ done" in s, "the end of the run")
+        term.send("c")
+        term.send("Right", "Right", "Down", "Down")
+        text = term.wait(lambda s: "(3, 3)" in s and "right " in s, "the inspector at (3, 3)")
+    finally:
+        term.close()
+    shown = dict(re.findall(r"\b(up|down|left|right) +(\S+) +(?:wall|pruned|available)", text))
+    distance = re.search(r"BFS distance (\d+)", text)
+    maze = load(ROOT / "mazes" / "maze21.txt")
+    config = make_config(
+        episodes=300, max_moves=3000, agents=1, threads=1, seed=3, heuristic="deadend"
+    )
+    learner = Learner(maze, config)
+    for _ in learner.run():
+        pass
+    values = learner.values()[3, 3]
+    initial = int(metrics.initial_mask(maze.grid).reshape(maze.height, maze.width)[3, 3])
+    for a, name in enumerate(("up", "down", "left", "right")):
+        expected = value_text(int(values[a]), True) if (initial >> a) & 1 else "-"
+        assert shown[name] == expected, text
+    assert distance and int(distance.group(1)) == metrics.bfs_distances(maze.grid, maze.goal)[3, 3]

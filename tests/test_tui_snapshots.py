@@ -94,3 +94,14 @@ def test_maze41_80x24_panel_hidden(snap_compare):
         press=["i"],
         run_before=OPTIMUM_KNOWN,
     )
+
+
+def test_inspector_on_a_finished_run(snap_compare):
+    """The cursor at (3, 5) of the 15x15 maze: the panel's values, distance and path, and the
+    cell's greedy path drawn."""
+    assert snap_compare(
+        app_for(),
+        terminal_size=SIZE,
+        press=["c", "right", "right", "right", "right", "down", "down"],
+        run_before=DONE,
+    )

@@ -394,6 +394,14 @@ class Learner:
         """(H, W) uint8 copy of the available actions (bit a: Action a)."""
         return self._started_engine().mask().reshape(self.maze.height, self.maze.width)
 
+    def greedy_path_from(self, cell: tuple[int, int]) -> np.ndarray:
+        """(L, 2) int32 row, col of the greedy path from `cell`, by the snapshot's rule (first
+        best available action); it ends at the goal when the policy leads there. Call it on the
+        thread that runs the learner (it shares the engine's path buffer)."""
+        w = self.maze.width
+        path = self._started_engine().greedy_path(cell[0] * w + cell[1], self.maze.free_cells)
+        return np.stack([path // w, path % w], axis=1).astype(np.int32)
+
     def policy(self) -> Policy:
         """The learned greedy policy, numpy copies (see tmaze.policy)."""
         return Policy(

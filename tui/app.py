@@ -26,6 +26,7 @@ from tmaze.errors import TmazeError
 from tmaze.learn import Progress, Result
 from tmaze.maze import Maze
 from tui.help import HelpScreen, PathPrompt
+from tui.inspector import CellInfo, Inspector, cell_in_block, inspect
 from tui.keys import BINDINGS, HELP_TEXT
 from tui.layout import Layout, plan_layout
 from tui.maze_maker import PRESTART_CELLS, MazeMaker
@@ -113,6 +114,11 @@ class TmazeApp(App):
         self._last_episode = 0
         self._last_moves = 0
         self._signals: list[int] = []
+        self.inspect_cell: tuple[int, int] | None = None
+        """The inspector's cell (None: not inspecting); the worker thread reads it."""
+        self.inspection: CellInfo | None = None
+        self._distances: tuple[Maze, object] | None = None
+        """(maze, its BFS distances), computed when the inspector first needs them."""
 
     @property
     def speed(self) -> int:
@@ -125,6 +131,8 @@ class TmazeApp(App):
         self.view = MazeView(self.maze, ascii=self.ascii, colours=self.colours, id="maze")
         self.bar = ProgressBar(total=self.bar_total(), show_eta=False, id="bar")
         self.stats = Stats(id="stats")
+        self.inspector = Inspector(id="inspector")
+        self.inspector.display = False
         self.status = StatusLine(id="status")
         self.plots = {}
         if self.show_timings:  # the plots follow the frames' timing: not in a deterministic screen
@@ -137,6 +145,7 @@ class TmazeApp(App):
             yield self.status
             yield self.bar
             yield self.stats
+            yield self.inspector
             yield from self.plots.values()
         yield Footer(compact=True, show_command_palette=False)
 
@@ -201,12 +210,20 @@ class TmazeApp(App):
             self.control.run()
         self.state = "running" if self.control.running else "paused"
         if self.is_mounted:
+            if self.inspect_cell is not None:  # the same cell on the new run, if it has one
+                r, c = self.inspect_cell
+                inside = r < self.maze.height and c < self.maze.width
+                self.inspect_cell = (r, c) if inside else self.maze.start
+                self.inspection = None
+                self.view.inspection = None
             self.view.set_maze(self.maze, rows)
             self.bar.update(total=self.bar_total(), progress=0)
             for plot in self.plots.values():
                 plot.clear()
             self.apply_layout()
         self._learn(self.maze, self.config, self.generation)
+        if self.is_mounted and self.inspect_cell is not None:
+            self.set_cursor(self.inspect_cell)
         self.refresh_stats()
 
     @work(thread=True, exclusive=True, group="learn", exit_on_error=False)
@@ -229,7 +246,7 @@ class TmazeApp(App):
                     learner,
                     fps=self.fps or auto_fps(maze.height * maze.width),
                     post=lambda progress: self.post_message(
-                        self._frame(generation, maze, progress)
+                        self._frame(generation, maze, progress, learner)
                     ),
                     cancelled=lambda: worker.is_cancelled,
                 )
@@ -238,10 +255,15 @@ class TmazeApp(App):
             except Exception as error:  # noqa: BLE001 - shown as a notification, never a crash
                 self.post_message(Failed(generation, error))
 
-    def _frame(self, generation: int, maze: Maze, progress: Progress) -> Frame:
-        """On the worker thread: the frame, with the view's rows of its snapshot (of `maze`)."""
+    def _frame(self, generation: int, maze: Maze, progress: Progress, learner) -> Frame:
+        """On the worker thread: the frame, with the inspected cell read from the learner and
+        the view's rows of its snapshot (of `maze`)."""
         snapshot = progress.snapshot
-        return Frame(generation, progress, snapshot and self.view.frame_rows(snapshot, maze))
+        info = None
+        if self.inspect_cell is not None and maze is self.maze:
+            info = self.inspect_now(self.inspect_cell, learner)
+        rows = snapshot and self.view.frame_rows(snapshot, maze, info)
+        return Frame(generation, progress, rows, info)
 
     def _set_shortest(self, generation: int, shortest: int | None) -> None:
         if generation == self.generation:
@@ -274,8 +296,12 @@ class TmazeApp(App):
         self.frames += 1
         if self.frames == 1 and self.generation == 1:
             gc.freeze()  # the app's long-lived objects: a full collection of them took 240 ms
+        if message.inspection is not None and self.inspect_cell == message.inspection.cell:
+            self.show_inspection(message.inspection, redraw=False)
         if p.snapshot is not None:
-            self.view.update_snapshot(p.snapshot, message.rows)
+            self.view.update_snapshot(p.snapshot, message.rows, self.inspection)
+        elif message.inspection is not None:
+            self.view.set_inspection(self.inspection)
         if self.config.until == "covered":
             if p.coverage_pct is not None:
                 self.bar.update(progress=p.coverage_pct)
@@ -491,6 +517,74 @@ class TmazeApp(App):
 
     def action_help(self) -> None:
         self.push_screen(HelpScreen(self.help_rows()))
+
+    # -- the cell inspector ------------------------------------------------------------------------
+    def distances(self, maze: Maze):
+        """The maze's BFS distances to the goal, computed once per maze (on either thread)."""
+        known = self._distances
+        if known is None or known[0] is not maze:
+            known = self._distances = (maze, metrics.bfs_distances(maze.grid, maze.goal))
+        return known[1]
+
+    def inspect_now(self, cell: tuple[int, int], learner=None) -> CellInfo:
+        """The CellInfo of `cell` (learner: read on the thread that runs it, or after the run)."""
+        return inspect(
+            self.maze,
+            cell,
+            learner=learner,
+            distances=self.distances(self.maze),
+            shrink=self.view.scale.shrink,
+        )
+
+    def show_inspection(self, info: CellInfo | None, redraw: bool = True) -> None:
+        self.inspection = info
+        self.inspector.show(info)
+        if redraw:
+            self.view.set_inspection(info)
+
+    def set_cursor(self, cell: tuple[int, int] | None) -> None:
+        """Inspect `cell` (None: leave the inspector). The panel and the drawing follow at once
+        with what needs no learner; the values come from the worker's next frame, or from the
+        learner here once its run has ended (no thread runs it then)."""
+        if cell is not None:
+            cell = cell_in_block(self.maze, cell, self.view.scale.shrink)
+        self.inspect_cell = cell
+        inspecting = cell is not None
+        self.inspector.display = inspecting
+        self.stats.display = not inspecting
+        if not inspecting:
+            self.show_inspection(None)
+            return
+        ended = self.state in ("done", "error")
+        self.show_inspection(self.inspect_now(cell, self.learner if ended else None))
+        if not ended:
+            self.control.refresh()
+
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        if action in ("move_cursor", "leave_inspector"):
+            return self.inspect_cell is not None
+        return True
+
+    def action_inspect(self) -> None:
+        if self.inspect_cell is None:
+            self.set_cursor(self.maze.start)
+        else:
+            self.set_cursor(None)
+
+    def action_leave_inspector(self) -> None:
+        self.set_cursor(None)
+
+    def action_move_cursor(self, dr: int, dc: int) -> None:
+        if self.inspect_cell is None:
+            return
+        step = self.view.scale.shrink  # one dot of a scaled-down maze
+        r, c = self.inspect_cell
+        r = min(max(r - r % step + dr * step, 0), self.maze.height - 1)
+        c = min(max(c - c % step + dc * step, 0), self.maze.width - 1)
+        self.set_cursor((r, c))
+
+    def on_maze_view_cell_clicked(self, message: MazeView.CellClicked) -> None:
+        self.set_cursor(message.cell)
 
     def exit_on_signal(self, status: int) -> None:
         """SIGINT, SIGTERM or SIGHUP: leave through Textual's teardown, which restores the

@@ -22,6 +22,12 @@ BINDINGS = [  # quit and help first: a narrow terminal's footer still shows them
     Binding("n", "new_maze", "New"),
     Binding("o", "open_maze", "Open"),
     Binding("w", "save_policy", "Save"),
+    Binding("c", "inspect", "Cell"),
+    Binding("escape", "leave_inspector", "Leave", show=False),
+    Binding("up", "move_cursor(-1, 0)", "Up", show=False),
+    Binding("down", "move_cursor(1, 0)", "Down", show=False),
+    Binding("left", "move_cursor(0, -1)", "Left", show=False),
+    Binding("right", "move_cursor(0, 1)", "Right", show=False),
 ]
 
 HELP_TEXT = {
@@ -39,6 +45,12 @@ HELP_TEXT = {
     "new_maze": "a new random maze of the same size (restarts)",
     "open_maze": "open another maze file (restarts)",
     "save_policy": "save the learned policy to a file",
+    "inspect": "inspect a cell (arrows or a click pick it): its values, BFS distance, path",
+    "leave_inspector": "leave the cell inspector",
+    "move_cursor(-1, 0)": "inspector: the cell above",
+    "move_cursor(1, 0)": "inspector: the cell below",
+    "move_cursor(0, -1)": "inspector: the cell to the left",
+    "move_cursor(0, 1)": "inspector: the cell to the right",
     "help": "this help",
     "quit": "quit",
 }

@@ -14,7 +14,9 @@ from rich.color import Color
 from rich.segment import Segment
 from rich.style import Style
 from rich.text import Text
+from textual import events
 from textual.geometry import Size
+from textual.message import Message
 from textual.strip import Strip
 from textual.widget import Widget
 
@@ -57,6 +59,13 @@ class FrameRows:
 
 
 class MazeView(Widget):
+    class CellClicked(Message):
+        """A click on the maze: the cell under it (on a scaled-down maze, the block's first)."""
+
+        def __init__(self, cell: tuple[int, int]) -> None:
+            super().__init__()
+            self.cell = cell
+
     """The maze with its live layers. Feed it with `set_maze` and `update_snapshot`."""
 
     DEFAULT_CSS = """
@@ -101,6 +110,8 @@ class MazeView(Widget):
         """What is being made (shown in the border instead of the legend), or None."""
         self.subtitle = Text()
         """The bottom border's text: the legend, or what is being made."""
+        self.inspection = None
+        """The inspector's CellInfo (tui/inspector.py): its cell and greedy path are drawn."""
 
     # -- feeding -----------------------------------------------------------------------------------
     def set_maze(self, maze: Maze, rows: FrameRows | None = None) -> None:
@@ -109,25 +120,79 @@ class MazeView(Widget):
         self.snapshot = None
         self._rebuild(frame=rows)
 
-    def update_snapshot(self, snapshot: Snapshot | None, rows: FrameRows | None = None) -> None:
+    def update_snapshot(
+        self, snapshot: Snapshot | None, rows: FrameRows | None = None, inspection=None
+    ) -> None:
         """rows: this snapshot's frame_rows, if computed (used when the view has not changed its
-        maze, scale or layers since)."""
+        maze, scale or layers since); inspection: the inspector's CellInfo or None."""
         self.snapshot = snapshot
+        self.inspection = inspection
         self._rebuild(frame=rows)
 
-    def _layers(self, maze: Maze) -> tuple:
+    def set_inspection(self, inspection) -> None:
+        """Draw the inspector's cell and its greedy path (None: the start's path again)."""
+        self.inspection = inspection
+        self._rebuild()
+
+    # -- the cursor ----------------------------------------------------------------------------
+    def cell_at(self, x: int, y: int) -> tuple[int, int] | None:
+        """The maze cell under content offset (x, y) (an open one where a character holds
+        several), or None outside the maze."""
+        scale = self.scale
+        size = self._content_size
+        top = max((size.height - len(self._rows)) // 2, 0)
+        width = self._rows.shape[1] if self._rows.ndim == 2 else 0
+        left = max((size.width - width) // 2, 0)
+        x, y = x - left, y - top
+        if not (0 <= y < len(self._rows) and 0 <= x < width):
+            return None
+        s, z = scale.shrink, scale.zoom
+        if scale.mode == "ascii":
+            candidates = [(y * s, x * s)]
+        elif scale.mode == "half":
+            candidates = [((2 * y) // z, x // z), ((2 * y + 1) // z, x // z)]
+        else:
+            candidates = [((4 * y + i) * s, (2 * x + j) * s) for i in range(4) for j in range(2)]
+        inside = [
+            (r, c) for r, c in candidates if 0 <= r < self.maze.height and 0 <= c < self.maze.width
+        ]
+        if not inside:
+            return None
+        return next((cell for cell in inside if self.maze.grid[cell] != 0), inside[0])
+
+    def on_click(self, event: events.Click) -> None:
+        offset = event.get_content_offset(self)
+        if offset is None:
+            return
+        cell = self.cell_at(offset.x, offset.y)
+        if cell is not None:
+            self.post_message(self.CellClicked(cell))
+
+    def _layers(self, maze: Maze, inspection=None) -> tuple:
         size = self._content_size
         scale = fit_scale(maze.height, maze.width, size.width, size.height, ascii=self.ascii)
-        return (scale, self.show_heat, self.show_path, self.show_agents)
+        return (scale, self.show_heat, self.show_path, self.show_agents, inspection)
 
-    def frame_rows(self, snapshot: Snapshot | None, maze: Maze | None = None) -> FrameRows:
+    def frame_rows(
+        self, snapshot: Snapshot | None, maze: Maze | None = None, inspection=None
+    ) -> FrameRows:
         """The terminal keys of a frame showing `snapshot` on `maze` (default: the view's), at
-        the scale it gets in the box, with the current layers. Numpy only, and safe from any
-        thread (it reads a few attributes, writes none)."""
+        the scale it gets in the box, with the current layers and the inspector's cell and path
+        (a CellInfo, or None). Numpy only, and safe from any thread (it reads a few attributes,
+        writes none)."""
         maze = self.maze if maze is None else maze
-        layers = self._layers(maze)
-        scale, heat, path, agents = layers
-        codes = cell_codes(maze, snapshot, heat=heat, path=path, agents=agents)
+        layers = self._layers(maze, inspection)
+        scale, heat, path, agents, _ = layers
+        cursor = None if inspection is None else inspection.cell
+        codes = cell_codes(
+            maze,
+            snapshot,
+            heat=heat,
+            path=path,
+            agents=agents,
+            cursor=cursor,
+            cursor_path=None if inspection is None else inspection.path,
+        )
         rows = terminal_rows(codes, scale)
         # The rows' strips too, into the cache render_line reads (Python objects: the UI thread
         # then only looks them up; a frame of a 1001 maze's rows cost it 12-30 ms).
@@ -140,7 +205,7 @@ class MazeView(Widget):
         return (
             frame is not None
             and frame.maze is self.maze
-            and frame.layers == self._layers(self.maze)
+            and frame.layers == self._layers(self.maze, self.inspection)
         )
 
     def toggle(self, layer: str) -> bool:
@@ -247,8 +312,8 @@ class MazeView(Widget):
         if self.snapshot is None and frame is None:
             frame = self._blank
         if not self._fits(frame):
-            frame = self.frame_rows(self.snapshot)
-        if self.snapshot is None:
+            frame = self.frame_rows(self.snapshot, None, self.inspection)
+        if self.snapshot is None and self.inspection is None:
             self._blank = frame
         self._rows = frame.rows
         if len(self._strips) > 4 * max(rows, 1) + 64:  # keep the strips of the rows shown

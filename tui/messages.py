@@ -11,11 +11,19 @@ class Frame(Message):
     """One progress event of the learner (with its snapshot) for the UI, and the maze view's
     terminal rows of that snapshot (computed on the worker thread) when it has one."""
 
-    def __init__(self, generation: int, progress: Progress, rows: FrameRows | None = None) -> None:
+    def __init__(
+        self,
+        generation: int,
+        progress: Progress,
+        rows: FrameRows | None = None,
+        inspection=None,
+    ) -> None:
         super().__init__()
         self.generation = generation
         self.progress = progress
         self.rows = rows
+        self.inspection = inspection
+        """The inspector's CellInfo at this frame (made on the worker thread), or None."""
 
     def can_replace(self, message: Message) -> bool:
         # A newer frame of the same run supersedes this one; the final frame is never dropped.

@@ -38,7 +38,9 @@ PATH = HEAT0 + HEAT_LEVELS
 AGENT = PATH + 1
 START = AGENT + 1
 GOAL = START + 1
-BLANK = GOAL + 1
+CURSOR = GOAL + 1
+"""The inspector's cell."""
+BLANK = CURSOR + 1
 """Outside the maze (padding up to whole characters)."""
 CODES = BLANK + 1
 
@@ -67,11 +69,11 @@ COLORS = (
     [WALL_COLOR, "#2c2e3e", "#6b7089"]
     + [dimmed(c) for c in HEAT_COLORS]
     + HEAT_COLORS
-    + ["#ff3e7f", "#ffffff", "#00e5ff", "#ff9f1c", None]
+    + ["#ff3e7f", "#ffffff", "#00e5ff", "#ff9f1c", "#ff00ff", None]
 )
 assert len(COLORS) == CODES and len(HEAT_COLORS) == HEAT_LEVELS
 
-ASCII_CHARS = "#~ " + "~" * HEAT_LEVELS + "." * HEAT_LEVELS + "o@SG "
+ASCII_CHARS = "#~ " + "~" * HEAT_LEVELS + "." * HEAT_LEVELS + "o@SGX "
 """One character per code in the ASCII mode (heat shows only as "has a value": '.')."""
 assert len(ASCII_CHARS) == CODES
 
@@ -88,8 +90,11 @@ def cell_codes(
     heat: bool = True,
     path: bool = True,
     agents: bool = True,
+    cursor: tuple[int, int] | None = None,
+    cursor_path: np.ndarray | None = None,
 ) -> np.ndarray:
-    """The (H, W) uint8 code of every cell for one frame."""
+    """The (H, W) uint8 code of every cell for one frame; with a cursor (the inspector's cell),
+    its greedy path `cursor_path` ((L, 2) cells) takes the place of the start's."""
     codes = np.where(maze.grid != 0, FREE, WALL).astype(np.uint8)
     if snapshot is not None:
         pruned = snapshot.pruned & (maze.grid != 0)
@@ -98,14 +103,17 @@ def cell_codes(
         hot = codes >= HEAT0
         codes[pruned & ~hot] = PRUNED
         codes[pruned & hot] -= HEAT_LEVELS  # the dimmed heat colour
-        if path and len(snapshot.greedy_path):
-            cells = np.asarray(snapshot.greedy_path, dtype=np.intp).reshape(-1, 2)
+        shown_path = snapshot.greedy_path if cursor is None else cursor_path
+        if path and shown_path is not None and len(shown_path):
+            cells = np.asarray(shown_path, dtype=np.intp).reshape(-1, 2)
             codes[cells[:, 0], cells[:, 1]] = PATH
         if agents and len(snapshot.agents):
             cells = np.asarray(snapshot.agents, dtype=np.intp).reshape(-1, 2)
             codes[cells[:, 0], cells[:, 1]] = AGENT
     codes[maze.start] = START
     codes[maze.goal] = GOAL
+    if cursor is not None:
+        codes[cursor] = CURSOR
     return codes
 
 

@@ -63,6 +63,8 @@ class RunControl:
         self._drawn.set()
         self._steps = 0
         self._steps_lock = threading.Lock()
+        self._refresh = threading.Event()
+        """Set when the UI wants the last frame again (the inspector moved while paused)."""
         self.engine_lock = threading.Lock()
         """One learner at a time: a cancelled worker finishes its chunk and lets go first."""
         self.call_on_ui: Callable[[Callable[[], None]], object] | None = None
@@ -92,6 +94,12 @@ class RunControl:
         """A restart drops the steps asked of the old run and wakes the old worker to leave."""
         with self._steps_lock:
             self._steps = 0
+        self._wake.set()
+
+    def refresh(self) -> None:
+        """Have the worker post its last frame again, made anew (it reads the inspector's cell
+        on its own thread, where the learner runs)."""
+        self._refresh.set()
         self._wake.set()
 
     def suspend(self) -> None:
@@ -127,10 +135,15 @@ class RunControl:
             return
         idle.wait(DRAW_WAIT_S)
 
-    def _wait_turn(self, cancelled: Callable[[], bool]) -> tuple[bool, bool]:
+    def _wait_turn(
+        self, cancelled: Callable[[], bool], repost: Callable[[], None] = lambda: None
+    ) -> tuple[bool, bool]:
         """Block until running or a step is asked for, and not suspended; (go on, this chunk is a
-        single step)."""
+        single step). repost() when a refresh is asked for meanwhile."""
         while not cancelled():
+            if self._refresh.is_set() and not self._suspended.is_set():
+                self._refresh.clear()
+                repost()
             if not self._suspended.is_set():
                 if self._go.is_set():
                     return True, False
@@ -157,12 +170,18 @@ class RunControl:
         frame_s = 1.0 / fps
         last_post = 0.0
         pending = None  # the newest progress not shown yet
+        shown = None  # the last progress posted
+
+        def repost() -> None:
+            if shown is not None:
+                post(shown)
+
         try:
             while True:
                 if pending is not None and not self._go.is_set():
                     post(pending)  # show where it paused
-                    pending = None
-                go, single = self._wait_turn(cancelled)
+                    shown, pending = pending, None
+                go, single = self._wait_turn(cancelled, repost)
                 if not go:
                     learner.cancel()
                     return False
@@ -182,7 +201,7 @@ class RunControl:
                     self._drawn.clear()
                     self.wait_for_ui()  # post computes the frame's rows: numpy over the maze
                     post(progress)
-                    last_post, pending = time.monotonic(), None
+                    last_post, pending, shown = time.monotonic(), None, progress
                 else:
                     pending = progress
                 if progress.done:
