@@ -5,6 +5,9 @@ Two experiments (DESIGN.md, "Parameters of the paper"):
 * `heuristics`: the paper's Figure 3. Fixed start, Table I, the four heuristics; time vs size.
 * `init`: the paper's Figure 4. Fixed vs varied start, Table II; time and coverage % vs size.
 
+Both follow the paper's protocol unless the user says otherwise: one agent per run (PAPER_PROTOCOL),
+first-index ties, the table's parameters. The `scale` experiment (not the paper) has its own.
+
 A sweep is a list of RunSpecs (experiment, variant, size, repeat, seeds, config). Mazes are the
 `paper` kind of tmaze.generate (what made the figures), square, with a seed derived from (base seed,
 size, repeat), so every machine learns the same mazes; every variant of a (size, repeat) learns the
@@ -23,7 +26,7 @@ from dataclasses import dataclass, field, replace
 
 from tmaze import metrics, reference
 from tmaze import records as rec
-from tmaze.errors import TmazeError
+from tmaze.errors import Terminated, TmazeError
 from tmaze.generate import MIN_SIZE
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
 from tmaze.maze import load
@@ -61,6 +64,12 @@ class Experiment:
     """LearnConfig values on top of the preset, below the user's overrides."""
 
 
+PAPER_PROTOCOL = dict(agents=1)
+"""What the paper's experiments set on top of BASE: one agent per run, as the paper's code. More
+agents over one Q field change what is measured (with the greedy stop, episodes in flight in other
+agents also finish; the heuristics' order and a fixed start's coverage shift: bench/README.md), so
+`--agents N` is the many-agent variant."""
+
 EXPERIMENTS = {
     "heuristics": Experiment(
         name="heuristics",
@@ -73,6 +82,7 @@ EXPERIMENTS = {
             Variant("deadend", dict(heuristic="deadend", start="fixed"), "X"),
             Variant("greedy-deadend", dict(heuristic="greedy-deadend", start="fixed"), "+"),
         ),
+        base=PAPER_PROTOCOL,
     ),
     "init": Experiment(
         name="init",
@@ -85,6 +95,7 @@ EXPERIMENTS = {
             Variant("varied", dict(start="varied"), "V"),
         ),
         coverage=True,
+        base=PAPER_PROTOCOL,
     ),
     # Not the paper: how far tabular learning scales (seconds to 100 % coverage of a perfect maze),
     # plain one-step updates vs trail replay. Not part of `all`: its big mazes take minutes.
@@ -322,6 +333,8 @@ class SweepResult:
     records: list
     interrupted: bool = False
     runs_planned: int = 0
+    exit_status: int = 0
+    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM)."""
     compile_time_s: float | None = None
     """A packed sweep's compilation, once (its records say 0)."""
     launch_time_s: float | None = None
@@ -373,8 +386,9 @@ class _SweepStatus:
 
 
 def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
-    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) ends
-    the sweep after dropping the run in flight: the result then has interrupted=True.
+    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) or
+    the CLI's SIGTERM (Terminated) ends the sweep after dropping the run in flight: the result
+    then has interrupted=True and the signal's exit status.
 
     `runner(maze, config, on_progress) -> Result` defaults to the packed engine (learn_tmaze
     when a spec needs the async one); `reference_cap` (moves) also runs each spec through the
@@ -402,9 +416,9 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
                 status.show(i, ", numpy reference")
                 records.append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as e:
         progress.close()
-        return SweepResult(records, interrupted=True, runs_planned=len(specs))
+        return SweepResult(records, True, len(specs), exit_status=_signal_exit(e))
     progress.close()
     return SweepResult(records, runs_planned=len(specs))
 
@@ -421,7 +435,7 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
     mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
     jobs = [Job(mazes[s.maze_key()][0], s.config) for s in specs]
     packed = Sweep(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
-    records, last, interrupted = {}, 0, False
+    records, last, interrupted, code = {}, 0, False, 0
     try:
         for done in packed.run(ticks=True):
             if done is None:
@@ -436,12 +450,24 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
             if reference_cap is not None:
                 records[last].append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
-    except KeyboardInterrupt:  # the runs in flight are dropped, the finished ones kept
-        interrupted = True
+    except (KeyboardInterrupt, Terminated) as e:  # the runs in flight dropped, the finished kept
+        interrupted, code = True, _signal_exit(e)
     status.progress.close()
     kept = [r for i in sorted(records) for r in records[i]]
     compile_s += packed.compile_time_s
-    return SweepResult(kept, interrupted, len(specs), compile_s, packed.learning_time_s)
+    return SweepResult(
+        kept,
+        interrupted,
+        len(specs),
+        exit_status=code,
+        compile_time_s=compile_s,
+        launch_time_s=packed.learning_time_s,
+    )
+
+
+def _signal_exit(stop: BaseException) -> int:
+    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143)."""
+    return 143 if isinstance(stop, Terminated) else 130
 
 
 # ------------------------------------------------------------------------------------------------
