@@ -406,9 +406,9 @@ def test_the_legend_names_what_is_drawn_and_m_p_update_it():
 def test_the_inspector_in_a_terminal_shows_the_engines_values_and_the_bfs_distance():
     """Arrow keys to cell (3, 3) of maze21 after a deterministic run (one agent, one thread): the
     panel's four values are those of the same run's Learner.values(), its distance metrics'."""
-    from tmaze import metrics
-    from tmaze.learn import Learner, make_config
-    from tmaze.maze import load
+    from tmaze.core import metrics
+    from tmaze.core.maze import load
+    from tmaze.learning.learner import Learner, make_config
     from tui.inspector import value_text
 
     options = "--episodes 300 --max-moves 3000 --agents 1 --threads 1 --seed 3 --heuristic deadend"

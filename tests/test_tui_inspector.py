@@ -5,10 +5,10 @@ import asyncio
 
 from conftest import ROOT
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.learn import make_config
-from tmaze.maze import load
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import load
+from tmaze.learning.learner import make_config
 from tui.app import make_app
 from tui.inspector import value_text
 

@@ -12,8 +12,8 @@ import numpy as np
 from rich.text import Text
 from textual.widgets import Static
 
-from tmaze.maze import Action, Maze
-from tmaze.metrics import UNKNOWN
+from tmaze.core.maze import Action, Maze
+from tmaze.core.metrics import UNKNOWN
 from tui.widgets import BAD, GOOD, LABEL_STYLE
 
 ACTION_NAMES = tuple(a.name.lower() for a in Action)  # up, down, left, right
