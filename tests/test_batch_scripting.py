@@ -17,6 +17,7 @@ from test_batch_cli import JOBS, SLOW_JOBS, headless, kill_group, make_spec, rec
 
 from tmaze import batch
 from tmaze.cli import main
+from tmaze.core.config import AUTO_AGENTS
 from tmaze.core.errors import TmazeError
 from tmaze.core.progress import ProgressLine
 
@@ -30,11 +31,11 @@ WALLED = "#####\n#S#.#\n###.#\n#..G#\n#####\n"
 
 def test_job_ids_and_agents_do_not_depend_on_the_host(tmp_path, monkeypatch):
     spec = batch.load_spec(write_spec(tmp_path, SPEC.replace("agents = 2\n", "")))
-    assert {j.config.agents for j in spec.jobs} == {batch.DEFAULT_AGENTS}
+    assert {j.config.agents for j in spec.jobs} == {AUTO_AGENTS}
     monkeypatch.setattr(os, "cpu_count", lambda: 64)
     again = batch.load_spec(write_spec(tmp_path, SPEC.replace("agents = 2\n", "")))
     assert [j.job_id for j in again.jobs] == [j.job_id for j in spec.jobs]
-    assert {j.config.agents for j in again.jobs} == {batch.DEFAULT_AGENTS}
+    assert {j.config.agents for j in again.jobs} == {AUTO_AGENTS}
 
 
 def test_threads_are_not_part_of_a_jobs_identity(tmp_path):

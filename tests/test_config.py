@@ -164,3 +164,20 @@ def test_bench_refuses_agents_beyond_memory_with_one_line(capsys):
     assert main([*argv, "--agents", str(10**9)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("tmaze: error:") and "GiB" in err[0]
+
+
+@pytest.mark.parametrize("cores", [1, 2, 64])
+def test_automatic_agents_are_one_fixed_number_on_any_host(monkeypatch, cores):
+    # agents = 0 must name the same run everywhere: train and tui (resolve), bench and batch
+    # (resolve_agents in a job's config), the packed engine (packed_config)
+    from tmaze.core import config as config_module
+    from tmaze.learning.many_runs import packed_config
+
+    monkeypatch.setattr(config_module.os, "cpu_count", lambda: cores)
+    auto = make_config()
+    assert auto.agents == 0
+    assert config_module.resolve(auto).agents == config_module.AUTO_AGENTS
+    assert config_module.resolve(auto).threads == cores
+    assert config_module.resolve_agents(auto).agents == config_module.AUTO_AGENTS
+    assert packed_config(auto).agents == config_module.AUTO_AGENTS
+    assert config_module.resolve(make_config(agents=3)).agents == 3

@@ -9,12 +9,13 @@ import pytest
 from conftest import DATA, mask_reaches_goal
 
 from tmaze.core import config, metrics
+from tmaze.core.config import AUTO_AGENTS
 from tmaze.core.errors import TmazeError
 from tmaze.core.generate import generate
 from tmaze.core.maze import load
 from tmaze.core.metrics import UNKNOWN
 from tmaze.learning.learner import Learner, make_config
-from tmaze.learning.many_runs import PACKED_AGENTS, PackedRuns, RunRequest, packed_config
+from tmaze.learning.many_runs import PackedRuns, RunRequest, packed_config
 
 TIMINGS = ("learning_time_s", "compile_time_s", "moves_per_s")
 
@@ -152,7 +153,7 @@ def test_stop_reasons_and_default_agents():
     assert greedy.result.episodes < 10000
     assert solved.result.stop_reason == "solved" and solved.result.solved
     assert budget.result.stop_reason == "budget" and budget.result.episodes == 30
-    assert greedy.result.config.agents == PACKED_AGENTS
+    assert greedy.result.config.agents == AUTO_AGENTS
     assert packed_config(replace(jobs[0].config, threads=7)) == greedy.result.config
 
 
@@ -236,4 +237,5 @@ def test_bench_records_are_the_same_for_any_thread_count():
     one, two = bench_records(1), bench_records(2)
     assert len(one) == 2 * 2 * (4 + 2)
     assert one == two  # in plan order, field by field
-    assert all(r["threads"] == 1 and r["config"]["agents"] == PACKED_AGENTS for r in one)
+    # bench keeps the paper's protocol (one agent a run), packed on one thread a run
+    assert all(r["threads"] == 1 and r["config"]["agents"] == 1 for r in one)

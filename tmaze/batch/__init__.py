@@ -20,13 +20,12 @@ from tmaze.batch.executors import run_dask, run_pool, run_serial, threads_per_wo
 from tmaze.batch.jobs import Job, Spec, job_id, list_jobs, parse_shard, pending_jobs, shard
 from tmaze.batch.results import ResultsFile, read_report, read_results
 from tmaze.batch.runner import Summary, SweepProgress, run_sweep
-from tmaze.batch.spec import DEFAULT_AGENTS, MAX_JOBS, load_spec, parse_spec
+from tmaze.batch.spec import MAX_JOBS, load_spec, parse_spec
 from tmaze.batch.status import format_status, sweep_status
 from tmaze.batch.stop import Stop
 from tmaze.batch.worker import Abandoned, failed_record, run_payload
 
 __all__ = [
-    "DEFAULT_AGENTS",
     "MAX_JOBS",
     "Abandoned",
     "Job",

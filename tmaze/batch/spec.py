@@ -18,8 +18,8 @@ these values", repeats (learner seeds) and an optional per-job wall-clock limit:
 Jobs = mazes x the cross product of the config lists x seeds. A job's `job_id` hashes the maze
 digest (its grid, start and goal, not its file name) and the resolved LearnConfig, learner seed
 included, so the same spec always names the same jobs, on any host. Nothing the host decides is in
-it: `agents = 0` ("four per thread") becomes DEFAULT_AGENTS here, and `threads` (how many cores
-run a job, chosen by the executor unless the spec sets it) is left out of the id.
+it: `agents = 0` becomes tmaze.core.config.AUTO_AGENTS here (as everywhere), and `threads` (how
+many cores run a job, chosen by the executor unless the spec sets it) is left out of the id.
 
 Seeds: the spec's seeds become LearnConfig.seed. A generated maze's seed is the generate table's
 `seed` (default 0; a list gives several mazes per size), the same for every config and repeat, so
@@ -35,7 +35,6 @@ import itertools
 import json
 import math
 import os
-from dataclasses import replace
 
 from tmaze.batch.jobs import Job, Spec, job_id
 from tmaze.core.errors import TmazeError, did_you_mean
@@ -49,9 +48,6 @@ SPEC_KEYS = ("name", "output", "repeats", "seeds", "timeout_s", "hosts", "mazes"
 MAZES_KEYS = ("files", "generate")
 GENERATE_KEYS = ("sizes", "kind", "seed", "braid")
 GENERATE_KINDS = ("perfect", "paper")
-
-DEFAULT_AGENTS = 8
-"""agents for a spec that leaves them automatic: fixed, so a job means the same on every host."""
 
 MAX_JOBS = 100_000
 """More jobs than this in one spec is a typo (repeats = 10**9), not a sweep."""
@@ -172,7 +168,7 @@ def _config_axes(path, table) -> list[tuple[str, list]]:
 
 def _configs(path, table, seeds) -> list[tuple[dict, object]]:
     """Every (varied values, LearnConfig) of the cross product, seeds last; errors name the key."""
-    from tmaze.core.config import make_config
+    from tmaze.core.config import make_config, resolve_agents
 
     axes = _config_axes(path, table or {})
     # Each value alone first, so an error names the one key that is wrong.
@@ -202,8 +198,7 @@ def _configs(path, table, seeds) -> list[tuple[dict, object]]:
             except TmazeError as e:
                 together = ", ".join(f"{k}={v!r}" for k, v in values.items())
                 _fail(path, "config", f"{e} (with {together})")
-            if not config.agents:
-                config = replace(config, agents=DEFAULT_AGENTS)
+            config = resolve_agents(config)  # agents 0 in the job's identity: AUTO_AGENTS
             out.append((varied, config))
     return out
 

@@ -51,8 +51,8 @@ class LearnConfig:
     goal; frontier: a cell next to the learned region (no value yet, a valued neighbour), so the
     region grows outward from the goal (pair it with --replay); uniform once nothing is left."""
     agents: int = 0
-    """Independent agents stepping in parallel over the one shared Q field; 0 = four per thread
-    (measured on 2 cores: with fewer, the last long episodes of a run leave a thread idle)."""
+    """Independent agents stepping in parallel over the one shared Q field; 0 = AUTO_AGENTS (8),
+    the same number on every host, so a config means one run wherever it runs."""
     threads: int = 0
     """CPU threads for the kernels; 0 = all cores."""
     seed: int = 0
@@ -231,11 +231,23 @@ def validate(config: LearnConfig) -> None:
             raise TmazeError(message)
 
 
+AUTO_AGENTS = 8
+"""What `agents = 0` means everywhere (train, tui, bench, batch, the API): a fixed number, never
+taken from the host, so a config names the same run on any machine (8 fills 2 cores: with fewer,
+the last long episodes of a run leave a thread idle)."""
+
+
+def resolve_agents(config: LearnConfig) -> LearnConfig:
+    """The config with `agents = 0` made AUTO_AGENTS: the part of `resolve` that a job's identity
+    may depend on (threads are an execution setting)."""
+    return replace(config, agents=config.agents or AUTO_AGENTS)
+
+
 def resolve(config: LearnConfig) -> LearnConfig:
-    """The config with automatic values made concrete: threads 0 = all cores, agents 0 = four per
-    thread. Results carry this one, so a run can be repeated elsewhere."""
-    threads = config.threads or os.cpu_count() or 1
-    return replace(config, threads=threads, agents=config.agents or 4 * threads)
+    """The config with automatic values made concrete, the one place they are: agents 0 =
+    AUTO_AGENTS, threads 0 = all cores. Results carry this one, so a run can be repeated
+    elsewhere."""
+    return replace(resolve_agents(config), threads=config.threads or os.cpu_count() or 1)
 
 
 def memory_needed(config: LearnConfig, cells: int) -> int:

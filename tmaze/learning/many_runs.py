@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from tmaze.core import metrics
-from tmaze.core.config import check_memory, memory_needed
+from tmaze.core.config import check_memory, memory_needed, resolve_agents
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import Maze
 from tmaze.core.metrics import scores
@@ -35,10 +35,6 @@ from tmaze.learning.learner import LearnConfig, Progress, RunStats, engine_param
 
 CELLS_IN_FLIGHT = 2**24
 """Cells of the runs in flight at most (about 300 MB of values and masks): big mazes pack fewer."""
-
-PACKED_AGENTS = 8
-"""Agents of a packed run whose config says 0: fixed (never taken from the host's core count), and
-the asynchronous engine's default on 2 cores."""
 
 
 @dataclass(frozen=True)
@@ -76,7 +72,7 @@ class Finished:
 def packed_config(config: LearnConfig) -> LearnConfig:
     """The config a packed run records: agents made concrete, one thread (a run is advanced by
     one thread at a time, whatever the sweep's threads)."""
-    return replace(config, agents=config.agents or PACKED_AGENTS, threads=1)
+    return replace(resolve_agents(config), threads=1)
 
 
 def unpackable(config: LearnConfig) -> str | None:
