@@ -5,7 +5,8 @@ Each walker reads the four values of its cell and writes one (an atomic min, as 
 does), then steps to a random neighbour (clamped at the edges); every L moves it jumps to a cell
 drawn uniformly (L = 8: episodes as short as frontier episodes are, each starting somewhere new;
 L = 1000: long walks; L = 1: every access a jump, the worst case). Prints nanoseconds per move of
-both layouts at each size, measured in the same run, interleaved, the median of --repeat rounds.
+both layouts at each size, measured in the same run, interleaved, the median of --repeat rounds;
+--small-pages allocates the array without transparent huge pages (what the TLB costs).
 The machine exposes no hardware cache counters (`perf stat -e instructions true` says not
 supported), so this stands in for counting misses.
 
@@ -102,11 +103,21 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--moves", type=int, default=4_000_000, help="per walker and round")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument(
+        "--small-pages",
+        action="store_true",
+        help="allocate without numpy's transparent huge pages (2 MB; 4 KB pages then)",
+    )
     args = ap.parse_args()
+    if args.small_pages:
+        from numpy._core import multiarray
+
+        multiarray._set_madvise_hugepage(False)
     runtime.init(args.threads)
     seeds = np.arange(1, args.threads + 1, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
     print(f"load average before: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)\n")
-    print(f"{args.threads} walker(s), ns per move, median of {args.repeat}\n")
+    pages = "4 KB pages" if args.small_pages else "numpy's huge pages where the kernel gives them"
+    print(f"{args.threads} walker(s), {pages}, ns per move, median of {args.repeat}\n")
     print("| size | value MiB | moves between jumps | row-major ns | tiled 8 x 8 ns | ratio |")
     print("|---:|---:|---:|---:|---:|---:|")
     for n in (int(s) for s in args.sizes.split(",")):
