@@ -53,7 +53,16 @@ def _running_job(item) -> dict | None:
         "job": _text(item.get("job")) or "",
         "fraction": _number(item.get("fraction"), 0.0, 1.0),
         "running_s": _number(item.get("running_s")),
+        "host": _text(item.get("host")),
     }
+
+
+def _host(item) -> dict | None:
+    """One host of a sweep over SSH: its name, workers, jobs done there and running there."""
+    if not isinstance(item, dict) or _text(item.get("host")) is None:
+        return None
+    counts = {k: _number(item.get(k), 0, 1e9) for k in ("workers", "done", "running")}
+    return {"host": _text(item["host"]), **{k: int(v or 0) for k, v in counts.items()}}
 
 
 def writer_status(raw) -> dict | None:
@@ -61,6 +70,7 @@ def writer_status(raw) -> dict | None:
     if not isinstance(raw, dict):
         return None
     running = raw.get("running")
+    hosts = raw.get("hosts")
     state = raw.get("state")
     return {
         "state": state if state in WRITER_STATES else None,
@@ -73,13 +83,15 @@ def writer_status(raw) -> dict | None:
         "eta_s": _number(raw.get("eta_s")),
         "updated": _number(raw.get("updated")),
         "reason": _text(raw.get("reason")),
+        "hosts": [h for h in map(_host, hosts if isinstance(hosts, list) else []) if h],
     }
 
 
 def sweep_status(spec: Spec) -> dict:
     """jobs, done, failed, todo, state (running, finished, stopped, died, not started), reason
     (why a sweep with jobs left is not running, or None), and the last writer's pid and host;
-    while running: the running jobs and eta_s."""
+    while running: the running jobs and eta_s (and hosts, for a sweep over SSH: each one's
+    workers, the jobs this run did there and the jobs running there)."""
     records = read_results(spec.output)
     ids = {j.job_id for j in spec.jobs}
     outcome = {}
@@ -116,6 +128,8 @@ def sweep_status(spec: Spec) -> dict:
     if alive:
         out["state"] = "running"
         out["running"] = writer["running"]
+        if writer["hosts"]:
+            out["hosts"] = writer["hosts"]
         if not here:
             age = time.time() - writer["updated"] if writer["updated"] is not None else None
             heard = f"last heard from {clock(max(0.0, age))} ago" if age is not None else "unheard"
@@ -157,8 +171,15 @@ def format_status(status: dict) -> str:
         for job in status["running"]:
             fraction = job.get("fraction")
             done = f" {100 * fraction:.0f}%" if fraction is not None else ""
+            on = f" on {job['host']}" if job.get("host") else ""
             lines.append(
-                f"  {job['job_id']} {job['job']}{done}, {clock(job['running_s'] or 0)} so far"
+                f"  {job['job_id']} {job['job']}{done}, {clock(job['running_s'] or 0)} so far{on}"
+            )
+        for host in status.get("hosts") or []:
+            workers = host["workers"]
+            lines.append(
+                f"  host {host['host']}: {workers} worker{'' if workers == 1 else 's'}, "
+                f"{host['done']} done there, {host['running']} running"
             )
     elif state == "died":
         lines.append(
