@@ -5,8 +5,9 @@ Each walker reads the four values of its cell and writes one (an atomic min, as 
 does), then steps to a random neighbour (clamped at the edges); every L moves it jumps to a cell
 drawn uniformly (L = 8: episodes as short as frontier episodes are, each starting somewhere new;
 L = 1000: long walks; L = 1: every access a jump, the worst case). Prints nanoseconds per move of
-both layouts at each size, measured in the same run, interleaved, the median of --repeat rounds;
---small-pages allocates the array without transparent huge pages (what the TLB costs).
+both layouts at each size, each on an array with numpy's transparent huge pages (2 MB, what the
+engine's arrays get) and on one without (4 KB pages: what the TLB costs), all measured in the same
+run, interleaved, the median of --repeat rounds.
 The machine exposes no hardware cache counters (`perf stat -e instructions true` says not
 supported), so this stands in for counting misses.
 
@@ -96,46 +97,55 @@ def ns_per_move(value, seeds, n, moves, jump, tiled) -> float:
     return (time.perf_counter() - t) * 1e9 / (moves * seeds.size)
 
 
+def allocate(cells: int, huge_pages: bool) -> np.ndarray:
+    """The value array, with or without numpy's transparent huge pages (2 MB instead of 4 KB,
+    where the kernel allows them: numpy asks for them by default for big arrays)."""
+    from numpy._core import multiarray
+
+    before = multiarray._get_madvise_hugepage()
+    multiarray._set_madvise_hugepage(huge_pages)
+    try:
+        return np.full(cells * 4, 2**30, np.int32)
+    finally:
+        multiarray._set_madvise_hugepage(before)
+
+
+VARIANTS = [(True, False), (True, True), (False, False), (False, True)]
+"""(huge pages, tiled): the engine's case first."""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="55,1001,4001,8001")
     ap.add_argument("--jumps", default="1,8,1000", help="moves between jumps")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--moves", type=int, default=4_000_000, help="per walker and round")
-    ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument(
-        "--small-pages",
-        action="store_true",
-        help="allocate without numpy's transparent huge pages (2 MB; 4 KB pages then)",
-    )
+    ap.add_argument("--moves", type=int, default=2_000_000, help="per walker and round")
+    ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    if args.small_pages:
-        from numpy._core import multiarray
-
-        multiarray._set_madvise_hugepage(False)
     runtime.init(args.threads)
     seeds = np.arange(1, args.threads + 1, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
     print(f"load average before: {os.getloadavg()[0]:.1f} ({os.cpu_count()} cores)\n")
-    pages = "4 KB pages" if args.small_pages else "numpy's huge pages where the kernel gives them"
-    print(f"{args.threads} walker(s), {pages}, ns per move, median of {args.repeat}\n")
-    print("| size | value MiB | moves between jumps | row-major ns | tiled 8 x 8 ns | ratio |")
-    print("|---:|---:|---:|---:|---:|---:|")
+    print(f"{args.threads} walker(s), ns per move, median of {args.repeat}\n")
+    print(
+        "| size | value MiB | moves between jumps | row-major ns | tiled 8 x 8 ns "
+        "| row-major, 4 KB pages | tiled, 4 KB pages |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|---:|")
     for n in (int(s) for s in args.sizes.split(",")):
         padded = -(-n // TILE) * TILE  # tiles cover whole rows and columns
-        value = np.full(padded * padded * 4, 2**30, np.int32)
+        arrays = {huge: allocate(padded * padded, huge) for huge in (True, False)}
         for jump in (int(j) for j in args.jumps.split(",")):
-            times = {False: [], True: []}
-            for tiled in (False, True):
-                ns_per_move(value, seeds, n, 1000, jump, tiled)  # compile, touch
+            times = {v: [] for v in VARIANTS}
+            for huge, tiled in VARIANTS:
+                ns_per_move(arrays[huge], seeds, n, 1000, jump, tiled)  # compile, touch
             for _ in range(args.repeat):
-                for tiled in (False, True):
-                    times[tiled].append(ns_per_move(value, seeds, n, args.moves, jump, tiled))
-            row, tile = statistics.median(times[False]), statistics.median(times[True])
-            print(
-                f"| {n} | {value.nbytes / 2**20:,.0f} | {jump} | {row:.1f} | {tile:.1f} | "
-                f"{tile / row:.2f} |",
-                flush=True,
-            )
+                for huge, tiled in VARIANTS:
+                    ns = ns_per_move(arrays[huge], seeds, n, args.moves, jump, tiled)
+                    times[huge, tiled].append(ns)
+            cols = " | ".join(f"{statistics.median(times[v]):.1f}" for v in VARIANTS)
+            mib = arrays[True].nbytes / 2**20
+            print(f"| {n} | {mib:,.0f} | {jump} | {cols} |", flush=True)
+        del arrays
     print(f"\n({time.strftime('%Y-%m-%d %H:%M')}; load average after: {os.getloadavg()[0]:.1f})")
 
 
