@@ -8,10 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from tmaze import bench, findings
-from tmaze import records as rec
 from tmaze.cli import main
-from tmaze.learn import Result, make_config
+from tmaze.experiments import findings
+from tmaze.experiments import paper as bench
+from tmaze.learning.learner import RunStats, make_config
+from tmaze.records import record as rec
 
 SIZES = "10,15,37"
 """With 3 repeats and seed 0, every finding holds on these sizes (both experiments run each)."""
@@ -31,7 +32,8 @@ def sweep(tmp_path_factory):
 
 
 def _medians(records, experiment, metric="moves", reduce=np.median):
-    """{(variant, size): reduce(metric)} of one experiment, computed here, not by tmaze.report."""
+    """{(variant, size): reduce(metric)} of one experiment, computed here, not by
+    tmaze.records.report."""
     cells = {}
     for r in records:
         if r["experiment"] == experiment:
@@ -75,7 +77,7 @@ def test_the_block_ends_the_output_and_every_finding_holds_on_this_seed_set(swee
 
 
 def test_the_block_says_what_the_records_say(sweep):
-    """Each verdict and number, recomputed from the records without tmaze.report."""
+    """Each verdict and number, recomputed from the records without tmaze.records.report."""
     text, records, _ = sweep
     by_id = {f["id"]: f for f in findings.paper_findings(records)["findings"]}
     work = _medians(records, "heuristics")
@@ -159,7 +161,7 @@ def _record(maze, experiment, variant, size, repeat, moves, coverage=100.0, agen
     override = dict(heuristic=variant) if experiment == "heuristics" else dict(start=variant)
     preset = "table1" if experiment == "heuristics" else "table2"
     config = make_config(preset, agents=agents, **override)
-    result = Result(
+    result = RunStats(
         episodes=100,
         moves=moves,
         learning_time_s=moves / 1e7,

@@ -142,7 +142,7 @@ def braille_grid(lines: list[str]):
     reason="tmux is not installed (Debian package tmux; .ci/run installs it)",
 )
 def test_big_maze_in_tmux_is_braille_cell_for_cell():
-    from tmaze.generate import generate
+    from tmaze.core.generate import generate
 
     tmux = ["tmux", "-L", f"tmaze-braille-{os.getpid()}", "-f", "/dev/null"]
     env = {**os.environ, "TERM": "xterm-256color"}
@@ -339,6 +339,13 @@ def test_terminals_without_full_colour_get_a_glyph_maze(env, cols, rows):
         walls = maze_rows(text)
         assert len(walls) == 21, text  # every row of the maze, in glyphs
         assert "#S" in walls[1] and "G#" in walls[-2], text
+        legend = next(line for line in text.splitlines() if "╰" in line)
+        words = ("wall", "valued", "path", "agents", "pruned", "start", "goal")
+        if cols >= 120:  # the legend's full form, glyph and word
+            pairs = zip("#.o@~SG", words, strict=True)
+            assert all(f"{glyph} {word}" in legend for glyph, word in pairs), legend
+        else:  # a short form
+            assert all(word in legend for word in ("val", "path", "start", "goal")), legend
         term.send("q")
         text = term.wait(lambda s: "exit=" in s, "the exit")
         assert "exit=0" in text and "Traceback" not in text, text
@@ -369,3 +376,63 @@ def test_a_signal_restores_the_terminal_and_exits_with_its_status(signal_name, s
         assert (after["alternate"], after["mouse"], after["cursor"]) == ("0", "0", "1")
     finally:
         term.close()
+
+
+LEGEND_WORDS = ("far", "near", "path", "agents", "pruned", "start", "goal")
+
+
+@needs_tmux
+def test_the_legend_names_what_is_drawn_and_m_p_update_it():
+    command = f"{TMAZE} tui mazes/maze21.txt --paused; sleep 30"
+    term = Tmux("legend", command, 120, 40, env={"COLORTERM": "truecolor"})
+    try:
+        text = term.wait(lambda s: "optimum 36" in s, "the app")
+        legend = next(line for line in text.splitlines() if "╰" in line and "far" in line)
+        assert all(word in legend for word in LEGEND_WORDS), legend
+        term.send("m")
+        term.send("p")
+        text = term.wait(
+            lambda s: any(
+                "╰" in line and "agents" in line and "far" not in line and "path" not in line
+                for line in s.splitlines()
+            ),
+            "the legend without the heat scale and the path",
+        )
+    finally:
+        term.close()
+
+
+@needs_tmux
+def test_the_inspector_in_a_terminal_shows_the_engines_values_and_the_bfs_distance():
+    """Arrow keys to cell (3, 3) of maze21 after a deterministic run (one agent, one thread): the
+    panel's four values are those of the same run's Learner.values(), its distance metrics'."""
+    from tmaze.core import metrics
+    from tmaze.core.maze import load
+    from tmaze.learning.learner import Learner, make_config
+    from tui.inspector import value_text
+
+    options = "--episodes 300 --max-moves 3000 --agents 1 --threads 1 --seed 3 --heuristic deadend"
+    command = f"{TMAZE} tui mazes/maze21.txt {options}; sleep 30"
+    term = Tmux("inspect", command, 120, 40, env={"COLORTERM": "truecolor"})
+    try:
+        term.wait(lambda s: "■ done" in s, "the end of the run")
+        term.send("c")
+        term.send("Right", "Right", "Down", "Down")
+        text = term.wait(lambda s: "(3, 3)" in s and "right " in s, "the inspector at (3, 3)")
+    finally:
+        term.close()
+    shown = dict(re.findall(r"\b(up|down|left|right) +(\S+) +(?:wall|pruned|available)", text))
+    distance = re.search(r"BFS distance (\d+)", text)
+    maze = load(ROOT / "mazes" / "maze21.txt")
+    config = make_config(
+        episodes=300, max_moves=3000, agents=1, threads=1, seed=3, heuristic="deadend"
+    )
+    learner = Learner(maze, config)
+    for _ in learner.run():
+        pass
+    values = learner.values()[3, 3]
+    initial = int(metrics.initial_mask(maze.grid).reshape(maze.height, maze.width)[3, 3])
+    for a, name in enumerate(("up", "down", "left", "right")):
+        expected = value_text(int(values[a]), True) if (initial >> a) & 1 else "-"
+        assert shown[name] == expected, text
+    assert distance and int(distance.group(1)) == metrics.bfs_distances(maze.grid, maze.goal)[3, 3]

@@ -13,20 +13,30 @@ import numpy as np
 from rich.color import Color
 from rich.segment import Segment
 from rich.style import Style
+from rich.text import Text
+from textual import events
 from textual.geometry import Size
+from textual.message import Message
 from textual.strip import Strip
 from textual.widget import Widget
 
-from tmaze.learn import Snapshot
-from tmaze.maze import Maze
+from tmaze.core.maze import Maze
+from tmaze.learning.learner import Snapshot
 from tui.raster import (
+    AGENT,
     ASCII_CHARS,
     BLANK,
     BRAILLE0,
     CODES,
     COLORS,
+    GOAL,
     HALF_BLOCK,
+    HEAT0,
+    HEAT_COLORS,
     PATH,
+    PRUNED,
+    START,
+    WALL,
     WALL_COLOR,
     Scale,
     cell_codes,
@@ -49,6 +59,13 @@ class FrameRows:
 
 
 class MazeView(Widget):
+    class CellClicked(Message):
+        """A click on the maze: the cell under it (on a scaled-down maze, the block's first)."""
+
+        def __init__(self, cell: tuple[int, int]) -> None:
+            super().__init__()
+            self.cell = cell
+
     """The maze with its live layers. Feed it with `set_maze` and `update_snapshot`."""
 
     DEFAULT_CSS = """
@@ -57,6 +74,7 @@ class MazeView(Widget):
         height: 1fr;
         border: round $primary-darken-2;
         border-title-align: left;
+        border-subtitle-align: left;
     }
     """
 
@@ -88,6 +106,12 @@ class MazeView(Widget):
         self._styles: dict[tuple[str, int], Style] = {}
         self._blank: FrameRows | None = None
         """The last frame without a snapshot (a restart shows it again)."""
+        self.busy: str | None = None
+        """What is being made (shown in the border instead of the legend), or None."""
+        self.subtitle = Text()
+        """The bottom border's text: the legend, or what is being made."""
+        self.inspection = None
+        """The inspector's CellInfo (tui/inspector.py): its cell and greedy path are drawn."""
 
     # -- feeding -----------------------------------------------------------------------------------
     def set_maze(self, maze: Maze, rows: FrameRows | None = None) -> None:
@@ -96,25 +120,79 @@ class MazeView(Widget):
         self.snapshot = None
         self._rebuild(frame=rows)
 
-    def update_snapshot(self, snapshot: Snapshot | None, rows: FrameRows | None = None) -> None:
+    def update_snapshot(
+        self, snapshot: Snapshot | None, rows: FrameRows | None = None, inspection=None
+    ) -> None:
         """rows: this snapshot's frame_rows, if computed (used when the view has not changed its
-        maze, scale or layers since)."""
+        maze, scale or layers since); inspection: the inspector's CellInfo or None."""
         self.snapshot = snapshot
+        self.inspection = inspection
         self._rebuild(frame=rows)
 
-    def _layers(self, maze: Maze) -> tuple:
+    def set_inspection(self, inspection) -> None:
+        """Draw the inspector's cell and its greedy path (None: the start's path again)."""
+        self.inspection = inspection
+        self._rebuild()
+
+    # -- the cursor ----------------------------------------------------------------------------
+    def cell_at(self, x: int, y: int) -> tuple[int, int] | None:
+        """The maze cell under content offset (x, y) (an open one where a character holds
+        several), or None outside the maze."""
+        scale = self.scale
+        size = self._content_size
+        top = max((size.height - len(self._rows)) // 2, 0)
+        width = self._rows.shape[1] if self._rows.ndim == 2 else 0
+        left = max((size.width - width) // 2, 0)
+        x, y = x - left, y - top
+        if not (0 <= y < len(self._rows) and 0 <= x < width):
+            return None
+        s, z = scale.shrink, scale.zoom
+        if scale.mode == "ascii":
+            candidates = [(y * s, x * s)]
+        elif scale.mode == "half":
+            candidates = [((2 * y) // z, x // z), ((2 * y + 1) // z, x // z)]
+        else:
+            candidates = [((4 * y + i) * s, (2 * x + j) * s) for i in range(4) for j in range(2)]
+        inside = [
+            (r, c) for r, c in candidates if 0 <= r < self.maze.height and 0 <= c < self.maze.width
+        ]
+        if not inside:
+            return None
+        return next((cell for cell in inside if self.maze.grid[cell] != 0), inside[0])
+
+    def on_click(self, event: events.Click) -> None:
+        offset = event.get_content_offset(self)
+        if offset is None:
+            return
+        cell = self.cell_at(offset.x, offset.y)
+        if cell is not None:
+            self.post_message(self.CellClicked(cell))
+
+    def _layers(self, maze: Maze, inspection=None) -> tuple:
         size = self._content_size
         scale = fit_scale(maze.height, maze.width, size.width, size.height, ascii=self.ascii)
-        return (scale, self.show_heat, self.show_path, self.show_agents)
+        return (scale, self.show_heat, self.show_path, self.show_agents, inspection)
 
-    def frame_rows(self, snapshot: Snapshot | None, maze: Maze | None = None) -> FrameRows:
+    def frame_rows(
+        self, snapshot: Snapshot | None, maze: Maze | None = None, inspection=None
+    ) -> FrameRows:
         """The terminal keys of a frame showing `snapshot` on `maze` (default: the view's), at
-        the scale it gets in the box, with the current layers. Numpy only, and safe from any
-        thread (it reads a few attributes, writes none)."""
+        the scale it gets in the box, with the current layers and the inspector's cell and path
+        (a CellInfo, or None). Numpy only, and safe from any thread (it reads a few attributes,
+        writes none)."""
         maze = self.maze if maze is None else maze
-        layers = self._layers(maze)
-        scale, heat, path, agents = layers
-        codes = cell_codes(maze, snapshot, heat=heat, path=path, agents=agents)
+        layers = self._layers(maze, inspection)
+        scale, heat, path, agents, _ = layers
+        cursor = None if inspection is None else inspection.cell
+        codes = cell_codes(
+            maze,
+            snapshot,
+            heat=heat,
+            path=path,
+            agents=agents,
+            cursor=cursor,
+            cursor_path=None if inspection is None else inspection.path,
+        )
         rows = terminal_rows(codes, scale)
         # The rows' strips too, into the cache render_line reads (Python objects: the UI thread
         # then only looks them up; a frame of a 1001 maze's rows cost it 12-30 ms).
@@ -127,7 +205,7 @@ class MazeView(Widget):
         return (
             frame is not None
             and frame.maze is self.maze
-            and frame.layers == self._layers(self.maze)
+            and frame.layers == self._layers(self.maze, self.inspection)
         )
 
     def toggle(self, layer: str) -> bool:
@@ -136,6 +214,66 @@ class MazeView(Widget):
         setattr(self, attribute, not getattr(self, attribute))
         self._rebuild()
         return getattr(self, attribute)
+
+    def set_busy(self, doing: str | None) -> None:
+        """Say in the border what is being made (None: the legend again)."""
+        self.busy = doing
+        self._show_legend()
+
+    def legend(self, width: int) -> Text:
+        """The key to what is drawn, with the layers shown, in at most `width` cells if one of
+        its forms fits (longest first): the value scale far to near, path, agents, pruned, start
+        and goal, as colour swatches or as the glyphs of the glyph drawing."""
+        forms = [self._legend_form(short) for short in range(4)]
+        return next((form for form in forms if form.cell_len <= width), forms[-1])
+
+    def _legend_form(self, short: int) -> Text:
+        glyphs = self.scale.mode == "ascii"
+        heat_swatches = (8, 8, 4, 2)[short]
+        names = {  # per layer, its name in each form (the glyph forms keep start and goal)
+            PATH: ("path", "path", "path", "path"),
+            AGENT: ("agents", "agents", "agent", "agt"),
+            PRUNED: ("pruned", "pruned", "pruned", "prn"),
+            START: ("start", "start", "start", "start" if glyphs else "S"),
+            GOAL: ("goal", "goal", "goal", "goal" if glyphs else "G"),
+        }
+        gap = "  " if short == 0 else " "
+        sep = " " if short == 0 else ""
+        text = Text()
+        items = []
+        if glyphs and short < 2:
+            items.append(("#", self._style(WALL, "ascii"), "wall"))
+        if self.show_heat:
+            if glyphs:
+                items.append(
+                    (".", self._style(HEAT0, "ascii"), ("valued", "valued", "val", "val")[short])
+                )
+            else:
+                text.append("far" + sep, NO_STYLE)
+                step = len(HEAT_COLORS) // heat_swatches
+                for color in HEAT_COLORS[step - 1 :: step]:
+                    text.append("█", Style(color=color))
+                text.append(sep + "near", NO_STYLE)
+        shown = {PATH: self.show_path, AGENT: self.show_agents}
+        for code, name in names.items():
+            if shown.get(code, True):
+                if glyphs:
+                    items.append((ASCII_CHARS[code], self._style(code, "ascii"), name[short]))
+                else:
+                    items.append(("█", Style(color=COLORS[code]), name[short]))
+        for glyph, style, name in items:
+            if text:
+                text.append(gap, NO_STYLE)
+            text.append(glyph, style)
+            text.append(sep + name, NO_STYLE)
+        return text
+
+    def _show_legend(self) -> None:
+        if self.busy:
+            self.subtitle = Text(f"⧗ {self.busy}", NO_STYLE)
+        else:
+            self.subtitle = self.legend(max(self.size.width - 6, 0))
+        self.border_subtitle = self.subtitle
 
     @property
     def scale_text(self) -> str:
@@ -167,14 +305,15 @@ class MazeView(Widget):
         self.scale = fit_scale(h, w, cols, rows, ascii=self.ascii)
         # The size and the scale first: a narrow box truncates the end of its title.
         self.border_title = f"{h}x{w} · {self.scale.label}"
+        self._show_legend()
         if cols <= 0 or rows <= 0:
             self._rows = np.zeros((0, 0), dtype=np.uint16)
             return
         if self.snapshot is None and frame is None:
             frame = self._blank
         if not self._fits(frame):
-            frame = self.frame_rows(self.snapshot)
-        if self.snapshot is None:
+            frame = self.frame_rows(self.snapshot, None, self.inspection)
+        if self.snapshot is None and self.inspection is None:
             self._blank = frame
         self._rows = frame.rows
         if len(self._strips) > 4 * max(rows, 1) + 64:  # keep the strips of the rows shown

@@ -35,7 +35,7 @@ import warnings
 from dataclasses import dataclass, field
 
 from tmaze.batch.hosts import Host
-from tmaze.errors import EnvironmentFailure, TmazeError
+from tmaze.core.errors import EnvironmentFailure, TmazeError
 
 CONNECT_TIMEOUT_S = 20.0
 CHECK_TIMEOUT_S = 60.0

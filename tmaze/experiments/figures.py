@@ -9,22 +9,23 @@ One figure per experiment found in the records:
 * any other experiment (a batch sweep): learning work (and coverage) against size per variant.
 
 Each curve is the median over repeats with the range shaded; where the paper has numbers
-(tmaze.paper_figures) they are drawn dashed in the same colour. Learning work is measured in moves
-by default: tmaze runs about 100x faster than the paper's Python code, so in seconds its curves
-lie flat under the paper's, while moves are the same amount of work on any machine and put both on
-one axis (the paper's moves estimated from its times at its own time per move). `measure="time"`
-plots seconds instead, and `log` puts the work (or time) axis on a log scale. A caption under each
-figure says what is plotted and which protocol made tmaze's runs. matplotlib is the optional
-extra `plot`; it draws through its Agg canvas, no display needed.
+(tmaze.experiments.paper_curves) they are drawn dashed in the same colour. Learning work is measured
+in moves by default: tmaze runs about 100x faster than the paper's Python code, so in seconds its
+curves lie flat under the paper's, while moves are the same amount of work on any machine and put
+both on one axis (the paper's moves estimated from its times at its own time per move).
+`measure="time"` plots seconds instead, and `log` puts the work (or time) axis on a log scale. A
+caption under each figure says what is plotted and which protocol made tmaze's runs. matplotlib is
+the optional extra `plot`; it draws through its Agg canvas, no display needed.
 """
 
 import functools
 import os
 import re
 
-from tmaze import io, report
-from tmaze.errors import TmazeError
-from tmaze.paper_figures import PAPER_SECONDS_PER_MOVE, paper_curve
+from tmaze.core import io
+from tmaze.core.errors import TmazeError
+from tmaze.experiments.paper_curves import PAPER_SECONDS_PER_MOVE, paper_curve
+from tmaze.records import report
 
 FORMATS = ("png", "svg")
 _MISSING = 'figures need matplotlib, which is not installed: pip install "tmaze[plot]"'
