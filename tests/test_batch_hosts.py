@@ -23,7 +23,7 @@ import pytest
 from test_batch_cli import MAZE7, kill_group, recorded, tmaze_command
 
 from tmaze.batch.hosts import parse_host, parse_hosts, read_hosts_file
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 SSHD = shutil.which("sshd") or "/usr/sbin/sshd"
 HOSTS_JOBS = 20

@@ -28,7 +28,7 @@ import subprocess
 import sys
 import time
 
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 READY_WAIT_S = 60.0
 """How long --detach waits for the child to load the spec and open the results file before it
@@ -86,7 +86,7 @@ def start(argv: list[str], output, lock_fd: int) -> tuple[int, str, str]:
     """Start `tmaze batch *argv` detached, handing it the lock held on `lock_fd`; (pid, log,
     pidfile) once it has opened the results file. TmazeError (exit 2, or the child's own exit
     status) when it cannot start or ends before it is ready."""
-    from tmaze.io import atomic_write, check_output
+    from tmaze.core.io import atomic_write, check_output
 
     log_path, pid_path = log_and_pid_paths(output)
     check_output(pid_path, "pid file")  # before anything starts

@@ -32,11 +32,11 @@ def check_figure_options(args) -> None:
     """Refuse --figures before any work when matplotlib is missing, and --figures-time without
     --figures (one line, exit 2)."""
     if args.figures_time and args.figures is None:
-        from tmaze.errors import TmazeError
+        from tmaze.core.errors import TmazeError
 
         raise TmazeError("--figures-time needs --figures DIR (it changes what the figures plot)")
     if args.figures is not None:
-        from tmaze.figures import require_matplotlib
+        from tmaze.experiments.figures import require_matplotlib
 
         require_matplotlib()
 
@@ -46,7 +46,7 @@ def write_requested_figures(folder, records, log: bool = False, time: bool = Fal
     `time` plots seconds instead of moves."""
     if folder is None or not records:
         return
-    from tmaze.figures import write_figures
+    from tmaze.experiments.figures import write_figures
 
     paths = write_figures(records, folder, log=log, measure="time" if time else "moves")
     names = ", ".join(os.path.basename(p) for p in paths) or "none (no size axis)"
