@@ -1,8 +1,8 @@
 """Learning outcomes: converged values, the paper's heuristics, dead-end pruning, coverage, agent
 counts, replay, and mazes whose paths are far longer than float32 can value.
 
-Reference values come from BFS (tmaze.metrics), never from the learner: with learning rate 1 the
-converged Q of a state-action is reward * gamma^d(s'), so the best action of a cell s is worth
+Reference values come from BFS (tmaze.core.metrics), never from the learner: with learning rate 1
+the converged Q of a state-action is reward * gamma^d(s'), so the best action of a cell s is worth
 reward * gamma^(d(s) - 1), and the exact mode's integer D(s, a) is d(s').
 """
 
@@ -19,11 +19,11 @@ from conftest import (
     mask_reaches_goal,
 )
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.learn import Learner, make_config
-from tmaze.maze import from_grid, load
-from tmaze.metrics import UNKNOWN, initial_mask, pruned_cells
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import from_grid, load
+from tmaze.core.metrics import UNKNOWN, initial_mask, pruned_cells
+from tmaze.learning.learner import Learner, make_config
 
 STEP_RC = ((-1, 0), (1, 0), (0, -1), (0, 1))  # actions 0 up, 1 down, 2 left, 3 right
 
@@ -658,6 +658,34 @@ def test_time_limit_stops_the_run():
     r = learner.result()
     assert r.stop_reason == "time_limit"
     assert 0.3 <= r.learning_time_s < 2.0
+
+
+def test_progress_events_walk_the_greedy_path_only_within_their_share(monkeypatch):
+    """A big maze's greedy path is millions of moves: progress events walk it again only while
+    walks stay within PATH_WALK_SHARE of the learning time, and the result walks it afresh."""
+    from tmaze.engine import Engine
+    from tmaze.learning import learner as learn_module
+
+    walks = []
+    walk = Engine.greedy_path
+
+    def counted(engine, start, max_moves):
+        walks.append(start)
+        return walk(engine, start, max_moves)
+
+    monkeypatch.setattr(Engine, "greedy_path", counted)
+    monkeypatch.setattr(learn_module, "PATH_WALK_SHARE", 0.0)
+    maze = load(DATA / "maze31x31.txt")
+    config = make_config(heuristic="deadend", start="varied", episodes=3000, agents=4, seed=3)
+    learner = Learner(maze, config)
+    events = list(learner.run(chunk_s=0.0005, coverage=True))
+    solved = [p for p in events if p.solved]
+    assert len(solved) >= 3
+    start = cell(maze, maze.start)
+    assert walks.count(start) == 2  # the first solved event's walk, then the result's
+    assert {p.path_length for p in solved[:-1]} == {solved[0].path_length}
+    route = learner.policy().path(maze, maze.start)
+    assert learner.result().path_length == events[-1].path_length == len(route) - 1
 
 
 @pytest.mark.parametrize("until", ["solved", "optimal", "covered"])

@@ -13,25 +13,39 @@ import numpy as np
 from rich.color import Color
 from rich.segment import Segment
 from rich.style import Style
+from rich.text import Text
+from textual import events
 from textual.geometry import Size
+from textual.message import Message
 from textual.strip import Strip
 from textual.widget import Widget
 
-from tmaze.learn import Snapshot
-from tmaze.maze import Maze
+from tmaze.core.maze import Maze
+from tmaze.learning.learner import Snapshot
 from tui.raster import (
+    AGENT,
     ASCII_CHARS,
     BLANK,
     BRAILLE0,
     CODES,
     COLORS,
+    GOAL,
     HALF_BLOCK,
+    HEAT0,
+    HEAT_COLORS,
+    PATH,
+    PRUNED,
+    START,
+    WALL,
     WALL_COLOR,
     Scale,
     cell_codes,
     fit_scale,
     terminal_rows,
 )
+
+NO_STYLE = Style()
+BOLD = Style(bold=True)
 
 
 @dataclass(frozen=True)
@@ -45,6 +59,13 @@ class FrameRows:
 
 
 class MazeView(Widget):
+    class CellClicked(Message):
+        """A click on the maze: the cell under it (on a scaled-down maze, the block's first)."""
+
+        def __init__(self, cell: tuple[int, int]) -> None:
+            super().__init__()
+            self.cell = cell
+
     """The maze with its live layers. Feed it with `set_maze` and `update_snapshot`."""
 
     DEFAULT_CSS = """
@@ -53,6 +74,7 @@ class MazeView(Widget):
         height: 1fr;
         border: round $primary-darken-2;
         border-title-align: left;
+        border-subtitle-align: left;
     }
     """
 
@@ -61,18 +83,22 @@ class MazeView(Widget):
         maze: Maze,
         *,
         ascii: bool = False,
+        colours: str = "full",
         name: str | None = None,
         id: str | None = None,
         classes: str | None = None,
     ) -> None:
+        """ascii: one glyph per cell; colours: "full", "16" or "mono" (tui/terminal.py): all but
+        "full" draw glyphs, and "mono" draws them with no colour."""
         super().__init__(name=name, id=id, classes=classes)
-        self.ascii = ascii
+        self.colours = colours
+        self.ascii = ascii or colours != "full"
         self.show_heat = True
         self.show_path = True
         self.show_agents = True
         self.maze = maze
         self.snapshot: Snapshot | None = None
-        self.scale = Scale("ascii" if ascii else "half")
+        self.scale = Scale("ascii" if self.ascii else "half")
         self._rows: np.ndarray = np.zeros((0, 0), dtype=np.uint16)
         """Per terminal cell of the frame, its key (see tui.raster.terminal_rows)."""
         self._content_size = Size(0, 0)
@@ -80,6 +106,12 @@ class MazeView(Widget):
         self._styles: dict[tuple[str, int], Style] = {}
         self._blank: FrameRows | None = None
         """The last frame without a snapshot (a restart shows it again)."""
+        self.busy: str | None = None
+        """What is being made (shown in the border instead of the legend), or None."""
+        self.subtitle = Text()
+        """The bottom border's text: the legend, or what is being made."""
+        self.inspection = None
+        """The inspector's CellInfo (tui/inspector.py): its cell and greedy path are drawn."""
 
     # -- feeding -----------------------------------------------------------------------------------
     def set_maze(self, maze: Maze, rows: FrameRows | None = None) -> None:
@@ -88,25 +120,79 @@ class MazeView(Widget):
         self.snapshot = None
         self._rebuild(frame=rows)
 
-    def update_snapshot(self, snapshot: Snapshot | None, rows: FrameRows | None = None) -> None:
+    def update_snapshot(
+        self, snapshot: Snapshot | None, rows: FrameRows | None = None, inspection=None
+    ) -> None:
         """rows: this snapshot's frame_rows, if computed (used when the view has not changed its
-        maze, scale or layers since)."""
+        maze, scale or layers since); inspection: the inspector's CellInfo or None."""
         self.snapshot = snapshot
+        self.inspection = inspection
         self._rebuild(frame=rows)
 
-    def _layers(self, maze: Maze) -> tuple:
+    def set_inspection(self, inspection) -> None:
+        """Draw the inspector's cell and its greedy path (None: the start's path again)."""
+        self.inspection = inspection
+        self._rebuild()
+
+    # -- the cursor ----------------------------------------------------------------------------
+    def cell_at(self, x: int, y: int) -> tuple[int, int] | None:
+        """The maze cell under content offset (x, y) (an open one where a character holds
+        several), or None outside the maze."""
+        scale = self.scale
+        size = self._content_size
+        top = max((size.height - len(self._rows)) // 2, 0)
+        width = self._rows.shape[1] if self._rows.ndim == 2 else 0
+        left = max((size.width - width) // 2, 0)
+        x, y = x - left, y - top
+        if not (0 <= y < len(self._rows) and 0 <= x < width):
+            return None
+        s, z = scale.shrink, scale.zoom
+        if scale.mode == "ascii":
+            candidates = [(y * s, x * s)]
+        elif scale.mode == "half":
+            candidates = [((2 * y) // z, x // z), ((2 * y + 1) // z, x // z)]
+        else:
+            candidates = [((4 * y + i) * s, (2 * x + j) * s) for i in range(4) for j in range(2)]
+        inside = [
+            (r, c) for r, c in candidates if 0 <= r < self.maze.height and 0 <= c < self.maze.width
+        ]
+        if not inside:
+            return None
+        return next((cell for cell in inside if self.maze.grid[cell] != 0), inside[0])
+
+    def on_click(self, event: events.Click) -> None:
+        offset = event.get_content_offset(self)
+        if offset is None:
+            return
+        cell = self.cell_at(offset.x, offset.y)
+        if cell is not None:
+            self.post_message(self.CellClicked(cell))
+
+    def _layers(self, maze: Maze, inspection=None) -> tuple:
         size = self._content_size
         scale = fit_scale(maze.height, maze.width, size.width, size.height, ascii=self.ascii)
-        return (scale, self.show_heat, self.show_path, self.show_agents)
+        return (scale, self.show_heat, self.show_path, self.show_agents, inspection)
 
-    def frame_rows(self, snapshot: Snapshot | None, maze: Maze | None = None) -> FrameRows:
+    def frame_rows(
+        self, snapshot: Snapshot | None, maze: Maze | None = None, inspection=None
+    ) -> FrameRows:
         """The terminal keys of a frame showing `snapshot` on `maze` (default: the view's), at
-        the scale it gets in the box, with the current layers. Numpy only, and safe from any
-        thread (it reads a few attributes, writes none)."""
+        the scale it gets in the box, with the current layers and the inspector's cell and path
+        (a CellInfo, or None). Numpy only, and safe from any thread (it reads a few attributes,
+        writes none)."""
         maze = self.maze if maze is None else maze
-        layers = self._layers(maze)
-        scale, heat, path, agents = layers
-        codes = cell_codes(maze, snapshot, heat=heat, path=path, agents=agents)
+        layers = self._layers(maze, inspection)
+        scale, heat, path, agents, _ = layers
+        cursor = None if inspection is None else inspection.cell
+        codes = cell_codes(
+            maze,
+            snapshot,
+            heat=heat,
+            path=path,
+            agents=agents,
+            cursor=cursor,
+            cursor_path=None if inspection is None else inspection.path,
+        )
         rows = terminal_rows(codes, scale)
         # The rows' strips too, into the cache render_line reads (Python objects: the UI thread
         # then only looks them up; a frame of a 1001 maze's rows cost it 12-30 ms).
@@ -119,7 +205,7 @@ class MazeView(Widget):
         return (
             frame is not None
             and frame.maze is self.maze
-            and frame.layers == self._layers(self.maze)
+            and frame.layers == self._layers(self.maze, self.inspection)
         )
 
     def toggle(self, layer: str) -> bool:
@@ -128,6 +214,66 @@ class MazeView(Widget):
         setattr(self, attribute, not getattr(self, attribute))
         self._rebuild()
         return getattr(self, attribute)
+
+    def set_busy(self, doing: str | None) -> None:
+        """Say in the border what is being made (None: the legend again)."""
+        self.busy = doing
+        self._show_legend()
+
+    def legend(self, width: int) -> Text:
+        """The key to what is drawn, with the layers shown, in at most `width` cells if one of
+        its forms fits (longest first): the value scale far to near, path, agents, pruned, start
+        and goal, as colour swatches or as the glyphs of the glyph drawing."""
+        forms = [self._legend_form(short) for short in range(4)]
+        return next((form for form in forms if form.cell_len <= width), forms[-1])
+
+    def _legend_form(self, short: int) -> Text:
+        glyphs = self.scale.mode == "ascii"
+        heat_swatches = (8, 8, 4, 2)[short]
+        names = {  # per layer, its name in each form (the glyph forms keep start and goal)
+            PATH: ("path", "path", "path", "path"),
+            AGENT: ("agents", "agents", "agent", "agt"),
+            PRUNED: ("pruned", "pruned", "pruned", "prn"),
+            START: ("start", "start", "start", "start" if glyphs else "S"),
+            GOAL: ("goal", "goal", "goal", "goal" if glyphs else "G"),
+        }
+        gap = "  " if short == 0 else " "
+        sep = " " if short == 0 else ""
+        text = Text()
+        items = []
+        if glyphs and short < 2:
+            items.append(("#", self._style(WALL, "ascii"), "wall"))
+        if self.show_heat:
+            if glyphs:
+                items.append(
+                    (".", self._style(HEAT0, "ascii"), ("valued", "valued", "val", "val")[short])
+                )
+            else:
+                text.append("far" + sep, NO_STYLE)
+                step = len(HEAT_COLORS) // heat_swatches
+                for color in HEAT_COLORS[step - 1 :: step]:
+                    text.append("█", Style(color=color))
+                text.append(sep + "near", NO_STYLE)
+        shown = {PATH: self.show_path, AGENT: self.show_agents}
+        for code, name in names.items():
+            if shown.get(code, True):
+                if glyphs:
+                    items.append((ASCII_CHARS[code], self._style(code, "ascii"), name[short]))
+                else:
+                    items.append(("█", Style(color=COLORS[code]), name[short]))
+        for glyph, style, name in items:
+            if text:
+                text.append(gap, NO_STYLE)
+            text.append(glyph, style)
+            text.append(sep + name, NO_STYLE)
+        return text
+
+    def _show_legend(self) -> None:
+        if self.busy:
+            self.subtitle = Text(f"⧗ {self.busy}", NO_STYLE)
+        else:
+            self.subtitle = self.legend(max(self.size.width - 6, 0))
+        self.border_subtitle = self.subtitle
 
     @property
     def scale_text(self) -> str:
@@ -159,14 +305,15 @@ class MazeView(Widget):
         self.scale = fit_scale(h, w, cols, rows, ascii=self.ascii)
         # The size and the scale first: a narrow box truncates the end of its title.
         self.border_title = f"{h}x{w} · {self.scale.label}"
+        self._show_legend()
         if cols <= 0 or rows <= 0:
             self._rows = np.zeros((0, 0), dtype=np.uint16)
             return
         if self.snapshot is None and frame is None:
             frame = self._blank
         if not self._fits(frame):
-            frame = self.frame_rows(self.snapshot)
-        if self.snapshot is None:
+            frame = self.frame_rows(self.snapshot, None, self.inspection)
+        if self.snapshot is None and self.inspection is None:
             self._blank = frame
         self._rows = frame.rows
         if len(self._strips) > 4 * max(rows, 1) + 64:  # keep the strips of the rows shown
@@ -176,17 +323,24 @@ class MazeView(Widget):
             self.refresh()
 
     # -- drawing -----------------------------------------------------------------------------------
-    def _style(self, key: int, mode: str) -> Style | None:
+    def _style(self, key: int, mode: str) -> Style:
+        """Every segment gets a Style, never None (Textual's monochrome filter reads it)."""
         style = self._styles.get((mode, key))
-        if style is None and (mode, key) not in self._styles:
+        if style is None:
             if mode == "ascii":
-                style = None if key == BLANK else ascii_style(COLORS[key] or WALL_COLOR)
+                if key == BLANK:
+                    style = NO_STYLE
+                elif self.colours == "mono":
+                    style = BOLD if key >= PATH else NO_STYLE
+                else:
+                    style = ascii_style(COLORS[key] or WALL_COLOR)
             elif mode == "half":
                 top, bottom = COLORS[key // CODES], COLORS[key % CODES]
-                style = None if top is None and bottom is None else Style(color=top, bgcolor=bottom)
+                style = Style(color=top, bgcolor=bottom)
             else:
                 color = key >> 8
-                style = None if color == BLANK else Style(color=COLORS[color], bgcolor=WALL_COLOR)
+                fg = COLORS[color]
+                style = NO_STYLE if color == BLANK else Style(color=fg, bgcolor=WALL_COLOR)
             self._styles[mode, key] = style
         return style
 
@@ -204,7 +358,7 @@ class MazeView(Widget):
         width = self._content_size.width
         y -= max((self._content_size.height - len(self._rows)) // 2, 0)  # centred vertically
         if not 0 <= y < len(self._rows):
-            return Strip.blank(width)
+            return Strip.blank(width, NO_STYLE)
         return self._strip(self._rows[y], width, self.scale.mode)
 
     @staticmethod
@@ -223,7 +377,7 @@ class MazeView(Widget):
 
     def _render_row(self, row: np.ndarray, width: int, mode: str) -> Strip:
         left = max((width - len(row)) // 2, 0)
-        segments = [Segment(" " * left)] if left else []
+        segments = [Segment(" " * left, NO_STYLE)] if left else []
         if mode == "braille":
             # one segment per run of a colour (dots differ from character to character): a few
             # segments a row, where runs of equal keys gave one per character
@@ -241,7 +395,7 @@ class MazeView(Widget):
                 key = int(row[start])
                 segments.append(Segment(self._text(key, end - start, mode), self._style(key, mode)))
         strip = Strip(segments, left + len(row))
-        return strip.adjust_cell_length(width)
+        return strip.adjust_cell_length(width, NO_STYLE)
 
 
 def braille_text(bits: np.ndarray) -> str:

@@ -9,7 +9,9 @@ One job per module:
 - stop: the signals that stop a sweep;
 - sweep: the orchestration (resume, retries) and its progress;
 - status: `--status`, readable while a sweep runs;
-- detach: `--detach`, a sweep in a session of its own.
+- detach: `--detach`, a sweep in a session of its own;
+- hosts, ssh_cluster, on_host: `--hosts`, a Dask cluster over SSH for one sweep (the host forms,
+  the cluster and its teardown, the remote processes' side).
 
 The names below are the package's API.
 """
@@ -17,14 +19,13 @@ The names below are the package's API.
 from tmaze.batch.executors import run_dask, run_pool, run_serial, threads_per_worker
 from tmaze.batch.jobs import Job, Spec, job_id, list_jobs, parse_shard, pending_jobs, shard
 from tmaze.batch.results import ResultsFile, read_report, read_results
-from tmaze.batch.spec import DEFAULT_AGENTS, MAX_JOBS, load_spec, parse_spec
+from tmaze.batch.runner import Summary, SweepProgress, run_sweep
+from tmaze.batch.spec import MAX_JOBS, load_spec, parse_spec
 from tmaze.batch.status import format_status, sweep_status
 from tmaze.batch.stop import Stop
-from tmaze.batch.sweep import Summary, SweepProgress, run_sweep
 from tmaze.batch.worker import Abandoned, failed_record, run_payload
 
 __all__ = [
-    "DEFAULT_AGENTS",
     "MAX_JOBS",
     "Abandoned",
     "Job",

@@ -10,7 +10,7 @@ import json
 import os
 from dataclasses import asdict, dataclass, field, replace
 
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 
 @dataclass(frozen=True)
@@ -19,11 +19,12 @@ class Job:
 
     job_id: str
     maze: object
-    """A tmaze.maze.Maze."""
+    """A tmaze.core.maze.Maze."""
     maze_meta: dict
     """records.maze_info(...) of the maze: source, path or generator and seed, size, digest."""
     config: object
-    """A tmaze.learn.LearnConfig, as the spec resolves it (threads 0 unless the spec sets them)."""
+    """A tmaze.core.config.LearnConfig, as the spec resolves it (threads 0 unless the spec sets
+    them)."""
     repeat: int
     varied: dict = field(default_factory=dict)
     """The crossed config values of this job (for listings and records)."""
@@ -83,6 +84,9 @@ class Spec:
     output: str
     """Results file (the spec's `output` relative to the spec's folder, else SPEC with .jsonl)."""
     jobs: list
+    hosts: tuple = ()
+    """The spec's `hosts = [...]` (tmaze.batch.hosts.Host): where `tmaze batch` runs it over SSH
+    unless the command line says otherwise."""
 
 
 def job_id(maze_digest: str, config) -> str:

@@ -20,8 +20,16 @@ import socket
 import time
 from dataclasses import dataclass, field
 
-from tmaze.errors import TmazeError
-from tmaze.records import dumps, jsonl_line, parse_json, parse_record, read_bytes, split_lines
+from tmaze.batch.process import start_token
+from tmaze.core.errors import TmazeError
+from tmaze.records.record import (
+    dumps,
+    jsonl_line,
+    parse_json,
+    parse_record,
+    read_bytes,
+    split_lines,
+)
 
 
 def beside(path, suffix: str) -> str:
@@ -51,10 +59,11 @@ def _is_record(raw: bytes, require_job_id: bool) -> bool:
     return isinstance(value, dict) and (not require_job_id or isinstance(value.get("job_id"), str))
 
 
-def _not_results(path, problem: str) -> TmazeError:
-    return TmazeError(
-        f"{path}: not a tmaze results file ({problem}); left untouched: give another -o FILE"
-    )
+def _not_results(path, problem: str, for_batch: bool) -> TmazeError:
+    """Someone else's file: `tmaze batch` leaves it untouched and can be given another -o FILE
+    (`tmaze report`, which writes nothing and has no -o, just says what it is)."""
+    hint = "; left untouched: give another -o FILE" if for_batch else ""
+    return TmazeError(f"{path}: not a tmaze results file ({problem}){hint}")
 
 
 def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
@@ -83,10 +92,10 @@ def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
             problem = f"line {lineno}: a record without job_id"
         except TmazeError as e:
             problem = str(e)
-        raise _not_results(path, problem)
+        raise _not_results(path, problem, require_job_id)
     text = out.torn.strip(b"\0 \t\r\n")
     if text and not lines and not text.startswith(b"{"):
-        raise _not_results(path, "its text is not JSON records")
+        raise _not_results(path, "its text is not JSON records", require_job_id)
     kept = []
     for lineno, raw in lines:
         record = parse_record(raw, f"{path}:{lineno}")
@@ -116,7 +125,7 @@ def read_results(path) -> list[dict]:
 def _repair(path, contents: Contents) -> list[str]:
     """Rewrite the real file without its torn tail (keeping the tail beside it) and with its last
     newline; the lines to say on stderr."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     notes = []
     real = os.path.realpath(path)
@@ -155,16 +164,19 @@ class ResultsFile:
     `open()` repairs the file and returns the records already there (`notes` says what was
     repaired); `append(record)` writes one line, flushed and fsynced before it returns."""
 
-    def __init__(self, path):
+    def __init__(self, path, inherited_lock: int | None = None):
+        """`inherited_lock`: the descriptor of this file's lock, already held, handed over by
+        the process that started this one (tmaze.batch.detach)."""
         self.path = os.fspath(path)
         self._file = None
         self._lock = None
+        self._inherited_lock = inherited_lock
         self.notes = []
 
     def open(self, drop_failed_ids=()) -> list[dict]:
         """Lock, repair, and read. Records whose job_id is in `drop_failed_ids` and that failed are
         removed from the file (atomically), so those jobs run again."""
-        from tmaze.io import atomic_write
+        from tmaze.core.io import atomic_write
 
         self.take_lock()
         contents = read_contents(self.path)
@@ -191,6 +203,8 @@ class ResultsFile:
         except ImportError:  # not POSIX: no lock, single writer is the user's business
             return
         lock_path = beside(self.path, ".lock")
+        if self._adopt_lock(lock_path):
+            return
         try:
             self._lock = open(lock_path, "a")
         except OSError as e:
@@ -203,6 +217,29 @@ class ResultsFile:
             raise TmazeError(
                 f"{self.path}: another tmaze batch is writing it (lock held on {lock_path})"
             ) from None
+
+    def _adopt_lock(self, lock_path: str) -> bool:
+        """Keep the inherited lock when it is this file's lock (the same file), else drop it."""
+        import fcntl
+
+        fd, self._inherited_lock = self._inherited_lock, None
+        if fd is None:
+            return False
+        try:
+            held, here = os.fstat(fd), os.stat(lock_path)
+            if (held.st_dev, held.st_ino) == (here.st_dev, here.st_ino):
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # ours already: succeeds at once
+                self._lock = os.fdopen(fd, "a")
+                return True
+        except OSError:
+            pass
+        with contextlib.suppress(OSError):
+            os.close(fd)
+        return False
+
+    def lock_fileno(self) -> int | None:
+        """The descriptor of the lock held (to hand it to a detached sweep), or None."""
+        return self._lock.fileno() if self._lock is not None else None
 
     def append(self, record: dict) -> None:
         # One write of one whole line: a crash can only tear the last line, which open() removes.
@@ -227,9 +264,12 @@ class ResultsFile:
 
 def write_status(path, status: dict) -> None:
     """The writer's status beside the results (atomic: a reader sees the old or the new one)."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
-    status = dict(status, pid=os.getpid(), host=socket.gethostname(), updated=time.time())
+    pid = os.getpid()
+    status = dict(
+        status, pid=pid, token=start_token(pid), host=socket.gethostname(), updated=time.time()
+    )
     with contextlib.suppress(OSError, TmazeError):  # a status that cannot be written is no reason
         atomic_write(beside(path, ".status.json"), dumps(status) + "\n")  # to stop the sweep
 
@@ -246,7 +286,7 @@ def read_status(path) -> dict | None:
 def _report_items(path) -> tuple[list, list[str]]:
     """(line number, record) of one file for `tmaze report`, and notes: the JSONL of `tmaze batch`
     (a torn last line is skipped, not repaired) or the JSON / JSONL of `tmaze bench --json`."""
-    from tmaze.records import read_records
+    from tmaze.records.record import read_records
 
     path = os.fspath(path)
     try:
@@ -265,7 +305,7 @@ def read_report(paths) -> tuple[list[dict], list[dict], list[str]]:
     """(finished records, failed records, notes) of results files, merged. Records of the same
     job_id (a file given twice, shards that overlap) count once, with a note; a finished record
     wins over a failed one. Finished records are validated: "FILE:LINE: problem"."""
-    from tmaze.records import RecordError, validate_record
+    from tmaze.records.record import RecordError, validate_record
 
     ok, failed, notes = {}, {}, []
     duplicates = 0

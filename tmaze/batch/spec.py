@@ -5,6 +5,7 @@ these values", repeats (learner seeds) and an optional per-job wall-clock limit:
 
     name = "heuristics"           # groups the records in `tmaze report` (default: the file's stem)
     output = "results.jsonl"      # relative to the spec's folder; -o overrides it
+    hosts = ["lab1", "lab2"]      # run it there over SSH (as --hosts; the command line wins)
     repeats = 3                   # learner seeds 0, 1, 2 (or seeds = [4, 7])
     timeout_s = 600               # a job still running after this many seconds fails
     [mazes]
@@ -17,8 +18,8 @@ these values", repeats (learner seeds) and an optional per-job wall-clock limit:
 Jobs = mazes x the cross product of the config lists x seeds. A job's `job_id` hashes the maze
 digest (its grid, start and goal, not its file name) and the resolved LearnConfig, learner seed
 included, so the same spec always names the same jobs, on any host. Nothing the host decides is in
-it: `agents = 0` ("four per thread") becomes DEFAULT_AGENTS here, and `threads` (how many cores
-run a job, chosen by the executor unless the spec sets it) is left out of the id.
+it: `agents = 0` becomes tmaze.core.config.AUTO_AGENTS here (as everywhere), and `threads` (how
+many cores run a job, chosen by the executor unless the spec sets it) is left out of the id.
 
 Seeds: the spec's seeds become LearnConfig.seed. A generated maze's seed is the generate table's
 `seed` (default 0; a list gives several mazes per size), the same for every config and repeat, so
@@ -34,23 +35,19 @@ import itertools
 import json
 import math
 import os
-from dataclasses import replace
 
 from tmaze.batch.jobs import Job, Spec, job_id
-from tmaze.errors import TmazeError, did_you_mean
+from tmaze.core.errors import TmazeError, did_you_mean
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python < 3.11
     import tomli as tomllib
 
-SPEC_KEYS = ("name", "output", "repeats", "seeds", "timeout_s", "mazes", "config")
+SPEC_KEYS = ("name", "output", "repeats", "seeds", "timeout_s", "hosts", "mazes", "config")
 MAZES_KEYS = ("files", "generate")
 GENERATE_KEYS = ("sizes", "kind", "seed", "braid")
 GENERATE_KINDS = ("perfect", "paper")
-
-DEFAULT_AGENTS = 8
-"""agents for a spec that leaves them automatic: fixed, so a job means the same on every host."""
 
 MAX_JOBS = 100_000
 """More jobs than this in one spec is a typo (repeats = 10**9), not a sweep."""
@@ -135,8 +132,9 @@ def _seeds(path, spec: dict) -> list[int]:
 
 def _config_axes(path, table) -> list[tuple[str, list]]:
     """[config] as (key, values) pairs in the spec's order; a scalar is a one-value list. Keys and
-    values are checked by tmaze.config, the one source of the knobs (the CLI flags use it too)."""
-    from tmaze.config import PRESETS, check_value, config_fields
+    values are checked by tmaze.core.config, the one source of the knobs (the CLI flags use it
+    too)."""
+    from tmaze.core.config import PRESETS, check_value, config_fields
 
     if not isinstance(table, dict):
         _fail(path, "config", "must be a table of LearnConfig fields")
@@ -170,7 +168,7 @@ def _config_axes(path, table) -> list[tuple[str, list]]:
 
 def _configs(path, table, seeds) -> list[tuple[dict, object]]:
     """Every (varied values, LearnConfig) of the cross product, seeds last; errors name the key."""
-    from tmaze.config import make_config
+    from tmaze.core.config import make_config, resolve_agents
 
     axes = _config_axes(path, table or {})
     # Each value alone first, so an error names the one key that is wrong.
@@ -200,8 +198,7 @@ def _configs(path, table, seeds) -> list[tuple[dict, object]]:
             except TmazeError as e:
                 together = ", ".join(f"{k}={v!r}" for k, v in values.items())
                 _fail(path, "config", f"{e} (with {together})")
-            if not config.agents:
-                config = replace(config, agents=DEFAULT_AGENTS)
+            config = resolve_agents(config)  # agents 0 in the job's identity: AUTO_AGENTS
             out.append((varied, config))
     return out
 
@@ -211,8 +208,8 @@ def _resolve(base_dir: str, name: str) -> str:
 
 
 def _file_mazes(path, base_dir, files) -> list[tuple[object, dict]]:
-    from tmaze.maze import load
-    from tmaze.records import maze_info
+    from tmaze.core.maze import load
+    from tmaze.records.record import maze_info
 
     if isinstance(files, str):
         files = [files]
@@ -245,10 +242,10 @@ def _range_length(text: str) -> int:
 
 
 def _sizes(path, key, raw) -> list[int]:
-    from tmaze.maze import DEFAULT_MAX_CELLS
+    from tmaze.core.maze import DEFAULT_MAX_CELLS
 
     if isinstance(raw, str):
-        from tmaze.bench import parse_sizes
+        from tmaze.experiments.paper import parse_sizes
 
         if _range_length(raw) > MAX_JOBS:
             _fail(path, key, f"{raw!r} names more than {MAX_JOBS} sizes")
@@ -271,8 +268,8 @@ def _sizes(path, key, raw) -> list[int]:
 
 
 def _generated_mazes(path, generate) -> list[tuple[object, dict]]:
-    from tmaze.generate import generate as make_maze
-    from tmaze.records import maze_info
+    from tmaze.core.generate import generate as make_maze
+    from tmaze.records.record import maze_info
 
     tables = generate if isinstance(generate, list) else [generate]
     out = []
@@ -351,7 +348,7 @@ def _mazes(path, base_dir, spec) -> list[tuple[object, dict]]:
 def _require_reachable(path, maze, meta) -> None:
     """As `tmaze train` refuses it: from a fixed start that cannot reach the goal nothing is
     learned, so the whole sweep is refused before it runs rather than recording empty jobs."""
-    from tmaze.metrics import shortest_path_length
+    from tmaze.core.metrics import shortest_path_length
 
     if shortest_path_length(maze) is None:
         where = meta.get("path") or f"{meta.get('generator')} {maze.height}x{maze.width}"
@@ -406,4 +403,16 @@ def parse_spec(spec: dict, path="<spec>", output=None) -> Spec:
                     timeout_s=timeout_s,
                 )
             )
-    return Spec(path=path, output=output, jobs=jobs)
+    return Spec(path=path, output=output, jobs=jobs, hosts=_hosts(path, spec))
+
+
+def _hosts(path, spec) -> tuple:
+    """`hosts = ["lab1", "alice@lab2:2222"]`: where `tmaze batch` runs the sweep over SSH."""
+    from tmaze.batch.hosts import parse_hosts
+
+    if "hosts" not in spec:
+        return ()
+    value = spec["hosts"]
+    if not isinstance(value, list) or not value or not all(isinstance(h, str) for h in value):
+        _fail(path, "hosts", f"must be a non-empty list of host names, not {value!r}")
+    return tuple(parse_hosts(value, where=f"{path}: hosts"))

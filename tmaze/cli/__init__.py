@@ -18,14 +18,14 @@ import signal
 import sys
 
 import tmaze
-from tmaze.cli.batch import add_batch_parser
-from tmaze.cli.bench import add_bench_parser
+from tmaze.cli.batch_command import add_batch_parser
+from tmaze.cli.bench_command import add_bench_parser
 from tmaze.cli.common import PROG
 from tmaze.cli.maze_commands import add_generate_parser, add_info_parser, add_solve_parser
-from tmaze.cli.report import add_report_parser
-from tmaze.cli.train import add_train_parser
-from tmaze.cli.tui import add_tui_parser
-from tmaze.errors import Terminated, TmazeError, did_you_mean
+from tmaze.cli.report_command import add_report_parser
+from tmaze.cli.train_command import add_train_parser
+from tmaze.cli.tui_command import add_tui_parser
+from tmaze.core.errors import Terminated, TmazeError, did_you_mean
 
 # One add_<cmd>_parser per command, in the order --help lists them.
 COMMANDS = [
@@ -84,6 +84,9 @@ _ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status (argparse usage errors exit 2 through SystemExit)."""
+    from tmaze.cli.streams import ensure_std_streams
+
+    ensure_std_streams()  # before any file is opened: none may take descriptor 0, 1 or 2
     try:
         return _parse_and_run(argv)
     except TmazeError as e:
@@ -100,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
         _silence(sys.stdout)
         return 1
     except OSError as e:
+        if e.errno == errno.EBADF and e.filename == "stdout":  # tmaze.cli.streams.ClosedStdout
+            _say(f"{PROG}: error: stdout: cannot write: it was closed")
+            return 1
         if e.errno not in _ENVIRONMENT_ERRNOS:
             raise  # a bug, or a failure no one planned for: keep the traceback
         _silence(sys.stdout)  # so the interpreter's final flush does not fail again

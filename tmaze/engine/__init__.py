@@ -16,7 +16,8 @@ CLI, parsing and metrics start instantly.
   view_kernels  one parallel pass reading the learned state for a live view (the TUI's frames)
   frontier, frontier_funcs   frontier starts: the buffer of cells next to the learned region
                 (numpy side) and the funcs that keep it and draw starts from it
-  carve         the maze generators' walks and braid as serial kernels (tmaze.generate, big mazes)
+  carve         the maze generators' walks and braid as serial kernels (big mazes of
+                tmaze.core.generate)
 """
 
 from tmaze.engine.async_engine import Engine, EngineParams, EngineStats, agent_seeds

@@ -1,6 +1,6 @@
 """The per-move building blocks shared by both engines' kernels, as @ti.func (inlined by Taichi).
 
-Representation (cell index s = r * W + c; action codes of tmaze.maze.Action, opposite = a ^ 1):
+Representation (cell index s = r * W + c; action codes of tmaze.core.maze.Action, opposite = a ^ 1):
   mask[s]           u8, bit a set while action a exists (it leads into a free cell and was not
                     pruned)
   value[slot(s, a)] exact mode (learning rate 1): i32 D = moves to the goal after taking a,
@@ -22,10 +22,10 @@ packed run is the one-thread asynchronous run; results the same for any threads 
 tests/test_frontier.py (replay and frontier starts).
 """
 
+from tmaze.core.maze import Action
+from tmaze.core.metrics import UNKNOWN
 from tmaze.engine import runtime
 from tmaze.engine.layout import FLOAT_WALL, WALL
-from tmaze.maze import Action
-from tmaze.metrics import UNKNOWN
 
 ti = runtime.taichi()
 i32, u8, u64, f64 = ti.i32, ti.u8, ti.u64, ti.f64

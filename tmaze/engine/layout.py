@@ -19,7 +19,7 @@ row is at k * stride: Compiled.stride says which.
 
 from typing import NamedTuple
 
-from tmaze.metrics import UNKNOWN
+from tmaze.core.metrics import UNKNOWN
 
 # agent_i32 columns
 POS, PREV, PHASE, TRAIL_HEAD, TRAIL_LEN = range(5)

@@ -19,6 +19,7 @@ is made.
 
 import numpy as np
 
+from tmaze.core.metrics import UNKNOWN
 from tmaze.engine import runtime
 from tmaze.engine.async_engine import EngineParams, run_arrays, wall_values
 from tmaze.engine.layout import (
@@ -50,7 +51,6 @@ from tmaze.engine.layout import (
     TRAIL_OFF,
     Compiled,
 )
-from tmaze.metrics import UNKNOWN
 
 UNTIL_FLAGS = {"budget": 0, "solved": STOP_SOLVED, "optimal": STOP_OPTIMAL, "covered": STOP_COVERED}
 
