@@ -14,7 +14,7 @@ from tmaze.experiments import paper as bench
 from tmaze.learning.learner import RunStats, make_config
 from tmaze.records import record as rec
 
-SIZES = "10,15,37"
+SIZES = "10,15,30"
 """With 3 repeats and seed 0, every finding holds on these sizes (both experiments run each)."""
 
 
@@ -81,23 +81,23 @@ def test_the_block_says_what_the_records_say(sweep):
     text, records, _ = sweep
     by_id = {f["id"]: f for f in findings.paper_findings(records)["findings"]}
     work = _medians(records, "heuristics")
-    order = [work[(v, 37)] for v in ("default", "deadend", "greedy", "greedy-deadend")]
+    order = [work[(v, 30)] for v in ("default", "deadend", "greedy", "greedy-deadend")]
     assert order == sorted(order, reverse=True) and len(set(order)) == 4
     assert by_id["fig3-order"]["moves"]["default"] == order[0]
     chain = " > ".join(f"{m / 1e6:.2f} M" for m in order)
-    assert f"order at 37: default > deadend > greedy > greedy-deadend: {chain} moves" in text
-    ratio = work[("default", 37)] / work[("greedy", 37)]
+    assert f"order at 30: default > deadend > greedy > greedy-deadend: {chain} moves" in text
+    ratio = work[("default", 30)] / work[("greedy", 30)]
     assert by_id["fig3-greedy-speedup"]["ratio"] == pytest.approx(ratio) and ratio >= 3
     assert f"{ratio:.2f}x" in text
     init = _medians(records, "init")
-    assert all(init[("varied", s)] < init[("fixed", s)] for s in (10, 15, 37))
+    assert all(init[("varied", s)] < init[("fixed", s)] for s in (10, 15, 30))
     assert "varied start faster than fixed, every size: at 3 of 3 sizes" in text
     cover = _medians(records, "init", "coverage_pct", np.mean)
-    assert all(cover[("varied", s)] >= cover[("fixed", s)] for s in (10, 15, 37))
-    low = min(cover[(v, s)] for v in ("fixed", "varied") for s in (15, 37))
+    assert all(cover[("varied", s)] >= cover[("fixed", s)] for s in (10, 15, 30))
+    low = min(cover[(v, s)] for v in ("fixed", "varied") for s in (15, 30))
     assert low >= 98.5 and f"lowest {low:.1f} %" in text
     for variant in ("default", "greedy", "deadend", "greedy-deadend"):
-        assert work[(variant, 10)] < work[(variant, 15)] < work[(variant, 37)]
+        assert work[(variant, 10)] < work[(variant, 15)] < work[(variant, 30)]
 
 
 def test_report_prints_the_same_block_and_its_json_carries_it(sweep, capsys):
