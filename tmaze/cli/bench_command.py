@@ -17,23 +17,20 @@ def add_bench_parser(subparsers) -> None:
         subparsers,
         "bench",
         help="reproduce the paper's Figures 3 and 4 and time them",
-        description="Run the paper's experiments: `heuristics` (Figure 3: fixed start, Table I, "
-        "the four heuristics) and `init` (Figure 4: fixed vs varied start, Table II, with "
-        "coverage). Square mazes of the paper's generator, a seed per size and repeat "
-        "(the same mazes on every machine), or --mazes DIR. Prints one table per "
-        "experiment (median learning time ±half range, coverage, episodes, moves/s, "
-        'solved/optimal), a terminal plot and a "reproduced?" block: each of the paper\'s '
-        "findings with a tick or a cross and its numbers. One agent per run, first-index "
-        "ties, Table I / II, as the paper (--agents N for many agents). Progress on "
-        "stderr. Ctrl-C (or SIGTERM) keeps the finished runs, writes their files, prints "
-        "their table and exits 130 (143). "
+        description="Run the paper's experiments as the paper did (one agent per run, "
+        "first-index ties, Table I / II; --agents N for many): `heuristics` (Figure 3: fixed "
+        "start, the four heuristics) and `init` (Figure 4: fixed vs varied start, coverage), "
+        "on square mazes of the paper's generator, a seed per size and repeat, or --mazes "
+        "DIR. Prints a table per experiment (median time ±half range, coverage, episodes, "
+        'moves/s, solved/optimal), terminal plots and a "reproduced?" block: each of the '
+        "paper's findings, ticked or crossed, with its numbers. Progress on stderr. Ctrl-C "
+        "(SIGTERM) keeps the finished runs, writes their files and table, exits 130 (143). "
         "--heuristic and --start apply where the experiment does not vary them.",
         examples="""
   tmaze bench                                   # both figures at the paper's sizes, 5 repeats
   tmaze bench --experiment init --sizes 10:55:5
   tmaze bench --sizes 10:55 --json runs.jsonl --csv runs.csv
   tmaze bench --experiment heuristics --sizes 7,17,27 --repeats 1 --reference
-  tmaze bench --mazes mazes/ --repeats 3 --threads 1
   tmaze bench --agents 8 --figures figs/        # many agents per run; figures in moves
   tmaze bench --figures figs/ --figures-time --log-scale   # the figures in seconds
 """,

@@ -5,9 +5,6 @@ Two experiments (DESIGN.md, "Parameters of the paper"):
 * `heuristics`: the paper's Figure 3. Fixed start, Table I, the four heuristics; time vs size.
 * `init`: the paper's Figure 4. Fixed vs varied start, Table II; time and coverage % vs size.
 
-Both follow the paper's protocol unless the user says otherwise: one agent per run (PAPER_PROTOCOL),
-first-index ties, the table's parameters. The `scale` experiment (not the paper) has its own.
-
 A sweep is a list of RunSpecs (experiment, variant, size, repeat, seeds, config). Mazes are the
 `paper` kind of tmaze.core.generate (what made the figures), square, with a seed derived from (base
 seed, size, repeat), so every machine learns the same mazes; every variant of a (size, repeat)
@@ -66,10 +63,8 @@ class Experiment:
 
 
 PAPER_PROTOCOL = dict(agents=1)
-"""What the paper's experiments set on top of BASE: one agent per run, as the paper's code. More
-agents over one Q field change what is measured (with the greedy stop, episodes in flight in other
-agents also finish; the heuristics' order and a fixed start's coverage shift: bench/README.md), so
-`--agents N` is the many-agent variant."""
+"""What the paper's experiments set on top of BASE: one agent per run, as the paper's code (more
+change what is measured: bench/README.md; `--agents N` is the many-agent variant)."""
 
 EXPERIMENTS = {
     "heuristics": Experiment(
