@@ -110,13 +110,13 @@ def lab(tmp_path_factory):
         pytest.skip("sshd needs root here (it switches to the logged-in user)")
     pytest.importorskip("asyncssh", reason="--hosts needs asyncssh (pip install 'tmaze[cluster]')")
     folder = tmp_path_factory.mktemp("lab")
-    for name in ("host_key", "user_key"):
+    for name in ("host_key", "user_key", "other_key"):
         _keygen(folder / name)
     shutil.copy(folder / "user_key.pub", folder / "authorized_keys")
     os.chmod(folder / "authorized_keys", 0o600)
     os.makedirs("/run/sshd", exist_ok=True)  # sshd's privilege separation folder
-    good, bare, stranger = _free_ports(3)
-    ports = {"good": good, "bare": bare, "stranger": stranger}
+    good, bare, stranger, changed = _free_ports(4)
+    ports = {"good": good, "bare": bare, "stranger": stranger, "changed": changed}
     config = folder / "sshd_config"
     config.write_text(
         f"HostKey {folder}/host_key\nAuthorizedKeysFile {folder}/authorized_keys\n"
@@ -132,6 +132,8 @@ def lab(tmp_path_factory):
     known = "".join(
         f"[127.0.0.1]:{ports[p]} {host_key[0]} {host_key[1]}\n" for p in ("good", "bare")
     )
+    other = (folder / "other_key.pub").read_text().split()  # a key the host does not have
+    known += f"[127.0.0.1]:{changed} {other[0]} {other[1]}\n"
     (home / ".ssh" / "known_hosts").write_text(known)
     ssh_config = "".join(
         f"Host {alias}\n  HostName 127.0.0.1\n  Port {port}\n  User root\n"
@@ -141,6 +143,7 @@ def lab(tmp_path_factory):
             ("lab2", good),
             ("bare", bare),
             ("stranger", stranger),
+            ("changed", changed),
         )
     )
     (home / ".ssh" / "config").write_text(ssh_config)
@@ -215,6 +218,17 @@ def _descendants_of_sshd(lab) -> set[int]:
             found.add(child)
             todo.append(child)
     return found
+
+
+def _remote_pythons(lab) -> set[int]:
+    out = set()
+    for pid in _descendants_of_sshd(lab):
+        try:
+            if b"python" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                out.add(pid)
+        except OSError:
+            continue
+    return out
 
 
 def _dask_processes(lab) -> set[int]:
@@ -315,6 +329,38 @@ def test_spec_hosts_and_bad_options(tmp_path):
     )
     assert done.returncode == 2 and "a port must be" in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_status_names_the_hosts(tmp_path):
+    """The sweep's progress keeps, per host, its workers, the jobs done and running there; the
+    status file carries them and --status shows them, with the host of each running job."""
+    from tmaze.batch import SweepProgress, format_status, load_spec, sweep_status
+    from tmaze.progress import ProgressLine
+
+    spec = load_spec(_spec(tmp_path, SMALL_JOBS))
+    line = ProgressLine("tmaze batch", quiet=True)
+    progress = SweepProgress(line)
+    progress.start(len(spec.jobs), spec.output, {"state": "running"})
+    progress.set_hosts({"lab1": 1, "lab2": 2})
+    first, second, third = spec.jobs[:3]
+    for job, host in ((first, "lab1"), (second, "lab2"), (third, "lab2")):
+        progress.job_host(job, host)
+        progress.job_progress(job, None)
+    progress.job_done(first, {"status": "ok", "learning_time_s": 0.1, "solved": True})
+    progress.set_hosts({"lab1": 0, "lab2": 2})  # lab1 dropped
+    progress.job_progress(second, None)
+    status = sweep_status(spec)
+    assert status["state"] == "running"
+    assert status["hosts"] == [
+        {"host": "lab1", "workers": 0, "done": 1, "running": 0},
+        {"host": "lab2", "workers": 2, "done": 0, "running": 2},
+    ]
+    assert {job["host"] for job in status["running"]} == {"lab2"}
+    text = format_status(status)
+    assert "host lab1: 0 workers, 1 done there, 0 running" in text
+    assert "host lab2: 2 workers, 0 done there, 2 running" in text
+    assert "so far on lab2" in text
+    progress.finish("finished")
 
 
 # --- against the real sshd ---
@@ -458,7 +504,8 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_bad_hosts_are_named_and_left_out(lab, tmp_path):
-    """An unknown host key refuses its host; a remote Python without tmaze leaves its host out;
+    """An unknown or a changed host key refuses its host; a remote Python without tmaze leaves
+    its host out;
     the sweep runs on the host left, with the scheduler on another host (--scheduler-host)."""
     bare = tmp_path / "bare"
     subprocess.run(
@@ -476,7 +523,7 @@ def test_bad_hosts_are_named_and_left_out(lab, tmp_path):
     )
     python.chmod(0o755)
     spec = _spec(tmp_path, SMALL_JOBS)
-    args = ["batch", spec, "--hosts", "lab1,stranger,bare", "--remote-python", python]
+    args = ["batch", spec, "--hosts", "lab1,stranger,changed,bare", "--remote-python", python]
     code, out, err = lab.run(args + ["--scheduler-host", "lab2"])
     assert code == 0, err
     lines = err.splitlines()
@@ -486,6 +533,8 @@ def test_bad_hosts_are_named_and_left_out(lab, tmp_path):
     assert not _dask_processes(lab)
     stranger = [line for line in lines if "stranger" in line]
     assert len(stranger) == 1 and "host key" in stranger[0] and "left out" in stranger[0]
+    changed = [line for line in lines if line.startswith("tmaze batch: changed:")]
+    assert len(changed) == 1 and "host key" in changed[0] and "left out" in changed[0]
     named = [line for line in lines if line.startswith("tmaze batch: bare:")]
     assert len(named) == 1 and "cannot import tmaze" in named[0], err
     assert len(set(recorded(tmp_path / "results.jsonl"))) == HOSTS_JOBS
@@ -524,3 +573,26 @@ def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path
     assert code == 0, err
     ids = recorded(results)
     assert ids[: len(first)] == first and len(ids) == 8 and len(set(ids)) == 8
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize(
+    "signum, code", [(signal.SIGTERM, 143), (signal.SIGHUP, 129)], ids=["SIGTERM", "SIGHUP"]
+)
+def test_a_signal_while_the_cluster_starts_tears_it_down(lab, tmp_path, signum, code):
+    """SIGTERM or SIGHUP while the hosts are checked or the workers start: the sweep stops at
+    once with the signal's exit status, and nothing of the cluster stays on the hosts."""
+    spec = _spec(tmp_path, SLOW_HOSTS_JOBS)
+    proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
+    try:
+        # a Python run over SSH: the hosts are being checked, or the workers started
+        _wait(lambda: _remote_pythons(lab), timeout=60, what="a Python run over SSH")
+        proc.send_signal(signum)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        kill_group(proc)
+    assert proc.returncode == code, err.decode()
+    _wait(lambda: not _dask_processes(lab), timeout=30, what="the remote processes to end")
+    assert not list(REMOTE_HOME.glob(".tmaze-tls-*"))
+    assert len(recorded(tmp_path / "results.jsonl")) < 8

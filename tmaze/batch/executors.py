@@ -229,13 +229,15 @@ def run_dask(
     on_progress=None,
     security=None,
     on_worker=None,
+    resources=None,
 ):
     """Jobs on a Dask distributed cluster; results come back here and are written here.
 
     In flight: one job per connected worker process (at least one), so a stop leaves little to
     cancel. A stop cancels what was sent; a job already running on a worker finishes there and its
     result is dropped. `security` (a distributed Security) is the client's TLS; `on_worker(job,
-    name)` hears which worker runs each job, and which ran it just before it is yielded."""
+    name)` hears which worker runs each job, and which ran it just before it is yielded;
+    `resources` are the Dask worker resources each job takes."""
     require_dask()
     from distributed import Client
 
@@ -256,7 +258,10 @@ def run_dask(
             capacity = max(1, len(client.scheduler_info().get("workers", {})))
             while todo and len(running) < capacity:
                 job = todo.pop()
-                running[client.submit(_dask_job, run_job, job.payload(), pure=False)] = job
+                future = client.submit(
+                    _dask_job, run_job, job.payload(), pure=False, resources=resources
+                )
+                running[future] = job
             done = [f for f in running if f.done()]
             if not done:
                 if on_worker is not None and time.monotonic() - asked >= WHERE_EVERY_S:

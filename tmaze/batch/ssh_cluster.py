@@ -5,11 +5,9 @@ host, or N: each is a Dask nanny in an SSH session of its own, with Taichi threa
 cores. The scheduler runs in this process (or over SSH on `--scheduler-host`). The jobs go through
 the sweep's Dask executor, and the results come back here into the usual results file.
 
-SSH is the user's: host names, `user@host:port` and `~/.ssh/config` aliases, keys and the agent,
-all through asyncssh's own reading of the OpenSSH config. Host keys are checked against
-known_hosts, and an unknown or changed key refuses the host. Before any job, each host is checked:
-it answers, its Python imports tmaze and Dask, and its tmaze is this one's version. A host that
-fails is named in one line and left out; with none left the sweep stops.
+First each host is checked (tmaze.batch.ssh_checks: SSH as the user has it, known_hosts, tmaze
+importable at this version); a host that fails is named in one line and left out, and with none
+left the sweep stops.
 
 The traffic is TLS, with a certificate made for this sweep (Security.temporary()). Its key goes to
 each host through the SSH connection's stdin into a folder of the login directory that only the
@@ -24,45 +22,33 @@ ends (tmaze.batch.on_host), so a sweep killed outright leaves nothing running on
 
 import asyncio
 import contextlib
-import json
 import logging
 import secrets
 import shlex
-import sys
 import threading
 import time
-import warnings
 from dataclasses import dataclass, field
 
 from tmaze.batch.hosts import Host
+from tmaze.batch.ssh_checks import (
+    CHECK_TIMEOUT_S,
+    CONNECT_TIMEOUT_S,
+    asyncssh_module,
+    check,
+    place_keys,
+    remove_keys,
+)
 from tmaze.errors import EnvironmentFailure, TmazeError
 
-CONNECT_TIMEOUT_S = 20.0
-CHECK_TIMEOUT_S = 60.0
-"""A host's check (connect, log in, import tmaze there) taking longer than this fails it."""
 START_TIMEOUT_S = 180.0
 """The workers have this long to start and reach the scheduler."""
 TEARDOWN_TIMEOUT_S = 30.0
 KEY_FOLDER_PREFIX = ".tmaze-tls-"
+JOB_RESOURCE = "tmaze-job"
+"""A Dask resource each worker has one of and each job takes: one job at a time per worker
+process (one Taichi runtime), however many threads it has."""
 COUNT_EVERY_S = 2.0
 """How often the workers connected on each host are counted again for --status."""
-
-_CHECK_SCRIPT = """\
-import json, os, sys
-out = {"python": sys.executable}
-try:
-    out["cores"] = len(os.sched_getaffinity(0))
-except Exception:
-    out["cores"] = os.cpu_count() or 1
-try:
-    import tmaze
-    out["tmaze"] = tmaze.__version__
-    import distributed
-    out["distributed"] = distributed.__version__
-except Exception as e:
-    out["error"] = f"{type(e).__name__}: {e}"
-print(json.dumps(out))
-"""
 
 
 @dataclass
@@ -82,20 +68,17 @@ def require_asyncssh() -> None:
     try:
         import distributed  # noqa: F401  (only whether it imports)
 
-        _asyncssh()
+        asyncssh_module()
     except ImportError:
         raise TmazeError("--hosts needs Dask and asyncssh: pip install 'tmaze[cluster]'") from None
 
 
-def _asyncssh():
-    with warnings.catch_warnings():  # cryptography's deprecation notes about DSA, at import
-        warnings.simplefilter("ignore")
-        import asyncssh
-    return asyncssh
-
-
 async def _all(coros) -> list:
     return await asyncio.gather(*coros)
+
+
+class _Stopped(BaseException):
+    """The sweep was asked to stop while the cluster was being started."""
 
 
 class _Loop:
@@ -107,121 +90,24 @@ class _Loop:
         self.thread = threading.Thread(target=self.loop.run_forever, daemon=True)
         self.thread.start()
 
-    def run(self, coro, timeout: float):
+    def run(self, coro, timeout: float, stop=None):
+        """The coroutine's result; TimeoutError after `timeout`, _Stopped once `stop` is set."""
         future = asyncio.run_coroutine_threadsafe(coro, self.loop)
-        try:
-            return future.result(timeout)
-        except TimeoutError:
-            future.cancel()
-            raise
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                return future.result(0.2)
+            except TimeoutError:
+                if stop is not None and stop.is_set():
+                    future.cancel()
+                    raise _Stopped() from None
+                if time.monotonic() > deadline:
+                    future.cancel()
+                    raise
 
     def close(self) -> None:
         self.loop.call_soon_threadsafe(self.loop.stop)
         self.thread.join(timeout=10)
-
-
-@dataclass
-class _Checked:
-    host: Host
-    connection: object = None
-    python: str | None = None
-    cores: int = 1
-    problem: str | None = None
-
-
-def _check_command(remote_python: str | None) -> str:
-    script = shlex.quote(_CHECK_SCRIPT)
-    if remote_python:
-        return f"{shlex.quote(remote_python)} -c {script}"
-    here = shlex.quote(sys.executable)
-    inner = f"if [ -x {here} ]; then exec {here} -c {script}; else exec python3 -c {script}; fi"
-    return f"sh -c {shlex.quote(inner)}"
-
-
-async def _check(host: Host, remote_python: str | None, version: str) -> _Checked:
-    asyncssh = _asyncssh()
-    checked = _Checked(host)
-    try:
-        checked.connection = await asyncio.wait_for(
-            asyncssh.connect(
-                host.name, connect_timeout=CONNECT_TIMEOUT_S, **host.connect_options()
-            ),
-            CHECK_TIMEOUT_S,
-        )
-    except asyncssh.HostKeyNotVerifiable:
-        checked.problem = (
-            "refused: its host key is not in known_hosts, or differs from the one there "
-            f"(check it with `ssh {host.text}` first)"
-        )
-        return checked
-    except asyncssh.PermissionDenied:
-        checked.problem = "ssh login refused (no key or agent identity was accepted)"
-        return checked
-    except (OSError, TimeoutError, asyncssh.Error) as e:
-        checked.problem = f"cannot connect: {str(e) or type(e).__name__}"
-        return checked
-    try:
-        result = await asyncio.wait_for(
-            checked.connection.run(_check_command(remote_python)), CHECK_TIMEOUT_S
-        )
-    except (OSError, TimeoutError, asyncssh.Error) as e:
-        checked.problem = f"the check did not run: {str(e) or type(e).__name__}"
-        return checked
-    python = remote_python or "python3"
-    if result.exit_status == 127:
-        checked.problem = f"no {python} there (give --remote-python PATH)"
-        return checked
-    try:
-        info = json.loads((result.stdout or "").strip().splitlines()[-1])
-    except (ValueError, IndexError):
-        tail = " ".join((result.stderr or result.stdout or "").split())[-200:]
-        checked.problem = f"{python} did not run the check: {tail or 'no output'}"
-        return checked
-    checked.python = info.get("python") or python
-    checked.cores = max(1, int(info.get("cores") or 1))
-    if info.get("error"):
-        checked.problem = (
-            f"{checked.python} cannot import tmaze and Dask ({info['error']}); install "
-            "tmaze[cluster] there or give --remote-python PATH"
-        )
-    elif info.get("tmaze") != version:
-        checked.problem = (
-            f"tmaze {info.get('tmaze')} there, {version} here (the same version runs the same jobs)"
-        )
-    return checked
-
-
-async def _place_keys(checked: _Checked, folder: str, files: dict) -> None:
-    """The TLS files into `folder` of the login directory, readable by the user only. The
-    contents travel on the SSH channel's stdin, never on a command line."""
-    q = shlex.quote(folder)
-    await checked.connection.run(f"umask 077 && mkdir -p -m 700 {q}", check=True)
-    for name, text in files.items():
-        await checked.connection.run(
-            f"umask 077 && cat > {q}/{shlex.quote(name)}", input=text, check=True
-        )
-
-
-async def _remove_keys(checked: _Checked, folder: str) -> str | None:
-    """Remove the key folder; a line naming the host when that fails."""
-    asyncssh = _asyncssh()
-    command = f"rm -rf -- {shlex.quote(folder)}"
-    try:
-        await asyncio.wait_for(checked.connection.run(command, check=True), 10)
-        return None
-    except Exception:
-        pass
-    try:  # the connection dropped (the host went away for a while): one new one
-        async with await asyncio.wait_for(
-            asyncssh.connect(checked.host.name, **checked.host.connect_options()), 15
-        ) as connection:
-            await asyncio.wait_for(connection.run(command, check=True), 10)
-        return None
-    except Exception as e:
-        return (
-            f"{checked.host.text}: could not remove {folder} there "
-            f"({str(e) or type(e).__name__}); remove it by hand"
-        )
 
 
 def _tls_config(folder: str) -> dict:
@@ -292,6 +178,7 @@ class Cluster:
             on_progress=progress.job_progress,
             security=self.security,
             on_worker=on_worker,
+            resources={JOB_RESOURCE: 1},
         )
 
     def live_workers(self) -> dict:
@@ -329,6 +216,7 @@ async def _start(usable, ok, plan: Plan, folder: str, security):
                     "kwargs": {
                         "name": name,
                         "nthreads": threads[checked.host.text],
+                        "resources": {JOB_RESOURCE: 1},
                         "death_timeout": 60,
                     },
                     "remote_python": shlex.quote(checked.python) + wrapper,
@@ -394,77 +282,95 @@ async def _drain(stream) -> None:
             pass
 
 
+@dataclass
+class _Started:
+    """What start() has brought up so far, for the teardown."""
+
+    checked: list = field(default_factory=list)
+    """ssh_checks.Checked of every host (their SSH connections stay open until the teardown)."""
+    placed: list = field(default_factory=list)
+    """The hosts given the key folder."""
+    cluster: Cluster | None = None
+
+
 @contextlib.contextmanager
-def start(plan: Plan, say):
+def start(plan: Plan, say, stop=None):
     """Check the hosts, start the cluster, yield a Cluster; tear it all down on the way out.
 
-    `say(line)` hears each host left out and each teardown problem."""
-    from distributed.security import Security
-
-    from tmaze import __version__
-
+    `say(line)` hears each host left out and each teardown problem. A `stop` set while the
+    cluster starts yields None at once (and tears down what had started)."""
     require_asyncssh()
     quiet = logging.getLogger("distributed")  # its INFO lines would drown the sweep's progress
     level = quiet.level
     quiet.setLevel(logging.ERROR)
     loop = _Loop()
-    hosts = list(plan.hosts)
-    if plan.scheduler_host and plan.scheduler_host.text not in {h.text for h in hosts}:
-        hosts.append(plan.scheduler_host)
-    checked = []
     folder = KEY_FOLDER_PREFIX + secrets.token_hex(8)
-    placed = []
-    cluster = None
+    started = _Started()
     try:
-        checked = loop.run(
-            _all([_check(h, plan.remote_python, __version__) for h in hosts]),
-            CHECK_TIMEOUT_S * 2,
-        )
-        for c in checked:
-            if c.problem:
-                say(f"{c.host.text}: {c.problem}; left out of this sweep")
-        ok = [c for c in checked if not c.problem]
-        if plan.scheduler_host and plan.scheduler_host.text not in {c.host.text for c in ok}:
-            raise EnvironmentFailure(
-                f"--scheduler-host {plan.scheduler_host.text} failed its check; nothing ran"
-            )
-        names = {h.text for h in plan.hosts}
-        usable = [c for c in ok if c.host.text in names]
-        if not usable:
-            raise EnvironmentFailure("no host is left to run the sweep; nothing ran")
-        security = Security.temporary()
-        files = {"cert.pem": security.tls_ca_file, "key.pem": security.tls_worker_key}
-        placed = ok
-        loop.run(_all([_place_keys(c, folder, files) for c in ok]), CHECK_TIMEOUT_S)
         try:
-            spec_cluster, counts, threads = loop.run(
-                _start(usable, ok, plan, folder, security), START_TIMEOUT_S
-            )
-        except (TimeoutError, OSError, Exception) as e:
-            raise EnvironmentFailure(
-                f"the Dask cluster over SSH did not start: {str(e) or type(e).__name__}"
-            ) from None
-        cluster = Cluster(
-            address=spec_cluster.scheduler_address,
-            security=security,
-            workers=counts,
-            threads=threads,
-            spec_cluster=spec_cluster,
-            loop=loop,
-        )
-        yield cluster
+            _bring_up(loop, plan, folder, say, stop, started)
+        except _Stopped:
+            started.cluster = None
+        yield started.cluster
     finally:
-        _teardown(loop, cluster, checked, placed, folder, say)
+        _teardown(loop, started, folder, say)
         quiet.setLevel(level)
 
 
-def _teardown(loop, cluster, checked, placed, folder, say) -> None:
+def _bring_up(loop, plan: Plan, folder: str, say, stop, started: _Started) -> None:
+    from distributed.security import Security
+
+    from tmaze import __version__
+
+    hosts = list(plan.hosts)
+    if plan.scheduler_host and plan.scheduler_host.text not in {h.text for h in hosts}:
+        hosts.append(plan.scheduler_host)
+    started.checked = loop.run(
+        _all([check(h, plan.remote_python, __version__) for h in hosts]),
+        CHECK_TIMEOUT_S * 2,
+        stop,
+    )
+    for c in started.checked:
+        if c.problem:
+            say(f"{c.host.text}: {c.problem}; left out of this sweep")
+    ok = [c for c in started.checked if not c.problem]
+    if plan.scheduler_host and plan.scheduler_host.text not in {c.host.text for c in ok}:
+        raise EnvironmentFailure(
+            f"--scheduler-host {plan.scheduler_host.text} failed its check; nothing ran"
+        )
+    names = {h.text for h in plan.hosts}
+    usable = [c for c in ok if c.host.text in names]
+    if not usable:
+        raise EnvironmentFailure("no host is left to run the sweep; nothing ran")
+    security = Security.temporary()
+    files = {"cert.pem": security.tls_ca_file, "key.pem": security.tls_worker_key}
+    started.placed = ok
+    loop.run(_all([place_keys(c, folder, files) for c in ok]), CHECK_TIMEOUT_S, stop)
+    try:
+        spec_cluster, counts, threads = loop.run(
+            _start(usable, ok, plan, folder, security), START_TIMEOUT_S, stop
+        )
+    except (TimeoutError, OSError, Exception) as e:
+        raise EnvironmentFailure(
+            f"the Dask cluster over SSH did not start: {str(e) or type(e).__name__}"
+        ) from None
+    started.cluster = Cluster(
+        address=spec_cluster.scheduler_address,
+        security=security,
+        workers=counts,
+        threads=threads,
+        spec_cluster=spec_cluster,
+        loop=loop,
+    )
+
+
+def _teardown(loop, started: _Started, folder: str, say) -> None:
     async def close():
-        if cluster is not None:
+        if started.cluster is not None:
             with contextlib.suppress(Exception):
-                await asyncio.wait_for(cluster.spec_cluster.close(), TEARDOWN_TIMEOUT_S)
-        problems = await asyncio.gather(*(_remove_keys(c, folder) for c in placed))
-        for c in checked:
+                await asyncio.wait_for(started.cluster.spec_cluster.close(), TEARDOWN_TIMEOUT_S)
+        problems = await asyncio.gather(*(remove_keys(c, folder) for c in started.placed))
+        for c in started.checked:
             if c.connection is not None:
                 c.connection.close()
         return [p for p in problems if p]

@@ -44,8 +44,11 @@ class SweepProgress:
 
     def set_hosts(self, workers: dict) -> None:
         """The hosts of a sweep over SSH, with the workers each has now (host -> count)."""
+        before = {h: v["workers"] for h, v in self.hosts.items()}
         for host, count in workers.items():
             self.hosts.setdefault(host, {"workers": 0, "done": 0})["workers"] = count
+        if before and before != {h: v["workers"] for h, v in self.hosts.items()}:
+            self._write_status(force=True)  # a host that lost its workers is news for --status
 
     def job_host(self, job, host: str) -> None:
         """The host that runs `job` (or ran it, just before job_done)."""
@@ -285,8 +288,9 @@ def run_sweep(
             where, execute = "Dask over SSH", lambda jobs: iter(())
             if todo:
                 say = lambda line: progress.message(line, always=True)  # noqa: E731
-                cluster = stack.enter_context(ssh_cluster.start(hosts, say))
-                where, execute = cluster.executor(stop, run_job, progress)
+                cluster = stack.enter_context(ssh_cluster.start(hosts, say, stop))
+                if cluster is not None:  # None: stopped while it started
+                    where, execute = cluster.executor(stop, run_job, progress)
         elif scheduler is None and default_runner and packed.can_run(todo):
             where, execute = packed.executor(stop, threads, progress.job_progress)
         else:
