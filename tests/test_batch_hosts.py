@@ -23,7 +23,7 @@ import pytest
 from test_batch_cli import MAZE7, kill_group, recorded, tmaze_command
 
 from tmaze.batch.hosts import parse_host, parse_hosts, read_hosts_file
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 SSHD = shutil.which("sshd") or "/usr/sbin/sshd"
 HOSTS_JOBS = 20
@@ -335,7 +335,7 @@ def test_status_names_the_hosts(tmp_path):
     """The sweep's progress keeps, per host, its workers, the jobs done and running there; the
     status file carries them and --status shows them, with the host of each running job."""
     from tmaze.batch import SweepProgress, format_status, load_spec, sweep_status
-    from tmaze.progress import ProgressLine
+    from tmaze.core.progress import ProgressLine
 
     spec = load_spec(_spec(tmp_path, SMALL_JOBS))
     line = ProgressLine("tmaze batch", quiet=True)

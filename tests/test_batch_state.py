@@ -19,7 +19,7 @@ from tmaze import batch
 from tmaze.batch.process import start_token
 from tmaze.batch.results import beside
 from tmaze.cli import main
-from tmaze.errors import EnvironmentFailure
+from tmaze.core.errors import EnvironmentFailure
 
 
 def status_of(path, capsys, *extra) -> dict:

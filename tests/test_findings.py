@@ -8,10 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from tmaze import bench, findings
-from tmaze import records as rec
 from tmaze.cli import main
-from tmaze.learn import Result, make_config
+from tmaze.experiments import findings
+from tmaze.experiments import paper as bench
+from tmaze.learning.learner import RunStats, make_config
+from tmaze.records import record as rec
 
 SIZES = "10,15,37"
 """With 3 repeats and seed 0, every finding holds on these sizes (both experiments run each)."""
@@ -31,7 +32,8 @@ def sweep(tmp_path_factory):
 
 
 def _medians(records, experiment, metric="moves", reduce=np.median):
-    """{(variant, size): reduce(metric)} of one experiment, computed here, not by tmaze.report."""
+    """{(variant, size): reduce(metric)} of one experiment, computed here, not by
+    tmaze.records.report."""
     cells = {}
     for r in records:
         if r["experiment"] == experiment:
@@ -49,7 +51,9 @@ def test_the_default_bench_runs_one_agent_per_run_with_first_index_ties(sweep):
     # every table says which protocol made it
     headings = [line for line in text.splitlines() if line.startswith("Figure ")]
     assert len(headings) == 2
-    assert all(h.endswith("1 agent, 3 repeats, a maze per size and repeat") for h in headings)
+    assert all(
+        h.endswith("1 agent, 3 repeats per cell, a maze per size and repeat") for h in headings
+    )
 
 
 def test_the_scale_experiment_and_agents_n_keep_their_own_settings():
@@ -65,7 +69,7 @@ def test_the_block_ends_the_output_and_every_finding_holds_on_this_seed_set(swee
     text, records, _ = sweep
     block = text[text.index("reproduced?") :]
     lines = block.splitlines()
-    assert "1 agent, 3 repeats, a maze per size and repeat" in lines[0]
+    assert "1 agent, 3 repeats per cell, a maze per size and repeat" in lines[0]
     marks = [line.split()[0] for line in lines[1:7]]
     assert marks == ["\u2714"] * 6
     assert lines[7].strip() == "6 of 6 reproduced"
@@ -73,7 +77,7 @@ def test_the_block_ends_the_output_and_every_finding_holds_on_this_seed_set(swee
 
 
 def test_the_block_says_what_the_records_say(sweep):
-    """Each verdict and number, recomputed from the records without tmaze.report."""
+    """Each verdict and number, recomputed from the records without tmaze.records.report."""
     text, records, _ = sweep
     by_id = {f["id"]: f for f in findings.paper_findings(records)["findings"]}
     work = _medians(records, "heuristics")
@@ -116,8 +120,8 @@ def test_report_prints_the_same_block_and_its_json_carries_it(sweep, capsys):
     ]
     assert all(f["reproduced"] is True and f["numbers"] for f in block["findings"])
     assert block["protocol"] == {
-        "heuristics": "1 agent, 3 repeats, a maze per size and repeat",
-        "init": "1 agent, 3 repeats, a maze per size and repeat",
+        "heuristics": "1 agent, 3 repeats per cell, a maze per size and repeat",
+        "init": "1 agent, 3 repeats per cell, a maze per size and repeat",
     }
     assert {c["experiment"] for c in data["cells"]} == {"heuristics", "init"}
 
@@ -157,7 +161,7 @@ def _record(maze, experiment, variant, size, repeat, moves, coverage=100.0, agen
     override = dict(heuristic=variant) if experiment == "heuristics" else dict(start=variant)
     preset = "table1" if experiment == "heuristics" else "table2"
     config = make_config(preset, agents=agents, **override)
-    result = Result(
+    result = RunStats(
         episodes=100,
         moves=moves,
         learning_time_s=moves / 1e7,
@@ -210,7 +214,7 @@ def test_a_broken_order_and_a_small_speedup_are_crossed_with_their_numbers(maze7
     assert by_id["fig3-greedy-speedup"]["numbers"].startswith("2.50x")
     assert by_id["growth"]["reproduced"]  # every curve rises from 7 to 9
     # one maze file stands for every size here: the protocol says so
-    made = "8 agents, 2 repeats, one maze per size, learned every repeat"
+    made = "8 agents, 2 repeats per cell, one maze per size, learned every repeat"
     assert block["protocol"] == {"heuristics": made}
     text = findings.render_findings(block)
     assert f"({made})" in text.splitlines()[0]
@@ -268,7 +272,7 @@ def test_same_maze_says_so(capsys):
     argv = ["bench", "--experiment", "init", "--same-maze", "--sizes", "7", "--repeats", "2"]
     assert main(argv + ["--episodes", "20", "--max-moves", "300", "-q", "--no-plot"]) == 0
     heading = capsys.readouterr().out.splitlines()[0]
-    assert heading.endswith("1 agent, 2 repeats, one maze per size, learned every repeat")
+    assert heading.endswith("1 agent, 2 repeats per cell, one maze per size, learned every repeat")
 
 
 @pytest.mark.slow

@@ -1,8 +1,8 @@
 """Learning outcomes: converged values, the paper's heuristics, dead-end pruning, coverage, agent
 counts, replay, and mazes whose paths are far longer than float32 can value.
 
-Reference values come from BFS (tmaze.metrics), never from the learner: with learning rate 1 the
-converged Q of a state-action is reward * gamma^d(s'), so the best action of a cell s is worth
+Reference values come from BFS (tmaze.core.metrics), never from the learner: with learning rate 1
+the converged Q of a state-action is reward * gamma^d(s'), so the best action of a cell s is worth
 reward * gamma^(d(s) - 1), and the exact mode's integer D(s, a) is d(s').
 """
 
@@ -19,11 +19,11 @@ from conftest import (
     mask_reaches_goal,
 )
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.learn import Learner, make_config
-from tmaze.maze import from_grid, load
-from tmaze.metrics import UNKNOWN, initial_mask, pruned_cells
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import from_grid, load
+from tmaze.core.metrics import UNKNOWN, initial_mask, pruned_cells
+from tmaze.learning.learner import Learner, make_config
 
 STEP_RC = ((-1, 0), (1, 0), (0, -1), (0, 1))  # actions 0 up, 1 down, 2 left, 3 right
 
@@ -663,8 +663,8 @@ def test_time_limit_stops_the_run():
 def test_progress_events_walk_the_greedy_path_only_within_their_share(monkeypatch):
     """A big maze's greedy path is millions of moves: progress events walk it again only while
     walks stay within PATH_WALK_SHARE of the learning time, and the result walks it afresh."""
-    from tmaze import learn as learn_module
     from tmaze.engine import Engine
+    from tmaze.learning import learner as learn_module
 
     walks = []
     walk = Engine.greedy_path

@@ -21,8 +21,15 @@ import time
 from dataclasses import dataclass, field
 
 from tmaze.batch.process import start_token
-from tmaze.errors import TmazeError
-from tmaze.records import dumps, jsonl_line, parse_json, parse_record, read_bytes, split_lines
+from tmaze.core.errors import TmazeError
+from tmaze.records.record import (
+    dumps,
+    jsonl_line,
+    parse_json,
+    parse_record,
+    read_bytes,
+    split_lines,
+)
 
 
 def beside(path, suffix: str) -> str:
@@ -52,10 +59,11 @@ def _is_record(raw: bytes, require_job_id: bool) -> bool:
     return isinstance(value, dict) and (not require_job_id or isinstance(value.get("job_id"), str))
 
 
-def _not_results(path, problem: str) -> TmazeError:
-    return TmazeError(
-        f"{path}: not a tmaze results file ({problem}); left untouched: give another -o FILE"
-    )
+def _not_results(path, problem: str, for_batch: bool) -> TmazeError:
+    """Someone else's file: `tmaze batch` leaves it untouched and can be given another -o FILE
+    (`tmaze report`, which writes nothing and has no -o, just says what it is)."""
+    hint = "; left untouched: give another -o FILE" if for_batch else ""
+    return TmazeError(f"{path}: not a tmaze results file ({problem}){hint}")
 
 
 def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
@@ -84,10 +92,10 @@ def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
             problem = f"line {lineno}: a record without job_id"
         except TmazeError as e:
             problem = str(e)
-        raise _not_results(path, problem)
+        raise _not_results(path, problem, require_job_id)
     text = out.torn.strip(b"\0 \t\r\n")
     if text and not lines and not text.startswith(b"{"):
-        raise _not_results(path, "its text is not JSON records")
+        raise _not_results(path, "its text is not JSON records", require_job_id)
     kept = []
     for lineno, raw in lines:
         record = parse_record(raw, f"{path}:{lineno}")
@@ -117,7 +125,7 @@ def read_results(path) -> list[dict]:
 def _repair(path, contents: Contents) -> list[str]:
     """Rewrite the real file without its torn tail (keeping the tail beside it) and with its last
     newline; the lines to say on stderr."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     notes = []
     real = os.path.realpath(path)
@@ -168,7 +176,7 @@ class ResultsFile:
     def open(self, drop_failed_ids=()) -> list[dict]:
         """Lock, repair, and read. Records whose job_id is in `drop_failed_ids` and that failed are
         removed from the file (atomically), so those jobs run again."""
-        from tmaze.io import atomic_write
+        from tmaze.core.io import atomic_write
 
         self.take_lock()
         contents = read_contents(self.path)
@@ -256,7 +264,7 @@ class ResultsFile:
 
 def write_status(path, status: dict) -> None:
     """The writer's status beside the results (atomic: a reader sees the old or the new one)."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     pid = os.getpid()
     status = dict(
@@ -278,7 +286,7 @@ def read_status(path) -> dict | None:
 def _report_items(path) -> tuple[list, list[str]]:
     """(line number, record) of one file for `tmaze report`, and notes: the JSONL of `tmaze batch`
     (a torn last line is skipped, not repaired) or the JSON / JSONL of `tmaze bench --json`."""
-    from tmaze.records import read_records
+    from tmaze.records.record import read_records
 
     path = os.fspath(path)
     try:
@@ -297,7 +305,7 @@ def read_report(paths) -> tuple[list[dict], list[dict], list[str]]:
     """(finished records, failed records, notes) of results files, merged. Records of the same
     job_id (a file given twice, shards that overlap) count once, with a note; a finished record
     wins over a failed one. Finished records are validated: "FILE:LINE: problem"."""
-    from tmaze.records import RecordError, validate_record
+    from tmaze.records.record import RecordError, validate_record
 
     ok, failed, notes = {}, {}, []
     duplicates = 0

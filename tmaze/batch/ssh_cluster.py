@@ -38,7 +38,7 @@ from tmaze.batch.ssh_checks import (
     place_keys,
     remove_keys,
 )
-from tmaze.errors import EnvironmentFailure, TmazeError
+from tmaze.core.errors import EnvironmentFailure, TmazeError
 
 START_TIMEOUT_S = 180.0
 """The workers have this long to start and reach the scheduler."""

@@ -24,7 +24,7 @@ import time
 from tmaze.batch.jobs import Spec
 from tmaze.batch.process import is_running, valid_pid
 from tmaze.batch.results import read_results, read_status
-from tmaze.progress import clock
+from tmaze.core.progress import clock
 
 WRITER_STATES = ("running", "finished", "stopped", "failed")
 """What a sweep writes into its status file (failed: it ended on an error)."""
@@ -72,6 +72,7 @@ def writer_status(raw) -> dict | None:
     running = raw.get("running")
     hosts = raw.get("hosts")
     state = raw.get("state")
+    hosts = raw.get("hosts")
     return {
         "state": state if state in WRITER_STATES else None,
         "pid": raw.get("pid") if valid_pid(raw.get("pid")) else None,

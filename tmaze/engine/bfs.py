@@ -1,7 +1,8 @@
-"""Breadth-first distances of a big maze as one serial Taichi kernel (tmaze.metrics, big mazes).
+"""Breadth-first distances of a big maze as one serial Taichi kernel (tmaze.core.metrics's big
+mazes).
 
-A queue walk from the goal, the same as tmaze.metrics' Python walk, compiled: the distances in a
-ring of walls (-2 a wall, -1 a free cell not reached yet, so one read tells both) and a queue of
+A queue walk from the goal, the same as tmaze.core.metrics' Python walk, compiled: the distances in
+a ring of walls (-2 a wall, -1 a free cell not reached yet, so one read tells both) and a queue of
 free cells, 4 bytes a cell each and nothing else. Serial on purpose: a perfect maze's BFS has as
 many levels as its longest path (millions from 4001 x 4001 up), so a level-synchronous parallel
 BFS would launch millions of tiny steps. Taichi is imported and, if nothing in the process did

@@ -12,7 +12,7 @@ from tmaze.cli.common import (
     maze_size,
     require_reachable_goal,
 )
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 
 def add_tui_parser(subparsers) -> None:
@@ -81,7 +81,7 @@ def add_tui_parser(subparsers) -> None:
 
 
 def cmd_tui(args) -> int:
-    from tmaze.generate import generate
+    from tmaze.core.generate import generate
 
     if not 0 <= args.maze_seed < 2**64:  # what the generator takes
         raise TmazeError(f"--maze-seed must be in 0..{2**64 - 1}, not {args.maze_seed}")

@@ -9,7 +9,7 @@ from tmaze.cli.figure_options import (
     check_figure_options,
     write_requested_figures,
 )
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 
 def add_bench_parser(subparsers) -> None:
@@ -25,8 +25,8 @@ def add_bench_parser(subparsers) -> None:
         'solved/optimal), a terminal plot and a "reproduced?" block: each of the paper\'s '
         "findings with a tick or a cross and its numbers. One agent per run, first-index "
         "ties, Table I / II, as the paper (--agents N for many agents). Progress on "
-        "stderr. Ctrl-C keeps the finished runs, writes their files, prints their table "
-        "and exits 130. "
+        "stderr. Ctrl-C (or SIGTERM) keeps the finished runs, writes their files, prints "
+        "their table and exits 130 (143). "
         "--heuristic and --start apply where the experiment does not vary them.",
         examples="""
   tmaze bench                                   # both figures at the paper's sizes, 5 repeats
@@ -91,7 +91,7 @@ def add_bench_parser(subparsers) -> None:
         "--reference",
         action="store_true",
         help="also run every maze and seed through the plain Python + numpy reference "
-        "(tmaze.reference) and print the speedup per row",
+        "(tmaze.experiments.numpy_reference) and print the speedup per row",
     )
     o.add_argument(
         "--reference-cap",
@@ -108,8 +108,8 @@ def add_bench_parser(subparsers) -> None:
 
 
 def cmd_bench(args) -> int:
-    from tmaze import bench
-    from tmaze.io import check_output
+    from tmaze.core.io import check_output
+    from tmaze.experiments import paper as bench
 
     experiments = bench.PAPER_EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     sizes = bench.parse_sizes(args.sizes) if args.sizes is not None else None
@@ -155,11 +155,14 @@ def run_bench(
 ) -> int:
     """Plan, sweep with progress on stderr, write the records and figures, print tables, plots
     and the "reproduced?" block of the paper's findings. Returns the exit status (130 after a
-    Ctrl-C, with the finished runs kept and written).
-    `plan_args` are tmaze.bench.plan's, plus `runner` and `reference_cap` for the sweep."""
-    from tmaze import bench, findings, report
-    from tmaze import records as rec
-    from tmaze.progress import ProgressLine
+    Ctrl-C, 143 after SIGTERM, with the finished runs kept and written).
+    `plan_args` are tmaze.experiments.paper.plan's, plus `runner` and `reference_cap` for the
+    sweep."""
+    from tmaze.core.progress import ProgressLine
+    from tmaze.experiments import findings
+    from tmaze.experiments import paper as bench
+    from tmaze.records import record as rec
+    from tmaze.records import report
 
     out = out or sys.stdout
     runner = plan_args.pop("runner", None)
@@ -188,8 +191,9 @@ def run_bench(
     out.write(text)
     status = _status(records, result.runs_planned, wall_s, result.compile_time_s)
     if result.interrupted:
-        print(f"tmaze: interrupted: kept {status}", file=sys.stderr)
-        return 130
+        how = "terminated" if result.exit_status == 143 else "interrupted"
+        print(f"tmaze: {how}: kept {status}", file=sys.stderr)
+        return result.exit_status
     out.write(status + "\n")
     out.flush()
     return 0

@@ -9,14 +9,14 @@ Both follow the paper's protocol unless the user says otherwise: one agent per r
 first-index ties, the table's parameters. The `scale` experiment (not the paper) has its own.
 
 A sweep is a list of RunSpecs (experiment, variant, size, repeat, seeds, config). Mazes are the
-`paper` kind of tmaze.generate (what made the figures), square, with a seed derived from (base seed,
-size, repeat), so every machine learns the same mazes; every variant of a (size, repeat) learns the
-same maze with the same learning seed. All runs share one process: Taichi starts once and the engine
-compiles once.
+`paper` kind of tmaze.core.generate (what made the figures), square, with a seed derived from (base
+seed, size, repeat), so every machine learns the same mazes; every variant of a (size, repeat)
+learns the same maze with the same learning seed. All runs share one process: Taichi starts once and
+the engine compiles once.
 
-Results are records (tmaze.records); tmaze.report draws tables and plots from records alone, so
-`tmaze report` redraws them from a file. `run_experiment` (and `figure3`, `figure4`, `scale`) is the
-Python API: plan and sweep one experiment, return its records.
+Results are records (tmaze.records.record); tmaze.records.report draws tables and plots from records
+alone, so `tmaze report` redraws them from a file. `run_experiment` (and `figure3`, `figure4`,
+`scale`) is the Python API: plan and sweep one experiment, return its records.
 """
 
 import hashlib
@@ -24,17 +24,18 @@ import os
 import time
 from dataclasses import dataclass, field, replace
 
-from tmaze import metrics, reference
-from tmaze import records as rec
-from tmaze.errors import TmazeError
-from tmaze.generate import MIN_SIZE
-from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
-from tmaze.maze import load
-from tmaze.progress import ProgressLine
-from tmaze.sweep import Job, Sweep, unpackable, warm_up
-from tmaze.sweep_mazes import make_maze as make_maze
-from tmaze.sweep_mazes import maze_meta, prepare
-from tmaze.training import drive
+from tmaze.core import metrics
+from tmaze.core.errors import Terminated, TmazeError
+from tmaze.core.generate import MIN_SIZE
+from tmaze.core.maze import load
+from tmaze.core.progress import ProgressLine
+from tmaze.experiments import numpy_reference as reference
+from tmaze.experiments.maze_prep import make_maze as make_maze
+from tmaze.experiments.maze_prep import maze_meta, prepare
+from tmaze.learning.learner import UNBOUNDED_EPISODES, Learner, make_config
+from tmaze.learning.many_runs import PackedRuns, RunRequest, unpackable, warm_up
+from tmaze.learning.training import drive
+from tmaze.records import record as rec
 
 # ------------------------------------------------------------------------------------------------
 # The experiments
@@ -139,7 +140,7 @@ BASE = dict(tie_break="first")
 def parse_sizes(text: str) -> list[int]:
     """`A:B` (every size A..B), `A:B:STEP`, or a list `7,11,21`; sizes >= 5. TmazeError
     otherwise."""
-    from tmaze.maze import check_size
+    from tmaze.core.maze import check_size
 
     text = text.strip()
     form = "expected A:B, A:B:STEP or a list like 7,11,21"
@@ -333,6 +334,8 @@ class SweepResult:
     records: list
     interrupted: bool = False
     runs_planned: int = 0
+    exit_status: int = 0
+    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM)."""
     compile_time_s: float | None = None
     """A packed sweep's compilation, once (its records say 0)."""
     launch_time_s: float | None = None
@@ -384,8 +387,9 @@ class _SweepStatus:
 
 
 def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
-    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) ends
-    the sweep after dropping the run in flight: the result then has interrupted=True.
+    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) or
+    the CLI's SIGTERM (Terminated) ends the sweep after dropping the run in flight: the result
+    then has interrupted=True and the signal's exit status.
 
     `runner(maze, config, on_progress) -> Result` defaults to the packed engine (learn_tmaze
     when a spec needs the async one); `reference_cap` (moves) also runs each spec through the
@@ -413,16 +417,16 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
                 status.show(i, ", numpy reference")
                 records.append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as e:
         progress.close()
-        return SweepResult(records, interrupted=True, runs_planned=len(specs))
+        return SweepResult(records, True, len(specs), exit_status=_signal_exit(e))
     progress.close()
     return SweepResult(records, runs_planned=len(specs))
 
 
 def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
-    """Every spec through one packed sweep (tmaze.sweep, on the specs' --threads): each run's
-    result depends on its maze and config only; records come in plan order. With many mazes, a
+    """Every spec through one packed sweep (tmaze.learning.many_runs, on the specs' --threads): each
+    run's result depends on its maze and config only; records come in plan order. With many mazes, a
     child process makes them (and their BFS) while this one starts Taichi and compiles."""
     status = _SweepStatus(specs, progress or ProgressLine("bench", quiet=True))
     threads = specs[0].config.threads if specs else 0
@@ -430,9 +434,9 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
     made = prepare(firsts)
     compile_s = warm_up(threads, {s.config.exact for s in specs})  # a Ctrl-C here ends it all
     mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
-    jobs = [Job(mazes[s.maze_key()][0], s.config) for s in specs]
-    packed = Sweep(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
-    records, last, interrupted = {}, 0, False
+    jobs = [RunRequest(mazes[s.maze_key()][0], s.config) for s in specs]
+    packed = PackedRuns(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
+    records, last, interrupted, code = {}, 0, False, 0
     try:
         for done in packed.run(ticks=True):
             if done is None:
@@ -447,12 +451,24 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
             if reference_cap is not None:
                 records[last].append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
-    except KeyboardInterrupt:  # the runs in flight are dropped, the finished ones kept
-        interrupted = True
+    except (KeyboardInterrupt, Terminated) as e:  # the runs in flight dropped, the finished kept
+        interrupted, code = True, _signal_exit(e)
     status.progress.close()
     kept = [r for i in sorted(records) for r in records[i]]
     compile_s += packed.compile_time_s
-    return SweepResult(kept, interrupted, len(specs), compile_s, packed.learning_time_s)
+    return SweepResult(
+        kept,
+        interrupted,
+        len(specs),
+        exit_status=code,
+        compile_time_s=compile_s,
+        launch_time_s=packed.learning_time_s,
+    )
+
+
+def _signal_exit(stop: BaseException) -> int:
+    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143)."""
+    return 143 if isinstance(stop, Terminated) else 130
 
 
 # ------------------------------------------------------------------------------------------------
@@ -470,7 +486,7 @@ def run_experiment(
     **config,
 ) -> list[dict]:
     """Run one experiment of EXPERIMENTS ("heuristics", "init" or "scale") and return its records
-    (plain dicts, the schema of tmaze.records; one per run). `sizes` defaults to the paper's,
+    (plain dicts, the schema of tmaze.records.record; one per run). `sizes` defaults to the paper's,
     `config` holds LearnConfig values on top of the experiment's preset (what the experiment
     varies stays its own); `reference_cap` also runs the numpy reference, capped at that many
     moves; `progress` prints a progress line on stderr. A Ctrl-C returns the finished runs."""
