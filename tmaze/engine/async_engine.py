@@ -179,7 +179,7 @@ class Engine:
         none compiles at the end of a run, outside the compile time a run reports."""
         self.run_chunk(0)
         self.greedy_path(self.goal, 0)
-        if self.exact:
+        if self.exact and not self._frontier.enabled:  # frontier starts count without it
             self._kernels.count_valued(self._value, self._mask, self.goal)
 
     def _counter(self, index: int) -> int:
