@@ -181,3 +181,20 @@ def test_committed_maze_is_reproduced_by_its_readme_command(tmp_path, file, argv
     argv[argv.index("-o") + 1] = str(tmp_path / "m.txt")
     assert main(argv) == 0
     assert (tmp_path / "m.txt").read_bytes() == (ROOT / file).read_bytes()
+
+
+def test_generate_refuses_a_maze_that_would_not_fit_in_memory(monkeypatch, capsys, tmp_path):
+    from tmaze.cli import main
+    from tmaze.core import config
+    from tmaze.core import generate as gen
+
+    out = tmp_path / "m.txt"
+    need = gen.GENERATE_BYTES_PER_CELL * 101 * 101
+    monkeypatch.setattr(config, "available_memory", lambda: need - 1)
+    assert main(["generate", "101", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "101x101 maze needs" in err and "GiB" in err and err.count("\n") == 1
+    assert not out.exists()
+    monkeypatch.setattr(config, "available_memory", lambda: need)
+    assert main(["generate", "101", "-o", str(out)]) == 0
+    assert load(out).height == 101

@@ -144,12 +144,13 @@ def add_generate_parser(subparsers) -> None:
 
 
 def cmd_generate(args) -> int:
-    from tmaze.core.generate import generate
+    from tmaze.core.generate import check_memory, generate
     from tmaze.core.io import check_output
     from tmaze.core.maze import check_size, dumps, save
 
     h, w = args.size
     check_size(h, w, args.max_cells)
+    check_memory(h, w)
     if args.output is not None:
         check_output(args.output)
     maze = generate(h, w, kind=args.kind, seed=args.seed, braid=args.braid)

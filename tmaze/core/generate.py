@@ -35,6 +35,10 @@ MIN_SIZE = 5
 _BATCH = 1 << 16  # random numbers drawn per refill: numpy per call is slow, per batch it is free
 _BRAID_BATCH = 1 << 12  # 32-bit draws per refill of the braid kernel (one per braided dead end)
 CARVERS = ("auto", "python", "taichi")
+GENERATE_BYTES_PER_CELL = 10
+"""A bound on the bytes a generate holds at its peak per cell of the maze: the grid, the walk's
+rooms, stack and draws, the text written (measured: 6.5 at 16001 x 16001 perfect, 8 to 8.5 at
+4001 x 4001 of either kind, Taichi's own memory included)."""
 KERNEL_MIN_ROOMS = 500_000
 """From this many rooms (about 1415 x 1415) `auto` carves with the Taichi kernels: importing and
 starting Taichi costs about a second, what the Python walk (about 2.5 us a step) spends on
@@ -255,6 +259,18 @@ def _uint32_draws(rng: np.random.Generator, n: int = _BRAID_BATCH) -> np.ndarray
     raw = rng.bit_generator.random_raw(n // 2)
     halves = np.stack([raw & 0xFFFFFFFF, raw >> 32], axis=1).ravel()
     return np.concatenate([np.array(held, dtype=np.uint64), halves])
+
+
+def check_memory(height: int, width: int) -> None:
+    """Refuse (MazeError) a maze whose generation would not fit in the machine's memory."""
+    from tmaze.core.config import available_memory
+
+    need, have = GENERATE_BYTES_PER_CELL * int(height) * int(width), available_memory()
+    if have is not None and need > have:
+        raise MazeError(
+            f"a {height}x{width} maze needs {need / 2**30:.1f} GiB to generate; the machine has "
+            f"{have / 2**30:.1f} GiB available"
+        )
 
 
 def generate(
