@@ -4,6 +4,7 @@ quietly) with the right exit status, never a traceback or a hang, and nothing of
 
 import contextlib
 import errno
+import json
 import os
 import signal
 import subprocess
@@ -255,3 +256,106 @@ def test_a_signalled_train_never_replaces_an_existing_policy(tmp_path, sig, stat
     assert message in err and "Traceback" not in err
     assert policy.read_bytes() == before
     assert sorted(Path(tmp_path).iterdir()) == [policy]
+
+
+# -- a full disk during a batch sweep --------------------------------------------------------------
+
+SWEEP = '[mazes]\nfiles = ["m7.txt"]\n[config]\nepisodes = 20\nagents = 1\n'
+
+
+def fill(folder: Path, leave_pages: int = 0) -> Path:
+    """Fill the disk of `folder` to the last byte, then free `leave_pages` pages of 4 KiB."""
+    filler = folder / "filler"
+    fd = os.open(filler, os.O_WRONLY | os.O_CREAT)
+    try:
+        for size in (65536, 4096, 1):
+            with contextlib.suppress(OSError):
+                while True:
+                    os.write(fd, b"x" * size)
+        os.ftruncate(fd, max(0, os.fstat(fd).st_size - 4096 * leave_pages))
+    finally:
+        os.close(fd)
+    return filler
+
+
+def sweep_on(disk: Path, repeats: int) -> Path:
+    (disk / "m7.txt").write_text(Path(M7).read_text())
+    spec = disk / "s.toml"
+    spec.write_text(f"repeats = {repeats}\noutput = 'r.jsonl'\n" + SWEEP)
+    return spec
+
+
+def whole_records(path: Path) -> list[str]:
+    data = path.read_bytes() if path.exists() else b""
+    assert data == b"" or data.endswith(b"\n"), data[-80:]  # no torn tail left behind
+    return [json.loads(line)["job_id"] for line in data.splitlines()]
+
+
+@pytest.mark.timeout(180)
+def test_a_full_disk_during_batch_names_the_file_keeps_whole_records_and_resumes(tiny_disk):
+    spec = sweep_on(tiny_disk, repeats=12)  # far more records than the free pages hold
+    results = tiny_disk / "r.jsonl"
+    filler = fill(tiny_disk, leave_pages=2)
+    r = tmaze("batch", spec, "-q")
+    assert r.returncode == 1, r.stderr
+    assert_one_error_line(r.stderr, str(results), "cannot write a record", "No space left")
+    first = whole_records(results)
+    assert len(first) < 12 and not (tiny_disk / ".r.jsonl.torn").exists()
+    state = json.loads(tmaze("batch", spec, "--status", "--json").stdout)
+    assert state["state"] == "stopped" and "No space left" in state["reason"]
+    # a resume on a disk still full: exit 1 again (a machine failure), nothing lost or left
+    r = tmaze("batch", spec, "-q")
+    assert r.returncode == 1
+    assert_one_error_line(r.stderr, "No space left")
+    assert whole_records(results)[: len(first)] == first
+    assert not (tiny_disk / ".r.jsonl.torn").exists()
+    filler.unlink()
+    r = tmaze("batch", spec, "-q")
+    assert r.returncode == 0, r.stderr
+    got = whole_records(results)
+    assert got[: len(first)] == first and len(got) == len(set(got)) == 12
+
+
+@pytest.mark.timeout(120)
+def test_a_torn_tail_on_a_full_disk_is_one_line_exit_1_and_no_empty_torn_file(tiny_disk):
+    spec = sweep_on(tiny_disk, repeats=2)
+    results = tiny_disk / "r.jsonl"
+    results.write_text('{"job_id": "0123456789abcdef", "status": "failed"}\n{"job_id": "01')
+    before = results.read_bytes()
+    filler = fill(tiny_disk)
+    r = tmaze("batch", spec, "-q")
+    assert r.returncode == 1
+    assert_one_error_line(r.stderr, ".r.jsonl.torn", "No space left")
+    assert results.read_bytes() == before  # repaired only once its tail can be kept
+    assert not (tiny_disk / ".r.jsonl.torn").exists()
+    filler.unlink()
+    r = tmaze("batch", spec, "-q")
+    assert r.returncode == 0, r.stderr
+    assert (tiny_disk / ".r.jsonl.torn").read_text() == '{"job_id": "01\n'
+
+
+def test_a_short_write_then_enospc_is_cut_off_at_once(tmp_path, monkeypatch):
+    """Where no tmpfs can be mounted: the disk fills in the middle of a record's line."""
+    from tmaze.batch.results import ResultsFile
+    from tmaze.errors import EnvironmentFailure
+
+    path = tmp_path / "r.jsonl"
+    results = ResultsFile(path)
+    results.open()
+    results.append({"job_id": "a" * 16, "status": "ok"})
+    before = path.read_bytes()
+    real_write = os.write
+    calls = []
+
+    def filling(fd, data):
+        calls.append(len(data))
+        if len(calls) == 1:
+            return real_write(fd, bytes(data[:10]))  # what fitted
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "write", filling)
+    with pytest.raises(EnvironmentFailure, match=f"{path}: cannot write a record: No space"):
+        results.append({"job_id": "b" * 16, "status": "ok"})
+    monkeypatch.undo()
+    assert len(calls) == 2 and path.read_bytes() == before  # cut back at once, not next open
+    results.close()

@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass, field
 
 from tmaze.batch.process import start_token
-from tmaze.errors import TmazeError
+from tmaze.errors import EnvironmentFailure, TmazeError
 from tmaze.records import dumps, jsonl_line, parse_json, parse_record, read_bytes, split_lines
 
 
@@ -124,13 +124,7 @@ def _repair(path, contents: Contents) -> list[str]:
     real = os.path.realpath(path)
     if contents.torn:
         torn_path = beside(path, ".torn")
-        try:
-            with open(torn_path, "ab") as f:
-                f.write(contents.torn + b"\n")
-                f.flush()
-                os.fsync(f.fileno())
-        except OSError as e:
-            raise TmazeError(f"{torn_path}: cannot keep the torn tail: {e.strerror or e}") from None
+        _keep_torn(torn_path, contents.torn + b"\n")
         notes.append(
             f"{path}: removed a torn last line ({len(contents.torn)} bytes, a job cut off "
             f"mid-write); its bytes are kept in {torn_path}"
@@ -140,6 +134,41 @@ def _repair(path, contents: Contents) -> list[str]:
     if contents.unterminated and not contents.torn:
         notes.append(f"{path}: the last record had no newline; restored it")
     return notes
+
+
+def _write_error(path, e: OSError, doing: str, after: str = "") -> TmazeError:
+    """`PATH: doing: strerror after`, exit 1 (a full disk, an I/O error) unless the path is at
+    fault (exit 2)."""
+    from tmaze.io import ENVIRONMENT_ERRNOS
+
+    kind = EnvironmentFailure if e.errno in ENVIRONMENT_ERRNOS else TmazeError
+    return kind(f"{path}: {doing}: {e.strerror or e}{after}")
+
+
+def _keep_torn(torn_path: str, data: bytes) -> None:
+    """Append a torn tail to `.NAME.torn`; on failure (a full disk) leave that file as it was
+    (no empty or half-written one) and raise."""
+    existed = os.path.exists(torn_path)
+    try:
+        fd = os.open(torn_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            size = os.fstat(fd).st_size
+            try:
+                view = memoryview(data)
+                while view:
+                    view = view[os.write(fd, view) :]
+                os.fsync(fd)
+            except OSError:
+                with contextlib.suppress(OSError):
+                    os.ftruncate(fd, size)
+                raise
+        finally:
+            os.close(fd)
+    except OSError as e:
+        if not existed:
+            with contextlib.suppress(OSError):
+                os.unlink(torn_path)
+        raise _write_error(torn_path, e, "cannot keep the torn tail") from None
 
 
 def _fsync_dir(folder: str) -> None:
@@ -183,9 +212,9 @@ class ResultsFile:
             atomic_write(os.path.realpath(self.path), b"".join(jsonl_line(r) for r in records))
         existed = os.path.exists(self.path)
         try:
-            self._file = open(self.path, "ab")
+            self._file = open(self.path, "ab", buffering=0)  # noqa: SIM115 (closed by close())
         except OSError as e:
-            raise TmazeError(f"{self.path}: cannot write: {e.strerror or e}") from None
+            raise _write_error(self.path, e, "cannot write") from None
         if not existed:
             _fsync_dir(os.path.dirname(os.path.realpath(self.path)))  # the new name is durable
         return records
@@ -235,10 +264,26 @@ class ResultsFile:
         return self._lock.fileno() if self._lock is not None else None
 
     def append(self, record: dict) -> None:
-        # One write of one whole line: a crash can only tear the last line, which open() removes.
-        self._file.write(jsonl_line(record))
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        """Write one whole line and fsync it. A crash can only tear the last line, which open()
+        removes; a write that fails (a full disk) is cut off at once, so the file ends with the
+        last whole record, and raises EnvironmentFailure naming the file."""
+        line = memoryview(jsonl_line(record))
+        fd = self._file.fileno()
+        size = os.fstat(fd).st_size
+        try:
+            while line:
+                line = line[os.write(fd, line) :]  # a short write, then the error
+            os.fsync(fd)
+        except OSError as e:
+            with contextlib.suppress(OSError):  # freeing blocks works on a full disk too
+                os.ftruncate(fd, size)
+                os.fsync(fd)
+            raise _write_error(
+                self.path,
+                e,
+                "cannot write a record",
+                "; the records before it are kept",
+            ) from None
 
     def close(self) -> None:
         if self._file is not None:
@@ -256,15 +301,24 @@ class ResultsFile:
 
 
 def write_status(path, status: dict) -> None:
-    """The writer's status beside the results (atomic: a reader sees the old or the new one)."""
+    """The writer's status beside the results (atomic: a reader sees the old or the new one).
+    On a full disk, where no new file fits, the old one is overwritten in place (a reader may
+    see it half-written and ignore it: better than a stale "running"). A status that cannot be
+    written at all is no reason to stop the sweep."""
     from tmaze.io import atomic_write
 
     pid = os.getpid()
     status = dict(
         status, pid=pid, token=start_token(pid), host=socket.gethostname(), updated=time.time()
     )
-    with contextlib.suppress(OSError, TmazeError):  # a status that cannot be written is no reason
-        atomic_write(beside(path, ".status.json"), dumps(status) + "\n")  # to stop the sweep
+    data = (dumps(status) + "\n").encode()
+    target = beside(path, ".status.json")
+    try:
+        atomic_write(target, data)
+    except (OSError, TmazeError):
+        with contextlib.suppress(OSError), open(target, "r+b") as f:
+            f.write(data)
+            f.truncate()
 
 
 def read_status(path) -> dict | None:
