@@ -272,6 +272,46 @@ def _reference_cell(ref, ours) -> str:
     return cell
 
 
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'s' * (n != 1)}"
+
+
+def protocol(g) -> dict:
+    """How a group's tmaze runs were made, from their records: agents per run, repeats per cell,
+    and which mazes (a maze per size and repeat, one maze per size learned every repeat, or the
+    user's files). Tables, figures and the reproduced block name it."""
+    tm = _tmaze_runs(g)
+    agents = sorted({r["config"]["agents"] for r in tm})
+    counts = [len(rs) for k, rs in g["cells"].items() if k[2] == "tmaze"]
+    repeats = max(counts, default=0)
+    mazes_per_row = {
+        len({r["maze"]["digest"] for r in rs if "digest" in r["maze"]})
+        for k, rs in g["cells"].items()
+        if k[2] == "tmaze"
+    }
+    if not has_size_axis(g):
+        mazes = "the maze files given"
+    elif repeats > 1 and mazes_per_row == {1}:
+        mazes = "one maze per size, learned every repeat"
+    else:
+        mazes = "a maze per size and repeat"
+    return {"agents": agents, "repeats": repeats, "fewest": min(counts, default=0), "mazes": mazes}
+
+
+def agents_text(agents) -> str:
+    """'1 agent', '8 agents', or '1-8 agents' of the sorted agent counts of some runs."""
+    low, high = agents[0], agents[-1]
+    return _plural(low, "agent") if low == high else f"{low}-{high} agents"
+
+
+def protocol_text(g) -> str:
+    """'1 agent, 5 repeats, a maze per size and repeat'."""
+    p = protocol(g)
+    low, high = p["fewest"], p["repeats"]  # cells with fewer runs (failed jobs) say so
+    repeats = _plural(high, "repeat") if low == high else f"{low}-{high} repeats"
+    return f"{agents_text(p['agents'])}, {repeats}, {p['mazes']}"
+
+
 def _heading(exp, g) -> str:
     """The settings of the block's runs: each value as the runs have it (`3000 or 4000` where
     they differ), and the runs per cell as counted."""
@@ -283,14 +323,11 @@ def _heading(exp, g) -> str:
     def config(key) -> str:
         return values(lambda r: r["config"][key])
 
-    counts = [len(rs) for k, rs in g["cells"].items() if k[2] == "tmaze"]
-    low, high = min(counts), max(counts)
-    repeats = f"{low}" if low == high else f"{low}-{high}"
+    threads = _distinct(r.get("threads") or r["config"]["threads"] or "all" for r in tm)
     return (
         f"{_title(exp)}: {config('episodes')} episodes, {config('max_moves')} max moves, decay "
-        f"{config('decay')}, gamma {config('gamma')}, {config('agents')} agents, "
-        f"{values(lambda r: r.get('threads') or r['config']['threads'] or 'all')} threads, ties "
-        f"{config('tie_break')}; {repeats} repeat{'s' * (high > 1)} per cell"
+        f"{config('decay')}, gamma {config('gamma')}, ties {config('tie_break')}, "
+        f"{' or '.join(map(str, threads))} thread{'s' * (threads != [1])}; {protocol_text(g)}"
     )
 
 
