@@ -49,7 +49,9 @@ def test_the_default_bench_runs_one_agent_per_run_with_first_index_ties(sweep):
     # every table says which protocol made it
     headings = [line for line in text.splitlines() if line.startswith("Figure ")]
     assert len(headings) == 2
-    assert all(h.endswith("1 agent, 3 repeats, a maze per size and repeat") for h in headings)
+    assert all(
+        h.endswith("1 agent, 3 repeats per cell, a maze per size and repeat") for h in headings
+    )
 
 
 def test_the_scale_experiment_and_agents_n_keep_their_own_settings():
@@ -65,7 +67,7 @@ def test_the_block_ends_the_output_and_every_finding_holds_on_this_seed_set(swee
     text, records, _ = sweep
     block = text[text.index("reproduced?") :]
     lines = block.splitlines()
-    assert "1 agent, 3 repeats, a maze per size and repeat" in lines[0]
+    assert "1 agent, 3 repeats per cell, a maze per size and repeat" in lines[0]
     marks = [line.split()[0] for line in lines[1:7]]
     assert marks == ["\u2714"] * 6
     assert lines[7].strip() == "6 of 6 reproduced"
@@ -116,8 +118,8 @@ def test_report_prints_the_same_block_and_its_json_carries_it(sweep, capsys):
     ]
     assert all(f["reproduced"] is True and f["numbers"] for f in block["findings"])
     assert block["protocol"] == {
-        "heuristics": "1 agent, 3 repeats, a maze per size and repeat",
-        "init": "1 agent, 3 repeats, a maze per size and repeat",
+        "heuristics": "1 agent, 3 repeats per cell, a maze per size and repeat",
+        "init": "1 agent, 3 repeats per cell, a maze per size and repeat",
     }
     assert {c["experiment"] for c in data["cells"]} == {"heuristics", "init"}
 
@@ -210,7 +212,7 @@ def test_a_broken_order_and_a_small_speedup_are_crossed_with_their_numbers(maze7
     assert by_id["fig3-greedy-speedup"]["numbers"].startswith("2.50x")
     assert by_id["growth"]["reproduced"]  # every curve rises from 7 to 9
     # one maze file stands for every size here: the protocol says so
-    made = "8 agents, 2 repeats, one maze per size, learned every repeat"
+    made = "8 agents, 2 repeats per cell, one maze per size, learned every repeat"
     assert block["protocol"] == {"heuristics": made}
     text = findings.render_findings(block)
     assert f"({made})" in text.splitlines()[0]
@@ -268,7 +270,7 @@ def test_same_maze_says_so(capsys):
     argv = ["bench", "--experiment", "init", "--same-maze", "--sizes", "7", "--repeats", "2"]
     assert main(argv + ["--episodes", "20", "--max-moves", "300", "-q", "--no-plot"]) == 0
     heading = capsys.readouterr().out.splitlines()[0]
-    assert heading.endswith("1 agent, 2 repeats, one maze per size, learned every repeat")
+    assert heading.endswith("1 agent, 2 repeats per cell, one maze per size, learned every repeat")
 
 
 @pytest.mark.slow

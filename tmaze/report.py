@@ -291,11 +291,16 @@ def protocol(g) -> dict:
     }
     if not has_size_axis(g):
         mazes = "the maze files given"
-    elif repeats > 1 and mazes_per_row == {1}:
+    elif min(counts, default=0) > 1 and mazes_per_row == {1}:
         mazes = "one maze per size, learned every repeat"
     else:
         mazes = "a maze per size and repeat"
-    return {"agents": agents, "repeats": repeats, "fewest": min(counts, default=0), "mazes": mazes}
+    return {
+        "agents": agents,
+        "repeats": repeats,
+        "fewest_repeats": min(counts, default=0),
+        "mazes": mazes,
+    }
 
 
 def agents_text(agents) -> str:
@@ -305,11 +310,12 @@ def agents_text(agents) -> str:
 
 
 def protocol_text(g) -> str:
-    """'1 agent, 5 repeats, a maze per size and repeat'."""
+    """'1 agent, 5 repeats per cell, a maze per size and repeat' ('3-5 repeats' where cells
+    differ)."""
     p = protocol(g)
-    low, high = p["fewest"], p["repeats"]  # cells with fewer runs (failed jobs) say so
-    repeats = _plural(high, "repeat") if low == high else f"{low}-{high} repeats"
-    return f"{agents_text(p['agents'])}, {repeats}, {p['mazes']}"
+    low, high = p["fewest_repeats"], p["repeats"]
+    repeats = f"{low}-{high} repeats" if low != high else _plural(high, "repeat")
+    return f"{agents_text(p['agents'])}, {repeats} per cell, {p['mazes']}"
 
 
 def _heading(exp, g) -> str:
@@ -323,11 +329,11 @@ def _heading(exp, g) -> str:
     def config(key) -> str:
         return values(lambda r: r["config"][key])
 
-    threads = _distinct(r.get("threads") or r["config"]["threads"] or "all" for r in tm)
     return (
         f"{_title(exp)}: {config('episodes')} episodes, {config('max_moves')} max moves, decay "
         f"{config('decay')}, gamma {config('gamma')}, ties {config('tie_break')}, "
-        f"{' or '.join(map(str, threads))} thread{'s' * (threads != [1])}; {protocol_text(g)}"
+        f"{values(lambda r: r.get('threads') or r['config']['threads'] or 'all')} threads; "
+        f"{protocol_text(g)}"
     )
 
 
