@@ -43,7 +43,7 @@ def test_records_of_different_configs_get_columns_of_their_own(edited_sweep, cap
         "separate columns\n"
     )
     heading = out.splitlines()[0]
-    assert "30 or 40 episodes" in heading and " 2 repeats," in heading
+    assert "30 or 40 episodes" in heading and "2 repeats per cell" in heading
     header = next(line for line in out.splitlines() if line.lstrip().startswith("size"))
     columns = [c.strip() for c in header.split("|")[1:]]
     assert columns == [  # the columns of one variant side by side
@@ -67,7 +67,7 @@ def test_one_config_keeps_plain_columns_and_no_warning(tmp_path, capsys):
     assert main(["report", str(tmp_path / "results.jsonl"), "--no-plot"]) == 0
     out, err = capsys.readouterr()
     assert err == ""
-    assert "30 episodes" in out and " 2 repeats," in out and "episodes=" not in out
+    assert "30 episodes" in out and "2 repeats per cell" in out and "episodes=" not in out
 
 
 def test_a_label_frozen_in_a_record_that_its_config_denies_is_not_shown(edited_sweep, capsys):
