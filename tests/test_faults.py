@@ -186,9 +186,9 @@ def test_bad_save_paths_are_refused_before_learning(tmp_path, save, words):
 
 SIGTERM_DURING_WRITE = """
 import os, signal, sys
-from tmaze import io
+from tmaze.core import io
 from tmaze.cli import _raise_on_sigterm
-from tmaze.errors import Terminated
+from tmaze.core.errors import Terminated
 _raise_on_sigterm(True)  # what main() installs: SIGTERM raises Terminated
 try:
     with io.atomic_open(os.environ["OUT"], "w") as f:
@@ -337,7 +337,7 @@ def test_a_torn_tail_on_a_full_disk_is_one_line_exit_1_and_no_empty_torn_file(ti
 def test_a_short_write_then_enospc_is_cut_off_at_once(tmp_path, monkeypatch):
     """Where no tmpfs can be mounted: the disk fills in the middle of a record's line."""
     from tmaze.batch.results import ResultsFile
-    from tmaze.errors import EnvironmentFailure
+    from tmaze.core.errors import EnvironmentFailure
 
     path = tmp_path / "r.jsonl"
     results = ResultsFile(path)

@@ -9,9 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.maze import from_grid
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import from_grid
 
 
 def compiled_bfs():
@@ -154,7 +154,7 @@ def test_the_compiled_bfs_equals_the_python_walk_on_random_mazes(seed):
 def test_a_small_maze_s_bfs_imports_neither_scipy_nor_taichi():
     # importing either costs more than the walk: a sweep's maze maker and `tmaze train` skip them
     code = (
-        "import sys; from tmaze import metrics; from tmaze.generate import generate; "
+        "import sys; from tmaze.core import metrics; from tmaze.core.generate import generate; "
         "m = generate(201, 201, kind='paper', seed=1); metrics.shortest_path_length(m); "
         "assert 'scipy' not in sys.modules, 'scipy imported'; "
         "assert 'taichi' not in sys.modules, 'taichi imported'"

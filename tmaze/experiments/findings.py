@@ -19,8 +19,8 @@ experiment not run, no size from 15 up) are left out.
 
 import numpy as np
 
-from tmaze import report
-from tmaze.paper_figures import PAPER, SIZES
+from tmaze.experiments.paper_curves import PAPER, SIZES
+from tmaze.records import report
 
 FIG3_ORDER = ("default", "deadend", "greedy", "greedy-deadend")
 GREEDY_SPEEDUP = 3.0
