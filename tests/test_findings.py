@@ -290,3 +290,16 @@ def test_the_default_bench_reproduces_what_bench_readme_says(capsys):
     assert cover.startswith("  \u2714") and "at 10 of 10 sizes" in cover
     assert cover99.startswith("  \u2718") and "lowest 94.9 % (fixed start, size 55)" in cover99
     assert lines[7].startswith("  4 of 6 reproduced")
+
+
+def test_a_greedy_run_of_no_moves_keeps_the_block_valid_json(maze7):
+    work = {
+        "default": [100, 5_000_000],
+        "greedy": [10, 0],
+        "deadend": [90, 4_000_000],
+        "greedy-deadend": [5, 0],
+    }
+    block = findings.paper_findings(_heuristics(maze7, work))
+    speedup = next(f for f in block["findings"] if f["id"] == "fig3-greedy-speedup")
+    assert speedup["reproduced"] and speedup["ratio"] is None
+    assert "reproduced" in rec.dumps(block)  # strict JSON: no Infinity

@@ -124,7 +124,7 @@ def _figure3(g) -> list[dict]:
             f"{ratio:.2f}x ({_millions(work['default'][size])} / "
             f"{_millions(work['greedy'][size])} moves{t_ratio}{p_ratio})",
             size=size,
-            ratio=ratio,
+            ratio=ratio if np.isfinite(ratio) else None,  # JSON has no Infinity
         )
     )
     return out
