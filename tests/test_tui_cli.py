@@ -237,6 +237,9 @@ def test_without_a_maze_a_generated_one(captured_app):
         (["--size", "100000"], "--size 100000x100000 is 10000000000 cells, more than --max-cells"),
         (["--maze-seed=-1"], "--maze-seed must be in 0..18446744073709551615, not -1"),
         (["--maze-seed", str(2**64)], "--maze-seed must be in 0.."),
+        (["--compare", "colour"], "--compare: expected heuristic, start or FIELD=v1,v2,..."),
+        (["--compare", "agents=1"], "--compare agents: 2 to 4 values, not 1"),
+        (["--compare", "heuristic", "--start", "varied"], "--compare heuristic=greedy:"),
     ],
 )
 def test_bad_tui_options(capsys, argv, message):
@@ -436,3 +439,26 @@ def test_the_inspector_in_a_terminal_shows_the_engines_values_and_the_bfs_distan
         expected = value_text(int(values[a]), True) if (initial >> a) & 1 else "-"
         assert shown[name] == expected, text
     assert distance and int(distance.group(1)) == metrics.bfs_distances(maze.grid, maze.goal)[3, 3]
+
+
+@needs_tmux
+def test_compare_heuristic_in_a_terminal_shows_four_titled_panes_and_a_plot_legend():
+    command = f"{TMAZE} tui mazes/maze21.txt --compare heuristic --episodes 2000; sleep 30"
+    term = Tmux("compare", command, 160, 50, env={"COLORTERM": "truecolor"})
+    try:
+        text = term.wait(
+            lambda s: "■ done" in s and s.count("episode  2000") >= 2, "the four learners' end"
+        )
+    finally:
+        term.close()
+    assert "Traceback" not in text
+    titles = re.findall(r"╭─ heuristic (\S+) ·", text)
+    assert titles == ["default", "greedy", "deadend", "greedy-deadend"], text
+    legend = next(line for line in text.splitlines() if line.startswith("━━ "))
+    assert [part.strip() for part in legend.split("━━") if part.strip()] == [
+        "heuristic default",
+        "heuristic greedy",
+        "heuristic deadend",
+        "heuristic greedy-deadend",
+    ]
+    assert "coverage" in text and "episode" in text

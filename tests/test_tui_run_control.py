@@ -90,3 +90,62 @@ def test_a_chunk_is_dropped_when_a_new_maze_comes_while_the_worker_waits():
         cancelled=cancelled.is_set,
     )
     assert not ended and log == ["ui", "cancel"]  # no chunk of the run about to be dropped
+
+
+class NamedLearner(FakeLearner):
+    def __init__(self, log: list, chunks: int, name: str) -> None:
+        super().__init__(log, chunks)
+        self.name = name
+        self.budgets = []
+
+    def run(self, chunk_s, coverage, snapshot):
+        for i in range(self.chunks):
+            self.budgets.append(self.chunk_s)
+            self.log.append(self.name)
+            yield FakeProgress(done=i == self.chunks - 1)
+
+
+def test_drive_many_gives_every_learner_one_chunk_of_the_same_budget_in_turn():
+    """Compare mode's fairness: round robin, the same chunk budget, the finished ones left out."""
+    control = RunControl()
+    log, posts = [], []
+    control.call_on_ui = lambda callback: callback()
+    learners = [NamedLearner(log, 3, "a"), NamedLearner(log, 1, "b"), NamedLearner(log, 2, "c")]
+    ended = control.drive_many(
+        learners,
+        fps=1e9,
+        post=lambda i, progress: (posts.append(i), control.ui_drew()),
+        cancelled=lambda: False,
+    )
+    assert ended
+    assert log == ["a", "b", "c", "a", "c", "a"]
+    assert posts == [0, 1, 2, 0, 2, 0]
+    budgets = {budget for learner in learners for budget in learner.budgets}
+    assert budgets == {run_control.SPEEDS[control.speed][0]}
+
+
+def test_drive_many_steps_every_learner_once_and_cancels_all():
+    control = RunControl(running=False)
+    log, cancelled = [], threading.Event()
+    control.call_on_ui = lambda callback: callback()
+    learners = [NamedLearner(log, 5, "a"), NamedLearner(log, 5, "b")]
+    control.step()
+    thread = threading.Thread(
+        target=control.drive_many,
+        args=(learners,),
+        kwargs=dict(
+            fps=1e9,
+            post=lambda i, progress: control.ui_drew(),
+            cancelled=cancelled.is_set,
+        ),
+    )
+    thread.start()
+    deadline = threading.Event()
+    while log.count("a") + log.count("b") < 2 and not deadline.wait(0.01):
+        pass
+    cancelled.set()
+    control.pause()
+    thread.join(WAIT_S)
+    assert not thread.is_alive()
+    assert [entry for entry in log if entry in "ab"] == ["a", "b"]  # one step: one chunk each
+    assert log.count("cancel") == 2

@@ -105,3 +105,14 @@ def test_inspector_on_a_finished_run(snap_compare):
         press=["c", "right", "right", "right", "right", "down", "down"],
         run_before=DONE,
     )
+
+
+def test_compare_heuristics_finished(snap_compare):
+    """Four heuristics on the 15x15 maze, one agent and one thread each, at their end (the plot
+    follows wall time: not shown here)."""
+    from tui.compare import CompareApp, parse_compare
+
+    app = CompareApp(
+        load(DATA / "maze15x15.txt"), parse_compare("heuristic", config()), show_timings=False
+    )
+    assert snap_compare(app, terminal_size=(120, 40), run_before=DONE)

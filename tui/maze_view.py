@@ -110,6 +110,8 @@ class MazeView(Widget):
         """What is being made (shown in the border instead of the legend), or None."""
         self.subtitle = Text()
         """The bottom border's text: the legend, or what is being made."""
+        self.title_prefix = ""
+        """Said first in the box's title (compare mode: the variant)."""
         self.inspection = None
         """The inspector's CellInfo (tui/inspector.py): its cell and greedy path are drawn."""
 
@@ -305,6 +307,8 @@ class MazeView(Widget):
         self.scale = fit_scale(h, w, cols, rows, ascii=self.ascii)
         # The size and the scale first: a narrow box truncates the end of its title.
         self.border_title = f"{h}x{w} · {self.scale.label}"
+        if self.title_prefix:
+            self.border_title = f"{self.title_prefix} · {self.border_title}"
         self._show_legend()
         if cols <= 0 or rows <= 0:
             self._rows = np.zeros((0, 0), dtype=np.uint16)

@@ -82,21 +82,52 @@ def plot_text(
     height: int,
     y_max: float | None = None,
 ) -> str:
-    """The plot as a string with ANSI colours (plotext draws into one shared figure)."""
+    """The plot of one series as a string with ANSI colours."""
+    return plot_series_text(title, x_label, y_label, [(None, xs, ys)], width, height, y_max)
+
+
+SERIES_COLORS = ("color(12)", "color(10)", "color(9)", "color(14)")
+"""The colours plotext gives its first four series (its pixel sequence), for our legend."""
+MONO_MARKERS = ("•", "x", "+", "o")
+"""Without colours, a marker per series."""
+
+
+def plot_series_text(
+    title: str,
+    x_label: str,
+    y_label: str,
+    series: list[tuple[str | None, list, list]],
+    width: int,
+    height: int,
+    y_max: float | None = None,
+    mono: bool = False,
+) -> str:
+    """The plot of (label, xs, ys) series as a string with ANSI colours (plotext draws into one
+    shared figure); labelled series get a legend; mono: a marker per series instead of colours."""
     fig = plotext.figure
     fig.clear()
     fig.theme("simple")  # the box's own background; colours on the series only
     fig.plot_size(width, height)
-    xs, ys = thinned(xs, ys, 2 * width)
-    if xs:
-        fig.draw(fig.signal(xs, ys, marker="braille").lines())
+    all_x, all_y = [], []
+    drawn = [thinned(xs, ys, 2 * width) for _, xs, ys in series]
+    first = next(((xs[0], ys[0]) for xs, ys in drawn if xs), None)
+    for i, (xs, ys) in enumerate(drawn):
+        if first is None:
+            break
+        if not xs:  # a point under another series' first: plotext colours series in turn
+            xs, ys = [first[0]], [first[1]]
+        all_x += [xs[0], xs[-1]]
+        all_y += [min(ys), max(ys)]
+        marker = MONO_MARKERS[i % 4] if mono else "braille"
+        signal = fig.signal(xs, ys, marker=marker)
+        fig.draw(signal.lines())
     fig.title(title)
     fig.label(x_label, axis="x")
     fig.label(y_label, axis="y")
-    if xs:
-        set_human_ticks(fig, "x", min(xs), max(xs), max(2, width // 8), whole=True)
-        y_low = 0 if y_max is not None else min(ys)
-        y_high = y_max if y_max is not None else max(ys)
+    if all_x:
+        set_human_ticks(fig, "x", min(all_x), max(all_x), max(2, width // 8), whole=True)
+        y_low = 0 if y_max is not None else min(all_y)
+        y_high = y_max if y_max is not None else max(all_y)
         set_human_ticks(fig, "y", y_low, y_high, max(2, height // 3))
     elif y_max is not None:
         set_human_ticks(fig, "y", 0, y_max, max(2, height // 3))

@@ -209,3 +209,71 @@ class RunControl:
                 time.sleep(pause_s)  # the UI thread gets the GIL
         finally:
             chunks.close()
+
+    def drive_many(
+        self,
+        learners: list,
+        *,
+        fps: float,
+        post: Callable[[int, Progress], None],
+        cancelled: Callable[[], bool],
+    ) -> bool:
+        """Compare mode: run several learners on this one thread, one chunk of each in turn with
+        the same time budget, so each gets the same share of the cores whatever its speed. The
+        keys act on all of them (a step is one chunk of each). post(i, progress) as `drive`'s
+        post, per learner; True when every run ended, False when cancelled."""
+        runs = [
+            learner.run(chunk_s=SPEEDS[self.speed][0], coverage=True, snapshot=True)
+            for learner in learners
+        ]
+        frame_s = 1.0 / fps
+        last_post = [0.0] * len(runs)
+        pending: list[Progress | None] = [None] * len(runs)
+        shown: list[Progress | None] = [None] * len(runs)
+        active = list(range(len(runs)))
+
+        def repost() -> None:
+            for i, progress in enumerate(shown):
+                if progress is not None:
+                    post(i, progress)
+
+        try:
+            while active:
+                if not self._go.is_set():
+                    for i, progress in enumerate(pending):
+                        if progress is not None:
+                            post(i, progress)  # show where it paused
+                            shown[i], pending[i] = progress, None
+                go, single = self._wait_turn(cancelled, repost)
+                if not go:
+                    for learner in learners:
+                        learner.cancel()
+                    return False
+                self._drawn.wait(DRAW_WAIT_S)
+                chunk_s, pause_s = SPEEDS[self.speed]
+                if self._suspended.is_set() and not single:
+                    continue
+                for i in list(active):
+                    learner = learners[i]
+                    due = single or time.monotonic() + chunk_s >= last_post[i] + frame_s
+                    learner.chunk_s = chunk_s
+                    learner.want_coverage = learner.want_snapshot = due
+                    self.wait_for_ui()
+                    progress = next(runs[i], None)
+                    if progress is None:
+                        active.remove(i)
+                        continue
+                    if due or progress.done:
+                        self._drawn.clear()
+                        self.wait_for_ui()
+                        post(i, progress)
+                        last_post[i], pending[i], shown[i] = time.monotonic(), None, progress
+                    else:
+                        pending[i] = progress
+                    if progress.done:
+                        active.remove(i)
+                time.sleep(pause_s)
+            return True
+        finally:
+            for run in runs:
+                run.close()

@@ -32,6 +32,9 @@ def add_tui_parser(subparsers) -> None:
   tmaze tui mazes/maze55.txt --heuristic greedy-deadend --start fixed
   tmaze tui mazes/maze41.txt --heuristic deadend --start varied --agents 64
   tmaze tui --size 101 --kind perfect --heuristic deadend --replay trail
+  tmaze tui mazes/maze21.txt --compare heuristic   # the four heuristics side by side
+  tmaze tui mazes/maze41.txt --compare start --heuristic deadend
+  tmaze tui mazes/maze41.txt --compare replay=off,trail --start varied
   ssh -t host tmaze tui --ascii               # plain characters instead of colour blocks
 """,
     )
@@ -73,6 +76,13 @@ def add_tui_parser(subparsers) -> None:
         help="frame rate cap (default: 20, 10 above 128x128 cells)",
     )
     t.add_argument(
+        "--compare",
+        metavar="WHAT",
+        help="learn the maze with 2 to 4 variants side by side, same seed: `heuristic` (the "
+        "four), `start` (fixed, varied, frontier) or FIELD=v1,v2,... for any learning option "
+        "(e.g. replay=off,trail or agents=1,16); one shared coverage plot",
+    )
+    t.add_argument(
         "--ascii",
         action="store_true",
         help="draw the maze with plain characters (# wall, o path, @ agent, S, G)",
@@ -93,7 +103,15 @@ def cmd_tui(args) -> int:
     else:
         maze = load_maze(args)
     config = config_from_args(args)
-    require_reachable_goal(maze, config)
+    variants = None
+    if args.compare is not None:
+        from tui.compare import parse_compare
+
+        variants = parse_compare(args.compare, config)
+        for _, variant in variants:
+            require_reachable_goal(maze, variant)
+    else:
+        require_reachable_goal(maze, config)
     from tui.app import make_app
     from tui.run_control import DEFAULT_SPEED, SPEEDS
     from tui.terminal import colour_level
@@ -112,6 +130,21 @@ def cmd_tui(args) -> int:
     colours = colour_level()
     if colours == "mono":
         os.environ.setdefault("NO_COLOR", "1")  # a terminal without colours: Textual's greys too
+    if variants is not None:
+        from tui.compare import CompareApp
+
+        app = CompareApp(
+            maze,
+            variants,
+            ascii=args.ascii,
+            colours=colours,
+            autostart=not args.paused,
+            speed=speed,
+            fps=args.fps,
+        )
+        app.run()
+        print(app.summary())
+        return int(app.return_code or 0)
     app = make_app(
         maze,
         config,

@@ -1,0 +1,163 @@
+"""Compare mode: the variants `--compare` makes, learners that run as they would alone (same maze
+and seed), every key acting on all panes, and the size the screen needs."""
+
+import asyncio
+
+import pytest
+from conftest import ROOT
+
+from tmaze.config import HEURISTICS
+from tmaze.errors import TmazeError
+from tmaze.learn import Learner, make_config
+from tmaze.maze import load
+from tui.compare import CompareApp, parse_compare
+
+TIMEOUT_S = 180
+
+
+def maze21():
+    return load(ROOT / "mazes" / "maze21.txt")
+
+
+def config(**overrides):
+    options = dict(episodes=300, max_moves=3000, agents=1, threads=1, seed=3)
+    return make_config(**{**options, **overrides})
+
+
+def test_compare_heuristic_start_and_any_field():
+    base = config()
+    variants = parse_compare("heuristic", base)
+    assert [label for label, _ in variants] == [f"heuristic {h}" for h in HEURISTICS]
+    assert [c.heuristic for _, c in variants] == list(HEURISTICS)
+    assert all(c.seed == 3 and c.episodes == 300 for _, c in variants)
+
+    starts = parse_compare("start", config(heuristic="greedy-deadend"))
+    # the greedy stop needs a fixed start: the varied and frontier variants keep dead ends only
+    assert [(c.start, c.heuristic) for _, c in starts] == [
+        ("fixed", "greedy-deadend"),
+        ("varied", "deadend"),
+        ("frontier", "deadend"),
+    ]
+    replays = parse_compare("replay=off,trail", base)
+    assert [c.replay for _, c in replays] == ["off", "trail"]
+    agents = parse_compare("agents=1,4,16", base)
+    assert [c.agents for _, c in agents] == [1, 4, 16]
+    gammas = parse_compare("gamma=0.8, 0.9", base)
+    assert [c.gamma for _, c in gammas] == [0.8, 0.9]
+    assert [label for label, _ in parse_compare("eps-min=0.01,0.1", base)] == [
+        "eps_min 0.01",
+        "eps_min 0.1",
+    ]
+
+
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ("colour", "expected heuristic, start or FIELD=v1,v2,..."),
+        ("speed=1,2", "unknown field 'speed'"),
+        ("agents=1", "2 to 4 values, not 1"),
+        ("agents=1,2,3,4,5", "2 to 4 values, not 5"),
+        ("agents=1,x", "expected int values, not 'x'"),
+        ("agents=2,2", "a value is given twice"),
+        ("gamma=0.5,1.5", "--compare gamma=1.5: gamma must be in (0, 1)"),
+        ("heuristic=default,fast", "--compare heuristic=fast:"),
+    ],
+)
+def test_bad_compare_specs_are_one_line(spec, message):
+    with pytest.raises(TmazeError) as caught:
+        parse_compare(spec, config())
+    assert message in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_varied_start_compare_of_heuristics_is_refused():
+    with pytest.raises(TmazeError, match="heuristic=greedy"):
+        parse_compare("heuristic", config(start="varied"))
+
+
+async def wait_for(pilot, app, predicate, what):
+    deadline = asyncio.get_running_loop().time() + TIMEOUT_S
+    while not predicate():
+        assert app.return_code is None and app.state != "error", f"app died waiting for {what}"
+        assert asyncio.get_running_loop().time() < deadline, f"timed out waiting for {what}"
+        await pilot.pause(0.05)
+
+
+def test_four_learners_side_by_side_learn_as_each_would_alone():
+    """Same maze, same seed, one agent and one thread each: every pane's result is the result of
+    that config's Learner run alone (the interleaving changes nothing), and keys act on all."""
+    maze = maze21()
+    variants = parse_compare("heuristic", config())
+
+    async def run():
+        app = CompareApp(maze, variants, show_timings=False)
+        async with app.run_test(size=(160, 50)) as pilot:
+            await wait_for(pilot, app, lambda: app.state == "done", "every learner's end")
+            results = list(app.results)
+            titles = [view.border_title for view in app.views]
+            await pilot.press("r")  # restart: all of them again
+            assert app.generation == 2
+            await wait_for(pilot, app, lambda: app.state == "done", "the restarted learners")
+            return results, titles
+
+    results, titles = asyncio.run(asyncio.wait_for(run(), TIMEOUT_S))
+    assert [t.split(" · ")[0] for t in titles] == [f"heuristic {h}" for h in HEURISTICS]
+    for (_, variant), result in zip(variants, results, strict=True):
+        alone = Learner(maze, variant)
+        for _ in alone.run():
+            pass
+        expected = alone.result()
+        assert (result.episodes, result.moves, result.path_length, result.stop_reason) == (
+            expected.episodes,
+            expected.moves,
+            expected.path_length,
+            expected.stop_reason,
+        )
+        assert result.coverage_pct == pytest.approx(expected.coverage_pct)
+
+
+def test_pause_and_step_act_on_every_pane():
+    maze = maze21()
+    variants = parse_compare("agents=1,2", config(episodes=10**6))
+
+    async def run():
+        app = CompareApp(maze, variants, show_timings=False, autostart=False)
+        async with app.run_test(size=(120, 40)) as pilot:
+            await pilot.press("s")  # one chunk of each
+            await wait_for(
+                pilot, app, lambda: all(p is not None for p in app.progress), "a step of each"
+            )
+            moves = [p.moves for p in app.progress]
+            await pilot.pause(0.5)
+            assert [p.moves for p in app.progress] == moves  # paused after the step
+            await pilot.press("space")
+            await wait_for(
+                pilot,
+                app,
+                lambda: all(p.moves > m for p, m in zip(app.progress, moves, strict=True)),
+                "every learner to run on",
+            )
+            await pilot.press("space")
+            assert app.state == "paused" and not app.control.running
+
+    asyncio.run(asyncio.wait_for(run(), TIMEOUT_S))
+
+
+@pytest.mark.parametrize("size, fits", [((80, 24), True), ((120, 40), True), ((70, 20), False)])
+def test_small_screens_shrink_the_mazes_or_say_the_size_needed(size, fits):
+    async def run():
+        app = CompareApp(maze21(), parse_compare("heuristic", config()), autostart=False)
+        async with app.run_test(size=size) as pilot:
+            await pilot.pause()
+            return (
+                app.grid.display,
+                app.too_small.display,
+                app.too_small.render().plain,
+                [view.scale for view in app.views],
+            )
+
+    grid, small, text, scales = asyncio.run(asyncio.wait_for(run(), TIMEOUT_S))
+    assert grid is fits and small is not fits
+    if fits:
+        assert all(scale.mode in ("half", "braille") for scale in scales)
+    else:
+        assert "at least 80x24" in text and "70x20" in text

@@ -1,0 +1,536 @@
+"""Compare mode (`tmaze tui MAZE --compare ...`): two to four learners of the same maze and seed,
+side by side, as the paper's figures 3 (heuristics) and 4 (fixed against varied start), live.
+
+Each variant has a pane (its maze and a few numbers); one shared plot shows coverage against
+episodes, a line per variant with a legend. One worker thread runs every learner, a chunk of each
+in turn with the same time budget (RunControl.drive_many), so they share the cores fairly; the keys
+act on all of them.
+"""
+
+import asyncio
+import gc
+import os
+from dataclasses import fields, replace
+
+from rich.style import Style
+from rich.text import Text
+from textual import events, work
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Grid, Horizontal
+from textual.message import Message
+from textual.strip import Strip
+from textual.widget import Widget
+from textual.widgets import Footer, Static
+from textual.worker import get_current_worker
+
+from tmaze import metrics
+from tmaze.config import HEURISTICS, STARTS, LearnConfig, validate
+from tmaze.errors import TmazeError
+from tmaze.learn import Progress, Result
+from tmaze.maze import Maze
+from tui.help import HelpScreen
+from tui.maze_view import MazeView
+from tui.messages import Failed, Finished
+from tui.plots import (
+    MAX_POINTS,
+    MONO_MARKERS,
+    REDRAW_S,
+    SERIES_COLORS,
+    ansi_strip,
+    plot_series_text,
+)
+from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
+from tui.terminal import colour_level, exit_on_signals, remove_signal_handlers
+from tui.widgets import BAD, GOOD, LABEL_STYLE, si
+
+os.environ.setdefault("TI_ENABLE_PYBUF", "0")  # as tui/app.py: before taichi's import
+
+MIN_SIZE = (80, 24)
+"""The smallest screen compare mode draws in (below it, it says so)."""
+MAX_VARIANTS = 4
+
+
+def parse_compare(spec: str, config: LearnConfig) -> list[tuple[str, LearnConfig]]:
+    """The variants of `--compare SPEC`: "heuristic" (the four), "start" (fixed, varied,
+    frontier) or "FIELD=v1,v2,..." for any LearnConfig field, 2 to 4 values. Each is the config
+    with that field changed, validated (TmazeError, one line, for a bad spec or value)."""
+    names = {f.name: f.type for f in fields(LearnConfig)}
+    if spec == "heuristic":
+        field, values = "heuristic", list(HEURISTICS)
+    elif spec == "start":
+        field, values = "start", list(STARTS)
+    elif "=" in spec:
+        field, _, text = spec.partition("=")
+        field = field.strip().replace("-", "_")
+        if field not in names:
+            known = ", ".join(names)
+            raise TmazeError(f"--compare: unknown field {field!r} (one of: {known})")
+        kind = names[field]
+        values = []
+        for item in text.split(","):
+            item = item.strip()
+            try:
+                values.append(kind(item) if kind in (int, float) else item)
+            except ValueError:
+                raise TmazeError(
+                    f"--compare {field}: expected {kind.__name__} values, not {item!r}"
+                ) from None
+    else:
+        raise TmazeError(f"--compare: expected heuristic, start or FIELD=v1,v2,..., not {spec!r}")
+    if not 2 <= len(values) <= MAX_VARIANTS:
+        raise TmazeError(f"--compare {field}: 2 to {MAX_VARIANTS} values, not {len(values)}")
+    if len(set(values)) != len(values):
+        raise TmazeError(f"--compare {field}: a value is given twice")
+    variants = []
+    for value in values:
+        variant = replace(config, **{field: value})
+        if field == "start" and value != "fixed" and variant.greedy:
+            # the greedy stop needs a fixed start: the dead-end part only, as `v` does
+            variant = replace(variant, heuristic="deadend" if variant.deadend else "default")
+        try:
+            validate(variant)
+        except TmazeError as error:
+            raise TmazeError(f"--compare {field}={value}: {error}") from None
+        variants.append((f"{field} {value}", variant))
+    return variants
+
+
+def default_learner_factory(maze: Maze, config: LearnConfig, *, shortest: int | None):
+    from tmaze.learn import Learner
+
+    return Learner(maze, config, shortest=shortest)
+
+
+def pane_text(
+    progress: Progress | None,
+    result: Result | None,
+    shortest: int | None,
+    config: LearnConfig,
+    show_timings: bool,
+) -> Text:
+    """A variant's few numbers: episode, moves, path against the optimum, coverage."""
+    p, r = progress, result
+    text = Text()
+
+    def row(key: str, value: str, style: str = "") -> None:
+        text.append(f"{key:<9}", style=LABEL_STYLE)
+        text.append(value + "\n", style=style)
+
+    episode = r.episodes if r else (p.episode if p else 0)
+    row("episode", f"{episode}")
+    row("moves", si(r.moves if r else (p.moves if p else 0)))
+    if show_timings:
+        row("moves/s", si(r.moves_per_s if r else (p.moves_per_s if p else 0.0)))
+    path = r.path_length if r else (p.path_length if p else None)
+    optimum = r.shortest_path_length if r else shortest
+    shown = "-" if path is None else str(path)
+    if optimum is not None and path is not None:
+        shown += f" (opt {optimum})" + (" ✓" if path == optimum else f" +{path - optimum}")
+    elif optimum is not None:
+        shown += f" (opt {optimum})"
+    row("path", shown, GOOD if path is not None and path == optimum else "")
+    coverage = r.coverage_pct if r else (p.coverage_pct if p else None)
+    row("coverage", "-" if coverage is None else f"{coverage:.1f} %")
+    if r:
+        row("stopped", r.stop_reason, GOOD if r.optimal else BAD)
+    text.rstrip()
+    return text
+
+
+class CoveragePlot(Widget):
+    """Coverage against episodes, one line per variant, and a legend line under the plot."""
+
+    DEFAULT_CSS = "CoveragePlot { height: 12; }"
+
+    def __init__(self, labels: list[str], mono: bool = False, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self.labels = labels
+        self.mono = mono
+        self.series: list[tuple[list, list]] = [([], []) for _ in labels]
+        self._redraw_due = False
+        self._version = 0
+        self._drawn: tuple[tuple, list[Strip]] | None = None
+
+    def clear(self) -> None:
+        self.series = [([], []) for _ in self.labels]
+        self._version += 1
+        self.refresh()
+
+    def append(self, i: int, episode: int, value: float) -> None:
+        xs, ys = self.series[i]
+        xs.append(int(episode))
+        ys.append(float(value))
+        if len(xs) > MAX_POINTS:
+            self.series[i] = (xs[::2], ys[::2])
+        self._redraw_due = True
+
+    def redraw(self) -> None:
+        if self._redraw_due:
+            self._redraw_due = False
+            self._version += 1
+            self.refresh()
+
+    def legend(self) -> Text:
+        text = Text()
+        for i, label in enumerate(self.labels):
+            if i:
+                text.append("  ", Style())
+            if self.mono:
+                text.append(MONO_MARKERS[i % 4] + " ", Style(bold=True))
+            else:
+                text.append("━━ ", Style(color=SERIES_COLORS[i % 4]))
+            text.append(label, Style())
+        return text
+
+    def lines(self) -> list[Strip]:
+        style = self.rich_style
+        key = (self.content_size, self._version, style)
+        if self._drawn is None or self._drawn[0] != key:
+            width, height = self.content_size
+            plot = ""
+            if width >= 20 and height >= 6:
+                series = [
+                    (label, xs, ys)
+                    for label, (xs, ys) in zip(self.labels, self.series, strict=True)
+                ]
+                plot = plot_series_text(
+                    "coverage", "episode", "%", series, width, height - 1, 100.0, self.mono
+                )
+            lines = plot.split("\n")[: height - 1] if plot else []
+            lines += [""] * (height - 1 - len(lines))
+            strips = [ansi_strip(line, width, style) for line in lines]
+            legend = self.legend()
+            legend.stylize(style, 0, len(legend))
+            strips.append(Strip(legend.render(self.app.console)).adjust_cell_length(width, style))
+            self._drawn = (key, strips)
+        return self._drawn[1]
+
+    def render_line(self, y: int) -> Strip:
+        lines = self.lines()
+        return lines[y] if y < len(lines) else Strip.blank(self.content_size.width, self.rich_style)
+
+
+class Pane(Horizontal):
+    """One variant: its maze and its numbers."""
+
+    DEFAULT_CSS = """
+    Pane { height: 1fr; width: 1fr; }
+    Pane > Static { width: 26; padding: 0 1; }
+    """
+
+
+class CompareApp(App):
+    """Two to four learners of one maze, side by side; the keys act on all of them."""
+
+    TITLE = "tmaze compare"
+    CSS = """
+    #panes { grid-size: 2; grid-gutter: 0; height: 1fr; }
+    #panes.one-row { grid-size: 2 1; }
+    #too-small { width: 1fr; height: 1fr; content-align: center middle; }
+    """
+    BINDINGS = [
+        Binding("q", "quit", "Quit"),
+        Binding("question_mark", "help", "Help", key_display="?"),
+        Binding("space", "toggle_run", "Run/Pause"),
+        Binding("s", "step", "Step"),
+        Binding("r", "restart", "Restart"),
+        Binding("plus,equals_sign", "faster", "Faster", key_display="+"),
+        Binding("minus", "slower", "Slower", key_display="-"),
+        Binding("m", "toggle_layer('heat')", "Heat"),
+        Binding("p", "toggle_layer('path')", "Path"),
+        Binding("a", "toggle_layer('agents')", "Agents", show=False),
+    ]
+    HELP_TEXT = {
+        "quit": "quit",
+        "help": "this help",
+        "toggle_run": "start or pause every learner",
+        "step": "one chunk of every learner, then pause",
+        "restart": "restart every learner from scratch",
+        "faster": "faster: larger chunks of moves between frames",
+        "slower": "slower: smaller chunks, down to slow motion",
+        "toggle_layer('heat')": "show or hide the value heat maps",
+        "toggle_layer('path')": "show or hide the greedy paths",
+        "toggle_layer('agents')": "show or hide the agents",
+    }
+
+    def __init__(
+        self,
+        maze: Maze,
+        variants: list[tuple[str, LearnConfig]],
+        *,
+        ascii: bool = False,
+        colours: str | None = None,
+        autostart: bool = True,
+        fps: float | None = None,
+        speed: int = DEFAULT_SPEED,
+        show_timings: bool = True,
+        learner_factory=None,
+    ) -> None:
+        super().__init__()
+        self.colours = colours or ("mono" if self.no_color else colour_level())
+        self.maze = maze
+        self.variants = variants
+        self.ascii = ascii
+        self.fps = fps
+        self.show_timings = show_timings
+        self.control = RunControl(running=autostart, speed=speed)
+        self.learner_factory = learner_factory or default_learner_factory
+        self.generation = 0
+        self.state = "paused"
+        self.shortest: int | None = None
+        self.learners: list = []
+        self.progress: list[Progress | None] = [None] * len(variants)
+        self.results: list[Result | None] = [None] * len(variants)
+        self._signals: list[int] = []
+        self._frozen = False
+
+    @property
+    def speed(self) -> int:
+        return self.control.speed
+
+    def compose(self) -> ComposeResult:
+        self.views = []
+        self.numbers = []
+        with Grid(id="panes", classes="one-row" if len(self.variants) == 2 else "") as self.grid:
+            for i, (label, _) in enumerate(self.variants):
+                view = MazeView(self.maze, ascii=self.ascii, colours=self.colours, id=f"maze{i}")
+                view.title_prefix = label
+                numbers = Static(id=f"numbers{i}")
+                self.views.append(view)
+                self.numbers.append(numbers)
+                with Pane():
+                    yield view
+                    yield numbers
+        self.plot = CoveragePlot(
+            [label for label, _ in self.variants], mono=self.colours == "mono", id="plot"
+        )
+        self.plot.display = self.show_timings  # frames arrive by wall time: not in a snapshot
+        yield self.plot
+        self.too_small = Static("", id="too-small")
+        self.too_small.display = False
+        yield self.too_small
+        self.status = Static(id="status")
+        yield self.status
+        yield Footer(compact=True, show_command_palette=False)
+
+    def on_mount(self) -> None:
+        loop = asyncio.get_running_loop()
+        self.control.call_on_ui = loop.call_soon_threadsafe
+        self._signals = exit_on_signals(loop, self.exit_on_signal)
+        if self.show_timings:
+            self.set_interval(REDRAW_S, self.plot.redraw)
+        self.start_learning()
+
+    def on_resize(self, event: events.Resize) -> None:
+        self.apply_layout()
+
+    def apply_layout(self) -> None:
+        """Below MIN_SIZE the panes give way to a line saying what size is needed; the plot
+        shrinks on small screens."""
+        width, height = self.size
+        small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
+        self.grid.display = not small
+        self.plot.display = self.show_timings and not small
+        self.too_small.display = small
+        if small:
+            self.too_small.update(
+                f"compare mode needs a terminal of at least {MIN_SIZE[0]}x{MIN_SIZE[1]} "
+                f"(this one is {width}x{height})"
+            )
+        self.plot.styles.height = 12 if height >= 40 else 8
+
+    # -- learning ----------------------------------------------------------------------------------
+    def start_learning(self) -> None:
+        self.generation += 1
+        self.learners = []
+        self.progress = [None] * len(self.variants)
+        self.results = [None] * len(self.variants)
+        self.control.new_run()
+        if self.state in ("done", "error"):
+            self.control.run()
+        self.state = "running" if self.control.running else "paused"
+        if self.is_mounted:
+            for view in self.views:
+                view.set_maze(self.maze)
+            self.plot.clear()
+            self.apply_layout()
+        self._learn(self.generation)
+        self.refresh_numbers()
+
+    @work(thread=True, exclusive=True, group="learn", exit_on_error=False)
+    def _learn(self, generation: int) -> None:
+        worker = get_current_worker()
+        with self.control.engine_lock:
+            if worker.is_cancelled:
+                return
+            try:
+                if self.shortest is None:
+                    shortest = metrics.shortest_path_length(self.maze)
+                    self.call_from_thread(self._set_shortest, shortest)
+                learners = [
+                    self.learner_factory(self.maze, config, shortest=self.shortest)
+                    for _, config in self.variants
+                ]
+                self.learners = learners
+                maze = self.maze
+
+                def post(i: int, progress: Progress) -> None:
+                    rows = None
+                    if progress.snapshot is not None:
+                        rows = self.views[i].frame_rows(progress.snapshot, maze)
+                    self.post_message(PaneFrame(generation, i, progress, rows))
+                    if progress.done:
+                        self.post_message(PaneFinished(generation, i, learners[i].result()))
+
+                ended = self.control.drive_many(
+                    learners,
+                    fps=self.fps or auto_fps(maze.height * maze.width),
+                    post=post,
+                    cancelled=lambda: worker.is_cancelled,
+                )
+                if ended and not worker.is_cancelled:
+                    self.post_message(Finished(generation, None))
+            except Exception as error:  # noqa: BLE001 - shown as a notification, never a crash
+                self.post_message(Failed(generation, error))
+
+    def _set_shortest(self, shortest: int | None) -> None:
+        self.shortest = shortest
+        self.refresh_numbers()
+
+    def on_pane_frame(self, message: "PaneFrame") -> None:
+        self.call_after_refresh(self.control.ui_drew)
+        if message.generation != self.generation:
+            return
+        p, i = message.progress, message.index
+        self.progress[i] = p
+        if not self._frozen:
+            gc.freeze()  # as the single app: the long-lived objects out of the collector's way
+            self._frozen = True
+        if p.snapshot is not None:
+            self.views[i].update_snapshot(p.snapshot, message.rows)
+        if p.coverage_pct is not None:
+            self.plot.append(i, p.episode, p.coverage_pct)
+        self.refresh_numbers(i)
+
+    def on_pane_finished(self, message: "PaneFinished") -> None:
+        if message.generation == self.generation:
+            self.results[message.index] = message.result
+            self.refresh_numbers(message.index)
+
+    def on_finished(self, message: Finished) -> None:
+        if message.generation == self.generation:
+            self.state = "done"
+            self.control.pause()
+            self.refresh_numbers()
+
+    def on_failed(self, message: Failed) -> None:
+        if message.generation == self.generation:
+            self.state = "error"
+            self.control.pause()
+            self.notify(f"learning failed: {message.error}", severity="error", timeout=10)
+            self.refresh_numbers()
+
+    def refresh_numbers(self, only: int | None = None) -> None:
+        if not self.is_mounted:
+            return
+        for i, (_, config) in enumerate(self.variants):
+            if only is None or i == only:
+                self.numbers[i].update(
+                    pane_text(
+                        self.progress[i],
+                        self.results[i],
+                        self.shortest,
+                        config,
+                        self.show_timings,
+                    )
+                )
+        state = {
+            "running": "▶ learning",
+            "paused": "⏸ paused (space: run, s: step)",
+            "done": "■ done",
+            "error": "✖ error (r: restart)",
+        }[self.state]
+        self.status.update(Text(f" {state} · speed {speed_text(self.speed)}", style="bold"))
+
+    # -- keys --------------------------------------------------------------------------------------
+    def action_toggle_run(self) -> None:
+        if self.state in ("done", "error"):
+            self.start_learning()
+            return
+        if self.control.running:
+            self.control.pause()
+            self.state = "paused"
+        else:
+            self.control.run()
+            self.state = "running"
+        self.refresh_numbers()
+
+    def action_step(self) -> None:
+        if self.state in ("done", "error"):
+            return
+        self.control.step()
+        self.state = "paused"
+        self.refresh_numbers()
+
+    def action_restart(self) -> None:
+        self.start_learning()
+
+    def action_faster(self) -> None:
+        self.control.faster()
+        self.refresh_numbers()
+
+    def action_slower(self) -> None:
+        self.control.slower()
+        self.refresh_numbers()
+
+    def action_toggle_layer(self, layer: str) -> None:
+        for view in self.views:
+            view.toggle(layer)
+
+    def action_help(self) -> None:
+        rows = [(b.key_display or b.key, self.HELP_TEXT[b.action]) for b in self.BINDINGS]
+        self.push_screen(HelpScreen(rows))
+
+    def exit_on_signal(self, status: int) -> None:
+        self.exit(return_code=status)
+
+    def summary(self) -> str:
+        lines = []
+        for (label, _), result in zip(self.variants, self.results, strict=True):
+            if result is None:
+                lines.append(f"{self.maze.source} [{label}]: no finished run")
+            else:
+                path = "no path" if result.path_length is None else f"path {result.path_length}"
+                lines.append(
+                    f"{self.maze.source} [{label}]: {result.stop_reason} after "
+                    f"{result.episodes} episodes, {result.moves} moves, {path} (optimum "
+                    f"{result.shortest_path_length}), coverage {result.coverage_pct:.1f} %"
+                )
+        return "\n".join(lines)
+
+    def on_unmount(self) -> None:
+        remove_signal_handlers(asyncio.get_running_loop(), self._signals)
+        self.control.pause()
+
+
+class PaneFrame(Message):
+    """A frame of variant `index` (as tui.messages.Frame, which a newer one may replace)."""
+
+    def __init__(self, generation: int, index: int, progress: Progress, rows=None) -> None:
+        super().__init__()
+        self.generation, self.index, self.progress, self.rows = generation, index, progress, rows
+
+    def can_replace(self, message: Message) -> bool:
+        return (
+            isinstance(message, PaneFrame)
+            and message.index == self.index
+            and message.generation == self.generation
+            and not self.progress.done
+        )
+
+
+class PaneFinished(Message):
+    def __init__(self, generation: int, index: int, result: Result) -> None:
+        super().__init__()
+        self.generation, self.index, self.result = generation, index, result
