@@ -7,8 +7,8 @@ import re
 import pytest
 from conftest import ROOT
 
-from tmaze.learn import make_config
-from tmaze.maze import load
+from tmaze.core.maze import load
+from tmaze.learning.learner import make_config
 from tui.app import make_app
 from tui.maze_view import MazeView
 from tui.plots import human, nice_ticks, plot_text

@@ -20,8 +20,8 @@ from textual.message import Message
 from textual.strip import Strip
 from textual.widget import Widget
 
-from tmaze.learn import Snapshot
-from tmaze.maze import Maze
+from tmaze.core.maze import Maze
+from tmaze.learning.learner import Snapshot
 from tui.raster import (
     AGENT,
     ASCII_CHARS,
