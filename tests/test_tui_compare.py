@@ -6,10 +6,10 @@ import asyncio
 import pytest
 from conftest import ROOT
 
-from tmaze.config import HEURISTICS
-from tmaze.errors import TmazeError
-from tmaze.learn import Learner, make_config
-from tmaze.maze import load
+from tmaze.core.config import HEURISTICS
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import load
+from tmaze.learning.learner import Learner, make_config
 from tui.compare import CompareApp, parse_compare
 
 TIMEOUT_S = 180

@@ -24,11 +24,11 @@ from textual.widget import Widget
 from textual.widgets import Footer, Static
 from textual.worker import get_current_worker
 
-from tmaze import metrics
-from tmaze.config import HEURISTICS, STARTS, LearnConfig, validate
-from tmaze.errors import TmazeError
-from tmaze.learn import Progress, Result
-from tmaze.maze import Maze
+from tmaze.core import metrics
+from tmaze.core.config import HEURISTICS, STARTS, LearnConfig, validate
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import Maze
+from tmaze.learning.learner import Progress, RunStats
 from tui.help import HelpScreen
 from tui.maze_view import MazeView
 from tui.messages import Failed, Finished
@@ -97,14 +97,14 @@ def parse_compare(spec: str, config: LearnConfig) -> list[tuple[str, LearnConfig
 
 
 def default_learner_factory(maze: Maze, config: LearnConfig, *, shortest: int | None):
-    from tmaze.learn import Learner
+    from tmaze.learning.learner import Learner
 
     return Learner(maze, config, shortest=shortest)
 
 
 def pane_text(
     progress: Progress | None,
-    result: Result | None,
+    result: RunStats | None,
     shortest: int | None,
     config: LearnConfig,
     show_timings: bool,
@@ -281,7 +281,7 @@ class CompareApp(App):
         self.shortest: int | None = None
         self.learners: list = []
         self.progress: list[Progress | None] = [None] * len(variants)
-        self.results: list[Result | None] = [None] * len(variants)
+        self.results: list[RunStats | None] = [None] * len(variants)
         self._signals: list[int] = []
         self._frozen = False
 
@@ -531,6 +531,6 @@ class PaneFrame(Message):
 
 
 class PaneFinished(Message):
-    def __init__(self, generation: int, index: int, result: Result) -> None:
+    def __init__(self, generation: int, index: int, result: RunStats) -> None:
         super().__init__()
         self.generation, self.index, self.result = generation, index, result
