@@ -83,7 +83,7 @@ async def check(host: Host, remote_python: str | None, version: str) -> Checked:
     except asyncssh.PermissionDenied:
         checked.problem = "ssh login refused (no key or agent identity was accepted)"
         return checked
-    except (OSError, TimeoutError, asyncssh.Error) as e:
+    except Exception as e:  # OSError, TimeoutError, asyncssh.Error, a key that does not load
         checked.problem = f"cannot connect: {str(e) or type(e).__name__}"
         return checked
     try:
@@ -119,13 +119,22 @@ async def check(host: Host, remote_python: str | None, version: str) -> Checked:
 
 async def place_keys(checked: Checked, folder: str, files: dict) -> None:
     """The TLS files into `folder` of the login directory, readable by the user only. The
-    contents travel on the SSH channel's stdin, never on a command line."""
+    contents travel on the SSH channel's stdin, never on a command line. A host where that
+    fails gets its `problem`."""
     q = shlex.quote(folder)
-    await checked.connection.run(f"umask 077 && mkdir -p -m 700 {q}", check=True)
-    for name, text in files.items():
-        await checked.connection.run(
-            f"umask 077 && cat > {q}/{shlex.quote(name)}", input=text, check=True
-        )
+    commands = [(f"umask 077 && mkdir -p -m 700 {q} && test -O {q}", None)]
+    commands += [(f"umask 077 && cat > {q}/{shlex.quote(n)}", text) for n, text in files.items()]
+    try:
+        for command, text in commands:
+            result = await asyncio.wait_for(
+                checked.connection.run(command, input=text), CHECK_TIMEOUT_S
+            )
+            if result.exit_status != 0:
+                why = " ".join((result.stderr or "").split())[-200:] or f"exit {result.exit_status}"
+                checked.problem = f"cannot write the sweep's TLS files into ~/{folder}: {why}"
+                return
+    except Exception as e:
+        checked.problem = f"cannot write the sweep's TLS files: {str(e) or type(e).__name__}"
 
 
 async def remove_keys(checked: Checked, folder: str) -> str | None:

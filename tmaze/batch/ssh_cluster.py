@@ -317,6 +317,24 @@ def start(plan: Plan, say, stop=None):
         quiet.setLevel(level)
 
 
+def _keep(checked: list, plan: Plan, say) -> tuple[list, list]:
+    """(the hosts without a problem, those of them that run workers); each host with a problem
+    named in one line. EnvironmentFailure when no worker host, or not the scheduler's, is left."""
+    for c in checked:
+        if c.problem:
+            say(f"{c.host.text}: {c.problem}; left out of this sweep")
+    ok = [c for c in checked if not c.problem]
+    if plan.scheduler_host and plan.scheduler_host.text not in {c.host.text for c in ok}:
+        raise EnvironmentFailure(
+            f"--scheduler-host {plan.scheduler_host.text} failed its check; nothing ran"
+        )
+    names = {h.text for h in plan.hosts}
+    usable = [c for c in ok if c.host.text in names]
+    if not usable:
+        raise EnvironmentFailure("no host is left to run the sweep; nothing ran")
+    return ok, usable
+
+
 def _bring_up(loop, plan: Plan, folder: str, say, stop, started: _Started) -> None:
     from distributed.security import Security
 
@@ -330,22 +348,12 @@ def _bring_up(loop, plan: Plan, folder: str, say, stop, started: _Started) -> No
         CHECK_TIMEOUT_S * 2,
         stop,
     )
-    for c in started.checked:
-        if c.problem:
-            say(f"{c.host.text}: {c.problem}; left out of this sweep")
-    ok = [c for c in started.checked if not c.problem]
-    if plan.scheduler_host and plan.scheduler_host.text not in {c.host.text for c in ok}:
-        raise EnvironmentFailure(
-            f"--scheduler-host {plan.scheduler_host.text} failed its check; nothing ran"
-        )
-    names = {h.text for h in plan.hosts}
-    usable = [c for c in ok if c.host.text in names]
-    if not usable:
-        raise EnvironmentFailure("no host is left to run the sweep; nothing ran")
+    ok, usable = _keep(started.checked, plan, say)
     security = Security.temporary()
     files = {"cert.pem": security.tls_ca_file, "key.pem": security.tls_worker_key}
     started.placed = ok
-    loop.run(_all([place_keys(c, folder, files) for c in ok]), CHECK_TIMEOUT_S, stop)
+    loop.run(_all([place_keys(c, folder, files) for c in ok]), CHECK_TIMEOUT_S * 2, stop)
+    ok, usable = _keep(ok, plan, say)
     try:
         spec_cluster, counts, threads = loop.run(
             _start(usable, ok, plan, folder, security), START_TIMEOUT_S, stop
