@@ -153,6 +153,8 @@ def _growth(groups) -> list[dict]:
         if c and c[3][0] > 0:
             growth.append(f"{variant} x{c[3][-1] / c[3][0]:.0f} from {c[2][0]} to {c[2][-1]}")
     corr = f"{lowest[4]:.2f}" if np.isfinite(lowest[4]) else "undefined"
+    if not np.isfinite(lowest[4]) or round(lowest[4], 2) < 1:  # name a curve that lags
+        corr += f" ({lowest[1]})"
     return [
         _finding(
             "growth",
@@ -160,7 +162,7 @@ def _growth(groups) -> list[dict]:
             "time grows with size, every curve",
             ok,
             f"{len(curves)} curves, rank correlation with size >= {GROWTH_CORRELATION:g}: "
-            f"lowest {corr} ({lowest[1]}); falls at {falls} of {steps} steps"
+            f"lowest {corr}; falls at {falls} of {steps} steps"
             + (f"; {', '.join(growth)}" if growth else ""),
             lowest_correlation=lowest[4] if np.isfinite(lowest[4]) else None,
         )
