@@ -421,11 +421,6 @@ _RUNS = {}
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="Dask workers run each job through the Learner, and a local run through the packed "
-    "engine, whose random streams differ: equal once Dask runs packed runs",
-)
 def test_records_over_ssh_equal_a_local_run():
     if "twenty" not in _RUNS:
         pytest.skip("needs test_twenty_jobs_on_two_hosts's runs")

@@ -18,7 +18,7 @@ import sys
 import threading
 import time
 
-from tmaze.batch.worker import Abandoned, call_job, failed_record, run_payload
+from tmaze.batch.worker import Abandoned, call_job, failed_record, run_payload, run_payloads
 from tmaze.core.errors import EnvironmentFailure, TmazeError
 
 PROGRESS_EVERY_S = 1.0
@@ -176,20 +176,43 @@ def run_pool(
 _PROCESS_LOCK = threading.Lock()
 
 
-def _dask_job(run_job, payload):
-    """On a Dask worker: one learner at a time per process (one Taichi runtime per process), with
-    as many Taichi threads as the worker's own --nthreads, unless the config sets threads."""
+def _dask_batch(run_job, payloads):
+    """On a Dask worker: a batch of jobs, one batch at a time per process (one Taichi runtime per
+    process). The default runner packs them into one packed sweep on as many threads as the
+    worker's own --nthreads (one thread per run: the records are the same as anywhere else); any
+    other runs them one after the other. Returns their records, in order."""
     with _PROCESS_LOCK:
-        if not payload["config"]["threads"]:
-            try:
-                from distributed import get_worker
+        if run_job is not run_payload:
+            return [call_job(run_job, p, None) for p in payloads]
+        return run_payloads(payloads, None, _worker_threads())
 
-                worker = get_worker()
-                nthreads = getattr(getattr(worker, "state", None), "nthreads", None)
-                payload["config"]["threads"] = int(nthreads or worker.nthreads or 1)
-            except Exception:  # not on a worker (tests): keep "all cores"
-                pass
-        return call_job(run_job, payload, None)
+
+def _worker_threads() -> int:
+    """The Dask worker's --nthreads (1 when not on a worker: tests)."""
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+        nthreads = getattr(getattr(worker, "state", None), "nthreads", None)
+        return int(nthreads or worker.nthreads or 1)
+    except Exception:
+        return 1
+
+
+def _batches(todo: list, client, running: int) -> list:
+    """The next batches to send (jobs popped from `todo`): one per connected worker process that
+    has none in flight (at least one), each of up to that worker's threads, fewer when there are
+    few jobs left, so that every worker gets some."""
+    workers = list(client.scheduler_info().get("workers", {}).values())
+    free = max(1, len(workers)) - running
+    if free <= 0 or not todo:
+        return []
+    threads = min((int(w.get("nthreads") or 1) for w in workers), default=1)
+    size = max(1, min(threads, -(-len(todo) // max(1, len(workers)))))
+    out = []
+    while todo and len(out) < free:
+        out.append([todo.pop() for _ in range(min(size, len(todo)))])
+    return out
 
 
 def require_dask() -> None:
@@ -205,8 +228,8 @@ WHERE_EVERY_S = 1.0
 
 
 def _tell_workers(client, futures: dict, on_worker, done: bool = False) -> None:
-    """on_worker(job, worker name) for each future (job by future) running, or done, on a
-    worker. Best effort: a scheduler that does not answer tells nothing."""
+    """on_worker(job, worker name) for each job of each future (its batch by future) running,
+    or done, on a worker. Best effort: a scheduler that does not answer tells nothing."""
     try:
         names = {a: w.get("name", a) for a, w in client.scheduler_info()["workers"].items()}
         if done:
@@ -215,9 +238,10 @@ def _tell_workers(client, futures: dict, on_worker, done: bool = False) -> None:
             where = {k: a for a, keys in client.processing().items() for k in keys}
     except Exception:
         return
-    for future, job in futures.items():
+    for future, batch in futures.items():
         if future.key in where:
-            on_worker(job, names.get(where[future.key], where[future.key]))
+            for job in batch:
+                on_worker(job, names.get(where[future.key], where[future.key]))
 
 
 def run_dask(
@@ -233,11 +257,13 @@ def run_dask(
 ):
     """Jobs on a Dask distributed cluster; results come back here and are written here.
 
-    In flight: one job per connected worker process (at least one), so a stop leaves little to
-    cancel. A stop cancels what was sent; a job already running on a worker finishes there and its
-    result is dropped. `security` (a distributed Security) is the client's TLS; `on_worker(job,
-    name)` hears which worker runs each job, and which ran it just before it is yielded;
-    `resources` are the Dask worker resources each job takes."""
+    Jobs travel in batches: a worker packs a batch into one packed sweep, one thread per run, so
+    a record is the same on any worker and any host. In flight: one batch per connected worker
+    process (at least one), so a stop leaves little to cancel. A stop cancels what was sent; a
+    batch already running on a worker finishes there and its results are dropped. `security` (a
+    distributed Security) is the client's TLS; `on_worker(job, name)` hears which worker runs
+    each job, and which ran it just before it is yielded; `resources` are the Dask worker
+    resources each batch takes."""
     require_dask()
     from distributed import Client
 
@@ -255,32 +281,32 @@ def run_dask(
         while todo or running:
             if stop.is_set():
                 return
-            capacity = max(1, len(client.scheduler_info().get("workers", {})))
-            while todo and len(running) < capacity:
-                job = todo.pop()
+            for batch in _batches(todo, client, len(running)):
+                payloads = [job.payload() for job in batch]
                 future = client.submit(
-                    _dask_job, run_job, job.payload(), pure=False, resources=resources
+                    _dask_batch, run_job, payloads, pure=False, resources=resources
                 )
-                running[future] = job
+                running[future] = batch
             done = [f for f in running if f.done()]
             if not done:
                 if on_worker is not None and time.monotonic() - asked >= WHERE_EVERY_S:
                     asked = time.monotonic()
                     _tell_workers(client, running, on_worker)
                 if on_progress is not None:
-                    for job in running.values():
-                        on_progress(job, None)
+                    for batch in running.values():
+                        for job in batch:
+                            on_progress(job, None)
                 time.sleep(0.1)
                 continue
             if on_worker is not None:
                 _tell_workers(client, {f: running[f] for f in done}, on_worker, done=True)
             for future in done:
-                job = running.pop(future)
+                batch = running.pop(future)
                 try:
-                    record = future.result()
+                    records = future.result()
                 except Exception as e:  # KilledWorker, a lost connection, ...
-                    record = failed_record(job.payload(), e)
-                yield job, record
+                    records = [failed_record(job.payload(), e) for job in batch]
+                yield from zip(batch, records, strict=True)
     finally:
         if running:
             with contextlib.suppress(Exception):

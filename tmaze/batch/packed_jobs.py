@@ -9,15 +9,15 @@ once; a stop abandons the runs in flight, which stay to do.
 
 import time
 
-from tmaze.learning.many_runs import PackedRuns, RunRequest, unpackable
+from tmaze.batch.worker import Abandoned, packed_records
+from tmaze.learning.many_runs import unpackable
 
 PROGRESS_EVERY_S = 1.0
 
 
 def can_run(jobs) -> bool:
-    """Every job is one the packed engine runs (no replay, until optimal/covered, time limit or
-    timeout)."""
-    return all(unpackable(j.config) is None and not j.timeout_s for j in jobs)
+    """Every job is one the packed engine runs (none has a learning time limit)."""
+    return all(unpackable(j.config) is None for j in jobs)
 
 
 def executor(stop, threads: int, on_progress):
@@ -27,27 +27,22 @@ def executor(stop, threads: int, on_progress):
 
 
 def run_packed(jobs, stop, threads: int = 0, on_progress=None):
-    """The executor (see tmaze.batch.executors): yields (job, record) as runs end."""
-    from tmaze.records.record import make_record
-
+    """The executor (see tmaze.batch.executors): yields (job, record) as runs end; a job that
+    outlives its timeout_s is given up and recorded as failed."""
     jobs = list(jobs)
-    sweep = PackedRuns([RunRequest(j.maze, j.config) for j in jobs], threads=threads)
-    stream = sweep.run(ticks=True)
-    last = time.monotonic()
+    last = [time.monotonic()]
+
+    def progress(running):
+        if on_progress is not None and time.monotonic() - last[0] >= PROGRESS_EVERY_S:
+            last[0] = time.monotonic()
+            for index, fraction in running:
+                on_progress(jobs[index], fraction)
+
+    stream = packed_records([j.payload() for j in jobs], stop.is_set, threads, progress)
     try:
-        for done in stream:
-            if stop.is_set():
-                return
-            if done is not None:
-                job = jobs[done.index]
-                extra = job.payload()["extra"]
-                record = make_record(
-                    job.maze, done.result, maze_meta=job.maze_meta, **extra, status="ok"
-                )
-                yield job, record
-            elif on_progress is not None and time.monotonic() - last >= PROGRESS_EVERY_S:
-                last = time.monotonic()
-                for index, fraction in sweep.progress():
-                    on_progress(jobs[index], fraction)
+        for index, record in stream:
+            yield jobs[index], record
+    except Abandoned:
+        return
     finally:
         stream.close()

@@ -97,6 +97,10 @@ class RunStats:
     config: LearnConfig = field(repr=False)
     threads: int = 0
     """Threads actually used."""
+    engine: str = "async"
+    """Which engine learned it: "async" (all threads on this one run, agents racing: the result
+    may depend on the threads) or "packed" (one thread, agents in turn: the same result
+    anywhere)."""
 
     def to_record(self) -> dict:
         # shallow: every field, the config's included, is a plain value (asdict deep-copies every
@@ -105,6 +109,43 @@ class RunStats:
         record["config"] = {f.name: getattr(self.config, f.name) for f in fields(self.config)}
         record["seed"] = self.config.seed
         return record
+
+
+def finished_run(
+    config: LearnConfig,
+    *,
+    episodes: int,
+    moves: int,
+    learning_time_s: float,
+    compile_time_s: float,
+    path_length: int | None,
+    shortest: int | None,
+    coverage_pct: float,
+    pruned: int,
+    stop_reason: str,
+    threads: int,
+    engine: str,
+) -> RunStats:
+    """The one way a finished run becomes a RunStats, whichever engine ran it: `episodes` are
+    those started (at most the budget); solved, optimal and moves/s follow from the rest."""
+    solved = path_length is not None
+    return RunStats(
+        episodes=min(episodes, config.episodes),
+        moves=moves,
+        learning_time_s=learning_time_s,
+        compile_time_s=compile_time_s,
+        moves_per_s=moves / learning_time_s if learning_time_s > 0 else 0.0,
+        solved=solved,
+        path_length=path_length,
+        shortest_path_length=shortest,
+        optimal=solved and path_length == shortest,
+        coverage_pct=coverage_pct,
+        pruned_actions=pruned,
+        stop_reason=stop_reason,
+        config=config,
+        threads=threads,
+        engine=engine,
+    )
 
 
 def engine_params(config: LearnConfig) -> EngineParams:
@@ -363,22 +404,19 @@ class Learner:
 
     def _make_result(self, engine, reason: str, last: Progress) -> RunStats:
         """The result from the last Progress (which carries coverage and the path length)."""
-        path_length = last.path_length
-        return RunStats(
+        return finished_run(
+            self.config,
             episodes=last.episode,
             moves=last.moves,
             learning_time_s=last.elapsed_s,
             compile_time_s=self._compile_time_s,
-            moves_per_s=last.moves_per_s,
-            solved=path_length is not None,
-            path_length=path_length,
-            shortest_path_length=self._shortest,
-            optimal=path_length is not None and path_length == self._shortest,
+            path_length=last.path_length,
+            shortest=self._shortest,
             coverage_pct=last.coverage_pct,
-            pruned_actions=last.pruned_actions,
+            pruned=last.pruned_actions,
             stop_reason=reason,
-            config=self.config,
             threads=self.threads,
+            engine="async",
         )
 
     def _q(self, score: np.ndarray, exact: bool) -> np.ndarray:

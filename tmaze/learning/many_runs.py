@@ -29,7 +29,15 @@ from tmaze.core.errors import TmazeError
 from tmaze.core.maze import Maze
 from tmaze.core.metrics import scores
 from tmaze.engine.packed import PackedEngine, PackedRun
-from tmaze.learning.learner import LearnConfig, Progress, RunStats, engine_params, epsilon, validate
+from tmaze.learning.learner import (
+    LearnConfig,
+    Progress,
+    RunStats,
+    engine_params,
+    epsilon,
+    finished_run,
+    validate,
+)
 
 CELLS_IN_FLIGHT = 2**24
 """Cells of the runs in flight at most (about 300 MB of values and masks): big mazes pack fewer."""
@@ -39,6 +47,9 @@ CELLS_IN_FLIGHT = 2**24
 class RunRequest:
     maze: Maze
     config: LearnConfig
+    timeout_s: float = 0.0
+    """Wall seconds after which the run is given up (stop_reason "timed_out"), counted from when
+    it joins the engine; 0 = none. A kill timer: a run that ends in time is the same run."""
 
 
 @dataclass(frozen=True)
@@ -122,6 +133,11 @@ class _Slot:
         self.index, self.job, self.config, self.run = index, job, config, run
         self.shortest = shortest
         self.learning_time_s = 0.0
+        self.started = time.monotonic()
+
+    def timed_out(self) -> str | None:
+        t = self.job.timeout_s
+        return "timed_out" if t and time.monotonic() - self.started > t else None
 
 
 class PackedRuns:
@@ -205,7 +221,7 @@ class PackedRuns:
             rate = self._launch(engine, rounds, rate)
             still = []
             for s in self._slots:
-                reason = "cancelled" if self._cancelled else s.run.stop_reason()
+                reason = "cancelled" if self._cancelled else s.run.stop_reason() or s.timed_out()
                 if reason is None:
                     still.append(s)
                 else:
@@ -258,23 +274,19 @@ class PackedRuns:
         run, c, maze = s.run, s.config, s.job.maze
         value, mask = run.values(), run.mask.copy()
         path_length, coverage = outcome(maze, value, mask, c.exact)
-        moves = run.moves()
-        t = s.learning_time_s
-        result = RunStats(
-            episodes=min(run.episodes_started(), c.episodes),
-            moves=moves,
-            learning_time_s=t,
+        result = finished_run(
+            c,
+            episodes=run.episodes_started(),
+            moves=run.moves(),
+            learning_time_s=s.learning_time_s,
             compile_time_s=0.0,
-            moves_per_s=moves / t if t > 0 else 0.0,
-            solved=path_length is not None,
             path_length=path_length,
-            shortest_path_length=s.shortest,
-            optimal=path_length is not None and path_length == s.shortest,
+            shortest=s.shortest,
             coverage_pct=coverage,
-            pruned_actions=run.pruned(),
+            pruned=run.pruned(),
             stop_reason=reason,
-            config=c,
             threads=1,
+            engine="packed",
         )
         return Finished(s.index, s.job, result, value, mask)
 
