@@ -1,6 +1,8 @@
 """The house rules that keep the code readable, checked on the source itself: modules of at most 500
 lines, functions of at most 90 lines of their own, no import circles (lazy imports included), and
-one name per concept in the library (no two modules of one name, no public class defined twice)."""
+one name per concept in the library (no two modules of one name, no public class defined twice),
+and no Taichi kernel or func of more than 12 parameters (arrays travel bundled, compile-time
+switches as one static struct)."""
 
 import ast
 from collections import defaultdict
@@ -11,6 +13,7 @@ from conftest import ROOT
 PACKAGES = ("tmaze", "tui")
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 90
+MAX_TAICHI_PARAMETERS = 12
 DEFINITIONS = (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
 
 
@@ -48,6 +51,26 @@ def test_no_function_is_long():
                 if n > MAX_FUNCTION_LINES:
                     long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({n} lines)")
     assert long == []
+
+
+def is_taichi(node) -> bool:
+    """A function decorated @ti.kernel or @ti.func."""
+    return any(
+        isinstance(d, ast.Attribute) and d.attr in ("kernel", "func") for d in node.decorator_list
+    )
+
+
+def test_no_taichi_kernel_or_func_takes_more_than_12_parameters():
+    wide, seen = [], 0
+    for path in sources():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and is_taichi(node):
+                seen += 1
+                n = len(node.args.args)
+                if n > MAX_TAICHI_PARAMETERS:
+                    wide.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({n})")
+    assert seen > 50  # the check sees the kernels
+    assert wide == []
 
 
 def import_graph() -> dict[str, set[str]]:

@@ -88,8 +88,8 @@ def _add_run_options(p) -> None:
         "--threads",
         type=positive_int,
         metavar="N",
-        help="threads of the packed engine, which runs local jobs without replay, time limit or "
-        "until optimal/covered (default: all cores; records are the same for any N)",
+        help="threads of the packed engine, which runs every local job without a time limit "
+        "(default: all cores; records are the same for any N)",
     )
     where.add_argument(
         "--scheduler",

@@ -29,7 +29,6 @@ from tmaze.engine.funcs import (
 from tmaze.engine.layout import (
     AGENT_OFF,
     ALPHA,
-    AT_MAX_MOVES,
     BASE,
     CELLS,
     COVER_TARGET,
@@ -37,7 +36,6 @@ from tmaze.engine.layout import (
     EP_MOVES,
     EPISODE,
     EPISODES,
-    EPISODES_ENDED,
     EPS_MAX,
     EPS_MIN,
     FINISHED,
@@ -47,13 +45,10 @@ from tmaze.engine.layout import (
     GOAL,
     IN_EPISODE,
     MAX_MOVES,
-    MOVES,
     N_STARTS,
     PHASE,
     POS,
     PREV,
-    PRUNED,
-    REACHED_GOAL,
     REPLAY,
     RESPAWN,
     REWARD,
@@ -63,6 +58,7 @@ from tmaze.engine.layout import (
     START_MODE,
     START_OFF,
     STOP_SOLVED,
+    THR,
     TIE_FIRST,
     TRACK,
     TRAIL_HEAD,
@@ -91,7 +87,6 @@ Agent = ti.types.struct(
     tb=i32,
     k=i64,
     e=i64,
-    eps=f64,
     thr=u64,
     z=u64,
     moves=i64,
@@ -190,7 +185,6 @@ def episode_epsilon(run: ti.template(), e):
 @ti.func
 def load_agent(i, b: ti.template(), run: ti.template()):
     """Agent i (a global row) of the run, cells as global indices, counts zero."""
-    eps, thr = episode_epsilon(run, b.agent_i64[i, EPISODE])
     prev = b.agent_i32[i, PREV]
     return Agent(
         s=run.base + b.agent_i32[i, POS],
@@ -201,8 +195,7 @@ def load_agent(i, b: ti.template(), run: ti.template()):
         tb=run.trail_at + (i - run.agent_at) * run.trail_k,
         k=b.agent_i64[i, EP_MOVES],
         e=b.agent_i64[i, EPISODE],
-        eps=eps,
-        thr=thr,
+        thr=ti.cast(b.agent_i64[i, THR], u64),
         z=ti.cast(b.agent_i64[i, RNG], u64),
         moves=0,
         ended=0,
@@ -213,9 +206,8 @@ def load_agent(i, b: ti.template(), run: ti.template()):
 
 
 @ti.func
-def store_agent(i, ag: ti.template(), b: ti.template(), run: ti.template(), m: ti.template()):
-    """Agent i's state back into its rows, its counts added to the run's (atomically: the threads
-    of the asynchronous engine share them)."""
+def store_agent(i, ag: ti.template(), b: ti.template(), run: ti.template()):
+    """Agent i's state back into its rows (its counts: add_counts)."""
     b.agent_i32[i, PHASE] = ag.phase
     b.agent_i32[i, POS] = ag.s - run.base
     b.agent_i32[i, PREV] = ti.select(ag.prev >= 0, ag.prev - run.base, -1)
@@ -224,11 +216,25 @@ def store_agent(i, ag: ti.template(), b: ti.template(), run: ti.template(), m: t
     b.agent_i64[i, EP_MOVES] = ag.k
     b.agent_i64[i, EPISODE] = ag.e
     b.agent_i64[i, RNG] = ti.cast(ag.z, i64)
-    ti.atomic_add(b.run_i64[run.row, MOVES * m.stride], ag.moves)
-    ti.atomic_add(b.run_i64[run.row, EPISODES_ENDED * m.stride], ag.ended)
-    ti.atomic_add(b.run_i64[run.row, REACHED_GOAL * m.stride], ag.reached)
-    ti.atomic_add(b.run_i64[run.row, AT_MAX_MOVES * m.stride], ag.maxed)
-    ti.atomic_add(b.run_i64[run.row, PRUNED * m.stride], ag.pruned)
+    b.agent_i64[i, THR] = ti.cast(ag.thr, i64)
+
+
+@ti.func
+def add_counts(
+    moves: ti.template(),
+    ended: ti.template(),
+    reached: ti.template(),
+    maxed: ti.template(),
+    pruned: ti.template(),
+    ag: ti.template(),
+):
+    """Add the agent's counts since its load to the run's: atomically (the asynchronous engine's
+    threads share its counters; on a packed run's registers an atomic add is an add)."""
+    ti.atomic_add(moves, ag.moves)
+    ti.atomic_add(ended, ag.ended)
+    ti.atomic_add(reached, ag.reached)
+    ti.atomic_add(maxed, ag.maxed)
+    ti.atomic_add(pruned, ag.pruned)
 
 
 @ti.func
@@ -268,7 +274,7 @@ def begin_episode(
         ag.prev = -1
         ag.head = 0
         ag.tlen = 0
-        ag.eps, ag.thr = episode_epsilon(run, e)
+        _, ag.thr = episode_epsilon(run, e)
         ag.s = episode_start(ag, b, run, m, mode)
 
 

@@ -7,6 +7,7 @@ Imported lazily by tmaze.engine.async_engine (after runtime.init), never at pack
 
 from tmaze.engine import runtime
 from tmaze.engine.episodes import (
+    add_counts,
     begin_episode,
     claim_episode,
     end_moves,
@@ -29,12 +30,17 @@ from tmaze.engine.funcs import (
     values4,
 )
 from tmaze.engine.layout import (
+    AT_MAX_MOVES,
     BLOCK,
+    EPISODES_ENDED,
     FINISHED,
     FLOAT_WALL,
+    MOVES,
     N_AGENTS,
     NEEDS_EPISODE,
     NEXT_EPISODE,
+    PRUNED,
+    REACHED_GOAL,
     STOP,
     STOPPED_GREEDY,
     WALL,
@@ -160,7 +166,15 @@ def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
                         begin_episode(ag, e, b, run, m, ti.static(m.start_mode))
                     else:
                         run_episode(ag, moves_budget, b, run, m)
-                store_agent(i, ag, b, run, m)
+                store_agent(i, ag, b, run)
+                add_counts(
+                    b.run_i64[0, MOVES * S],
+                    b.run_i64[0, EPISODES_ENDED * S],
+                    b.run_i64[0, REACHED_GOAL * S],
+                    b.run_i64[0, AT_MAX_MOVES * S],
+                    b.run_i64[0, PRUNED * S],
+                    ag,
+                )
                 i += n_workers
 
 

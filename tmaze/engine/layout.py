@@ -26,9 +26,9 @@ POS, PREV, PHASE, TRAIL_HEAD, TRAIL_LEN = range(5)
 AGENT_I32_COLUMNS = 5
 # agent phases
 NEEDS_EPISODE, IN_EPISODE, FINISHED = 0, 1, 2
-# agent_i64 columns (RNG: the u64 random state's bits)
-EP_MOVES, EPISODE, RNG = range(3)
-AGENT_I64_COLUMNS = 3
+# agent_i64 columns (RNG: the u64 random state's bits; THR: the episode's explore threshold's)
+EP_MOVES, EPISODE, RNG, THR = range(4)
+AGENT_I64_COLUMNS = 4
 
 # run_i32 columns
 BASE, START_OFF, N_STARTS, AGENT_OFF, N_AGENTS, WIDTH, START, GOAL = range(8)
@@ -48,6 +48,8 @@ DEADEND, GREEDY, TIE_FIRST, REPLAY, RESPAWN, TRACK = 1, 2, 4, 8, 16, 32
 covered`)."""
 STOP_SOLVED, STOP_OPTIMAL, STOP_COVERED = 64, 128, 256
 """The run's `until` rule (none: the budget)."""
+EXTRAS = REPLAY | TRACK | STOP_OPTIMAL
+"""Flags a packed run needs Compiled.extras for."""
 # STOP values (0: running)
 STOPPED_GREEDY, STOPPED_SOLVED, STOPPED_OPTIMAL, STOPPED_COVERED, STOPPED_FRONTIER = range(1, 6)
 STOP_REASONS = {
@@ -101,3 +103,6 @@ class Compiled(NamedTuple):
     per_run: bool = False
     """deadend, replay, respawn and track are read from each run's FLAGS (the packed engine's loop
     for runs that replay or track), not compiled in."""
+    extras: bool = False
+    """The packed engine holds runs that replay, track or stop when optimal: its kernel holds
+    the loop and the checks they need (a kernel without them compiles in half the time)."""

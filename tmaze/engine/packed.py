@@ -28,6 +28,7 @@ from tmaze.engine.layout import (
     COVER_TARGET,
     DEADEND,
     DONE,
+    EXTRAS,
     FLAGS,
     GREEDY,
     MOVES,
@@ -49,6 +50,7 @@ from tmaze.engine.layout import (
     TRACK,
     TRAIL_K,
     TRAIL_OFF,
+    VALUED_CELLS,
     Compiled,
 )
 
@@ -115,6 +117,13 @@ class PackedRun:
         """Actions removed by dead-end pruning."""
         return self._counter(PRUNED)
 
+    def valued_cells(self) -> int | None:
+        """Cells but the goal with a value, where the run counts them (frontier starts, until
+        covered); None elsewhere."""
+        if not self.engine.flat["run_i32"][self.row, FLAGS] & TRACK:
+            return None
+        return self._counter(VALUED_CELLS)
+
     def done(self) -> bool:
         """No agent has an episode left (or the engine let the run go)."""
         return bool(self._counter(DONE))
@@ -173,6 +182,7 @@ class PackedEngine:
         self.flat: dict = {}
         self._used: dict = {}
         self._control = np.zeros(3, np.int64)
+        self._extras = False
 
     def add(self, run) -> None:
         if not self.flat or any(
@@ -188,6 +198,7 @@ class PackedEngine:
         row = at["run_i32"]
         for name, col in _OFFSET_OF.items():
             self.flat["run_i32"][row, col] = at[name]
+        self._extras |= bool(self.flat["run_i32"][row, FLAGS] & EXTRAS)
         run.engine, run.row, run.initial = self, row, None
         self.runs.append(run)
 
@@ -253,7 +264,13 @@ class PackedEngine:
         live = sum(r is not None for r in self.runs)
         self._control[:] = 0, max(1, min(self.threads, live)), int(rounds)
         fl = self.flat
-        self._kernel(*(fl[n] for n in _FIELDS), self._control, Compiled(exact=self.exact))
+        self._kernel(*(fl[n] for n in _FIELDS), self._control, self.compiled())
+
+    def compiled(self) -> Compiled:
+        """What the next launch's kernel compiles in: the values' dtype, and the loop and checks
+        of runs that replay, track or stop when optimal once such a run was added (the other
+        runs' moves are the same in either kernel)."""
+        return Compiled(exact=self.exact, extras=self._extras)
 
     @property
     def exact(self) -> bool:

@@ -20,17 +20,22 @@ from tmaze.engine import episodes, runtime
 from tmaze.engine.frontier_funcs import compact_frontier
 from tmaze.engine.funcs import best_of, epsilon_greedy, next_random, slot, values4
 from tmaze.engine.layout import (
+    AT_MAX_MOVES,
     BLOCK,
     DEADEND,
     DONE,
+    EPISODES_ENDED,
     FINISHED,
     FLOAT_WALL,
     FRONTIER,
     GREEDY,
+    MOVES,
     N_AGENTS,
     NEEDS_EPISODE,
     NEXT_EPISODE,
+    PRUNED,
     QUANTUM,
+    REACHED_GOAL,
     REPLAY,
     STOP,
     STOP_COVERED,
@@ -48,9 +53,35 @@ from tmaze.engine.layout import (
 ti = runtime.taichi()
 i32, i64 = ti.i32, ti.i64
 
-Tally = ti.types.struct(next_episode=i64, stop=i64)
-"""A run's episode counter and stop flag while its thread holds it (only that thread reads or
-writes them)."""
+Tally = ti.types.struct(
+    next_episode=i64, stop=i64, moves=i64, ended=i64, reached=i64, maxed=i64, pruned=i64
+)
+"""A run's counters while its thread holds it, in registers (only that thread reads or writes
+them; written back when it lets the run go: runs of other threads share cache lines)."""
+
+
+@ti.func
+def load_tally(r, run_i64: ti.template()):
+    return Tally(
+        next_episode=run_i64[r, NEXT_EPISODE],
+        stop=run_i64[r, STOP],
+        moves=run_i64[r, MOVES],
+        ended=run_i64[r, EPISODES_ENDED],
+        reached=run_i64[r, REACHED_GOAL],
+        maxed=run_i64[r, AT_MAX_MOVES],
+        pruned=run_i64[r, PRUNED],
+    )
+
+
+@ti.func
+def store_tally(r, t: ti.template(), run_i64: ti.template()):
+    run_i64[r, NEXT_EPISODE] = t.next_episode
+    run_i64[r, STOP] = t.stop
+    run_i64[r, MOVES] = t.moves
+    run_i64[r, EPISODES_ENDED] = t.ended
+    run_i64[r, REACHED_GOAL] = t.reached
+    run_i64[r, AT_MAX_MOVES] = t.maxed
+    run_i64[r, PRUNED] = t.pruned
 
 
 @ti.func
@@ -104,6 +135,17 @@ def episode_moves(ag: ti.template(), quota, b: ti.template(), run: ti.template()
 
 
 @ti.func
+def plain_moves(ag: ti.template(), quota, b: ti.template(), run: ti.template(), m: ti.template()):
+    """episode_moves with the switches compiled in: one loop with pruning, one without."""
+    ended, solved = False, False
+    if run.flags & DEADEND:
+        ended, solved = episode_moves(ag, quota, b, run, ti.static(m._replace(deadend=True)))
+    else:
+        ended, solved = episode_moves(ag, quota, b, run, m)
+    return ended, solved
+
+
+@ti.func
 def agent_turn(i, t: ti.template(), b: ti.template(), run: ti.template(), m: ti.template()):
     """Agent i of the run takes up to QUANTUM moves; returns 1 while it has episodes left. Its
     state is in registers for the turn, stored back after it."""
@@ -117,19 +159,17 @@ def agent_turn(i, t: ti.template(), b: ti.template(), run: ti.template(), m: ti.
             ag.phase = FINISHED  # the run stopped: episodes in flight are abandoned
         else:
             k0 = ag.k
+            # the switches shape the move loop, chosen per episode: one loop reads them all from
+            # the run's flags (compiled in only for engines that hold such runs: Compiled.extras)
             ended, solved = False, False
-            # the switches shape the move loop: one loop with pruning, one without, one reading
-            # them all from the run's flags; chosen per episode
-            if run.flags & (REPLAY | TRACK):
-                ended, solved = episode_moves(
-                    ag, quota, b, run, ti.static(m._replace(per_run=True))
-                )
-            elif run.flags & DEADEND:
-                ended, solved = episode_moves(
-                    ag, quota, b, run, ti.static(m._replace(deadend=True))
-                )
+            if ti.static(m.extras):
+                if run.flags & (REPLAY | TRACK):
+                    per_run = ti.static(m._replace(per_run=True))
+                    ended, solved = episode_moves(ag, quota, b, run, per_run)
+                else:
+                    ended, solved = plain_moves(ag, quota, b, run, m)
             else:
-                ended, solved = episode_moves(ag, quota, b, run, m)
+                ended, solved = plain_moves(ag, quota, b, run, m)
             quota -= ag.k - k0
             ag.moves += ag.k - k0
             if solved:
@@ -139,7 +179,8 @@ def agent_turn(i, t: ti.template(), b: ti.template(), run: ti.template(), m: ti.
                 if run.flags & GREEDY:  # the greedy heuristic: stop once Q(start) has a value
                     if episodes.start_valued(b, run, m.exact):
                         t.stop = STOPPED_GREEDY
-    episodes.store_agent(i, ag, b, run, m)
+    episodes.store_agent(i, ag, b, run)
+    episodes.add_counts(t.moves, t.ended, t.reached, t.maxed, t.pruned, ag)
     return ti.cast(ag.phase != FINISHED, i32)
 
 
@@ -174,7 +215,7 @@ def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
             while r < n_runs:
                 if b.run_i64[r, DONE] == 0 and rounds > 0:
                     run = episodes.load_run(b, r, m)
-                    t = Tally(next_episode=b.run_i64[r, NEXT_EPISODE], stop=b.run_i64[r, STOP])
+                    t = load_tally(r, b.run_i64)
                     turn, done = 0, 0
                     while turn < rounds and done == 0:
                         running = 0
@@ -182,10 +223,10 @@ def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
                             running += agent_turn(run.agent_at + j, t, b, run, m)
                         if running == 0:
                             done = 1
-                        elif t.stop == 0:
-                            round_end(t, b, run, m)
+                        elif ti.static(m.extras):
+                            if t.stop == 0:
+                                round_end(t, b, run, m)
                         turn += 1
-                    b.run_i64[r, NEXT_EPISODE] = t.next_episode
-                    b.run_i64[r, STOP] = t.stop
+                    store_tally(r, t, b.run_i64)
                     b.run_i64[r, DONE] = done
                 r = ti.cast(ti.atomic_add(control[0], 1), i32)

@@ -126,8 +126,10 @@ def warm_up(threads: int, exact_modes) -> float:
     return seconds
 
 
-class _Slot:
-    """A job in flight: its engine state and what the result needs."""
+class InFlight:
+    """A job in flight: its position in the job list (`index`), its `run` (a
+    tmaze.engine.packed.PackedRun: counters and values through its methods), the `config` it
+    records, and its share of the launches' time so far (`learning_time_s`)."""
 
     def __init__(self, index: int, job: RunRequest, config: LearnConfig, run, shortest):
         self.index, self.job, self.config, self.run = index, job, config, run
@@ -155,7 +157,10 @@ class PackedRuns:
             validate(job.config)
             why = unpackable(job.config)
             if why is not None:
-                raise TmazeError(f"the packed engine does not run {why} (only the async one does)")
+                raise TmazeError(
+                    f"the packed engine does not run {why}: the asynchronous one does "
+                    "(tmaze train without --deterministic)"
+                )
         if (
             self.jobs
         ):  # one check, for the run that needs the most (reading meminfo per job is slow)
@@ -171,7 +176,7 @@ class PackedRuns:
         self.moves = 0
         self._shortest: dict = dict(shortest or {})
         self._reachable: dict = {}
-        self._slots: list[_Slot] = []
+        self._slots: list[InFlight] = []
         self._compiled: dict = {}
         self._cancelled = False
 
@@ -179,6 +184,10 @@ class PackedRuns:
         """End the runs in flight after the current launch (stop_reason "cancelled") and start
         no other."""
         self._cancelled = True
+
+    def in_flight(self) -> list[InFlight]:
+        """The runs in flight after the last launch."""
+        return list(self._slots)
 
     def progress(self) -> list[tuple[int, float]]:
         """(job index, fraction of its episode budget started) of every run in flight."""
@@ -211,11 +220,11 @@ class PackedRuns:
                 self._cells += self._slots[-1].run.cells
             if self._cancelled:
                 pending = []
-            if not self._compiled.get(engine.exact):
+            if not self._compiled.get(engine.compiled()):
                 t = time.perf_counter()
                 engine.launch(0)
                 self.compile_time_s += time.perf_counter() - t
-                self._compiled[engine.exact] = True
+                self._compiled[engine.compiled()] = True
             per_round = engine.round_moves([s.run for s in self._slots])
             rounds = int(np.clip(rate * self.chunk_s / per_round, 1, 2**30))
             rate = self._launch(engine, rounds, rate)
@@ -259,7 +268,7 @@ class PackedRuns:
             s.learning_time_s += share * m
         return max(total / wall, rate / 2)
 
-    def _slot(self, index: int, job: RunRequest) -> _Slot:
+    def _slot(self, index: int, job: RunRequest) -> InFlight:
         c = packed_config(job.config)
         m = job.maze
         key = m.digest()
@@ -268,9 +277,9 @@ class PackedRuns:
             self._shortest.setdefault(key, metrics.shortest_path_length(m, d))
             self._reachable[key] = int(metrics.reachable_mask(m, d).sum()) - 1
         run = packed_run(m, c, self._shortest[key], self._reachable.get(key, 0))
-        return _Slot(index, job, c, run, self._shortest[key])
+        return InFlight(index, job, c, run, self._shortest[key])
 
-    def _finished(self, s: _Slot, reason: str) -> Finished:
+    def _finished(self, s: InFlight, reason: str) -> Finished:
         run, c, maze = s.run, s.config, s.job.maze
         value, mask = run.values(), run.mask.copy()
         path_length, coverage = outcome(maze, value, mask, c.exact)
@@ -329,14 +338,15 @@ class PackedLearner:
         self._sweep.cancel()
 
     def run(self, chunk_s: float = 0.05, coverage: bool = False, snapshot: bool = False):
-        """Progress after every launch of about `chunk_s` seconds, as Learner.run (no coverage
-        or snapshots before the end)."""
+        """Progress after every launch of about `chunk_s` seconds, as Learner.run (no snapshots;
+        coverage before the end only where the run counts its valued cells: frontier starts,
+        until covered)."""
         self._sweep.chunk_s = chunk_s
         for item in self._sweep.run(ticks=True):
             if item is not None:
                 self._done = item
             elif self._done is None:
-                yield self._progress(self._sweep._slots[0])
+                yield self._progress(self._sweep.in_flight()[0])
         r = self.result()
         yield Progress(
             episode=r.episodes,
@@ -355,7 +365,7 @@ class PackedLearner:
     def _epsilon(self, episodes: int) -> float:
         return epsilon(self.config, max(0, episodes - 1))
 
-    def _progress(self, slot: _Slot) -> Progress:
+    def _progress(self, slot: InFlight) -> Progress:
         run, c, s = slot.run, self.config, self._start
         episodes = min(run.episodes_started(), c.episodes)
         row = metrics.masked_scores(scores(run.values(s, 1), c.exact), run.mask[s : s + 1])
@@ -369,7 +379,15 @@ class PackedLearner:
             epsilon=self._epsilon(episodes),
             solved=bool(np.isfinite(row).any()),
             pruned_actions=run.pruned(),
+            coverage_pct=self._coverage(run),
         )
+
+    def _coverage(self, run) -> float | None:
+        """Exact mode, a run that counts its valued cells: a cell is covered once it has a value."""
+        valued = run.valued_cells()
+        if valued is None or not self.config.exact or self.maze.free_cells < 2:
+            return None
+        return 100.0 * valued / (self.maze.free_cells - 1)
 
     def result(self) -> RunStats:
         if self._done is None:
