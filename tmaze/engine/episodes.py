@@ -256,8 +256,9 @@ def episode_start(ag: ti.template(), b: ti.template(), run: ti.template(), m: ti
     if mode == VARIED:
         pick = uniform_index(next_random(ag.z) >> u64(32), run.n_starts)
         s = run.base + b.lists[run.starts_at + pick]
-    elif mode == FRONTIER:
-        s = frontier_start(ag.z, b, run, m)
+    elif ti.static(m.track or m.extras):  # compiled in where frontier runs may be
+        if mode == FRONTIER:
+            s = frontier_start(ag.z, b, run, m)
     return s
 
 
