@@ -12,7 +12,6 @@ import gc
 import os
 from collections.abc import Callable
 from dataclasses import replace
-from pathlib import Path
 
 from textual import events, work
 from textual.app import App, ComposeResult, SystemCommand
@@ -25,13 +24,14 @@ from tmaze.core.config import HEURISTICS, STARTS, LearnConfig, validate
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import Maze
 from tmaze.learning.learner import Progress, RunStats
-from tui.help import HelpScreen, PathPrompt
-from tui.inspector import CellInfo, Inspector, cell_in_block, inspect
+from tui.help import HelpScreen
+from tui.inspector import CellInfo, Inspector, InspectorKeys
 from tui.keys import BINDINGS, HELP_TEXT
 from tui.layout import Layout, plan_layout
+from tui.maze_files import MazeFiles
 from tui.maze_maker import PRESTART_CELLS, MazeMaker
 from tui.maze_view import FrameRows, MazeView
-from tui.messages import Failed, Finished, Frame, MazeReady
+from tui.messages import Failed, Finished, Frame
 from tui.plots import REDRAW_S, SeriesPlot, redraw_in_turn
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
 from tui.terminal import colour_level, exit_on_signals, remove_signal_handlers
@@ -48,7 +48,7 @@ def default_learner_factory(maze: Maze, config: LearnConfig, *, shortest: int | 
     return Learner(maze, config, shortest=shortest)
 
 
-class TmazeApp(App):
+class TmazeApp(InspectorKeys, MazeFiles, App):
     """The live view of one Learner; restartable with another config or maze."""
 
     TITLE = "tmaze"
@@ -434,157 +434,8 @@ class TmazeApp(App):
         self.panel_shown = not self.panel_shown
         self.apply_layout()
 
-    # -- new mazes, off the UI thread --------------------------------------------------------------
-    def action_new_maze(self) -> None:
-        from tmaze.core.generate import generate
-
-        self.maze_seed += 1
-        h, w, kind, seed = self.maze.height, self.maze.width, self.kind, self.maze_seed
-        doing = f"generating a {h}x{w} {kind} maze"
-        self._load_maze(doing, f"new {kind} maze, seed {seed}", generate, h, w, kind, seed)
-
-    def action_open_maze(self) -> None:
-        self.push_screen(PathPrompt("Open a maze file:", ""), self.open_maze)
-
-    def open_maze(self, path: str | None) -> None:
-        if path:
-            from tmaze.core.maze import load
-
-            self._load_maze(f"loading {Path(path).name}", f"opened {path}", load, path)
-
-    def _load_maze(self, doing: str, done: str, function: Callable[..., Maze], *args) -> None:
-        """function(*args) -> Maze in the maze maker's process; the learner waits meanwhile."""
-        self.loading = doing
-        self.control.suspend()
-        # The status line and an indeterminate bar say it (also the maze box, for a hidden panel).
-        # Not Textual's loading indicator over the maze: redrawing it over a big box cost the UI
-        # thread 13 ms 16 times a second (bench/tui_frames.py --new-maze).
-        self.view.set_busy(doing)
-        self.bar.update(total=None)
-        self.refresh_stats()
-        self._maze_worker(done, function, args)
-
-    @work(thread=True, exclusive=True, group="maze", exit_on_error=False)
-    def _maze_worker(self, done: str, function: Callable[..., Maze], args: tuple) -> None:
-        worker = get_current_worker()
-        try:
-            (maze, shortest), error = self.maze_maker.make(function, *args), None
-        except Exception as caught:  # noqa: BLE001 - bad files and a lost process: a notification
-            maze, shortest, error = None, None, caught
-        if not worker.is_cancelled:
-            rows = self.view.frame_rows(None, maze) if maze is not None else None
-            self.post_message(MazeReady(maze, shortest, error, done, rows))
-
-    def on_maze_ready(self, message: MazeReady) -> None:
-        self.loading = None
-        self.control.resume()
-        self.view.set_busy(None)
-        if message.maze is None:
-            self.bar.update(total=self.bar_total())
-            self.notify(str(message.error), title="cannot open", severity="error", timeout=8)
-            self.refresh_stats()
-            return
-        self.maze = message.maze
-        self._optimum = (message.maze, message.shortest)
-        self.start_learning(message.rows)
-        self.notify(message.done)
-
-    # -- saving ------------------------------------------------------------------------------------
-    def default_policy_path(self) -> str:
-        source = Path(self.maze.source)
-        stem = source.stem if source.suffix else "maze"
-        return f"{stem}.policy.npz"
-
-    def action_save_policy(self) -> None:
-        if self.learner is None or self.progress is None:
-            self.notify("nothing learned yet", severity="warning")
-            return
-        self.push_screen(
-            PathPrompt("Save the policy to:", self.default_policy_path()), self.save_policy
-        )
-
-    def save_policy(self, path: str | None) -> None:
-        if not path or self.learner is None:
-            return
-        try:
-            from tmaze.learning import policy as policy_module
-
-            policy_module.save(self.learner.policy(), path)
-        except (TmazeError, OSError, RuntimeError) as error:  # RuntimeError: not started yet
-            self.notify(str(error), title="cannot save", severity="error", timeout=8)
-            return
-        self.notify(f"policy saved to {path}")
-
     def action_help(self) -> None:
         self.push_screen(HelpScreen(self.help_rows()))
-
-    # -- the cell inspector ------------------------------------------------------------------------
-    def distances(self, maze: Maze):
-        """The maze's BFS distances to the goal, computed once per maze (on either thread)."""
-        known = self._distances
-        if known is None or known[0] is not maze:
-            known = self._distances = (maze, metrics.bfs_distances(maze.grid, maze.goal))
-        return known[1]
-
-    def inspect_now(self, cell: tuple[int, int], learner=None) -> CellInfo:
-        """The CellInfo of `cell` (learner: read on the thread that runs it, or after the run)."""
-        return inspect(
-            self.maze,
-            cell,
-            learner=learner,
-            distances=self.distances(self.maze),
-            shrink=self.view.scale.shrink,
-        )
-
-    def show_inspection(self, info: CellInfo | None, redraw: bool = True) -> None:
-        self.inspection = info
-        self.inspector.show(info)
-        if redraw:
-            self.view.set_inspection(info)
-
-    def set_cursor(self, cell: tuple[int, int] | None) -> None:
-        """Inspect `cell` (None: leave the inspector). The panel and the drawing follow at once
-        with what needs no learner; the values come from the worker's next frame, or from the
-        learner here once its run has ended (no thread runs it then)."""
-        if cell is not None:
-            cell = cell_in_block(self.maze, cell, self.view.scale.shrink)
-        self.inspect_cell = cell
-        inspecting = cell is not None
-        self.inspector.display = inspecting
-        self.stats.display = not inspecting
-        if not inspecting:
-            self.show_inspection(None)
-            return
-        ended = self.state in ("done", "error")
-        self.show_inspection(self.inspect_now(cell, self.learner if ended else None))
-        if not ended:
-            self.control.refresh()
-
-    def check_action(self, action: str, parameters: tuple) -> bool | None:
-        if action in ("move_cursor", "leave_inspector"):
-            return self.inspect_cell is not None
-        return True
-
-    def action_inspect(self) -> None:
-        if self.inspect_cell is None:
-            self.set_cursor(self.maze.start)
-        else:
-            self.set_cursor(None)
-
-    def action_leave_inspector(self) -> None:
-        self.set_cursor(None)
-
-    def action_move_cursor(self, dr: int, dc: int) -> None:
-        if self.inspect_cell is None:
-            return
-        step = self.view.scale.shrink  # one dot of a scaled-down maze
-        r, c = self.inspect_cell
-        r = min(max(r - r % step + dr * step, 0), self.maze.height - 1)
-        c = min(max(c - c % step + dc * step, 0), self.maze.width - 1)
-        self.set_cursor((r, c))
-
-    def on_maze_view_cell_clicked(self, message: MazeView.CellClicked) -> None:
-        self.set_cursor(message.cell)
 
     def exit_on_signal(self, status: int) -> None:
         """SIGINT, SIGTERM or SIGHUP: leave through Textual's teardown, which restores the

@@ -12,15 +12,12 @@ import gc
 import os
 from dataclasses import fields, replace
 
-from rich.style import Style
 from rich.text import Text
 from textual import events, work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Grid, Horizontal
 from textual.message import Message
-from textual.strip import Strip
-from textual.widget import Widget
 from textual.widgets import Footer, Static
 from textual.worker import get_current_worker
 
@@ -32,14 +29,7 @@ from tmaze.learning.learner import Progress, RunStats
 from tui.help import HelpScreen
 from tui.maze_view import MazeView
 from tui.messages import Failed, Finished
-from tui.plots import (
-    MAX_POINTS,
-    MONO_MARKERS,
-    REDRAW_S,
-    SERIES_COLORS,
-    ansi_strip,
-    plot_series_text,
-)
+from tui.plots import REDRAW_S, CoveragePlot
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
 from tui.terminal import colour_level, exit_on_signals, remove_signal_handlers
 from tui.widgets import BAD, GOOD, LABEL_STYLE, si
@@ -136,79 +126,6 @@ def pane_text(
         row("stopped", r.stop_reason, GOOD if r.optimal else BAD)
     text.rstrip()
     return text
-
-
-class CoveragePlot(Widget):
-    """Coverage against episodes, one line per variant, and a legend line under the plot."""
-
-    DEFAULT_CSS = "CoveragePlot { height: 12; }"
-
-    def __init__(self, labels: list[str], mono: bool = False, id: str | None = None) -> None:
-        super().__init__(id=id)
-        self.labels = labels
-        self.mono = mono
-        self.series: list[tuple[list, list]] = [([], []) for _ in labels]
-        self._redraw_due = False
-        self._version = 0
-        self._drawn: tuple[tuple, list[Strip]] | None = None
-
-    def clear(self) -> None:
-        self.series = [([], []) for _ in self.labels]
-        self._version += 1
-        self.refresh()
-
-    def append(self, i: int, episode: int, value: float) -> None:
-        xs, ys = self.series[i]
-        xs.append(int(episode))
-        ys.append(float(value))
-        if len(xs) > MAX_POINTS:
-            self.series[i] = (xs[::2], ys[::2])
-        self._redraw_due = True
-
-    def redraw(self) -> None:
-        if self._redraw_due:
-            self._redraw_due = False
-            self._version += 1
-            self.refresh()
-
-    def legend(self) -> Text:
-        text = Text()
-        for i, label in enumerate(self.labels):
-            if i:
-                text.append("  ", Style())
-            if self.mono:
-                text.append(MONO_MARKERS[i % 4] + " ", Style(bold=True))
-            else:
-                text.append("━━ ", Style(color=SERIES_COLORS[i % 4]))
-            text.append(label, Style())
-        return text
-
-    def lines(self) -> list[Strip]:
-        style = self.rich_style
-        key = (self.content_size, self._version, style)
-        if self._drawn is None or self._drawn[0] != key:
-            width, height = self.content_size
-            plot = ""
-            if width >= 20 and height >= 6:
-                series = [
-                    (label, xs, ys)
-                    for label, (xs, ys) in zip(self.labels, self.series, strict=True)
-                ]
-                plot = plot_series_text(
-                    "coverage", "episode", "%", series, width, height - 1, 100.0, self.mono
-                )
-            lines = plot.split("\n")[: height - 1] if plot else []
-            lines += [""] * (height - 1 - len(lines))
-            strips = [ansi_strip(line, width, style) for line in lines]
-            legend = self.legend()
-            legend.stylize(style, 0, len(legend))
-            strips.append(Strip(legend.render(self.app.console)).adjust_cell_length(width, style))
-            self._drawn = (key, strips)
-        return self._drawn[1]
-
-    def render_line(self, y: int) -> Strip:
-        lines = self.lines()
-        return lines[y] if y < len(lines) else Strip.blank(self.content_size.width, self.rich_style)
 
 
 class Pane(Horizontal):

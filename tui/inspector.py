@@ -12,8 +12,10 @@ import numpy as np
 from rich.text import Text
 from textual.widgets import Static
 
+from tmaze.core import metrics
 from tmaze.core.maze import Action, Maze
 from tmaze.core.metrics import UNKNOWN
+from tui.maze_view import MazeView
 from tui.widgets import BAD, GOOD, LABEL_STYLE
 
 ACTION_NAMES = tuple(a.name.lower() for a in Action)  # up, down, left, right
@@ -193,3 +195,76 @@ class Inspector(Static):
 
     def show(self, info: CellInfo | None) -> None:
         self.update(inspector_text(info))
+
+
+class InspectorKeys:
+    """The app's side of the inspector (mixed into TmazeApp): the cursor's keys and click, and
+    where the cell's numbers are read. Uses the app's maze, view, inspector, stats, control,
+    learner and state."""
+
+    def distances(self, maze: Maze):
+        """The maze's BFS distances to the goal, computed once per maze (on either thread)."""
+        known = self._distances
+        if known is None or known[0] is not maze:
+            known = self._distances = (maze, metrics.bfs_distances(maze.grid, maze.goal))
+        return known[1]
+
+    def inspect_now(self, cell: tuple[int, int], learner=None) -> CellInfo:
+        """The CellInfo of `cell` (learner: read on the thread that runs it, or after the run)."""
+        return inspect(
+            self.maze,
+            cell,
+            learner=learner,
+            distances=self.distances(self.maze),
+            shrink=self.view.scale.shrink,
+        )
+
+    def show_inspection(self, info: CellInfo | None, redraw: bool = True) -> None:
+        self.inspection = info
+        self.inspector.show(info)
+        if redraw:
+            self.view.set_inspection(info)
+
+    def set_cursor(self, cell: tuple[int, int] | None) -> None:
+        """Inspect `cell` (None: leave the inspector). The panel and the drawing follow at once
+        with what needs no learner; the values come from the worker's next frame, or from the
+        learner here once its run has ended (no thread runs it then)."""
+        if cell is not None:
+            cell = cell_in_block(self.maze, cell, self.view.scale.shrink)
+        self.inspect_cell = cell
+        inspecting = cell is not None
+        self.inspector.display = inspecting
+        self.stats.display = not inspecting
+        if not inspecting:
+            self.show_inspection(None)
+            return
+        ended = self.state in ("done", "error")
+        self.show_inspection(self.inspect_now(cell, self.learner if ended else None))
+        if not ended:
+            self.control.refresh()
+
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        if action in ("move_cursor", "leave_inspector"):
+            return self.inspect_cell is not None
+        return True
+
+    def action_inspect(self) -> None:
+        if self.inspect_cell is None:
+            self.set_cursor(self.maze.start)
+        else:
+            self.set_cursor(None)
+
+    def action_leave_inspector(self) -> None:
+        self.set_cursor(None)
+
+    def action_move_cursor(self, dr: int, dc: int) -> None:
+        if self.inspect_cell is None:
+            return
+        step = self.view.scale.shrink  # one dot of a scaled-down maze
+        r, c = self.inspect_cell
+        r = min(max(r - r % step + dr * step, 0), self.maze.height - 1)
+        c = min(max(c - c % step + dc * step, 0), self.maze.width - 1)
+        self.set_cursor((r, c))
+
+    def on_maze_view_cell_clicked(self, message: MazeView.CellClicked) -> None:
+        self.set_cursor(message.cell)

@@ -221,6 +221,79 @@ class SeriesPlot(Widget):
         )
 
 
+class CoveragePlot(Widget):
+    """Coverage against episodes, one line per variant, and a legend line under the plot."""
+
+    DEFAULT_CSS = "CoveragePlot { height: 12; }"
+
+    def __init__(self, labels: list[str], mono: bool = False, id: str | None = None) -> None:
+        super().__init__(id=id)
+        self.labels = labels
+        self.mono = mono
+        self.series: list[tuple[list, list]] = [([], []) for _ in labels]
+        self._redraw_due = False
+        self._version = 0
+        self._drawn: tuple[tuple, list[Strip]] | None = None
+
+    def clear(self) -> None:
+        self.series = [([], []) for _ in self.labels]
+        self._version += 1
+        self.refresh()
+
+    def append(self, i: int, episode: int, value: float) -> None:
+        xs, ys = self.series[i]
+        xs.append(int(episode))
+        ys.append(float(value))
+        if len(xs) > MAX_POINTS:
+            self.series[i] = (xs[::2], ys[::2])
+        self._redraw_due = True
+
+    def redraw(self) -> None:
+        if self._redraw_due:
+            self._redraw_due = False
+            self._version += 1
+            self.refresh()
+
+    def legend(self) -> Text:
+        text = Text()
+        for i, label in enumerate(self.labels):
+            if i:
+                text.append("  ", Style())
+            if self.mono:
+                text.append(MONO_MARKERS[i % 4] + " ", Style(bold=True))
+            else:
+                text.append("━━ ", Style(color=SERIES_COLORS[i % 4]))
+            text.append(label, Style())
+        return text
+
+    def lines(self) -> list[Strip]:
+        style = self.rich_style
+        key = (self.content_size, self._version, style)
+        if self._drawn is None or self._drawn[0] != key:
+            width, height = self.content_size
+            plot = ""
+            if width >= 20 and height >= 6:
+                series = [
+                    (label, xs, ys)
+                    for label, (xs, ys) in zip(self.labels, self.series, strict=True)
+                ]
+                plot = plot_series_text(
+                    "coverage", "episode", "%", series, width, height - 1, 100.0, self.mono
+                )
+            lines = plot.split("\n")[: height - 1] if plot else []
+            lines += [""] * (height - 1 - len(lines))
+            strips = [ansi_strip(line, width, style) for line in lines]
+            legend = self.legend()
+            legend.stylize(style, 0, len(legend))
+            strips.append(Strip(legend.render(self.app.console)).adjust_cell_length(width, style))
+            self._drawn = (key, strips)
+        return self._drawn[1]
+
+    def render_line(self, y: int) -> Strip:
+        lines = self.lines()
+        return lines[y] if y < len(lines) else Strip.blank(self.content_size.width, self.rich_style)
+
+
 ANSI_CODE = re.compile(r"\x1b\[([0-9;]*)m")
 
 
