@@ -26,6 +26,8 @@ from tmaze.batch.hosts import parse_host, parse_hosts, read_hosts_file
 from tmaze.core.errors import TmazeError
 
 SSHD = shutil.which("sshd") or "/usr/sbin/sshd"
+REMOTE_HOME = Path("~root").expanduser()
+"""The login directory on the "hosts" (sshd logs in as root), where the TLS folders go."""
 HOSTS_JOBS = 20
 
 SMALL_JOBS = f"""
@@ -369,19 +371,15 @@ def test_status_names_the_hosts(tmp_path):
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_twenty_jobs_on_two_hosts(lab, tmp_path):
-    here, there = tmp_path / "here", tmp_path / "there"
-    here.mkdir()
-    there.mkdir()
-    local = _spec(here, SMALL_JOBS)
-    code, out, err = lab.run(["batch", local], timeout=300)
+    spec = _spec(tmp_path, SMALL_JOBS)
+    code, out, err = lab.run(["batch", spec, "-o", tmp_path / "local.jsonl"], timeout=300)
     assert code == 0, err
-    spec = _spec(there, SMALL_JOBS)
     proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
     key_seen = []
 
     def watch():
         # While it runs: the key is on the hosts in a 0600 file, and no command line holds it.
-        keys = list(Path("/root").glob(".tmaze-tls-*/key.pem"))
+        keys = list(REMOTE_HOME.glob(".tmaze-tls-*/key.pem"))
         if not keys:
             return proc.poll() is not None
         key = keys[0]
@@ -395,6 +393,12 @@ def test_twenty_jobs_on_two_hosts(lab, tmp_path):
                 value = args.split("DASK_INTERNAL_INHERIT_CONFIG=", 1)[1].split()[0].strip('"')
                 decoded = base64.urlsafe_b64decode(value + "==").decode("utf-8", "replace")
                 assert "PRIVATE KEY" not in decoded and body[0] not in decoded
+        for pid in _descendants_of_sshd(lab):  # nor any environment of the remote side
+            try:
+                environ = Path(f"/proc/{pid}/environ").read_bytes().decode("utf-8", "replace")
+            except OSError:
+                continue
+            assert "PRIVATE KEY" not in environ and body[0] not in environ
         key_seen.append(key)
         return True
 
@@ -406,11 +410,11 @@ def test_twenty_jobs_on_two_hosts(lab, tmp_path):
     assert not key_seen[0].parent.exists()  # removed at teardown
     first = next(line for line in err.splitlines() if "to run" in line)
     assert "lab1" in first and "lab2" in first and "scheduler tls://" in first
-    got = _records(there / "results.jsonl")
+    got = _records(tmp_path / "results.jsonl")
     ids = [r["job_id"] for r in got]
     assert len(ids) == HOSTS_JOBS and len(set(ids)) == HOSTS_JOBS
     assert {r["status"] for r in got} == {"ok"}
-    want = _records(here / "results.jsonl")
+    want = _records(tmp_path / "local.jsonl")
     assert sorted(ids) == sorted(r["job_id"] for r in want)
     assert " on lab1" in err and " on lab2" in err  # the progress lines name the hosts
     assert not _dask_processes(lab)
@@ -432,9 +436,6 @@ def test_records_over_ssh_equal_a_local_run():
     got, want = _RUNS["twenty"]
     want = {r["job_id"]: _comparable(r) for r in want}
     assert {r["job_id"]: _comparable(r) for r in got} == want
-
-
-REMOTE_HOME = Path("~root").expanduser()
 
 
 def _host_processes(name: str) -> set[int]:
@@ -550,9 +551,11 @@ def test_bad_hosts_are_named_and_left_out(lab, tmp_path):
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path):
-    spec = _spec(tmp_path, SLOW_HOSTS_JOBS)
+    """The spec's hosts = [...] (no --hosts); SIGINT mid-sweep; resumed here (--workers)."""
+    text = SLOW_HOSTS_JOBS.replace("repeats = 8", 'repeats = 8\nhosts = ["lab1", "lab2"]')
+    spec = _spec(tmp_path, text)
     results = tmp_path / "results.jsonl"
-    proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
+    proc = lab.start(["batch", spec])
     try:
         _wait(lambda: len(recorded(results)) >= 2, timeout=180, what="two results")
         remote = _dask_processes(lab)
@@ -569,8 +572,9 @@ def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path
     assert not list(REMOTE_HOME.glob(".tmaze-tls-*"))
     first = recorded(results)
     assert 2 <= len(first) < 8 and len(set(first)) == len(first)
-    code, out, err = lab.run(["batch", spec], timeout=300)  # resumed here, without the hosts
+    code, out, err = lab.run(["batch", spec, "--workers", "2"], timeout=300)  # here, no hosts
     assert code == 0, err
+    assert "worker processes" in err and "Dask" not in err
     ids = recorded(results)
     assert ids[: len(first)] == first and len(ids) == 8 and len(set(ids)) == 8
 
