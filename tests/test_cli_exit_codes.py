@@ -235,3 +235,21 @@ def test_installed_console_script_smoke(tmp_path):
     assert bad.stderr == f"tmaze: error: {tmp_path / 'nope.txt'}: no such file\n"
     helped = subprocess.run([exe, "--help"], capture_output=True, text=True, timeout=60)
     assert helped.returncode == 0 and "generate" in helped.stdout
+
+
+@pytest.mark.parametrize("module", ["tmaze", "tmaze.cli"])
+def test_python_dash_m_runs_the_cli(module, tmp_path):
+    """`python -m tmaze ...` is the console script: same help, same exit status for bad input."""
+    helped = subprocess.run(
+        [sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=60
+    )
+    assert helped.returncode == 0, helped.stderr
+    assert "generate" in helped.stdout and "usage: tmaze" in helped.stdout
+    bad = subprocess.run(
+        [sys.executable, "-m", module, "info", str(tmp_path / "nope.txt")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bad.returncode == 2
+    assert bad.stderr == f"tmaze: error: {tmp_path / 'nope.txt'}: no such file\n"
