@@ -7,7 +7,7 @@ import pytest
 
 from tmaze.cli import build_parser, main
 from tmaze.cli.common import config_from_args, option_name
-from tmaze.config import (
+from tmaze.core.config import (
     INT_RANGES,
     LearnConfig,
     check_memory,
@@ -16,7 +16,7 @@ from tmaze.config import (
     make_config,
     memory_needed,
 )
-from tmaze.errors import TmazeError, did_you_mean
+from tmaze.core.errors import TmazeError, did_you_mean
 
 
 def test_every_field_has_a_docstring_and_a_flag_with_that_help():
@@ -145,16 +145,16 @@ def test_cli_refuses_non_finite_numbers(capsys, value):
 
 def test_every_learning_path_checks_memory_before_allocating():
     # bench and batch build Learners and Sweeps directly: the check lives there, not only in the CLI
-    from tmaze.generate import generate
-    from tmaze.learn import Learner
-    from tmaze.sweep import Job, Sweep
+    from tmaze.core.generate import generate
+    from tmaze.learning.learner import Learner
+    from tmaze.learning.many_runs import PackedRuns, RunRequest
 
     maze = generate(7, 7)
     huge = make_config(agents=10**9)
     with pytest.raises(TmazeError, match="GiB"):
         Learner(maze, huge)
     with pytest.raises(TmazeError, match="GiB"):
-        Sweep([Job(maze, huge)])
+        PackedRuns([RunRequest(maze, huge)])
 
 
 def test_bench_refuses_agents_beyond_memory_with_one_line(capsys):
@@ -164,3 +164,20 @@ def test_bench_refuses_agents_beyond_memory_with_one_line(capsys):
     assert main([*argv, "--agents", str(10**9)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("tmaze: error:") and "GiB" in err[0]
+
+
+@pytest.mark.parametrize("cores", [1, 2, 64])
+def test_automatic_agents_are_one_fixed_number_on_any_host(monkeypatch, cores):
+    # agents = 0 must name the same run everywhere: train and tui (resolve), bench and batch
+    # (resolve_agents in a job's config), the packed engine (packed_config)
+    from tmaze.core import config as config_module
+    from tmaze.learning.many_runs import packed_config
+
+    monkeypatch.setattr(config_module.os, "cpu_count", lambda: cores)
+    auto = make_config()
+    assert auto.agents == 0
+    assert config_module.resolve(auto).agents == config_module.AUTO_AGENTS
+    assert config_module.resolve(auto).threads == cores
+    assert config_module.resolve_agents(auto).agents == config_module.AUTO_AGENTS
+    assert packed_config(auto).agents == config_module.AUTO_AGENTS
+    assert config_module.resolve(make_config(agents=3)).agents == 3

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from tmaze import metrics
-from tmaze.generate import generate
-from tmaze.maze import MazeError, load
+from tmaze.core import metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import MazeError, load
 
 SIZES = [(5, 5), (6, 6), (7, 7), (10, 10), (11, 15), (12, 9), (21, 35), (35, 21), (8, 13)]
 
@@ -141,7 +141,7 @@ def test_taichi_carve_after_taichi_was_initialised_again():
 
 
 def test_auto_carver_uses_the_kernels_from_the_room_threshold(monkeypatch):
-    from tmaze import generate as gen
+    from tmaze.core import generate as gen
 
     used, real = [], gen._carve_compiled
     monkeypatch.setattr(gen, "_carve_compiled", lambda *a: used.append(a) or real(*a))
@@ -181,3 +181,20 @@ def test_committed_maze_is_reproduced_by_its_readme_command(tmp_path, file, argv
     argv[argv.index("-o") + 1] = str(tmp_path / "m.txt")
     assert main(argv) == 0
     assert (tmp_path / "m.txt").read_bytes() == (ROOT / file).read_bytes()
+
+
+def test_generate_refuses_a_maze_that_would_not_fit_in_memory(monkeypatch, capsys, tmp_path):
+    from tmaze.cli import main
+    from tmaze.core import config
+    from tmaze.core import generate as gen
+
+    out = tmp_path / "m.txt"
+    need = gen.GENERATE_BYTES_PER_CELL * 101 * 101
+    monkeypatch.setattr(config, "available_memory", lambda: need - 1)
+    assert main(["generate", "101", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "101x101 maze needs" in err and "GiB" in err and err.count("\n") == 1
+    assert not out.exists()
+    monkeypatch.setattr(config, "available_memory", lambda: need)
+    assert main(["generate", "101", "-o", str(out)]) == 0
+    assert load(out).height == 101

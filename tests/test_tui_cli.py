@@ -142,7 +142,7 @@ def braille_grid(lines: list[str]):
     reason="tmux is not installed (Debian package tmux; .ci/run installs it)",
 )
 def test_big_maze_in_tmux_is_braille_cell_for_cell():
-    from tmaze.generate import generate
+    from tmaze.core.generate import generate
 
     tmux = ["tmux", "-L", f"tmaze-braille-{os.getpid()}", "-f", "/dev/null"]
     env = {**os.environ, "TERM": "xterm-256color"}
@@ -237,6 +237,9 @@ def test_without_a_maze_a_generated_one(captured_app):
         (["--size", "100000"], "--size 100000x100000 is 10000000000 cells, more than --max-cells"),
         (["--maze-seed=-1"], "--maze-seed must be in 0..18446744073709551615, not -1"),
         (["--maze-seed", str(2**64)], "--maze-seed must be in 0.."),
+        (["--compare", "colour"], "--compare: expected heuristic, start or FIELD=v1,v2,..."),
+        (["--compare", "agents=1"], "--compare agents: 2 to 4 values, not 1"),
+        (["--compare", "heuristic", "--start", "varied"], "--compare heuristic=greedy:"),
     ],
 )
 def test_bad_tui_options(capsys, argv, message):
@@ -400,3 +403,62 @@ def test_the_legend_names_what_is_drawn_and_m_p_update_it():
         )
     finally:
         term.close()
+
+
+@needs_tmux
+def test_the_inspector_in_a_terminal_shows_the_engines_values_and_the_bfs_distance():
+    """Arrow keys to cell (3, 3) of maze21 after a deterministic run (one agent, one thread): the
+    panel's four values are those of the same run's Learner.values(), its distance metrics'."""
+    from tmaze.core import metrics
+    from tmaze.core.maze import load
+    from tmaze.learning.learner import Learner, make_config
+    from tui.inspector import value_text
+
+    options = "--episodes 300 --max-moves 3000 --agents 1 --threads 1 --seed 3 --heuristic deadend"
+    command = f"{TMAZE} tui mazes/maze21.txt {options}; sleep 30"
+    term = Tmux("inspect", command, 120, 40, env={"COLORTERM": "truecolor"})
+    try:
+        term.wait(lambda s: "■ done" in s, "the end of the run")
+        term.send("c")
+        term.send("Right", "Right", "Down", "Down")
+        text = term.wait(lambda s: "(3, 3)" in s and "right " in s, "the inspector at (3, 3)")
+    finally:
+        term.close()
+    shown = dict(re.findall(r"\b(up|down|left|right) +(\S+) +(?:wall|pruned|available)", text))
+    distance = re.search(r"BFS distance (\d+)", text)
+    maze = load(ROOT / "mazes" / "maze21.txt")
+    config = make_config(
+        episodes=300, max_moves=3000, agents=1, threads=1, seed=3, heuristic="deadend"
+    )
+    learner = Learner(maze, config)
+    for _ in learner.run():
+        pass
+    values = learner.values()[3, 3]
+    initial = int(metrics.initial_mask(maze.grid).reshape(maze.height, maze.width)[3, 3])
+    for a, name in enumerate(("up", "down", "left", "right")):
+        expected = value_text(int(values[a]), True) if (initial >> a) & 1 else "-"
+        assert shown[name] == expected, text
+    assert distance and int(distance.group(1)) == metrics.bfs_distances(maze.grid, maze.goal)[3, 3]
+
+
+@needs_tmux
+def test_compare_heuristic_in_a_terminal_shows_four_titled_panes_and_a_plot_legend():
+    command = f"{TMAZE} tui mazes/maze21.txt --compare heuristic --episodes 2000; sleep 30"
+    term = Tmux("compare", command, 160, 50, env={"COLORTERM": "truecolor"})
+    try:
+        text = term.wait(
+            lambda s: "■ done" in s and s.count("episode  2000") >= 2, "the four learners' end"
+        )
+    finally:
+        term.close()
+    assert "Traceback" not in text
+    titles = re.findall(r"╭─ heuristic (\S+) ·", text)
+    assert titles == ["default", "greedy", "deadend", "greedy-deadend"], text
+    legend = next(line for line in text.splitlines() if line.startswith("━━ "))
+    assert [part.strip() for part in legend.split("━━") if part.strip()] == [
+        "heuristic default",
+        "heuristic greedy",
+        "heuristic deadend",
+        "heuristic greedy-deadend",
+    ]
+    assert "coverage" in text and "episode" in text

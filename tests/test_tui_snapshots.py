@@ -11,9 +11,9 @@ import time
 import pytest
 from conftest import DATA, ROOT
 
-from tmaze.generate import generate
-from tmaze.learn import make_config
-from tmaze.maze import load
+from tmaze.core.generate import generate
+from tmaze.core.maze import load
+from tmaze.learning.learner import make_config
 from tui.app import make_app
 
 SIZE = (110, 34)
@@ -94,3 +94,25 @@ def test_maze41_80x24_panel_hidden(snap_compare):
         press=["i"],
         run_before=OPTIMUM_KNOWN,
     )
+
+
+def test_inspector_on_a_finished_run(snap_compare):
+    """The cursor at (3, 5) of the 15x15 maze: the panel's values, distance and path, and the
+    cell's greedy path drawn."""
+    assert snap_compare(
+        app_for(),
+        terminal_size=SIZE,
+        press=["c", "right", "right", "right", "right", "down", "down"],
+        run_before=DONE,
+    )
+
+
+def test_compare_heuristics_finished(snap_compare):
+    """Four heuristics on the 15x15 maze, one agent and one thread each, at their end (the plot
+    follows wall time: not shown here)."""
+    from tui.compare import CompareApp, parse_compare
+
+    app = CompareApp(
+        load(DATA / "maze15x15.txt"), parse_compare("heuristic", config()), show_timings=False
+    )
+    assert snap_compare(app, terminal_size=(120, 40), run_before=DONE)

@@ -14,7 +14,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from tmaze.learn import Progress
+from tmaze.learning.learner import Progress
 
 SPEEDS = [
     # (chunk budget s, pause after each chunk s): the learner sizes a chunk's moves by wall time,
@@ -63,6 +63,8 @@ class RunControl:
         self._drawn.set()
         self._steps = 0
         self._steps_lock = threading.Lock()
+        self._refresh = threading.Event()
+        """Set when the UI wants the last frame again (the inspector moved while paused)."""
         self.engine_lock = threading.Lock()
         """One learner at a time: a cancelled worker finishes its chunk and lets go first."""
         self.call_on_ui: Callable[[Callable[[], None]], object] | None = None
@@ -92,6 +94,12 @@ class RunControl:
         """A restart drops the steps asked of the old run and wakes the old worker to leave."""
         with self._steps_lock:
             self._steps = 0
+        self._wake.set()
+
+    def refresh(self) -> None:
+        """Have the worker post its last frame again, made anew (it reads the inspector's cell
+        on its own thread, where the learner runs)."""
+        self._refresh.set()
         self._wake.set()
 
     def suspend(self) -> None:
@@ -127,10 +135,15 @@ class RunControl:
             return
         idle.wait(DRAW_WAIT_S)
 
-    def _wait_turn(self, cancelled: Callable[[], bool]) -> tuple[bool, bool]:
+    def _wait_turn(
+        self, cancelled: Callable[[], bool], repost: Callable[[], None] = lambda: None
+    ) -> tuple[bool, bool]:
         """Block until running or a step is asked for, and not suspended; (go on, this chunk is a
-        single step)."""
+        single step). repost() when a refresh is asked for meanwhile."""
         while not cancelled():
+            if self._refresh.is_set() and not self._suspended.is_set():
+                self._refresh.clear()
+                repost()
             if not self._suspended.is_set():
                 if self._go.is_set():
                     return True, False
@@ -157,12 +170,18 @@ class RunControl:
         frame_s = 1.0 / fps
         last_post = 0.0
         pending = None  # the newest progress not shown yet
+        shown = None  # the last progress posted
+
+        def repost() -> None:
+            if shown is not None:
+                post(shown)
+
         try:
             while True:
                 if pending is not None and not self._go.is_set():
                     post(pending)  # show where it paused
-                    pending = None
-                go, single = self._wait_turn(cancelled)
+                    shown, pending = pending, None
+                go, single = self._wait_turn(cancelled, repost)
                 if not go:
                     learner.cancel()
                     return False
@@ -182,7 +201,7 @@ class RunControl:
                     self._drawn.clear()
                     self.wait_for_ui()  # post computes the frame's rows: numpy over the maze
                     post(progress)
-                    last_post, pending = time.monotonic(), None
+                    last_post, pending, shown = time.monotonic(), None, progress
                 else:
                     pending = progress
                 if progress.done:
@@ -190,3 +209,71 @@ class RunControl:
                 time.sleep(pause_s)  # the UI thread gets the GIL
         finally:
             chunks.close()
+
+    def drive_many(
+        self,
+        learners: list,
+        *,
+        fps: float,
+        post: Callable[[int, Progress], None],
+        cancelled: Callable[[], bool],
+    ) -> bool:
+        """Compare mode: run several learners on this one thread, one chunk of each in turn with
+        the same time budget, so each gets the same share of the cores whatever its speed. The
+        keys act on all of them (a step is one chunk of each). post(i, progress) as `drive`'s
+        post, per learner; True when every run ended, False when cancelled."""
+        runs = [
+            learner.run(chunk_s=SPEEDS[self.speed][0], coverage=True, snapshot=True)
+            for learner in learners
+        ]
+        frame_s = 1.0 / fps
+        last_post = [0.0] * len(runs)
+        pending: list[Progress | None] = [None] * len(runs)
+        shown: list[Progress | None] = [None] * len(runs)
+        active = list(range(len(runs)))
+
+        def repost() -> None:
+            for i, progress in enumerate(shown):
+                if progress is not None:
+                    post(i, progress)
+
+        try:
+            while active:
+                if not self._go.is_set():
+                    for i, progress in enumerate(pending):
+                        if progress is not None:
+                            post(i, progress)  # show where it paused
+                            shown[i], pending[i] = progress, None
+                go, single = self._wait_turn(cancelled, repost)
+                if not go:
+                    for learner in learners:
+                        learner.cancel()
+                    return False
+                self._drawn.wait(DRAW_WAIT_S)
+                chunk_s, pause_s = SPEEDS[self.speed]
+                if self._suspended.is_set() and not single:
+                    continue
+                for i in list(active):
+                    learner = learners[i]
+                    due = single or time.monotonic() + chunk_s >= last_post[i] + frame_s
+                    learner.chunk_s = chunk_s
+                    learner.want_coverage = learner.want_snapshot = due
+                    self.wait_for_ui()
+                    progress = next(runs[i], None)
+                    if progress is None:
+                        active.remove(i)
+                        continue
+                    if due or progress.done:
+                        self._drawn.clear()
+                        self.wait_for_ui()
+                        post(i, progress)
+                        last_post[i], pending[i], shown[i] = time.monotonic(), None, progress
+                    else:
+                        pending[i] = progress
+                    if progress.done:
+                        active.remove(i)
+                time.sleep(pause_s)
+            return True
+        finally:
+            for run in runs:
+                run.close()

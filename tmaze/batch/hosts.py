@@ -14,7 +14,7 @@ import os
 import re
 from dataclasses import dataclass
 
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 MAX_HOSTS = 1000
 MAX_HOSTS_FILE_BYTES = 1 << 20
@@ -86,7 +86,7 @@ def parse_hosts(items, where: str = "--hosts") -> list[Host]:
 
 def read_hosts_file(path) -> list[Host]:
     """A hosts file: one `[user@]host[:port][:N]` a line; `#` starts a comment."""
-    from tmaze.io import read_regular
+    from tmaze.core.io import read_regular
 
     path = os.fspath(path)
     try:

@@ -1,0 +1,270 @@
+"""Reference metrics: BFS distances to the goal, shortest path, reachability, maze shape; the greedy
+path; the value encoding (how the engine's values and action masks read as scores and Q).
+
+Numpy and scipy, no taichi but for big mazes' BFS: that is the same queue walk as a compiled
+kernel (tmaze.engine.bfs, imported only then). These are the ground truth that optimality and
+coverage are measured against. Moves follow tmaze.core.maze.Action: up/down/left/right into free
+cells; off the grid is wall.
+"""
+
+import numpy as np
+
+from tmaze.core.maze import Action, Cell, Maze
+
+# scipy is imported inside the functions that need it: it costs ~0.36 s, and `tmaze --help` (whose
+# parsers import tmaze.learning.learner, which imports this module) must start fast.
+
+
+def _free_graph(grid: np.ndarray):
+    """The free cells as an undirected graph: (index of each cell, -1 for walls; CSR adjacency)."""
+    from scipy.sparse import csr_matrix
+
+    free = np.asarray(grid) != 0
+    h, w = free.shape
+    n = int(free.sum())
+    index = np.full((h + 2, w + 2), -1, dtype=np.int32)  # a wall ring: off the grid is wall
+    index[1:-1, 1:-1][free] = np.arange(n, dtype=np.int32)
+    # Row k of `nbrs` lists free cell k's neighbours (up, left, right, down; -1 = none). Built
+    # straight into CSR form (no sort), which matters at 10 M cells.
+    nbrs = np.stack(
+        [
+            index[:-2, 1:-1][free],
+            index[1:-1, :-2][free],
+            index[1:-1, 2:][free],
+            index[2:, 1:-1][free],
+        ],
+        axis=1,
+    )
+    has = nbrs >= 0
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(has.sum(axis=1), out=indptr[1:])
+    indices = nbrs[has]
+    adj = csr_matrix((np.ones(indices.size, dtype=np.int8), indices, indptr), shape=(n, n))
+    return index[1:-1, 1:-1], adj
+
+
+PYTHON_BFS_CELLS = 1 << 18
+"""Up to this many cells (512 x 512) bfs_distances walks in Python: about 0.3 us a cell, less
+than importing and starting Taichi costs, which a sweep's maze maker and a small maze's `tmaze
+train` are then spared; above, the same walk as a compiled kernel (tmaze.engine.bfs)."""
+
+
+def bfs_distances(grid: np.ndarray, goal: Cell) -> np.ndarray:
+    """Moves from every cell to `goal` (int32, shape of grid); -1 for walls and cells that cannot
+    reach it."""
+    grid = np.asarray(grid)
+    if grid.size <= PYTHON_BFS_CELLS:
+        return _bfs_python(grid, goal)
+    from tmaze.engine import bfs
+
+    return bfs.distances(grid, goal)
+
+
+def _bfs_python(grid: np.ndarray, goal: Cell) -> np.ndarray:
+    """bfs_distances as a queue walk over the grid in a ring of walls, as flat Python lists."""
+    h, w = grid.shape
+    width = w + 2
+    free = np.pad(grid != 0, 1).ravel().tolist()
+    dist = [-1] * len(free)
+    g = (goal[0] + 1) * width + goal[1] + 1
+    if free[g]:
+        dist[g] = 0
+        queue = [g]
+        for s in queue:  # the list grows as it is walked: a FIFO queue
+            d = dist[s] + 1
+            for t in (s - width, s + width, s - 1, s + 1):
+                if free[t] and dist[t] < 0:
+                    dist[t] = d
+                    queue.append(t)
+    return np.array(dist, dtype=np.int32).reshape(h + 2, width)[1:-1, 1:-1].copy()
+
+
+def shortest_path_length(maze: Maze, distances: np.ndarray | None = None) -> int | None:
+    """Moves on a shortest path from the maze's start to its goal; None when there is none.
+
+    `distances`: bfs_distances(maze.grid, maze.goal) if already computed (saves a BFS).
+    """
+    d = bfs_distances(maze.grid, maze.goal) if distances is None else distances
+    steps = int(d[maze.start])
+    return None if steps < 0 else steps
+
+
+def reachable_mask(maze: Maze, distances: np.ndarray | None = None) -> np.ndarray:
+    """bool (H, W): free cells from which the goal can be reached (the goal included)."""
+    d = bfs_distances(maze.grid, maze.goal) if distances is None else distances
+    return d >= 0
+
+
+def reachable_pct(maze: Maze, distances: np.ndarray | None = None) -> float:
+    """% of free cells other than the goal that can reach the goal (100.0 when there are none)."""
+    others = maze.free_cells - 1
+    if others <= 0:
+        return 100.0
+    return 100.0 * (int(reachable_mask(maze, distances).sum()) - 1) / others
+
+
+def free_neighbours(grid: np.ndarray) -> np.ndarray:
+    """int (H, W): number of free 4-neighbours of each cell (off the grid counts as wall)."""
+    f = np.pad(np.asarray(grid) != 0, 1).astype(np.int8)
+    return f[:-2, 1:-1] + f[2:, 1:-1] + f[1:-1, :-2] + f[1:-1, 2:]
+
+
+def dead_ends(grid: np.ndarray) -> int:
+    """Free cells with exactly one free neighbour."""
+    free = np.asarray(grid) != 0
+    return int(np.count_nonzero(free & (free_neighbours(grid) == 1)))
+
+
+def edge_count(grid: np.ndarray) -> int:
+    """Pairs of adjacent free cells (the edges of the maze graph)."""
+    free = np.asarray(grid) != 0
+    return int(
+        np.count_nonzero(free[:, :-1] & free[:, 1:]) + np.count_nonzero(free[:-1] & free[1:])
+    )
+
+
+def is_connected(grid: np.ndarray) -> bool:
+    """True when every free cell can reach every other (and there is at least one)."""
+    from scipy.sparse.csgraph import connected_components
+
+    _, adj = _free_graph(grid)
+    if adj.shape[0] == 0:
+        return False
+    n, _ = connected_components(adj, directed=True, connection="strong")  # adj is symmetric
+    return n == 1
+
+
+def is_perfect(grid: np.ndarray) -> bool:
+    """A perfect maze is a tree: free cells connected and edges == free cells - 1 (no loops)."""
+    free = int(np.count_nonzero(grid))
+    return free > 0 and edge_count(grid) == free - 1 and is_connected(grid)
+
+
+# --- value encoding ---
+# The engine keeps, per cell index s = r * W + c, an action mask (bit a set while Action a exists)
+# and four values value[4 s + a]: in exact mode (learning rate 1) the integer D = moves to the goal
+# after taking a (UNKNOWN while not learned; Q = reward * gamma^D), in float mode Q itself. Scores
+# turn both into one float scale: higher is better, -inf where nothing is learned.
+
+UNKNOWN = np.int32(2**30)
+"""Exact mode: D of an action whose value is not learned yet (Q = 0)."""
+
+
+def initial_mask(grid) -> np.ndarray:
+    """(cells,) uint8: bit a of cell s set when Action a leads into a free cell (off the grid is
+    wall)."""
+    free = np.asarray(grid) != 0
+    h, w = free.shape
+    bits = np.zeros((h, w), np.uint8)
+    # each action's bit from the neighbour that way, by slices (a sweep makes one per run)
+    bits[1:, :] |= free[:-1, :].view(np.uint8) << np.uint8(Action.UP)
+    bits[:-1, :] |= free[1:, :].view(np.uint8) << np.uint8(Action.DOWN)
+    bits[:, 1:] |= free[:, :-1].view(np.uint8) << np.uint8(Action.LEFT)
+    bits[:, :-1] |= free[:, 1:].view(np.uint8) << np.uint8(Action.RIGHT)
+    bits *= free
+    return bits.ravel()
+
+
+def scores(value: np.ndarray, exact: bool) -> np.ndarray:
+    """Engine values as (cells, 4) float scores, higher is better, -inf where nothing is learned."""
+    v = value.reshape(-1, 4)
+    if exact:
+        return np.where(v < UNKNOWN, -v.astype(np.float64), -np.inf)
+    return np.where(v > 0, v, -np.inf)
+
+
+def q_from_scores(score: np.ndarray, exact: bool, reward: float, gamma: float) -> np.ndarray:
+    """Q values from scores: reward * gamma^D in exact mode; 0 where nothing is learned."""
+    finite = np.isfinite(score)
+    if exact:
+        d = np.where(finite, -score, 0.0)
+        return np.where(finite, reward * np.power(gamma, d), 0.0)
+    return np.where(finite, score, 0.0)
+
+
+def pruned_cells(grid: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool: cells some action into which was removed by dead-end pruning."""
+    h, w = grid.shape
+    removed = (initial_mask(grid) & ~mask).reshape(h, w)
+    out = np.zeros((h, w), bool)
+    for a in Action:
+        # the cell that action a of each cell leads into
+        dr, dc = a.offset
+        into = out[max(dr, 0) : h + min(dr, 0), max(dc, 0) : w + min(dc, 0)]
+        came = removed[max(-dr, 0) : h + min(-dr, 0), max(-dc, 0) : w + min(-dc, 0)]
+        into |= ((came >> a) & 1).astype(bool)
+    return out
+
+
+# --- greedy policy ---
+# A greedy policy is given as `actions`: for every cell index s, the Action of largest learned value
+# among the available ones, or -1 where no available action has a value yet. A greedy path follows
+# these actions and ends at the goal or at a cell without one.
+
+
+MASK_BITS = (np.arange(16)[:, None] >> np.arange(4)) & 1 == 1
+"""(16, 4) bool: the actions of each 4-bit mask (row m: which bits of m are set)."""
+
+
+def masked_scores(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """score: (cells, 4) float, higher is better, -inf where nothing is learned; mask: (cells,)
+    uint8 bits of the available actions. Returns the scores with -inf where an action is not
+    available."""
+    return np.where(MASK_BITS[mask], score, -np.inf)
+
+
+def greedy_actions(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Per cell, the first action of highest score among those in `mask` with a finite score
+    (arguments as for masked_scores). Returns int8 (cells,), -1 where no available action has a
+    value."""
+    masked = masked_scores(score, mask)
+    best = np.argmax(masked, axis=1).astype(np.int8)  # argmax takes the first of equal values
+    # the top by columns: max along an axis of 4 is a loop per cell in numpy (6x slower)
+    top = np.maximum(np.maximum(masked[:, 0], masked[:, 1]), np.maximum(masked[:, 2], masked[:, 3]))
+    best[~np.isfinite(top)] = -1
+    return best
+
+
+def successors(actions: np.ndarray, width: int) -> np.ndarray:
+    """Cell reached by each cell's greedy action; the cell itself where it has none."""
+    cells = np.arange(actions.size)
+    step = np.array([a.cell_step(width) for a in Action])
+    return np.where(actions >= 0, cells + step[np.maximum(actions, 0)], cells)
+
+
+def greedy_path(actions: np.ndarray, width: int, start: int, goal: int, max_moves: int) -> list:
+    """Cells of the greedy path from `start` (start included), at most `max_moves` moves; it ends at
+    the goal when the policy leads there."""
+    path = [start]
+    s = start
+    seen = {start}
+    step = [a.cell_step(width) for a in Action]
+    action = actions.item  # a Python int at once (int(actions[s]) makes a numpy scalar first)
+    while s != goal and len(path) <= max_moves:
+        a = action(s)
+        if a < 0:
+            break
+        s += step[a]
+        if s in seen:  # a cycle never reaches the goal
+            break
+        seen.add(s)
+        path.append(s)
+    return path
+
+
+def covered_by_walk(actions: np.ndarray, width: int, goal: int) -> np.ndarray:
+    """bool (cells,): the greedy path from the cell reaches the goal (pointer doubling: O(n log n),
+    no per-cell Python loop)."""
+    nxt = successors(actions, width)
+    nxt[goal] = goal
+    for _ in range(max(1, int(np.ceil(np.log2(actions.size + 1))))):
+        nxt = nxt[nxt]
+    return nxt == goal
+
+
+def coverage_pct(covered: np.ndarray, grid: np.ndarray, goal: int) -> float:
+    """% of free cells other than the goal that are covered."""
+    free = np.asarray(grid, dtype=bool).ravel().copy()
+    free[goal] = False
+    n = int(free.sum())
+    return 100.0 * int(np.count_nonzero(covered & free)) / n if n else 0.0
