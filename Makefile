@@ -4,12 +4,12 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup tui lint test bench clean
+.PHONY: setup tui lint test docs bench clean
 
 $(BIN)/tmaze: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[test,cluster,plot,gym]"
+	$(BIN)/pip install --quiet -e ".[test,cluster,plot,gym,docs]"
 	touch $@
 
 setup: $(BIN)/tmaze
@@ -26,8 +26,12 @@ lint: setup
 test: setup lint
 	$(BIN)/python -m pytest
 
+# the documentation site (docs/, mkdocs.yml) into site/; --strict: a broken link or reference fails
+docs: setup
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
+
 bench: setup
 	$(BIN)/tmaze bench
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) build site *.egg-info
