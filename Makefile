@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 $(BIN)/tmaze: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[test,cluster,plot,gym,docs]"
+	$(BIN)/pip install --quiet -e ".[test,cluster,plot,gym,docs,web]"
 	touch $@
 
 setup: $(BIN)/tmaze

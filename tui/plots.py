@@ -128,9 +128,9 @@ def plot_series_text(
         set_human_ticks(fig, "x", min(all_x), max(all_x), max(2, width // 8), whole=True)
         y_low = 0 if y_max is not None else min(all_y)
         y_high = y_max if y_max is not None else max(all_y)
-        set_human_ticks(fig, "y", y_low, y_high, max(2, height // 3))
+        set_human_ticks(fig, "y", y_low, y_high, max(2, height // 4))
     elif y_max is not None:
-        set_human_ticks(fig, "y", 0, y_max, max(2, height // 3))
+        set_human_ticks(fig, "y", 0, y_max, max(2, height // 4))
     text = fig.build().string()
     fig.clear()
     return text

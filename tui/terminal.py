@@ -23,6 +23,8 @@ def colour_level(environ: Mapping[str, str] | None = None) -> str:
     env = os.environ if environ is None else environ
     if "NO_COLOR" in env:  # the convention: present means no colour
         return "mono"
+    if under_web_driver(env):  # a browser's terminal (textual-serve): true colour
+        return "full"
     term = env.get("TERM", "").strip().lower()
     if term in MONO_TERMS or term.endswith(("-mono", "-m")):
         return "mono"
@@ -36,6 +38,15 @@ def colour_level(environ: Mapping[str, str] | None = None) -> str:
     if term.endswith(("256color", "truecolor", "direct")) or term.startswith("kitty"):
         return "full"
     return "16"
+
+
+WEB_DRIVER = "textual.drivers.web_driver:WebDriver"
+
+
+def under_web_driver(environ: Mapping[str, str] | None = None) -> bool:
+    """Run by textual-serve for a browser: Textual's web driver, with no TTY."""
+    env = os.environ if environ is None else environ
+    return env.get("TEXTUAL_DRIVER") == WEB_DRIVER
 
 
 def exit_on_signals(loop, on_signal: Callable[[int], None]) -> list[int]:

@@ -126,6 +126,7 @@ def _parse_and_run(argv: list[str] | None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # `tui --serve` runs them again
     previous = _raise_on_sigterm(args.command != "tui")  # Textual handles its own signals
     try:
         status = int(args.func(args) or 0)

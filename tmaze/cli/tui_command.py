@@ -76,6 +76,19 @@ def add_tui_parser(subparsers) -> None:
         help="frame rate cap (default: 20, 10 above 128x128 cells)",
     )
     t.add_argument(
+        "--serve",
+        action="store_true",
+        help="serve the app to a web browser instead (textual-serve, the optional extra web); "
+        "over SSH: ssh -L 8000:localhost:8000 host 'tmaze tui maze.txt --serve', then open "
+        "http://localhost:8000",
+    )
+    t.add_argument("--port", type=int, default=8000, help="--serve's port (default: 8000)")
+    t.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="--serve's address (default: 127.0.0.1; another one serves the app to the network)",
+    )
+    t.add_argument(
         "--compare",
         metavar="WHAT",
         help="learn the maze with 2 to 4 variants side by side, same seed: `heuristic` (the "
@@ -114,14 +127,18 @@ def cmd_tui(args) -> int:
         require_reachable_goal(maze, config)
     from tui.app import make_app
     from tui.run_control import DEFAULT_SPEED, SPEEDS
-    from tui.terminal import colour_level
+    from tui.terminal import colour_level, under_web_driver
 
     speed = DEFAULT_SPEED if args.speed is None else args.speed - 1
     if not 0 <= speed < len(SPEEDS):
         raise TmazeError(f"--speed must be 1..{len(SPEEDS)}")
     if args.fps is not None and not args.fps > 0:
         raise TmazeError("--fps must be > 0")
-    if not (sys.stdout.isatty() and sys.stdin.isatty()):
+    if args.serve:
+        from tui.serve import serve
+
+        return serve(getattr(args, "argv", sys.argv[1:]), args.host, args.port)
+    if not (sys.stdout.isatty() and sys.stdin.isatty()) and not under_web_driver():
         # Textual would write escape codes into the pipe and exit 0.
         raise TmazeError(
             "tmaze tui needs a terminal (stdin and stdout are not both a TTY): "
@@ -143,7 +160,8 @@ def cmd_tui(args) -> int:
             fps=args.fps,
         )
         app.run()
-        print(app.summary())
+        if not under_web_driver():  # (there stdout is the browser's channel)
+            print(app.summary())
         return int(app.return_code or 0)
     app = make_app(
         maze,
@@ -157,6 +175,6 @@ def cmd_tui(args) -> int:
         maze_seed=args.maze_seed,
     )
     app.run()
-    if app.result is not None:
+    if app.result is not None and not under_web_driver():
         print(app.summary())
     return int(app.return_code or 0)
