@@ -662,7 +662,7 @@ def test_time_limit_stops_the_run():
 
 def test_progress_events_walk_the_greedy_path_only_within_their_share(monkeypatch):
     """A big maze's greedy path is millions of moves: progress events walk it again only while
-    walks stay within PATH_WALK_SHARE of the learning time, and the result walks it afresh."""
+    walks stay within CHECK_SHARE of the learning time, and the result walks it afresh."""
     from tmaze.engine import Engine
     from tmaze.learning import learner as learn_module
 
@@ -674,7 +674,8 @@ def test_progress_events_walk_the_greedy_path_only_within_their_share(monkeypatc
         return walk(engine, start, max_moves)
 
     monkeypatch.setattr(Engine, "greedy_path", counted)
-    monkeypatch.setattr(learn_module, "PATH_WALK_SHARE", 0.0)
+    monkeypatch.setattr(learn_module, "CHECK_SHARE", 0.0)
+    monkeypatch.setattr(learn_module, "CHECK_ALWAYS_CELLS", 0)  # as if the maze were big
     maze = load(DATA / "maze31x31.txt")
     config = make_config(heuristic="deadend", start="varied", episodes=3000, agents=4, seed=3)
     learner = Learner(maze, config)
@@ -686,6 +687,42 @@ def test_progress_events_walk_the_greedy_path_only_within_their_share(monkeypatc
     assert {p.path_length for p in solved[:-1]} == {solved[0].path_length}
     route = learner.policy().path(maze, maze.start)
     assert learner.result().path_length == events[-1].path_length == len(route) - 1
+
+
+def test_coverage_scans_are_taken_only_within_their_share(monkeypatch):
+    """Without frontier starts exact coverage is a scan of the maze: progress events take it
+    again only within CHECK_SHARE, the result afresh; mazes under CHECK_ALWAYS_CELLS read it at
+    every event."""
+    from tmaze.engine import Engine
+    from tmaze.learning import learner as learn_module
+
+    scans = []
+    scan = Engine.valued_cells
+
+    def counted(engine):
+        scans.append(1)
+        return scan(engine)
+
+    monkeypatch.setattr(Engine, "valued_cells", counted)
+    maze = load(DATA / "maze31x31.txt")
+    config = make_config(heuristic="deadend", start="varied", episodes=3000, agents=4, seed=3)
+
+    def run():
+        scans.clear()
+        learner = Learner(maze, config)
+        events = list(learner.run(chunk_s=0.0005, coverage=True))
+        assert len(events) >= 4
+        return learner, events
+
+    learner, events = run()  # a small maze: every event reads afresh
+    assert len(scans) == len(events)
+    monkeypatch.setattr(learn_module, "CHECK_SHARE", 0.0)
+    monkeypatch.setattr(learn_module, "CHECK_ALWAYS_CELLS", 0)
+    learner, events = run()
+    assert len(scans) == 2  # the first event's scan, then the result's
+    assert {p.coverage_pct for p in events[:-1]} == {events[0].coverage_pct}
+    walked = metrics.coverage_pct(covered_by_walk(learner), maze.grid, cell(maze, maze.goal))
+    assert learner.result().coverage_pct == events[-1].coverage_pct == walked
 
 
 @pytest.mark.parametrize("until", ["solved", "optimal", "covered"])

@@ -68,10 +68,11 @@ class Progress:
     """Q(start) has a value: the greedy path from the start reaches the goal."""
     pruned_actions: int
     coverage_pct: float | None = None
-    """Only when asked for (`run(coverage=True)`)."""
+    """Only when asked for (`run(coverage=True)`); on big mazes without frontier starts it may
+    be a reading from a few chunks ago (see CHECK_SHARE)."""
     path_length: int | None = None
     """Greedy path length from the start, when solved and coverage was asked for (on big mazes
-    it may be that of a walk a few chunks ago: see PATH_WALK_SHARE)."""
+    it may be that of a walk a few chunks ago: see CHECK_SHARE)."""
     snapshot: Snapshot | None = None
     done: bool = False
 
@@ -132,9 +133,36 @@ def engine_params(config: LearnConfig) -> EngineParams:
     )
 
 
-PATH_WALK_SHARE = 0.02
-"""Progress events and stop rules walk the greedy path while walks have taken at most this share
-of the learning time; past it they give the last walk's length (the final result walks again)."""
+CHECK_SHARE = 0.02
+"""Readings that cost a pass over a big maze (the greedy path's walk; coverage by a scan where
+frontier starts do not count it) are taken again, for progress events, only while such readings
+have taken at most this share of the learning time; past it an event gives the last reading."""
+CHECK_ALWAYS_CELLS = 1 << 20
+"""Mazes of fewer cells (1024 x 1024) take every reading afresh: it costs microseconds there, and
+every progress event is then exact, whatever the machine's load."""
+
+
+class _Reading:
+    """A reading of the learned state that costs a pass over the maze, repeated only when moves
+    were made since it was taken, and, unless asked for fresh, only within CHECK_SHARE."""
+
+    def __init__(self, take, cells: int):
+        self._take = take
+        self._always = cells < CHECK_ALWAYS_CELLS
+        self._spent_s = 0.0
+        self._last = None  # (moves then, value)
+
+    def read(self, moves: int, learning_s: float, fresh: bool):
+        last = self._last
+        if last is not None and (
+            last[0] == moves
+            or (not (fresh or self._always) and self._spent_s > CHECK_SHARE * learning_s)
+        ):
+            return last[1]
+        t = time.perf_counter()
+        self._last = moves, self._take()
+        self._spent_s += time.perf_counter() - t
+        return self._last[1]
 
 
 class Learner:
@@ -162,8 +190,6 @@ class Learner:
         # would otherwise start Taichi first with another thread count)
         self._shortest = shortest
         self._learning_time_s = 0.0
-        self._path_walks_s = 0.0  # spent walking the greedy path (see PATH_WALK_SHARE)
-        self._walked: tuple[int, int | None] | None = None  # (moves then, length) of the last walk
         self._compile_time_s = 0.0
 
     # -- driving -------------------------------------------------------------------------------
@@ -186,6 +212,9 @@ class Learner:
         engine.compile()
         self._engine = engine
         self._compile_time_s = time.perf_counter() - t0
+        cells = self.maze.height * self.maze.width
+        self._walk = _Reading(lambda: self._walked_length(engine), cells)
+        self._scan = _Reading(lambda: self._scanned_coverage_pct(engine), cells)
         if self._shortest == "bfs":
             self._shortest = metrics.shortest_path_length(self.maze)
 
@@ -253,7 +282,8 @@ class Learner:
             return "solved"
         if c.until == "optimal" and self._path_length(engine) == self._shortest:
             return "optimal"
-        if c.until == "covered" and self._coverage_pct(engine) >= 100.0:
+        # exact coverage only grows: a reading from a few chunks ago can only stop a run late
+        if c.until == "covered" and self._coverage_pct(engine, fresh=not c.exact) >= 100.0:
             return "covered"
         if engine.frontier_size() == 0 and self._coverage_pct(engine) < 100.0:
             return "frontier_empty"  # frontier starts: what is left cannot reach the goal
@@ -276,34 +306,32 @@ class Learner:
 
     def _path_length(self, engine, fresh: bool = True) -> int | None:
         """The greedy path's length (None: it does not reach the goal). The walk is serial and as
-        long as the path (millions of moves in a big maze), so it is not repeated while nothing
-        moved, and unless `fresh` (progress events, not stop rules) it is skipped, giving the last
-        walk's length, while walks have taken PATH_WALK_SHARE of the learning time."""
+        long as the path (millions of moves in a big maze): a _Reading, fresh for stop rules."""
         if not self._solved(engine):
             return None
-        moves = engine.moves()
-        if self._walked is not None and (
-            self._walked[0] == moves
-            or (not fresh and self._path_walks_s > PATH_WALK_SHARE * self._learning_time_s)
-        ):
-            return self._walked[1]
-        t = time.perf_counter()
+        return self._walk.read(engine.moves(), self._learning_time_s, fresh)
+
+    def _walked_length(self, engine) -> int | None:
         path = engine.greedy_path(self._start, self.maze.free_cells)
-        self._walked = moves, path.size - 1 if path[-1] == self._goal else None
-        self._path_walks_s += time.perf_counter() - t
-        return self._walked[1]
+        return path.size - 1 if path[-1] == self._goal else None
 
     def _masked_scores(self, engine) -> np.ndarray:
         return metrics.masked_scores(self._scores(engine), engine.mask())
 
-    def _coverage_pct(self, engine, valued: int | None = None) -> float:
-        """valued: the exact mode's count of valued cells if known (a snapshot counts them)."""
+    def _coverage_pct(self, engine, valued: int | None = None, fresh: bool = True) -> float:
+        """valued: the exact mode's count of valued cells if known (a snapshot counts them).
+        Frontier starts count valued cells as they learn; otherwise coverage is a pass over the
+        maze, a _Reading."""
+        if engine.exact and (valued is not None or engine.frontier_size() is not None):
+            valued = engine.valued_cells() if valued is None else valued
+            return 100.0 * valued / (self.maze.free_cells - 1)
+        return self._scan.read(engine.moves(), self._learning_time_s, fresh)
+
+    def _scanned_coverage_pct(self, engine) -> float:
         if engine.exact:
             # each greedy step goes to a strictly smaller D: a cell reaches the goal exactly when
             # one of its available actions has a value (counted in a parallel kernel)
-            if valued is None:
-                valued = engine.valued_cells()
-            return 100.0 * valued / (self.maze.free_cells - 1)
+            return 100.0 * engine.valued_cells() / (self.maze.free_cells - 1)
         covered = metrics.covered_by_walk(self._actions(engine), self.maze.width, self._goal)
         return metrics.coverage_pct(covered, self._grid, self._goal)
 
@@ -322,7 +350,7 @@ class Learner:
             epsilon=epsilon(c, max(0, episode - 1)),
             solved=self._solved(engine),
             pruned_actions=stats.pruned,
-            coverage_pct=self._coverage_pct(engine, valued) if coverage else None,
+            coverage_pct=self._coverage_pct(engine, valued, fresh=done) if coverage else None,
             path_length=self._path_length(engine, fresh=done) if coverage else None,
             snapshot=snap,
             done=done,
