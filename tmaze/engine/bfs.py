@@ -5,8 +5,8 @@ A queue walk from the goal, the same as tmaze.core.metrics' Python walk, compile
 a ring of walls (-2 a wall, -1 a free cell not reached yet, so one read tells both) and a queue of
 free cells, 4 bytes a cell each and nothing else. Serial on purpose: a perfect maze's BFS has as
 many levels as its longest path (millions from 4001 x 4001 up), so a level-synchronous parallel
-BFS would launch millions of tiny steps. Taichi is imported and, if nothing in the process did
-yet, initialised with one thread when this module is imported.
+BFS would launch millions of tiny steps. Taichi is imported with this module and, if nothing in
+the process did yet, initialised with one thread when distances are asked for.
 """
 
 import numpy as np
@@ -14,8 +14,6 @@ import numpy as np
 from tmaze.engine import runtime
 
 ti = runtime.taichi()
-if runtime.threads() is None:  # a walk is serial: one thread is all it needs
-    runtime.init(1)
 i32, i64 = ti.i32, ti.i64
 nd = ti.types.ndarray
 
@@ -49,6 +47,7 @@ def distances(grid: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
     free = grid != 0
     dist[1:-1, 1:-1] += free  # WALL + 1: UNREACHED
     if free[goal]:
+        runtime.ensure(1)
         queue = np.empty(int(np.count_nonzero(free)), np.int32)
         del free
         _walk(dist.ravel(), queue, (goal[0] + 1) * (w + 2) + goal[1] + 1, w + 2)

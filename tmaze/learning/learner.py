@@ -191,6 +191,7 @@ class Learner:
         self._shortest = shortest
         self._learning_time_s = 0.0
         self._compile_time_s = 0.0
+        self._reachable_pct = None
 
     # -- driving -------------------------------------------------------------------------------
 
@@ -215,8 +216,14 @@ class Learner:
         cells = self.maze.height * self.maze.width
         self._walk = _Reading(lambda: self._walked_length(engine), cells)
         self._scan = _Reading(lambda: self._scanned_coverage_pct(engine), cells)
-        if self._shortest == "bfs":
-            self._shortest = metrics.shortest_path_length(self.maze)
+        if self._shortest == "bfs" or c.until == "covered":
+            # one BFS for both the shortest path and the coverage `until covered` waits for
+            dist = metrics.bfs_distances(self._grid, self.maze.goal)
+            if self._shortest == "bfs":
+                self._shortest = metrics.shortest_path_length(self.maze, dist)
+            if c.until == "covered":
+                self._reachable_pct = metrics.reachable_pct(self.maze, dist)
+            del dist
 
         moves_per_agent = max(1, 20_000 // c.agents)  # first chunk small; then sized by wall time
         rate = 20e6  # moves/s until chunks long enough to time say better (a low guess)
@@ -283,7 +290,9 @@ class Learner:
         if c.until == "optimal" and self._path_length(engine) == self._shortest:
             return "optimal"
         # exact coverage only grows: a reading from a few chunks ago can only stop a run late
-        if c.until == "covered" and self._coverage_pct(engine, fresh=not c.exact) >= 100.0:
+        if c.until == "covered" and self._coverage_pct(engine, fresh=not c.exact) >= (
+            self._most_coverage()
+        ):
             return "covered"
         if engine.frontier_size() == 0 and self._coverage_pct(engine) < 100.0:
             return "frontier_empty"  # frontier starts: what is left cannot reach the goal
@@ -292,6 +301,13 @@ class Learner:
         if self._cancelled:
             return "cancelled"
         return None
+
+    def _most_coverage(self) -> float:
+        """The coverage once every cell that can reach the goal does (100 % unless some cells are
+        cut off from it): what `until covered` waits for."""
+        if self._reachable_pct is None:
+            self._reachable_pct = metrics.reachable_pct(self.maze)
+        return self._reachable_pct
 
     def _scores(self, engine) -> np.ndarray:
         """(cells, 4) float: higher is better, -inf where nothing is learned."""
