@@ -1,6 +1,7 @@
 """The documentation: the API page lists every public name, each with a docstring of its own, and
 the repository speaks of the project, never of who worked on it."""
 
+import importlib
 import inspect
 import re
 
@@ -28,13 +29,11 @@ def test_the_api_page_documents_every_public_name_from_where_it_is_defined():
     assert set(tmaze.__all__) == {"__version__", *tmaze._EXPORTS}
 
 
-@pytest.mark.parametrize("name", [n for n, _ in exported()])
-def test_every_public_name_has_a_docstring_of_its_own(name):
+@pytest.mark.parametrize("name, target", list(exported()))
+def test_every_public_name_has_a_docstring_of_its_own(name, target):
     obj = getattr(tmaze, name)
     if isinstance(obj, dict):  # a module constant: its docstring is the string after it
-        module = inspect.getmodule(
-            getattr(tmaze, "make_config" if name == "PRESETS" else "figure3")
-        )
+        module = importlib.import_module(target.rpartition(".")[0])
         source = inspect.getsource(module)
         assert re.search(rf"^{name}\b.*?\n\"\"\"", source, flags=re.M | re.S), name
         return
