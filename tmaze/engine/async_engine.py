@@ -280,8 +280,9 @@ def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_s
     `stride` apart); offsets into the flat buffers are 0."""
     h, w = grid.shape
     cells = h * w
-    free = np.asarray(grid, dtype=bool).ravel()
-    starts = np.flatnonzero(free & (np.arange(cells) != goal)).astype(np.int32)
+    # the free cells but the goal, with no cell-sized index array (2 GB at 16001 x 16001)
+    starts = np.flatnonzero(np.asarray(grid).ravel())
+    starts = starts[starts != goal].astype(np.int32)
     mask = initial_mask(grid)
     lists = np.full(starts.size + (cells if track else 0), -1, np.int32)
     lists[: starts.size] = starts
