@@ -18,6 +18,7 @@ CLI, parsing and metrics start instantly.
                 (numpy side) and the funcs that keep it and draw starts from it
   carve         the maze generators' walks and braid as serial kernels (big mazes of
                 tmaze.core.generate)
+  bfs           BFS distances as one serial kernel (big mazes of tmaze.core.metrics)
 """
 
 from tmaze.engine.async_engine import Engine, EngineParams, EngineStats, agent_seeds
