@@ -10,7 +10,7 @@ thread) and qref_par (2 threads; 2 agents, and N agents) on the same maze files.
 workload: default heuristic, a 55 x 55 perfect maze, 300 episodes of Table I, where tmaze should
 reach >= 100 M moves/s with 2 threads and >= half the moves/s of the 2-thread C reference.
 
-At the end it prints the C-speed ratios of issue 11 on the target workload, medians of
+At the end it prints the ratios against C on the target workload, medians of
 --repeats interleaved rounds (default 5): tmaze 1 thread 1 agent vs qref, tmaze 2 threads 8 agents
 vs qref_par 2 threads 8 agents (both first-index ties, as the C code), and the default options
 (random ties, 8 agents, 2 threads) vs the same qref_par; each per wall second and per CPU-second
@@ -21,7 +21,7 @@ Taichi fixes its thread count per ti.init, so every tmaze thread count runs in i
 too. Each round runs every configuration once, tmaze and C interleaved, so machine noise hits both;
 the tables show medians over --repeats rounds.
 
-`--scale` runs the scale benchmark instead (issue 7 hook): seconds to full coverage of perfect mazes
+`--scale` runs the scale benchmark instead: seconds to full coverage of perfect mazes
 of growing size with and without replay (tmaze/experiments/paper.py's `scale` experiment), next to
 scale_replay.c in the same run:
 `bench/engine_speed.py --scale --scale-sizes 101,201,401 --repeats 1`.
@@ -249,7 +249,7 @@ RATIOS = (
     ("2 threads, 8 agents, first-index ties", "tmaze t2 a8", "C par t2 a8"),
     ("2 threads, 8 agents, default random ties", "tmaze t2 a8 random", "C par t2 a8"),
 )
-"""The engine issue's ratios on the target workload: (what, tmaze column, C column)."""
+"""The ratios against C on the target workload: (what, tmaze column, C column)."""
 
 
 def ratios(runs) -> tuple[str, dict]:

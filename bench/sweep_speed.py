@@ -5,7 +5,7 @@
     .venv/bin/python bench/sweep_speed.py --old     # also the old path (one async run at a time)
     .venv/bin/python bench/sweep_speed.py --baseline /tmp/old   # also the tmaze/ of /tmp/old
 
-The issue's yardstick: a sweep's total moves / its wall time, against the moves/s of qref_par
+The yardstick: a sweep's total moves / its wall time, against the moves/s of qref_par
 (../shared/ref, built by c_reference.py) on one long run, the engine's target workload (Table I,
 default heuristic, a perfect 55 x 55 maze, 300 episodes), --threads T --agents A. Target
 >= 0.8x, moonshot 1.0x. Workloads: `sizes` = `tmaze bench --sizes 10:55` (1,380 runs), `figures` =

@@ -172,7 +172,7 @@ def test_sigkill_mid_write_then_resume_runs_each_job_exactly_once(tmp_path):
 @pytest.mark.timeout(90)
 @pytest.mark.parametrize("quiet", [False, True], ids=["progress", "quiet"])
 def test_a_closed_stderr_neither_stops_the_sweep_nor_fails_its_exit(tmp_path, quiet):
-    """Issue 14 C: `ssh host tmaze batch ...` whose connection dropped under nohup: stderr's
+    """`ssh host tmaze batch ...` whose connection dropped under nohup: stderr's
     reader is gone (EPIPE). The sweep goes on to the end and exits 0, not 129 or 120."""
     spec = make_spec(tmp_path)
     results = tmp_path / "results.jsonl"

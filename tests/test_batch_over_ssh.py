@@ -1,4 +1,4 @@
-"""The README's SSH recipe end to end against a real sshd on 127.0.0.1 (issue 14 A and the detach
+"""The README's SSH recipe end to end against a real sshd on 127.0.0.1 (and the detach
 recipe): detach returns at once, the sweep survives a dropped connection, status reads it while it
 runs, a stopped sweep resumes, report reads the results.
 

@@ -1,4 +1,4 @@
-"""The results file under hostile input and faults (issue 13: results files, JSON; issue 14 D, E):
+"""The results file under hostile input and faults :
 someone's file is refused and left untouched, a record missing its newline is kept, only a truly
 torn tail is removed (kept beside the file), repairs go through symlinks to the real file, one
 writer whatever the name, strict JSON, report merges and deduplicates. Ends with fuzz tests."""
@@ -103,7 +103,7 @@ def test_repairs_through_a_symlink_modify_the_target_not_the_link(tmp_path):
 
 
 def test_one_writer_whatever_the_name_symlink_or_relative(tmp_path, monkeypatch):
-    """Issue 14 D: the lock is the real file's, so a second writer through a symlink is refused."""
+    """The lock is the real file's, so a second writer through a symlink is refused."""
     real = tmp_path / "r.jsonl"
     link = tmp_path / "link.jsonl"
     link.symlink_to(real)
@@ -159,7 +159,7 @@ def test_all_json_written_is_strict():
 
 
 def test_report_merges_files_and_counts_a_job_once_with_a_warning(tmp_path, capsys):
-    """Issue 14 E: `report r.jsonl r.jsonl` used to double every count."""
+    """`report r.jsonl r.jsonl` counts each job once, not twice."""
     from test_batch import SPEC, quiet, write_spec
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC.replace("repeats = 2", "repeats = 1")))

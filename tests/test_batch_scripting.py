@@ -1,7 +1,7 @@
-"""tmaze batch as users script it (issue 14): job ids free of the host (F), refusals before
-anything runs (G, H, J), nohup's ignored hang-up (B), a heartbeat during long jobs (K), --status,
---shard, --retries, timeout_s, --detach, report --where. The SSH end-to-end test is in
-test_batch_over_ssh.py; closed stderr (C) and signals in test_batch_cli.py."""
+"""tmaze batch as users script it: job ids free of the host, refusals before anything runs,
+nohup's ignored hang-up, a heartbeat during long jobs, --status, --shard, --retries, timeout_s,
+--detach, report --where. The SSH end-to-end test is in test_batch_over_ssh.py; a closed stderr
+and signals in test_batch_cli.py."""
 
 import io
 import json
@@ -379,8 +379,8 @@ def test_report_json_and_csv_give_the_aggregated_table_data(tmp_path, capsys):
 
 
 def test_time_limit_s_ends_learning_at_the_limit_not_a_chunk_past_it(tmp_path):
-    """Issue 14 I: time_limit_s = 1.5 used to learn 1.8-2.06 s in a sweep (chunks of 0.25 s ran
-    whole past the limit, and the stop rule saw the time one chunk late)."""
+    """time_limit_s = 1.5 ends learning at the limit: no chunk runs whole past it, and the stop
+    rule sees the time of the chunk that crossed it, not one chunk late."""
     text = SLOW_JOBS.replace(f"repeats = {JOBS}", "repeats = 2").replace(
         "time_limit_s = 0.3", "time_limit_s = 1.5"
     )

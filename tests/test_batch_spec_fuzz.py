@@ -1,4 +1,4 @@
-"""Fuzz tests for sweep specs (issue 13): whatever a spec holds, TOML or JSON, `tmaze batch` either
+"""Fuzz tests for sweep specs: whatever a spec holds, TOML or JSON, `tmaze batch` either
 expands it into jobs or refuses it with one line naming the file (and the key); never a traceback,
 never a hang, and nothing written for a refused spec. Plus "did you mean" for mistyped keys."""
 

@@ -457,7 +457,7 @@ def test_exact_mode_learns_a_101x101_perfect_maze_with_respawn_and_no_pruning():
 
 
 # --------------------------------------------------------------------------------------------------
-# Replay (issue 7)
+# Replay
 
 
 @pytest.mark.parametrize("index", [1, 2, 3], ids=SMALL_IDS[1:])

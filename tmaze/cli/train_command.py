@@ -39,7 +39,8 @@ def add_train_parser(subparsers) -> None:
     o.add_argument(
         "--json",
         action="store_true",
-        help="print one JSON object on stdout (DESIGN's result names) and nothing else",
+        help="print one JSON object on stdout (the record: episodes, moves, solved, "
+        "coverage_pct, ...) and nothing else",
     )
     o.add_argument(
         "--save", metavar="FILE", help="save the learned policy (.npz) for `tmaze solve`"

@@ -1,8 +1,9 @@
 """The paper's algorithm the way its authors implemented it: plain Python + NumPy, one agent.
 
 Written from the paper ("Q-Learning based Maze Navigation", Algorithms 1 and 2, Section IV) and
-DESIGN.md, independently of tmaze's engine: a yardstick for `tmaze bench --reference` (speed) and a
-second opinion on behaviour (tests compare its converged Q with 100 * gamma^d from BFS).
+docs/algorithm.md, independently of tmaze's engine: a yardstick for `tmaze bench --reference`
+(speed) and a second opinion on behaviour (tests compare its converged Q with 100 * gamma^d
+from BFS).
 
 - Q is a dense (H, W, 4) float64 array; actions up, down, left, right; an action exists iff it
   leads into a free cell (the "ragged Q-table" as a mask). A removed or missing action holds -1,

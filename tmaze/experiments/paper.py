@@ -1,6 +1,6 @@
 """The paper's experiments as data, and the sweep that runs them: maze sizes, variants, repeats.
 
-Two experiments (DESIGN.md, "Parameters of the paper"):
+Two experiments (the paper's Tables I and II; docs/algorithm.md):
 
 * `heuristics`: the paper's Figure 3. Fixed start, Table I, the four heuristics; time vs size.
 * `init`: the paper's Figure 4. Fixed vs varied start, Table II; time and coverage % vs size.

@@ -79,7 +79,7 @@ class Progress:
 
 @dataclass(frozen=True)
 class RunStats:
-    """The outcome of a run; `to_record()` gives the JSON names of DESIGN.md."""
+    """The outcome of a run; `to_record()` gives the record's JSON names (docs/formats.md)."""
 
     episodes: int
     moves: int

@@ -24,7 +24,7 @@ class Result:
 
     maze: Maze
     stats: RunStats = field(repr=False)
-    """The run's metrics under DESIGN.md's names (episodes, moves, learning_time_s, ...)."""
+    """The run's metrics under the record's names (episodes, moves, learning_time_s, ...)."""
     policy: Policy = field(repr=False)
     """The learned greedy policy: save it, load it, follow it from any cell."""
     q: np.ndarray = field(repr=False)

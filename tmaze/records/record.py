@@ -1,6 +1,6 @@
 """The versioned result record (one learning run as plain JSON) and its files: JSON, JSONL, CSV.
 
-A record holds DESIGN.md's metric names (`episodes`, `moves`, `learning_time_s`,
+A record holds the metric names of docs/formats.md (`episodes`, `moves`, `learning_time_s`,
 `compile_time_s`, `moves_per_s`, `solved`, `path_length`, `shortest_path_length`, `optimal`,
 `coverage_pct`, `pruned_actions`), the full `config` (every LearnConfig field), the resolved
 `seed`, the `maze` (where it came from, its size and hash), the `machine` it ran on,
