@@ -101,7 +101,7 @@ def test_ticks_are_round_steps_inside_the_range():
     assert nice_ticks(5, 6, 5, whole=True) == [5, 6]  # counts: whole steps
     text = ANSI.sub("", plot_text("moves", "episode", "moves", [8, 3300], [160, 65_000], 40, 12))
     assert "e+" not in text and "e3" not in text and "e4" not in text
-    assert "1k" in text and "3k" in text and "60k" in text
+    assert "1k" in text and "3k" in text and "25k" in text and "50k" in text
 
 
 def test_m_and_p_take_their_layer_out_of_the_legend():
