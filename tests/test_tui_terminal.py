@@ -125,3 +125,37 @@ def test_m_and_p_take_their_layer_out_of_the_legend():
     assert "far" not in no_heat and "path" in no_heat
     assert "far" not in neither and "path" not in neither and "goal" in neither
     assert again == full
+
+
+def test_no_color_compare_mode_and_the_help_screen_draw_without_a_traceback(monkeypatch):
+    """The monochrome filter over compare mode's panes, plot and legend, and the help screen."""
+    from tui.compare import CompareApp, parse_compare
+
+    monkeypatch.setenv("NO_COLOR", "1")
+    maze = load(ROOT / "mazes" / "maze21.txt")
+
+    async def run():
+        app = CompareApp(maze, parse_compare("heuristic", tiny()))
+        async with app.run_test(size=(120, 40)) as pilot:
+            while app.state != "done":
+                assert app.return_code is None and app.state != "error"
+                await pilot.pause(0.05)
+            app.plot.redraw()
+            await pilot.pause(0.3)
+            legend = app.plot.lines()[-1].text
+            await pilot.press("question_mark")
+            await pilot.pause(0.2)
+            return app.colours, legend, [view.scale.mode for view in app.views]
+
+    colours, legend, modes = asyncio.run(asyncio.wait_for(run(), 120))
+    assert colours == "mono" and set(modes) == {"ascii"}
+    assert "• heuristic default" in legend and "o heuristic greedy-deadend" in legend
+
+    async def help_screen():
+        app = make_app(maze, tiny(), autostart=False)
+        async with app.run_test(size=(100, 34)) as pilot:
+            await pilot.press("question_mark")
+            await pilot.pause(0.3)
+            return type(app.screen).__name__
+
+    assert asyncio.run(asyncio.wait_for(help_screen(), 60)) == "HelpScreen"

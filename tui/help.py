@@ -8,7 +8,7 @@ from textual.containers import Vertical, VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Input, Label, Static
 
-from tui.raster import AGENT, COLORS, FREE, GOAL, HEAT_COLORS, PATH, PRUNED, START, WALL
+from tui.raster import AGENT, COLORS, CURSOR, FREE, GOAL, HEAT_COLORS, PATH, PRUNED, START, WALL
 
 LEGEND = [
     (COLORS[WALL], "#", "wall"),
@@ -20,6 +20,7 @@ LEGEND = [
     (COLORS[AGENT], "@", "an agent"),
     (COLORS[START], "S", "start"),
     (COLORS[GOAL], "G", "goal"),
+    (COLORS[CURSOR], "X", "the inspector's cell (c); its greedy path replaces the start's"),
 ]
 
 
