@@ -24,8 +24,10 @@ def add_tui_parser(subparsers) -> None:
         "agents, pruned dead ends, a value heat map and the greedy path; episodes, "
         "epsilon, moves/s, coverage and path length against the BFS optimum, live. "
         "Keys: space run/pause, s step, r restart, h heuristic, v start mode, +/- "
-        "speed, n new maze, o open, w save the policy, ? help, q quit. Without MAZE a "
-        "generated maze (--size, --kind). Needs a terminal: over SSH use `ssh -t`; for "
+        "speed, m heat map, p path, c inspect a cell (arrows, a click, Escape), n new maze, "
+        "o open, w save the policy, ? help, q quit. Without MAZE a generated maze (--size, "
+        "--kind). --compare runs 2 to 4 variants side by side; --serve serves the app to a web "
+        "browser. Needs a terminal: over SSH use `ssh -t` (or --serve and `ssh -L`); for "
         "headless runs use `tmaze train`.",
         examples="""
   tmaze tui                                   # a generated 21x21 maze
@@ -36,6 +38,7 @@ def add_tui_parser(subparsers) -> None:
   tmaze tui mazes/maze41.txt --compare start --heuristic deadend
   tmaze tui mazes/maze41.txt --compare replay=off,trail --start varied
   ssh -t host tmaze tui --ascii               # plain characters instead of colour blocks
+  tmaze tui mazes/maze41.txt --serve          # in a browser at http://localhost:8000
 """,
     )
     add_maze_arguments(p, required=False)
