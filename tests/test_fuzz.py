@@ -265,3 +265,50 @@ def test_a_deflate_bomb_is_not_decompressed(tmp_path, maze):
         tracemalloc.stop()
     assert policy.value.shape == (7, 7, 4)
     assert peak < 8 << 20
+
+
+def _with_member_header(data: bytes, flag_bits: int | None = None, method: int | None = None):
+    """The zip `data` with every member's general-purpose flags and compression method set in
+    both its local and its central header, as a crafted file would have them."""
+    import struct
+
+    raw = bytearray(data)
+    for signature, flags_at in ((b"PK\x03\x04", 6), (b"PK\x01\x02", 8)):
+        at = raw.find(signature)
+        while at >= 0:
+            if flag_bits is not None:
+                old = struct.unpack_from("<H", raw, at + flags_at)[0]
+                struct.pack_into("<H", raw, at + flags_at, old | flag_bits)
+            if method is not None:
+                struct.pack_into("<H", raw, at + flags_at + 2, method)
+            at = raw.find(signature, at + 4)
+    return bytes(raw)
+
+
+@pytest.mark.parametrize(
+    "crafted, words",
+    [
+        (dict(flag_bits=0x1), "is encrypted"),
+        (dict(method=99), "compression method 99"),
+        (dict(method=14), "compression method 14"),  # LZMA: known to zipfile, not to savez
+    ],
+)
+def test_encrypted_or_unknown_compression_members_are_one_line_errors(
+    tmp_path, maze, crafted, words
+):
+    """zipfile raises RuntimeError for an encrypted member and NotImplementedError for an unknown
+    method: the loader refuses both from the headers, before opening a member."""
+    data = _with_member_header(npz_bytes(good_arrays(maze)), **crafted)
+    with pytest.raises(TmazeError, match=words) as e:
+        load_bytes(tmp_path, data, maze)
+    assert "\n" not in str(e.value) and "p.npz" in str(e.value)
+
+
+@FUZZ
+@given(st.integers(0, 0xFFFF), st.integers(0, 0xFFFF))
+def test_any_member_flags_and_method_load_or_give_one_line(tmp_path_factory, maze, flags, method):
+    data = _with_member_header(npz_bytes(good_arrays(maze)), flag_bits=flags, method=method)
+    try:
+        load_bytes(tmp_path_factory.mktemp("z"), data, maze)
+    except TmazeError as e:
+        assert "\n" not in str(e)

@@ -9,7 +9,15 @@ import stat
 import pytest
 
 from tmaze.errors import EnvironmentFailure, TmazeError
-from tmaze.io import atomic_open, atomic_write, check_output, read_regular, strict_json
+from tmaze.io import (
+    atomic_open,
+    atomic_write,
+    check_distinct,
+    check_output,
+    check_output_folder,
+    read_regular,
+    strict_json,
+)
 
 
 def test_atomic_write_text_and_bytes(tmp_path):
@@ -140,3 +148,53 @@ def test_strict_json_refuses_nan_and_infinity():
     for bad in (math.nan, math.inf, -math.inf):
         with pytest.raises(ValueError):
             strict_json({"x": bad})
+
+
+def test_a_proc_file_that_states_no_size_is_read_up_to_the_cap():
+    assert os.stat("/proc/self/status").st_size == 0
+    assert b"VmSize" in read_regular("/proc/self/status", 1 << 20)
+    with pytest.raises(TmazeError, match="more than 10 bytes"):
+        read_regular("/proc/self/status", 10)
+
+
+def test_a_dangling_symlink_is_named_as_such(tmp_path):
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "gone")
+    with pytest.raises(TmazeError, match=f"a dangling symlink to {tmp_path / 'gone'}$"):
+        read_regular(link, 10)
+    with pytest.raises(TmazeError, match="dangling symlink.*not a folder"):
+        check_output_folder(link)
+
+
+def test_an_output_folder_is_checked_without_being_made(tmp_path):
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(TmazeError, match="is a regular file, not a folder"):
+        check_output_folder(tmp_path / "f")
+    with pytest.raises(TmazeError, match="f is not a folder"):
+        check_output_folder(tmp_path / "f" / "sub")
+    with pytest.raises(TmazeError, match="empty"):
+        check_output_folder("")
+    with pytest.raises(TmazeError, match="cannot create files in /proc"):
+        check_output_folder("/proc/figs")
+    assert check_output_folder(tmp_path / "a" / "b") == str(tmp_path / "a" / "b")
+    assert sorted(os.listdir(tmp_path)) == ["f"]  # nothing made, no probe left
+
+
+def test_an_output_is_probed_where_it_goes(tmp_path):
+    with pytest.raises(TmazeError, match="cannot create files in /proc"):
+        check_output("/proc/x.npz")
+    assert check_output(tmp_path / "new") == str(tmp_path / "new")
+    assert os.listdir(tmp_path) == []
+
+
+def test_outputs_distinct_from_inputs_by_path_link_and_inode(tmp_path):
+    a = tmp_path / "a"
+    a.write_text("x")
+    (tmp_path / "sym").symlink_to(a)
+    os.link(a, tmp_path / "hard")
+    for same in (a, tmp_path / "sym", tmp_path / "hard", tmp_path / "." / "a"):
+        with pytest.raises(TmazeError, match="would overwrite the maze file"):
+            check_distinct([("maze file", a)], [("--save file", same)])
+    with pytest.raises(TmazeError, match="are one file"):
+        check_distinct([], [("--json file", tmp_path / "n"), ("--csv file", tmp_path / "n")])
+    check_distinct([("maze file", a)], [("--save file", tmp_path / "b")])

@@ -130,6 +130,7 @@ def write_figures(records, folder, log: bool = False, formats=FORMATS) -> list[s
     require_matplotlib()
     import matplotlib
 
+    io.check_output_folder(folder, "figures folder")  # a file, a dangling link: named as such
     try:
         os.makedirs(folder, exist_ok=True)
     except OSError as e:

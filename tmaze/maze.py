@@ -42,13 +42,15 @@ line "FILE:LINE: problem".
 
 import functools
 import hashlib
+import numbers
 import os
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
 
-from tmaze.errors import TmazeError
+from tmaze.errors import TmazeError, TmazeTypeError
+from tmaze.limits import DEFAULT_MAX_CELLS, MAZE_FILE_BYTES_PER_CELL
 
 Cell = tuple[int, int]
 
@@ -79,8 +81,6 @@ class Action(IntEnum):
 _OFFSETS = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
 FORMATS = ("paper", "ascii")
-DEFAULT_MAX_CELLS = 16_777_216
-"""Largest maze read by default (4096 x 4096): a guard against feeding in a huge or wrong file."""
 
 
 class MazeError(TmazeError):
@@ -89,13 +89,30 @@ class MazeError(TmazeError):
 
 @dataclass(frozen=True, eq=False)
 class Maze:
-    """A validated maze: `grid` (H, W) uint8, 1 = free, read-only; `start` and `goal` free cells."""
+    """A validated maze: `grid` (H, W) uint8, 1 = free, read-only; `start` and `goal` distinct
+    free cells. Built by hand, it is checked like a loaded one: a grid that is not a 2-D array of
+    0 and 1, or a start or goal outside the grid, on a wall or equal, raises MazeError (a
+    ValueError) or TmazeTypeError (a TypeError), naming the argument."""
 
     grid: np.ndarray
     start: Cell
     goal: Cell
     source: str = "<memory>"
     """Where the maze came from: a file path, or a generator description."""
+
+    def __post_init__(self):
+        if not isinstance(self.source, str):
+            raise TmazeTypeError(f"Maze: source must be a str, not {self.source!r}")
+        object.__setattr__(self, "grid", _checked_grid(self.grid, self.source))
+        start = free_cell("start", self.start, self.grid, self.source)
+        goal = free_cell("goal", self.goal, self.grid, self.source)
+        if start == goal:
+            raise MazeError(
+                f"{self.source}:{start[0] + 1}: start and goal are the same cell "
+                f"({start[0]},{start[1]})"
+            )
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "goal", goal)
 
     @property
     def height(self) -> int:
@@ -129,16 +146,77 @@ def default_goal(grid: np.ndarray) -> Cell | None:
     return None
 
 
+def _checked_grid(grid, source: str) -> np.ndarray:
+    """`grid` as a read-only C-contiguous (H, W) uint8 array of 0 and 1 (the array itself when it
+    is one already); MazeError or TmazeTypeError naming the grid otherwise."""
+    if not isinstance(grid, np.ndarray):
+        raise TmazeTypeError(
+            f"{source}: grid must be a numpy array, not {type(grid).__name__} "
+            "(tmaze.from_grid takes any 0/1 array-like)"
+        )
+    if grid.ndim != 2 or grid.shape[0] < 1 or grid.shape[1] < 1:
+        raise MazeError(f"{source}: a maze grid is a non-empty 2-D array, not shape {grid.shape}")
+    if grid.dtype.kind not in "biu":
+        raise TmazeTypeError(
+            f"{source}: grid must hold integers 0 and 1, not {grid.dtype} "
+            "(tmaze.from_grid turns any non-zero value into a free cell)"
+        )
+    ready = grid.dtype == np.uint8 and grid.flags.c_contiguous and not grid.flags.writeable
+    if (grid.dtype.kind == "i" and int(grid.min()) < 0) or int(grid.max()) > 1:
+        raise MazeError(f"{source}: grid cells must be 0 (wall) or 1 (free)")
+    if ready:
+        return grid
+    g = np.array(grid, dtype=np.uint8, order="C")
+    g.setflags(write=False)
+    return g
+
+
+def _integer(value) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def grid_cell(name: str, value, shape: tuple, source: str = "<memory>") -> Cell:
+    """`value` as a (row, col) pair of ints inside a grid of `shape`: TmazeTypeError for anything
+    but a pair of integers (a float is not rounded), MazeError for a cell outside the grid."""
+    try:
+        r, c = value
+    except (TypeError, ValueError):
+        raise TmazeTypeError(
+            f"{source}: {name} must be a (row, col) pair of integers, not {value!r}"
+        ) from None
+    if not (_integer(r) and _integer(c)):
+        raise TmazeTypeError(
+            f"{source}: {name} must be a (row, col) pair of integers, not {value!r}"
+        )
+    r, c = int(r), int(c)
+    if not (0 <= r < shape[0] and 0 <= c < shape[1]):
+        raise MazeError(f"{source}: {name} ({r},{c}) is outside the {shape[0]}x{shape[1]} grid")
+    return (r, c)
+
+
+def free_cell(name: str, value, grid: np.ndarray, source: str = "<memory>") -> Cell:
+    """`value` as a free cell of `grid` (see grid_cell); MazeError for a wall."""
+    r, c = grid_cell(name, value, grid.shape, source)
+    if not grid[r, c]:
+        raise MazeError(f"{source}:{r + 1}: {name} ({r},{c}) is on a wall")
+    return (r, c)
+
+
 def from_grid(
     grid, start: Cell | None = None, goal: Cell | None = None, source: str = "<memory>"
 ) -> Maze:
-    """Validate a 0/1 grid and resolve the default start and goal into a Maze."""
-    g = np.ascontiguousarray(np.asarray(grid) != 0, dtype=np.uint8)
+    """Validate a grid (any array-like; non-zero = free) and resolve the default start and goal
+    into a Maze. A start or goal must be a pair of integers (TmazeTypeError otherwise)."""
+    try:
+        g = np.ascontiguousarray(np.asarray(grid) != 0, dtype=np.uint8)
+    except (TypeError, ValueError):
+        raise TmazeTypeError(f"{source}: grid must be a 2-D array of 0 and 1") from None
     if g.ndim != 2 or g.shape[0] < 1 or g.shape[1] < 1:
         raise MazeError(f"{source}: a maze is a non-empty 2-D grid")
     if not g.any():
         raise MazeError(f"{source}:1: the maze has no free cell")
-    start = (1, 1) if start is None else (int(start[0]), int(start[1]))
+    if start is None:
+        start = (1, 1)
     if goal is None:
         goal = default_goal(g)
         if goal is None:
@@ -146,18 +224,6 @@ def from_grid(
                 f"{source}:{max(g.shape[0] - 1, 1)}: no free cell on the diagonal up-left "
                 "of (H-2, W-2) for the default goal; give --goal-cell R,C"
             )
-    goal = (int(goal[0]), int(goal[1]))
-    for name, (r, c) in (("start", start), ("goal", goal)):
-        if not (0 <= r < g.shape[0] and 0 <= c < g.shape[1]):
-            raise MazeError(
-                f"{source}: {name} ({r},{c}) is outside the {g.shape[0]}x{g.shape[1]} grid"
-            )
-        if not g[r, c]:
-            raise MazeError(f"{source}:{r + 1}: {name} ({r},{c}) is on a wall")
-    if start == goal:
-        raise MazeError(
-            f"{source}:{start[0] + 1}: start and goal are the same cell ({start[0]},{start[1]})"
-        )
     g.setflags(write=False)
     return Maze(grid=g, start=start, goal=goal, source=source)
 
@@ -344,32 +410,23 @@ def load(
 ) -> Maze:
     """Read a maze file (see the module docstring); MazeError on any problem, naming file and line.
 
-    Only a regular file is read (a FIFO, device or folder is refused at once), and only when its
-    size
-    can hold at most `max_cells` cells."""
-    from tmaze.io import open_regular
+    Only a regular file is read (a FIFO, device or folder is refused at once; tmaze.io), and
+    only when its size can hold at most `max_cells` cells (tmaze.limits)."""
+    from tmaze.io import TooBig, read_regular
 
     source = os.fspath(path)
-    # Even the most verbose format ("1, " per cell) needs < 8 bytes a cell: refuse to slurp a file
-    # that is certainly too large.
-    limit = 8 * max_cells + 1024 * 1024
+    # A file certainly too large for max_cells cells is refused before it is read.
+    limit = MAZE_FILE_BYTES_PER_CELL * max_cells + (1 << 20)
     try:
-        with open_regular(source, what="maze file") as f:
-            size = os.fstat(f.fileno()).st_size
-            if size > limit:
-                raise MazeError(
-                    f"{source}:1: file of {size} bytes holds more than --max-cells "
-                    f"{max_cells} cells"
-                )
-            data = f.read(size + 1)  # read(n) allocates n bytes first: the size, not the limit
-            if len(data) > size:
-                raise MazeError(f"{source}: the file grew while being read")
+        data = read_regular(source, limit, what="maze file")
+    except TooBig as e:
+        raise MazeError(
+            f"{source}:1: file of {e.size} bytes holds more than --max-cells {max_cells} cells"
+        ) from None
     except MazeError:
         raise
     except TmazeError as e:
         raise MazeError(str(e)) from None
-    except OSError as e:
-        raise MazeError(f"{source}: cannot read: {e.strerror or e}") from None
     return loads(data, fmt=fmt, start=start, goal=goal, max_cells=max_cells, source=source)
 
 

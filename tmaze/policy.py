@@ -7,6 +7,7 @@ is read field by field from the zip, never with pickle.
 
 import json
 import os
+import struct
 import zipfile
 import zlib
 from dataclasses import asdict, dataclass
@@ -15,8 +16,9 @@ import numpy as np
 
 from tmaze import io, metrics
 from tmaze.config import LearnConfig, config_fields, make_config
-from tmaze.errors import TmazeError
-from tmaze.maze import Maze
+from tmaze.errors import TmazeError, TmazeTypeError
+from tmaze.limits import POLICY_FILE_BYTES_PER_CELL
+from tmaze.maze import Maze, free_cell
 from tmaze.metrics import initial_mask
 
 FORMAT = "tmaze-policy"
@@ -42,7 +44,14 @@ class Policy:
     def path(self, maze: Maze, start: tuple | None = None) -> list:
         """Greedy path cells (r, c) from `start` (default: the maze's start); it ends at the goal
         if the policy leads there."""
-        start = maze.start if start is None else start
+        if not isinstance(maze, Maze):
+            raise TmazeTypeError(f"Policy.path: maze must be a tmaze.Maze, not {maze!r}")
+        if self.mask.shape != (maze.height, maze.width):
+            raise TmazeError(
+                f"Policy.path: the policy is for a {self.mask.shape[0]}x{self.mask.shape[1]} "
+                f"maze, not {maze.height}x{maze.width}"
+            )
+        start = maze.start if start is None else free_cell("start", start, maze.grid, maze.source)
         w = maze.width
         cells = metrics.greedy_path(
             self.actions(),
@@ -91,8 +100,9 @@ def load(path, maze: Maze) -> Policy:
     name = os.fspath(path)
     h, w = maze.height, maze.width
     try:
-        with io.open_regular(name, 64 * h * w + (1 << 20), "policy file") as f:
+        with io.open_regular(name, _max_bytes(h, w), "policy file") as f:
             with zipfile.ZipFile(f) as z:
+                _check_members(z)
                 if "format.npy" not in z.namelist() or _text(z, "format", 64) != FORMAT:
                     raise TmazeError(f"{name}: not a tmaze policy file")
                 version = _array(z, "version", "iu", ()).item()
@@ -118,7 +128,20 @@ def load(path, maze: Maze) -> Policy:
                 mask = _array(z, "mask", "u", (h, w), np.dtype(np.uint8))
     except _Bad as e:
         raise TmazeError(f"{name}: not a readable tmaze policy file: {e}") from None
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+    except TmazeError:
+        raise
+    except (
+        OSError,
+        ValueError,
+        KeyError,
+        EOFError,
+        OverflowError,
+        RuntimeError,  # zipfile: an encrypted member
+        NotImplementedError,  # zipfile: a compression method it does not know
+        struct.error,
+        zipfile.BadZipFile,
+        zlib.error,
+    ) as e:
         raise TmazeError(
             f"{name}: not a readable tmaze policy file ({e.__class__.__name__})"
         ) from None
@@ -126,6 +149,25 @@ def load(path, maze: Maze) -> Policy:
         raise TmazeError(f"{name}: the action mask allows moves into walls of this maze")
     config = _config(name, config_text)
     return Policy(value=value, mask=mask, exact=exact, maze_digest=digest, config=config)
+
+
+def _max_bytes(h: int, w: int) -> int:
+    """The largest policy file a maze of h x w cells can have (tmaze.limits)."""
+    return POLICY_FILE_BYTES_PER_CELL * h * w + (1 << 20)
+
+
+_COMPRESSIONS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)
+"""What numpy's savez writes; any other method in a policy file is a crafted or foreign file."""
+
+
+def _check_members(z: zipfile.ZipFile) -> None:
+    """Refuse, before any member is opened, a zip whose members are encrypted or use a method
+    other than stored or deflate (zipfile would raise RuntimeError or NotImplementedError)."""
+    for info in z.infolist():
+        if info.flag_bits & 0x1:
+            raise _Bad(f"member {info.filename!r} is encrypted")
+        if info.compress_type not in _COMPRESSIONS:
+            raise _Bad(f"member {info.filename!r} uses compression method {info.compress_type}")
 
 
 _KIND_NAMES = {"iu": "an integer", "b": "bool", "U": "text"}

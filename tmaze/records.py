@@ -16,13 +16,13 @@ no NaN or Infinity); reading refuses non-objects and JSON nested deeper than MAX
 """
 
 import csv
+import errno
 import functools
 import io
 import json
 import os
 import platform
 import socket
-import stat
 import time
 from dataclasses import asdict, fields, is_dataclass
 
@@ -235,23 +235,17 @@ def write_records(path, records) -> None:
     atomic_write(path, dumps_records(records, jsonl=os.fspath(path).endswith(".jsonl")))
 
 
-def read_bytes(path) -> bytes:
-    """A regular file's bytes; a FIFO, a device or a folder is refused at once (it could block or
-    never end). A missing file raises FileNotFoundError; other problems TmazeError."""
+def read_bytes(path, what: str = "results file") -> bytes:
+    """A regular file's bytes, at most MAX_RESULTS_BYTES (tmaze.io's input policy: a FIFO, a
+    device or a folder is refused at once). A missing file raises FileNotFoundError (a results
+    file not yet written holds nothing); other problems TmazeError."""
+    from tmaze.io import missing_reason, read_regular
+    from tmaze.limits import MAX_RESULTS_BYTES
+
     path = os.fspath(path)
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except FileNotFoundError:
-        raise
-    except OSError as e:
-        raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
-    with os.fdopen(fd, "rb") as f:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise TmazeError(f"{path}: not a regular file")
-        try:
-            return f.read()
-        except OSError as e:
-            raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
+    if path and not os.path.exists(path):  # missing, or a dangling symlink: says which
+        raise FileNotFoundError(errno.ENOENT, missing_reason(path), path)
+    return read_regular(path, MAX_RESULTS_BYTES, what)
 
 
 def _too_deep(value) -> bool:
@@ -313,8 +307,8 @@ def read_records(path, validate: bool = True) -> list[dict]:
     path = os.fspath(path)
     try:
         data = read_bytes(path)
-    except FileNotFoundError:
-        raise TmazeError(f"{path}: cannot read: no such file") from None
+    except FileNotFoundError as e:
+        raise TmazeError(f"{path}: cannot read: {e.strerror}") from None
     items = []  # (line number, record)
     if data.lstrip().startswith(b"["):
         try:

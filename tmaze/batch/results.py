@@ -251,8 +251,8 @@ def _report_items(path) -> tuple[list, list[str]]:
     path = os.fspath(path)
     try:
         data = read_bytes(path)
-    except FileNotFoundError:
-        raise TmazeError(f"{path}: cannot read: no such file") from None
+    except FileNotFoundError as e:
+        raise TmazeError(f"{path}: cannot read: {e.strerror}") from None
     if data.lstrip().startswith(b"["):  # a JSON array (tmaze bench --json out.json)
         return list(enumerate(read_records(path, validate=False), 1)), []
     contents = scan(path, data, require_job_id=False)

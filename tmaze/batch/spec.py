@@ -39,6 +39,8 @@ from dataclasses import replace
 
 from tmaze.batch.jobs import Job, Spec, job_id
 from tmaze.errors import TmazeError, did_you_mean
+from tmaze.io import read_regular
+from tmaze.limits import MAX_RUNS, MAX_SPEC_BYTES
 
 try:
     import tomllib
@@ -53,18 +55,14 @@ GENERATE_KINDS = ("perfect", "paper")
 DEFAULT_AGENTS = 8
 """agents for a spec that leaves them automatic: fixed, so a job means the same on every host."""
 
-MAX_JOBS = 100_000
-"""More jobs than this in one spec is a typo (repeats = 10**9), not a sweep."""
+MAX_JOBS = MAX_RUNS
+"""More jobs than this in one spec is a typo (repeats = 10**9), not a sweep (tmaze.limits)."""
 
 
 def read_spec_file(path) -> dict:
     """The spec's data: TOML, or JSON when the name ends in .json. Syntax errors name FILE:LINE."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as e:
-        raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
+    data = read_regular(path, MAX_SPEC_BYTES, "sweep spec")  # no FIFO, device or folder
     if path.endswith(".json"):
         try:
             spec = json.loads(data.decode("utf-8"))

@@ -20,9 +20,10 @@ import sys
 import tmaze
 from tmaze.cli.batch import add_batch_parser
 from tmaze.cli.bench import add_bench_parser
-from tmaze.cli.common import PROG
+from tmaze.cli.common import PROG, check_paths
 from tmaze.cli.maze_commands import add_generate_parser, add_info_parser, add_solve_parser
 from tmaze.cli.report import add_report_parser
+from tmaze.cli.streams import one_line, safe_streams
 from tmaze.cli.train import add_train_parser
 from tmaze.cli.tui import add_tui_parser
 from tmaze.errors import Terminated, TmazeError, did_you_mean
@@ -83,11 +84,18 @@ _ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (argparse usage errors exit 2 through SystemExit)."""
+    """Run the CLI; returns the exit status (argparse usage errors exit 2 through SystemExit).
+    Everything it prints passes through tmaze.cli.streams: control characters from files
+    escaped, and any stream encoding (ASCII included) served."""
+    with safe_streams():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         return _parse_and_run(argv)
     except TmazeError as e:
-        _say(f"{PROG}: error: {e}")
+        _say(f"{PROG}: error: {one_line(e)}")
         return e.exit_status
     except KeyboardInterrupt:
         _say(f"{PROG}: interrupted")
@@ -122,6 +130,7 @@ def _parse_and_run(argv: list[str] | None) -> int:
         return 2
     previous = _raise_on_sigterm(args.command != "tui")  # Textual handles its own signals
     try:
+        check_paths(args)  # every output refused now, not after the work
         status = int(args.func(args) or 0)
         sys.stdout.flush()  # a write error on stdout surfaces here, not at interpreter exit
         sys.stderr.flush()

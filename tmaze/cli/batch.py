@@ -4,7 +4,7 @@ import argparse
 import os
 import sys
 
-from tmaze.cli.common import make_subparser, positive_int
+from tmaze.cli.common import declare_paths, make_subparser, positive_int
 from tmaze.errors import TmazeError
 
 
@@ -70,6 +70,7 @@ def add_batch_parser(subparsers) -> None:
         help="run the jobs recorded as failed again (their failed lines are removed)",
     )
     _add_run_options(p)
+    declare_paths(p, inputs=(("spec", "sweep spec"),))
     p.set_defaults(func=cmd_batch)
 
 
@@ -174,7 +175,25 @@ def _load(args):
         if not args.output:
             stem, ext = os.path.splitext(spec.output)
             spec = replace(spec, output=f"{stem}.{k}-of-{n}{ext or '.jsonl'}")
+    _refuse_overwriting_inputs(args, spec)
     return spec
+
+
+def _refuse_overwriting_inputs(args, spec) -> None:
+    """The results file (and with --detach its log and pidfile) may be neither the spec nor one
+    of its maze files: a resume repairs the results file in place."""
+    from tmaze.batch.detach import log_and_pid_paths
+    from tmaze.io import check_distinct
+
+    inputs = [("sweep spec", args.spec)]
+    inputs += [
+        ("maze file", p) for p in sorted({j.maze.source for j in spec.jobs}) if os.path.isfile(p)
+    ]
+    outputs = [("results file", spec.output)]
+    if args.detach:
+        log, pid = log_and_pid_paths(spec.output)
+        outputs += [("log", log), ("pidfile", pid)]
+    check_distinct(inputs, outputs)
 
 
 def _child_argv(args, spec) -> list[str]:

@@ -3,7 +3,13 @@
 import sys
 import time
 
-from tmaze.cli.common import add_learn_arguments, learn_overrides, make_subparser, positive_int
+from tmaze.cli.common import (
+    add_learn_arguments,
+    declare_paths,
+    learn_overrides,
+    make_subparser,
+    positive_int,
+)
 from tmaze.cli.figure_options import (
     add_figure_options,
     check_figure_options,
@@ -99,20 +105,26 @@ def add_bench_parser(subparsers) -> None:
     o.add_argument("--no-plot", dest="plot", action="store_false", help="tables only")
     add_figure_options(o)
     o.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    _declare_bench_paths(p)
     p.set_defaults(func=cmd_bench)
+
+
+def _declare_bench_paths(p) -> None:
+    declare_paths(
+        p,
+        input_folders=(("mazes", "maze file"),),
+        outputs=(("json", "--json file"), ("csv", "--csv file")),
+        output_folders=(("figures", "--figures folder"),),
+    )
 
 
 def cmd_bench(args) -> int:
     from tmaze import bench
-    from tmaze.io import check_output
 
     experiments = bench.PAPER_EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     sizes = bench.parse_sizes(args.sizes) if args.sizes is not None else None
     if args.mazes is not None and sizes is not None:
         raise TmazeError("--sizes and --mazes exclude each other (the files have their sizes)")
-    for path in (args.json, args.csv):
-        if path is not None:
-            check_output(path)  # refused now, not after the sweep
     check_figure_options(args)
     overrides = learn_overrides(args)
     return run_bench(

@@ -3,6 +3,7 @@
 import argparse
 import math
 import sys
+from dataclasses import dataclass
 
 from tmaze.errors import TmazeError
 
@@ -11,7 +12,9 @@ PROG = "tmaze"
 
 def warn(message: str) -> None:
     """One line `tmaze: warning: ...` on stderr."""
-    print(f"{PROG}: warning: {message}", file=sys.stderr)
+    from tmaze.cli.streams import one_line
+
+    print(f"{PROG}: warning: {one_line(message)}", file=sys.stderr)
 
 
 def make_subparser(subparsers, name: str, help: str, description: str, examples: str):
@@ -237,3 +240,71 @@ def require_learnable(maze, config) -> None:
 
 # The tui command's name for it (kept so cli/tui.py needs no change).
 require_reachable_goal = require_learnable
+
+
+# ------------------------------------------------------------------------------------------------
+# The files a command reads and writes, checked in one place before the command runs
+
+
+@dataclass(frozen=True)
+class PathRoles:
+    """The options of a command that name files, by argparse dest, each with what it is."""
+
+    inputs: tuple = ()
+    """(dest, what): files read (a dest may hold a list, as report's RESULTS)."""
+    input_folders: tuple = ()
+    """(dest, what): folders whose files are read (bench --mazes)."""
+    outputs: tuple = ()
+    """(dest, what): files written (replaced atomically)."""
+    output_folders: tuple = ()
+    """(dest, what): folders written into (--figures)."""
+
+
+FIGURE_SUFFIXES = (".png", ".svg")
+"""What a figures folder may receive (the file names depend on the records' experiments)."""
+
+
+def declare_paths(parser, **roles) -> None:
+    """Declare which options of `parser` name files (PathRoles' fields); main() checks them with
+    check_paths before the command runs."""
+    parser.set_defaults(path_roles=PathRoles(**roles))
+
+
+def check_paths(args: argparse.Namespace) -> None:
+    """Refuse, before any work: an output that cannot be written (tmaze.io.check_output and
+    check_output_folder), an output that is one of the command's inputs (by path, symlink or hard
+    link), and two outputs that are one file."""
+    import os
+
+    from tmaze import io
+
+    roles = getattr(args, "path_roles", None)
+    if roles is None:
+        return
+
+    def given(dest):
+        value = getattr(args, dest, None)
+        return [] if value is None else value if isinstance(value, list) else [value]
+
+    inputs = [(what, p) for dest, what in roles.inputs for p in given(dest)]
+    for dest, what in roles.input_folders:
+        for folder in given(dest):
+            if os.path.isdir(folder):
+                names = sorted(n for n in os.listdir(folder) if not n.startswith("."))
+                inputs += [(what, os.path.join(folder, n)) for n in names]
+    outputs = []
+    for dest, what in roles.outputs:
+        for path in given(dest):
+            io.check_output(path, what)
+            outputs.append((what, path))
+    for dest, what in roles.output_folders:
+        for folder in given(dest):
+            real = io.check_output_folder(folder, what)
+            for in_what, path in inputs:
+                inside = os.path.dirname(io.real_target(path)) == real
+                if inside and path.lower().endswith(FIGURE_SUFFIXES):
+                    raise TmazeError(
+                        f"{folder}: the {what} would receive figures over the {in_what} {path}, "
+                        "an input of this command; give another folder"
+                    )
+    io.check_distinct(inputs, outputs)

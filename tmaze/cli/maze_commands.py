@@ -4,6 +4,7 @@ import sys
 
 from tmaze.cli.common import (
     add_maze_arguments,
+    declare_paths,
     load_maze,
     make_subparser,
     maze_size,
@@ -34,6 +35,7 @@ def add_info_parser(subparsers) -> None:
     )
     add_maze_arguments(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (for scripts)")
+    declare_paths(p, inputs=(("maze", "maze file"),))
     p.set_defaults(func=cmd_info)
 
 
@@ -140,19 +142,19 @@ def add_generate_parser(subparsers) -> None:
         default="paper",
         help="output format (default: paper, tab-separated 0/1)",
     )
+    declare_paths(p, outputs=(("output", "output file"),))
     p.set_defaults(func=cmd_generate)
 
 
 def cmd_generate(args) -> int:
     from tmaze.generate import generate
-    from tmaze.io import check_output
     from tmaze.maze import check_size, dumps, save
 
     h, w = args.size
     check_size(h, w, args.max_cells)
-    if args.output is not None:
-        check_output(args.output)
-    maze = generate(h, w, kind=args.kind, seed=args.seed, braid=args.braid)
+    maze = generate(
+        h, w, kind=args.kind, seed=args.seed, braid=args.braid, max_cells=args.max_cells
+    )
     if args.output is not None:
         save(maze, args.output, args.format)
     else:
@@ -194,6 +196,7 @@ def add_solve_parser(subparsers) -> None:
         default="auto",
         help="colour the drawing (default: auto, on a terminal)",
     )
+    declare_paths(p, inputs=(("maze", "maze file"), ("policy", "policy file")))
     p.set_defaults(func=cmd_solve)
 
 
@@ -239,7 +242,7 @@ def cmd_solve(args) -> int:
         else:
             print(
                 f"path: stops after {len(path) - 1} moves without reaching the goal "
-                f"(shortest {shortest if shortest is not None else 'none'})"
+                + (f"(shortest {shortest})" if shortest is not None else "(no path exists)")
             )
     return 0 if reached else 1
 

@@ -3,7 +3,7 @@
 import sys
 
 from tmaze.cli import figure_options
-from tmaze.cli.common import make_subparser, warn
+from tmaze.cli.common import declare_paths, make_subparser, warn
 from tmaze.errors import TmazeError
 
 
@@ -43,6 +43,11 @@ def add_report_parser(subparsers) -> None:
         "config.heuristic=deadend, maze.height=21, size=21); repeat to combine",
     )
     figure_options.add_figure_options(p)
+    declare_paths(
+        p,
+        inputs=(("results", "results file"),),
+        output_folders=(("figures", "--figures folder"),),
+    )
     p.set_defaults(func=cmd_report)
 
 

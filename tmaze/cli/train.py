@@ -6,12 +6,13 @@ from tmaze.cli.common import (
     add_learn_arguments,
     add_maze_arguments,
     config_from_args,
+    declare_paths,
     load_maze,
     make_subparser,
     require_learnable,
     warn,
 )
-from tmaze.io import check_output, strict_json
+from tmaze.io import strict_json
 
 
 def add_train_parser(subparsers) -> None:
@@ -52,6 +53,7 @@ def add_train_parser(subparsers) -> None:
         "any machine (one thread advances the run; no replay, until budget or solved, no time "
         "limit)",
     )
+    declare_paths(p, inputs=(("maze", "maze file"),), outputs=(("save", "--save file"),))
     p.set_defaults(func=cmd_train)
 
 
@@ -67,8 +69,6 @@ def cmd_train(args) -> int:
     maze = load_maze(args)
     config = config_from_args(args)
     require_learnable(maze, config)
-    if args.save is not None:
-        check_output(args.save, "--save file")  # refused now, not after the learning
     learner = (PackedLearner if args.deterministic else Learner)(maze, config)
     bar = ProgressLine("learning", quiet=args.quiet)
 
@@ -133,6 +133,8 @@ def train_summary(maze, result, saved: str | None = None) -> str:
             else f"{result.path_length - result.shortest_path_length} longer than shortest"
         )
         greedy = f"{result.path_length} moves (shortest {result.shortest_path_length}): {verdict}"
+    elif result.shortest_path_length is None:
+        greedy = "none: the start cannot reach the goal (no path exists)"
     else:
         greedy = f"does not reach the goal (shortest path {result.shortest_path_length})"
     rows = [

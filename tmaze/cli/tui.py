@@ -7,6 +7,7 @@ from tmaze.cli.common import (
     add_learn_arguments,
     add_maze_arguments,
     config_from_args,
+    declare_paths,
     load_maze,
     make_subparser,
     maze_size,
@@ -77,6 +78,7 @@ def add_tui_parser(subparsers) -> None:
         action="store_true",
         help="draw the maze with plain characters (# wall, o path, @ agent, S, G)",
     )
+    declare_paths(p, inputs=(("maze", "maze file"),))
     p.set_defaults(func=cmd_tui)
 
 
