@@ -90,7 +90,7 @@ def test_train_takes_a_path_a_config_and_refuses_bad_options():
         tmaze.train(DATA / "maze7x7.txt", episdoes=3)
     with pytest.raises(TmazeError, match="config or a preset"):
         tmaze.train(DATA / "maze7x7.txt", config, preset="table2")
-    with pytest.raises(TmazeError, match="expected a Maze"):
+    with pytest.raises(TmazeError, match="must be a Maze"):
         tmaze.train(np.ones((5, 5)))
 
 

@@ -90,7 +90,7 @@ def test_truncation_at_max_moves_and_cell_observations():
     assert obs.tolist() == [3, 1] and env.observation_space.contains(obs)
     results = [env.step(0)[2:4] for _ in range(3)]  # (terminated, truncated)
     assert results == [(False, False), (False, False), (False, True)]
-    with pytest.raises(TmazeError, match="is a wall"):
+    with pytest.raises(TmazeError, match="is on a wall"):
         env.reset(options={"cell": (0, 0)})
 
 
@@ -119,7 +119,7 @@ def test_render_modes():
 def test_bad_arguments_are_one_line_errors():
     with pytest.raises(TmazeError, match="observation 'pixels'"):
         gymnasium.make("tmaze/Maze-v0", maze=MAZE7, observation="pixels")
-    with pytest.raises(TmazeError, match="max_moves must be >= 1"):
+    with pytest.raises(TmazeError, match=r"max_moves must be in 1\.\."):
         gymnasium.make("tmaze/Maze-v0", maze=MAZE7, max_moves=0)
     with pytest.raises(TmazeError, match="no such file"):
         gymnasium.make("tmaze/Maze-v0", maze=str(DATA / "missing.txt"))

@@ -24,8 +24,10 @@ from dataclasses import dataclass, field, replace
 from tmaze import metrics, reference
 from tmaze import records as rec
 from tmaze.errors import TmazeError
-from tmaze.generate import MIN_SIZE
+from tmaze.experiment_sizes import check_sizes, integer
+from tmaze.experiment_sizes import parse_sizes as parse_sizes  # (bench.parse_sizes, as before)
 from tmaze.learn import UNBOUNDED_EPISODES, Learner, make_config
+from tmaze.limits import MAX_RUNS
 from tmaze.maze import load
 from tmaze.progress import ProgressLine
 from tmaze.sweep import Job, Sweep, unpackable, warm_up
@@ -125,41 +127,6 @@ BASE = dict(tie_break="first")
 # Sizes and seeds
 
 
-def parse_sizes(text: str) -> list[int]:
-    """`A:B` (every size A..B), `A:B:STEP`, or a list `7,11,21`; sizes >= 5. TmazeError
-    otherwise."""
-    from tmaze.maze import check_size
-
-    text = text.strip()
-    form = "expected A:B, A:B:STEP or a list like 7,11,21"
-    try:
-        if ":" in text:
-            parts = text.split(":")
-            if len(parts) not in (2, 3) or not all(p.strip() for p in parts):
-                raise ValueError
-            a, b = int(parts[0]), int(parts[1])
-            step = int(parts[2]) if len(parts) == 3 else 1
-            if step < 1:
-                raise TmazeError(f"sizes {text!r}: STEP must be >= 1")
-            if a > b:
-                raise TmazeError(f"sizes {text!r}: the range is empty (A must be <= B)")
-            check_size(b, b)  # before the list is made: 7:10**12 must not allocate
-            sizes = list(range(a, b + 1, step))
-        else:
-            if not text or not all(p.strip() for p in text.split(",")):
-                raise ValueError
-            sizes = [int(p) for p in text.split(",")]
-    except ValueError:
-        raise TmazeError(f"bad sizes {text!r}: {form}") from None
-    check_size(max(sizes), max(sizes))
-    small = [s for s in sizes if s < MIN_SIZE]
-    if small:
-        raise TmazeError(
-            f"sizes {text!r}: mazes are at least {MIN_SIZE}x{MIN_SIZE} (got {small[0]})"
-        )
-    return sizes
-
-
 def derive_seed(*parts) -> int:
     """A 31-bit seed from the parts (same on every machine and Python version)."""
     digest = hashlib.blake2b(":".join(map(str, parts)).encode(), digest_size=8).digest()
@@ -215,15 +182,34 @@ def plan(
     per size and repeat."""
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     overrides.pop("seed", None)  # the base seed is `seed`; each run's own seed is derived from it
-    if repeats < 1:
-        raise TmazeError("repeats must be >= 1")
-    files = _maze_files(mazes_dir) if mazes_dir is not None else None
-    specs = []
+    if not integer(repeats) or repeats < 1:
+        raise TmazeError(f"repeats must be an integer >= 1, not {repeats!r}")
+    if not integer(seed) or seed < 0:
+        raise TmazeError(f"seed must be an integer >= 0, not {seed!r}")
+    if isinstance(experiments, str):
+        experiments = (experiments,)
     for name in experiments:
         if name not in EXPERIMENTS:
             raise TmazeError(
                 f"unknown experiment {name!r} (choose from {', '.join(EXPERIMENTS)}, all)"
             )
+    if kind not in (None, "paper", "perfect"):
+        raise TmazeError(f"kind must be paper or perfect, not {kind!r}")
+    sizes = check_sizes(sizes)
+    # the count of runs before any is planned or any maze read: repeats = 10**9 is a typo
+    rows = len(os.listdir(mazes_dir)) if mazes_dir is not None and os.path.isdir(mazes_dir) else 0
+    runs = sum(
+        len(EXPERIMENTS[n].variants) * repeats * (rows or len(sizes or EXPERIMENTS[n].sizes))
+        for n in experiments
+    )
+    if runs > MAX_RUNS:
+        raise TmazeError(
+            f"{runs} runs (sizes x repeats x variants), more than {MAX_RUNS} (tmaze.limits."
+            "MAX_RUNS): fewer sizes or repeats"
+        )
+    files = _maze_files(mazes_dir) if mazes_dir is not None else None
+    specs = []
+    for name in experiments:
         exp = EXPERIMENTS[name]
         if files is not None:
             rows = [(os.path.basename(p), h, p) for p, h in files]

@@ -3,12 +3,18 @@
 import difflib
 
 
-class TmazeError(Exception):
+class TmazeError(ValueError):
     """A user-facing problem (bad file, impossible option). Its message is one line, shown as is.
 
+    A ValueError, so that Python callers of the API can catch a bad argument the usual way.
     `exit_status` is 2 (bad input); subclasses for failures of the environment use 1."""
 
     exit_status = 2
+
+
+class TmazeTypeError(TmazeError, TypeError):
+    """An argument of the wrong type (a str where a LearnConfig goes, a float cell): both a
+    TmazeError (one line, exit 2) and the TypeError Python callers expect."""
 
 
 class EnvironmentFailure(TmazeError):

@@ -24,11 +24,14 @@ tmaze.engine.carve instead, fed the same draws in the same batches: the same maz
 """
 
 import itertools
+import numbers
 from array import array
 
 import numpy as np
 
-from tmaze.maze import Maze, MazeError, from_grid
+from tmaze.errors import TmazeTypeError
+from tmaze.limits import DEFAULT_MAX_CELLS
+from tmaze.maze import Maze, MazeError, check_size, from_grid
 
 KINDS = ("perfect", "paper")
 MIN_SIZE = 5
@@ -264,21 +267,31 @@ def generate(
     seed: int = 0,
     braid: float = 0.0,
     carver: str = "auto",
+    max_cells: int = DEFAULT_MAX_CELLS,
 ) -> Maze:
-    """A height x width maze (each >= 5) of the given kind; start (1, 1), goal the default.
+    """A height x width maze (each >= 5, at most `max_cells` cells: tmaze.limits) of the given
+    kind; start (1, 1), goal the default.
 
     `carver` picks the walk's implementation, never the maze: "python", "taichi" (the kernels of
     tmaze.engine.carve: worth it at any size once Taichi runs in the process), or "auto" (Taichi
     from KERNEL_MIN_ROOMS rooms)."""
-    if kind not in KINDS:
+    for name, value in (("height", height), ("width", width), ("seed", seed)):
+        if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+            raise TmazeTypeError(f"generate: {name} must be an integer, not {value!r}")
+    if not isinstance(braid, numbers.Real) or isinstance(braid, bool):
+        raise TmazeTypeError(f"generate: braid must be a number, not {braid!r}")
+    if not isinstance(kind, str) or kind not in KINDS:
         raise MazeError(f"unknown maze kind {kind!r} (choose perfect or paper)")
     if int(height) < MIN_SIZE or int(width) < MIN_SIZE:
         raise MazeError(f"mazes are at least {MIN_SIZE}x{MIN_SIZE}, not {height}x{width}")
-    if carver not in CARVERS:
+    if not isinstance(carver, str) or carver not in CARVERS:
         raise MazeError(f"unknown carver {carver!r} (choose auto, python or taichi)")
     if not 0.0 <= braid <= 1.0:
         raise MazeError(f"--braid is a fraction of dead ends between 0 and 1, not {braid}")
+    if not 0 <= int(seed) < 2**64:
+        raise MazeError(f"generate: seed must be in 0 .. 2**64-1, not {seed}")
     h, w = int(height), int(width)
+    check_size(h, w, max_cells)  # before anything is allocated
     rows, cols = (h - 1) // 2, (w - 1) // 2  # rooms at odd coordinates up to H-2 / W-2
     rng = np.random.Generator(np.random.PCG64(seed))
     grid = np.zeros((h, w), dtype=np.uint8)

@@ -16,13 +16,19 @@ Reward and episode end (the paper's, tmaze.maze's module docstring)
 `reward` (100) on entering the goal, 0 for every other move; the episode terminates on entering the
 goal and is truncated after `max_moves` moves. The start is the maze's start (`start="fixed"`) or
 a uniformly drawn free cell other than the goal (`start="varied"`), from the env's own seeded
-generator; `reset(options={"cell": (r, c)})` starts at a given free cell.
+generator; `reset(options={"cell": (r, c)})` starts at a given free cell. Once an episode has
+terminated or been truncated, `step` raises until `reset` (it never pays the goal twice).
+
+Arguments are checked: a bad one raises ValueError or TypeError (tmaze's TmazeError and
+TmazeTypeError) naming it, e.g. `max_moves=inf`, `reward=nan`, `reset(options="x")`.
 
 Rendering: `render_mode="ansi"` gives text (`#` wall, `G` goal, `A` the agent); `"rgb_array"` an
 (H * cell_pixels, W * cell_pixels, 3) uint8 image. Needs the optional extra `gym` (gymnasium);
 nothing here imports Taichi.
 """
 
+import math
+import numbers
 import os
 
 import numpy as np
@@ -36,8 +42,9 @@ except ImportError as e:  # the optional extra is missing: say how to get it
     ) from e
 
 from tmaze.config import LearnConfig
-from tmaze.errors import TmazeError
-from tmaze.maze import Action, Maze, load
+from tmaze.errors import TmazeError, TmazeTypeError
+from tmaze.limits import MAX_IMAGE_BYTES
+from tmaze.maze import Action, Maze, free_cell, load
 
 ENV_ID = "tmaze/Maze-v0"
 
@@ -50,6 +57,31 @@ _COLOURS = {
     "goal": (60, 170, 75),
     "agent": (215, 50, 40),
 }
+
+
+MAX_EPISODE_MOVES = 2**62
+"""The largest max_moves (what LearnConfig takes)."""
+MAX_CELL_PIXELS = 64
+"""The largest cell_pixels of an rgb_array frame."""
+
+
+def _integer_arg(name: str, value, lo: int, hi: int) -> int:
+    """`value` as an int in lo..hi; TmazeTypeError for a non-integer (inf, 2.5, "8", True),
+    TmazeError out of range."""
+    if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+        raise TmazeTypeError(f"{ENV_ID}: {name} must be an integer, not {value!r}")
+    if not lo <= int(value) <= hi:
+        raise TmazeError(f"{ENV_ID}: {name} must be in {lo}..{hi}, not {value}")
+    return int(value)
+
+
+def _finite_arg(name: str, value) -> float:
+    """`value` as a finite float; TmazeTypeError for a non-number, TmazeError for nan or inf."""
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        raise TmazeTypeError(f"{ENV_ID}: {name} must be a number, not {value!r}")
+    if not math.isfinite(value):
+        raise TmazeError(f"{ENV_ID}: {name} must be a finite number, not {value!r}")
+    return float(value)
 
 
 class MazeEnv(gymnasium.Env):
@@ -69,23 +101,28 @@ class MazeEnv(gymnasium.Env):
     ):
         if not isinstance(maze, Maze):
             if not isinstance(maze, (str, os.PathLike)):
-                raise TmazeError(f"tmaze/Maze-v0: maze must be a Maze or a path, not {maze!r}")
+                raise TmazeTypeError(f"{ENV_ID}: maze must be a Maze or a path, not {maze!r}")
             maze = load(maze)
         for name, value, allowed in (
             ("observation", observation, ("index", "cell")),
             ("start", start, ("fixed", "varied")),
             ("render_mode", render_mode, (None, *self.metadata["render_modes"])),
         ):
-            if value not in allowed:
-                raise TmazeError(f"tmaze/Maze-v0: {name} {value!r} is not one of {allowed}")
-        if int(max_moves) < 1:
-            raise TmazeError(f"tmaze/Maze-v0: max_moves must be >= 1, got {max_moves}")
+            if not isinstance(value, (str, type(None))) or value not in allowed:
+                raise TmazeError(f"{ENV_ID}: {name} {value!r} is not one of {allowed}")
         self.maze = maze
-        self.max_moves = int(max_moves)
-        self.reward = float(reward)
+        self.max_moves = _integer_arg("max_moves", max_moves, 1, MAX_EPISODE_MOVES)
+        self.reward = _finite_arg("reward", reward)
         self.start_mode = start
         self.render_mode = render_mode
-        self.cell_pixels = int(cell_pixels)
+        self.cell_pixels = _integer_arg("cell_pixels", cell_pixels, 1, MAX_CELL_PIXELS)
+        image_bytes = maze.height * maze.width * self.cell_pixels**2 * 3
+        if render_mode == "rgb_array" and image_bytes > MAX_IMAGE_BYTES:
+            raise TmazeError(
+                f"{ENV_ID}: an rgb_array frame of this maze at cell_pixels {self.cell_pixels} "
+                f"would take {image_bytes} bytes, more than {MAX_IMAGE_BYTES} (tmaze.limits); "
+                "lower cell_pixels"
+            )
         h, w = maze.height, maze.width
         self.action_space = spaces.Discrete(4)
         if observation == "index":
@@ -97,26 +134,42 @@ class MazeEnv(gymnasium.Env):
         self._starts = [c for c in free if c != maze.goal]
         self._cell = maze.start
         self._moves = 0
+        self._ended = None  # "terminated" or "truncated" once the episode is over
 
     # -- the Gymnasium interface ------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            _integer_arg("seed", seed, 0, 2**64 - 1)
+        if options is not None and not isinstance(options, dict):
+            raise TmazeTypeError(
+                f"{ENV_ID}: reset options must be a dict (or None), not {options!r}"
+            )
+        unknown = sorted(map(repr, set(options or {}) - {"cell"}))
+        if unknown:
+            raise TmazeError(
+                f"{ENV_ID}: unknown reset options {', '.join(unknown)} (known: 'cell')"
+            )
         super().reset(seed=seed)
         cell = (options or {}).get("cell")
         if cell is not None:
-            cell = (int(cell[0]), int(cell[1]))
-            if cell not in self._starts:
-                raise TmazeError(f"tmaze/Maze-v0: start cell {cell} is a wall, the goal or outside")
+            cell = free_cell("reset cell", cell, self.maze.grid, ENV_ID)
+            if cell == self.maze.goal:
+                raise TmazeError(f"{ENV_ID}: reset cell {cell} is the goal")
         elif self.start_mode == "varied":
             cell = self._starts[int(self.np_random.integers(len(self._starts)))]
         else:
             cell = self.maze.start
-        self._cell, self._moves = cell, 0
+        self._cell, self._moves, self._ended = cell, 0, None
         return self._observation(), self._info()
 
     def step(self, action):
+        if self._ended is not None:
+            raise TmazeError(
+                f"{ENV_ID}: the episode has ended ({self._ended}); call reset() before step()"
+            )
         if not self.action_space.contains(action):
-            raise TmazeError(f"tmaze/Maze-v0: action {action!r} is not one of 0, 1, 2, 3")
+            raise TmazeError(f"{ENV_ID}: action {action!r} is not one of 0, 1, 2, 3")
         dr, dc = STEPS[int(action)]
         target = (self._cell[0] + dr, self._cell[1] + dc)
         if self._free(target):
@@ -125,6 +178,8 @@ class MazeEnv(gymnasium.Env):
         terminated = self._cell == self.maze.goal
         reward = self.reward if terminated else 0.0
         truncated = not terminated and self._moves >= self.max_moves
+        if terminated or truncated:
+            self._ended = "terminated" if terminated else "truncated"
         return self._observation(), reward, terminated, truncated, self._info()
 
     def render(self):

@@ -12,7 +12,7 @@ import numpy as np
 
 from tmaze import records
 from tmaze.config import LearnConfig, make_config
-from tmaze.errors import TmazeError
+from tmaze.errors import TmazeError, TmazeTypeError
 from tmaze.learn import Learner
 from tmaze.learn import Result as RunStats
 from tmaze.maze import Maze, load
@@ -111,10 +111,17 @@ def train(
     TmazeError with a one-line message."""
     if not isinstance(maze, Maze):
         if not isinstance(maze, (str, os.PathLike)):
-            raise TmazeError(
-                f"train: expected a Maze or a maze file path, got {type(maze).__name__}"
+            raise TmazeTypeError(
+                f"train: maze must be a Maze or a maze file path, not {type(maze).__name__}"
             )
         maze = load(maze)
+    if config is not None and not isinstance(config, LearnConfig):
+        hint = f" (for a preset name, preset={config!r})" if isinstance(config, str) else ""
+        raise TmazeTypeError(
+            f"train: config must be a tmaze.LearnConfig, not {type(config).__name__}{hint}"
+        )
+    if on_progress is not None and not callable(on_progress):
+        raise TmazeTypeError(f"train: on_progress must be callable, not {on_progress!r}")
     if config is None:
         config = make_config(preset, **options)
     elif preset is not None:
