@@ -255,3 +255,214 @@ def test_a_signalled_train_never_replaces_an_existing_policy(tmp_path, sig, stat
     assert message in err and "Traceback" not in err
     assert policy.read_bytes() == before
     assert sorted(Path(tmp_path).iterdir()) == [policy]
+
+
+# -- no output may be an input ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("how", ["same", "symlink", "hardlink"])
+def test_an_output_that_is_an_input_is_refused_and_the_input_kept(tmp_path, how):
+    maze = tmp_path / "m.txt"
+    maze.write_bytes(Path(M7).read_bytes())
+    save = {"same": maze, "symlink": tmp_path / "l.npz", "hardlink": tmp_path / "h.npz"}[how]
+    if how == "symlink":
+        save.symlink_to(maze)
+    elif how == "hardlink":
+        os.link(maze, save)
+    r = tmaze("train", maze, "-q", "--save", save, timeout=30)
+    assert r.returncode == 2 and r.stdout == ""  # refused before learning
+    assert_one_error_line(r.stderr, "would overwrite the maze file")
+    assert maze.read_bytes() == Path(M7).read_bytes()
+
+
+@pytest.mark.parametrize(
+    "make_argv, words",
+    [
+        (lambda d: ["bench", "--sizes", "7", "--json", d / "a", "--csv", d / "a"], ["one file"]),
+        (lambda d: ["batch", d / "s.toml", "-o", d / "s.toml", "--dry-run"], ["sweep spec"]),
+        (lambda d: ["batch", d / "s.toml", "-o", d / "m.txt", "--dry-run"], ["maze file"]),
+        (lambda d: ["bench", "--mazes", d, "--json", d / "m.txt"], ["maze file"]),
+        (lambda d: ["report", d / "r.svg", "--figures", d], ["figures over the results file"]),
+    ],
+)
+def test_no_command_writes_over_its_own_inputs(tmp_path, make_argv, words):
+    (tmp_path / "m.txt").write_bytes(Path(M7).read_bytes())
+    (tmp_path / "s.toml").write_text('[mazes]\nfiles = ["m.txt"]\n[config]\nepisodes = 5\n')
+    (tmp_path / "r.svg").write_text("[]")
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    r = tmaze(*make_argv(tmp_path), timeout=30)
+    assert r.returncode == 2, r.stderr
+    assert_one_error_line(r.stderr, *words)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+# -- every output checked before the work ----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "make_argv, words",
+    [
+        (lambda d: ["train", M7, "-q", "--save", "/proc/x.npz"], ["cannot create files in /proc"]),
+        (lambda d: ["bench", "--sizes", "7", "--figures", d / "afile"], ["is a regular file"]),
+        (lambda d: ["bench", "--sizes", "7", "--figures", ""], ["empty --figures folder name"]),
+        (lambda d: ["bench", "--sizes", "7", "--figures", d / "dang"], ["a dangling symlink to"]),
+        (lambda d: ["bench", "--sizes", "7", "--json", "/proc/x.json"], ["/proc"]),
+        (lambda d: ["generate", "9", "-o", "/proc/m.txt"], ["cannot create files in /proc"]),
+    ],
+)
+def test_bad_outputs_are_refused_before_any_work(tmp_path, make_argv, words):
+    (tmp_path / "afile").write_text("mine")
+    (tmp_path / "dang").symlink_to(tmp_path / "nowhere")
+    t0 = time.monotonic()
+    r = tmaze(*make_argv(tmp_path), timeout=30)
+    assert r.returncode == 2 and r.stdout == ""
+    assert_one_error_line(r.stderr, *words)  # no progress line: nothing ran
+    assert time.monotonic() - t0 < 5
+    assert (tmp_path / "afile").read_text() == "mine"
+
+
+def test_a_read_only_mount_is_named_as_such(tiny_disk, tmp_path):
+    subprocess.run(["mount", "-o", "remount,ro", str(tiny_disk)], check=True)
+    r = tmaze("train", M7, "-q", "--save", tiny_disk / "p.npz", timeout=30)
+    assert r.returncode == 1 and r.stdout == ""  # the machine's refusal, not the user's
+    assert_one_error_line(r.stderr, "Read-only file system")
+
+
+# -- one input policy ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "make_argv, words",
+    [
+        (lambda f, d: ["batch", f, "--dry-run"], ["is a FIFO, not a sweep spec"]),
+        (lambda f, d: ["batch", f, "--status"], ["is a FIFO, not a sweep spec"]),
+        (lambda f, d: ["batch", "/dev/zero", "--dry-run"], ["is a character device"]),
+        (lambda f, d: ["batch", d, "--dry-run"], ["is a directory"]),
+        (lambda f, d: ["report", d], ["is a directory, not a results file"]),
+        (lambda f, d: ["report", f], ["is a FIFO, not a results file"]),
+        (lambda f, d: ["report", "/dev/zero"], ["is a character device"]),
+        (lambda f, d: ["info", d / "dang"], ["a dangling symlink to"]),
+        (lambda f, d: ["report", d / "dang"], ["a dangling symlink to"]),
+        (lambda f, d: ["batch", d / "dang", "--dry-run"], ["a dangling symlink to"]),
+    ],
+)
+def test_every_input_is_a_regular_file_refused_at_once(fifo, tmp_path, make_argv, words):
+    (tmp_path / "dang").symlink_to(tmp_path / "nowhere")
+    t0 = time.monotonic()
+    r = tmaze(*make_argv(fifo, tmp_path), timeout=20)
+    assert r.returncode == 2
+    assert_one_error_line(r.stderr, *words)
+    assert time.monotonic() - t0 < 5
+
+
+def test_a_huge_spec_is_refused_before_reading(tmp_path):
+    spec = tmp_path / "s.toml"
+    with open(spec, "wb") as f:
+        f.truncate(64 * 2**20)  # sparse: costs no disk
+    r = tmaze("batch", spec, "--dry-run", timeout=20)
+    assert r.returncode == 2
+    assert_one_error_line(r.stderr, "more than a sweep spec may hold")
+
+
+# -- caps checked before anything is built --------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["bench", "--repeats", "1000000000", "--sizes", "7"], ["more than 100000"]),
+        (["bench", "--sizes", "5000"], ["more than --max-cells"]),
+        (["generate", "100000"], ["more than --max-cells"]),
+    ],
+)
+def test_caps_are_refused_at_once(argv, words):
+    t0 = time.monotonic()
+    r = tmaze(*argv, timeout=20)
+    assert r.returncode == 2 and r.stdout == ""
+    assert_one_error_line(r.stderr, *words)
+    assert time.monotonic() - t0 < 5
+
+
+def test_threads_that_cannot_fit_a_memory_limit_are_refused_not_deadlocked():
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (4 * 2**30, 4 * 2**30))
+
+    r = tmaze(
+        "train", M7, "-q", "--threads", "999", "--episodes", "5", timeout=60, preexec_fn=limit
+    )
+    assert r.returncode == 2
+    assert_one_error_line(r.stderr, "--threads 999", "ulimit -v", "or fewer")
+
+
+# -- Taichi's home and cache -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("env", [{"HOME": None}, {"XDG_CACHE_HOME": "FILE"}, {"HOME": "FILE"}])
+def test_taichi_runs_without_a_usable_home_or_cache_folder(tmp_path, env):
+    """Taichi aborts with HOME unset and crashes when its cache folder is a file."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    environ = dict(os.environ)
+    for key, value in env.items():
+        if value is None:
+            environ.pop(key, None)
+        else:
+            environ[key] = str(afile)
+    r = tmaze("train", M7, "-q", "--episodes", "5", "--threads", "1", env=environ, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "greedy path" in r.stdout and afile.read_text() == "x"
+
+
+# -- what is printed: control characters from files, ASCII-only streams ---------------------------
+
+
+@pytest.fixture(scope="module")
+def evil_results(tmp_path_factory):
+    """A bench results file whose strings hold a screen clear, a title change and a newline."""
+    import json
+
+    folder = tmp_path_factory.mktemp("evil")
+    path = folder / "r.json"
+    r = tmaze("bench", "--sizes", "7", "--repeats", "1", "--episodes", "20", "-q", "--json", path)
+    assert r.returncode == 0, r.stderr
+    records = json.loads(path.read_text())
+    records[0]["variant"] = "\x1b[2Jevil\nline"
+    records[0]["maze"]["source"] = "m\x1b]0;owned\x07.txt"
+    path.write_text(json.dumps(records))
+    return path
+
+
+@pytest.mark.parametrize(
+    "env",
+    [
+        {},
+        {"PYTHONIOENCODING": "ascii"},
+        {"LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0"},
+    ],
+)
+def test_report_escapes_control_characters_on_any_stream_encoding(evil_results, env):
+    r = tmaze("report", evil_results, env={**os.environ, **env})
+    assert r.returncode == 0, r.stderr
+    assert "\x1b[2J" not in r.stdout and "\x07" not in r.stdout and "Traceback" not in r.stderr
+    assert "\\x1b[2Jevil\\nline" in r.stdout
+    if env:
+        assert r.stdout.isascii() and "+-half range" in r.stdout
+
+
+def test_an_error_line_escapes_a_file_name_from_the_user(tmp_path):
+    name = tmp_path / "a\x1b[2Jb\nc.txt"
+    name.write_text("#####\n#S..#\n#####\n#..G#\n#####\n")
+    r = tmaze("train", name, "--start", "fixed", "-q")
+    assert r.returncode == 2
+    assert_one_error_line(r.stderr, "\\x1b[2Jb\\nc.txt", "cannot reach the goal")
+
+
+def test_frontier_until_covered_on_an_unsolvable_maze_says_so(tmp_path):
+    maze = tmp_path / "m.txt"
+    maze.write_text("#######\n#S#...#\n#.#...#\n#.#..G#\n#######\n")
+    r = tmaze("train", maze, "--start", "frontier", "--until", "covered", "-q", timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "None" not in r.stdout
+    assert "greedy path: none: the start cannot reach the goal" in r.stdout

@@ -1,7 +1,10 @@
 """Taichi as tmaze starts it: the frontend's short source positions keep compile errors useful."""
 
+import os
 import subprocess
 import sys
+
+import pytest
 
 KERNEL = """
 from tmaze.engine import runtime
@@ -23,3 +26,30 @@ def test_a_compile_error_still_names_the_file_line_and_source(tmp_path):
     assert proc.returncode == 1
     assert f'File "{script}", line 8, in bad:\ny = x + undefined_name\n' in proc.stderr
     assert 'Name "undefined_name" is not defined' in proc.stderr
+
+
+def test_unusable_home_and_cache_folders_are_replaced_usable_ones_kept(tmp_path):
+    from tmaze.engine.runtime import usable_cache_folders
+
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for environ in ({}, {"HOME": str(afile)}, {"HOME": str(tmp_path / "missing")}):
+        usable_cache_folders(environ)
+        assert os.path.isdir(environ["HOME"]) and os.access(environ["HOME"], os.W_OK)
+    environ = {"HOME": str(tmp_path), "XDG_CACHE_HOME": str(afile)}
+    usable_cache_folders(environ)
+    assert environ == {"HOME": str(tmp_path)}  # the cache falls back to HOME/.cache
+    assert (tmp_path / ".cache").is_dir()
+    environ = {"HOME": str(tmp_path), "XDG_CACHE_HOME": str(tmp_path / "c")}
+    usable_cache_folders(environ)
+    assert environ == {"HOME": str(tmp_path), "XDG_CACHE_HOME": str(tmp_path / "c")}
+
+
+def test_thread_counts_past_the_cap_are_refused():
+    from tmaze.engine.runtime import check_threads
+    from tmaze.errors import TmazeError
+    from tmaze.limits import MAX_THREADS
+
+    for bad in (0, MAX_THREADS + 1):
+        with pytest.raises(TmazeError, match=f"1..{MAX_THREADS}"):
+            check_threads(bad)

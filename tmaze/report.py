@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from tmaze.bench import EXPERIMENTS
+from tmaze.printable import one_line
 
 REFERENCE_IMPL = "numpy-reference"
 _SPARE_MARKERS = "ABCEHKMNPRSTUWYZ"
@@ -151,10 +152,12 @@ def fmt_rate(x: float) -> str:
 
 def format_table(header, rows) -> str:
     """Columns separated by ' | ', right-aligned, a dashed line under the header."""
-    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows, strict=True)]
+    header = [one_line(x) for x in header]  # a cell may hold a string from a records file
+    rows = [[one_line(x) for x in row] for row in rows]
+    widths = [max(len(x) for x in col) for col in zip(header, *rows, strict=True)]
 
     def line(cells):
-        return " | ".join(str(c).rjust(w) for c, w in zip(cells, widths, strict=True))
+        return " | ".join(c.rjust(w) for c, w in zip(cells, widths, strict=True))
 
     sep = "-+-".join("-" * w for w in widths)
     return "\n".join([line(header), sep] + [line(r) for r in rows])
@@ -316,11 +319,11 @@ def text_plot(
         signal = fig.signal(
             [p[0] for p in pts], [p[1] for p in pts], marker=markers.get(label) or next(spare, "*")
         )
-        fig.draw(signal.label(label).lines())
+        fig.draw(signal.label(one_line(label)).lines())
         ys_drawn += [p[1] for p in pts]
     if not ys_drawn:
         return ""
-    fig.title(title)
+    fig.title(one_line(title))
     fig.label("maze size (width = height)", axis="x")
     fig.label(ylabel, axis="y")
     ticks = sizes[:: max(1, math.ceil(len(sizes) / 10))]  # the sizes run, as many as fit

@@ -9,9 +9,19 @@ from Taichi's offline cache, on their next launch.
 import contextlib
 import io
 import os
+import tempfile
+
+from tmaze.errors import EnvironmentFailure, TmazeError
+from tmaze.limits import MAX_THREADS
 
 _ti = None
 _threads = None
+
+THREAD_STACK_BYTES = 8 * 2**20
+"""A thread's stack when RLIMIT_STACK does not say (glibc takes that limit as the default)."""
+TAICHI_ADDRESS_SPACE_BYTES = 2 * 2**30
+"""Address space Taichi's start maps besides the thread stacks: a 1 GiB host memory pool, LLVM,
+its runtime, with room."""
 
 
 def taichi():
@@ -20,6 +30,11 @@ def taichi():
     if _ti is None:
         os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
         os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+        # Taichi takes any sys.stdout but the process's own for a notebook's, says so on stderr
+        # and wraps every kernel launch; tmaze's kernels never print, and the CLI's stdout is a
+        # filter over the real one (tmaze.cli.streams).
+        os.environ.setdefault("TI_ENABLE_PYBUF", "0")
+        usable_cache_folders(os.environ)
         import taichi
 
         _short_source_positions()
@@ -46,16 +61,103 @@ def _short_source_positions():
     context.get_pos_info = get_pos_info
 
 
+def usable_cache_folders(environ) -> None:
+    """Point HOME and XDG_CACHE_HOME of `environ` at folders Taichi can use, where they are not.
+
+    Taichi's C++ core aborts the process when HOME is unset (`home != nullptr`) and crashes when
+    its offline cache folder (XDG_CACHE_HOME, else HOME/.cache) is a file. A missing or unusable
+    one is replaced (for this process and its children) by a private folder under the system's
+    temporary folder; usable values are left alone."""
+    home = environ.get("HOME")
+    if not home or not _usable_folder(home, create=False):
+        environ["HOME"] = _private_folder("home")
+    xdg = environ.get("XDG_CACHE_HOME")
+    if xdg and _usable_folder(xdg):
+        return
+    default = os.path.join(environ["HOME"], ".cache")
+    if _usable_folder(default):
+        environ.pop("XDG_CACHE_HOME", None)
+    else:
+        environ["XDG_CACHE_HOME"] = _private_folder("cache")
+
+
+def _usable_folder(path: str, create: bool = True) -> bool:
+    """`path` is (or, with `create`, can be made) a folder this process may write."""
+    if create and not os.path.lexists(path):
+        with contextlib.suppress(OSError):
+            os.makedirs(path, exist_ok=True)
+    return os.path.isdir(path) and os.access(path, os.W_OK | os.X_OK)
+
+
+def _private_folder(what: str) -> str:
+    """`tmaze-UID-WHAT` in the temporary folder, made 0700 (or, when that name is taken by
+    something not ours, a fresh one)."""
+    path = os.path.join(tempfile.gettempdir(), f"tmaze-{os.getuid()}-{what}")
+    with contextlib.suppress(FileExistsError):
+        os.mkdir(path, 0o700)
+    st = os.lstat(path)
+    if not (os.path.isdir(path) and not os.path.islink(path) and st.st_uid == os.getuid()):
+        path = tempfile.mkdtemp(prefix=f"tmaze-{what}-")
+    return path
+
+
+def check_threads(threads: int) -> None:
+    """Refuse (TmazeError) a thread count past MAX_THREADS, or whose stacks do not fit in the
+    address-space limit (`ulimit -v`): Taichi's thread pool then waits forever for threads that
+    could not start."""
+    if not 1 <= threads <= MAX_THREADS:
+        raise TmazeError(f"--threads must be in 1..{MAX_THREADS}, not {threads}")
+    import resource
+
+    limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    if limit == resource.RLIM_INFINITY:
+        return
+    stack = resource.getrlimit(resource.RLIMIT_STACK)[0]
+    if stack == resource.RLIM_INFINITY or stack <= 0:
+        stack = THREAD_STACK_BYTES
+    left = limit - _address_space_used() - TAICHI_ADDRESS_SPACE_BYTES
+    fit = max(0, left // stack)
+    if threads > fit:
+        raise TmazeError(
+            f"--threads {threads}: their stacks need {threads * stack / 2**20:.0f} MiB of address "
+            f"space, more than the limit (ulimit -v) leaves; use --threads {max(1, fit)} or fewer"
+        )
+
+
+def _address_space_used() -> int:
+    """Bytes of address space this process maps now (VmSize), 0 when unknown."""
+    try:
+        with open("/proc/self/status", "rb") as f:
+            for line in f:
+                if line.startswith(b"VmSize:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0
+
+
+@contextlib.contextmanager
+def _start_failure():
+    """Taichi's start failing for want of memory (RuntimeError "Virtual memory allocation ...
+    failed") is the machine's failure: one line, exit 1."""
+    try:
+        yield
+    except RuntimeError as e:
+        raise EnvironmentFailure(f"Taichi could not start: {str(e).splitlines()[-1]}") from None
+
+
 def init(threads: int):
     """Init Taichi on the CPU with `threads` threads, unless it already runs with that many (the
-    thread count is fixed per init); returns the taichi module."""
+    thread count is fixed per init); returns the taichi module. A thread count that cannot start
+    is refused first (check_threads)."""
     global _threads
     ti = taichi()
     if _threads != threads:
+        check_threads(threads)
         if _threads is not None:
             ti.reset()
         # ti.init prints "[Taichi] Starting on arch" with a bare print: keep stdout clean for --json
-        with contextlib.redirect_stdout(io.StringIO()):
+        with contextlib.redirect_stdout(io.StringIO()), _start_failure():
             ti.init(
                 arch=ti.cpu,
                 cpu_max_num_threads=threads,
