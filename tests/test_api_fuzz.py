@@ -12,12 +12,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import tmaze
-from tmaze import bench
-from tmaze.config import LearnConfig
-from tmaze.errors import TmazeError, TmazeTypeError
-from tmaze.generate import generate
-from tmaze.limits import MAX_RUNS
-from tmaze.maze import Maze, from_grid, load
+from tmaze.core.config import LearnConfig
+from tmaze.core.errors import TmazeError, TmazeTypeError
+from tmaze.core.generate import generate
+from tmaze.core.limits import MAX_RUNS
+from tmaze.core.maze import Maze, from_grid, load
+from tmaze.experiments import paper as bench
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -17,8 +17,9 @@ from test_batch_cli import JOBS, SLOW_JOBS, headless, kill_group, make_spec, rec
 
 from tmaze import batch
 from tmaze.cli import main
-from tmaze.errors import TmazeError
-from tmaze.progress import ProgressLine
+from tmaze.core.config import AUTO_AGENTS
+from tmaze.core.errors import TmazeError
+from tmaze.core.progress import ProgressLine
 
 WALLED = "#####\n#S#.#\n###.#\n#..G#\n#####\n"
 """A maze whose start cannot reach its goal."""
@@ -30,11 +31,11 @@ WALLED = "#####\n#S#.#\n###.#\n#..G#\n#####\n"
 
 def test_job_ids_and_agents_do_not_depend_on_the_host(tmp_path, monkeypatch):
     spec = batch.load_spec(write_spec(tmp_path, SPEC.replace("agents = 2\n", "")))
-    assert {j.config.agents for j in spec.jobs} == {batch.DEFAULT_AGENTS}
+    assert {j.config.agents for j in spec.jobs} == {AUTO_AGENTS}
     monkeypatch.setattr(os, "cpu_count", lambda: 64)
     again = batch.load_spec(write_spec(tmp_path, SPEC.replace("agents = 2\n", "")))
     assert [j.job_id for j in again.jobs] == [j.job_id for j in spec.jobs]
-    assert {j.config.agents for j in again.jobs} == {batch.DEFAULT_AGENTS}
+    assert {j.config.agents for j in again.jobs} == {AUTO_AGENTS}
 
 
 def test_threads_are_not_part_of_a_jobs_identity(tmp_path):
@@ -286,7 +287,9 @@ def test_status_counts_jobs_and_says_whether_a_sweep_runs(tmp_path, capsys):
     status = json.loads(capsys.readouterr().out)
     assert status["done"] + status["failed"] == len(batch.shard(spec, 1, 2).jobs)
     assert status["done"] + status["failed"] + status["todo"] == 12
-    assert status["state"] == "finished" and status["pid"] == os.getpid()
+    # the half that ran finished, the spec did not: jobs are left, so it is not "finished"
+    assert status["state"] == "stopped" and status["pid"] == os.getpid()
+    assert f"without {status['todo']} of these jobs" in status["reason"]
     assert main(["batch", str(path), "--status"]) == 0
     text = capsys.readouterr().out
     assert f"12 jobs, {status['done']} done, {status['failed']} failed" in text
@@ -318,7 +321,7 @@ def test_status_of_a_writer_that_died_says_so(tmp_path):
     from tmaze.batch.results import beside
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
-    batch.run_sweep(spec, run_job=fake_ok, progress=quiet())
+    batch.run_sweep(batch.shard(spec, 1, 2), run_job=fake_ok, progress=quiet())  # jobs left
     status_path = beside(spec.output, ".status.json")
     data = json.loads(open(status_path).read())
     dead = subprocess.run(
@@ -361,7 +364,9 @@ def test_report_json_and_csv_give_the_aggregated_table_data(tmp_path, capsys):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     batch.run_sweep(spec, progress=quiet())
     assert main(["report", spec.output, "--json"]) == 0
-    rows = json.loads(capsys.readouterr().out)
+    data = json.loads(capsys.readouterr().out)
+    rows = data["cells"]
+    assert data["reproduced"]["findings"] == []  # not the paper's experiments
     assert {r["variant"] for r in rows} == {"default", "deadend"}
     assert sum(r["runs"] for r in rows) == len(spec.jobs)
     assert all(r["runs"] == 2 for r in rows)  # two repeats per cell
@@ -370,7 +375,7 @@ def test_report_json_and_csv_give_the_aggregated_table_data(tmp_path, capsys):
     assert {r["variant"] for r in table} == {"deadend"} and len(table) == len(rows) // 2
     assert main(["report", spec.output, spec.output, "--json"]) == 0
     again = capsys.readouterr()
-    assert json.loads(again.out) == rows and "duplicate" in again.err  # counted once
+    assert json.loads(again.out)["cells"] == rows and "duplicate" in again.err  # counted once
 
 
 def test_time_limit_s_ends_learning_at_the_limit_not_a_chunk_past_it(tmp_path):

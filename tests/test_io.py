@@ -8,8 +8,8 @@ import stat
 
 import pytest
 
-from tmaze.errors import EnvironmentFailure, TmazeError
-from tmaze.io import (
+from tmaze.core.errors import EnvironmentFailure, TmazeError
+from tmaze.core.io import (
     atomic_open,
     atomic_write,
     check_distinct,

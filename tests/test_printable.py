@@ -3,8 +3,8 @@ escaped in one-line messages, characters a stream cannot encode replaced by ASCI
 
 import io
 
-from tmaze.cli.streams import SafeStream
-from tmaze.printable import encodable, escape_controls, one_line
+from tmaze.cli.safe_streams import SafeStream
+from tmaze.core.printable import encodable, escape_controls, one_line
 
 
 def test_screen_changing_sequences_are_escaped_and_colours_kept():

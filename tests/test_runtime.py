@@ -46,9 +46,9 @@ def test_unusable_home_and_cache_folders_are_replaced_usable_ones_kept(tmp_path)
 
 
 def test_thread_counts_past_the_cap_are_refused():
+    from tmaze.core.errors import TmazeError
+    from tmaze.core.limits import MAX_THREADS
     from tmaze.engine.runtime import check_threads
-    from tmaze.errors import TmazeError
-    from tmaze.limits import MAX_THREADS
 
     for bad in (0, MAX_THREADS + 1):
         with pytest.raises(TmazeError, match=f"1..{MAX_THREADS}"):

@@ -20,8 +20,16 @@ import socket
 import time
 from dataclasses import dataclass, field
 
-from tmaze.errors import TmazeError
-from tmaze.records import dumps, jsonl_line, parse_json, parse_record, read_bytes, split_lines
+from tmaze.batch.process import start_token
+from tmaze.core.errors import EnvironmentFailure, TmazeError
+from tmaze.records.record import (
+    dumps,
+    jsonl_line,
+    parse_json,
+    parse_record,
+    read_bytes,
+    split_lines,
+)
 
 
 def beside(path, suffix: str) -> str:
@@ -51,10 +59,11 @@ def _is_record(raw: bytes, require_job_id: bool) -> bool:
     return isinstance(value, dict) and (not require_job_id or isinstance(value.get("job_id"), str))
 
 
-def _not_results(path, problem: str) -> TmazeError:
-    return TmazeError(
-        f"{path}: not a tmaze results file ({problem}); left untouched: give another -o FILE"
-    )
+def _not_results(path, problem: str, for_batch: bool) -> TmazeError:
+    """Someone else's file: `tmaze batch` leaves it untouched and can be given another -o FILE
+    (`tmaze report`, which writes nothing and has no -o, just says what it is)."""
+    hint = "; left untouched: give another -o FILE" if for_batch else ""
+    return TmazeError(f"{path}: not a tmaze results file ({problem}){hint}")
 
 
 def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
@@ -83,10 +92,10 @@ def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
             problem = f"line {lineno}: a record without job_id"
         except TmazeError as e:
             problem = str(e)
-        raise _not_results(path, problem)
+        raise _not_results(path, problem, require_job_id)
     text = out.torn.strip(b"\0 \t\r\n")
     if text and not lines and not text.startswith(b"{"):
-        raise _not_results(path, "its text is not JSON records")
+        raise _not_results(path, "its text is not JSON records", require_job_id)
     kept = []
     for lineno, raw in lines:
         record = parse_record(raw, f"{path}:{lineno}")
@@ -116,19 +125,13 @@ def read_results(path) -> list[dict]:
 def _repair(path, contents: Contents) -> list[str]:
     """Rewrite the real file without its torn tail (keeping the tail beside it) and with its last
     newline; the lines to say on stderr."""
-    from tmaze.io import atomic_write
+    from tmaze.core.io import atomic_write
 
     notes = []
     real = os.path.realpath(path)
     if contents.torn:
         torn_path = beside(path, ".torn")
-        try:
-            with open(torn_path, "ab") as f:
-                f.write(contents.torn + b"\n")
-                f.flush()
-                os.fsync(f.fileno())
-        except OSError as e:
-            raise TmazeError(f"{torn_path}: cannot keep the torn tail: {e.strerror or e}") from None
+        _keep_torn(torn_path, contents.torn + b"\n")
         notes.append(
             f"{path}: removed a torn last line ({len(contents.torn)} bytes, a job cut off "
             f"mid-write); its bytes are kept in {torn_path}"
@@ -138,6 +141,41 @@ def _repair(path, contents: Contents) -> list[str]:
     if contents.unterminated and not contents.torn:
         notes.append(f"{path}: the last record had no newline; restored it")
     return notes
+
+
+def _write_error(path, e: OSError, doing: str, after: str = "") -> TmazeError:
+    """`PATH: doing: strerror after`, exit 1 (a full disk, an I/O error) unless the path is at
+    fault (exit 2)."""
+    from tmaze.core.io import ENVIRONMENT_ERRNOS
+
+    kind = EnvironmentFailure if e.errno in ENVIRONMENT_ERRNOS else TmazeError
+    return kind(f"{path}: {doing}: {e.strerror or e}{after}")
+
+
+def _keep_torn(torn_path: str, data: bytes) -> None:
+    """Append a torn tail to `.NAME.torn`; on failure (a full disk) leave that file as it was
+    (no empty or half-written one) and raise."""
+    existed = os.path.exists(torn_path)
+    try:
+        fd = os.open(torn_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            size = os.fstat(fd).st_size
+            try:
+                view = memoryview(data)
+                while view:
+                    view = view[os.write(fd, view) :]
+                os.fsync(fd)
+            except OSError:
+                with contextlib.suppress(OSError):
+                    os.ftruncate(fd, size)
+                raise
+        finally:
+            os.close(fd)
+    except OSError as e:
+        if not existed:
+            with contextlib.suppress(OSError):
+                os.unlink(torn_path)
+        raise _write_error(torn_path, e, "cannot keep the torn tail") from None
 
 
 def _fsync_dir(folder: str) -> None:
@@ -155,16 +193,19 @@ class ResultsFile:
     `open()` repairs the file and returns the records already there (`notes` says what was
     repaired); `append(record)` writes one line, flushed and fsynced before it returns."""
 
-    def __init__(self, path):
+    def __init__(self, path, inherited_lock: int | None = None):
+        """`inherited_lock`: the descriptor of this file's lock, already held, handed over by
+        the process that started this one (tmaze.batch.detach)."""
         self.path = os.fspath(path)
         self._file = None
         self._lock = None
+        self._inherited_lock = inherited_lock
         self.notes = []
 
     def open(self, drop_failed_ids=()) -> list[dict]:
         """Lock, repair, and read. Records whose job_id is in `drop_failed_ids` and that failed are
         removed from the file (atomically), so those jobs run again."""
-        from tmaze.io import atomic_write
+        from tmaze.core.io import atomic_write
 
         self.take_lock()
         contents = read_contents(self.path)
@@ -178,9 +219,9 @@ class ResultsFile:
             atomic_write(os.path.realpath(self.path), b"".join(jsonl_line(r) for r in records))
         existed = os.path.exists(self.path)
         try:
-            self._file = open(self.path, "ab")
+            self._file = open(self.path, "ab", buffering=0)  # noqa: SIM115 (closed by close())
         except OSError as e:
-            raise TmazeError(f"{self.path}: cannot write: {e.strerror or e}") from None
+            raise _write_error(self.path, e, "cannot write") from None
         if not existed:
             _fsync_dir(os.path.dirname(os.path.realpath(self.path)))  # the new name is durable
         return records
@@ -191,6 +232,8 @@ class ResultsFile:
         except ImportError:  # not POSIX: no lock, single writer is the user's business
             return
         lock_path = beside(self.path, ".lock")
+        if self._adopt_lock(lock_path):
+            return
         try:
             self._lock = open(lock_path, "a")
         except OSError as e:
@@ -204,11 +247,50 @@ class ResultsFile:
                 f"{self.path}: another tmaze batch is writing it (lock held on {lock_path})"
             ) from None
 
+    def _adopt_lock(self, lock_path: str) -> bool:
+        """Keep the inherited lock when it is this file's lock (the same file), else drop it."""
+        import fcntl
+
+        fd, self._inherited_lock = self._inherited_lock, None
+        if fd is None:
+            return False
+        try:
+            held, here = os.fstat(fd), os.stat(lock_path)
+            if (held.st_dev, held.st_ino) == (here.st_dev, here.st_ino):
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # ours already: succeeds at once
+                self._lock = os.fdopen(fd, "a")
+                return True
+        except OSError:
+            pass
+        with contextlib.suppress(OSError):
+            os.close(fd)
+        return False
+
+    def lock_fileno(self) -> int | None:
+        """The descriptor of the lock held (to hand it to a detached sweep), or None."""
+        return self._lock.fileno() if self._lock is not None else None
+
     def append(self, record: dict) -> None:
-        # One write of one whole line: a crash can only tear the last line, which open() removes.
-        self._file.write(jsonl_line(record))
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        """Write one whole line and fsync it. A crash can only tear the last line, which open()
+        removes; a write that fails (a full disk) is cut off at once, so the file ends with the
+        last whole record, and raises EnvironmentFailure naming the file."""
+        line = memoryview(jsonl_line(record))
+        fd = self._file.fileno()
+        size = os.fstat(fd).st_size
+        try:
+            while line:
+                line = line[os.write(fd, line) :]  # a short write, then the error
+            os.fsync(fd)
+        except OSError as e:
+            with contextlib.suppress(OSError):  # freeing blocks works on a full disk too
+                os.ftruncate(fd, size)
+                os.fsync(fd)
+            raise _write_error(
+                self.path,
+                e,
+                "cannot write a record",
+                "; the records before it are kept",
+            ) from None
 
     def close(self) -> None:
         if self._file is not None:
@@ -226,12 +308,24 @@ class ResultsFile:
 
 
 def write_status(path, status: dict) -> None:
-    """The writer's status beside the results (atomic: a reader sees the old or the new one)."""
-    from tmaze.io import atomic_write
+    """The writer's status beside the results (atomic: a reader sees the old or the new one).
+    On a full disk, where no new file fits, the old one is overwritten in place (a reader may
+    see it half-written and ignore it: better than a stale "running"). A status that cannot be
+    written at all is no reason to stop the sweep."""
+    from tmaze.core.io import atomic_write
 
-    status = dict(status, pid=os.getpid(), host=socket.gethostname(), updated=time.time())
-    with contextlib.suppress(OSError, TmazeError):  # a status that cannot be written is no reason
-        atomic_write(beside(path, ".status.json"), dumps(status) + "\n")  # to stop the sweep
+    pid = os.getpid()
+    status = dict(
+        status, pid=pid, token=start_token(pid), host=socket.gethostname(), updated=time.time()
+    )
+    data = (dumps(status) + "\n").encode()
+    target = beside(path, ".status.json")
+    try:
+        atomic_write(target, data)
+    except (OSError, TmazeError):
+        with contextlib.suppress(OSError), open(target, "r+b") as f:
+            f.write(data)
+            f.truncate()
 
 
 def read_status(path) -> dict | None:
@@ -246,7 +340,7 @@ def read_status(path) -> dict | None:
 def _report_items(path) -> tuple[list, list[str]]:
     """(line number, record) of one file for `tmaze report`, and notes: the JSONL of `tmaze batch`
     (a torn last line is skipped, not repaired) or the JSON / JSONL of `tmaze bench --json`."""
-    from tmaze.records import read_records
+    from tmaze.records.record import read_records
 
     path = os.fspath(path)
     try:
@@ -265,7 +359,7 @@ def read_report(paths) -> tuple[list[dict], list[dict], list[str]]:
     """(finished records, failed records, notes) of results files, merged. Records of the same
     job_id (a file given twice, shards that overlap) count once, with a note; a finished record
     wins over a failed one. Finished records are validated: "FILE:LINE: problem"."""
-    from tmaze.records import RecordError, validate_record
+    from tmaze.records.record import RecordError, validate_record
 
     ok, failed, notes = {}, {}, []
     duplicates = 0

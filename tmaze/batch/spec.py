@@ -18,8 +18,8 @@ these values", repeats (learner seeds) and an optional per-job wall-clock limit:
 Jobs = mazes x the cross product of the config lists x seeds. A job's `job_id` hashes the maze
 digest (its grid, start and goal, not its file name) and the resolved LearnConfig, learner seed
 included, so the same spec always names the same jobs, on any host. Nothing the host decides is in
-it: `agents = 0` ("four per thread") becomes DEFAULT_AGENTS here, and `threads` (how many cores
-run a job, chosen by the executor unless the spec sets it) is left out of the id.
+it: `agents = 0` becomes tmaze.core.config.AUTO_AGENTS here (as everywhere), and `threads` (how
+many cores run a job, chosen by the executor unless the spec sets it) is left out of the id.
 
 Seeds: the spec's seeds become LearnConfig.seed. A generated maze's seed is the generate table's
 `seed` (default 0; a list gives several mazes per size), the same for every config and repeat, so
@@ -35,12 +35,11 @@ import itertools
 import json
 import math
 import os
-from dataclasses import replace
 
 from tmaze.batch.jobs import Job, Spec, job_id
-from tmaze.errors import TmazeError, did_you_mean
-from tmaze.io import read_regular
-from tmaze.limits import MAX_RUNS, MAX_SPEC_BYTES
+from tmaze.core.errors import TmazeError, did_you_mean
+from tmaze.core.io import read_regular
+from tmaze.core.limits import MAX_RUNS, MAX_SPEC_BYTES
 
 try:
     import tomllib
@@ -52,11 +51,8 @@ MAZES_KEYS = ("files", "generate")
 GENERATE_KEYS = ("sizes", "kind", "seed", "braid")
 GENERATE_KINDS = ("perfect", "paper")
 
-DEFAULT_AGENTS = 8
-"""agents for a spec that leaves them automatic: fixed, so a job means the same on every host."""
-
 MAX_JOBS = MAX_RUNS
-"""More jobs than this in one spec is a typo (repeats = 10**9), not a sweep (tmaze.limits)."""
+"""More jobs than this in one spec is a typo (repeats = 10**9), not a sweep (tmaze.core.limits)."""
 
 
 def read_spec_file(path) -> dict:
@@ -134,8 +130,9 @@ def _seeds(path, spec: dict) -> list[int]:
 
 def _config_axes(path, table) -> list[tuple[str, list]]:
     """[config] as (key, values) pairs in the spec's order; a scalar is a one-value list. Keys and
-    values are checked by tmaze.config, the one source of the knobs (the CLI flags use it too)."""
-    from tmaze.config import PRESETS, check_value, config_fields
+    values are checked by tmaze.core.config, the one source of the knobs (the CLI flags use it
+    too)."""
+    from tmaze.core.config import PRESETS, check_value, config_fields
 
     if not isinstance(table, dict):
         _fail(path, "config", "must be a table of LearnConfig fields")
@@ -169,7 +166,7 @@ def _config_axes(path, table) -> list[tuple[str, list]]:
 
 def _configs(path, table, seeds) -> list[tuple[dict, object]]:
     """Every (varied values, LearnConfig) of the cross product, seeds last; errors name the key."""
-    from tmaze.config import make_config
+    from tmaze.core.config import make_config, resolve_agents
 
     axes = _config_axes(path, table or {})
     # Each value alone first, so an error names the one key that is wrong.
@@ -199,8 +196,7 @@ def _configs(path, table, seeds) -> list[tuple[dict, object]]:
             except TmazeError as e:
                 together = ", ".join(f"{k}={v!r}" for k, v in values.items())
                 _fail(path, "config", f"{e} (with {together})")
-            if not config.agents:
-                config = replace(config, agents=DEFAULT_AGENTS)
+            config = resolve_agents(config)  # agents 0 in the job's identity: AUTO_AGENTS
             out.append((varied, config))
     return out
 
@@ -210,8 +206,8 @@ def _resolve(base_dir: str, name: str) -> str:
 
 
 def _file_mazes(path, base_dir, files) -> list[tuple[object, dict]]:
-    from tmaze.maze import load
-    from tmaze.records import maze_info
+    from tmaze.core.maze import load
+    from tmaze.records.record import maze_info
 
     if isinstance(files, str):
         files = [files]
@@ -244,10 +240,10 @@ def _range_length(text: str) -> int:
 
 
 def _sizes(path, key, raw) -> list[int]:
-    from tmaze.maze import DEFAULT_MAX_CELLS
+    from tmaze.core.maze import DEFAULT_MAX_CELLS
 
     if isinstance(raw, str):
-        from tmaze.bench import parse_sizes
+        from tmaze.experiments.paper import parse_sizes
 
         if _range_length(raw) > MAX_JOBS:
             _fail(path, key, f"{raw!r} names more than {MAX_JOBS} sizes")
@@ -270,8 +266,8 @@ def _sizes(path, key, raw) -> list[int]:
 
 
 def _generated_mazes(path, generate) -> list[tuple[object, dict]]:
-    from tmaze.generate import generate as make_maze
-    from tmaze.records import maze_info
+    from tmaze.core.generate import generate as make_maze
+    from tmaze.records.record import maze_info
 
     tables = generate if isinstance(generate, list) else [generate]
     out = []
@@ -350,7 +346,7 @@ def _mazes(path, base_dir, spec) -> list[tuple[object, dict]]:
 def _require_reachable(path, maze, meta) -> None:
     """As `tmaze train` refuses it: from a fixed start that cannot reach the goal nothing is
     learned, so the whole sweep is refused before it runs rather than recording empty jobs."""
-    from tmaze.metrics import shortest_path_length
+    from tmaze.core.metrics import shortest_path_length
 
     if shortest_path_length(maze) is None:
         where = meta.get("path") or f"{meta.get('generator')} {maze.height}x{maze.width}"

@@ -5,14 +5,14 @@ import math
 import sys
 from dataclasses import dataclass
 
-from tmaze.errors import TmazeError
+from tmaze.core.errors import TmazeError
 
 PROG = "tmaze"
 
 
 def warn(message: str) -> None:
     """One line `tmaze: warning: ...` on stderr."""
-    from tmaze.cli.streams import one_line
+    from tmaze.cli.safe_streams import one_line
 
     print(f"{PROG}: warning: {one_line(message)}", file=sys.stderr)
 
@@ -92,7 +92,7 @@ def maze_size(text: str) -> tuple[int, int]:
 
 def add_maze_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
     """MAZE, --format, --start-cell, --goal-cell, --max-cells: for every command reading a maze."""
-    from tmaze.maze import DEFAULT_MAX_CELLS
+    from tmaze.core.maze import DEFAULT_MAX_CELLS
 
     if required:
         parser.add_argument(
@@ -138,7 +138,7 @@ def add_maze_arguments(parser: argparse.ArgumentParser, required: bool = True) -
 
 def load_maze(args: argparse.Namespace):
     """The Maze named by add_maze_arguments' options (MazeError on bad input)."""
-    from tmaze.maze import load
+    from tmaze.core.maze import load
 
     return load(
         args.maze,
@@ -180,7 +180,7 @@ def add_learn_arguments(parser: argparse.ArgumentParser) -> None:
     docstring; unset ones keep the preset's (or the paper's Table I) value."""
     from dataclasses import fields
 
-    from tmaze.config import CHOICES, PRESETS, LearnConfig, field_docs
+    from tmaze.core.config import CHOICES, PRESETS, LearnConfig, field_docs
 
     defaults, docs = LearnConfig(), field_docs()
     g = parser.add_argument_group("learning options (defaults: the paper's Table I)")
@@ -212,14 +212,14 @@ def option_name(field: str) -> str:
 
 def learn_overrides(args: argparse.Namespace) -> dict:
     """{field: value} of add_learn_arguments' options (None where not given)."""
-    from tmaze.config import config_fields
+    from tmaze.core.config import config_fields
 
     return {name: getattr(args, name) for name in config_fields()}
 
 
 def config_from_args(args: argparse.Namespace):
     """The LearnConfig of add_learn_arguments' options (TmazeError on an impossible combination)."""
-    from tmaze.config import UNBOUNDED_EPISODES, make_config
+    from tmaze.core.config import UNBOUNDED_EPISODES, make_config
 
     overrides = learn_overrides(args)
     if overrides["episodes"] is None and args.until not in (None, "budget"):
@@ -230,15 +230,15 @@ def config_from_args(args: argparse.Namespace):
 def require_learnable(maze, config) -> None:
     """Refuse (TmazeError) a run that cannot work: it would not fit in memory, or a fixed start
     cannot reach the goal (it would learn nothing)."""
-    from tmaze import metrics
-    from tmaze.config import check_memory
+    from tmaze.core import metrics
+    from tmaze.core.config import check_memory
 
     check_memory(config, maze.height * maze.width)
     if config.start == "fixed" and metrics.shortest_path_length(maze) is None:
         raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
 
 
-# The tui command's name for it (kept so cli/tui.py needs no change).
+# The tui command's name for it (kept so cli/tui_command.py needs no change).
 require_reachable_goal = require_learnable
 
 
@@ -271,12 +271,12 @@ def declare_paths(parser, **roles) -> None:
 
 
 def check_paths(args: argparse.Namespace) -> None:
-    """Refuse, before any work: an output that cannot be written (tmaze.io.check_output and
+    """Refuse, before any work: an output that cannot be written (tmaze.core.io.check_output and
     check_output_folder), an output that is one of the command's inputs (by path, symlink or hard
     link), and two outputs that are one file."""
     import os
 
-    from tmaze import io
+    from tmaze.core import io
 
     roles = getattr(args, "path_roles", None)
     if roles is None:

@@ -11,8 +11,8 @@ import io
 import os
 import tempfile
 
-from tmaze.errors import EnvironmentFailure, TmazeError
-from tmaze.limits import MAX_THREADS
+from tmaze.core.errors import EnvironmentFailure, TmazeError
+from tmaze.core.limits import MAX_THREADS
 
 _ti = None
 _threads = None
@@ -32,7 +32,7 @@ def taichi():
         os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
         # Taichi takes any sys.stdout but the process's own for a notebook's, says so on stderr
         # and wraps every kernel launch; tmaze's kernels never print, and the CLI's stdout is a
-        # filter over the real one (tmaze.cli.streams).
+        # filter over the real one (tmaze.cli.safe_streams).
         os.environ.setdefault("TI_ENABLE_PYBUF", "0")
         usable_cache_folders(os.environ)
         import taichi
