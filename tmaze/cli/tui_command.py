@@ -33,6 +33,9 @@ def add_tui_parser(subparsers) -> None:
   tmaze tui mazes/maze55.txt --heuristic greedy-deadend --start fixed
   tmaze tui mazes/maze41.txt --heuristic deadend --start varied --agents 64
   tmaze tui --size 101 --kind perfect --heuristic deadend --replay trail
+  tmaze tui mazes/maze21.txt --compare heuristic   # the four heuristics side by side
+  tmaze tui mazes/maze41.txt --compare start --heuristic deadend
+  tmaze tui mazes/maze41.txt --compare replay=off,trail --start varied
   ssh -t host tmaze tui --ascii               # plain characters instead of colour blocks
 """,
     )
@@ -74,6 +77,26 @@ def add_tui_parser(subparsers) -> None:
         help="frame rate cap (default: 20, 10 above 128x128 cells)",
     )
     t.add_argument(
+        "--serve",
+        action="store_true",
+        help="serve the app to a web browser instead (textual-serve, the optional extra web); "
+        "over SSH: ssh -L 8000:localhost:8000 host 'tmaze tui maze.txt --serve', then open "
+        "http://localhost:8000",
+    )
+    t.add_argument("--port", type=int, default=8000, help="--serve's port (default: 8000)")
+    t.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="--serve's address (default: 127.0.0.1; another one serves the app to the network)",
+    )
+    t.add_argument(
+        "--compare",
+        metavar="WHAT",
+        help="learn the maze with 2 to 4 variants side by side, same seed: `heuristic` (the "
+        "four), `start` (fixed, varied, frontier) or FIELD=v1,v2,... for any learning option "
+        "(e.g. replay=off,trail or agents=1,16); one shared coverage plot",
+    )
+    t.add_argument(
         "--ascii",
         action="store_true",
         help="draw the maze with plain characters (# wall, o path, @ agent, S, G)",
@@ -95,17 +118,29 @@ def cmd_tui(args) -> int:
     else:
         maze = load_maze(args)
     config = config_from_args(args)
-    require_reachable_goal(maze, config)
+    variants = None
+    if args.compare is not None:
+        from tui.compare import parse_compare
+
+        variants = parse_compare(args.compare, config)
+        for _, variant in variants:
+            require_reachable_goal(maze, variant)
+    else:
+        require_reachable_goal(maze, config)
     from tui.app import make_app
     from tui.run_control import DEFAULT_SPEED, SPEEDS
-    from tui.terminal import colour_level
+    from tui.terminal import colour_level, under_web_driver
 
     speed = DEFAULT_SPEED if args.speed is None else args.speed - 1
     if not 0 <= speed < len(SPEEDS):
         raise TmazeError(f"--speed must be 1..{len(SPEEDS)}")
     if args.fps is not None and not args.fps > 0:
         raise TmazeError("--fps must be > 0")
-    if not (sys.stdout.isatty() and sys.stdin.isatty()):
+    if args.serve:
+        from tui.serve import serve
+
+        return serve(getattr(args, "argv", sys.argv[1:]), args.host, args.port)
+    if not (sys.stdout.isatty() and sys.stdin.isatty()) and not under_web_driver():
         # Textual would write escape codes into the pipe and exit 0.
         raise TmazeError(
             "tmaze tui needs a terminal (stdin and stdout are not both a TTY): "
@@ -114,6 +149,22 @@ def cmd_tui(args) -> int:
     colours = colour_level()
     if colours == "mono":
         os.environ.setdefault("NO_COLOR", "1")  # a terminal without colours: Textual's greys too
+    if variants is not None:
+        from tui.compare import CompareApp
+
+        app = CompareApp(
+            maze,
+            variants,
+            ascii=args.ascii,
+            colours=colours,
+            autostart=not args.paused,
+            speed=speed,
+            fps=args.fps,
+        )
+        app.run()
+        if not under_web_driver():  # (there stdout is the browser's channel)
+            print(app.summary())
+        return int(app.return_code or 0)
     app = make_app(
         maze,
         config,
@@ -126,6 +177,6 @@ def cmd_tui(args) -> int:
         maze_seed=args.maze_seed,
     )
     app.run()
-    if app.result is not None:
+    if app.result is not None and not under_web_driver():
         print(app.summary())
     return int(app.return_code or 0)
