@@ -389,12 +389,15 @@ def test_the_legend_names_what_is_drawn_and_m_p_update_it():
     command = f"{TMAZE} tui mazes/maze21.txt --paused; sleep 30"
     term = Tmux("legend", command, 120, 40, env={"COLORTERM": "truecolor"})
     try:
-        text = term.wait(lambda s: "optimum 36" in s, "the app")
-        legend = next(line for line in text.splitlines() if "╰" in line and "far" in line)
-        assert all(word in legend for word in LEGEND_WORDS), legend
+
+        def full_legend(screen: str) -> bool:  # (the box reaches its width after a layout)
+            lines = [line for line in screen.splitlines() if "╰" in line and "far" in line]
+            return bool(lines) and all(word in lines[0] for word in LEGEND_WORDS)
+
+        term.wait(lambda s: "optimum 36" in s and full_legend(s), "the app and its legend")
         term.send("m")
         term.send("p")
-        text = term.wait(
+        term.wait(
             lambda s: any(
                 "╰" in line and "agents" in line and "far" not in line and "path" not in line
                 for line in s.splitlines()
