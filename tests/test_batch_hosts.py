@@ -168,7 +168,9 @@ def lab(tmp_path_factory):
                 if time.monotonic() > deadline:
                     pytest.skip("sshd did not listen")
                 time.sleep(0.2)
-        yield Lab(folder, ports)
+        lab = Lab(folder, ports)
+        lab.key_folders = _key_folders()  # left by sweeps before these tests (killed with -9)
+        yield lab
     finally:
         daemon.terminate()
         daemon.wait(timeout=10)
@@ -196,6 +198,10 @@ def _comparable(record: dict) -> dict:
             value = {k: v for k, v in value.items() if k != "threads"}
         out[key] = value
     return out
+
+
+def _key_folders() -> set:
+    return set(REMOTE_HOME.glob(".tmaze-tls-*"))
 
 
 def _ps_args() -> list[str]:
@@ -379,7 +385,8 @@ def test_twenty_jobs_on_two_hosts(lab, tmp_path):
 
     def watch():
         # While it runs: the key is on the hosts in a 0600 file, and no command line holds it.
-        keys = list(REMOTE_HOME.glob(".tmaze-tls-*/key.pem"))
+        keys = [f / "key.pem" for f in _key_folders() - lab.key_folders]
+        keys = [k for k in keys if k.exists() and k.stat().st_size]
         if not keys:
             return proc.poll() is not None
         key = keys[0]
@@ -499,7 +506,7 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
     status = _status(lab, spec)
     assert status["state"] == "finished" and status["done"] == 8
     assert not _dask_processes(lab)
-    assert not list(REMOTE_HOME.glob(".tmaze-tls-*"))
+    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
 
 
 @pytest.mark.slow
@@ -569,7 +576,7 @@ def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path
     assert "stopped by SIGINT" in err
     _wait(lambda: not any(_alive(p) for p in remote), timeout=30, what="the remote processes")
     assert not _dask_processes(lab)
-    assert not list(REMOTE_HOME.glob(".tmaze-tls-*"))
+    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
     first = recorded(results)
     assert 2 <= len(first) < 8 and len(set(first)) == len(first)
     code, out, err = lab.run(["batch", spec, "--workers", "2"], timeout=300)  # here, no hosts
@@ -598,5 +605,31 @@ def test_a_signal_while_the_cluster_starts_tears_it_down(lab, tmp_path, signum, 
         kill_group(proc)
     assert proc.returncode == code, err.decode()
     _wait(lambda: not _dask_processes(lab), timeout=30, what="the remote processes to end")
-    assert not list(REMOTE_HOME.glob(".tmaze-tls-*"))
+    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
     assert len(recorded(tmp_path / "results.jsonl")) < 8
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_every_host_gone_ends_the_sweep_resumable(lab, tmp_path):
+    """Every host's nanny and worker killed mid-sweep: the sweep does not wait forever; it ends
+    (exit 1) with one line saying so, and what finished stays recorded for a resume."""
+    spec = _spec(tmp_path, SLOW_HOSTS_JOBS)
+    results = tmp_path / "results.jsonl"
+    proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
+    try:
+        _wait(lambda: len(recorded(results)) >= 1, timeout=180, what="a first result")
+        for pid in _dask_processes(lab):
+            os.kill(pid, signal.SIGKILL)
+        out, err = proc.communicate(timeout=150)
+    finally:
+        kill_group(proc)
+    err = err.decode()
+    assert proc.returncode == 1, err
+    assert "every host of the sweep is gone" in err and "Traceback" not in err
+    ids = recorded(results)
+    assert 1 <= len(ids) < 8 and len(set(ids)) == len(ids)
+    status = _status(lab, spec)
+    assert status["state"] == "stopped" and "every host" in (status["reason"] or "")
+    assert not _dask_processes(lab)
+    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone

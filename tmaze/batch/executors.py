@@ -200,6 +200,9 @@ def require_dask() -> None:
         raise TmazeError("--scheduler needs Dask: pip install 'tmaze[cluster]'") from None
 
 
+RESULT_WAIT_S = 5.0
+"""How long the Dask executor waits to fetch a finished job's result before polling again."""
+
 WHERE_EVERY_S = 1.0
 """How often the Dask executor asks the scheduler which worker runs each job (on_worker)."""
 
@@ -275,12 +278,15 @@ def run_dask(
             if on_worker is not None:
                 _tell_workers(client, {f: running[f] for f in done}, on_worker, done=True)
             for future in done:
-                job = running.pop(future)
                 try:
-                    record = future.result()
+                    record = future.result(timeout=RESULT_WAIT_S)
+                except TimeoutError:
+                    # Its result was on a worker that has died since: Dask computes it again.
+                    # It stays running, and the loop keeps polling the stop flag meanwhile.
+                    continue
                 except Exception as e:  # KilledWorker, a lost connection, ...
-                    record = failed_record(job.payload(), e)
-                yield job, record
+                    record = failed_record(running[future].payload(), e)
+                yield running.pop(future), record
     finally:
         if running:
             with contextlib.suppress(Exception):

@@ -47,6 +47,8 @@ KEY_FOLDER_PREFIX = ".tmaze-tls-"
 JOB_RESOURCE = "tmaze-job"
 """A Dask resource each worker has one of and each job takes: one job at a time per worker
 process (one Taichi runtime), however many threads it has."""
+ALL_GONE_S = 30.0
+"""With no worker left on any host for this long, the sweep ends (its jobs left stay to do)."""
 COUNT_EVERY_S = 2.0
 """How often the workers connected on each host are counted again for --status."""
 
@@ -150,34 +152,15 @@ class Cluster:
         running job's host told to `progress` (a SweepProgress)."""
         from tmaze.batch import executors
 
-        progress.set_hosts(self.workers)
-        counted = [time.monotonic()]
-        counts = dict(self.workers)
-
-        def on_worker(job, name):
-            progress.job_host(job, worker_host(name))
-            if time.monotonic() - counted[0] < COUNT_EVERY_S:
-                return
-            counted[0] = time.monotonic()
-            now = self.live_workers()
-            for host, count in now.items():
-                if count == 0 < counts.get(host, 0):
-                    progress.message(
-                        f"{host}: its workers are gone; the jobs it was running run again on "
-                        "the other hosts",
-                        always=True,
-                    )
-            counts.update(now)
-            progress.set_hosts(now)
-
+        watch = _HostWatch(self, progress)
         return self.where(), lambda jobs: executors.run_dask(
             jobs,
             stop,
             self.address,
             run_job=run_job,
-            on_progress=progress.job_progress,
+            on_progress=watch.on_progress,
             security=self.security,
-            on_worker=on_worker,
+            on_worker=watch.on_worker,
             resources={JOB_RESOURCE: 1},
         )
 
@@ -190,6 +173,47 @@ class Cluster:
             if host in counts:
                 counts[host] += 1
         return counts
+
+
+class _HostWatch:
+    """While the jobs run: the host of each job for the progress, the workers each host has
+    (a host whose workers are gone is named once), and an end when every host is gone."""
+
+    def __init__(self, cluster: Cluster, progress):
+        self.cluster, self.progress = cluster, progress
+        self.counts = dict(cluster.workers)
+        self.counted = time.monotonic()
+        self.gone_since = None
+        progress.set_hosts(self.counts)
+
+    def on_worker(self, job, name) -> None:
+        self.progress.job_host(job, worker_host(name))
+
+    def on_progress(self, job, fraction) -> None:
+        self.progress.job_progress(job, fraction)
+        now = time.monotonic()
+        if now - self.counted < COUNT_EVERY_S:
+            return
+        self.counted = now
+        counts = self.cluster.live_workers()
+        for host, count in counts.items():
+            if count == 0 < self.counts.get(host, 0):
+                self.progress.message(
+                    f"{host}: its workers are gone; the jobs it was running run again on the "
+                    "other hosts",
+                    always=True,
+                )
+        self.counts = counts
+        self.progress.set_hosts(counts)
+        if any(counts.values()):
+            self.gone_since = None
+        elif self.gone_since is None:
+            self.gone_since = now
+        elif now - self.gone_since > ALL_GONE_S:
+            raise EnvironmentFailure(
+                f"every host of the sweep is gone (no worker for {ALL_GONE_S:g} s); the jobs "
+                "left stay to do: run the same command again to resume"
+            )
 
 
 async def _start(usable, ok, plan: Plan, folder: str, security):
