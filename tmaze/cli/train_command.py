@@ -6,12 +6,13 @@ from tmaze.cli.common import (
     add_learn_arguments,
     add_maze_arguments,
     config_from_args,
+    declare_paths,
     load_maze,
     make_subparser,
     require_learnable,
     warn,
 )
-from tmaze.core.io import check_output, strict_json
+from tmaze.core.io import strict_json
 
 
 def add_train_parser(subparsers) -> None:
@@ -39,7 +40,8 @@ def add_train_parser(subparsers) -> None:
     o.add_argument(
         "--json",
         action="store_true",
-        help="print one JSON object on stdout (DESIGN's result names) and nothing else",
+        help="print one JSON object on stdout (the record: episodes, moves, solved, "
+        "coverage_pct, ...) and nothing else",
     )
     o.add_argument(
         "--save", metavar="FILE", help="save the learned policy (.npz) for `tmaze solve`"
@@ -51,6 +53,7 @@ def add_train_parser(subparsers) -> None:
         help="learn through the packed engine: the result is the same with any --threads and on "
         "any machine (one thread advances the run; every option but --time-limit-s)",
     )
+    declare_paths(p, inputs=(("maze", "maze file"),), outputs=(("save", "--save file"),))
     p.set_defaults(func=cmd_train)
 
 
@@ -66,8 +69,6 @@ def cmd_train(args) -> int:
     maze = load_maze(args)
     config = config_from_args(args)
     require_learnable(maze, config)
-    if args.save is not None:
-        check_output(args.save, "--save file")  # refused now, not after the learning
     learner = (PackedLearner if args.deterministic else Learner)(maze, config)
     bar = ProgressLine("learning", quiet=args.quiet)
 
@@ -134,6 +135,8 @@ def train_summary(maze, result, saved: str | None = None) -> str:
             else f"{result.path_length - result.shortest_path_length} longer than shortest"
         )
         greedy = f"{result.path_length} moves (shortest {result.shortest_path_length}): {verdict}"
+    elif result.shortest_path_length is None:
+        greedy = "none: the start cannot reach the goal (no path exists)"
     else:
         greedy = f"does not reach the goal (shortest path {result.shortest_path_length})"
     rows = [
