@@ -39,6 +39,7 @@ from tmaze.batch.ssh_checks import (
     remove_keys,
 )
 from tmaze.core.errors import EnvironmentFailure, TmazeError
+from tmaze.core.printable import one_line
 
 START_TIMEOUT_S = 180.0
 """The workers have this long to start and reach the scheduler."""
@@ -346,7 +347,7 @@ def _keep(checked: list, plan: Plan, say) -> tuple[list, list]:
     named in one line. EnvironmentFailure when no worker host, or not the scheduler's, is left."""
     for c in checked:
         if c.problem:
-            say(f"{c.host.text}: {c.problem}; left out of this sweep")
+            say(f"{c.host.text}: {one_line(c.problem)}; left out of this sweep")
     ok = [c for c in checked if not c.problem]
     if plan.scheduler_host and plan.scheduler_host.text not in {c.host.text for c in ok}:
         raise EnvironmentFailure(
@@ -384,7 +385,7 @@ def _bring_up(loop, plan: Plan, folder: str, say, stop, started: _Started) -> No
         )
     except (TimeoutError, OSError, Exception) as e:
         raise EnvironmentFailure(
-            f"the Dask cluster over SSH did not start: {str(e) or type(e).__name__}"
+            f"the Dask cluster over SSH did not start: {one_line(str(e) or type(e).__name__)}"
         ) from None
     started.cluster = Cluster(
         address=spec_cluster.scheduler_address,
@@ -409,8 +410,8 @@ def _teardown(loop, started: _Started, folder: str, say) -> None:
 
     try:
         for line in loop.run(close(), TEARDOWN_TIMEOUT_S * 2):
-            say(line)
+            say(one_line(line))
     except Exception as e:
-        say(f"teardown of the Dask cluster over SSH: {str(e) or type(e).__name__}")
+        say(f"teardown of the Dask cluster over SSH: {one_line(str(e) or type(e).__name__)}")
     finally:
         loop.close()
