@@ -110,6 +110,7 @@ class MazeView(Widget):
         """What is being made (shown in the border instead of the legend), or None."""
         self.subtitle = Text()
         """The bottom border's text: the legend, or what is being made."""
+        self._legend_key: tuple | None = None
         self.title_prefix = ""
         """Said first in the box's title (compare mode: the variant)."""
         self.inspection = None
@@ -271,6 +272,13 @@ class MazeView(Widget):
         return text
 
     def _show_legend(self) -> None:
+        """The bottom border's text, set anew only when what it says changed (not every frame:
+        setting a border text refreshes the box)."""
+        key = (self.size.width, self.show_heat, self.show_path, self.show_agents)
+        key += (self.scale.mode, self.busy)
+        if key == self._legend_key:
+            return
+        self._legend_key = key
         if self.busy:
             self.subtitle = Text(f"⧗ {self.busy}", NO_STYLE)
         else:
@@ -306,9 +314,11 @@ class MazeView(Widget):
         h, w = self.maze.height, self.maze.width
         self.scale = fit_scale(h, w, cols, rows, ascii=self.ascii)
         # The size and the scale first: a narrow box truncates the end of its title.
-        self.border_title = f"{h}x{w} · {self.scale.label}"
+        title = f"{h}x{w} · {self.scale.label}"
         if self.title_prefix:
-            self.border_title = f"{self.title_prefix} · {self.border_title}"
+            title = f"{self.title_prefix} · {title}"
+        if title != self.border_title:  # (setting it refreshes the box)
+            self.border_title = title
         self._show_legend()
         if cols <= 0 or rows <= 0:
             self._rows = np.zeros((0, 0), dtype=np.uint16)
