@@ -3,6 +3,7 @@ call either works or raises ValueError or TypeError (tmaze's TmazeError, TmazeTy
 one-line message naming the argument; never AttributeError, IndexError, KeyError, MemoryError or
 OverflowError, and never a result built on a bad argument."""
 
+import functools
 import math
 
 import numpy as np
@@ -246,3 +247,56 @@ def test_the_env_examples():
         env.step(0)
     with pytest.raises(TmazeError, match="on a wall"):
         env.reset(options={"cell": (0, 0)})
+
+
+# -- every public function, each argument given a value of the wrong kind ------------------------
+
+PUBLIC_CALLS = {
+    "load_maze(path)": lambda v: tmaze.load_maze(v),
+    "load_maze(fmt)": lambda v: tmaze.load_maze(DATA / "maze7x7.txt", fmt=v),
+    "load_maze(max_cells)": lambda v: tmaze.load_maze(DATA / "maze7x7.txt", max_cells=v),
+    "loads_maze(text)": lambda v: tmaze.loads_maze(v),
+    "save_maze(maze)": lambda v: tmaze.save_maze(v, "/nonexistent/m.txt"),
+    "save_maze(path)": lambda v: tmaze.save_maze(M7, v),
+    "save_maze(fmt)": lambda v: tmaze.save_maze(M7, "/nonexistent/m.txt", v),
+    "make_config(preset)": lambda v: tmaze.make_config(v),
+    "train(preset)": lambda v: tmaze.train(M7, preset=v, episodes=-1),
+    "Policy.load(path)": lambda v: tmaze.Policy.load(v, M7),
+    "Policy.load(maze)": lambda v: tmaze.Policy.load(DATA / "maze7x7.txt", v),
+    "Learner(maze)": lambda v: tmaze.Learner(v, LearnConfig()),
+    "Learner(config)": lambda v: tmaze.Learner(M7, v),
+    "plan(name)": lambda v: bench.plan((v,)),
+    "plan(kind)": lambda v: bench.plan(("init",), kind=v),
+    "render_tables": lambda v: tmaze.render_tables(v),
+    "render_tables([v])": lambda v: tmaze.render_tables([v]),
+    "table_rows": lambda v: tmaze.table_rows(v),
+    "render_plots": lambda v: tmaze.render_plots(v),
+    "read_records": lambda v: tmaze.read_records(v),
+    "write_records(path)": lambda v: tmaze.write_records(v, []),
+    "write_records(records)": lambda v: tmaze.write_records("/nonexistent/r.json", v),
+    "generate_maze(max_cells)": lambda v: tmaze.generate_maze(9, 9, max_cells=v),
+    "generate_maze(carver)": lambda v: tmaze.generate_maze(9, 9, carver=v),
+}
+
+
+@pytest.mark.parametrize("call", PUBLIC_CALLS, ids=list(PUBLIC_CALLS))
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(value=ODD_VALUES)
+def test_public_functions_refuse_a_wrong_argument_by_name(call, value):
+    refused(PUBLIC_CALLS[call], value)
+
+
+@FUZZ
+@given(
+    st.sampled_from(["experiment", "variant", "row", "impl", "size", "coverage_pct", "config"]),
+    ODD_VALUES,
+)
+def test_report_functions_refuse_a_bad_record_with_one_line(tmp_path_factory, key, value):
+    records = [dict(good_record(), **{key: value})]
+    for render in (tmaze.render_tables, tmaze.table_rows, tmaze.render_plots):
+        refused(render, records)
+
+
+@functools.cache
+def good_record() -> dict:
+    return tmaze.train(M7, episodes=5, agents=1, threads=1).record()

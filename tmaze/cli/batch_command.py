@@ -183,7 +183,7 @@ def _refuse_overwriting_inputs(args, spec) -> None:
     """The results file (and with --detach its log and pidfile) may be neither the spec nor one
     of its maze files: a resume repairs the results file in place."""
     from tmaze.batch.detach import log_and_pid_paths
-    from tmaze.core.io import check_distinct
+    from tmaze.core.io import check_distinct, check_output
 
     inputs = [("sweep spec", args.spec)]
     inputs += [
@@ -192,6 +192,8 @@ def _refuse_overwriting_inputs(args, spec) -> None:
     outputs = [("results file", spec.output)]
     if args.detach:
         log, pid = log_and_pid_paths(spec.output)
+        check_output(log, "log")  # a FIFO there would block the start
+        check_output(pid, "pidfile")
         outputs += [("log", log), ("pidfile", pid)]
     check_distinct(inputs, outputs)
 

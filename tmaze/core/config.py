@@ -189,7 +189,7 @@ def make_config(preset: str | None = None, **overrides) -> LearnConfig:
     misspelt name), so a batch spec can be checked key by key with it."""
     values = {}
     if preset is not None:
-        if preset not in PRESETS:
+        if not isinstance(preset, str) or preset not in PRESETS:
             raise TmazeError(
                 f"unknown preset {preset!r} (choose from {', '.join(PRESETS)})"
                 f"{did_you_mean(str(preset), PRESETS)}"

@@ -2,6 +2,8 @@
 
 import difflib
 
+from tmaze.core.printable import one_line
+
 
 class TmazeError(ValueError):
     """A user-facing problem (bad file, impossible option). Its message is one line, shown as is.
@@ -10,6 +12,10 @@ class TmazeError(ValueError):
     `exit_status` is 2 (bad input); subclasses for failures of the environment use 1."""
 
     exit_status = 2
+
+    def __init__(self, message="", *args):
+        # one line, whatever a file name or a value inside it holds (tmaze.core.printable)
+        super().__init__(one_line(message), *args)
 
 
 class TmazeTypeError(TmazeError, TypeError):

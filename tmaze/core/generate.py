@@ -29,6 +29,7 @@ from array import array
 
 import numpy as np
 
+from tmaze.core.args import int_arg
 from tmaze.core.errors import TmazeTypeError
 from tmaze.core.limits import DEFAULT_MAX_CELLS
 from tmaze.core.maze import Maze, MazeError, check_size, from_grid
@@ -307,7 +308,7 @@ def generate(
     if not 0 <= int(seed) < 2**64:
         raise MazeError(f"generate: seed must be in 0 .. 2**64-1, not {seed}")
     h, w = int(height), int(width)
-    check_size(h, w, max_cells)  # before anything is allocated
+    check_size(h, w, int_arg("generate", "max_cells", max_cells, 1))  # before anything is allocated
     rows, cols = (h - 1) // 2, (w - 1) // 2  # rooms at odd coordinates up to H-2 / W-2
     rng = np.random.Generator(np.random.PCG64(seed))
     grid = np.zeros((h, w), dtype=np.uint8)

@@ -43,12 +43,12 @@ line "FILE:LINE: problem".
 import functools
 import hashlib
 import numbers
-import os
 from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
 
+from tmaze.core.args import choice_arg, instance_arg, int_arg, path_arg
 from tmaze.core.errors import TmazeError, TmazeTypeError
 from tmaze.core.limits import DEFAULT_MAX_CELLS, MAZE_FILE_BYTES_PER_CELL
 
@@ -330,6 +330,11 @@ def loads(
     source: str = "<string>",
 ) -> Maze:
     """Parse a maze from text (str or bytes); `fmt` None or 'auto' detects (see the module doc)."""
+    if not isinstance(text, (str, bytes, bytearray, memoryview)):
+        raise TmazeTypeError(f"loads_maze: text must be str or bytes, not {type(text).__name__}")
+    if fmt is not None and not isinstance(fmt, str):
+        raise TmazeTypeError(f"loads_maze: fmt must be a str, not {type(fmt).__name__}")
+    int_arg("loads_maze", "max_cells", max_cells, 1)
     data = text.encode("utf-8") if isinstance(text, str) else bytes(text)
     if fmt in (None, "auto"):
         fmt = None
@@ -414,7 +419,10 @@ def load(
     and only when its size can hold at most `max_cells` cells (tmaze.core.limits)."""
     from tmaze.core.io import TooBig, read_regular
 
-    source = os.fspath(path)
+    source = path_arg("load_maze", "path", path)
+    if fmt is not None and not isinstance(fmt, str):
+        raise TmazeTypeError(f"load_maze: fmt must be a str, not {type(fmt).__name__}")
+    int_arg("load_maze", "max_cells", max_cells, 1)
     # A file certainly too large for max_cells cells is refused before it is read.
     limit = MAZE_FILE_BYTES_PER_CELL * max_cells + (1 << 20)
     try:
@@ -450,6 +458,8 @@ def dumps(maze: Maze, fmt: str = "paper") -> str:
 
 def _text_bytes(maze: Maze, fmt: str) -> bytes:
     """dumps as ASCII bytes (what save writes: no decode and encode of a 32 MB text)."""
+    instance_arg("save_maze", "maze", maze, Maze, "a tmaze.Maze")
+    choice_arg("save_maze", "fmt", fmt, FORMATS)
     g = np.asarray(maze.grid, dtype=np.uint8)
     h, w = g.shape
     if fmt == "paper":
@@ -472,4 +482,4 @@ def save(maze: Maze, path, fmt: str = "paper") -> None:
     """Write the maze to `path` atomically (a temporary file beside it, then os.replace)."""
     from tmaze.core.io import atomic_write
 
-    atomic_write(path, _text_bytes(maze, fmt))
+    atomic_write(path_arg("save_maze", "path", path), _text_bytes(maze, fmt))

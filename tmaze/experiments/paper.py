@@ -196,11 +196,11 @@ def plan(
     if isinstance(experiments, str):
         experiments = (experiments,)
     for name in experiments:
-        if name not in EXPERIMENTS:
+        if not isinstance(name, str) or name not in EXPERIMENTS:
             raise TmazeError(
                 f"unknown experiment {name!r} (choose from {', '.join(EXPERIMENTS)}, all)"
             )
-    if kind not in (None, "paper", "perfect"):
+    if kind is not None and (not isinstance(kind, str) or kind not in ("paper", "perfect")):
         raise TmazeError(f"kind must be paper or perfect, not {kind!r}")
     sizes = check_sizes(sizes)
     # the count of runs before any is planned or any maze read: repeats = 10**9 is a typo

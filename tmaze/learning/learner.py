@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from tmaze.core import metrics
+from tmaze.core.args import instance_arg
 from tmaze.core.config import (  # noqa: F401  (re-exported: the config's historical home)
     CHOICES,
     HEURISTICS,
@@ -174,6 +175,8 @@ class Learner:
     def __init__(self, maze: Maze, config: LearnConfig, *, shortest: int | None | str = "bfs"):
         """shortest: the maze's BFS shortest path length if the caller knows it (None: the goal
         is out of reach); by default a BFS here (seconds of a 1001 x 1001 maze)."""
+        instance_arg("Learner", "maze", maze, Maze, "a tmaze.Maze")
+        instance_arg("Learner", "config", config, LearnConfig, "a tmaze.LearnConfig")
         validate(config)
         check_memory(config, maze.height * maze.width)  # before any array: --agents 10**9 in bench
         self.maze = maze

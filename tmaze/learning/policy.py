@@ -6,7 +6,6 @@ is read field by field from the zip, never with pickle.
 """
 
 import json
-import os
 import struct
 import zipfile
 import zlib
@@ -15,6 +14,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from tmaze.core import io, metrics
+from tmaze.core.args import instance_arg, path_arg
 from tmaze.core.config import LearnConfig, config_fields, make_config
 from tmaze.core.errors import TmazeError, TmazeTypeError
 from tmaze.core.limits import POLICY_FILE_BYTES_PER_CELL
@@ -97,7 +97,8 @@ def load(path, maze: Maze) -> Policy:
     Every field's type, shape and dtype is checked against the maze before use, and array sizes are
     read from the .npy headers inside the zip before anything is decompressed (so a deflate bomb
     costs nothing)."""
-    name = os.fspath(path)
+    name = path_arg("Policy.load", "path", path)
+    instance_arg("Policy.load", "maze", maze, Maze, "a tmaze.Maze")
     h, w = maze.height, maze.width
     try:
         with io.open_regular(name, _max_bytes(h, w), "policy file") as f:

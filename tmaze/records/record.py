@@ -207,6 +207,16 @@ def validate_record(record) -> None:
             raise RecordError(f"maze.{key} must be {_names(allowed)}, not {maze.get(key)!r}")
     if not isinstance(record.get("machine"), dict):
         raise RecordError("machine must be an object")
+    for key in TEXT_LABELS:  # the table's labels, when present
+        if record.get(key) is not None and not isinstance(record[key], str):
+            raise RecordError(f"{key} must be a string, not {record[key]!r}")
+    for key in ("size", "repeat"):
+        if record.get(key) is not None and not _type_ok(record[key], (int,)):
+            raise RecordError(f"{key} must be int, not {record[key]!r}")
+
+
+TEXT_LABELS = ("experiment", "variant", "row", "impl", "job_id", "status")
+"""Optional record keys that label a table's cells: strings when present."""
 
 
 MAX_DEPTH = 64
@@ -231,9 +241,12 @@ def dumps_records(records, jsonl: bool = False) -> str:
 
 def write_records(path, records) -> None:
     """Write records atomically: JSON Lines when the name ends in .jsonl, else one JSON array."""
+    from tmaze.core.args import path_arg, records_arg
     from tmaze.core.io import atomic_write
 
-    atomic_write(path, dumps_records(records, jsonl=os.fspath(path).endswith(".jsonl")))
+    path = path_arg("write_records", "path", path)
+    records = records_arg("write_records", records)
+    atomic_write(path, dumps_records(records, jsonl=path.endswith(".jsonl")))
 
 
 def read_bytes(path, what: str = "results file") -> bytes:
@@ -305,7 +318,9 @@ def parse_record(raw: bytes, where: str) -> dict:
 def read_records(path, validate: bool = True) -> list[dict]:
     """Records of a file written by write_records (a JSON array, one object, or JSON Lines).
     Problems raise TmazeError "FILE:LINE: problem"."""
-    path = os.fspath(path)
+    from tmaze.core.args import path_arg
+
+    path = path_arg("read_records", "path", path)
     try:
         data = read_bytes(path)
     except FileNotFoundError as e:
