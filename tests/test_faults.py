@@ -570,3 +570,18 @@ def test_a_short_write_then_enospc_is_cut_off_at_once(tmp_path, monkeypatch):
     monkeypatch.undo()
     assert len(calls) == 2 and path.read_bytes() == before  # cut back at once, not next open
     results.close()
+
+
+@pytest.mark.parametrize("fifo_name", ["m.txt", "s.log", "s.pid"])
+def test_a_fifo_among_a_sweeps_files_is_refused_at_once(tmp_path, fifo_name):
+    """A FIFO as a spec's maze, or where --detach puts its log or pidfile, blocks nothing."""
+    os.mkfifo(tmp_path / fifo_name)
+    if fifo_name != "m.txt":
+        (tmp_path / "m.txt").write_bytes(Path(M7).read_bytes())
+    spec = tmp_path / "s.toml"
+    spec.write_text('[mazes]\nfiles = ["m.txt"]\n[config]\nepisodes = 5\n')
+    t0 = time.monotonic()
+    r = tmaze("batch", spec, "--detach", timeout=20)
+    assert r.returncode == 2
+    assert_one_error_line(r.stderr, f"{fifo_name}: is a FIFO")
+    assert time.monotonic() - t0 < 5

@@ -217,9 +217,12 @@ def _file_mazes(path, base_dir, files) -> list[tuple[object, dict]]:
     for pattern in files:
         full = _resolve(base_dir, os.path.expanduser(pattern))
         if glob.has_magic(pattern):
-            matches = sorted(p for p in glob.glob(full, recursive=True) if os.path.isfile(p))
-        else:
-            matches = [full] if os.path.isfile(full) else []
+            found = (p for p in glob.iglob(full, recursive=True) if os.path.isfile(p))
+            matches = sorted(itertools.islice(found, MAX_RUNS + 1))
+            if len(matches) > MAX_RUNS:
+                _fail(path, "mazes.files", f"{pattern!r} matches more than {MAX_RUNS} files")
+        else:  # a FIFO, a folder or a dangling link named here: load() says which
+            matches = [full] if os.path.lexists(full) else []
         if not matches:
             _fail(path, "mazes.files", f"{pattern!r} names no file (looked in {base_dir or '.'})")
         for name in matches:
