@@ -253,14 +253,18 @@ def resolve(config: LearnConfig) -> LearnConfig:
 
 def memory_needed(config: LearnConfig, cells: int) -> int:
     """Bytes a run of a maze of `cells` cells holds at its peak: the maze, the engine's values,
-    masks, start list, greedy path, frontier and agents, and the BFS of the shortest path, which
-    runs beside them."""
+    masks, start list, greedy path, frontier and agents, and beside them the BFS of the shortest
+    path or, in float mode, the numpy reading of coverage."""
     c = resolve(config)
     # values, the mask and the initial one, the start list, the greedy path
     engine = 4 * (4 if c.exact else 8) + 1 + 1 + 4 + 4
     frontier = 1 + 4 if c.start == "frontier" else 0  # a state byte and a buffer slot a cell
     bfs = 4 + 4 + 1  # distances, queue, free flags
-    per_cell = 1 + engine + frontier + bfs  # the maze's grid first
+    # float mode reads coverage through numpy (the result does, at least once): float64 copies
+    # and scores of every action, greedy actions and successors, beside the engine (90 bytes a
+    # cell measured)
+    readings = 0 if c.exact else 96
+    per_cell = 1 + engine + frontier + max(bfs, readings)  # the maze's grid first
     per_agent = 5 * 4 + 2 * 8 + 8 + 8 + 4 * (c.trail_length if c.replay != "off" else 1)
     return cells * per_cell + c.agents * per_agent
 
