@@ -633,3 +633,38 @@ def test_every_host_gone_ends_the_sweep_resumable(lab, tmp_path):
     assert status["state"] == "stopped" and "every host" in (status["reason"] or "")
     assert not _dask_processes(lab)
     assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_user_at_host_port_with_the_key_in_an_agent(lab, tmp_path):
+    """`root@127.0.0.1:PORT` (no ssh-config entry names it) logs in with the key an ssh-agent
+    holds, as `ssh` would; the host key is still checked against known_hosts."""
+    if not shutil.which("ssh-agent") or not shutil.which("ssh-add"):
+        pytest.skip("ssh-agent is not installed (apt-get install openssh-client)")
+    sock = tmp_path / "agent.sock"
+    agent = subprocess.Popen(
+        ["ssh-agent", "-D", "-a", str(sock)], stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL
+    )
+    try:
+        _wait(sock.exists, timeout=20, what="the agent's socket")
+        env = dict(lab.env, SSH_AUTH_SOCK=str(sock))
+        subprocess.run(["ssh-add", "-q", str(lab.folder / "user_key")], env=env, check=True)
+        spec = _spec(tmp_path, SMALL_JOBS.replace("repeats = 10", "repeats = 2"))
+        host = f"root@127.0.0.1:{lab.ports['good']}"
+        saved, lab.env = lab.env, env
+        try:
+            code, out, err = lab.run(["batch", spec, "--hosts", host])
+            assert code == 0, err
+            assert f"on {host} (1 worker" in err
+            assert len(set(recorded(tmp_path / "results.jsonl"))) == 4
+            (tmp_path / "results.jsonl").unlink()
+            stranger = f"root@127.0.0.1:{lab.ports['stranger']}"
+            code, out, err = lab.run(["batch", spec, "--hosts", stranger])
+            assert code == 1 and f"{stranger}: refused: its host key" in err
+        finally:
+            lab.env = saved
+    finally:
+        agent.terminate()
+        agent.wait(timeout=10)
+    assert not _dask_processes(lab)
