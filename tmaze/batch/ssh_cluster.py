@@ -217,8 +217,33 @@ class _HostWatch:
             )
 
 
+def _scheduler_spec(usable, ok, plan: Plan, security, wrapper: str) -> dict:
+    """The scheduler for SpecCluster: here, listening on the address the first host's SSH
+    connection left from (so the hosts can reach it), or over SSH on --scheduler-host."""
+    from distributed import Scheduler
+    from distributed.deploy import ssh
+
+    options = {"port": 0, "protocol": "tls", "dashboard": False}
+    options["dashboard_address"] = "127.0.0.1:0"  # Dask's HTTP routes: that machine only
+    if plan.scheduler_host is None:
+        bind = usable[0].connection.get_extra_info("sockname")[0]
+        return {"cls": Scheduler, "options": dict(options, host=bind, security=security)}
+    host = plan.scheduler_host
+    there = next(c for c in ok if c.host.text == host.text)
+    return {
+        "cls": ssh.Scheduler,
+        "options": {
+            "address": host.name,
+            "connect_options": dict(host.connect_options(), connect_timeout=CONNECT_TIMEOUT_S),
+            # its TLS files come from the Dask config; it listens where SSH reached it
+            "kwargs": dict(options, host=there.connection.get_extra_info("peername")[0]),
+            "remote_python": shlex.quote(there.python) + wrapper,
+        },
+    }
+
+
 async def _start(usable, ok, plan: Plan, folder: str, security):
-    from distributed import Scheduler, SpecCluster
+    from distributed import SpecCluster
     from distributed.deploy import ssh
 
     import tmaze.batch.on_host as on_host
@@ -247,38 +272,7 @@ async def _start(usable, ok, plan: Plan, folder: str, security):
                     "remote_python": shlex.quote(checked.python) + wrapper,
                 },
             }
-    if plan.scheduler_host is None:
-        bind = usable[0].connection.get_extra_info("sockname")[0]
-        scheduler = {
-            "cls": Scheduler,
-            "options": {
-                "host": bind,
-                "port": 0,
-                "protocol": "tls",
-                "security": security,
-                "dashboard": False,
-                "dashboard_address": "127.0.0.1:0",  # Dask's HTTP routes: this machine only
-            },
-        }
-    else:
-        host = plan.scheduler_host
-        there = next(c for c in ok if c.host.text == host.text)
-        python = there.python
-        scheduler = {
-            "cls": ssh.Scheduler,
-            "options": {
-                "address": host.name,
-                "connect_options": dict(host.connect_options(), connect_timeout=CONNECT_TIMEOUT_S),
-                "kwargs": {
-                    "host": there.connection.get_extra_info("peername")[0],  # as SSH reached it
-                    "port": 0,
-                    "protocol": "tls",
-                    "dashboard": False,
-                    "dashboard_address": "127.0.0.1:0",
-                },
-                "remote_python": shlex.quote(python) + wrapper,
-            },
-        }
+    scheduler = _scheduler_spec(usable, ok, plan, security, wrapper)
     import dask
 
     with dask.config.set(_tls_config(folder)):
@@ -295,9 +289,11 @@ async def _start(usable, ok, plan: Plan, folder: str, security):
             with contextlib.suppress(Exception):
                 await cluster.close(timeout=TEARDOWN_TIMEOUT_S / 2)
             raise
-    for w in cluster.workers.values():  # nobody reads a worker's log: drain it (a full SSH
-        for stream in (w.proc.stdout, w.proc.stderr):  # window would stall the worker)
-            asyncio.ensure_future(_drain(stream))
+    # nobody reads the remote processes' logs: drain them (a full SSH window would stall them)
+    for process in [*cluster.workers.values(), cluster.scheduler]:
+        if getattr(process, "proc", None) is not None:
+            for stream in (process.proc.stdout, process.proc.stderr):
+                asyncio.ensure_future(_drain(stream))
     return cluster, counts, threads
 
 
