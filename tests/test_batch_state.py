@@ -360,3 +360,47 @@ def test_stdout_and_stderr_closed_at_start_are_pointed_at_dev_null():
         [sys.executable, "-c", code], capture_output=True, text=True, preexec_fn=closing(1)
     )
     assert r.returncode == 0 and r.stderr == "[1] True\n"
+
+
+# --------------------------------------------------------------------------------------------------
+# Files beside the results that are not what they should be: never a hang
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero", "folder", "huge"])
+def test_a_status_file_that_is_not_a_small_regular_file_is_ignored(tmp_path, capsys, kind):
+    path = write_spec(tmp_path, SPEC)
+    spec = batch.load_spec(path)
+    status_path = beside(spec.output, ".status.json")
+    if kind == "fifo":
+        os.mkfifo(status_path)
+    elif kind == "dev-zero":
+        os.symlink("/dev/zero", status_path)
+    elif kind == "folder":
+        os.mkdir(status_path)
+    else:
+        with open(status_path, "w") as f:
+            f.write('{"state": "running", "pad": "' + "x" * (2 << 20) + '"}')
+    status = status_of(path, capsys)
+    assert (status["state"], status["todo"]) == ("not started", 12)
+    if kind == "fifo":  # the sweep itself does not block on it either
+        summary = batch.run_sweep(batch.shard(spec, 1, 4), run_job=fake_ok, progress=quiet())
+        assert summary.exit_status == 0
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("name", [".results.jsonl.lock", ".results.jsonl.torn", "results.log"])
+def test_a_fifo_or_folder_beside_the_results_is_refused_not_waited_on(tmp_path, name):
+    spec = make_spec(tmp_path, FAST.replace("[mazes]", 'output = "results.jsonl"\n[mazes]'))
+    if name.endswith(".torn"):
+        (tmp_path / "results.jsonl").write_text('{"job_id": "01')  # a torn tail to keep
+    for make in (os.mkfifo, os.mkdir):
+        make(tmp_path / name)
+        argv = ["batch", spec, "-q"] + (["--detach"] if name.endswith(".log") else [])
+        r = tmaze_run(argv, timeout=30)
+        assert r.returncode == 2
+        assert r.stderr.startswith("tmaze: error: ") and r.stderr.count("\n") == 1
+        assert f"{name}: is not a regular file" in r.stderr
+        if make is os.mkdir:
+            os.rmdir(tmp_path / name)
+        else:
+            os.unlink(tmp_path / name)

@@ -86,12 +86,13 @@ def start(argv: list[str], output, lock_fd: int) -> tuple[int, str, str]:
     """Start `tmaze batch *argv` detached, handing it the lock held on `lock_fd`; (pid, log,
     pidfile) once it has opened the results file. TmazeError (exit 2, or the child's own exit
     status) when it cannot start or ends before it is ready."""
+    from tmaze.batch.results import open_for_append
     from tmaze.core.io import atomic_write, check_output
 
     log_path, pid_path = log_and_pid_paths(output)
     check_output(pid_path, "pid file")  # before anything starts
     try:
-        log = open(log_path, "ab")
+        log = os.fdopen(open_for_append(log_path), "ab")
     except OSError as e:
         raise TmazeError(f"{log_path}: cannot write the log: {e.strerror or e}") from None
     go_r, go_w = os.pipe()

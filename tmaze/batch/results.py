@@ -15,8 +15,10 @@ is refused too.
 """
 
 import contextlib
+import errno
 import os
 import socket
+import stat
 import time
 from dataclasses import dataclass, field
 
@@ -143,6 +145,23 @@ def _repair(path, contents: Contents) -> list[str]:
     return notes
 
 
+def open_for_append(path) -> int:
+    """A descriptor appending to the regular file `path` (created if missing). Never blocks: a
+    FIFO, a device or a folder in its place is a TmazeError (exit 2); OSError otherwise."""
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NONBLOCK", 0)
+    try:
+        fd = os.open(path, flags, 0o666)
+    except OSError as e:
+        if e.errno in (errno.ENXIO, errno.EISDIR):  # a FIFO nobody reads, a folder
+            raise TmazeError(f"{path}: is not a regular file") from None
+        raise
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise TmazeError(f"{path}: is not a regular file")
+    os.set_blocking(fd, True)
+    return fd
+
+
 def _write_error(path, e: OSError, doing: str, after: str = "") -> TmazeError:
     """`PATH: doing: strerror after`, exit 1 (a full disk, an I/O error) unless the path is at
     fault (exit 2)."""
@@ -157,7 +176,7 @@ def _keep_torn(torn_path: str, data: bytes) -> None:
     (no empty or half-written one) and raise."""
     existed = os.path.exists(torn_path)
     try:
-        fd = os.open(torn_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        fd = open_for_append(torn_path)
         try:
             size = os.fstat(fd).st_size
             try:
@@ -219,7 +238,7 @@ class ResultsFile:
             atomic_write(os.path.realpath(self.path), b"".join(jsonl_line(r) for r in records))
         existed = os.path.exists(self.path)
         try:
-            self._file = open(self.path, "ab", buffering=0)  # noqa: SIM115 (closed by close())
+            self._file = os.fdopen(open_for_append(self.path), "ab", buffering=0)
         except OSError as e:
             raise _write_error(self.path, e, "cannot write") from None
         if not existed:
@@ -235,9 +254,9 @@ class ResultsFile:
         if self._adopt_lock(lock_path):
             return
         try:
-            self._lock = open(lock_path, "a")
+            self._lock = os.fdopen(open_for_append(lock_path), "a")
         except OSError as e:
-            raise TmazeError(f"{lock_path}: cannot create lock file: {e.strerror or e}") from None
+            raise _write_error(lock_path, e, "cannot create lock file") from None
         try:
             fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -323,15 +342,32 @@ def write_status(path, status: dict) -> None:
     try:
         atomic_write(target, data)
     except (OSError, TmazeError):
-        with contextlib.suppress(OSError), open(target, "r+b") as f:
-            f.write(data)
-            f.truncate()
+        _overwrite_regular(target, data)
+
+
+def _overwrite_regular(path: str, data: bytes) -> None:
+    """Overwrite an existing regular file in place, best effort (never a FIFO: no blocking)."""
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_WRONLY | getattr(os, "O_NONBLOCK", 0))
+        try:
+            if stat.S_ISREG(os.fstat(fd).st_mode):
+                os.write(fd, data)
+                os.ftruncate(fd, len(data))
+        finally:
+            os.close(fd)
+
+
+STATUS_MAX_BYTES = 1 << 20
+"""A status file is a few hundred bytes (a line per running job): a bigger one is not ours."""
 
 
 def read_status(path) -> dict | None:
-    """The last status the writer left beside `path`, or None."""
+    """The last status the writer left beside `path`, or None (none, not a regular file, too
+    big, not JSON, not a table)."""
+    from tmaze.core.io import read_regular
+
     try:
-        value = parse_json(read_bytes(beside(path, ".status.json")))
+        value = parse_json(read_regular(beside(path, ".status.json"), STATUS_MAX_BYTES))
     except (OSError, ValueError, TmazeError):
         return None
     return value if isinstance(value, dict) else None
