@@ -494,7 +494,10 @@ def test_reference_script_prints_json():
     assert out["episodes"] == 50 and out["moves"] > 0 and out["solved"]
 
 
-def test_sigterm_keeps_finished_runs_as_ctrl_c_does(tmp_path, capsys):
+@pytest.mark.parametrize(
+    "signum, status, verb", [(15, 143, "terminated"), (1, 129, "hung up")], ids=["TERM", "HUP"]
+)
+def test_sigterm_keeps_finished_runs_as_ctrl_c_does(tmp_path, capsys, signum, status, verb):
     from tmaze.core.errors import Terminated
 
     calls = []
@@ -502,7 +505,7 @@ def test_sigterm_keeps_finished_runs_as_ctrl_c_does(tmp_path, capsys):
     def runner(maze, config, on_progress):
         calls.append(config)
         if len(calls) == 3:
-            raise Terminated  # what the CLI's SIGTERM handler raises
+            raise Terminated(signum)  # what the CLI's SIGTERM and SIGHUP handler raises
         return bench.learn_tmaze(maze, config, on_progress)
 
     code = run_bench(
@@ -515,13 +518,16 @@ def test_sigterm_keeps_finished_runs_as_ctrl_c_does(tmp_path, capsys):
         out=io.StringIO(),
         runner=runner,
     )
-    assert code == 143
+    assert code == status
     assert [r["variant"] for r in rec.read_records(tmp_path / "runs.json")] == ["default", "greedy"]
-    assert "terminated: kept 2 of 4 runs" in capsys.readouterr().err
+    assert f"tmaze: {verb}: kept 2 of 4 runs" in capsys.readouterr().err
 
 
 @pytest.mark.timeout(120)
-def test_sigterm_during_bench_json_writes_the_finished_runs(tmp_path):
+@pytest.mark.parametrize(
+    "signame, status, verb", [("SIGTERM", 143, "terminated"), ("SIGHUP", 129, "hung up")]
+)
+def test_sigterm_during_bench_json_writes_the_finished_runs(tmp_path, signame, status, verb):
     import signal
     import subprocess
     import sys
@@ -538,13 +544,13 @@ def test_sigterm_during_bench_json_writes_the_finished_runs(tmp_path):
             m = re.search(r"run (\d+)/20", line)
             if m and int(m.group(1)) >= 3:
                 break
-        proc.send_signal(signal.SIGTERM)
+        proc.send_signal(getattr(signal, signame))
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 143, err
+    assert proc.returncode == status, err
     records = rec.read_records(out)
     assert 2 <= len(records) < 20
-    assert f"tmaze: terminated: kept {len(records)} of 20 runs" in err
+    assert f"tmaze: {verb}: kept {len(records)} of 20 runs" in err
     assert "Traceback" not in err

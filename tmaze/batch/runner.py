@@ -330,6 +330,6 @@ def _ending(error: BaseException | None, stop: Stop) -> str:
     if isinstance(error, KeyboardInterrupt):
         return "stopped by SIGINT"
     if isinstance(error, Terminated):
-        return "stopped by SIGTERM"
+        return f"stopped by {signal.Signals(error.signum).name}"
     text = str(error).strip().splitlines()
     return f"ended by an error: {text[0] if text else type(error).__name__}"

@@ -95,9 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         _say(f"{PROG}: interrupted")
         return 130
-    except Terminated:
-        _say(f"{PROG}: terminated")
-        return 143
+    except Terminated as e:
+        _say(f"{PROG}: {e.verb}")
+        return e.exit_status
     except BrokenPipeError:
         # `tmaze generate 1001 | head`: the reader went away; Unix tools exit quietly.
         _silence(sys.stdout)
@@ -133,8 +133,8 @@ def _parse_and_run(argv: list[str] | None) -> int:
         sys.stderr.flush()
         return status
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _refuse_unknown(parser: argparse.ArgumentParser, args, extras: list[str]) -> None:
@@ -152,20 +152,27 @@ def _subparsers(parser: argparse.ArgumentParser) -> dict:
     return {}
 
 
-def _raise_on_sigterm(wanted: bool):
-    """Make SIGTERM raise Terminated (so temporary files are removed); the old handler, or None."""
+def _raise_on_sigterm(wanted: bool) -> dict:
+    """Make SIGTERM and SIGHUP raise Terminated (so temporary files are removed and a command
+    can keep what it finished); {signal: old handler} of those replaced. A SIGHUP ignored on
+    entry (nohup) stays ignored."""
     if not wanted:
-        return None
+        return {}
 
     def terminated(signum, frame):
-        # A library's bare `except:` may swallow the exception: a second SIGTERM then ends us.
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        raise Terminated
+        # A library's bare `except:` may swallow the exception: a second signal then ends us.
+        signal.signal(signum, signal.SIG_DFL)
+        raise Terminated(signum)
 
-    try:
-        return signal.signal(signal.SIGTERM, terminated)
-    except ValueError:  # not the main thread (main() called from a worker): leave signals alone
-        return None
+    previous = {}
+    for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if sig is None or signal.getsignal(sig) is signal.SIG_IGN:
+            continue
+        try:
+            previous[sig] = signal.signal(sig, terminated)
+        except ValueError:  # not the main thread (main() called from a worker): leave them
+            break
+    return previous
 
 
 def _say(line: str) -> None:

@@ -25,8 +25,8 @@ def add_bench_parser(subparsers) -> None:
         'solved/optimal), a terminal plot and a "reproduced?" block: each of the paper\'s '
         "findings with a tick or a cross and its numbers. One agent per run, first-index "
         "ties, Table I / II, as the paper (--agents N for many agents). Progress on "
-        "stderr. Ctrl-C (or SIGTERM) keeps the finished runs, writes their files, prints "
-        "their table and exits 130 (143). "
+        "stderr. Ctrl-C (or SIGTERM, SIGHUP) keeps the finished runs, writes their files, "
+        "prints their table and exits 130 (143, 129). "
         "--heuristic and --start apply where the experiment does not vary them.",
         examples="""
   tmaze bench                                   # both figures at the paper's sizes, 5 repeats
@@ -155,7 +155,7 @@ def run_bench(
 ) -> int:
     """Plan, sweep with progress on stderr, write the records and figures, print tables, plots
     and the "reproduced?" block of the paper's findings. Returns the exit status (130 after a
-    Ctrl-C, 143 after SIGTERM, with the finished runs kept and written).
+    Ctrl-C, 143 after SIGTERM, 129 after SIGHUP, with the finished runs kept and written).
     `plan_args` are tmaze.experiments.paper.plan's, plus `runner` and `reference_cap` for the
     sweep."""
     from tmaze.core.progress import ProgressLine
@@ -191,7 +191,7 @@ def run_bench(
     out.write(text)
     status = _status(records, result.runs_planned, wall_s, result.compile_time_s)
     if result.interrupted:
-        how = "terminated" if result.exit_status == 143 else "interrupted"
+        how = {143: "terminated", 129: "hung up"}.get(result.exit_status, "interrupted")
         print(f"tmaze: {how}: kept {status}", file=sys.stderr)
         return result.exit_status
     out.write(status + "\n")

@@ -1,6 +1,7 @@
 """The exceptions the CLI turns into one line `tmaze: error: ...`, and the "did you mean" hint."""
 
 import difflib
+import signal
 
 
 class TmazeError(Exception):
@@ -18,7 +19,21 @@ class EnvironmentFailure(TmazeError):
 
 
 class Terminated(BaseException):
-    """Raised by the CLI's SIGTERM handler, so `finally` blocks and temporary-file cleanups run."""
+    """Raised by the CLI's SIGTERM (and SIGHUP) handler, so `finally` blocks and temporary-file
+    cleanups run. `signum` is the signal; the exit status is 128 + signum (143, 129)."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signum)
+        self.signum = signum
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+    @property
+    def verb(self) -> str:
+        """What the CLI says: 'terminated', or 'hung up' for SIGHUP."""
+        return "hung up" if self.signum == getattr(signal, "SIGHUP", None) else "terminated"
 
 
 def did_you_mean(name: str, known) -> str:

@@ -467,8 +467,9 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
 
 
 def _signal_exit(stop: BaseException) -> int:
-    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143)."""
-    return 143 if isinstance(stop, Terminated) else 130
+    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143 for
+    SIGTERM, 129 for SIGHUP)."""
+    return stop.exit_status if isinstance(stop, Terminated) else 130
 
 
 # ------------------------------------------------------------------------------------------------
