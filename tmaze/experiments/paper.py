@@ -5,9 +5,6 @@ Two experiments (DESIGN.md, "Parameters of the paper"):
 * `heuristics`: the paper's Figure 3. Fixed start, Table I, the four heuristics; time vs size.
 * `init`: the paper's Figure 4. Fixed vs varied start, Table II; time and coverage % vs size.
 
-Both follow the paper's protocol unless the user says otherwise: one agent per run (PAPER_PROTOCOL),
-first-index ties, the table's parameters. The `scale` experiment (not the paper) has its own.
-
 A sweep is a list of RunSpecs (experiment, variant, size, repeat, seeds, config). Mazes are the
 `paper` kind of tmaze.core.generate (what made the figures), square, with a seed derived from (base
 seed, size, repeat), so every machine learns the same mazes; every variant of a (size, repeat)
@@ -66,10 +63,8 @@ class Experiment:
 
 
 PAPER_PROTOCOL = dict(agents=1)
-"""What the paper's experiments set on top of BASE: one agent per run, as the paper's code. More
-agents over one Q field change what is measured (with the greedy stop, episodes in flight in other
-agents also finish; the heuristics' order and a fixed start's coverage shift: bench/README.md), so
-`--agents N` is the many-agent variant."""
+"""What the paper's experiments set on top of BASE: one agent per run, as the paper's code (more
+change what is measured: bench/README.md; `--agents N` is the many-agent variant)."""
 
 EXPERIMENTS = {
     "heuristics": Experiment(
@@ -335,7 +330,8 @@ class SweepResult:
     interrupted: bool = False
     runs_planned: int = 0
     exit_status: int = 0
-    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM)."""
+    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM),
+    129 (SIGHUP)."""
     compile_time_s: float | None = None
     """A packed sweep's compilation, once (its records say 0)."""
     launch_time_s: float | None = None
@@ -419,7 +415,7 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
             status.done += _work(spec)
     except (KeyboardInterrupt, Terminated) as e:
         progress.close()
-        return SweepResult(records, True, len(specs), exit_status=_signal_exit(e))
+        return SweepResult(records, True, len(specs), getattr(e, "exit_status", 130))
     progress.close()
     return SweepResult(records, runs_planned=len(specs))
 
@@ -452,24 +448,11 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
                 records[last].append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
     except (KeyboardInterrupt, Terminated) as e:  # the runs in flight dropped, the finished kept
-        interrupted, code = True, _signal_exit(e)
+        interrupted, code = True, getattr(e, "exit_status", 130)  # Terminated: 143, 129
     status.progress.close()
     kept = [r for i in sorted(records) for r in records[i]]
     compile_s += packed.compile_time_s
-    return SweepResult(
-        kept,
-        interrupted,
-        len(specs),
-        exit_status=code,
-        compile_time_s=compile_s,
-        launch_time_s=packed.learning_time_s,
-    )
-
-
-def _signal_exit(stop: BaseException) -> int:
-    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143 for
-    SIGTERM, 129 for SIGHUP)."""
-    return stop.exit_status if isinstance(stop, Terminated) else 130
+    return SweepResult(kept, interrupted, len(specs), code, compile_s, packed.learning_time_s)
 
 
 # ------------------------------------------------------------------------------------------------
