@@ -201,6 +201,7 @@ def write_figures(
     require_matplotlib()
     import matplotlib
 
+    io.check_output_folder(folder, "figures folder")  # a file, a dangling link: named as such
     try:
         os.makedirs(folder, exist_ok=True)
     except OSError as e:
