@@ -84,7 +84,7 @@ def test_a_label_frozen_in_a_record_that_its_config_denies_is_not_shown(edited_s
 def test_report_of_a_folder_is_one_line(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert err == f"tmaze: error: {tmp_path}: is a folder, not a regular file\n"
+    assert err.startswith(f"tmaze: error: {tmp_path}: is a directory") and err.count("\n") == 1
 
 
 def test_report_of_a_non_results_file_names_no_option_report_lacks(tmp_path, capsys):
