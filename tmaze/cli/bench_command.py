@@ -3,7 +3,13 @@
 import sys
 import time
 
-from tmaze.cli.common import add_learn_arguments, learn_overrides, make_subparser, positive_int
+from tmaze.cli.common import (
+    add_learn_arguments,
+    declare_paths,
+    learn_overrides,
+    make_subparser,
+    positive_int,
+)
 from tmaze.cli.figure_options import (
     add_figure_options,
     check_figure_options,
@@ -23,8 +29,8 @@ def add_bench_parser(subparsers) -> None:
         "on square mazes of the paper's generator, a seed per size and repeat, or --mazes "
         "DIR. Prints a table per experiment (median time ±half range, coverage, episodes, "
         'moves/s, solved/optimal), terminal plots and a "reproduced?" block: each of the '
-        "paper's findings, ticked or crossed, with its numbers. Progress on stderr. Ctrl-C "
-        "(SIGTERM) keeps the finished runs, writes their files and table, exits 130 (143). "
+        "paper's findings, ticked or crossed, with its numbers. Progress on stderr. Ctrl-C, "
+        "SIGTERM, SIGHUP keep the finished runs, their files and table: exit 130, 143, 129. "
         "--heuristic and --start apply where the experiment does not vary them.",
         examples="""
   tmaze bench                                   # both figures at the paper's sizes, 5 repeats
@@ -101,20 +107,27 @@ def add_bench_parser(subparsers) -> None:
     o.add_argument("--no-plot", dest="plot", action="store_false", help="tables only")
     add_figure_options(o)
     o.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    _set_bench_defaults(p)
+
+
+def _set_bench_defaults(p) -> None:
+    """The files bench reads and writes (checked before it runs), and its function."""
     p.set_defaults(func=cmd_bench)
+    declare_paths(
+        p,
+        input_folders=(("mazes", "maze file"),),
+        outputs=(("json", "--json file"), ("csv", "--csv file")),
+        output_folders=(("figures", "--figures folder"),),
+    )
 
 
 def cmd_bench(args) -> int:
-    from tmaze.core.io import check_output
     from tmaze.experiments import paper as bench
 
     experiments = bench.PAPER_EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     sizes = bench.parse_sizes(args.sizes) if args.sizes is not None else None
     if args.mazes is not None and sizes is not None:
         raise TmazeError("--sizes and --mazes exclude each other (the files have their sizes)")
-    for path in (args.json, args.csv):
-        if path is not None:
-            check_output(path)  # refused now, not after the sweep
     check_figure_options(args)
     overrides = learn_overrides(args)
     return run_bench(
@@ -152,7 +165,7 @@ def run_bench(
 ) -> int:
     """Plan, sweep with progress on stderr, write the records and figures, print tables, plots
     and the "reproduced?" block of the paper's findings. Returns the exit status (130 after a
-    Ctrl-C, 143 after SIGTERM, with the finished runs kept and written).
+    Ctrl-C, 143 after SIGTERM, 129 after SIGHUP, with the finished runs kept and written).
     `plan_args` are tmaze.experiments.paper.plan's, plus `runner` and `reference_cap` for the
     sweep."""
     from tmaze.core.progress import ProgressLine
@@ -188,7 +201,7 @@ def run_bench(
     out.write(text)
     status = _status(records, result.runs_planned, wall_s, result.compile_time_s)
     if result.interrupted:
-        how = "terminated" if result.exit_status == 143 else "interrupted"
+        how = {143: "terminated", 129: "hung up"}.get(result.exit_status, "interrupted")
         print(f"tmaze: {how}: kept {status}", file=sys.stderr)
         return result.exit_status
     out.write(status + "\n")
