@@ -39,6 +39,7 @@ from tmaze.batch.ssh_checks import (
     remove_keys,
 )
 from tmaze.core.errors import EnvironmentFailure, TmazeError
+from tmaze.core.printable import one_line
 
 START_TIMEOUT_S = 180.0
 """The workers have this long to start and reach the scheduler."""
@@ -47,6 +48,8 @@ KEY_FOLDER_PREFIX = ".tmaze-tls-"
 JOB_RESOURCE = "tmaze-job"
 """A Dask resource each worker has one of and each job takes: one job at a time per worker
 process (one Taichi runtime), however many threads it has."""
+ALL_GONE_S = 30.0
+"""With no worker left on any host for this long, the sweep ends (its jobs left stay to do)."""
 COUNT_EVERY_S = 2.0
 """How often the workers connected on each host are counted again for --status."""
 
@@ -150,34 +153,15 @@ class Cluster:
         running job's host told to `progress` (a SweepProgress)."""
         from tmaze.batch import executors
 
-        progress.set_hosts(self.workers)
-        counted = [time.monotonic()]
-        counts = dict(self.workers)
-
-        def on_worker(job, name):
-            progress.job_host(job, worker_host(name))
-            if time.monotonic() - counted[0] < COUNT_EVERY_S:
-                return
-            counted[0] = time.monotonic()
-            now = self.live_workers()
-            for host, count in now.items():
-                if count == 0 < counts.get(host, 0):
-                    progress.message(
-                        f"{host}: its workers are gone; the jobs it was running run again on "
-                        "the other hosts",
-                        always=True,
-                    )
-            counts.update(now)
-            progress.set_hosts(now)
-
+        watch = _HostWatch(self, progress)
         return self.where(), lambda jobs: executors.run_dask(
             jobs,
             stop,
             self.address,
             run_job=run_job,
-            on_progress=progress.job_progress,
+            on_progress=watch.on_progress,
             security=self.security,
-            on_worker=on_worker,
+            on_worker=watch.on_worker,
             resources={JOB_RESOURCE: 1},
         )
 
@@ -192,8 +176,74 @@ class Cluster:
         return counts
 
 
+class _HostWatch:
+    """While the jobs run: the host of each job for the progress, the workers each host has
+    (a host whose workers are gone is named once), and an end when every host is gone."""
+
+    def __init__(self, cluster: Cluster, progress):
+        self.cluster, self.progress = cluster, progress
+        self.counts = dict(cluster.workers)
+        self.counted = time.monotonic()
+        self.gone_since = None
+        progress.set_hosts(self.counts)
+
+    def on_worker(self, job, name) -> None:
+        self.progress.job_host(job, worker_host(name))
+
+    def on_progress(self, job, fraction) -> None:
+        self.progress.job_progress(job, fraction)
+        now = time.monotonic()
+        if now - self.counted < COUNT_EVERY_S:
+            return
+        self.counted = now
+        counts = self.cluster.live_workers()
+        for host, count in counts.items():
+            if count == 0 < self.counts.get(host, 0):
+                self.progress.message(
+                    f"{host}: its workers are gone; the jobs it was running run again on the "
+                    "other hosts",
+                    always=True,
+                )
+        self.counts = counts
+        self.progress.set_hosts(counts)
+        if any(counts.values()):
+            self.gone_since = None
+        elif self.gone_since is None:
+            self.gone_since = now
+        elif now - self.gone_since > ALL_GONE_S:
+            raise EnvironmentFailure(
+                f"every host of the sweep is gone (no worker for {ALL_GONE_S:g} s); the jobs "
+                "left stay to do: run the same command again to resume"
+            )
+
+
+def _scheduler_spec(usable, ok, plan: Plan, security, wrapper: str) -> dict:
+    """The scheduler for SpecCluster: here, listening on the address the first host's SSH
+    connection left from (so the hosts can reach it), or over SSH on --scheduler-host."""
+    from distributed import Scheduler
+    from distributed.deploy import ssh
+
+    options = {"port": 0, "protocol": "tls", "dashboard": False}
+    options["dashboard_address"] = "127.0.0.1:0"  # Dask's HTTP routes: that machine only
+    if plan.scheduler_host is None:
+        bind = usable[0].connection.get_extra_info("sockname")[0]
+        return {"cls": Scheduler, "options": dict(options, host=bind, security=security)}
+    host = plan.scheduler_host
+    there = next(c for c in ok if c.host.text == host.text)
+    return {
+        "cls": ssh.Scheduler,
+        "options": {
+            "address": host.name,
+            "connect_options": dict(host.connect_options(), connect_timeout=CONNECT_TIMEOUT_S),
+            # its TLS files come from the Dask config; it listens where SSH reached it
+            "kwargs": dict(options, host=there.connection.get_extra_info("peername")[0]),
+            "remote_python": shlex.quote(there.python) + wrapper,
+        },
+    }
+
+
 async def _start(usable, ok, plan: Plan, folder: str, security):
-    from distributed import Scheduler, SpecCluster
+    from distributed import SpecCluster
     from distributed.deploy import ssh
 
     import tmaze.batch.on_host as on_host
@@ -222,38 +272,7 @@ async def _start(usable, ok, plan: Plan, folder: str, security):
                     "remote_python": shlex.quote(checked.python) + wrapper,
                 },
             }
-    if plan.scheduler_host is None:
-        bind = usable[0].connection.get_extra_info("sockname")[0]
-        scheduler = {
-            "cls": Scheduler,
-            "options": {
-                "host": bind,
-                "port": 0,
-                "protocol": "tls",
-                "security": security,
-                "dashboard": False,
-                "dashboard_address": "127.0.0.1:0",  # Dask's HTTP routes: this machine only
-            },
-        }
-    else:
-        host = plan.scheduler_host
-        there = next(c for c in ok if c.host.text == host.text)
-        python = there.python
-        scheduler = {
-            "cls": ssh.Scheduler,
-            "options": {
-                "address": host.name,
-                "connect_options": dict(host.connect_options(), connect_timeout=CONNECT_TIMEOUT_S),
-                "kwargs": {
-                    "host": there.connection.get_extra_info("peername")[0],  # as SSH reached it
-                    "port": 0,
-                    "protocol": "tls",
-                    "dashboard": False,
-                    "dashboard_address": "127.0.0.1:0",
-                },
-                "remote_python": shlex.quote(python) + wrapper,
-            },
-        }
+    scheduler = _scheduler_spec(usable, ok, plan, security, wrapper)
     import dask
 
     with dask.config.set(_tls_config(folder)):
@@ -270,9 +289,11 @@ async def _start(usable, ok, plan: Plan, folder: str, security):
             with contextlib.suppress(Exception):
                 await cluster.close(timeout=TEARDOWN_TIMEOUT_S / 2)
             raise
-    for w in cluster.workers.values():  # nobody reads a worker's log: drain it (a full SSH
-        for stream in (w.proc.stdout, w.proc.stderr):  # window would stall the worker)
-            asyncio.ensure_future(_drain(stream))
+    # nobody reads the remote processes' logs: drain them (a full SSH window would stall them)
+    for process in [*cluster.workers.values(), cluster.scheduler]:
+        if getattr(process, "proc", None) is not None:
+            for stream in (process.proc.stdout, process.proc.stderr):
+                asyncio.ensure_future(_drain(stream))
     return cluster, counts, threads
 
 
@@ -322,7 +343,7 @@ def _keep(checked: list, plan: Plan, say) -> tuple[list, list]:
     named in one line. EnvironmentFailure when no worker host, or not the scheduler's, is left."""
     for c in checked:
         if c.problem:
-            say(f"{c.host.text}: {c.problem}; left out of this sweep")
+            say(f"{c.host.text}: {one_line(c.problem)}; left out of this sweep")
     ok = [c for c in checked if not c.problem]
     if plan.scheduler_host and plan.scheduler_host.text not in {c.host.text for c in ok}:
         raise EnvironmentFailure(
@@ -360,7 +381,7 @@ def _bring_up(loop, plan: Plan, folder: str, say, stop, started: _Started) -> No
         )
     except (TimeoutError, OSError, Exception) as e:
         raise EnvironmentFailure(
-            f"the Dask cluster over SSH did not start: {str(e) or type(e).__name__}"
+            f"the Dask cluster over SSH did not start: {one_line(str(e) or type(e).__name__)}"
         ) from None
     started.cluster = Cluster(
         address=spec_cluster.scheduler_address,
@@ -385,8 +406,8 @@ def _teardown(loop, started: _Started, folder: str, say) -> None:
 
     try:
         for line in loop.run(close(), TEARDOWN_TIMEOUT_S * 2):
-            say(line)
+            say(one_line(line))
     except Exception as e:
-        say(f"teardown of the Dask cluster over SSH: {str(e) or type(e).__name__}")
+        say(f"teardown of the Dask cluster over SSH: {one_line(str(e) or type(e).__name__)}")
     finally:
         loop.close()

@@ -316,7 +316,8 @@ class SweepResult:
     interrupted: bool = False
     runs_planned: int = 0
     exit_status: int = 0
-    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM)."""
+    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM),
+    129 (SIGHUP)."""
     compile_time_s: float | None = None
     """A packed sweep's compilation, once (its records say 0)."""
     launch_time_s: float | None = None
@@ -400,7 +401,7 @@ def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
             status.done += _work(spec)
     except (KeyboardInterrupt, Terminated) as e:
         progress.close()
-        return SweepResult(records, True, len(specs), exit_status=_signal_exit(e))
+        return SweepResult(records, True, len(specs), getattr(e, "exit_status", 130))
     progress.close()
     return SweepResult(records, runs_planned=len(specs))
 
@@ -433,23 +434,11 @@ def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
                 records[last].append(reference_record(spec, maze, meta, reference_cap))
             status.done += _work(spec)
     except (KeyboardInterrupt, Terminated) as e:  # the runs in flight dropped, the finished kept
-        interrupted, code = True, _signal_exit(e)
+        interrupted, code = True, getattr(e, "exit_status", 130)  # Terminated: 143, 129
     status.progress.close()
     kept = [r for i in sorted(records) for r in records[i]]
     compile_s += packed.compile_time_s
-    return SweepResult(
-        kept,
-        interrupted,
-        len(specs),
-        exit_status=code,
-        compile_time_s=compile_s,
-        launch_time_s=packed.learning_time_s,
-    )
-
-
-def _signal_exit(stop: BaseException) -> int:
-    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143)."""
-    return 143 if isinstance(stop, Terminated) else 130
+    return SweepResult(kept, interrupted, len(specs), code, compile_s, packed.learning_time_s)
 
 
 # ------------------------------------------------------------------------------------------------
