@@ -154,9 +154,10 @@ def test_a_retried_job_is_not_running_beside_its_retry_and_its_time_counts_anew(
     def run_job(payload, should_stop, on_progress):
         jid = payload["job_id"]
         attempts[jid] = attempts.get(jid, 0) + 1
+        on_progress(0.1)  # running now
         if jid == flaky.job_id and attempts[jid] == 1:
+            time.sleep(1.0)
             raise RuntimeError("first attempt fails")
-        on_progress(0.1)
         time.sleep(2.2)  # the status file is rewritten meanwhile
         on_progress(0.5)
         seen[(jid, attempts[jid])] = batch.sweep_status(two)
@@ -311,7 +312,14 @@ FAST = '[mazes]\nfiles = ["m7.txt"]\n[config]\nepisodes = 20\nagents = [1, 2]\nt
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("fds", [(2,), (1,), (1, 2)], ids=["2>&-", ">&-", ">&- 2>&-"])
+@pytest.mark.parametrize(
+    "fds",
+    [
+        pytest.param((2,), id="2>&-", marks=pytest.mark.slow),
+        pytest.param((1,), id=">&-", marks=pytest.mark.slow),
+        pytest.param((1, 2), id=">&- 2>&-"),
+    ],
+)
 def test_a_sweep_with_closed_streams_runs_and_exits_0(tmp_path, fds):
     spec = make_spec(tmp_path, FAST)
     r = tmaze_run(["batch", spec], preexec_fn=closing(*fds))
