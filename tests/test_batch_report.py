@@ -98,6 +98,9 @@ def test_report_of_a_non_results_file_names_no_option_report_lacks(tmp_path, cap
     spec = tmp_path / "s.toml"
     (tmp_path / "m7.txt").write_text(MAZE7.read_text())
     spec.write_text(SPEC.replace("EPISODES", "30"))
-    assert main(["batch", str(spec), "-o", str(notes)]) == 2
-    assert "give another -o FILE" in capsys.readouterr().err
+    for detach in ([], ["--detach"]):  # refused at once, by the starting command too
+        assert main(["batch", str(spec), "-o", str(notes), *detach]) == 2
+        err = capsys.readouterr().err
+        assert "give another -o FILE" in err and err.count("\n") == 1
     assert notes.read_text() == "hello\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m7.txt", "notes.txt", "s.toml"]

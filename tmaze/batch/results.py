@@ -219,6 +219,7 @@ class ResultsFile:
         self._file = None
         self._lock = None
         self._inherited_lock = inherited_lock
+        self._new_lock = None  # the lock file's path when this writer created it
         self.notes = []
 
     def open(self, drop_failed_ids=()) -> list[dict]:
@@ -227,7 +228,11 @@ class ResultsFile:
         from tmaze.core.io import atomic_write
 
         self.take_lock()
-        contents = read_contents(self.path)
+        try:
+            contents = read_contents(self.path)
+        except TmazeError:  # someone's file, left untouched: and no lock file left beside it
+            self._remove_new_lock()
+            raise
         self.notes = _repair(self.path, contents)
         records = contents.records
         drop = set(drop_failed_ids)
@@ -253,6 +258,7 @@ class ResultsFile:
         lock_path = beside(self.path, ".lock")
         if self._adopt_lock(lock_path):
             return
+        self._new_lock = None if os.path.lexists(lock_path) else lock_path
         try:
             self._lock = os.fdopen(open_for_append(lock_path), "a")
         except OSError as e:
@@ -265,6 +271,13 @@ class ResultsFile:
             raise TmazeError(
                 f"{self.path}: another tmaze batch is writing it (lock held on {lock_path})"
             ) from None
+
+    def _remove_new_lock(self) -> None:
+        """Remove the lock file this writer created (still holding it), then release it."""
+        if self._lock is not None and self._new_lock is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self._new_lock)
+        self.close()
 
     def _adopt_lock(self, lock_path: str) -> bool:
         """Keep the inherited lock when it is this file's lock (the same file), else drop it."""

@@ -272,11 +272,13 @@ def _status_command(args) -> str:
 
 
 def _detach(args, spec) -> int:
+    from tmaze import batch
     from tmaze.batch import detach
     from tmaze.batch.results import ResultsFile
 
+    batch.read_results(spec.output)  # someone's file: refused here, not in the log
     with ResultsFile(spec.output) as results:
-        results.take_lock()  # a sweep already writing it: refuse here, not in the log
+        results.take_lock()  # a sweep already writing it: refused here too
         # the child inherits the lock: no second sweep can start in between
         pid, log, pidfile = detach.start(
             _child_argv(args, spec), spec.output, results.lock_fileno()
