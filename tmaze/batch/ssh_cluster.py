@@ -291,7 +291,7 @@ async def _start(usable, ok, plan: Plan, folder: str, security):
             raise
     # nobody reads the remote processes' logs: drain them (a full SSH window would stall them)
     for process in [*cluster.workers.values(), cluster.scheduler]:
-        if getattr(process, "proc", None) is not None:
+        if isinstance(process, ssh.Process) and process.proc is not None:
             for stream in (process.proc.stdout, process.proc.stderr):
                 asyncio.ensure_future(_drain(stream))
     return cluster, counts, threads
