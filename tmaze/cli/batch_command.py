@@ -183,7 +183,7 @@ def _refuse_overwriting_inputs(args, spec) -> None:
     """The results file (and with --detach its log and pidfile) may be neither the spec nor one
     of its maze files: a resume repairs the results file in place."""
     from tmaze.batch.detach import log_and_pid_paths
-    from tmaze.core.io import check_distinct
+    from tmaze.core.io import check_distinct, check_output
 
     inputs = [("sweep spec", args.spec)]
     inputs += [
@@ -192,6 +192,8 @@ def _refuse_overwriting_inputs(args, spec) -> None:
     outputs = [("results file", spec.output)]
     if args.detach:
         log, pid = log_and_pid_paths(spec.output)
+        check_output(log, "log")  # a FIFO there would block the start
+        check_output(pid, "pidfile")
         outputs += [("log", log), ("pidfile", pid)]
     check_distinct(inputs, outputs)
 
@@ -272,11 +274,13 @@ def _status_command(args) -> str:
 
 
 def _detach(args, spec) -> int:
+    from tmaze import batch
     from tmaze.batch import detach
     from tmaze.batch.results import ResultsFile
 
+    batch.read_results(spec.output)  # someone's file: refused here, not in the log
     with ResultsFile(spec.output) as results:
-        results.take_lock()  # a sweep already writing it: refuse here, not in the log
+        results.take_lock()  # a sweep already writing it: refused here too
         # the child inherits the lock: no second sweep can start in between
         pid, log, pidfile = detach.start(
             _child_argv(args, spec), spec.output, results.lock_fileno()

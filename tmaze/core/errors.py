@@ -1,6 +1,9 @@
 """The exceptions the CLI turns into one line `tmaze: error: ...`, and the "did you mean" hint."""
 
 import difflib
+import signal
+
+from tmaze.core.printable import one_line
 
 
 class TmazeError(ValueError):
@@ -10,6 +13,10 @@ class TmazeError(ValueError):
     `exit_status` is 2 (bad input); subclasses for failures of the environment use 1."""
 
     exit_status = 2
+
+    def __init__(self, message="", *args):
+        # one line, whatever a file name or a value inside it holds (tmaze.core.printable)
+        super().__init__(one_line(message), *args)
 
 
 class TmazeTypeError(TmazeError, TypeError):
@@ -24,7 +31,21 @@ class EnvironmentFailure(TmazeError):
 
 
 class Terminated(BaseException):
-    """Raised by the CLI's SIGTERM handler, so `finally` blocks and temporary-file cleanups run."""
+    """Raised by the CLI's SIGTERM (and SIGHUP) handler, so `finally` blocks and temporary-file
+    cleanups run. `signum` is the signal; the exit status is 128 + signum (143, 129)."""
+
+    def __init__(self, signum: int = signal.SIGTERM):
+        super().__init__(signum)
+        self.signum = signum
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+    @property
+    def verb(self) -> str:
+        """What the CLI says: 'terminated', or 'hung up' for SIGHUP."""
+        return "hung up" if self.signum == getattr(signal, "SIGHUP", None) else "terminated"
 
 
 def did_you_mean(name: str, known) -> str:
