@@ -26,6 +26,8 @@ from tmaze.batch.hosts import parse_host, parse_hosts, read_hosts_file
 from tmaze.core.errors import TmazeError
 
 SSHD = shutil.which("sshd") or "/usr/sbin/sshd"
+REMOTE_HOME = Path("~root").expanduser()
+"""The login directory on the "hosts" (sshd logs in as root), where the TLS folders go."""
 HOSTS_JOBS = 20
 
 SMALL_JOBS = f"""
@@ -166,7 +168,9 @@ def lab(tmp_path_factory):
                 if time.monotonic() > deadline:
                     pytest.skip("sshd did not listen")
                 time.sleep(0.2)
-        yield Lab(folder, ports)
+        lab = Lab(folder, ports)
+        lab.key_folders = _key_folders()  # left by sweeps before these tests (killed with -9)
+        yield lab
     finally:
         daemon.terminate()
         daemon.wait(timeout=10)
@@ -194,6 +198,10 @@ def _comparable(record: dict) -> dict:
             value = {k: v for k, v in value.items() if k != "threads"}
         out[key] = value
     return out
+
+
+def _key_folders() -> set:
+    return set(REMOTE_HOME.glob(".tmaze-tls-*"))
 
 
 def _ps_args() -> list[str]:
@@ -369,19 +377,16 @@ def test_status_names_the_hosts(tmp_path):
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_twenty_jobs_on_two_hosts(lab, tmp_path):
-    here, there = tmp_path / "here", tmp_path / "there"
-    here.mkdir()
-    there.mkdir()
-    local = _spec(here, SMALL_JOBS)
-    code, out, err = lab.run(["batch", local], timeout=300)
+    spec = _spec(tmp_path, SMALL_JOBS)
+    code, out, err = lab.run(["batch", spec, "-o", tmp_path / "local.jsonl"], timeout=300)
     assert code == 0, err
-    spec = _spec(there, SMALL_JOBS)
     proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
     key_seen = []
 
     def watch():
         # While it runs: the key is on the hosts in a 0600 file, and no command line holds it.
-        keys = list(Path("/root").glob(".tmaze-tls-*/key.pem"))
+        keys = [f / "key.pem" for f in _key_folders() - lab.key_folders]
+        keys = [k for k in keys if k.exists() and k.stat().st_size]
         if not keys:
             return proc.poll() is not None
         key = keys[0]
@@ -395,6 +400,12 @@ def test_twenty_jobs_on_two_hosts(lab, tmp_path):
                 value = args.split("DASK_INTERNAL_INHERIT_CONFIG=", 1)[1].split()[0].strip('"')
                 decoded = base64.urlsafe_b64decode(value + "==").decode("utf-8", "replace")
                 assert "PRIVATE KEY" not in decoded and body[0] not in decoded
+        for pid in _descendants_of_sshd(lab):  # nor any environment of the remote side
+            try:
+                environ = Path(f"/proc/{pid}/environ").read_bytes().decode("utf-8", "replace")
+            except OSError:
+                continue
+            assert "PRIVATE KEY" not in environ and body[0] not in environ
         key_seen.append(key)
         return True
 
@@ -406,11 +417,11 @@ def test_twenty_jobs_on_two_hosts(lab, tmp_path):
     assert not key_seen[0].parent.exists()  # removed at teardown
     first = next(line for line in err.splitlines() if "to run" in line)
     assert "lab1" in first and "lab2" in first and "scheduler tls://" in first
-    got = _records(there / "results.jsonl")
+    got = _records(tmp_path / "results.jsonl")
     ids = [r["job_id"] for r in got]
     assert len(ids) == HOSTS_JOBS and len(set(ids)) == HOSTS_JOBS
     assert {r["status"] for r in got} == {"ok"}
-    want = _records(here / "results.jsonl")
+    want = _records(tmp_path / "local.jsonl")
     assert sorted(ids) == sorted(r["job_id"] for r in want)
     assert " on lab1" in err and " on lab2" in err  # the progress lines name the hosts
     assert not _dask_processes(lab)
@@ -427,9 +438,6 @@ def test_records_over_ssh_equal_a_local_run():
     got, want = _RUNS["twenty"]
     want = {r["job_id"]: _comparable(r) for r in want}
     assert {r["job_id"]: _comparable(r) for r in got} == want
-
-
-REMOTE_HOME = Path("~root").expanduser()
 
 
 def _host_processes(name: str) -> set[int]:
@@ -493,7 +501,7 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
     status = _status(lab, spec)
     assert status["state"] == "finished" and status["done"] == 8
     assert not _dask_processes(lab)
-    assert not list(REMOTE_HOME.glob(".tmaze-tls-*"))
+    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
 
 
 @pytest.mark.slow
@@ -545,9 +553,11 @@ def test_bad_hosts_are_named_and_left_out(lab, tmp_path):
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path):
-    spec = _spec(tmp_path, SLOW_HOSTS_JOBS)
+    """The spec's hosts = [...] (no --hosts); SIGINT mid-sweep; resumed here (--workers)."""
+    text = SLOW_HOSTS_JOBS.replace("repeats = 8", 'repeats = 8\nhosts = ["lab1", "lab2"]')
+    spec = _spec(tmp_path, text)
     results = tmp_path / "results.jsonl"
-    proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
+    proc = lab.start(["batch", spec])
     try:
         _wait(lambda: len(recorded(results)) >= 2, timeout=180, what="two results")
         remote = _dask_processes(lab)
@@ -561,11 +571,12 @@ def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path
     assert "stopped by SIGINT" in err
     _wait(lambda: not any(_alive(p) for p in remote), timeout=30, what="the remote processes")
     assert not _dask_processes(lab)
-    assert not list(REMOTE_HOME.glob(".tmaze-tls-*"))
+    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
     first = recorded(results)
     assert 2 <= len(first) < 8 and len(set(first)) == len(first)
-    code, out, err = lab.run(["batch", spec], timeout=300)  # resumed here, without the hosts
+    code, out, err = lab.run(["batch", spec, "--workers", "2"], timeout=300)  # here, no hosts
     assert code == 0, err
+    assert "worker processes" in err and "Dask" not in err
     ids = recorded(results)
     assert ids[: len(first)] == first and len(ids) == 8 and len(set(ids)) == 8
 
@@ -589,5 +600,66 @@ def test_a_signal_while_the_cluster_starts_tears_it_down(lab, tmp_path, signum, 
         kill_group(proc)
     assert proc.returncode == code, err.decode()
     _wait(lambda: not _dask_processes(lab), timeout=30, what="the remote processes to end")
-    assert not list(REMOTE_HOME.glob(".tmaze-tls-*"))
+    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
     assert len(recorded(tmp_path / "results.jsonl")) < 8
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_every_host_gone_ends_the_sweep_resumable(lab, tmp_path):
+    """Every host's nanny and worker killed mid-sweep: the sweep does not wait forever; it ends
+    (exit 1) with one line saying so, and what finished stays recorded for a resume."""
+    spec = _spec(tmp_path, SLOW_HOSTS_JOBS)
+    results = tmp_path / "results.jsonl"
+    proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
+    try:
+        _wait(lambda: len(recorded(results)) >= 1, timeout=180, what="a first result")
+        for pid in _dask_processes(lab):
+            os.kill(pid, signal.SIGKILL)
+        out, err = proc.communicate(timeout=150)
+    finally:
+        kill_group(proc)
+    err = err.decode()
+    assert proc.returncode == 1, err
+    assert "every host of the sweep is gone" in err and "Traceback" not in err
+    ids = recorded(results)
+    assert 1 <= len(ids) < 8 and len(set(ids)) == len(ids)
+    status = _status(lab, spec)
+    assert status["state"] == "stopped" and "every host" in (status["reason"] or "")
+    assert not _dask_processes(lab)
+    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_user_at_host_port_with_the_key_in_an_agent(lab, tmp_path):
+    """`root@127.0.0.1:PORT` (no ssh-config entry names it) logs in with the key an ssh-agent
+    holds, as `ssh` would; the host key is still checked against known_hosts."""
+    if not shutil.which("ssh-agent") or not shutil.which("ssh-add"):
+        pytest.skip("ssh-agent is not installed (apt-get install openssh-client)")
+    sock = tmp_path / "agent.sock"
+    agent = subprocess.Popen(
+        ["ssh-agent", "-D", "-a", str(sock)], stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL
+    )
+    try:
+        _wait(sock.exists, timeout=20, what="the agent's socket")
+        env = dict(lab.env, SSH_AUTH_SOCK=str(sock))
+        subprocess.run(["ssh-add", "-q", str(lab.folder / "user_key")], env=env, check=True)
+        spec = _spec(tmp_path, SMALL_JOBS.replace("repeats = 10", "repeats = 2"))
+        host = f"root@127.0.0.1:{lab.ports['good']}"
+        saved, lab.env = lab.env, env
+        try:
+            code, out, err = lab.run(["batch", spec, "--hosts", host])
+            assert code == 0, err
+            assert f"on {host} (1 worker" in err
+            assert len(set(recorded(tmp_path / "results.jsonl"))) == 4
+            (tmp_path / "results.jsonl").unlink()
+            stranger = f"root@127.0.0.1:{lab.ports['stranger']}"
+            code, out, err = lab.run(["batch", spec, "--hosts", stranger])
+            assert code == 1 and f"{stranger}: refused: its host key" in err
+        finally:
+            lab.env = saved
+    finally:
+        agent.terminate()
+        agent.wait(timeout=10)
+    assert not _dask_processes(lab)

@@ -84,7 +84,7 @@ def test_a_label_frozen_in_a_record_that_its_config_denies_is_not_shown(edited_s
 def test_report_of_a_folder_is_one_line(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert err == f"tmaze: error: {tmp_path}: is a folder, not a regular file\n"
+    assert err.startswith(f"tmaze: error: {tmp_path}: is a directory") and err.count("\n") == 1
 
 
 def test_report_of_a_non_results_file_names_no_option_report_lacks(tmp_path, capsys):
@@ -98,6 +98,9 @@ def test_report_of_a_non_results_file_names_no_option_report_lacks(tmp_path, cap
     spec = tmp_path / "s.toml"
     (tmp_path / "m7.txt").write_text(MAZE7.read_text())
     spec.write_text(SPEC.replace("EPISODES", "30"))
-    assert main(["batch", str(spec), "-o", str(notes)]) == 2
-    assert "give another -o FILE" in capsys.readouterr().err
+    for detach in ([], ["--detach"]):  # refused at once, by the starting command too
+        assert main(["batch", str(spec), "-o", str(notes), *detach]) == 2
+        err = capsys.readouterr().err
+        assert "give another -o FILE" in err and err.count("\n") == 1
     assert notes.read_text() == "hello\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m7.txt", "notes.txt", "s.toml"]

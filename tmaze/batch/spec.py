@@ -38,6 +38,8 @@ import os
 
 from tmaze.batch.jobs import Job, Spec, job_id
 from tmaze.core.errors import TmazeError, did_you_mean
+from tmaze.core.io import read_regular
+from tmaze.core.limits import MAX_RUNS, MAX_SPEC_BYTES
 
 try:
     import tomllib
@@ -49,18 +51,14 @@ MAZES_KEYS = ("files", "generate")
 GENERATE_KEYS = ("sizes", "kind", "seed", "braid")
 GENERATE_KINDS = ("perfect", "paper")
 
-MAX_JOBS = 100_000
-"""More jobs than this in one spec is a typo (repeats = 10**9), not a sweep."""
+MAX_JOBS = MAX_RUNS
+"""More jobs than this in one spec is a typo (repeats = 10**9), not a sweep (tmaze.core.limits)."""
 
 
 def read_spec_file(path) -> dict:
     """The spec's data: TOML, or JSON when the name ends in .json. Syntax errors name FILE:LINE."""
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as e:
-        raise TmazeError(f"{path}: cannot read: {e.strerror or e}") from None
+    data = read_regular(path, MAX_SPEC_BYTES, "sweep spec")  # no FIFO, device or folder
     if path.endswith(".json"):
         try:
             spec = json.loads(data.decode("utf-8"))
@@ -219,9 +217,12 @@ def _file_mazes(path, base_dir, files) -> list[tuple[object, dict]]:
     for pattern in files:
         full = _resolve(base_dir, os.path.expanduser(pattern))
         if glob.has_magic(pattern):
-            matches = sorted(p for p in glob.glob(full, recursive=True) if os.path.isfile(p))
-        else:
-            matches = [full] if os.path.isfile(full) else []
+            found = (p for p in glob.iglob(full, recursive=True) if os.path.isfile(p))
+            matches = sorted(itertools.islice(found, MAX_RUNS + 1))
+            if len(matches) > MAX_RUNS:
+                _fail(path, "mazes.files", f"{pattern!r} matches more than {MAX_RUNS} files")
+        else:  # a FIFO, a folder or a dangling link named here: load() says which
+            matches = [full] if os.path.lexists(full) else []
         if not matches:
             _fail(path, "mazes.files", f"{pattern!r} names no file (looked in {base_dir or '.'})")
         for name in matches:

@@ -20,9 +20,10 @@ import sys
 import tmaze
 from tmaze.cli.batch_command import add_batch_parser
 from tmaze.cli.bench_command import add_bench_parser
-from tmaze.cli.common import PROG
+from tmaze.cli.common import PROG, check_paths
 from tmaze.cli.maze_commands import add_generate_parser, add_info_parser, add_solve_parser
 from tmaze.cli.report_command import add_report_parser
+from tmaze.cli.safe_streams import one_line, safe_streams
 from tmaze.cli.train_command import add_train_parser
 from tmaze.cli.tui_command import add_tui_parser
 from tmaze.core.errors import Terminated, TmazeError, did_you_mean
@@ -83,21 +84,28 @@ _ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EIO, errno.EFBIG, errno.EDQUOT, errno
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (argparse usage errors exit 2 through SystemExit)."""
+    """Run the CLI; returns the exit status (argparse usage errors exit 2 through SystemExit).
+    Everything it prints passes through tmaze.cli.safe_streams: control characters from files
+    escaped, and any stream encoding (ASCII included) served."""
     from tmaze.cli.streams import ensure_std_streams
 
     ensure_std_streams()  # before any file is opened: none may take descriptor 0, 1 or 2
+    with safe_streams():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         return _parse_and_run(argv)
     except TmazeError as e:
-        _say(f"{PROG}: error: {e}")
+        _say(f"{PROG}: error: {one_line(e)}")
         return e.exit_status
     except KeyboardInterrupt:
         _say(f"{PROG}: interrupted")
         return 130
-    except Terminated:
-        _say(f"{PROG}: terminated")
-        return 143
+    except Terminated as e:
+        _say(f"{PROG}: {e.verb}")
+        return e.exit_status
     except BrokenPipeError:
         # `tmaze generate 1001 | head`: the reader went away; Unix tools exit quietly.
         _silence(sys.stdout)
@@ -126,15 +134,17 @@ def _parse_and_run(argv: list[str] | None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # `tui --serve` runs them again
     previous = _raise_on_sigterm(args.command != "tui")  # Textual handles its own signals
     try:
+        check_paths(args)  # every output refused now, not after the work
         status = int(args.func(args) or 0)
         sys.stdout.flush()  # a write error on stdout surfaces here, not at interpreter exit
         sys.stderr.flush()
         return status
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _refuse_unknown(parser: argparse.ArgumentParser, args, extras: list[str]) -> None:
@@ -152,20 +162,27 @@ def _subparsers(parser: argparse.ArgumentParser) -> dict:
     return {}
 
 
-def _raise_on_sigterm(wanted: bool):
-    """Make SIGTERM raise Terminated (so temporary files are removed); the old handler, or None."""
+def _raise_on_sigterm(wanted: bool) -> dict:
+    """Make SIGTERM and SIGHUP raise Terminated (so temporary files are removed and a command
+    can keep what it finished); {signal: old handler} of those replaced. A SIGHUP ignored on
+    entry (nohup) stays ignored."""
     if not wanted:
-        return None
+        return {}
 
     def terminated(signum, frame):
-        # A library's bare `except:` may swallow the exception: a second SIGTERM then ends us.
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        raise Terminated
+        # A library's bare `except:` may swallow the exception: a second signal then ends us.
+        signal.signal(signum, signal.SIG_DFL)
+        raise Terminated(signum)
 
-    try:
-        return signal.signal(signal.SIGTERM, terminated)
-    except ValueError:  # not the main thread (main() called from a worker): leave signals alone
-        return None
+    previous = {}
+    for sig in (signal.SIGTERM, getattr(signal, "SIGHUP", None)):
+        if sig is None or signal.getsignal(sig) is signal.SIG_IGN:
+            continue
+        try:
+            previous[sig] = signal.signal(sig, terminated)
+        except ValueError:  # not the main thread (main() called from a worker): leave them
+            break
+    return previous
 
 
 def _say(line: str) -> None:

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from tmaze.core.config import LearnConfig, make_config
-from tmaze.core.errors import TmazeError
+from tmaze.core.errors import TmazeError, TmazeTypeError
 from tmaze.core.maze import Maze, load
 from tmaze.learning.learner import Learner, RunStats
 from tmaze.learning.policy import Policy
@@ -24,7 +24,7 @@ class Result:
 
     maze: Maze
     stats: RunStats = field(repr=False)
-    """The run's metrics under DESIGN.md's names (episodes, moves, learning_time_s, ...)."""
+    """The run's metrics under the record's names (episodes, moves, learning_time_s, ...)."""
     policy: Policy = field(repr=False)
     """The learned greedy policy: save it, load it, follow it from any cell."""
     q: np.ndarray = field(repr=False)
@@ -110,10 +110,17 @@ def train(
     TmazeError with a one-line message."""
     if not isinstance(maze, Maze):
         if not isinstance(maze, (str, os.PathLike)):
-            raise TmazeError(
-                f"train: expected a Maze or a maze file path, got {type(maze).__name__}"
+            raise TmazeTypeError(
+                f"train: maze must be a Maze or a maze file path, not {type(maze).__name__}"
             )
         maze = load(maze)
+    if config is not None and not isinstance(config, LearnConfig):
+        hint = f" (for a preset name, preset={config!r})" if isinstance(config, str) else ""
+        raise TmazeTypeError(
+            f"train: config must be a tmaze.LearnConfig, not {type(config).__name__}{hint}"
+        )
+    if on_progress is not None and not callable(on_progress):
+        raise TmazeTypeError(f"train: on_progress must be callable, not {on_progress!r}")
     if config is None:
         config = make_config(preset, **options)
     elif preset is not None:
