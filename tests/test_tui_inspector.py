@@ -110,7 +110,6 @@ def test_the_panel_follows_the_learning_live_and_when_paused():
             )
             await pilot.press("space")  # pause: moving the cursor still reads the learner
             await wait_for(pilot, app, lambda: app.state == "paused", "the pause")
-            await pilot.pause(0.3)
             await pilot.press("left")
             assert app.inspection.cell == (19, 17)
             await wait_for(

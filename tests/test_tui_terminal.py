@@ -41,6 +41,15 @@ def tiny():
     return make_config(episodes=200, max_moves=2000, agents=1, threads=1, seed=3)
 
 
+async def wait_for_paint(pilot, app, plots, timeout_s: float = 30.0) -> None:
+    """Until the screen has drawn each plot's newest version (through the app's line filters)."""
+    deadline = asyncio.get_running_loop().time() + timeout_s
+    while any(plot._drawn is None or plot._drawn[0][1] != plot._version for plot in plots):
+        assert app.return_code is None, "the app died drawing"
+        assert asyncio.get_running_loop().time() < deadline, "the plots were never drawn"
+        await pilot.pause(0.02)
+
+
 @pytest.mark.parametrize("colours", ["full", "16", "mono"])
 def test_every_segment_of_the_maze_carries_a_style(colours):
     """Textual's monochrome filter reads every segment's style: None crashed it."""
@@ -80,7 +89,7 @@ def test_no_color_runs_with_the_plots_and_draws_glyphs(monkeypatch):
             assert app.colours == "mono" and app.plots and app.layout_plan.plots
             for plot in app.plots.values():
                 plot.redraw()
-            await pilot.pause(0.3)
+            await wait_for_paint(pilot, app, list(app.plots.values()))
             return app.view.scale_text
 
     assert asyncio.run(asyncio.wait_for(run(), 120)) == "1:1 ascii"
@@ -141,10 +150,10 @@ def test_no_color_compare_mode_and_the_help_screen_draw_without_a_traceback(monk
                 assert app.return_code is None and app.state != "error"
                 await pilot.pause(0.05)
             app.plot.redraw()
-            await pilot.pause(0.3)
+            await wait_for_paint(pilot, app, [app.plot])
             legend = app.plot.lines()[-1].text
             await pilot.press("question_mark")
-            await pilot.pause(0.2)
+            await pilot.pause()
             return app.colours, legend, [view.scale.mode for view in app.views]
 
     colours, legend, modes = asyncio.run(asyncio.wait_for(run(), 120))
@@ -155,7 +164,7 @@ def test_no_color_compare_mode_and_the_help_screen_draw_without_a_traceback(monk
         app = make_app(maze, tiny(), autostart=False)
         async with app.run_test(size=(100, 34)) as pilot:
             await pilot.press("question_mark")
-            await pilot.pause(0.3)
+            await pilot.pause()
             return type(app.screen).__name__
 
     assert asyncio.run(asyncio.wait_for(help_screen(), 60)) == "HelpScreen"
