@@ -21,12 +21,17 @@ def checked_records(where: str, records) -> list[dict]:
 
 
 def render_tables(records) -> str:
-    """tmaze.records.report.render_tables of checked records."""
+    """The tables of `tmaze bench` as text, from records alone: one block per experiment, the
+    learning time (median ±half range, s), coverage % where the experiment has it, episodes,
+    moves/s, solved and optimal. The records are checked first (TmazeError naming the first bad
+    one)."""
     return report.render_tables(checked_records("render_tables", records))
 
 
 def render_plots(records, width=72, height=18, color=False, log=False) -> str:
-    """tmaze.records.report.render_plots of checked records."""
+    """Terminal plots of learning time (and coverage) against maze size per variant, from
+    records alone; `log` puts time on a log scale, `color` adds ANSI colours. The records are
+    checked first (TmazeError naming the first bad one)."""
     for name, value in (("width", width), ("height", height)):
         if not isinstance(value, int) or isinstance(value, bool) or not 10 <= value <= 1000:
             raise TmazeError(f"render_plots: {name} must be an integer 10..1000, not {value!r}")
@@ -35,5 +40,7 @@ def render_plots(records, width=72, height=18, color=False, log=False) -> str:
 
 
 def table_rows(records) -> list[dict]:
-    """tmaze.records.report.table_rows of checked records."""
+    """The tables' data as plain dicts, one per (experiment, row, variant, impl): runs, learning
+    time (median, min, max), coverage, episodes, moves/s, solved and optimal counts. The records
+    are checked first (TmazeError naming the first bad one)."""
     return report.table_rows(checked_records("table_rows", records))
