@@ -40,9 +40,14 @@ ASCII_STAND_INS = {
 }
 
 
+_PRINTABLE_ASCII = bytes(range(32, 127)) + b"\t\n\r"
+
+
 def escape_controls(text: str) -> str:
     """`text` with its control characters escaped (see the module docstring); tmaze's colour
     sequences kept."""
+    if text.isascii() and not text.encode("ascii").translate(None, _PRINTABLE_ASCII):
+        return text  # the common case, at memory speed (a 32 MB maze on stdout)
 
     def one(m: re.Match) -> str:
         if m.group(1):
@@ -72,6 +77,8 @@ def _stand_in(ch: str) -> str:
 
 def encodable(text: str, encoding: str) -> str:
     """`text` with the characters `encoding` cannot hold replaced by ASCII stand-ins."""
+    if text.isascii():
+        return text
     try:
         text.encode(encoding)
         return text
