@@ -198,3 +198,12 @@ def test_outputs_distinct_from_inputs_by_path_link_and_inode(tmp_path):
     with pytest.raises(TmazeError, match="are one file"):
         check_distinct([], [("--json file", tmp_path / "n"), ("--csv file", tmp_path / "n")])
     check_distinct([("maze file", a)], [("--save file", tmp_path / "b")])
+
+
+def test_a_file_where_a_folder_should_be_is_named(tmp_path):
+    (tmp_path / "f").write_text("x")
+    for path in (tmp_path / "f" / "x", tmp_path / "f" / "sub" / "x"):
+        with pytest.raises(TmazeError, match=f"{tmp_path / 'f'} is a regular file, not a folder"):
+            check_output(path)
+        with pytest.raises(TmazeError, match="is a regular file, not a folder"):
+            read_regular(path, 10)

@@ -71,6 +71,8 @@ def _os_error(path: str, e: OSError, doing: str) -> TmazeError:
     """The one-line error for an OSError on `path`: exit 1 for the machine's fault, else 2."""
     if isinstance(e, FileNotFoundError) and doing == "read":
         return TmazeError(f"{path}: {missing_reason(path)}")
+    if isinstance(e, NotADirectoryError):  # a part of the path is a file
+        return TmazeError(f"{path}: cannot {doing}: {_not_a_folder(os.path.dirname(path) or '.')}")
     kind = EnvironmentFailure if e.errno in ENVIRONMENT_ERRNOS else TmazeError
     return kind(f"{path}: cannot {doing}: {e.strerror or e}")
 
@@ -142,7 +144,7 @@ def _probe(folder: str, name: str, make=tempfile.mkstemp) -> None:
     """Create and remove a file (or, with tempfile.mkdtemp, a folder) in `folder`: the one true
     test that a write there can work (root passes os.access everywhere, /proc takes no file)."""
     if not os.path.isdir(folder):
-        raise TmazeError(f"{name}: cannot write: the folder {folder} does not exist")
+        raise TmazeError(f"{name}: cannot write: {_not_a_folder(folder)}")
     try:
         made = make(dir=folder, prefix=".tmaze-probe.")
     except OSError as e:
@@ -152,6 +154,20 @@ def _probe(folder: str, name: str, make=tempfile.mkstemp) -> None:
         os.unlink(made[1])
     else:
         os.rmdir(made)
+
+
+def _not_a_folder(folder: str) -> str:
+    """Why `folder`, where a file should go, is not one: missing, or something else."""
+    if not os.path.lexists(folder):
+        parent = folder
+        while parent and not os.path.lexists(parent):
+            parent = os.path.dirname(parent)
+        if parent and os.path.exists(parent) and not os.path.isdir(parent):
+            return f"{parent} is {_kind(os.stat(parent).st_mode)}, not a folder"
+        return f"the folder {folder} does not exist"
+    if not os.path.exists(folder):
+        return f"{folder} is {missing_reason(folder)}"
+    return f"{folder} is {_kind(os.stat(folder).st_mode)}, not a folder"
 
 
 def check_output(path, what: str = "output file") -> str:
@@ -174,6 +190,10 @@ def _replaceable_target(name: str, what: str) -> str:
         st = os.stat(target)
     except FileNotFoundError:
         return target
+    except NotADirectoryError:
+        raise TmazeError(
+            f"{name}: cannot write: {_not_a_folder(os.path.dirname(target))}"
+        ) from None
     except OSError as e:
         raise _os_error(name, e, "write") from None
     if not stat.S_ISREG(st.st_mode):
@@ -252,7 +272,7 @@ def atomic_open(path, mode: str = "w", encoding: str | None = "utf-8") -> Iterat
     target = _replaceable_target(name, "output file")
     folder, base = os.path.split(target)
     if not os.path.isdir(folder):
-        raise TmazeError(f"{name}: cannot write: the folder {folder} does not exist")
+        raise TmazeError(f"{name}: cannot write: {_not_a_folder(folder)}")
     try:
         fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + base + ".", suffix=".tmp")
     except OSError as e:
