@@ -391,3 +391,19 @@ def test_ctrl_c_with_json_prints_the_partial_record(big_maze_file):
     record = json.loads(out)
     assert record["stop_reason"] == "cancelled"
     assert 0 < record["episodes"] < 10**9 and record["moves"] > 0
+
+
+def test_train_refuses_a_frontier_run_that_would_not_fit_in_memory(monkeypatch, capsys):
+    # the memory check counts the frontier's bytes: a machine with just enough memory for the
+    # same run with fixed starts refuses the frontier one, in one line, before learning
+    from tmaze.core import config
+
+    path = str(DATA / "maze31x31.txt")
+    cells = 31 * 31
+    fixed = config.make_config(start="fixed", heuristic="deadend", replay="respawn")
+    monkeypatch.setattr(config, "available_memory", lambda: config.memory_needed(fixed, cells))
+    argv = ["train", path, "--heuristic", "deadend", "--replay", "--episodes", "20", "-q"]
+    assert main([*argv, "--start", "frontier"]) == 2
+    err = capsys.readouterr().err
+    assert "GiB" in err and err.count("\n") == 1
+    assert main([*argv, "--start", "fixed"]) == 0
