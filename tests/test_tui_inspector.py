@@ -164,3 +164,38 @@ def test_the_cursor_and_its_path_are_drawn():
             assert all(rows[r][c] in "o@S" for r, c in drawn)
 
     asyncio.run(asyncio.wait_for(run(), TIMEOUT_S))
+
+
+def test_the_inspector_stays_on_through_a_restart_and_a_new_maze():
+    async def run():
+        maze = generate(15, 15, seed=4)
+        app = make_app(maze, config(), show_timings=False, kind="perfect", maze_seed=4)
+        async with app.run_test(size=(120, 40)) as pilot:
+            await wait_for(pilot, app, lambda: app.state == "done", "the end of learning")
+            await pilot.press("c", "right", "right")
+            assert app.inspect_cell == (1, 3)
+            await pilot.press("r")  # the same cell on the new run; its values come back
+            await wait_for(pilot, app, lambda: app.state == "done", "the restarted run")
+            await wait_for(
+                pilot,
+                app,
+                lambda: app.inspection is not None and app.inspection.values is not None,
+                "the new run's values",
+            )
+            assert app.inspect_cell == (1, 3) and app.inspector.display
+            await pilot.press("n")
+            await wait_for(pilot, app, lambda: app.loading is None, "the new maze")
+            await wait_for(pilot, app, lambda: app.state == "done", "learning the new maze")
+            await wait_for(
+                pilot,
+                app,
+                lambda: app.inspection is not None and app.inspection.values is not None,
+                "the new maze's values",
+            )
+            info = app.inspection
+            distances = metrics.bfs_distances(app.maze.grid, app.maze.goal)
+            expected = int(distances[info.cell]) if distances[info.cell] >= 0 else None
+            assert info.distance == (expected if info.free else None)
+            assert info.values == tuple(app.learner.values()[info.cell].tolist())
+
+    asyncio.run(asyncio.wait_for(run(), TIMEOUT_S))
