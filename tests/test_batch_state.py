@@ -131,14 +131,38 @@ def test_a_reused_pid_is_not_a_running_writer(tmp_path, capsys):
         pytest.skip("no /proc here: a pid's start time cannot be read")
     with open(status_path, "w") as f:
         json.dump(dict(written, state="running"), f)
-    assert status_of(path, capsys)["state"] == "running"  # the same process: alive
-    boot, ticks = written["token"].rsplit(":", 1)
-    with open(status_path, "w") as f:
-        json.dump(dict(written, state="running", token=f"{boot}:{int(ticks) + 1}"), f)
-    status = status_of(path, capsys)
-    assert status["state"] == "died"
-    main(["batch", str(path), "--status"])
-    assert "is gone" in capsys.readouterr().out
+    with batch.ResultsFile(spec.output) as lock:
+        lock.take_lock()  # as the writer holds it while it runs
+        assert status_of(path, capsys)["state"] == "running"  # the same process: alive
+        boot, ticks = written["token"].rsplit(":", 1)
+        with open(status_path, "w") as f:
+            json.dump(dict(written, state="running", token=f"{boot}:{int(ticks) + 1}"), f)
+        status = status_of(path, capsys)
+        assert status["state"] == "died"
+        main(["batch", str(path), "--status"])
+        assert "is gone" in capsys.readouterr().out
+
+
+def test_a_live_pid_without_the_results_lock_is_not_a_running_writer(tmp_path, capsys):
+    """A status file without a start token (hand-made, or an older tmaze's) naming a live
+    process: no process holds the results file's lock, so no sweep writes it."""
+    from tmaze.batch.results import lock_held
+
+    path = write_spec(tmp_path, SPEC)
+    spec = batch.load_spec(path)
+    batch.run_sweep(batch.shard(spec, 1, 2), run_job=fake_ok, progress=quiet())
+    if lock_held(spec.output) is None:
+        pytest.skip("no /proc/locks here: a held lock cannot be seen without taking it")
+    import socket
+
+    with open(beside(spec.output, ".status.json"), "w") as f:
+        json.dump({"state": "running", "pid": os.getppid(), "host": socket.gethostname()}, f)
+    assert status_of(path, capsys)["state"] == "died"
+    with batch.ResultsFile(spec.output) as lock:
+        lock.take_lock()
+        assert lock_held(spec.output) is True
+        assert status_of(path, capsys)["state"] == "running"
+    assert lock_held(spec.output) is False
 
 
 # --------------------------------------------------------------------------------------------------

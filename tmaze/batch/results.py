@@ -370,6 +370,31 @@ def _overwrite_regular(path: str, data: bytes) -> None:
             os.close(fd)
 
 
+def lock_held(path) -> bool | None:
+    """Whether some process holds the lock of the results file `path`, read from /proc/locks
+    without touching the lock (taking it, even for a moment, could refuse a sweep starting
+    then). None where this system cannot tell."""
+    try:
+        inode = os.stat(beside(path, ".lock")).st_ino
+    except FileNotFoundError:
+        return False  # no lock file: nobody has ever written here
+    except OSError:
+        return None
+    try:
+        with open("/proc/locks") as f:
+            lines = f.read(1 << 22).splitlines()
+    except OSError:
+        return None
+    for line in lines:  # "1: FLOCK  ADVISORY  WRITE 4242 fe:00:2156258 0 EOF"
+        words = line.split()
+        if "FLOCK" not in words or "->" in words:  # "->": a request waiting, not a holder
+            continue
+        where = words.index("FLOCK") + 4
+        if where < len(words) and words[where].rsplit(":", 1)[-1] == str(inode):
+            return True
+    return False
+
+
 STATUS_MAX_BYTES = 1 << 20
 """A status file is a few hundred bytes (a line per running job): a bigger one is not ours."""
 

@@ -4,7 +4,8 @@ The counts (jobs, done, failed, to do) come from the spec and the results file (
 repaired or locked). The state is derived from those counts and from the liveness of the writer,
 never taken from a file on trust:
 - running: the status file beside the results (tmaze.batch.results.write_status) says a sweep
-  runs and its writer is alive: the same pid with the same start token (tmaze.batch.process), so
+  runs and its writer is alive: the results file's lock is held (read from /proc/locks, never
+  taken) and the pid is the same process, with the same start token (tmaze.batch.process), so
   a pid the kernel has handed to another process does not count. A writer on another host
   cannot be checked from here; its claim is shown as it is, with its age.
 - finished: no job of the spec is left to do (failed ones count as done with).
@@ -23,7 +24,7 @@ import time
 
 from tmaze.batch.jobs import Spec
 from tmaze.batch.process import is_running, valid_pid
-from tmaze.batch.results import read_results, read_status
+from tmaze.batch.results import lock_held, read_results, read_status
 from tmaze.core.progress import clock
 
 WRITER_STATES = ("running", "finished", "stopped", "failed")
@@ -125,7 +126,12 @@ def sweep_status(spec: Spec) -> dict:
     # a status without a host (a damaged file) is checked here: it is beside the results here
     here = writer is not None and writer["host"] in (None, socket.gethostname())
     claims_running = writer is not None and writer["state"] == "running"
-    alive = claims_running and (not here or is_running(writer["pid"], writer["token"]))
+    # alive: the results file's lock is held (where /proc/locks tells) and the pid is the
+    # writer's own process (the same start token), not one that was given its pid later
+    alive = claims_running and (
+        not here
+        or (lock_held(spec.output) is not False and is_running(writer["pid"], writer["token"]))
+    )
     if alive:
         out["state"] = "running"
         out["running"] = writer["running"]
