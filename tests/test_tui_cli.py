@@ -465,3 +465,27 @@ def test_compare_heuristic_in_a_terminal_shows_four_titled_panes_and_a_plot_lege
         "heuristic greedy-deadend",
     ]
     assert "coverage" in text and "episode" in text
+
+
+@needs_tmux
+def test_a_hangup_with_the_terminal_gone_still_ends_the_app():
+    """tmux kill-server closes the terminal and sends SIGHUP: restoring a terminal that is gone
+    can block, and the process must end anyway."""
+    command = f"sh -c '{TMAZE} tui mazes/maze21.txt --paused; sleep 30'"
+    term = Tmux("hangup", command, 100, 34)
+    try:
+        term.wait(lambda s: "optimum 36" in s, "the app")
+        (pid,) = children(int(term.flags()["pid"]))
+    finally:
+        term.close()
+    deadline = time.monotonic() + 30
+    while Path(f"/proc/{pid}").exists() and "zombie" not in status_of(pid):
+        assert time.monotonic() < deadline, f"tmaze tui (pid {pid}) still runs after the hangup"
+        time.sleep(0.1)
+
+
+def status_of(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().lower()
+    except OSError:
+        return "zombie"  # gone

@@ -34,7 +34,12 @@ from tui.maze_view import FrameRows, MazeView
 from tui.messages import Failed, Finished, Frame
 from tui.plots import REDRAW_S, SeriesPlot, redraw_in_turn
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
-from tui.terminal import colour_level, exit_on_signals, remove_signal_handlers
+from tui.terminal import (
+    colour_level,
+    exit_for_signal,
+    exit_on_signals,
+    remove_signal_handlers,
+)
 from tui.widgets import RunView, Stats, StatusLine, maze_name, summary
 
 # Textual replaces sys.stdout; taichi, imported later by the worker, would then log "Graphical
@@ -440,7 +445,7 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
     def exit_on_signal(self, status: int) -> None:
         """SIGINT, SIGTERM or SIGHUP: leave through Textual's teardown, which restores the
         terminal, with the signal's exit status."""
-        self.exit(return_code=status)
+        exit_for_signal(self, status)
 
     def on_unmount(self) -> None:
         # Let the worker leave its wait loop; exclusive workers are cancelled with the app.

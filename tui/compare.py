@@ -31,7 +31,12 @@ from tui.maze_view import MazeView
 from tui.messages import Failed, Finished
 from tui.plots import REDRAW_S, CoveragePlot
 from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
-from tui.terminal import colour_level, exit_on_signals, remove_signal_handlers
+from tui.terminal import (
+    colour_level,
+    exit_for_signal,
+    exit_on_signals,
+    remove_signal_handlers,
+)
 from tui.widgets import BAD, GOOD, LABEL_STYLE, si
 
 os.environ.setdefault("TI_ENABLE_PYBUF", "0")  # as tui/app.py: before taichi's import
@@ -410,7 +415,7 @@ class CompareApp(App):
         self.push_screen(HelpScreen(rows))
 
     def exit_on_signal(self, status: int) -> None:
-        self.exit(return_code=status)
+        exit_for_signal(self, status)
 
     def summary(self) -> str:
         lines = []

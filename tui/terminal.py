@@ -8,6 +8,7 @@ apart by their characters, so it reads with any palette or none.
 
 import os
 import signal
+import threading
 from collections.abc import Callable, Mapping
 
 COLOURS = ("full", "16", "mono")
@@ -61,6 +62,20 @@ def exit_on_signals(loop, on_signal: Callable[[int], None]) -> list[int]:
             continue
         handled.append(signum)
     return handled
+
+
+EXIT_GRACE_S = 3.0
+"""How long a signal's exit may take before the process ends without the rest of its teardown."""
+
+
+def exit_for_signal(app, status: int) -> None:
+    """Leave the app with `status` through its teardown, and end the process anyway if that
+    does not finish soon: after a hangup the terminal is gone, and writing the escape codes that
+    restore it can block for ever (seen with `tmux kill-server`)."""
+    app.exit(return_code=status)
+    timer = threading.Timer(EXIT_GRACE_S, os._exit, args=(status,))
+    timer.daemon = True  # a teardown that finishes in time exits before it fires
+    timer.start()
 
 
 def remove_signal_handlers(loop, signums: list[int]) -> None:
