@@ -289,9 +289,11 @@ def check_paths(args: argparse.Namespace) -> None:
     inputs = [(what, p) for dest, what in roles.inputs for p in given(dest)]
     for dest, what in roles.input_folders:
         for folder in given(dest):
-            if os.path.isdir(folder):
+            try:
                 names = sorted(n for n in os.listdir(folder) if not n.startswith("."))
-                inputs += [(what, os.path.join(folder, n)) for n in names]
+            except OSError:  # not a folder, or unreadable: the command says which
+                names = []
+            inputs += [(what, os.path.join(folder, n)) for n in names]
     outputs = []
     for dest, what in roles.outputs:
         for path in given(dest):

@@ -137,7 +137,10 @@ def read_regular(path, max_bytes: int, what: str = "file") -> bytes:
 
 def real_target(path) -> str:
     """The file a write to `path` must replace: symlinks followed (the link itself is kept)."""
-    return os.path.realpath(os.fspath(path))
+    try:
+        return os.path.realpath(os.fspath(path))
+    except OSError:  # a part of it cannot be looked at (/proc/1/fd/0 without the right): as is
+        return os.path.abspath(os.fspath(path))
 
 
 def _probe(folder: str, name: str, make=tempfile.mkstemp) -> None:
