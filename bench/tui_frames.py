@@ -17,6 +17,7 @@ reference, in the same round, is the same window of plain learning with no key p
 """
 
 import asyncio
+import os
 import sys
 import threading
 import time
@@ -25,6 +26,9 @@ from tmaze.core.generate import generate
 from tmaze.learning.learner import Learner, make_config
 from tui.app import make_app
 
+# The app draws as in a true-colour terminal whatever TERM the shell has (TERM=xterm alone means
+# 16 colours: the glyph drawing, which is another frame cost).
+os.environ.setdefault("COLORTERM", "truecolor")
 TERMINAL = (160, 50)
 DEBUG = False
 

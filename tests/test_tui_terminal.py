@@ -168,3 +168,22 @@ def test_no_color_compare_mode_and_the_help_screen_draw_without_a_traceback(monk
             return type(app.screen).__name__
 
     assert asyncio.run(asyncio.wait_for(help_screen(), 60)) == "HelpScreen"
+
+
+@pytest.mark.parametrize("shrink", [2, 3, 7, 22])
+def test_downscale_is_the_block_rule_at_every_shrink(shrink):
+    """Two passes (columns, then rows) give what the rule says block by block: WALL where more
+    than half of the block's cells are wall and nothing of PATH or above is in it, else its
+    largest code."""
+    import numpy as np
+
+    from tui.raster import PATH, WALL, downscale
+
+    rng = np.random.default_rng(shrink)
+    codes = rng.choice([WALL, WALL, 2, 5, PATH, PATH + 2], size=(173, 151)).astype(np.uint8)
+    out = downscale(codes, shrink)
+    for r in range(out.shape[0]):
+        for c in range(out.shape[1]):
+            block = codes[r * shrink : (r + 1) * shrink, c * shrink : (c + 1) * shrink]
+            wall = 2 * np.count_nonzero(block == WALL) > block.size and block.max() < PATH
+            assert out[r, c] == (WALL if wall else block.max()), (r, c)

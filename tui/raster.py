@@ -179,14 +179,19 @@ def downscale(codes: np.ndarray, shrink: int) -> np.ndarray:
     ph, pw = -(-h // shrink), -(-w // shrink)
     padded = np.zeros((ph * shrink, pw * shrink), dtype=np.uint8)  # padding: WALL, not counted
     padded[:h, :w] = codes
-    # Over the shrink^2 strided views, not a reshaped block axis: numpy reduces those 30x faster.
+    # Over strided views, not a reshaped block axis (numpy reduces those 30x faster), and in two
+    # passes, columns then rows: 2 * shrink views rather than shrink^2 (484 of them at 1:22).
+    col_top = np.zeros((ph * shrink, pw), dtype=np.uint8)
+    col_walls = np.zeros((ph * shrink, pw), dtype=np.int32)
+    for j in range(shrink):
+        view = padded[:, j::shrink]
+        np.maximum(col_top, view, out=col_top)
+        col_walls += view == WALL
     top = np.zeros((ph, pw), dtype=np.uint8)
     walls = np.zeros((ph, pw), dtype=np.int32)
     for i in range(shrink):
-        for j in range(shrink):
-            view = padded[i::shrink, j::shrink]
-            np.maximum(top, view, out=top)
-            walls += view == WALL
+        np.maximum(top, col_top[i::shrink], out=top)
+        walls += col_walls[i::shrink]
     rows_in = np.minimum(shrink, h - shrink * np.arange(ph))
     cols_in = np.minimum(shrink, w - shrink * np.arange(pw))
     inside = np.outer(rows_in, cols_in)
