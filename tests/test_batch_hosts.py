@@ -339,6 +339,20 @@ def test_spec_hosts_and_bad_options(tmp_path):
     assert "Traceback" not in done.stderr
 
 
+def test_the_check_command_as_a_login_shell_runs_it():
+    """The command a host's check runs (here, through sh as sshd would): this Python's path where
+    it exists, tmaze's version, the cores; a Python that is not there exits 127."""
+    from tmaze import __version__
+    from tmaze.batch.ssh_checks import _check_command
+
+    done = subprocess.run(["sh", "-c", _check_command(None)], capture_output=True, text=True)
+    info = json.loads(done.stdout.splitlines()[-1])
+    assert info["python"] == sys.executable and info["tmaze"] == __version__
+    assert info["cores"] >= 1 and "error" not in info
+    done = subprocess.run(["sh", "-c", _check_command("/nonexistent/python3")], capture_output=True)
+    assert done.returncode == 127
+
+
 def test_status_names_the_hosts(tmp_path):
     """The sweep's progress keeps, per host, its workers, the jobs done and running there; the
     status file carries them and --status shows them, with the host of each running job."""

@@ -65,6 +65,8 @@ def _check_command(remote_python: str | None) -> str:
 
 
 async def check(host: Host, remote_python: str | None, version: str) -> Checked:
+    """Connect to `host` and run its Python once; the Checked says what is wrong, if anything
+    (its connection stays open for the key files and the teardown)."""
     asyncssh = asyncssh_module()
     checked = Checked(host)
     try:
@@ -90,7 +92,7 @@ async def check(host: Host, remote_python: str | None, version: str) -> Checked:
         result = await asyncio.wait_for(
             checked.connection.run(_check_command(remote_python)), CHECK_TIMEOUT_S
         )
-    except (OSError, TimeoutError, asyncssh.Error) as e:
+    except Exception as e:  # OSError, TimeoutError, asyncssh.Error
         checked.problem = f"the check did not run: {str(e) or type(e).__name__}"
         return checked
     python = remote_python or "python3"
@@ -99,12 +101,15 @@ async def check(host: Host, remote_python: str | None, version: str) -> Checked:
         return checked
     try:
         info = json.loads((result.stdout or "").strip().splitlines()[-1])
-    except (ValueError, IndexError):
+        cores = int(info.get("cores") or 1)
+        if not isinstance(info.get("python"), str):
+            raise TypeError("no python in the check's answer")
+    except (ValueError, IndexError, TypeError, AttributeError):
         tail = " ".join((result.stderr or result.stdout or "").split())[-200:]
         checked.problem = f"{python} did not run the check: {tail or 'no output'}"
         return checked
-    checked.python = info.get("python") or python
-    checked.cores = max(1, int(info.get("cores") or 1))
+    checked.python = info["python"]
+    checked.cores = max(1, cores)
     if info.get("error"):
         checked.problem = (
             f"{checked.python} cannot import tmaze and Dask ({info['error']}); install "
