@@ -219,6 +219,7 @@ class ResultsFile:
         self._file = None
         self._lock = None
         self._inherited_lock = inherited_lock
+        self._new_lock = None  # the lock file's path when this writer created it
         self.notes = []
 
     def open(self, drop_failed_ids=()) -> list[dict]:
@@ -227,7 +228,11 @@ class ResultsFile:
         from tmaze.core.io import atomic_write
 
         self.take_lock()
-        contents = read_contents(self.path)
+        try:
+            contents = read_contents(self.path)
+        except TmazeError:  # someone's file, left untouched: and no lock file left beside it
+            self._remove_new_lock()
+            raise
         self.notes = _repair(self.path, contents)
         records = contents.records
         drop = set(drop_failed_ids)
@@ -253,6 +258,7 @@ class ResultsFile:
         lock_path = beside(self.path, ".lock")
         if self._adopt_lock(lock_path):
             return
+        self._new_lock = None if os.path.lexists(lock_path) else lock_path
         try:
             self._lock = os.fdopen(open_for_append(lock_path), "a")
         except OSError as e:
@@ -265,6 +271,13 @@ class ResultsFile:
             raise TmazeError(
                 f"{self.path}: another tmaze batch is writing it (lock held on {lock_path})"
             ) from None
+
+    def _remove_new_lock(self) -> None:
+        """Remove the lock file this writer created (still holding it), then release it."""
+        if self._lock is not None and self._new_lock is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self._new_lock)
+        self.close()
 
     def _adopt_lock(self, lock_path: str) -> bool:
         """Keep the inherited lock when it is this file's lock (the same file), else drop it."""
@@ -355,6 +368,31 @@ def _overwrite_regular(path: str, data: bytes) -> None:
                 os.ftruncate(fd, len(data))
         finally:
             os.close(fd)
+
+
+def lock_held(path) -> bool | None:
+    """Whether some process holds the lock of the results file `path`, read from /proc/locks
+    without touching the lock (taking it, even for a moment, could refuse a sweep starting
+    then). None where this system cannot tell."""
+    try:
+        inode = os.stat(beside(path, ".lock")).st_ino
+    except FileNotFoundError:
+        return False  # no lock file: nobody has ever written here
+    except OSError:
+        return None
+    try:
+        with open("/proc/locks") as f:
+            lines = f.read(1 << 22).splitlines()
+    except OSError:
+        return None
+    for line in lines:  # "1: FLOCK  ADVISORY  WRITE 4242 fe:00:2156258 0 EOF"
+        words = line.split()
+        if "FLOCK" not in words or "->" in words:  # "->": a request waiting, not a holder
+            continue
+        where = words.index("FLOCK") + 4
+        if where < len(words) and words[where].rsplit(":", 1)[-1] == str(inode):
+            return True
+    return False
 
 
 STATUS_MAX_BYTES = 1 << 20
