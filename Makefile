@@ -1,10 +1,11 @@
 # Quick start: `make tui` (learn a bundled maze, live) and `make test` (the whole test suite).
+# While changing code: `make check` (lint and the fast tests, on two workers).
 # Both create .venv and install tmaze into it on first use.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup tui lint test docs bench clean
+.PHONY: setup tui lint check test docs bench clean
 
 $(BIN)/tmaze: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,9 +23,14 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-# lint first: a formatting slip fails in seconds, not after the whole suite
+# lint, then the fast tests (pyproject's addopts leave out the slow ones) on two workers
+check: setup lint
+	$(BIN)/python -m pytest -n 2
+
+# lint first: a formatting slip fails in seconds, not after the whole suite.
+# -m "": every test, the slow ones too (it replaces addopts' -m 'not slow'); -n 0: one process
 test: setup lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -m "" -n 0
 
 # the documentation site (docs/, mkdocs.yml) into site/; --strict: a broken link or reference fails
 docs: setup
