@@ -585,3 +585,8 @@ def test_a_fifo_among_a_sweeps_files_is_refused_at_once(tmp_path, fifo_name):
     assert r.returncode == 2
     assert_one_error_line(r.stderr, f"{fifo_name}: is a FIFO")
     assert time.monotonic() - t0 < 5
+
+
+def test_a_worker_count_past_the_cap_is_a_usage_error():
+    r = tmaze("batch", "any.toml", "--workers", "100000", timeout=20)
+    assert r.returncode == 2 and "expected an integer 1..256" in r.stderr

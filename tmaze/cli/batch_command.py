@@ -8,6 +8,19 @@ from tmaze.cli.common import declare_paths, make_subparser, positive_int
 from tmaze.core.errors import TmazeError
 
 
+def workers_count(text: str) -> int:
+    """argparse type for --workers: an integer 1..MAX_WORKERS (tmaze.core.limits)."""
+    from tmaze.core.limits import MAX_WORKERS
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"expected an integer 1..{MAX_WORKERS}, not {text!r}")
+    return value
+
+
 def retries_count(text: str) -> int:
     """argparse type for --retries: an integer 0..100."""
     try:
@@ -79,7 +92,7 @@ def _add_run_options(p) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
-        type=positive_int,
+        type=workers_count,
         default=1,
         metavar="N",
         help="run N jobs at once in local processes, each with cores/N Taichi "

@@ -19,6 +19,9 @@ MAX_THREADS = 1024
 address-space limit (`ulimit -v`) the threads must also fit their stacks in it, checked before
 Taichi starts."""
 
+MAX_WORKERS = 256
+"""Local worker processes of one `tmaze batch --workers N`: each starts its own Taichi."""
+
 MAX_SPEC_BYTES = 16 * 2**20
 """Bytes of a sweep spec file (TOML or JSON)."""
 
