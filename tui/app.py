@@ -300,7 +300,7 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
         self.progress = p
         self.frames += 1
         if self.frames == 1 and self.generation == 1:
-            gc.freeze()  # the app's long-lived objects: a full collection of them took 240 ms
+            gc.freeze()  # the app's long-lived objects: a full collection of them stalls the UI
         if message.inspection is not None and self.inspect_cell == message.inspection.cell:
             self.show_inspection(message.inspection, redraw=False)
         if p.snapshot is not None:

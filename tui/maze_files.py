@@ -38,8 +38,8 @@ class MazeFiles:
         self.loading = doing
         self.control.suspend()
         # The status line and an indeterminate bar say it (also the maze box, for a hidden panel).
-        # Not Textual's loading indicator over the maze: redrawing it over a big box cost the UI
-        # thread 13 ms 16 times a second (bench/tui_frames.py --new-maze).
+        # Not Textual's loading indicator over the maze: it redraws the whole big box on the UI
+        # thread at every step of its animation (bench/tui_frames.py --new-maze).
         self.view.set_busy(doing)
         self.bar.update(total=None)
         self.refresh_stats()

@@ -197,8 +197,8 @@ class MazeView(Widget):
             cursor_path=None if inspection is None else inspection.path,
         )
         rows = terminal_rows(codes, scale)
-        # The rows' strips too, into the cache render_line reads (Python objects: the UI thread
-        # then only looks them up; a frame of a 1001 maze's rows cost it 12-30 ms).
+        # The rows' strips too, into the cache render_line reads (Python objects, costly for a
+        # big maze: the UI thread then only looks them up).
         width = self._content_size.width
         for row in rows:
             self._strip(row, width, scale.mode)

@@ -21,7 +21,7 @@ from textual.widget import Widget
 MAX_POINTS = 2000
 """Past this many points every other one is dropped, so a long run stays cheap to keep."""
 REDRAW_S = 0.25
-"""plotext takes about 10 ms per plot: a plot is redrawn at most this often."""
+"""A plotext redraw is costly on the UI thread: a plot is redrawn at most this often."""
 
 
 def thinned(xs: list, ys: list, n: int) -> tuple[list, list]:

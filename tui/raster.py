@@ -179,7 +179,7 @@ def downscale(codes: np.ndarray, shrink: int) -> np.ndarray:
     ph, pw = -(-h // shrink), -(-w // shrink)
     padded = np.zeros((ph * shrink, pw * shrink), dtype=np.uint8)  # padding: WALL, not counted
     padded[:h, :w] = codes
-    # Over strided views, not a reshaped block axis (numpy reduces those 30x faster), and in two
+    # Over strided views, not a reshaped block axis (numpy reduces those far faster), and in two
     # passes, columns then rows: 2 * shrink views rather than shrink^2 (484 of them at 1:22).
     col_top = np.zeros((ph * shrink, pw), dtype=np.uint8)
     col_walls = np.zeros((ph * shrink, pw), dtype=np.int32)

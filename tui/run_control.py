@@ -34,8 +34,8 @@ DRAW_WAIT_S = 0.25
 
 
 def auto_fps(cells: int) -> float:
-    """20 frames/s, 10 for big mazes: each frame costs the learner a snapshot (about 10 ms at
-    201x201)."""
+    """20 frames/s, 10 for big mazes: each frame costs the learner a snapshot, which grows
+    with the maze."""
     return 20.0 if cells <= 128 * 128 else 10.0
 
 

@@ -150,7 +150,7 @@ class Stats(Static):
 
     def show(self, run: RunView) -> None:
         text = stats_text(run)
-        # A layout pass renders every widget of the screen again (5-10 ms a frame): only when
+        # A layout pass renders every widget of the screen again: only when
         # the text's shape, so its height where lines wrap, may have changed.
         lines = text.plain.split("\n")
         shape = (len(lines), max(len(line) for line in lines))

@@ -44,9 +44,9 @@ GENERATE_BYTES_PER_CELL = 10
 rooms, stack and draws, the text written (measured: 6.5 at 16001 x 16001 perfect, 8 to 8.5 at
 4001 x 4001 of either kind, Taichi's own memory included)."""
 KERNEL_MIN_ROOMS = 500_000
-"""From this many rooms (about 1415 x 1415) `auto` carves with the Taichi kernels: importing and
-starting Taichi costs about a second, what the Python walk (about 2.5 us a step) spends on
-400,000 to 500,000 rooms (measured: break-even near 1401 x 1401, bench/big_files.py --reference).
+"""From this many rooms (about 1415 x 1415) `auto` carves with the Taichi kernels: below it the
+Python walk ends before importing and starting Taichi would (the break-even that
+bench/big_files.py --reference measures).
 Below, `tmaze generate` never imports Taichi."""
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from tmaze.core.maze import Action, Cell, Maze
 
-# scipy is imported inside the functions that need it: it costs ~0.36 s, and `tmaze --help` (whose
+# scipy is imported inside the functions that need it: its import is slow, and `tmaze --help` (whose
 # parsers import tmaze.learning.learner, which imports this module) must start fast.
 
 
@@ -44,8 +44,8 @@ def _free_graph(grid: np.ndarray):
 
 
 PYTHON_BFS_CELLS = 1 << 18
-"""Up to this many cells (512 x 512) bfs_distances walks in Python: about 0.3 us a cell, less
-than importing and starting Taichi costs, which a sweep's maze maker and a small maze's `tmaze
+"""Up to this many cells (512 x 512) bfs_distances walks in Python, which ends before
+importing and starting Taichi would, which a sweep's maze maker and a small maze's `tmaze
 train` are then spared; above, the same walk as a compiled kernel (tmaze.engine.bfs)."""
 
 
@@ -219,7 +219,7 @@ def greedy_actions(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
     value."""
     masked = masked_scores(score, mask)
     best = np.argmax(masked, axis=1).astype(np.int8)  # argmax takes the first of equal values
-    # the top by columns: max along an axis of 4 is a loop per cell in numpy (6x slower)
+    # the top by columns: max along an axis of 4 is a slow loop per cell in numpy
     top = np.maximum(np.maximum(masked[:, 0], masked[:, 1]), np.maximum(masked[:, 2], masked[:, 3]))
     best[~np.isfinite(top)] = -1
     return best

@@ -325,8 +325,8 @@ def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_s
 
 def wall_values(mask: np.ndarray, exact: bool) -> np.ndarray:
     """Initial values of cells with these masks: not learned (UNKNOWN, or 0.0) for an action, the
-    wall value for a non-action. One lookup per cell of its mask's four values (a 1001 x 1001
-    maze: 10 ms, not 100)."""
+    wall value for a non-action. One lookup per cell of its mask's four values (a new big
+    maze waits for it)."""
     return _WALL_VALUES[exact][mask].ravel()
 
 

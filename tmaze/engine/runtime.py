@@ -44,8 +44,8 @@ def taichi():
 
 def _short_source_positions():
     """Taichi's frontend formats a caret diagram of the source for every AST node it compiles,
-    wrapped by textwrap: a third of the packed kernel's compile time, even from the offline cache
-    (measured 0.33 -> 0.21 s a kernel). Only its error messages show them: keep the file, line,
+    wrapped by textwrap: a large share of each kernel's compile time, even from the offline
+    cache. Only its error messages show them: keep the file, line,
     function and source line there, without the carets."""
     from taichi.lang.ast import ast_transformer_utils
 

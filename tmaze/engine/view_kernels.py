@@ -1,8 +1,8 @@
 """A kernel that reads the learned state for a live view (the TUI's frames): one parallel pass
 over the cells.
 
-The same in numpy, over (cells, 4) float arrays with masks, took about 0.3 s of a 1001 x 1001
-maze per frame and stalled the UI thread (bench/tui_frames.py); this pass takes milliseconds.
+The same in numpy, over (cells, 4) float arrays with masks, is too slow for the frames of a big
+maze and would hold the UI thread (bench/tui_frames.py measures the stalls).
 Imported lazily by tmaze.engine.async_engine (after runtime.init).
 """
 

@@ -10,7 +10,7 @@ One figure per experiment found in the records:
 
 Each curve is the median over repeats with the range shaded; where the paper has numbers
 (tmaze.experiments.paper_curves) they are drawn dashed in the same colour. Learning work is measured
-in moves by default: tmaze runs about 100x faster than the paper's Python code, so in seconds its
+in moves by default: tmaze runs far faster than the paper's Python code, so in seconds its
 curves lie flat under the paper's, while moves are the same amount of work on any machine and put
 both on one axis (the paper's moves estimated from its times at its own time per move).
 `measure="time"` plots seconds instead, and `log` puts the work (or time) axis on a log scale. A

@@ -8,9 +8,8 @@ is given here as a percentage, comparable with tmaze's `coverage_pct`.
 The paper reports seconds only. Its learning work in moves is estimated from them at the paper's
 own time per move, PAPER_SECONDS_PER_MOVE: its code, run unchanged, takes 5.8 million moves for
 77 x 77 default (and 1.9 million for 55 x 55 Table II fixed), which the paper timed at 31.68 s
-(and 9.84 s): 5.5 (and 5.2) microseconds per move. The same code here runs at 3.6 microseconds
-per move; that is this machine's rate, not the paper's, and would put the paper's curves 1.5x too
-high.
+(and 9.84 s): 5.5 (and 5.2) microseconds per move. The same code run on another machine has that
+machine's rate, not the paper's, which would put the paper's curves too high or too low.
 """
 
 FIGURE3_SIZES = (7, 17, 27, 37, 47, 57, 67, 77)

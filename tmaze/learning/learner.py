@@ -105,8 +105,8 @@ class RunStats:
     anywhere)."""
 
     def to_record(self) -> dict:
-        # shallow: every field, the config's included, is a plain value (asdict deep-copies every
-        # one: 0.1 s of the records of `tmaze bench --sizes 10:55`)
+        # shallow: every field, the config's included, is a plain value (asdict would deep-copy
+        # every one, for every record of a sweep)
         record = {f.name: getattr(self, f.name) for f in fields(self)}
         record["config"] = {f.name: getattr(self.config, f.name) for f in fields(self.config)}
         record["seed"] = self.config.seed
@@ -250,7 +250,7 @@ class Learner:
         done=True and `result()` is then set."""
         c = self.config
         # The TUI changes these between chunks: its speed keys, and coverage and snapshots only
-        # when a frame is due (a snapshot of a 201x201 maze costs about 10 ms).
+        # when a frame is due (a snapshot's cost grows with the maze).
         self.chunk_s, self.want_coverage, self.want_snapshot = chunk_s, coverage, snapshot
         t0 = time.perf_counter()
         engine = Engine(self._grid, self._start, self._goal, engine_params(c))
@@ -421,8 +421,8 @@ class Learner:
 
         Cheap at every size, for a UI thread that runs beside this one: the per-cell values and
         pruning come from one parallel kernel, and the rest is a few whole-array numpy operations,
-        which let other threads run (numpy over (cells, 4) scores took 0.3 s of a 1001 x 1001 maze
-        and stalled the TUI)."""
+        which let other threads run (numpy over (cells, 4) scores is too slow for a big maze's
+        frames)."""
         h, w = self.maze.height, self.maze.width
         best, pruned = engine.cell_view()
         known = best < metrics.UNKNOWN if engine.exact else best > 0
