@@ -251,13 +251,20 @@ def test_the_env_examples():
 
 # -- every public function, each argument given a value of the wrong kind ------------------------
 
+
+def nowhere(value):
+    """A path value that can never name a file here: a text is put under a missing folder (so a
+    call that accepts it writes nothing into the working folder)."""
+    return f"/nonexistent/{value}" if isinstance(value, str) else value
+
+
 PUBLIC_CALLS = {
     "load_maze(path)": lambda v: tmaze.load_maze(v),
     "load_maze(fmt)": lambda v: tmaze.load_maze(DATA / "maze7x7.txt", fmt=v),
     "load_maze(max_cells)": lambda v: tmaze.load_maze(DATA / "maze7x7.txt", max_cells=v),
     "loads_maze(text)": lambda v: tmaze.loads_maze(v),
     "save_maze(maze)": lambda v: tmaze.save_maze(v, "/nonexistent/m.txt"),
-    "save_maze(path)": lambda v: tmaze.save_maze(M7, v),
+    "save_maze(path)": lambda v: tmaze.save_maze(M7, nowhere(v)),
     "save_maze(fmt)": lambda v: tmaze.save_maze(M7, "/nonexistent/m.txt", v),
     "make_config(preset)": lambda v: tmaze.make_config(v),
     "train(preset)": lambda v: tmaze.train(M7, preset=v, episodes=-1),
@@ -272,7 +279,7 @@ PUBLIC_CALLS = {
     "table_rows": lambda v: tmaze.table_rows(v),
     "render_plots": lambda v: tmaze.render_plots(v),
     "read_records": lambda v: tmaze.read_records(v),
-    "write_records(path)": lambda v: tmaze.write_records(v, []),
+    "write_records(path)": lambda v: tmaze.write_records(nowhere(v), []),
     "write_records(records)": lambda v: tmaze.write_records("/nonexistent/r.json", v),
     "generate_maze(max_cells)": lambda v: tmaze.generate_maze(9, 9, max_cells=v),
     "generate_maze(carver)": lambda v: tmaze.generate_maze(9, 9, carver=v),
