@@ -314,3 +314,22 @@ def test_bench_records_are_the_same_for_any_thread_count():
     assert one == two  # in plan order, field by field
     # bench keeps the paper's protocol (one agent a run), packed on one thread a run
     assert all(r["threads"] == 1 and r["config"]["agents"] == 1 for r in one)
+
+
+def test_records_say_which_engine_learned_them(tmp_path):
+    from test_batch import quiet
+
+    from tmaze import batch
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(
+        'output = "r.jsonl"\n[mazes]\nfiles = ["' + str(DATA / "maze7x7.txt") + '"]\n'
+        "[config]\nepisodes = 30\ntime_limit_s = [0, 30]\n"
+    )
+    assert batch.run_sweep(batch.load_spec(spec), progress=quiet()).failed == 0
+    import json
+
+    records = [json.loads(x) for x in (tmp_path / "r.jsonl").read_text().splitlines()]
+    engines = {r["config"]["time_limit_s"]: r["engine"] for r in records}
+    # only a learning time limit takes the asynchronous engine
+    assert engines == {0.0: "packed", 30.0: "async"}
