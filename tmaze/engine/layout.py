@@ -105,4 +105,4 @@ class Compiled(NamedTuple):
     for runs that replay or track), not compiled in."""
     extras: bool = False
     """The packed engine holds runs that replay, track or stop when optimal: its kernel holds
-    the loop and the checks they need (a kernel without them compiles in half the time)."""
+    the loop and the checks they need (a kernel without them is smaller and compiles sooner)."""

@@ -34,8 +34,8 @@ class RunStats:
     anywhere)."""
 
     def to_record(self) -> dict:
-        # shallow: every field, the config's included, is a plain value (asdict deep-copies every
-        # one: 0.1 s of the records of `tmaze bench --sizes 10:55`)
+        # shallow: every field, the config's included, is a plain value (asdict would deep-copy
+        # every one, for every record of a sweep)
         record = {f.name: getattr(self, f.name) for f in fields(self)}
         record["config"] = {f.name: getattr(self.config, f.name) for f in fields(self.config)}
         record["seed"] = self.config.seed
