@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DATA
+from helpers import DATA
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -7,9 +7,20 @@ import json
 import os
 import shutil
 import time
-from pathlib import Path
 
 import pytest
+from helpers import (
+    MAZE7,
+    ROOT,
+    SPEC,
+    TINY,
+    fake_ok,
+    flaky_run_job,
+    quiet,
+    read_jsonl,
+    recorded,
+    write_spec,
+)
 
 from tmaze import batch
 from tmaze.batch.results import read_contents
@@ -17,41 +28,6 @@ from tmaze.cli import main
 from tmaze.core.errors import TmazeError
 from tmaze.core.progress import ProgressLine
 from tmaze.records.record import validate_record
-
-ROOT = Path(__file__).resolve().parent.parent
-MAZE7 = ROOT / "tests" / "data" / "maze7x7.txt"
-
-TINY = "episodes = 30\nmax_moves = 200\nagents = 2\n"
-"""A [config] whose jobs learn in milliseconds."""
-
-
-def write_spec(folder: Path, text: str, name="sweep.toml") -> Path:
-    (folder / "mazes").mkdir(exist_ok=True)
-    shutil.copy(MAZE7, folder / "mazes" / "m7.txt")
-    (folder / "out").mkdir(exist_ok=True)
-    path = folder / name
-    path.write_text(text)
-    return path
-
-
-SPEC = f"""
-output = "out/results.jsonl"
-repeats = 2
-[mazes]
-files = ["mazes/m7.txt"]
-generate = {{ sizes = [9, 11], kind = "paper" }}
-[config]
-heuristic = ["default", "deadend"]
-{TINY}"""
-
-
-def lines(path) -> list[dict]:
-    return [json.loads(x) for x in Path(path).read_text().splitlines() if x.strip()]
-
-
-def ids(path) -> list[str]:
-    return [r["job_id"] for r in lines(path)]
-
 
 # --------------------------------------------------------------------------------------------------
 # Specs and jobs
@@ -217,7 +193,7 @@ def test_torn_last_line_is_dropped_and_the_file_repaired(tmp_path):
     with batch.ResultsFile(path) as results:
         assert [r["job_id"] for r in results.open()] == ["j0", "j1", "j2"]
         results.append({"job_id": "j4", "status": "ok"})
-    assert ids(path) == ["j0", "j1", "j2", "j4"]
+    assert recorded(path) == ["j0", "j1", "j2", "j4"]
     assert path.read_text().endswith("\n")
 
 
@@ -258,28 +234,13 @@ def test_one_writer_at_a_time(tmp_path):
 # Running sweeps
 
 
-def fake_ok(payload, should_stop=None):
-    return {"job_id": payload["job_id"], "status": "ok", "seed": payload["config"]["seed"]}
-
-
-def flaky_run_job(payload, should_stop=None):
-    """Real learning, except that seed 1 fails. Module level: pool workers import it by name."""
-    if payload["config"]["seed"] == 1:
-        raise RuntimeError("boom for seed 1")
-    return batch.run_payload(payload, should_stop)
-
-
-def quiet():
-    return batch.SweepProgress(ProgressLine("tmaze batch", stream=io.StringIO(), tty=False))
-
-
 def test_real_sweep_in_process_writes_valid_records_once(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     (tmp_path / "out").mkdir(exist_ok=True)
     summary = batch.run_sweep(spec, progress=quiet())
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 0, 0)
-    records = {r["job_id"]: r for r in lines(spec.output)}  # written as runs end, in any order
-    assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
+    records = {r["job_id"]: r for r in read_jsonl(spec.output)}  # written as runs end, in any order
+    assert sorted(recorded(spec.output)) == sorted(j.job_id for j in spec.jobs)
     for job in spec.jobs:
         r = records[job.job_id]
         validate_record(r)
@@ -289,7 +250,7 @@ def test_real_sweep_in_process_writes_valid_records_once(tmp_path):
         assert r["experiment"] == "sweep" and r["variant"] == job.config.heuristic
     again = batch.run_sweep(spec, progress=quiet())
     assert (again.ran, again.skipped) == (0, 12)
-    assert len(lines(spec.output)) == 12
+    assert len(read_jsonl(spec.output)) == 12
 
 
 def test_failed_job_is_recorded_and_the_sweep_goes_on(tmp_path):
@@ -297,7 +258,7 @@ def test_failed_job_is_recorded_and_the_sweep_goes_on(tmp_path):
     (tmp_path / "out").mkdir(exist_ok=True)
     summary = batch.run_sweep(spec, run_job=flaky_run_job, progress=quiet())
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 6, 1)
-    records = lines(spec.output)
+    records = read_jsonl(spec.output)
     failed = [r for r in records if r["status"] == "failed"]
     assert {r["seed"] for r in failed} == {1} and len(failed) == 6
     assert all("RuntimeError: boom for seed 1" == r["error"] for r in failed)
@@ -311,8 +272,8 @@ def test_failed_job_is_recorded_and_the_sweep_goes_on(tmp_path):
     # --retry-failed runs exactly those again, replacing their failed lines.
     fixed = batch.run_sweep(spec, retry_failed=True, run_job=fake_ok, progress=quiet())
     assert (fixed.ran, fixed.failed, fixed.exit_status) == (6, 0, 0)
-    assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
-    assert not [r for r in lines(spec.output) if r["status"] == "failed"]
+    assert sorted(recorded(spec.output)) == sorted(j.job_id for j in spec.jobs)
+    assert not [r for r in read_jsonl(spec.output) if r["status"] == "failed"]
 
 
 def test_cli_exit_status_1_when_a_job_failed(tmp_path, capsys, monkeypatch):
@@ -348,10 +309,10 @@ def test_stop_keeps_finished_jobs_and_resume_runs_the_rest_once(tmp_path):
 
     summary = batch.run_sweep(spec, run_job=stop_in_third, stop=stop, progress=quiet())
     assert (summary.ran, summary.exit_status) == (2, 143)
-    assert ids(spec.output) == calls[:2]  # the abandoned third left nothing
+    assert recorded(spec.output) == calls[:2]  # the abandoned third left nothing
     rest = batch.run_sweep(spec, run_job=fake_ok, progress=quiet())
     assert (rest.ran, rest.skipped, rest.exit_status) == (10, 2, 0)
-    assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
+    assert sorted(recorded(spec.output)) == sorted(j.job_id for j in spec.jobs)
 
 
 def test_serial_stop_abandons_a_real_running_job(tmp_path):
@@ -380,8 +341,8 @@ def test_pool_runs_real_jobs_in_processes_with_split_threads(tmp_path):
     (tmp_path / "out").mkdir(exist_ok=True)
     summary = batch.run_sweep(spec, workers=2, run_job=flaky_run_job, progress=quiet())
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 6, 1)
-    records = lines(spec.output)
-    assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
+    records = read_jsonl(spec.output)
+    assert sorted(recorded(spec.output)) == sorted(j.job_id for j in spec.jobs)
     ok = [r for r in records if r["status"] == "ok"]
     assert len(ok) == 6 and {r["seed"] for r in ok} == {0}
     threads = batch.threads_per_worker(2)
@@ -402,8 +363,8 @@ def test_a_dying_worker_fails_its_jobs_and_the_pool_starts_again(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, text))
     summary = batch.run_sweep(spec, workers=2, run_job=crashing_run_job, progress=quiet())
     assert summary.ran == 6 and summary.exit_status == 1
-    records = lines(spec.output)
-    assert sorted(ids(spec.output)) == sorted(j.job_id for j in spec.jobs)
+    records = read_jsonl(spec.output)
+    assert sorted(recorded(spec.output)) == sorted(j.job_id for j in spec.jobs)
     by_seed = {r["seed"]: r for r in records}
     assert by_seed[1]["status"] == "failed" and "a worker process died" in by_seed[1]["error"]
     # Jobs running beside it when it died may fail with it (which ones depends on timing); the
@@ -489,7 +450,7 @@ def test_report_reads_bench_json_and_refuses_nothing_to_report(tmp_path, capsys)
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     (tmp_path / "out").mkdir(exist_ok=True)
     batch.run_sweep(spec, progress=quiet())
-    records = lines(spec.output)
+    records = read_jsonl(spec.output)
     write_records(tmp_path / "bench.json", records[:4])
     assert main(["report", str(tmp_path / "bench.json")]) == 0
     assert "learning time" in capsys.readouterr().out

@@ -5,7 +5,6 @@ Every run has stdin closed and no controlling terminal (a new session), as under
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -13,87 +12,26 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import (
+    JOBS,
+    SLOW_JOBS,
+    SPEC,
+    TESTS,
+    flaky_run_job,
+    headless,
+    kill_group,
+    make_spec,
+    quiet,
+    recorded,
+    run_headless,
+    wait_for_lines,
+    write_spec,
+)
 
 from tmaze import batch
 from tmaze.core.errors import TmazeError
 from tmaze.core.progress import ProgressLine
 from tmaze.records.record import validate_record
-
-TESTS = Path(__file__).resolve().parent
-MAZE7 = TESTS / "data" / "maze7x7.txt"
-JOBS = 6
-
-SLOW_JOBS = f"""
-repeats = {JOBS}
-output = "results.jsonl"
-[mazes]
-files = ["m7.txt"]
-[config]
-# Each job learns for about 0.3 s (a time limit; the budget is never reached) so that a signal
-# lands in the middle of the sweep.
-episodes = 100000000
-max_moves = 50
-agents = 2
-time_limit_s = 0.3
-"""
-
-
-def tmaze_command() -> list[str]:
-    script = Path(sys.executable).parent / "tmaze"
-    return [str(script)] if script.exists() else [sys.executable, "-m", "tmaze.cli"]
-
-
-def headless(args, **kw):
-    """Popen of `tmaze ARGS` with stdin closed and no controlling terminal (a new session)."""
-    return subprocess.Popen(
-        tmaze_command() + [str(a) for a in args],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        start_new_session=True,
-        **kw,
-    )
-
-
-def run_headless(args, timeout=90, **kw):
-    proc = headless(args, **kw)
-    try:
-        out, err = proc.communicate(timeout=timeout)
-    finally:
-        kill_group(proc)
-    return proc.returncode, out.decode(), err.decode()
-
-
-def kill_group(proc) -> None:
-    if proc.poll() is None:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait(timeout=10)
-
-
-def make_spec(folder: Path, text=SLOW_JOBS) -> Path:
-    shutil.copy(MAZE7, folder / "m7.txt")
-    path = folder / "sweep.toml"
-    path.write_text(text)
-    return path
-
-
-def recorded(path: Path) -> list[str]:
-    if not path.exists():
-        return []
-    return [json.loads(x)["job_id"] for x in path.read_text().splitlines() if x.strip()]
-
-
-def wait_for_lines(path: Path, n: int, proc, timeout=60) -> None:
-    deadline = time.monotonic() + timeout
-    while len(recorded(path) if path.exists() and path.read_text().endswith("\n") else []) < n:
-        if proc.poll() is not None:
-            raise AssertionError(f"tmaze batch ended early: {proc.communicate()}")
-        if time.monotonic() > deadline:
-            raise AssertionError(f"no {n} results after {timeout} s")
-        time.sleep(0.05)
 
 
 def assert_every_job_once(spec_path: Path, results: Path) -> None:
@@ -214,7 +152,7 @@ def dask_scheduler(tmp_path_factory):
     )
     folder = tmp_path_factory.mktemp("dask")
     info = folder / "scheduler.json"
-    # The worker imports test_batch (the failing job runner the tests send it).
+    # The worker imports helpers (the failing job runner the tests send it).
     env = {
         **os.environ,
         "PYTHONPATH": os.pathsep.join(
@@ -293,15 +231,13 @@ def dask_scheduler(tmp_path_factory):
 
 @pytest.mark.timeout(120)
 def test_dask_runs_real_jobs_records_failures_and_writes_here(tmp_path, dask_scheduler):
-    import test_batch
-
-    spec = batch.load_spec(test_batch.write_spec(tmp_path, test_batch.SPEC))
+    spec = batch.load_spec(write_spec(tmp_path, SPEC))
     (tmp_path / "out").mkdir(exist_ok=True)
     summary = batch.run_sweep(
         spec,
         scheduler=dask_scheduler,
-        run_job=test_batch.flaky_run_job,
-        progress=test_batch.quiet(),
+        run_job=flaky_run_job,
+        progress=quiet(),
     )
     assert (summary.ran, summary.failed, summary.exit_status) == (12, 6, 1)
     records = [json.loads(x) for x in Path(spec.output).read_text().splitlines()]

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_batch_cli import MAZE7, kill_group, recorded, tmaze_command
+from helpers import MAZE7, kill_group, recorded, tmaze_command, wait_until
 
 from tmaze.batch.hosts import parse_host, parse_hosts, read_hosts_file
 from tmaze.core.errors import TmazeError
@@ -262,13 +262,6 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def _wait(predicate, timeout=120, what="condition"):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.2)
-
-
 def _status(lab, spec) -> dict:
     code, out, err = lab.run(["batch", spec, "--status", "--json"], timeout=60)
     assert code == 0, err
@@ -423,7 +416,7 @@ def test_twenty_jobs_on_two_hosts(lab, tmp_path):
         key_seen.append(key)
         return True
 
-    _wait(watch, timeout=120, what="the key on the hosts")
+    wait_until(watch, timeout=120, what="the key on the hosts")
     out, err = proc.communicate(timeout=300)
     err = err.decode()
     assert proc.returncode == 0, err
@@ -495,7 +488,7 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
         hosts = {h["host"]: h for h in status.get("hosts") or []}
         return set(hosts) == {"lab1", "lab2"} and all(h["running"] for h in hosts.values())
 
-    _wait(both_busy, timeout=180, what="a job running on each host")
+    wait_until(both_busy, timeout=180, what="a job running on each host")
     status = _status(lab, spec)
     assert [h["workers"] for h in status["hosts"]] == [1, 1]
     assert {job["host"] for job in status["running"]} == {"lab1", "lab2"}
@@ -506,8 +499,8 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
     before = len(recorded(results))
     for victim in victims:
         os.kill(victim, signal.SIGKILL)
-    _wait(lambda: not any(_alive(p) for p in victims), timeout=30, what="the kill")
-    _wait(lambda: not _alive(pid), timeout=300, what="the sweep to finish")
+    wait_until(lambda: not any(_alive(p) for p in victims), timeout=30, what="the kill")
+    wait_until(lambda: not _alive(pid), timeout=300, what="the sweep to finish")
     assert "lab2: its workers are gone" in (tmp_path / "results.log").read_text()
     ids = recorded(results)
     assert len(ids) == 8 and len(set(ids)) == 8 and before < 8
@@ -573,7 +566,7 @@ def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path
     results = tmp_path / "results.jsonl"
     proc = lab.start(["batch", spec])
     try:
-        _wait(lambda: len(recorded(results)) >= 2, timeout=180, what="two results")
+        wait_until(lambda: len(recorded(results)) >= 2, timeout=180, what="two results")
         remote = _dask_processes(lab)
         assert len(remote) >= 4, remote  # a nanny and a worker on each host
         proc.send_signal(signal.SIGINT)
@@ -583,7 +576,7 @@ def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path
     err = err.decode()
     assert proc.returncode == 130, err
     assert "stopped by SIGINT" in err
-    _wait(lambda: not any(_alive(p) for p in remote), timeout=30, what="the remote processes")
+    wait_until(lambda: not any(_alive(p) for p in remote), timeout=30, what="the remote processes")
     assert not _dask_processes(lab)
     assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
     first = recorded(results)
@@ -607,13 +600,13 @@ def test_a_signal_while_the_cluster_starts_tears_it_down(lab, tmp_path, signum, 
     proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
     try:
         # a Python run over SSH: the hosts are being checked, or the workers started
-        _wait(lambda: _remote_pythons(lab), timeout=60, what="a Python run over SSH")
+        wait_until(lambda: _remote_pythons(lab), timeout=60, what="a Python run over SSH")
         proc.send_signal(signum)
         out, err = proc.communicate(timeout=120)
     finally:
         kill_group(proc)
     assert proc.returncode == code, err.decode()
-    _wait(lambda: not _dask_processes(lab), timeout=30, what="the remote processes to end")
+    wait_until(lambda: not _dask_processes(lab), timeout=30, what="the remote processes to end")
     assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
     assert len(recorded(tmp_path / "results.jsonl")) < 8
 
@@ -627,7 +620,7 @@ def test_every_host_gone_ends_the_sweep_resumable(lab, tmp_path):
     results = tmp_path / "results.jsonl"
     proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
     try:
-        _wait(lambda: len(recorded(results)) >= 1, timeout=180, what="a first result")
+        wait_until(lambda: len(recorded(results)) >= 1, timeout=180, what="a first result")
         for pid in _dask_processes(lab):
             os.kill(pid, signal.SIGKILL)
         out, err = proc.communicate(timeout=150)
@@ -656,7 +649,7 @@ def test_user_at_host_port_with_the_key_in_an_agent(lab, tmp_path):
         ["ssh-agent", "-D", "-a", str(sock)], stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL
     )
     try:
-        _wait(sock.exists, timeout=20, what="the agent's socket")
+        wait_until(sock.exists, timeout=20, what="the agent's socket")
         env = dict(lab.env, SSH_AUTH_SOCK=str(sock))
         subprocess.run(["ssh-add", "-q", str(lab.folder / "user_key")], env=env, check=True)
         spec = _spec(tmp_path, SMALL_JOBS.replace("repeats = 10", "repeats = 2"))

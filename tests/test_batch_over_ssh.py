@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_batch_cli import JOBS, SLOW_JOBS, make_spec, recorded
+from helpers import JOBS, SLOW_JOBS, make_spec, recorded, wait_until
 
 SSHD = shutil.which("sshd") or "/usr/sbin/sshd"
 
@@ -135,13 +135,6 @@ def _status(ssh, folder, tmaze) -> dict:
     return json.loads(done.stdout)
 
 
-def _wait(predicate, timeout=90, what="condition"):
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.2)
-
-
 @pytest.mark.slow
 @pytest.mark.timeout(400)
 def test_the_readme_ssh_recipe_end_to_end(tmp_path, ssh):
@@ -161,26 +154,26 @@ def test_the_readme_ssh_recipe_end_to_end(tmp_path, ssh):
     os.kill(pid, 0)
 
     # 2. Status over ssh while it runs: the writer's pid, host and running job.
-    _wait(lambda: _status(ssh, tmp_path, tmaze)["running"], what="a running job in --status")
+    wait_until(lambda: _status(ssh, tmp_path, tmaze)["running"], what="a running job in --status")
     status = _status(ssh, tmp_path, tmaze)
     assert status["state"] == "running" and status["pid"] == pid
     assert status["host"] == socket.gethostname() and status["jobs"] == JOBS
 
     # 3. Stop it (as a reboot or `kill` would) after some jobs; then a dropped connection must not
     # stop a detached sweep: start it again in an ssh -tt session and kill that session.
-    _wait(lambda: len(recorded(results)) >= 1, what="a first result")
+    wait_until(lambda: len(recorded(results)) >= 1, what="a first result")
     os.kill(pid, signal.SIGTERM)
-    _wait(lambda: _status(ssh, tmp_path, tmaze)["state"] != "running", what="the stop")
+    wait_until(lambda: _status(ssh, tmp_path, tmaze)["state"] != "running", what="the stop")
     first = recorded(results)
     assert 1 <= len(first) < JOBS
     session = ssh(
         f"cd {tmp_path} && {tmaze} batch {spec.name} --detach && sleep 120", "-tt", popen=True
     )
-    _wait(lambda: pidfile.exists() and int(pidfile.read_text()) != pid, what="a new pidfile")
+    wait_until(lambda: pidfile.exists() and int(pidfile.read_text()) != pid, what="a new pidfile")
     os.killpg(session.pid, signal.SIGKILL)  # the connection drops
     session.wait(timeout=30)
     session.stdout.close()
-    _wait(
+    wait_until(
         lambda: _status(ssh, tmp_path, tmaze)["state"] == "finished",
         timeout=240,
         what="the resumed sweep to finish after the drop",

@@ -6,7 +6,7 @@ refused in one line without a hint of options report does not have."""
 import json
 
 import pytest
-from test_batch import MAZE7, quiet
+from helpers import MAZE7, quiet
 
 from tmaze import batch
 from tmaze.cli import main

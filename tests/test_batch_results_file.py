@@ -80,7 +80,7 @@ def test_a_torn_first_write_is_torn_not_someone_elses_file(tmp_path):
 
 
 def test_the_sweep_says_on_stderr_that_it_removed_a_torn_tail(tmp_path):
-    from test_batch import SPEC, fake_ok, quiet, write_spec
+    from helpers import SPEC, fake_ok, quiet, write_spec
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     with open(spec.output, "wb") as f:
@@ -116,7 +116,7 @@ def test_one_writer_whatever_the_name_symlink_or_relative(tmp_path, monkeypatch)
 
 
 def test_the_status_file_and_the_lock_live_beside_the_real_file(tmp_path):
-    from test_batch import SPEC, fake_ok, quiet, write_spec
+    from helpers import SPEC, fake_ok, quiet, write_spec
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     batch.run_sweep(spec, run_job=fake_ok, progress=quiet())
@@ -160,7 +160,7 @@ def test_all_json_written_is_strict():
 
 def test_report_merges_files_and_counts_a_job_once_with_a_warning(tmp_path, capsys):
     """`report r.jsonl r.jsonl` counts each job once, not twice."""
-    from test_batch import SPEC, quiet, write_spec
+    from helpers import SPEC, quiet, write_spec
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC.replace("repeats = 2", "repeats = 1")))
     batch.run_sweep(spec, progress=quiet())
@@ -177,7 +177,7 @@ def test_report_merges_files_and_counts_a_job_once_with_a_warning(tmp_path, caps
 
 
 def test_a_finished_record_wins_over_a_failed_one_of_the_same_job(tmp_path):
-    from test_batch import SPEC, quiet, write_spec
+    from helpers import SPEC, quiet, write_spec
 
     spec = batch.load_spec(write_spec(tmp_path, SPEC.replace("repeats = 2", "repeats = 1")))
     batch.run_sweep(spec, progress=quiet())

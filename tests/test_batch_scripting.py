@@ -12,8 +12,19 @@ import sys
 import time
 
 import pytest
-from test_batch import SPEC, TINY, fake_ok, quiet, write_spec
-from test_batch_cli import JOBS, SLOW_JOBS, headless, kill_group, make_spec, recorded
+from helpers import (
+    JOBS,
+    SLOW_JOBS,
+    SPEC,
+    TINY,
+    fake_ok,
+    headless,
+    kill_group,
+    make_spec,
+    quiet,
+    recorded,
+    write_spec,
+)
 
 from tmaze import batch
 from tmaze.cli import main
@@ -255,7 +266,7 @@ def test_shards_are_disjoint_cover_the_spec_and_merge_in_report(tmp_path, capsys
     for k in (1, 2, 3):
         assert main(["batch", str(path), "--shard", f"{k}/3", "-q"]) == 0
     files = [str(tmp_path / "out" / f"results.{k}-of-3.jsonl") for k in (1, 2, 3)]
-    assert sorted(sum((recorded_ids(f) for f in files), [])) == sorted(ids)
+    assert sorted(sum((recorded(f) for f in files), [])) == sorted(ids)
     capsys.readouterr()
     assert main(["report", *files, "--no-plot"]) == 0
     merged = capsys.readouterr()
@@ -264,10 +275,6 @@ def test_shards_are_disjoint_cover_the_spec_and_merge_in_report(tmp_path, capsys
     assert "duplicate" in capsys.readouterr().err
     for bad in ("0/3", "4/3", "x", "1/0"):
         assert main(["batch", str(path), "--shard", bad]) == 2
-
-
-def recorded_ids(path) -> list[str]:
-    return [json.loads(x)["job_id"] for x in open(path)]
 
 
 def test_status_counts_jobs_and_says_whether_a_sweep_runs(tmp_path, capsys):

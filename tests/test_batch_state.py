@@ -12,8 +12,17 @@ import time
 from dataclasses import replace
 
 import pytest
-from test_batch import SPEC, fake_ok, quiet, write_spec
-from test_batch_cli import JOBS, kill_group, make_spec, recorded, tmaze_command
+from helpers import (
+    JOBS,
+    SPEC,
+    fake_ok,
+    kill_group,
+    make_spec,
+    quiet,
+    recorded,
+    tmaze_command,
+    write_spec,
+)
 
 from tmaze import batch
 from tmaze.batch.process import start_token

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import DATA, ROOT
+from helpers import DATA, ROOT
 
 from tmaze.cli import main
 from tmaze.cli.bench_command import run_bench

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DATA, ROOT
+from helpers import DATA, ROOT, run
 
 import tmaze
 from tmaze.cli import COMMANDS, build_parser, main
@@ -103,16 +103,6 @@ CASES = [
     (["bench", "--json", "{NODIR}"], 2, "err", "tmaze: error: {NODIR}: cannot write"),
     ([], 2, "err", "usage: tmaze"),
 ]
-
-
-def run(argv, capsys):
-    """main(argv) in-process -> (exit code, stdout, stderr); argparse's SystemExit is the code."""
-    try:
-        code = main(argv)
-    except SystemExit as e:
-        code = e.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.mark.parametrize("argv,code,stream,text", CASES, ids=[" ".join(c[0]) for c in CASES])

@@ -8,7 +8,7 @@ import ast
 from collections import defaultdict
 
 import pytest
-from conftest import ROOT
+from helpers import ROOT
 
 PACKAGES = ("tmaze", "tui")
 MAX_MODULE_LINES = 500
@@ -170,3 +170,32 @@ def test_the_name_checks_see_the_library():
     # the checks above pass vacuously if the walk finds nothing: it must see known names
     assert "Learner" in public_classes(ROOT / "tmaze" / "learning" / "learner.py")
     assert len(library_sources()) > 40
+
+
+def imported_modules(tree: ast.AST) -> set[str]:
+    """The top-level names of every module a file imports, lazy imports included."""
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_no_test_module_imports_another_or_conftest():
+    """Shared helpers are in tests/helpers.py and fixtures in conftest.py: a test module that
+    imports another runs that module's tests' imports and hides where a helper lives."""
+    tests = ROOT / "tests"
+    own = {p.stem for p in tests.glob("*.py")}
+    offenders = {
+        f"{path.name} imports {name}"
+        for path in sorted(tests.glob("*.py"))
+        for name in imported_modules(ast.parse(path.read_text(), str(path)))
+        if name in own and name != "helpers"
+    }
+    assert not offenders
+    assert imported_modules(ast.parse("import test_a\nfrom conftest import X")) == {
+        "test_a",
+        "conftest",
+    }

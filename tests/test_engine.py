@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import DATA, mask_reaches_goal
+from helpers import DATA, learn, mask_reaches_goal, successor_distances
 
 from tmaze.core import metrics
 from tmaze.core.generate import generate
@@ -115,13 +115,6 @@ def reference(maze, config):
         episodes,
         pruned,
     )
-
-
-def learn(maze, chunk_s=0.05, **options):
-    learner = Learner(maze, make_config(**options))
-    for _ in learner.run(chunk_s=chunk_s):
-        pass
-    return learner
 
 
 TINY = load(DATA / "maze7x7.txt")
@@ -276,15 +269,6 @@ def test_one_agent_with_a_seed_is_bit_identical_run_to_run_and_across_thread_cou
 
 # --------------------------------------------------------------------------------------------------
 # Invariants under parallel races
-
-
-def successor_distances(maze):
-    """(cells, 4): BFS distance of the cell each action leads to; -1 where it does not exist."""
-    h, w = maze.grid.shape
-    d = metrics.bfs_distances(maze.grid, maze.goal).ravel()
-    bits = ((initial_mask(maze.grid)[:, None] >> np.arange(4)) & 1).astype(bool)
-    nxt = np.arange(h * w)[:, None] + np.array([-w, w, -1, 1])
-    return np.where(bits, d[np.clip(nxt, 0, h * w - 1)], -1)
 
 
 class Invariants:

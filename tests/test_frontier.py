@@ -4,7 +4,7 @@ learner."""
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from helpers import ROOT, learn
 
 from tmaze.core import metrics
 from tmaze.core.errors import TmazeError
@@ -16,10 +16,9 @@ from tmaze.learning.learner import Learner, make_config
 FRONTIER = dict(start="frontier", replay="respawn", max_moves=1000)
 
 
-def learn(maze, chunk_s=0.01, **options):
-    learner = Learner(maze, make_config(**{**FRONTIER, **options}))
-    progress = list(learner.run(chunk_s=chunk_s))
-    return learner, progress
+def learn_frontier(maze, **options):
+    """A Learner of frontier starts (FRONTIER, then `options`) run to the end."""
+    return learn(maze, chunk_s=0.01, **{**FRONTIER, **options})
 
 
 def best_d(learner):
@@ -46,7 +45,7 @@ def test_a_tree_is_covered_with_every_value_its_bfs_distance(heuristic):
     # In a tree a cell is valued only through its parent, so at coverage (the run's stop: the
     # frontier is empty) every cell's value is already its exact distance.
     maze = generate(41, 41, kind="perfect", seed=3)
-    learner, _ = learn(maze, heuristic=heuristic, until="covered", episodes=10**9)
+    learner = learn_frontier(maze, heuristic=heuristic, until="covered", episodes=10**9)
     r = learner.result()
     assert r.stop_reason == "covered" and r.coverage_pct == 100.0
     assert np.array_equal(best_d(learner)[others(maze)], bfs(maze)[others(maze)] - 1)
@@ -59,7 +58,7 @@ def test_loops_converge_to_bfs_distances_after_coverage():
     # the updates along whole walks carry improvements far in few episodes).
     maze = load(ROOT / "mazes" / "braid31.txt")
     assert metrics.edge_count(maze.grid) > maze.free_cells - 1  # it has loops
-    learner, _ = learn(maze, heuristic="deadend", episodes=4000, replay="off")
+    learner = learn_frontier(maze, heuristic="deadend", episodes=4000, replay="off")
     r = learner.result()
     assert r.stop_reason == "budget" and r.coverage_pct == 100.0
     assert np.array_equal(best_d(learner)[others(maze)], bfs(maze)[others(maze)] - 1)
@@ -69,7 +68,7 @@ def test_frontier_covers_a_perfect_maze_with_few_moves_per_cell():
     # Not a timing test: the count of moves is what frontier starts buy. Varied starts spend
     # hundreds of moves per cell here (bench/README.md); frontier starts a few tens at most.
     maze = load(ROOT / "mazes" / "perfect101.txt")
-    learner, _ = learn(maze, heuristic="deadend", until="covered", episodes=10**9)
+    learner = learn_frontier(maze, heuristic="deadend", until="covered", episodes=10**9)
     r = learner.result()
     assert r.coverage_pct == 100.0
     assert r.moves / (maze.free_cells - 1) < 60
@@ -90,7 +89,8 @@ def test_an_empty_frontier_with_cells_left_stops_the_run_and_says_so(until, reas
     # `until covered` holds once the cells that can reach the goal are covered; without it the
     # empty frontier says that what is left cannot reach the goal
     maze = walled_off_maze()
-    learner, progress = learn(maze, until=until, episodes=10**6)
+    learner = Learner(maze, make_config(**FRONTIER, until=until, episodes=10**6))
+    progress = list(learner.run(chunk_s=0.01))
     r = learner.result()
     assert r.stop_reason == reason
     reachable = 5 * 7 - 1

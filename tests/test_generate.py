@@ -5,7 +5,7 @@ import shlex
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from helpers import ROOT
 
 from tmaze.core import metrics
 from tmaze.core.generate import generate

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import DATA, ROOT
+from helpers import DATA, ROOT
 
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import load

@@ -15,7 +15,7 @@ import sysconfig
 import zipfile
 
 import pytest
-from conftest import ROOT
+from helpers import ROOT
 
 pytestmark = pytest.mark.slow
 

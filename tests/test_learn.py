@@ -11,12 +11,14 @@ from collections import deque
 
 import numpy as np
 import pytest
-from conftest import (
+from helpers import (
     DATA,
     DESIGN_RECORD_KEYS,
     PAPER_FILES,
     RECORD_CONTEXT_KEYS,
+    learn,
     mask_reaches_goal,
+    successor_distances,
 )
 
 from tmaze.core import metrics
@@ -28,26 +30,8 @@ from tmaze.learning.learner import Learner, make_config
 STEP_RC = ((-1, 0), (1, 0), (0, -1), (0, 1))  # actions 0 up, 1 down, 2 left, 3 right
 
 
-def learn(maze, chunk_s=0.05, **options):
-    """Run a Learner to the end; returns it (result(), policy(), q_values() readable)."""
-    learner = Learner(maze, make_config(**options))
-    for _ in learner.run(chunk_s=chunk_s):
-        pass
-    return learner
-
-
 def cell(maze, rc):
     return rc[0] * maze.width + rc[1]
-
-
-def successor_distances(maze):
-    """(cells, 4) int: BFS distance to the goal of the cell each action leads to; -1 where the
-    action does not exist (wall or off the grid). This is the converged D of every action."""
-    h, w = maze.grid.shape
-    d = metrics.bfs_distances(maze.grid, maze.goal).ravel()
-    bits = ((initial_mask(maze.grid)[:, None] >> np.arange(4)) & 1).astype(bool)
-    nxt = np.arange(h * w)[:, None] + np.array([-w, w, -1, 1])
-    return np.where(bits, d[np.clip(nxt, 0, h * w - 1)], -1)
 
 
 def greedy_path_cells(learner):

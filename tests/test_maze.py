@@ -4,7 +4,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import DATA, PAPER_FILES
+from helpers import DATA, PAPER_FILES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

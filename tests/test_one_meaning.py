@@ -6,7 +6,7 @@ timeout), timings and the host aside."""
 import json
 
 import pytest
-from test_batch import quiet
+from helpers import quiet
 
 from tmaze import batch
 from tmaze.batch.jobs import Spec

@@ -6,7 +6,7 @@ from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
-from conftest import DATA, mask_reaches_goal
+from helpers import DATA, mask_reaches_goal
 
 from tmaze.core import config, metrics
 from tmaze.core.config import AUTO_AGENTS
@@ -317,7 +317,7 @@ def test_bench_records_are_the_same_for_any_thread_count():
 
 
 def test_records_say_which_engine_learned_them(tmp_path):
-    from test_batch import quiet
+    from helpers import quiet
 
     from tmaze import batch
 

@@ -6,8 +6,7 @@ import os
 import signal
 
 import pytest
-from test_batch import quiet
-from test_batch_cli import headless, kill_group, recorded, run_headless, wait_for_lines
+from helpers import headless, kill_group, quiet, recorded, run_headless, wait_for_lines
 
 from tmaze import batch
 

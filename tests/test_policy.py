@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 import pytest
-from conftest import DATA
+from helpers import DATA
 
 from tmaze.core import metrics
 from tmaze.core.errors import TmazeError

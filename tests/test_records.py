@@ -5,7 +5,7 @@ from dataclasses import asdict, fields
 
 import numpy as np
 import pytest
-from conftest import DESIGN_RECORD_KEYS
+from helpers import DESIGN_RECORD_KEYS
 
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import from_grid

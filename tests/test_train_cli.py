@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import DATA, DESIGN_RECORD_KEYS
+from helpers import DATA, DESIGN_RECORD_KEYS, run
 
 from tmaze.cli import main
 from tmaze.core import metrics
@@ -26,16 +26,6 @@ from tmaze.learning.learner import LearnConfig
 MAZE11 = str(DATA / "maze11x11.txt")
 MAZE7 = str(DATA / "maze7x7.txt")
 TMAZE = Path(sys.executable).with_name("tmaze")
-
-
-def run(argv, capsys):
-    """main(argv) -> (exit status, stdout, stderr); argparse's SystemExit counts as a status."""
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as e:
-        code = e.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def one_error_line(err):

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import DATA
+from helpers import DATA
 
 from tmaze.core.config import STARTS
 from tmaze.core.maze import from_grid, load

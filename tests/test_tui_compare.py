@@ -4,7 +4,7 @@ and seed), every key acting on all panes, and the size the screen needs."""
 import asyncio
 
 import pytest
-from conftest import ROOT
+from helpers import ROOT
 
 from tmaze.core.config import HEURISTICS
 from tmaze.core.errors import TmazeError

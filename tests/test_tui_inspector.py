@@ -3,7 +3,7 @@ engine's own values, mask and greedy path and the maze's BFS distance."""
 
 import asyncio
 
-from conftest import ROOT
+from helpers import ROOT
 
 from tmaze.core import metrics
 from tmaze.core.generate import generate

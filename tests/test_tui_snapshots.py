@@ -9,7 +9,7 @@ sizes the issue names: 80 x 24 and 170 x 55, with maze41 (half blocks at 1:1) an
 import time
 
 import pytest
-from conftest import DATA, ROOT
+from helpers import DATA, ROOT
 
 from tmaze.core.generate import generate
 from tmaze.core.maze import load

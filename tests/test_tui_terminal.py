@@ -5,7 +5,7 @@ import asyncio
 import re
 
 import pytest
-from conftest import ROOT
+from helpers import ROOT
 
 from tmaze.core.maze import load
 from tmaze.learning.learner import make_config
