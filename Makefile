@@ -23,9 +23,9 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-# lint, then the fast tests (pyproject's addopts leave out the slow ones) on two workers
+# lint, then the fast tests: pyproject's addopts leave out the slow ones and run on two workers
 check: setup lint
-	$(BIN)/python -m pytest -n 2
+	$(BIN)/python -m pytest
 
 # lint first: a formatting slip fails in seconds, not after the whole suite.
 # -m "": every test, the slow ones too (it replaces addopts' -m 'not slow'); -n 0: one process

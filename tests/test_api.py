@@ -123,6 +123,7 @@ def _run_block(block: str) -> str:
     return out.stdout
 
 
+@pytest.mark.slow
 def test_readme_python_api_block_runs_as_pasted():
     block = readme_python_blocks()[0]
     assert "tmaze.train(" in block
@@ -131,6 +132,7 @@ def test_readme_python_api_block_runs_as_pasted():
     assert "moves to the goal" in out and "Figure 3: heuristics" in out
 
 
+@pytest.mark.slow
 def test_readme_gymnasium_block_runs_as_pasted():
     pytest.importorskip("gymnasium", reason='the "gym" extra (gymnasium) is absent')
     block = readme_python_blocks()[1]

@@ -336,6 +336,7 @@ def test_serial_stop_abandons_a_real_running_job(tmp_path):
     assert len(polls) == 3
 
 
+@pytest.mark.slow
 def test_pool_runs_real_jobs_in_processes_with_split_threads(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     (tmp_path / "out").mkdir(exist_ok=True)
@@ -358,6 +359,7 @@ def crashing_run_job(payload, should_stop=None):
     return fake_ok(payload)
 
 
+@pytest.mark.slow
 def test_a_dying_worker_fails_its_jobs_and_the_pool_starts_again(tmp_path):
     text = f'seeds = [1, 0, 2, 3, 4, 5]\n[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\n{TINY}'
     spec = batch.load_spec(write_spec(tmp_path, text))

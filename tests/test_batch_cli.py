@@ -33,6 +33,9 @@ from tmaze.core.errors import TmazeError
 from tmaze.core.progress import ProgressLine
 from tmaze.records.record import validate_record
 
+# every test runs `tmaze batch` in subprocesses (signals, SIGKILL, a Dask cluster)
+pytestmark = pytest.mark.slow
+
 
 def assert_every_job_once(spec_path: Path, results: Path) -> None:
     expected = [j.job_id for j in batch.load_spec(spec_path).jobs]

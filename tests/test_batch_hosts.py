@@ -306,6 +306,7 @@ def test_hosts_file(tmp_path):
         read_hosts_file(path)
 
 
+@pytest.mark.slow
 def test_spec_hosts_and_bad_options(tmp_path):
     from tmaze.batch import load_spec
 
@@ -332,6 +333,7 @@ def test_spec_hosts_and_bad_options(tmp_path):
     assert "Traceback" not in done.stderr
 
 
+@pytest.mark.slow
 def test_the_check_command_as_a_login_shell_runs_it():
     """The command a host's check runs (here, through sh as sshd would): this Python's path where
     it exists, tmaze's version, the cores; a Python that is not there exits 127."""

@@ -19,6 +19,8 @@ from pathlib import Path
 import pytest
 from helpers import JOBS, SLOW_JOBS, make_spec, recorded, wait_until
 
+pytestmark = pytest.mark.slow  # a real sshd
+
 SSHD = shutil.which("sshd") or "/usr/sbin/sshd"
 
 
@@ -135,7 +137,6 @@ def _status(ssh, folder, tmaze) -> dict:
     return json.loads(done.stdout)
 
 
-@pytest.mark.slow
 @pytest.mark.timeout(400)
 def test_the_readme_ssh_recipe_end_to_end(tmp_path, ssh):
     tmaze = _tmaze()

@@ -158,6 +158,7 @@ def test_all_json_written_is_strict():
     assert dumps({"b": 1, "a": [1.5]}) == '{"a": [1.5], "b": 1}'
 
 
+@pytest.mark.slow
 def test_report_merges_files_and_counts_a_job_once_with_a_warning(tmp_path, capsys):
     """`report r.jsonl r.jsonl` counts each job once, not twice."""
     from helpers import SPEC, quiet, write_spec
@@ -208,6 +209,7 @@ chunks = st.lists(
 )
 
 
+@pytest.mark.slow
 @settings(
     max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )

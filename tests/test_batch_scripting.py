@@ -112,6 +112,7 @@ def test_a_spec_crossing_too_many_jobs_is_refused_before_expanding(tmp_path):
 # B: nohup's ignored SIGHUP stays ignored
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_an_ignored_sighup_stays_ignored_as_under_nohup(tmp_path):
     spec = make_spec(tmp_path)

@@ -88,6 +88,7 @@ def _check(tmp_path, path):
     assert len({j.job_id for j in spec.jobs}) == len(spec.jobs)
 
 
+@pytest.mark.slow
 @settings(
     max_examples=150,
     deadline=None,

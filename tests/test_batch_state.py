@@ -248,6 +248,7 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_two_detach_of_one_spec_at_once_start_one_sweep(tmp_path):
     spec = make_spec(tmp_path)
@@ -313,6 +314,7 @@ def test_a_quick_normal_end_with_failed_jobs_is_a_start_not_a_failure(tmp_path):
     assert f"{JOBS} already recorded, 1 failed" in (tmp_path / "results.log").read_text()
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_the_detach_hint_names_the_same_results_file(tmp_path):
     spec = make_spec(tmp_path)
@@ -370,6 +372,7 @@ def test_status_json_into_a_closed_stdout_is_one_line_exit_1(tmp_path):
     assert r.stderr == "tmaze: error: stdout: cannot write: it was closed\n"
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_detach_with_closed_streams_starts_the_sweep_and_exits_0(tmp_path):
     spec = make_spec(tmp_path)

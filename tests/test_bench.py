@@ -523,6 +523,7 @@ def test_sigterm_keeps_finished_runs_as_ctrl_c_does(tmp_path, capsys, signum, st
     assert f"tmaze: {verb}: kept 2 of 4 runs" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize(
     "signame, status, verb", [("SIGTERM", 143, "terminated"), ("SIGHUP", 129, "hung up")]

@@ -227,6 +227,7 @@ def test_installed_console_script_smoke(tmp_path):
     assert helped.returncode == 0 and "generate" in helped.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", ["tmaze", "tmaze.cli"])
 def test_python_dash_m_runs_the_cli(module, tmp_path):
     """`python -m tmaze ...` is the console script: same help, same exit status for bad input."""

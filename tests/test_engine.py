@@ -240,6 +240,7 @@ def test_zero_episodes_moves_nothing():
 # Reproducibility
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "options",
     [

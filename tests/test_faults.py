@@ -56,6 +56,7 @@ def tiny_disk(tmp_path):
 # -- a full disk -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "argv",
     [
@@ -128,6 +129,7 @@ def fifo(tmp_path):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "make_argv, words",
     [
@@ -261,6 +263,7 @@ def test_a_signalled_train_never_replaces_an_existing_policy(tmp_path, sig, stat
 # -- no output may be an input ---------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["same", "symlink", "hardlink"])
 def test_an_output_that_is_an_input_is_refused_and_the_input_kept(tmp_path, how):
     maze = tmp_path / "m.txt"
@@ -276,6 +279,7 @@ def test_an_output_that_is_an_input_is_refused_and_the_input_kept(tmp_path, how)
     assert maze.read_bytes() == Path(M7).read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "make_argv, words",
     [
@@ -300,6 +304,7 @@ def test_no_command_writes_over_its_own_inputs(tmp_path, make_argv, words):
 # -- every output checked before the work ----------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "make_argv, words",
     [
@@ -332,6 +337,7 @@ def test_a_read_only_mount_is_named_as_such(tiny_disk, tmp_path):
 # -- one input policy ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "make_argv, words",
     [
@@ -400,6 +406,7 @@ def test_threads_that_cannot_fit_a_memory_limit_are_refused_not_deadlocked():
 # -- Taichi's home and cache -----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env", [{"HOME": None}, {"XDG_CACHE_HOME": "FILE"}, {"HOME": "FILE"}])
 def test_taichi_runs_without_a_usable_home_or_cache_folder(tmp_path, env):
     """Taichi aborts with HOME unset and crashes when its cache folder is a file."""
@@ -435,6 +442,7 @@ def evil_results(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "env",
     [
@@ -460,6 +468,7 @@ def test_an_error_line_escapes_a_file_name_from_the_user(tmp_path):
     assert_one_error_line(r.stderr, "\\x1b[2Jb\\nc.txt", "cannot reach the goal")
 
 
+@pytest.mark.slow
 def test_frontier_until_covered_on_an_unsolvable_maze_says_so(tmp_path):
     maze = tmp_path / "m.txt"
     maze.write_text("#######\n#S#...#\n#.#...#\n#.#..G#\n#######\n")
@@ -502,6 +511,7 @@ def whole_records(path: Path) -> list[str]:
     return [json.loads(line)["job_id"] for line in data.splitlines()]
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_a_full_disk_during_batch_names_the_file_keeps_whole_records_and_resumes(tiny_disk):
     spec = sweep_on(tiny_disk, repeats=12)  # far more records than the free pages hold
@@ -527,6 +537,7 @@ def test_a_full_disk_during_batch_names_the_file_keeps_whole_records_and_resumes
     assert got[: len(first)] == first and len(got) == len(set(got)) == 12
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_a_torn_tail_on_a_full_disk_is_one_line_exit_1_and_no_empty_torn_file(tiny_disk):
     spec = sweep_on(tiny_disk, repeats=2)

@@ -121,6 +121,7 @@ def test_scale_figure_plots_seconds_and_moves_per_cell(maze7):
     assert list(per_cell) == pytest.approx([7000 / maze7.free_cells, 9000 / maze7.free_cells])
 
 
+@pytest.mark.slow
 def test_write_figures_writes_png_and_svg(tmp_path, maze7):
     records = (
         _records(maze7, "heuristics", "table1", HEURISTICS)
@@ -147,6 +148,7 @@ def test_write_figures_writes_png_and_svg(tmp_path, maze7):
     assert not list((tmp_path / "figs").glob(".*"))  # no temporary file left
 
 
+@pytest.mark.slow
 def test_report_and_bench_write_figures(tmp_path, maze7, capsys):
     path = tmp_path / "runs.json"
     rec.write_records(path, _records(maze7, "init", "table2", ("fixed", "varied")))

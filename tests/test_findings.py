@@ -41,6 +41,7 @@ def _medians(records, experiment, metric="moves", reduce=np.median):
     return {k: float(reduce(v)) for k, v in cells.items()}
 
 
+@pytest.mark.slow
 def test_the_default_bench_runs_one_agent_per_run_with_first_index_ties(sweep):
     text, records, _ = sweep
     assert len(records) == 3 * 3 * (4 + 2)
@@ -138,6 +139,7 @@ def test_figures_plot_moves_by_default_with_a_caption(sweep):
     assert "learning work [million moves]" in fig4 and "Coverage: the mean of the runs" in fig4
 
 
+@pytest.mark.slow
 def test_figures_time_plots_seconds(sweep, tmp_path, capsys):
     _, _, folder = sweep
     argv = ["report", str(folder / "runs.json"), "--no-plot", "--figures", str(tmp_path)]

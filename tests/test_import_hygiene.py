@@ -5,6 +5,7 @@ import re
 import subprocess
 import sys
 
+import pytest
 from helpers import ROOT
 
 CHECK = """
@@ -67,6 +68,7 @@ with contextlib.redirect_stdout(io.StringIO()):
     assert imported_heavy(code) == ""
 
 
+@pytest.mark.slow
 def test_generate_from_the_kernel_threshold_carves_with_taichi():
     code = """
 import io, contextlib

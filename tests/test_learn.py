@@ -404,6 +404,7 @@ def test_the_big_maze_is_beyond_float32():
     assert np.float32(100) * np.float32(0.9) ** np.float32(d) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("start", ["varied", "fixed"])
 def test_exact_mode_learns_a_101x101_perfect_maze_with_respawn(start):
     t = time.perf_counter()

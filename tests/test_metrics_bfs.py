@@ -108,6 +108,7 @@ def test_path_length_and_reachability_on_a_split_maze():
     assert metrics.shortest_path_length(cut) is None
 
 
+@pytest.mark.slow
 def test_bfs_on_a_big_perfect_maze_is_consistent():
     # 1001 x 1001: every free cell reaches the goal; neighbours' distances differ by exactly 1 (a
     # tree).

@@ -43,6 +43,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(map(str, c.values())))
 def test_one_agent_packed_run_is_the_one_thread_async_run(case):
     maze = load(DATA / "maze15x15.txt")
@@ -81,6 +82,7 @@ NEW_CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", NEW_CASES, ids=lambda c: "-".join(map(str, c.values())))
 def test_replay_and_frontier_runs_of_one_agent_are_the_one_thread_async_run(case):
     # one agent: the packed run's moves are the async run's, move for move. Frontier starts
@@ -115,6 +117,7 @@ def test_until_optimal_and_covered_stop_the_packed_run_when_they_hold(until):
         assert r.coverage_pct == 100.0
 
 
+@pytest.mark.slow
 def test_until_covered_stops_at_the_coverage_the_maze_allows():
     # a free pocket walled off from the goal: full coverage is out of reach, the reachable
     # cells' coverage is what `until covered` waits for

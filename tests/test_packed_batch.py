@@ -44,6 +44,7 @@ def outcomes(path) -> dict:
 SMALL = SPEC.replace('"9:41:8"', '"7:15:4"').replace("2500", "150")
 
 
+@pytest.mark.slow
 def test_records_are_the_same_for_any_threads_and_workers(tmp_path):
     got = []
     for threads, workers in ((1, 1), (2, 1), (2, 2)):

@@ -358,6 +358,7 @@ def interrupt_train(maze_file, *options):
             proc.wait()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_with_a_partial_summary(big_maze_file, tmp_path):
     saved = tmp_path / "partial.npz"
     code, out, err, seconds = interrupt_train(big_maze_file, "--save", str(saved))
@@ -374,6 +375,7 @@ def test_ctrl_c_stops_cleanly_with_a_partial_summary(big_maze_file, tmp_path):
     assert policies.load(saved, load(big_maze_file)).mask.shape == (151, 151)
 
 
+@pytest.mark.slow
 def test_ctrl_c_with_json_prints_the_partial_record(big_maze_file):
     code, out, err, _ = interrupt_train(big_maze_file, "--json")
     assert code == 130

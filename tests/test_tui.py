@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import DATA
+from helpers import DATA, wait_for
 
 from tmaze.core.config import STARTS
 from tmaze.core.maze import from_grid, load
@@ -194,15 +194,24 @@ def test_layout_gives_the_maze_priority():
 
 
 class CountingLearner(Learner):
-    """The real Learner, counting the chunks its run() generator hands out."""
+    """The real Learner, counting the chunks its run() generator hands out; `learning` is true
+    while the worker is inside one (the count goes up before it turns false)."""
 
     def __init__(self, maze, config, **options):
         super().__init__(maze, config, **options)
         self.chunks = 0
+        self.learning = False
 
     def run(self, *args, **kwargs):
-        for progress in super().run(*args, **kwargs):
-            self.chunks += 1
+        chunks = super().run(*args, **kwargs)
+        while True:
+            self.learning = True
+            progress = next(chunks, None)
+            if progress is not None:
+                self.chunks += 1
+            self.learning = False
+            if progress is None:
+                return
             yield progress
 
 
@@ -223,18 +232,6 @@ def tiny_config(**overrides):
 
 def endless_config(**overrides):
     return tiny_config(episodes=10**9, max_moves=10**6, **overrides)
-
-
-async def wait_for(pilot, app, predicate, what: str, timeout_s: float = TIMEOUT_S):
-    """Pause the pilot until predicate() holds; fail (never spin) if the app died or time is up."""
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        assert app.return_code is None, f"the app exited ({app.return_code}) waiting for {what}"
-        assert app.state != "error", (
-            f"learning failed waiting for {what}: {[n.message for n in app._notifications]}"
-        )
-        assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
-        await pilot.pause(0.02)
 
 
 def maze7():
@@ -289,15 +286,17 @@ async def test_pause_really_pauses_and_space_resumes():
         )
         await pilot.press("space")
         assert app.state == "paused"
-        await pilot.pause(0.3)  # the chunk under way ends
-        chunks, moves = app.learner.chunks, app.progress.moves
-        await pilot.pause(0.5)
-        assert app.learner.chunks == chunks, "chunks were learned while paused"
-        assert app.progress.moves == moves
+        learner = app.learner
+        await wait_for(pilot, app, lambda: not learner.learning, "the chunk under way to end")
+        chunks = learner.chunks
+        await pilot.pause(0.5)  # a while in which no chunk may start
+        assert learner.chunks == chunks, "chunks were learned while paused"
         assert "paused" in str(app.status.render())
+        moves = app.progress.moves
         await pilot.press("space")
         assert app.state == "running"
-        await wait_for(pilot, app, lambda: app.progress.moves > moves, "learning to resume")
+        await wait_for(pilot, app, lambda: learner.chunks > chunks, "learning to resume")
+        await wait_for(pilot, app, lambda: app.progress.moves > moves, "the resumed frames")
 
 
 @sync
@@ -402,6 +401,7 @@ def footer_keys(app) -> dict[str, str]:
     return {key.key_display: key.description for key in app.query(FooterKey)}
 
 
+@pytest.mark.slow
 @sync
 async def test_every_footer_binding_does_what_it_says(tmp_path):
     app = make_app(maze7(), tiny_config(), autostart=False, maze_seed=5, kind="perfect")
@@ -630,7 +630,7 @@ async def test_ascii_view_fits_a_small_terminal_exactly():
     maze = load(DATA.parent.parent / "mazes" / "maze21.txt")
     app = make_app(maze, tiny_config(), ascii=True, autostart=False)
     async with app.run_test(size=(80, 24)) as pilot:
-        await pilot.pause(0.1)
+        await wait_for(pilot, app, lambda: app.view.content_size.height > 0, "the first layout")
         view = app.view
         lines = [view.render_line(y).text for y in range(view.content_size.height)]
         rows = [line.strip() for line in lines if line.strip()]

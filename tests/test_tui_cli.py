@@ -70,6 +70,7 @@ def wait_screen(tmux, target, predicate, what, timeout_s=30.0) -> str:
         time.sleep(0.2)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(
     shutil.which("tmux") is None,
     reason="tmux is not installed (Debian package tmux; .ci/run installs it)",
@@ -137,6 +138,7 @@ def braille_grid(lines: list[str]):
     return dots
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(
     shutil.which("tmux") is None,
     reason="tmux is not installed (Debian package tmux; .ci/run installs it)",
@@ -318,6 +320,7 @@ def maze_rows(text: str) -> list[str]:
     return [line for line in text.splitlines() if re.search(r"#[# ~.o@SG]{19}#", line)]
 
 
+@pytest.mark.slow
 @needs_tmux
 @pytest.mark.parametrize(
     "env, cols, rows",
@@ -356,6 +359,7 @@ def test_terminals_without_full_colour_get_a_glyph_maze(env, cols, rows):
         term.close()
 
 
+@pytest.mark.slow
 @needs_tmux
 @pytest.mark.parametrize("signal_name, status", [("TERM", 143), ("HUP", 129), ("INT", 130)])
 def test_a_signal_restores_the_terminal_and_exits_with_its_status(signal_name, status):
@@ -384,6 +388,7 @@ def test_a_signal_restores_the_terminal_and_exits_with_its_status(signal_name, s
 LEGEND_WORDS = ("far", "near", "path", "agents", "pruned", "start", "goal")
 
 
+@pytest.mark.slow
 @needs_tmux
 def test_the_legend_names_what_is_drawn_and_m_p_update_it():
     command = f"{TMAZE} tui mazes/maze21.txt --paused; sleep 30"
@@ -408,6 +413,7 @@ def test_the_legend_names_what_is_drawn_and_m_p_update_it():
         term.close()
 
 
+@pytest.mark.slow
 @needs_tmux
 def test_the_inspector_in_a_terminal_shows_the_engines_values_and_the_bfs_distance():
     """Arrow keys to cell (3, 3) of maze21 after a deterministic run (one agent, one thread): the
@@ -444,6 +450,7 @@ def test_the_inspector_in_a_terminal_shows_the_engines_values_and_the_bfs_distan
     assert distance and int(distance.group(1)) == metrics.bfs_distances(maze.grid, maze.goal)[3, 3]
 
 
+@pytest.mark.slow
 @needs_tmux
 def test_compare_heuristic_in_a_terminal_shows_four_titled_panes_and_a_plot_legend():
     command = f"{TMAZE} tui mazes/maze21.txt --compare heuristic --episodes 2000; sleep 30"
@@ -467,6 +474,7 @@ def test_compare_heuristic_in_a_terminal_shows_four_titled_panes_and_a_plot_lege
     assert "coverage" in text and "episode" in text
 
 
+@pytest.mark.slow
 @needs_tmux
 def test_a_hangup_with_the_terminal_gone_still_ends_the_app():
     """tmux kill-server closes the terminal and sends SIGHUP: restoring a terminal that is gone

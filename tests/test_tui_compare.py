@@ -4,7 +4,7 @@ and seed), every key acting on all panes, and the size the screen needs."""
 import asyncio
 
 import pytest
-from helpers import ROOT
+from helpers import ROOT, wait_for
 
 from tmaze.core.config import HEURISTICS
 from tmaze.core.errors import TmazeError
@@ -72,14 +72,6 @@ def test_bad_compare_specs_are_one_line(spec, message):
 def test_varied_start_compare_of_heuristics_is_refused():
     with pytest.raises(TmazeError, match="heuristic=greedy"):
         parse_compare("heuristic", config(start="varied"))
-
-
-async def wait_for(pilot, app, predicate, what):
-    deadline = asyncio.get_running_loop().time() + TIMEOUT_S
-    while not predicate():
-        assert app.return_code is None and app.state != "error", f"app died waiting for {what}"
-        assert asyncio.get_running_loop().time() < deadline, f"timed out waiting for {what}"
-        await pilot.pause(0.05)
 
 
 def test_four_learners_side_by_side_learn_as_each_would_alone():

@@ -3,7 +3,7 @@ engine's own values, mask and greedy path and the maze's BFS distance."""
 
 import asyncio
 
-from helpers import ROOT
+from helpers import ROOT, wait_for
 
 from tmaze.core import metrics
 from tmaze.core.generate import generate
@@ -22,14 +22,6 @@ def maze21():
 def config(**overrides):
     options = dict(episodes=300, max_moves=3000, agents=1, threads=1, seed=3)
     return make_config(**{**options, **overrides})
-
-
-async def wait_for(pilot, app, predicate, what):
-    deadline = asyncio.get_running_loop().time() + TIMEOUT_S
-    while not predicate():
-        assert app.return_code is None and app.state != "error", f"app died waiting for {what}"
-        assert asyncio.get_running_loop().time() < deadline, f"timed out waiting for {what}"
-        await pilot.pause(0.02)
 
 
 def expected_rows(app, cell):

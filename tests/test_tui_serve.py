@@ -129,6 +129,7 @@ def solid_colours(png: bytes, box: tuple[int, int, int, int]) -> int:
     return sum(1 for count, _ in colours if count >= least)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(
     chromium_path() is None,
     reason="no Chromium (Debian package chromium; .ci/run installs it where it can)",

@@ -5,7 +5,7 @@ import asyncio
 import re
 
 import pytest
-from helpers import ROOT
+from helpers import ROOT, wait_for
 
 from tmaze.core.maze import load
 from tmaze.learning.learner import make_config
@@ -58,9 +58,7 @@ def test_every_segment_of_the_maze_carries_a_style(colours):
     async def run():
         app = make_app(maze, tiny(), colours=colours, show_timings=False)
         async with app.run_test(size=(100, 34)) as pilot:
-            while app.state != "done":
-                assert app.return_code is None and app.state != "error"
-                await pilot.pause(0.05)
+            await wait_for(pilot, app, lambda: app.state == "done", "the end of learning")
             view = app.query_one(MazeView)
             lines = [view.render_line(y) for y in range(view.content_size.height)]
             for strip in lines:
@@ -83,9 +81,7 @@ def test_no_color_runs_with_the_plots_and_draws_glyphs(monkeypatch):
     async def run():
         app = make_app(maze, tiny())
         async with app.run_test(size=(100, 34)) as pilot:
-            while app.state != "done":
-                assert app.return_code is None and app.state != "error"
-                await pilot.pause(0.05)
+            await wait_for(pilot, app, lambda: app.state == "done", "the end of learning")
             assert app.colours == "mono" and app.plots and app.layout_plan.plots
             for plot in app.plots.values():
                 plot.redraw()
@@ -146,9 +142,7 @@ def test_no_color_compare_mode_and_the_help_screen_draw_without_a_traceback(monk
     async def run():
         app = CompareApp(maze, parse_compare("heuristic", tiny()))
         async with app.run_test(size=(120, 40)) as pilot:
-            while app.state != "done":
-                assert app.return_code is None and app.state != "error"
-                await pilot.pause(0.05)
+            await wait_for(pilot, app, lambda: app.state == "done", "the end of learning")
             app.plot.redraw()
             await wait_for_paint(pilot, app, [app.plot])
             legend = app.plot.lines()[-1].text
