@@ -169,7 +169,6 @@ def lab(tmp_path_factory):
                     pytest.skip("sshd did not listen")
                 time.sleep(0.2)
         lab = Lab(folder, ports)
-        lab.key_folders = _key_folders()  # left by sweeps before these tests (killed with -9)
         yield lab
     finally:
         daemon.terminate()
@@ -200,8 +199,25 @@ def _comparable(record: dict) -> dict:
     return out
 
 
-def _key_folders() -> set:
-    return set(REMOTE_HOME.glob(".tmaze-tls-*"))
+def _key_folders(lab) -> set:
+    """The TLS folders of the sweeps whose remote processes run under our sshd now: their Dask
+    config (in their environment) names the files. (Other test runs on this machine may have
+    folders of their own in the same login directory.)"""
+    import dask.config
+
+    out = set()
+    for pid in _descendants_of_sshd(lab):
+        try:
+            environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        for item in environ:
+            if item.startswith(b"DASK_INTERNAL_INHERIT_CONFIG="):
+                config = dask.config.deserialize(item.split(b"=", 1)[1].decode())
+                ca = config.get("distributed", {}).get("comm", {}).get("tls", {}).get("ca-file")
+                if ca:
+                    out.add(REMOTE_HOME / Path(ca).parent)
+    return out
 
 
 def _ps_args() -> list[str]:
@@ -356,33 +372,35 @@ def test_the_check_command_as_a_login_shell_runs_it():
 def test_status_names_the_hosts(tmp_path):
     """The sweep's progress keeps, per host, its workers, the jobs done and running there; the
     status file carries them and --status shows them, with the host of each running job."""
-    from tmaze.batch import SweepProgress, format_status, load_spec, sweep_status
+    from tmaze.batch import ResultsFile, SweepProgress, format_status, load_spec, sweep_status
     from tmaze.core.progress import ProgressLine
 
     spec = load_spec(_spec(tmp_path, SMALL_JOBS))
-    line = ProgressLine("tmaze batch", quiet=True)
-    progress = SweepProgress(line)
-    progress.start(len(spec.jobs), spec.output, {"state": "running"})
-    progress.set_hosts({"lab1": 1, "lab2": 2})
-    first, second, third = spec.jobs[:3]
-    for job, host in ((first, "lab1"), (second, "lab2"), (third, "lab2")):
-        progress.job_host(job, host)
-        progress.job_progress(job, None)
-    progress.job_done(first, {"status": "ok", "learning_time_s": 0.1, "solved": True})
-    progress.set_hosts({"lab1": 0, "lab2": 2})  # lab1 dropped
-    progress.job_progress(second, None)
-    status = sweep_status(spec)
-    assert status["state"] == "running"
-    assert status["hosts"] == [
-        {"host": "lab1", "workers": 0, "done": 1, "running": 0},
-        {"host": "lab2", "workers": 2, "done": 0, "running": 2},
-    ]
-    assert {job["host"] for job in status["running"]} == {"lab2"}
-    text = format_status(status)
-    assert "host lab1: 0 workers, 1 done there, 0 running" in text
-    assert "host lab2: 2 workers, 0 done there, 2 running" in text
-    assert "so far on lab2" in text
-    progress.finish("finished")
+    with ResultsFile(spec.output) as results:  # the writer holds the results file's lock
+        results.open()
+        line = ProgressLine("tmaze batch", quiet=True)
+        progress = SweepProgress(line)
+        progress.start(len(spec.jobs), spec.output, {"state": "running"})
+        progress.set_hosts({"lab1": 1, "lab2": 2})
+        first, second, third = spec.jobs[:3]
+        for job, host in ((first, "lab1"), (second, "lab2"), (third, "lab2")):
+            progress.job_host(job, host)
+            progress.job_progress(job, None)
+        progress.job_done(first, {"status": "ok", "learning_time_s": 0.1, "solved": True})
+        progress.set_hosts({"lab1": 0, "lab2": 2})  # lab1 dropped
+        progress.job_progress(second, None)
+        status = sweep_status(spec)
+        assert status["state"] == "running"
+        assert status["hosts"] == [
+            {"host": "lab1", "workers": 0, "done": 1, "running": 0},
+            {"host": "lab2", "workers": 2, "done": 0, "running": 2},
+        ]
+        assert {job["host"] for job in status["running"]} == {"lab2"}
+        text = format_status(status)
+        assert "host lab1: 0 workers, 1 done there, 0 running" in text
+        assert "host lab2: 2 workers, 0 done there, 2 running" in text
+        assert "so far on lab2" in text
+        progress.finish("finished")
 
 
 # --- against the real sshd ---
@@ -399,7 +417,7 @@ def test_twenty_jobs_on_two_hosts(lab, tmp_path):
 
     def watch():
         # While it runs: the key is on the hosts in a 0600 file, and no command line holds it.
-        keys = [f / "key.pem" for f in _key_folders() - lab.key_folders]
+        keys = [f / "key.pem" for f in _key_folders(lab)]
         keys = [k for k in keys if k.exists() and k.stat().st_size]
         if not keys:
             return proc.poll() is not None
@@ -503,6 +521,8 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
     assert "host lab1: 1 worker" in text and "host lab2: 1 worker" in text
     victims = _host_processes("lab2")
     assert len(victims) >= 2, victims  # the nanny and its worker
+    folders = _key_folders(lab)
+    assert folders
     before = len(recorded(results))
     for victim in victims:
         os.kill(victim, signal.SIGKILL)
@@ -515,7 +535,7 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
     status = _status(lab, spec)
     assert status["state"] == "finished" and status["done"] == 8
     assert not _dask_processes(lab)
-    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
+    assert not any(f.exists() for f in folders)  # this sweep's TLS folder is gone
 
 
 @pytest.mark.slow
@@ -576,6 +596,8 @@ def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path
         _wait(lambda: len(recorded(results)) >= 2, timeout=180, what="two results")
         remote = _dask_processes(lab)
         assert len(remote) >= 4, remote  # a nanny and a worker on each host
+        folders = _key_folders(lab)
+        assert folders
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
     finally:
@@ -585,7 +607,7 @@ def test_sigint_tears_the_cluster_down_and_leaves_a_resumable_file(lab, tmp_path
     assert "stopped by SIGINT" in err
     _wait(lambda: not any(_alive(p) for p in remote), timeout=30, what="the remote processes")
     assert not _dask_processes(lab)
-    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
+    assert not any(f.exists() for f in folders)  # this sweep's TLS folder is gone
     first = recorded(results)
     assert 2 <= len(first) < 8 and len(set(first)) == len(first)
     code, out, err = lab.run(["batch", spec, "--workers", "2"], timeout=300)  # here, no hosts
@@ -608,13 +630,14 @@ def test_a_signal_while_the_cluster_starts_tears_it_down(lab, tmp_path, signum, 
     try:
         # a Python run over SSH: the hosts are being checked, or the workers started
         _wait(lambda: _remote_pythons(lab), timeout=60, what="a Python run over SSH")
+        folders = _key_folders(lab)  # none yet, or those of the workers starting
         proc.send_signal(signum)
         out, err = proc.communicate(timeout=120)
     finally:
         kill_group(proc)
     assert proc.returncode == code, err.decode()
     _wait(lambda: not _dask_processes(lab), timeout=30, what="the remote processes to end")
-    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
+    assert not any(f.exists() for f in folders)  # this sweep's TLS folder is gone
     assert len(recorded(tmp_path / "results.jsonl")) < 8
 
 
@@ -628,6 +651,8 @@ def test_every_host_gone_ends_the_sweep_resumable(lab, tmp_path):
     proc = lab.start(["batch", spec, "--hosts", "lab1,lab2"])
     try:
         _wait(lambda: len(recorded(results)) >= 1, timeout=180, what="a first result")
+        folders = _key_folders(lab)
+        assert folders
         for pid in _dask_processes(lab):
             os.kill(pid, signal.SIGKILL)
         out, err = proc.communicate(timeout=150)
@@ -635,13 +660,13 @@ def test_every_host_gone_ends_the_sweep_resumable(lab, tmp_path):
         kill_group(proc)
     err = err.decode()
     assert proc.returncode == 1, err
-    assert "every host of the sweep is gone" in err and "Traceback" not in err
+    assert "every host of the sweep is gone" in err and "Traceback" not in err, err
     ids = recorded(results)
     assert 1 <= len(ids) < 8 and len(set(ids)) == len(ids)
     status = _status(lab, spec)
     assert status["state"] == "stopped" and "every host" in (status["reason"] or "")
     assert not _dask_processes(lab)
-    assert not _key_folders() - lab.key_folders  # this sweep's TLS folder is gone
+    assert not any(f.exists() for f in folders), err  # this sweep's TLS folder is gone
 
 
 @pytest.mark.slow
