@@ -386,10 +386,12 @@ def scale_main(a) -> int:
 
     sizes = [int(x) for x in a.scale_sizes.split(",")]
     specs = bench.plan(("scale",), sizes=sizes, repeats=a.repeats)
+    from tmaze.batch.runner import SweepProgress
     from tmaze.core.progress import ProgressLine
+    from tmaze.experiments import pipeline
 
-    result = bench.sweep(specs, progress=ProgressLine("scale"))
-    print(report.render_tables(result.records))
+    records, _ = pipeline.run_specs(specs, progress=SweepProgress(ProgressLine("scale")))
+    print(report.render_tables(records))
     c_runs = []
     if not a.no_c:
         problem = c_reference.available()
@@ -415,7 +417,7 @@ def scale_main(a) -> int:
     if a.json:
         from tmaze.core.io import atomic_write
 
-        atomic_write(a.json, json.dumps(dict(tmaze=result.records, c=c_runs), indent=1) + "\n")
+        atomic_write(a.json, json.dumps(dict(tmaze=records, c=c_runs), indent=1) + "\n")
     return 0
 
 

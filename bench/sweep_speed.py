@@ -48,9 +48,18 @@ def worker(workload: str, engine: str, threads: int) -> dict:
     specs = bench.plan(
         bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload], overrides=dict(threads=threads)
     )
-    runner = bench.learn_tmaze if engine == "async" else None
     t, cpu = time.perf_counter(), cpu_seconds()
-    result = bench.sweep(specs, runner=runner)
+    try:
+        from tmaze.batch import run_payload
+        from tmaze.experiments import pipeline
+    except ImportError:  # a --baseline tree from before the batch pipeline
+        runner = bench.learn_tmaze if engine == "async" else None
+        result = bench.sweep(specs, runner=runner)
+    else:  # the batch executors: the packed engine, or the asynchronous one job after the other
+        records, result = pipeline.run_specs(
+            specs, run_job=run_payload if engine == "async" else None
+        )
+        result.records = records
     wall, cpu = time.perf_counter() - t, cpu_seconds() - cpu
     records = result.records
     compile_s = result.compile_time_s

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from conftest import DATA, ROOT
 
+from tmaze.batch import run_payload
 from tmaze.cli import main
 from tmaze.cli.bench_command import run_bench
 from tmaze.core.errors import TmazeError
@@ -19,6 +20,7 @@ from tmaze.core.maze import load
 from tmaze.core.metrics import bfs_distances
 from tmaze.experiments import numpy_reference as ref
 from tmaze.experiments import paper as bench
+from tmaze.experiments import pipeline
 from tmaze.records import record as rec
 from tmaze.records import report
 
@@ -219,21 +221,21 @@ def test_tiny_sweep_plot(tiny_sweep):
 def test_a_packed_sweep_reports_its_launch_and_compile_time_once():
     specs = bench.plan(("heuristics",), sizes=[7, 9], repeats=1, overrides=dict(episodes=40))
     t = time.perf_counter()
-    result = bench.sweep(specs)
+    records, summary = pipeline.run_specs(specs)
     wall = time.perf_counter() - t
-    assert len(result.records) == 8
-    assert 0 < result.launch_time_s < wall and 0 < result.compile_time_s < wall
-    assert all(r["compile_time_s"] == 0 for r in result.records)
+    assert len(records) == 8 and summary.ran == 8 and not summary.signum
+    assert 0 < summary.launch_time_s < wall and 0 < summary.compile_time_s < wall
+    assert all(r["compile_time_s"] == 0 for r in records)
 
 
 def test_interrupted_sweep_keeps_finished_runs(tmp_path, capsys):
     calls = []
 
-    def runner(maze, config, on_progress):
-        calls.append(config)
+    def run_job(payload, should_stop, on_progress):
+        calls.append(payload)
         if len(calls) == 4:
             raise KeyboardInterrupt
-        return bench.learn_tmaze(maze, config, on_progress)
+        return run_payload(payload, should_stop, on_progress)
 
     out = io.StringIO()
     code = run_bench(
@@ -245,7 +247,7 @@ def test_interrupted_sweep_keeps_finished_runs(tmp_path, capsys):
         json_path=tmp_path / "runs.jsonl",
         csv_path=tmp_path / "runs.csv",
         out=out,
-        runner=runner,
+        run_job=run_job,
     )
     assert code == 130
     records = rec.read_records(tmp_path / "runs.jsonl")
@@ -499,11 +501,11 @@ def test_sigterm_keeps_finished_runs_as_ctrl_c_does(tmp_path, capsys):
 
     calls = []
 
-    def runner(maze, config, on_progress):
-        calls.append(config)
+    def run_job(payload, should_stop, on_progress):
+        calls.append(payload)
         if len(calls) == 3:
             raise Terminated  # what the CLI's SIGTERM handler raises
-        return bench.learn_tmaze(maze, config, on_progress)
+        return run_payload(payload, should_stop, on_progress)
 
     code = run_bench(
         ("heuristics",),
@@ -513,7 +515,7 @@ def test_sigterm_keeps_finished_runs_as_ctrl_c_does(tmp_path, capsys):
         overrides=dict(episodes=20, max_moves=1000, agents=1),
         json_path=tmp_path / "runs.json",
         out=io.StringIO(),
-        runner=runner,
+        run_job=run_job,
     )
     assert code == 143
     assert [r["variant"] for r in rec.read_records(tmp_path / "runs.json")] == ["default", "greedy"]
@@ -532,11 +534,11 @@ def test_sigterm_during_bench_json_writes_the_finished_runs(tmp_path):
     argv += ["--time-limit", "0.4", "--agents", "1", "--json", str(out), "--no-plot"]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        while True:  # progress lines "bench: ... run K/20: ..." until two runs have finished
+        while True:  # the batch progress lines "bench: job K of 20 ...", until two have ended
             line = proc.stderr.readline()
             assert line, "bench ended before two runs finished"
-            m = re.search(r"run (\d+)/20", line)
-            if m and int(m.group(1)) >= 3:
+            m = re.search(r"job (\d+) of 20", line)
+            if m and int(m.group(1)) >= 2:
                 break
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)

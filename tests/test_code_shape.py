@@ -147,3 +147,51 @@ def test_the_name_checks_see_the_library():
     # the checks above pass vacuously if the walk finds nothing: it must see known names
     assert "Learner" in public_classes(ROOT / "tmaze" / "learning" / "learner.py")
     assert len(library_sources()) > 40
+
+
+LAYERS = {
+    "core": 0,
+    "engine": 1,
+    "records": 2,
+    "learning": 3,
+    "gym": 3,
+    "batch": 4,
+    "experiments": 5,
+    "cli": 6,
+    "tui": 6,
+}
+"""The library's layers, bottom up (the README's layer map): a module may import its own layer
+and those below, never one above."""
+UPWARD_ALLOWED = {
+    # big mazes are carved and searched by compiled kernels, imported only for them
+    ("tmaze.core.generate", "tmaze.engine.carve"),
+    ("tmaze.core.metrics", "tmaze.engine.bfs"),
+    # the report's tables are titled and marked by the experiments' definitions
+    ("tmaze.records.report", "tmaze.experiments.paper"),
+}
+
+
+def layer_of(module: str) -> str | None:
+    parts = module.split(".")
+    if parts[0] == "tui":
+        return "tui"
+    return parts[1] if len(parts) > 1 else None  # `tmaze` itself: the lazy API, __version__
+
+
+def test_imports_point_down_the_layers():
+    upward = []
+    for module, targets in import_graph().items():
+        for target in targets:
+            a, b = layer_of(module), layer_of(target)
+            if a is None or b is None or (module, target) in UPWARD_ALLOWED:
+                continue
+            if LAYERS[b] > LAYERS[a]:
+                upward.append(f"{module} -> {target}")
+    assert sorted(upward) == []
+
+
+def test_every_library_package_has_a_layer():
+    packages = {p.parent.name for p in library_sources() if p.parent != ROOT / "tmaze"}
+    modules = {p.stem for p in (ROOT / "tmaze").glob("*.py") if p.stem != "__init__"}
+    assert packages | modules <= set(LAYERS)
+    assert layer_of("tmaze.records.report") == "records" and layer_of("tui.app") == "tui"

@@ -220,6 +220,7 @@ def test_train_deterministic_refuses_replay(capsys):
 
 def bench_records(threads: int) -> list:
     from tmaze.experiments import paper as bench
+    from tmaze.experiments import pipeline
 
     specs = bench.plan(
         ("heuristics", "init"),
@@ -227,10 +228,10 @@ def bench_records(threads: int) -> list:
         repeats=2,
         overrides=dict(threads=threads, episodes=60),
     )
-    result = bench.sweep(specs)
-    assert not result.interrupted and result.compile_time_s is not None
+    records, summary = pipeline.run_specs(specs)
+    assert not summary.signum and summary.compile_time_s is not None
     drop = TIMINGS + ("time", "machine")
-    return [{k: v for k, v in r.items() if k not in drop} for r in result.records]
+    return [{k: v for k, v in r.items() if k not in drop} for r in records]
 
 
 def test_bench_records_are_the_same_for_any_thread_count():

@@ -32,6 +32,10 @@ class Job:
     """The spec's name: groups the records in `tmaze report`'s tables."""
     timeout_s: float = 0.0
     """Wall-clock seconds after which the job fails (compilation included); 0 = none."""
+    labels: dict | None = None
+    """The fields its record gets beside the run's own, when not a spec's (job_id, experiment,
+    variant, row, size, repeat, varied, status): a built-in experiment's (tmaze bench) keep the
+    names its records have always had."""
 
     @property
     def variant(self) -> str:
@@ -66,15 +70,23 @@ class Job:
             "maze_meta": self.maze_meta,
             "config": config,
             "timeout_s": self.timeout_s,
-            "extra": {
-                "job_id": self.job_id,
-                "experiment": self.experiment,
-                "variant": self.variant,
-                "row": self.row,
-                "size": self.maze.height,
-                "repeat": self.repeat,
-                "varied": dict(self.varied),
-            },
+            "extra": self.record_labels(),
+        }
+
+    def record_labels(self) -> dict:
+        """What the job's record says beside the run's own fields (`status` "ok" unless the run
+        failed: a failed record keeps its own)."""
+        if self.labels is not None:
+            return dict(self.labels)
+        return {
+            "job_id": self.job_id,
+            "experiment": self.experiment,
+            "variant": self.variant,
+            "row": self.row,
+            "size": self.maze.height,
+            "repeat": self.repeat,
+            "varied": dict(self.varied),
+            "status": "ok",
         }
 
 

@@ -20,18 +20,22 @@ def can_run(jobs) -> bool:
     return all(unpackable(j.config) is None and not j.timeout_s for j in jobs)
 
 
-def executor(stop, threads: int, on_progress):
+def executor(stop, threads: int, on_progress, shortest=None, summary=None):
     """(where, execute) as the sweep's other executors."""
     where = f"packed engine in this process, {threads or 'all'} threads"
-    return where, lambda jobs: run_packed(jobs, stop, threads, on_progress)
+    return where, lambda jobs: run_packed(jobs, stop, threads, on_progress, shortest, summary)
 
 
-def run_packed(jobs, stop, threads: int = 0, on_progress=None):
-    """The executor (see tmaze.batch.executors): yields (job, record) as runs end."""
+def run_packed(jobs, stop, threads: int = 0, on_progress=None, shortest=None, summary=None):
+    """The executor (see tmaze.batch.executors): yields (job, record) as runs end. `shortest`
+    ({maze digest: shortest path length}) spares the BFS of mazes whose paths are known; a
+    `summary` (tmaze.batch.Summary) adds the compile and launch seconds of the packed runs."""
     from tmaze.records.record import make_record
 
     jobs = list(jobs)
-    sweep = PackedRuns([RunRequest(j.maze, j.config) for j in jobs], threads=threads)
+    sweep = PackedRuns(
+        [RunRequest(j.maze, j.config) for j in jobs], threads=threads, shortest=shortest
+    )
     stream = sweep.run(ticks=True)
     last = time.monotonic()
     try:
@@ -40,10 +44,8 @@ def run_packed(jobs, stop, threads: int = 0, on_progress=None):
                 return
             if done is not None:
                 job = jobs[done.index]
-                extra = job.payload()["extra"]
-                record = make_record(
-                    job.maze, done.result, maze_meta=job.maze_meta, **extra, status="ok"
-                )
+                labels = job.record_labels()
+                record = make_record(job.maze, done.result, maze_meta=job.maze_meta, **labels)
                 yield job, record
             elif on_progress is not None and time.monotonic() - last >= PROGRESS_EVERY_S:
                 last = time.monotonic()
@@ -51,3 +53,6 @@ def run_packed(jobs, stop, threads: int = 0, on_progress=None):
                     on_progress(jobs[index], fraction)
     finally:
         stream.close()
+        if summary is not None:
+            summary.compile_time_s = (summary.compile_time_s or 0.0) + sweep.compile_time_s
+            summary.launch_time_s = (summary.launch_time_s or 0.0) + sweep.learning_time_s

@@ -185,6 +185,11 @@ class Summary:
     retried: int = 0
     """Attempts that failed and were run again (--retries)."""
     signum: int | None = None
+    compile_time_s: float | None = None
+    """The packed engine's compilation, once for all its runs (their records say 0); None when no
+    packed run ran."""
+    launch_time_s: float | None = None
+    """The packed engine's wall seconds in its learning launches."""
 
     @property
     def exit_status(self) -> int:

@@ -245,7 +245,7 @@ def _sizes(path, key, raw) -> list[int]:
     from tmaze.core.maze import DEFAULT_MAX_CELLS
 
     if isinstance(raw, str):
-        from tmaze.experiments.paper import parse_sizes
+        from tmaze.core.generate import parse_sizes
 
         if _range_length(raw) > MAX_JOBS:
             _fail(path, key, f"{raw!r} names more than {MAX_JOBS} sizes")

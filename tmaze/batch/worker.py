@@ -77,7 +77,7 @@ def run_payload(payload: dict, should_stop=None, on_progress=None) -> dict:
                     f"timed out: still running after {timeout_s:g} s (the spec's timeout_s)",
                 )
         return make_record(
-            maze, learner.result(), maze_meta=payload["maze_meta"], **payload["extra"], status="ok"
+            maze, learner.result(), maze_meta=payload["maze_meta"], **payload["extra"]
         )
     except Abandoned:
         raise

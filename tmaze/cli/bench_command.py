@@ -156,27 +156,27 @@ def run_bench(
     """Plan, sweep with progress on stderr, write the records and figures, print tables, plots
     and the "reproduced?" block of the paper's findings. Returns the exit status (130 after a
     Ctrl-C, 143 after SIGTERM, with the finished runs kept and written).
-    `plan_args` are tmaze.experiments.paper.plan's, plus `runner` and `reference_cap` for the
-    sweep."""
+    `plan_args` are tmaze.experiments.paper.plan's, plus `run_job` and `reference_cap` for
+    tmaze.experiments.pipeline.run_specs."""
+    from tmaze.batch.runner import SweepProgress
     from tmaze.core.progress import ProgressLine
-    from tmaze.experiments import findings
+    from tmaze.experiments import findings, pipeline
     from tmaze.experiments import paper as bench
     from tmaze.records import record as rec
     from tmaze.records import report
 
     out = out or sys.stdout
-    runner = plan_args.pop("runner", None)
+    run_job = plan_args.pop("run_job", None)
     reference_cap = plan_args.pop("reference_cap", None)
     specs = bench.plan(experiments, **plan_args)
     t0 = time.monotonic()
-    result = bench.sweep(
+    records, summary = pipeline.run_specs(
         specs,
-        runner=runner,
-        progress=ProgressLine("bench", quiet=quiet),
+        progress=SweepProgress(ProgressLine("bench", quiet=quiet)),
         reference_cap=reference_cap,
+        run_job=run_job,
     )
     wall_s = time.monotonic() - t0
-    records = result.records
     if json_path:
         rec.write_records(json_path, records)
     if csv_path:
@@ -189,11 +189,11 @@ def run_bench(
     if block["findings"]:
         text += "\n" + findings.render_findings(block, findings.can_encode(out, "\u2714\u2718"))
     out.write(text)
-    status = _status(records, result.runs_planned, wall_s, result.compile_time_s)
-    if result.interrupted:
-        how = "terminated" if result.exit_status == 143 else "interrupted"
+    status = _status(records, summary.total, wall_s, summary.compile_time_s)
+    if summary.signum:
+        how = "terminated" if summary.exit_status == 143 else "interrupted"
         print(f"tmaze: {how}: kept {status}", file=sys.stderr)
-        return result.exit_status
+        return summary.exit_status
     out.write(status + "\n")
     out.flush()
     return 0

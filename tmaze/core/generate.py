@@ -28,7 +28,8 @@ from array import array
 
 import numpy as np
 
-from tmaze.core.maze import Maze, MazeError, from_grid
+from tmaze.core.errors import TmazeError
+from tmaze.core.maze import Maze, MazeError, check_size, from_grid
 
 KINDS = ("perfect", "paper")
 MIN_SIZE = 5
@@ -288,3 +289,36 @@ def generate(
         _braid(grid, rows, cols, braid, rng, compiled)
     source = f"generated:{kind}:{h}x{w}:seed={seed}" + (f":braid={braid:g}" if braid else "")
     return from_grid(grid, source=source)
+
+
+def parse_sizes(text: str) -> list[int]:
+    """`A:B` (every size A..B), `A:B:STEP`, or a list `7,11,21`; sizes >= 5. TmazeError
+    otherwise (also for `tmaze batch`'s generate.sizes)."""
+    text = text.strip()
+    form = "expected A:B, A:B:STEP or a list like 7,11,21"
+    try:
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) not in (2, 3) or not all(p.strip() for p in parts):
+                raise ValueError
+            a, b = int(parts[0]), int(parts[1])
+            step = int(parts[2]) if len(parts) == 3 else 1
+            if step < 1:
+                raise TmazeError(f"sizes {text!r}: STEP must be >= 1")
+            if a > b:
+                raise TmazeError(f"sizes {text!r}: the range is empty (A must be <= B)")
+            check_size(b, b)  # before the list is made: 7:10**12 must not allocate
+            sizes = list(range(a, b + 1, step))
+        else:
+            if not text or not all(p.strip() for p in text.split(",")):
+                raise ValueError
+            sizes = [int(p) for p in text.split(",")]
+    except ValueError:
+        raise TmazeError(f"bad sizes {text!r}: {form}") from None
+    check_size(max(sizes), max(sizes))
+    small = [s for s in sizes if s < MIN_SIZE]
+    if small:
+        raise TmazeError(
+            f"sizes {text!r}: mazes are at least {MIN_SIZE}x{MIN_SIZE} (got {small[0]})"
+        )
+    return sizes

@@ -1,4 +1,4 @@
-"""The paper's experiments as data, and the sweep that runs them: maze sizes, variants, repeats.
+"""The paper's experiments as data, and the plan of their runs: maze sizes, variants, repeats.
 
 Two experiments (DESIGN.md, "Parameters of the paper"):
 
@@ -8,34 +8,25 @@ Two experiments (DESIGN.md, "Parameters of the paper"):
 Both follow the paper's protocol unless the user says otherwise: one agent per run (PAPER_PROTOCOL),
 first-index ties, the table's parameters. The `scale` experiment (not the paper) has its own.
 
-A sweep is a list of RunSpecs (experiment, variant, size, repeat, seeds, config). Mazes are the
+`plan` lists a sweep's runs as RunSpecs (experiment, variant, size, repeat, seeds, config), the
+built-in specs that tmaze.experiments.pipeline turns into batch jobs and runs. Mazes are the
 `paper` kind of tmaze.core.generate (what made the figures), square, with a seed derived from (base
 seed, size, repeat), so every machine learns the same mazes; every variant of a (size, repeat)
-learns the same maze with the same learning seed. All runs share one process: Taichi starts once and
-the engine compiles once.
+learns the same maze with the same learning seed.
 
 Results are records (tmaze.records.record); tmaze.records.report draws tables and plots from records
-alone, so `tmaze report` redraws them from a file. `run_experiment` (and `figure3`, `figure4`,
-`scale`) is the Python API: plan and sweep one experiment, return its records.
+alone, so `tmaze report` redraws them from a file.
 """
 
 import hashlib
 import os
-import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
-from tmaze.core import metrics
-from tmaze.core.errors import Terminated, TmazeError
-from tmaze.core.generate import MIN_SIZE
+from tmaze.core.config import UNBOUNDED_EPISODES, make_config
+from tmaze.core.errors import TmazeError
+from tmaze.core.generate import parse_sizes as parse_sizes
 from tmaze.core.maze import load
-from tmaze.core.progress import ProgressLine
-from tmaze.experiments import numpy_reference as reference
 from tmaze.experiments.maze_prep import make_maze as make_maze
-from tmaze.experiments.maze_prep import maze_meta, prepare
-from tmaze.learning.learner import UNBOUNDED_EPISODES, Learner, make_config
-from tmaze.learning.many_runs import PackedRuns, RunRequest, unpackable, warm_up
-from tmaze.learning.training import drive
-from tmaze.records import record as rec
 
 # ------------------------------------------------------------------------------------------------
 # The experiments
@@ -135,41 +126,6 @@ BASE = dict(tie_break="first")
 
 # ------------------------------------------------------------------------------------------------
 # Sizes and seeds
-
-
-def parse_sizes(text: str) -> list[int]:
-    """`A:B` (every size A..B), `A:B:STEP`, or a list `7,11,21`; sizes >= 5. TmazeError
-    otherwise."""
-    from tmaze.core.maze import check_size
-
-    text = text.strip()
-    form = "expected A:B, A:B:STEP or a list like 7,11,21"
-    try:
-        if ":" in text:
-            parts = text.split(":")
-            if len(parts) not in (2, 3) or not all(p.strip() for p in parts):
-                raise ValueError
-            a, b = int(parts[0]), int(parts[1])
-            step = int(parts[2]) if len(parts) == 3 else 1
-            if step < 1:
-                raise TmazeError(f"sizes {text!r}: STEP must be >= 1")
-            if a > b:
-                raise TmazeError(f"sizes {text!r}: the range is empty (A must be <= B)")
-            check_size(b, b)  # before the list is made: 7:10**12 must not allocate
-            sizes = list(range(a, b + 1, step))
-        else:
-            if not text or not all(p.strip() for p in text.split(",")):
-                raise ValueError
-            sizes = [int(p) for p in text.split(",")]
-    except ValueError:
-        raise TmazeError(f"bad sizes {text!r}: {form}") from None
-    check_size(max(sizes), max(sizes))
-    small = [s for s in sizes if s < MIN_SIZE]
-    if small:
-        raise TmazeError(
-            f"sizes {text!r}: mazes are at least {MIN_SIZE}x{MIN_SIZE} (got {small[0]})"
-        )
-    return sizes
 
 
 def derive_seed(*parts) -> int:
@@ -283,230 +239,3 @@ def _maze_files(folder) -> list[tuple[str, int]]:
         raise TmazeError(f"{folder}: no maze files in it")
     paths = [os.path.join(folder, n) for n in names]
     return [(p, load(p).height) for p in paths]
-
-
-# ------------------------------------------------------------------------------------------------
-# Running
-
-
-def learn_tmaze(maze, config, on_progress=None):
-    """One learning run through the engine; `on_progress(Progress)` after every chunk."""
-    return drive(Learner(maze, config), on_progress)
-
-
-def reference_record(spec: RunSpec, maze, meta, move_cap) -> dict:
-    """The same run through the plain Python + numpy reference (one agent), capped at move_cap."""
-    out = reference.learn(maze, spec.config, move_cap=move_cap)
-    spl = metrics.shortest_path_length(maze)
-    result = {k: v for k, v in out.items() if k not in ("q", "mask")}
-    result.update(
-        compile_time_s=0.0,
-        shortest_path_length=spl,
-        optimal=out["path_length"] is not None and out["path_length"] == spl,
-        config=replace(spec.config, agents=1, threads=1),
-        threads=1,
-        stop_reason="capped" if out["capped"] else "done",
-    )
-    return rec.make_record(
-        maze,
-        result,
-        maze_meta=meta,
-        impl="numpy-reference",
-        capped=bool(out["capped"]),
-        **_spec_extra(spec),
-    )
-
-
-def _spec_extra(spec: RunSpec) -> dict:
-    return dict(
-        experiment=spec.experiment,
-        variant=spec.variant,
-        row=spec.row,
-        size=spec.size,
-        repeat=spec.repeat,
-    )
-
-
-@dataclass
-class SweepResult:
-    """The records of the finished runs, and whether a Ctrl-C cut the sweep short."""
-
-    records: list
-    interrupted: bool = False
-    runs_planned: int = 0
-    exit_status: int = 0
-    """0, or what the signal that cut the sweep short asks for: 130 (Ctrl-C), 143 (SIGTERM)."""
-    compile_time_s: float | None = None
-    """A packed sweep's compilation, once (its records say 0)."""
-    launch_time_s: float | None = None
-    """A packed sweep's wall seconds in its learning launches (what is not is Python and
-    Taichi's start)."""
-
-
-def _work(spec: RunSpec) -> float:
-    """A rough relative cost of a run, for the time-left estimate."""
-    c = spec.config
-    return (spec.size or 20) ** 2 * max(1, c.episodes) / (1.0 if c.greedy else 0.2)
-
-
-class _SweepStatus:
-    """The progress line of a sweep: which run, how far into it, the time left (from the work
-    done so far)."""
-
-    def __init__(self, specs, progress):
-        self.specs = specs
-        self.progress = progress
-        self.total = sum(_work(s) for s in specs) or 1.0
-        self.done = 0.0
-        self.t0 = time.monotonic()
-
-    def show(self, i, extra="", force=False):
-        spec = self.specs[i]
-        elapsed = time.monotonic() - self.t0
-        left = ""
-        if self.done > 0:
-            left = f", ~{elapsed * (self.total - self.done) / self.done:.0f} s left"
-        text = (
-            f"run {i + 1}/{len(self.specs)}: {spec.experiment} {spec.variant} size {spec.row} "
-            f"repeat {spec.repeat + 1}{extra} ({elapsed:.0f} s{left})"
-        )
-        self.progress.update(self.done / self.total, text, force=force)
-
-    def on_progress(self, i):
-        """The callback for run i's learner."""
-        covered = self.specs[i].config.until == "covered"
-
-        def report(p):
-            if p.coverage_pct is not None and covered:
-                self.show(i, f", coverage {p.coverage_pct:.1f} %")
-            else:
-                frac = p.episode / p.episodes_total if p.episodes_total else 0
-                self.show(i, f", episode {p.episode} ({100 * frac:.0f} %)")
-
-        return report
-
-
-def sweep(specs, runner=None, progress=None, reference_cap=None) -> SweepResult:
-    """Run every spec; returns the records of the finished runs. A Ctrl-C (KeyboardInterrupt) or
-    the CLI's SIGTERM (Terminated) ends the sweep after dropping the run in flight: the result
-    then has interrupted=True and the signal's exit status.
-
-    `runner(maze, config, on_progress) -> Result` defaults to the packed engine (learn_tmaze
-    when a spec needs the async one); `reference_cap` (moves) also runs each spec through the
-    numpy reference, capped."""
-    if runner is None and all(unpackable(s.config) is None for s in specs):
-        return _sweep_packed(specs, progress, reference_cap)
-    runner = runner or learn_tmaze
-    progress = progress or ProgressLine("bench", quiet=True)
-    status = _SweepStatus(specs, progress)
-    records = []
-    mazes = {}
-    try:
-        for i, spec in enumerate(specs):
-            key = spec.maze_key()
-            if key not in mazes:
-                mazes.clear()  # specs come grouped by maze: keep one
-                maze = make_maze(spec)
-                mazes[key] = (maze, maze_meta(spec, maze))
-            maze, meta = mazes[key]
-            status.show(i, force=i == 0)
-            result = runner(maze, spec.config, status.on_progress(i))
-            extra = _spec_extra(spec)
-            records.append(rec.make_record(maze, result, maze_meta=meta, impl="tmaze", **extra))
-            if reference_cap is not None:
-                status.show(i, ", numpy reference")
-                records.append(reference_record(spec, maze, meta, reference_cap))
-            status.done += _work(spec)
-    except (KeyboardInterrupt, Terminated) as e:
-        progress.close()
-        return SweepResult(records, True, len(specs), exit_status=_signal_exit(e))
-    progress.close()
-    return SweepResult(records, runs_planned=len(specs))
-
-
-def _sweep_packed(specs, progress, reference_cap) -> SweepResult:
-    """Every spec through one packed sweep (tmaze.learning.many_runs, on the specs' --threads): each
-    run's result depends on its maze and config only; records come in plan order. With many mazes, a
-    child process makes them (and their BFS) while this one starts Taichi and compiles."""
-    status = _SweepStatus(specs, progress or ProgressLine("bench", quiet=True))
-    threads = specs[0].config.threads if specs else 0
-    firsts = list({s.maze_key(): s for s in specs}.values())  # a spec of each maze
-    made = prepare(firsts)
-    compile_s = warm_up(threads, {s.config.exact for s in specs})  # a Ctrl-C here ends it all
-    mazes = {s.maze_key(): m for s, m in zip(firsts, made(), strict=True)}
-    jobs = [RunRequest(mazes[s.maze_key()][0], s.config) for s in specs]
-    packed = PackedRuns(jobs, threads, shortest={m[1]["digest"]: m[2] for m in mazes.values()})
-    records, last, interrupted, code = {}, 0, False, 0
-    try:
-        for done in packed.run(ticks=True):
-            if done is None:
-                status.show(last, f" ended, {len(records)} runs finished")
-                continue
-            last, spec = done.index, specs[done.index]
-            maze, meta, _ = mazes[spec.maze_key()]
-            extra = _spec_extra(spec)
-            records[last] = [
-                rec.make_record(maze, done.result, maze_meta=meta, impl="tmaze", **extra)
-            ]
-            if reference_cap is not None:
-                records[last].append(reference_record(spec, maze, meta, reference_cap))
-            status.done += _work(spec)
-    except (KeyboardInterrupt, Terminated) as e:  # the runs in flight dropped, the finished kept
-        interrupted, code = True, _signal_exit(e)
-    status.progress.close()
-    kept = [r for i in sorted(records) for r in records[i]]
-    compile_s += packed.compile_time_s
-    return SweepResult(
-        kept,
-        interrupted,
-        len(specs),
-        exit_status=code,
-        compile_time_s=compile_s,
-        launch_time_s=packed.learning_time_s,
-    )
-
-
-def _signal_exit(stop: BaseException) -> int:
-    """The exit status of the signal behind KeyboardInterrupt (130) or Terminated (143)."""
-    return 143 if isinstance(stop, Terminated) else 130
-
-
-# ------------------------------------------------------------------------------------------------
-# The experiments as functions (the Python API)
-
-
-def run_experiment(
-    name: str,
-    sizes=None,
-    repeats: int = 5,
-    seed: int = 0,
-    kind: str | None = None,
-    reference_cap: int | None = None,
-    progress: bool = False,
-    **config,
-) -> list[dict]:
-    """Run one experiment of EXPERIMENTS ("heuristics", "init" or "scale") and return its records
-    (plain dicts, the schema of tmaze.records.record; one per run). `sizes` defaults to the paper's,
-    `config` holds LearnConfig values on top of the experiment's preset (what the experiment
-    varies stays its own); `reference_cap` also runs the numpy reference, capped at that many
-    moves; `progress` prints a progress line on stderr. A Ctrl-C returns the finished runs."""
-    specs = plan((name,), sizes=sizes, repeats=repeats, seed=seed, overrides=config, kind=kind)
-    line = ProgressLine(name, quiet=not progress)
-    return sweep(specs, progress=line, reference_cap=reference_cap).records
-
-
-def figure3(sizes=None, repeats: int = 5, **options) -> list[dict]:
-    """The paper's Figure 3 (the four heuristics, fixed start, Table I): the records of
-    run_experiment("heuristics")."""
-    return run_experiment("heuristics", sizes=sizes, repeats=repeats, **options)
-
-
-def figure4(sizes=None, repeats: int = 5, **options) -> list[dict]:
-    """The paper's Figure 4 (fixed vs varied start, Table II): run_experiment("init")."""
-    return run_experiment("init", sizes=sizes, repeats=repeats, **options)
-
-
-def scale(sizes=None, repeats: int = 1, **options) -> list[dict]:
-    """Seconds to full coverage of big perfect mazes, with and without replay: the records of
-    run_experiment("scale")."""
-    return run_experiment("scale", sizes=sizes, repeats=repeats, **options)
