@@ -173,8 +173,8 @@ UPWARD_ALLOWED = {
 
 def layer_of(module: str) -> str | None:
     parts = module.split(".")
-    if parts[0] == "tui":
-        return "tui"
+    if parts[0] == "tui" or parts[-1] == "__main__":
+        return parts[0] if parts[0] == "tui" else "cli"  # `python -m tmaze` is the CLI
     return parts[1] if len(parts) > 1 else None  # `tmaze` itself: the lazy API, __version__
 
 
@@ -192,6 +192,8 @@ def test_imports_point_down_the_layers():
 
 def test_every_library_package_has_a_layer():
     packages = {p.parent.name for p in library_sources() if p.parent != ROOT / "tmaze"}
-    modules = {p.stem for p in (ROOT / "tmaze").glob("*.py") if p.stem != "__init__"}
+    modules = {
+        p.stem for p in (ROOT / "tmaze").glob("*.py") if p.stem not in ("__init__", "__main__")
+    }
     assert packages | modules <= set(LAYERS)
     assert layer_of("tmaze.records.report") == "records" and layer_of("tui.app") == "tui"

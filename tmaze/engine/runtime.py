@@ -67,6 +67,12 @@ def init(threads: int):
     return ti
 
 
+def ensure(threads: int = 1):
+    """Taichi running: init with `threads` unless something in the process did already (a serial
+    kernel, a walk or a BFS, needs one thread; a run that started more keeps them)."""
+    return init(threads) if _threads is None else taichi()
+
+
 def threads() -> int | None:
     """Threads of the current init (None before the first)."""
     return _threads
