@@ -25,6 +25,9 @@ from tmaze.batch.stop import SIGNAL_EXIT, Stop
 from tmaze.core.errors import Terminated
 from tmaze.core.progress import ProgressLine, clock
 
+RUNNING_SHOWN = 4
+"""Running jobs named on the progress line (the status file lists them all)."""
+
 STATUS_EVERY_S = 2.0
 """How often a running sweep rewrites its status file between job ends."""
 
@@ -74,14 +77,16 @@ class SweepProgress:
         return text + (f", about {clock(eta)} left" if eta is not None else "")
 
     def _running_text(self) -> str:
+        """The first RUNNING_SHOWN running jobs (a packed sweep has a hundred in flight)."""
         now = time.monotonic()
         parts = []
-        for job, fraction, since in self.running.values():
+        for job, fraction, since in list(self.running.values())[:RUNNING_SHOWN]:
             part = f"{job.job_id} {job.describe()}"
             part += f" on {self.job_hosts[job.job_id]}" if job.job_id in self.job_hosts else ""
             part += f" {100 * fraction:.0f}%" if fraction is not None else ""
             parts.append(part + f" ({clock(now - since)})")
-        return "; ".join(parts)
+        more = len(self.running) - RUNNING_SHOWN
+        return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
 
     def _fraction(self) -> float:
         partial = sum(f or 0.0 for _, f, _ in self.running.values())
@@ -92,12 +97,13 @@ class SweepProgress:
         new = job.job_id not in self.running
         since = self.running.get(job.job_id, (None, None, time.monotonic()))[2]
         self.running[job.job_id] = (job, fraction, since)
-        failed = f", {self.failed} failed" if self.failed else ""
-        self.line.update(
-            self._fraction(),
-            f"{self.done}/{self.total} jobs{failed}, running "
-            f"{self._running_text()} | {self._timing()}",
-        )
+        if self.line.due():  # the text names the running jobs: made only when it is drawn
+            failed = f", {self.failed} failed" if self.failed else ""
+            self.line.update(
+                self._fraction(),
+                f"{self.done}/{self.total} jobs{failed}, running "
+                f"{self._running_text()} | {self._timing()}",
+            )
         self._write_status(force=new)  # a job that starts is news for --status at once
 
     def job_done(self, job, record: dict) -> None:

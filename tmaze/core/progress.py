@@ -55,6 +55,10 @@ class ProgressLine:
             self.broken = True
             silence(self.stream)
 
+    def due(self) -> bool:
+        """Whether update() would draw now: a caller skips making a costly text otherwise."""
+        return not self.quiet and time.monotonic() - self._last >= self.every_s
+
     def update(self, fraction: float, text: str, force: bool = False) -> None:
         now = time.monotonic()
         if self.quiet or (not force and now - self._last < self.every_s):
