@@ -154,9 +154,10 @@ def test_a_retried_job_is_not_running_beside_its_retry_and_its_time_counts_anew(
     def run_job(payload, should_stop, on_progress):
         jid = payload["job_id"]
         attempts[jid] = attempts.get(jid, 0) + 1
+        on_progress(0.1)  # running now
         if jid == flaky.job_id and attempts[jid] == 1:
+            time.sleep(1.0)
             raise RuntimeError("first attempt fails")
-        on_progress(0.1)
         time.sleep(2.2)  # the status file is rewritten meanwhile
         on_progress(0.5)
         seen[(jid, attempts[jid])] = batch.sweep_status(two)
@@ -311,7 +312,14 @@ FAST = '[mazes]\nfiles = ["m7.txt"]\n[config]\nepisodes = 20\nagents = [1, 2]\nt
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("fds", [(2,), (1,), (1, 2)], ids=["2>&-", ">&-", ">&- 2>&-"])
+@pytest.mark.parametrize(
+    "fds",
+    [
+        pytest.param((2,), id="2>&-", marks=pytest.mark.slow),
+        pytest.param((1,), id=">&-", marks=pytest.mark.slow),
+        pytest.param((1, 2), id=">&- 2>&-"),
+    ],
+)
 def test_a_sweep_with_closed_streams_runs_and_exits_0(tmp_path, fds):
     spec = make_spec(tmp_path, FAST)
     r = tmaze_run(["batch", spec], preexec_fn=closing(*fds))
@@ -360,3 +368,47 @@ def test_stdout_and_stderr_closed_at_start_are_pointed_at_dev_null():
         [sys.executable, "-c", code], capture_output=True, text=True, preexec_fn=closing(1)
     )
     assert r.returncode == 0 and r.stderr == "[1] True\n"
+
+
+# --------------------------------------------------------------------------------------------------
+# Files beside the results that are not what they should be: never a hang
+
+
+@pytest.mark.parametrize("kind", ["fifo", "dev-zero", "folder", "huge"])
+def test_a_status_file_that_is_not_a_small_regular_file_is_ignored(tmp_path, capsys, kind):
+    path = write_spec(tmp_path, SPEC)
+    spec = batch.load_spec(path)
+    status_path = beside(spec.output, ".status.json")
+    if kind == "fifo":
+        os.mkfifo(status_path)
+    elif kind == "dev-zero":
+        os.symlink("/dev/zero", status_path)
+    elif kind == "folder":
+        os.mkdir(status_path)
+    else:
+        with open(status_path, "w") as f:
+            f.write('{"state": "running", "pad": "' + "x" * (2 << 20) + '"}')
+    status = status_of(path, capsys)
+    assert (status["state"], status["todo"]) == ("not started", 12)
+    if kind == "fifo":  # the sweep itself does not block on it either
+        summary = batch.run_sweep(batch.shard(spec, 1, 4), run_job=fake_ok, progress=quiet())
+        assert summary.exit_status == 0
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("name", [".results.jsonl.lock", ".results.jsonl.torn", "results.log"])
+def test_a_fifo_or_folder_beside_the_results_is_refused_not_waited_on(tmp_path, name):
+    spec = make_spec(tmp_path, FAST.replace("[mazes]", 'output = "results.jsonl"\n[mazes]'))
+    if name.endswith(".torn"):
+        (tmp_path / "results.jsonl").write_text('{"job_id": "01')  # a torn tail to keep
+    for make in (os.mkfifo, os.mkdir):
+        make(tmp_path / name)
+        argv = ["batch", spec, "-q"] + (["--detach"] if name.endswith(".log") else [])
+        r = tmaze_run(argv, timeout=30)
+        assert r.returncode == 2
+        assert r.stderr.startswith("tmaze: error: ") and r.stderr.count("\n") == 1
+        assert f"{name}: is not a regular file" in r.stderr
+        if make is os.mkdir:
+            os.rmdir(tmp_path / name)
+        else:
+            os.unlink(tmp_path / name)

@@ -24,11 +24,14 @@ tmaze.engine.carve instead, fed the same draws in the same batches: the same maz
 """
 
 import itertools
+import numbers
 from array import array
 
 import numpy as np
 
-from tmaze.core.errors import TmazeError
+from tmaze.core.args import int_arg
+from tmaze.core.errors import TmazeTypeError
+from tmaze.core.limits import DEFAULT_MAX_CELLS
 from tmaze.core.maze import Maze, MazeError, check_size, from_grid
 
 KINDS = ("perfect", "paper")
@@ -281,21 +284,31 @@ def generate(
     seed: int = 0,
     braid: float = 0.0,
     carver: str = "auto",
+    max_cells: int = DEFAULT_MAX_CELLS,
 ) -> Maze:
-    """A height x width maze (each >= 5) of the given kind; start (1, 1), goal the default.
+    """A height x width maze (each >= 5, at most `max_cells` cells: tmaze.core.limits) of the given
+    kind; start (1, 1), goal the default.
 
     `carver` picks the walk's implementation, never the maze: "python", "taichi" (the kernels of
     tmaze.engine.carve: worth it at any size once Taichi runs in the process), or "auto" (Taichi
     from KERNEL_MIN_ROOMS rooms)."""
-    if kind not in KINDS:
+    for name, value in (("height", height), ("width", width), ("seed", seed)):
+        if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+            raise TmazeTypeError(f"generate: {name} must be an integer, not {value!r}")
+    if not isinstance(braid, numbers.Real) or isinstance(braid, bool):
+        raise TmazeTypeError(f"generate: braid must be a number, not {braid!r}")
+    if not isinstance(kind, str) or kind not in KINDS:
         raise MazeError(f"unknown maze kind {kind!r} (choose perfect or paper)")
     if int(height) < MIN_SIZE or int(width) < MIN_SIZE:
         raise MazeError(f"mazes are at least {MIN_SIZE}x{MIN_SIZE}, not {height}x{width}")
-    if carver not in CARVERS:
+    if not isinstance(carver, str) or carver not in CARVERS:
         raise MazeError(f"unknown carver {carver!r} (choose auto, python or taichi)")
     if not 0.0 <= braid <= 1.0:
         raise MazeError(f"--braid is a fraction of dead ends between 0 and 1, not {braid}")
+    if not 0 <= int(seed) < 2**64:
+        raise MazeError(f"generate: seed must be in 0 .. 2**64-1, not {seed}")
     h, w = int(height), int(width)
+    check_size(h, w, int_arg("generate", "max_cells", max_cells, 1))  # before anything is allocated
     rows, cols = (h - 1) // 2, (w - 1) // 2  # rooms at odd coordinates up to H-2 / W-2
     rng = np.random.Generator(np.random.PCG64(seed))
     grid = np.zeros((h, w), dtype=np.uint8)
@@ -305,36 +318,3 @@ def generate(
         _braid(grid, rows, cols, braid, rng, compiled)
     source = f"generated:{kind}:{h}x{w}:seed={seed}" + (f":braid={braid:g}" if braid else "")
     return from_grid(grid, source=source)
-
-
-def parse_sizes(text: str) -> list[int]:
-    """`A:B` (every size A..B), `A:B:STEP`, or a list `7,11,21`; sizes >= 5. TmazeError
-    otherwise (also for `tmaze batch`'s generate.sizes)."""
-    text = text.strip()
-    form = "expected A:B, A:B:STEP or a list like 7,11,21"
-    try:
-        if ":" in text:
-            parts = text.split(":")
-            if len(parts) not in (2, 3) or not all(p.strip() for p in parts):
-                raise ValueError
-            a, b = int(parts[0]), int(parts[1])
-            step = int(parts[2]) if len(parts) == 3 else 1
-            if step < 1:
-                raise TmazeError(f"sizes {text!r}: STEP must be >= 1")
-            if a > b:
-                raise TmazeError(f"sizes {text!r}: the range is empty (A must be <= B)")
-            check_size(b, b)  # before the list is made: 7:10**12 must not allocate
-            sizes = list(range(a, b + 1, step))
-        else:
-            if not text or not all(p.strip() for p in text.split(",")):
-                raise ValueError
-            sizes = [int(p) for p in text.split(",")]
-    except ValueError:
-        raise TmazeError(f"bad sizes {text!r}: {form}") from None
-    check_size(max(sizes), max(sizes))
-    small = [s for s in sizes if s < MIN_SIZE]
-    if small:
-        raise TmazeError(
-            f"sizes {text!r}: mazes are at least {MIN_SIZE}x{MIN_SIZE} (got {small[0]})"
-        )
-    return sizes

@@ -1,6 +1,6 @@
 """The paper's experiments as data, and the plan of their runs: maze sizes, variants, repeats.
 
-Two experiments (DESIGN.md, "Parameters of the paper"):
+Two experiments (the paper's Tables I and II; docs/algorithm.md):
 
 * `heuristics`: the paper's Figure 3. Fixed start, Table I, the four heuristics; time vs size.
 * `init`: the paper's Figure 4. Fixed vs varied start, Table II; time and coverage % vs size.
@@ -21,8 +21,10 @@ from dataclasses import dataclass, field
 
 from tmaze.core.config import UNBOUNDED_EPISODES, make_config
 from tmaze.core.errors import TmazeError
-from tmaze.core.generate import parse_sizes as parse_sizes
+from tmaze.core.limits import MAX_RUNS
 from tmaze.core.maze import load
+from tmaze.core.sizes import check_sizes, integer
+from tmaze.core.sizes import parse_sizes as parse_sizes  # (paper.parse_sizes, as before)
 from tmaze.experiments.maze_prep import make_maze as make_maze
 
 # ------------------------------------------------------------------------------------------------
@@ -178,15 +180,34 @@ def plan(
     per size and repeat."""
     overrides = {k: v for k, v in (overrides or {}).items() if v is not None}
     overrides.pop("seed", None)  # the base seed is `seed`; each run's own seed is derived from it
-    if repeats < 1:
-        raise TmazeError("repeats must be >= 1")
-    files = _maze_files(mazes_dir) if mazes_dir is not None else None
-    specs = []
+    if not integer(repeats) or repeats < 1:
+        raise TmazeError(f"repeats must be an integer >= 1, not {repeats!r}")
+    if not integer(seed) or seed < 0:
+        raise TmazeError(f"seed must be an integer >= 0, not {seed!r}")
+    if isinstance(experiments, str):
+        experiments = (experiments,)
     for name in experiments:
-        if name not in EXPERIMENTS:
+        if not isinstance(name, str) or name not in EXPERIMENTS:
             raise TmazeError(
                 f"unknown experiment {name!r} (choose from {', '.join(EXPERIMENTS)}, all)"
             )
+    if kind is not None and (not isinstance(kind, str) or kind not in ("paper", "perfect")):
+        raise TmazeError(f"kind must be paper or perfect, not {kind!r}")
+    sizes = check_sizes(sizes)
+    # the count of runs before any is planned or any maze read: repeats = 10**9 is a typo
+    rows = len(os.listdir(mazes_dir)) if mazes_dir is not None and os.path.isdir(mazes_dir) else 0
+    runs = sum(
+        len(EXPERIMENTS[n].variants) * repeats * (rows or len(sizes or EXPERIMENTS[n].sizes))
+        for n in experiments
+    )
+    if runs > MAX_RUNS:
+        raise TmazeError(
+            f"{runs} runs (sizes x repeats x variants), more than {MAX_RUNS} (tmaze.core.limits."
+            "MAX_RUNS): fewer sizes or repeats"
+        )
+    files = _maze_files(mazes_dir) if mazes_dir is not None else None
+    specs = []
+    for name in experiments:
         exp = EXPERIMENTS[name]
         if files is not None:
             rows = [(os.path.basename(p), h, p) for p, h in files]

@@ -135,7 +135,7 @@ def run_specs(specs, progress=None, reference_cap=None, run_job=None):
                 stream.close()
         summary.signum = stop.signum
     except (KeyboardInterrupt, Terminated) as e:  # the runs in flight dropped, the finished kept
-        summary.signum = signal.SIGTERM if isinstance(e, Terminated) else signal.SIGINT
+        summary.signum = e.signum if isinstance(e, Terminated) else signal.SIGINT
     progress.finish("stopped" if summary.signum else "finished")
     return [r for i in sorted(records) for r in records[i]], summary
 
