@@ -99,14 +99,55 @@ class RunStats:
     config: LearnConfig = field(repr=False)
     threads: int = 0
     """Threads actually used."""
+    engine: str = "async"
+    """Which engine learned it: "async" (all threads on this one run, agents racing: the result
+    may depend on the threads) or "packed" (one thread, agents in turn: the same result
+    anywhere)."""
 
     def to_record(self) -> dict:
-        # shallow: every field, the config's included, is a plain value (asdict deep-copies every
-        # one: 0.1 s of the records of `tmaze bench --sizes 10:55`)
+        # shallow: every field, the config's included, is a plain value (asdict would deep-copy
+        # every one, for every record of a sweep)
         record = {f.name: getattr(self, f.name) for f in fields(self)}
         record["config"] = {f.name: getattr(self.config, f.name) for f in fields(self.config)}
         record["seed"] = self.config.seed
         return record
+
+
+def finished_run(
+    config: LearnConfig,
+    *,
+    episodes: int,
+    moves: int,
+    learning_time_s: float,
+    compile_time_s: float,
+    path_length: int | None,
+    shortest: int | None,
+    coverage_pct: float,
+    pruned: int,
+    stop_reason: str,
+    threads: int,
+    engine: str,
+) -> RunStats:
+    """The one way a finished run becomes a RunStats, whichever engine ran it: `episodes` are
+    those started (at most the budget); solved, optimal and moves/s follow from the rest."""
+    solved = path_length is not None
+    return RunStats(
+        episodes=min(episodes, config.episodes),
+        moves=moves,
+        learning_time_s=learning_time_s,
+        compile_time_s=compile_time_s,
+        moves_per_s=moves / learning_time_s if learning_time_s > 0 else 0.0,
+        solved=solved,
+        path_length=path_length,
+        shortest_path_length=shortest,
+        optimal=solved and path_length == shortest,
+        coverage_pct=coverage_pct,
+        pruned_actions=pruned,
+        stop_reason=stop_reason,
+        config=config,
+        threads=threads,
+        engine=engine,
+    )
 
 
 def engine_params(config: LearnConfig) -> EngineParams:
@@ -209,7 +250,7 @@ class Learner:
         done=True and `result()` is then set."""
         c = self.config
         # The TUI changes these between chunks: its speed keys, and coverage and snapshots only
-        # when a frame is due (a snapshot of a 201x201 maze costs about 10 ms).
+        # when a frame is due (a snapshot's cost grows with the maze).
         self.chunk_s, self.want_coverage, self.want_snapshot = chunk_s, coverage, snapshot
         t0 = time.perf_counter()
         engine = Engine(self._grid, self._start, self._goal, engine_params(c))
@@ -380,8 +421,8 @@ class Learner:
 
         Cheap at every size, for a UI thread that runs beside this one: the per-cell values and
         pruning come from one parallel kernel, and the rest is a few whole-array numpy operations,
-        which let other threads run (numpy over (cells, 4) scores took 0.3 s of a 1001 x 1001 maze
-        and stalled the TUI)."""
+        which let other threads run (numpy over (cells, 4) scores is too slow for a big maze's
+        frames)."""
         h, w = self.maze.height, self.maze.width
         best, pruned = engine.cell_view()
         known = best < metrics.UNKNOWN if engine.exact else best > 0
@@ -402,22 +443,19 @@ class Learner:
 
     def _make_result(self, engine, reason: str, last: Progress) -> RunStats:
         """The result from the last Progress (which carries coverage and the path length)."""
-        path_length = last.path_length
-        return RunStats(
+        return finished_run(
+            self.config,
             episodes=last.episode,
             moves=last.moves,
             learning_time_s=last.elapsed_s,
             compile_time_s=self._compile_time_s,
-            moves_per_s=last.moves_per_s,
-            solved=path_length is not None,
-            path_length=path_length,
-            shortest_path_length=self._shortest,
-            optimal=path_length is not None and path_length == self._shortest,
+            path_length=last.path_length,
+            shortest=self._shortest,
             coverage_pct=last.coverage_pct,
-            pruned_actions=last.pruned_actions,
+            pruned=last.pruned_actions,
             stop_reason=reason,
-            config=self.config,
             threads=self.threads,
+            engine="async",
         )
 
     def _q(self, score: np.ndarray, exact: bool) -> np.ndarray:
