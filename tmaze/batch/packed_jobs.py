@@ -20,15 +20,17 @@ def can_run(jobs) -> bool:
     return all(unpackable(j.config) is None for j in jobs)
 
 
-def executor(stop, threads: int, on_progress):
+def executor(stop, threads: int, on_progress, shortest=None, summary=None):
     """(where, execute) as the sweep's other executors."""
     where = f"packed engine in this process, {threads or 'all'} threads"
-    return where, lambda jobs: run_packed(jobs, stop, threads, on_progress)
+    return where, lambda jobs: run_packed(jobs, stop, threads, on_progress, shortest, summary)
 
 
-def run_packed(jobs, stop, threads: int = 0, on_progress=None):
+def run_packed(jobs, stop, threads: int = 0, on_progress=None, shortest=None, summary=None):
     """The executor (see tmaze.batch.executors): yields (job, record) as runs end; a job that
-    outlives its timeout_s is given up and recorded as failed."""
+    outlives its timeout_s is given up and recorded as failed. `shortest` ({maze digest: shortest
+    path length}) spares the BFS of mazes whose paths are known; a `summary`
+    (tmaze.batch.Summary) adds the compile and launch seconds of the packed runs."""
     jobs = list(jobs)
     last = [time.monotonic()]
 
@@ -38,7 +40,8 @@ def run_packed(jobs, stop, threads: int = 0, on_progress=None):
             for index, fraction in running:
                 on_progress(jobs[index], fraction)
 
-    stream = packed_records([j.payload() for j in jobs], stop.is_set, threads, progress)
+    payloads = [j.payload() for j in jobs]
+    stream = packed_records(payloads, stop.is_set, threads, progress, shortest, summary)
     try:
         for index, record in stream:
             yield jobs[index], record
