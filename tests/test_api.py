@@ -137,3 +137,20 @@ def test_readme_gymnasium_block_runs_as_pasted():
     assert 'gymnasium.make("tmaze/Maze-v0"' in block
     out = _run_block(block)
     assert "at the goal: True" in out and "reward 100.0" in out
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        tmaze.load_maze,
+        tmaze.train,
+        tmaze.read_records,
+        lambda path: tmaze.write_records(path, []),
+        lambda path: tmaze.Policy.load(path, tmaze.load_maze(DATA / "maze7x7.txt")),
+    ],
+    ids=["load_maze", "train", "read_records", "write_records", "Policy.load"],
+)
+def test_a_path_holding_a_nul_character_is_a_clean_value_error(call):
+    """The OS refuses such a name with a bare ValueError; the API names the argument instead."""
+    with pytest.raises(TmazeError, match="path holds a NUL character"):
+        call("maze\0.txt")

@@ -14,6 +14,8 @@ def path_arg(where: str, name: str, value) -> str:
     if isinstance(value, (str, os.PathLike)):
         path = os.fspath(value)
         if isinstance(path, str):
+            if "\0" in path:  # the OS would refuse it with a bare ValueError
+                raise TmazeError(f"{where}: {name} holds a NUL character: {path!r}")
             return path
     raise TmazeTypeError(f"{where}: {name} must be a file path, not {type(value).__name__}")
 
