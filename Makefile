@@ -1,4 +1,4 @@
-# Quick start: `make tui` (learn a bundled maze, live) and `make test` (the whole test suite).
+# Quick start: `make tui` (learn a bundled maze, live) and `make test` (lint, docs, every test).
 # While changing code: `make check` (lint and the fast tests, on two workers).
 # Both create .venv and install tmaze into it on first use.
 PYTHON ?= python3
@@ -27,9 +27,9 @@ lint: setup
 check: setup lint
 	$(BIN)/python -m pytest -n 2
 
-# lint first: a formatting slip fails in seconds, not after the whole suite.
+# lint and docs first: a formatting slip or a broken link fails in seconds, not after the suite.
 # -m "": every test, the slow ones too (it replaces addopts' -m 'not slow'); -n 0: one process
-test: setup lint
+test: setup lint docs
 	$(BIN)/python -m pytest -m "" -n 0
 
 # the documentation site (docs/, mkdocs.yml) into site/; --strict: a broken link or reference fails

@@ -1,5 +1,6 @@
 """The Python API: `import tmaze` names (lazy, light, documented), train() and its Result, policies
-saved and loaded, the experiments as functions, and the README's Python API block run as pasted."""
+saved and loaded, the experiments as functions, and the README's and the Python page's code
+blocks run as pasted."""
 
 import subprocess
 import sys
@@ -109,10 +110,10 @@ def test_experiments_as_functions_return_records():
         tmaze.run_experiment("figure9")
 
 
-def readme_python_blocks() -> list[str]:
-    text = (ROOT / "README.md").read_text()
-    section = text.split("## Python API", 1)[1].split("\n## ", 1)[0]
-    return [part.split("```", 1)[0] for part in section.split("```python\n")[1:]]
+def python_blocks(page) -> list[str]:
+    """The ```python blocks of a Markdown page, as a reader would paste them."""
+    text = page.read_text(encoding="utf-8")
+    return [part.split("```", 1)[0] for part in text.split("```python\n")[1:]]
 
 
 def _run_block(block: str) -> str:
@@ -123,17 +124,23 @@ def _run_block(block: str) -> str:
     return out.stdout
 
 
-def test_readme_python_api_block_runs_as_pasted():
-    block = readme_python_blocks()[0]
+def test_the_readme_python_block_runs_as_pasted():
+    (block,) = python_blocks(ROOT / "README.md")
+    assert "tmaze.train(" in block
+    assert "21x21 maze: solved" in _run_block(block)
+
+
+def test_the_python_pages_api_block_runs_as_pasted():
+    block = python_blocks(ROOT / "docs" / "python.md")[0]
     assert "tmaze.train(" in block
     out = _run_block(block)
     assert "21x21 maze: solved" in out
     assert "moves to the goal" in out and "Figure 3: heuristics" in out
 
 
-def test_readme_gymnasium_block_runs_as_pasted():
+def test_the_python_pages_gymnasium_block_runs_as_pasted():
     pytest.importorskip("gymnasium", reason='the "gym" extra (gymnasium) is absent')
-    block = readme_python_blocks()[1]
+    block = python_blocks(ROOT / "docs" / "python.md")[1]
     assert 'gymnasium.make("tmaze/Maze-v0"' in block
     out = _run_block(block)
     assert "at the goal: True" in out and "reward 100.0" in out
