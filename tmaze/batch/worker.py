@@ -73,11 +73,15 @@ def run_payloads(payloads, should_stop=None, threads: int = 1, on_progress=None)
     return records
 
 
-def packed_records(payloads, should_stop=None, threads: int = 1, on_progress=None):
+def packed_records(
+    payloads, should_stop=None, threads: int = 1, on_progress=None, shortest=None, summary=None
+):
     """Learn the jobs together through the packed engine on `threads` threads; yields (index,
     record) as each ends (each record as run_payload gives it). `on_progress([(index, fraction),
     ...])` hears the running jobs' fractions of their budgets after every launch; `should_stop()`
-    is polled between launches (when true: Abandoned)."""
+    is polled between launches (when true: Abandoned). `shortest` ({maze digest: shortest path
+    length}) spares known BFS; a `summary` (tmaze.batch.Summary) adds the packed runs' compile
+    and launch seconds."""
     from tmaze.learning.learner import make_config
     from tmaze.learning.many_runs import PackedRuns, RunRequest, unpackable
     from tmaze.records.record import make_record
@@ -98,9 +102,9 @@ def packed_records(payloads, should_stop=None, threads: int = 1, on_progress=Non
             yield i, failed_record(payload, e)
     if not requests:
         return
-    left = set(index)
+    left, runs = set(index), None
     try:
-        runs = PackedRuns(requests, threads=threads, chunk_s=CHUNK_S)
+        runs = PackedRuns(requests, threads=threads, chunk_s=CHUNK_S, shortest=shortest)
         for done in runs.run(ticks=True):
             if should_stop is not None and should_stop():
                 runs.cancel()
@@ -114,13 +118,8 @@ def packed_records(payloads, should_stop=None, threads: int = 1, on_progress=Non
             if done.result.stop_reason == "timed_out":
                 record = timed_out(payload)
             else:
-                record = make_record(
-                    done.job.maze,
-                    done.result,
-                    maze_meta=payload["maze_meta"],
-                    **payload["extra"],
-                    status="ok",
-                )
+                maze, meta = done.job.maze, payload["maze_meta"]
+                record = make_record(maze, done.result, maze_meta=meta, **payload["extra"])
             left.discard(i)
             yield i, record
     except Abandoned:
@@ -128,6 +127,10 @@ def packed_records(payloads, should_stop=None, threads: int = 1, on_progress=Non
     except Exception as e:
         for i in sorted(left):
             yield i, failed_record(payloads[i], e)
+    finally:
+        if summary is not None and runs is not None:
+            summary.compile_time_s = (summary.compile_time_s or 0.0) + runs.compile_time_s
+            summary.launch_time_s = (summary.launch_time_s or 0.0) + runs.learning_time_s
 
 
 def run_payload(payload: dict, should_stop=None, on_progress=None) -> dict:
@@ -163,7 +166,7 @@ def run_payload(payload: dict, should_stop=None, on_progress=None) -> dict:
                 learner.cancel()
                 return timed_out(payload)
         return make_record(
-            maze, learner.result(), maze_meta=payload["maze_meta"], **payload["extra"], status="ok"
+            maze, learner.result(), maze_meta=payload["maze_meta"], **payload["extra"]
         )
     except Abandoned:
         raise
