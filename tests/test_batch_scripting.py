@@ -240,6 +240,7 @@ def test_timeout_s_must_be_a_number_of_seconds(tmp_path, value):
         batch.load_spec(write_spec(tmp_path, f"timeout_s = {value}\n" + SPEC))
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_a_job_past_its_timeout_is_recorded_as_failed_and_the_sweep_goes_on(tmp_path):
     text = SLOW_JOBS.replace(f"repeats = {JOBS}", "repeats = 2").replace(
@@ -303,6 +304,7 @@ def test_status_counts_jobs_and_says_whether_a_sweep_runs(tmp_path, capsys):
     assert f"12 jobs, {status['done']} done, {status['failed']} failed" in text
 
 
+@pytest.mark.slow
 def test_status_while_running_names_the_job_pid_and_host(tmp_path):
     import socket
 
@@ -386,6 +388,7 @@ def test_report_json_and_csv_give_the_aggregated_table_data(tmp_path, capsys):
     assert json.loads(again.out)["cells"] == rows and "duplicate" in again.err  # counted once
 
 
+@pytest.mark.slow
 def test_time_limit_s_ends_learning_at_the_limit_not_a_chunk_past_it(tmp_path):
     """time_limit_s = 1.5 ends learning at the limit: no chunk runs whole past it, and the stop
     rule sees the time of the chunk that crossed it, not one chunk late."""

@@ -178,6 +178,7 @@ def test_a_live_pid_without_the_results_lock_is_not_a_running_writer(tmp_path, c
 # Retries
 
 
+@pytest.mark.slow
 def test_a_retried_job_is_not_running_beside_its_retry_and_its_time_counts_anew(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     two = replace(spec, jobs=spec.jobs[:2])

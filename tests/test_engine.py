@@ -162,7 +162,7 @@ def test_replay_off_equals_the_papers_loop_in_pure_python(maze, options):
     assert (value < UNKNOWN).any()
 
 
-@pytest.mark.parametrize("moves_per_call", [1, 7, 333])
+@pytest.mark.parametrize("moves_per_call", [pytest.param(1, marks=pytest.mark.slow), 7, 333])
 def test_chunking_does_not_change_the_run(moves_per_call):
     """Agents keep their state between kernel calls: stepping the engine a few moves per call
     gives the very same run as the reference."""
