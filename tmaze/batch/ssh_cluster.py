@@ -324,6 +324,7 @@ def start(plan: Plan, say, stop=None):
     quiet = logging.getLogger("distributed")  # its INFO lines would drown the sweep's progress
     level = quiet.level
     quiet.setLevel(logging.ERROR)
+    logging.getLogger("asyncio").addFilter(_dropped_dask_task)
     loop = _Loop()
     folder = KEY_FOLDER_PREFIX + secrets.token_hex(8)
     started = _Started()
@@ -336,6 +337,13 @@ def start(plan: Plan, say, stop=None):
     finally:
         _teardown(loop, started, folder, say)
         quiet.setLevel(level)
+
+
+def _dropped_dask_task(record: logging.LogRecord) -> bool:
+    """False for asyncio's report of a Dask task whose exception nobody read: when every worker
+    is gone, the client's gather tasks end in AllExit after the sweep has said so in one line, and
+    asyncio would print their traceback when they are collected, even after teardown."""
+    return not record.getMessage().startswith("Task exception was never retrieved")
 
 
 def _keep(checked: list, plan: Plan, say) -> tuple[list, list]:
