@@ -41,12 +41,15 @@ WORKLOADS = {"sizes": list(range(10, 56)), "figures": None}
 TARGET, MOONSHOT = 0.8, 1.0
 
 
-def worker(workload: str, engine: str, threads: int) -> dict:
+def worker(workload: str, engine: str, threads: int, agents: int) -> dict:
     """One sweep in this process: plan `tmaze bench`'s runs, learn them all, time the sweep."""
-    from tmaze.experiments import paper as bench
+    try:
+        from tmaze.experiments import paper as bench
+    except ImportError:  # a --baseline tree from before the layer folders
+        from tmaze import bench
 
     specs = bench.plan(
-        bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload], overrides=dict(threads=threads)
+        bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload], overrides=dict(threads=threads, agents=agents or None)
     )
     t, cpu = time.perf_counter(), cpu_seconds()
     try:
@@ -84,9 +87,10 @@ def cpu_seconds() -> float:
     return t.user + t.system + t.children_user + t.children_system
 
 
-def run_worker(workload: str, engine: str, threads: int, tree: str | None = None) -> dict:
-    """One sweep in a fresh process; `tree`: a folder whose tmaze package it imports instead."""
-    cmd = [sys.executable, __file__, "--worker", workload, engine, str(threads)]
+def run_worker(workload: str, engine: str, threads: int, agents: int, tree=None) -> dict:
+    """One sweep in a fresh process; `tree`: a folder whose tmaze package it imports instead;
+    `agents` 0: the experiments' own."""
+    cmd = [sys.executable, __file__, "--worker", workload, engine, str(threads), str(agents)]
     env = dict(os.environ, PYTHONPATH=tree) if tree else None
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if proc.returncode != 0:
@@ -148,10 +152,18 @@ def main(argv=None) -> int:
     ap.add_argument("--old", action="store_true", help="also time the old one-run-at-a-time path")
     ap.add_argument("--baseline", help="also time the tmaze package of this tree (before/after)")
     ap.add_argument("--json", help="write the raw measurements here")
-    ap.add_argument("--worker", nargs=3, help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--agents",
+        type=int,
+        default=0,
+        help="agents per run of every sweep (default: the experiments' own, one in the paper's "
+        "protocol; a --baseline tree from before it ran 8)",
+    )
+    ap.add_argument("--worker", nargs=4, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        print(json.dumps(worker(args.worker[0], args.worker[1], int(args.worker[2]))))
+        workload, engine, threads, agents = args.worker
+        print(json.dumps(worker(workload, engine, int(threads), int(agents))))
         return 0
     missing = c_reference.available()
     if missing:
@@ -169,7 +181,7 @@ def main(argv=None) -> int:
                 for e in engines:
                     tree = args.baseline if e == "baseline" else None
                     engine = "packed" if e == "baseline" else e
-                    row = run_worker(w, engine, args.threads, tree)
+                    row = run_worker(w, engine, args.threads, args.agents, tree)
                     rows.setdefault((w, e), []).append(dict(row, engine=e))
     print(table(rows, args))
     if args.json:
