@@ -1,4 +1,5 @@
-"""Taichi as tmaze starts it: the frontend's short source positions keep compile errors useful."""
+"""Taichi as tmaze starts it: the frontend's short source positions keep compile errors useful, and
+its source lookups read once still tell class kernels from plain ones."""
 
 import os
 import subprocess
@@ -26,6 +27,41 @@ def test_a_compile_error_still_names_the_file_line_and_source(tmp_path):
     assert proc.returncode == 1
     assert f'File "{script}", line 8, in bad:\ny = x + undefined_name\n' in proc.stderr
     assert 'Name "undefined_name" is not defined' in proc.stderr
+
+
+CLASS_KERNELS = """
+from tmaze.engine import runtime
+ti = runtime.init(1)
+from taichi.lang import kernel_impl
+assert kernel_impl._inside_class.__module__ == runtime.__name__
+
+@ti.func
+def twice(x):
+    return 2 * x
+
+@ti.data_oriented
+class Counter:
+    def __init__(self, base):
+        self.base = base
+
+    @ti.kernel
+    def plus(self, x: ti.i32) -> ti.i32:
+        return twice(x) + self.base
+
+@ti.kernel
+def plain(x: ti.i32) -> ti.i32:
+    return twice(twice(x))
+
+print(Counter(10).plus(3), Counter(20).plus(3), plain(3))
+"""
+
+
+def test_class_kernels_and_a_function_called_twice_compile_with_the_cached_lookups(tmp_path):
+    script = tmp_path / "class_kernels.py"
+    script.write_text(CLASS_KERNELS)
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["16", "26", "12"]
 
 
 def test_unusable_home_and_cache_folders_are_replaced_usable_ones_kept(tmp_path):

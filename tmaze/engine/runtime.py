@@ -7,8 +7,11 @@ from Taichi's offline cache, on their next launch.
 """
 
 import contextlib
+import functools
 import io
+import linecache
 import os
+import sys
 import tempfile
 
 from tmaze.core.errors import EnvironmentFailure, TmazeError
@@ -38,6 +41,7 @@ def taichi():
         import taichi
 
         _short_source_positions()
+        _cached_source_lookups()
         _ti = taichi
     return _ti
 
@@ -59,6 +63,32 @@ def _short_source_positions():
         return f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n{source}\n'
 
     context.get_pos_info = get_pos_info
+
+
+def _cached_source_lookups():
+    """Taichi's frontend reads a function's source through `inspect` (a tokenizer pass over the
+    function) each time it compiles a call of it, though the text cannot change within a
+    process, and each decorator tells whether it sits in a class through
+    `inspect.getframeinfo`, a pass over the source module. Read each function's source once, and
+    the decorator's line from `linecache` (the line getframeinfo finds)."""
+    from taichi.lang import kernel_impl
+
+    patterns = getattr(kernel_impl, "_KERNEL_CLASS_STACKFRAME_STMT_RES", None)
+    needed = ("getsourcelines", "getsourcefile", "_inside_class")
+    if patterns is None or not all(hasattr(kernel_impl, name) for name in needed):
+        return  # another Taichi: leave it as it is
+
+    def _inside_class(level_of_class_stackframe):
+        try:
+            frame = sys._getframe(level_of_class_stackframe)
+        except ValueError:
+            return False
+        line = linecache.getline(frame.f_code.co_filename, frame.f_lineno).strip()
+        return any(pattern.match(line) for pattern in patterns)
+
+    kernel_impl.getsourcelines = functools.cache(kernel_impl.getsourcelines)
+    kernel_impl.getsourcefile = functools.cache(kernel_impl.getsourcefile)
+    kernel_impl._inside_class = _inside_class
 
 
 def usable_cache_folders(environ) -> None:
