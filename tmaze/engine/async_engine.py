@@ -4,6 +4,7 @@ Every array is a numpy array owned by the Engine and passed to the kernels (zero
 callers get copies. Taichi is imported and initialised when the first Engine is made.
 """
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,29 +116,28 @@ class Engine:
     mode are compile-time: each combination is compiled once per process (and cached on disk).
     """
 
-    def __init__(self, grid, start: int, goal: int, params: EngineParams):
+    def __init__(self, grid, start: int, goal: int, params: EngineParams, *, load=True):
+        """load: load the kernels first, on a stand-in maze of two cells (False: the stand-in)."""
         if params.start_mode not in START_MODES:
             raise ValueError(f"start_mode must be one of {START_MODES}")
-        runtime.init(params.threads)
-        from tmaze.engine import advance, kernels, view_kernels  # after init: they use taichi
-
-        self._advance = advance.advance
-        self._kernels, self._view_kernels = kernels, view_kernels
         p = self.params = params
-        h, w = grid.shape
-        self.width, self.start, self.goal = w, start, goal
+        # The arrays are whole-maze numpy work, which lets other threads run; Taichi's start and
+        # the loading of the kernels hold the GIL. A thread builds the arrays meanwhile, and the
+        # kernels load on a stand-in's arrays (kernels over ndarrays compile once for all shapes).
+        with ThreadPoolExecutor(1) as pool:
+            building = pool.submit(_initial_arrays, grid, start, goal, p)
+            runtime.init(p.threads)
+            from tmaze.engine import advance, kernels  # after init: they use taichi
+
+            if load:
+                Engine(_STAND_IN_GRID, 0, 1, p, load=False).compile()
+            arrays = building.result()
+        self._advance, self._kernels = advance.advance, kernels
+        self.width, self.start, self.goal = grid.shape[1], start, goal
         self.exact = p.exact
         frontier = p.start_mode == "frontier"
-        k = p.trail_length if p.replay else 1
-        arrays = run_arrays(grid, start, goal, p, STRIDE, frontier, k, all_seen=False)
-        self._mask = arrays["mask"]
-        self._initial_mask = self._mask.copy()  # what dead-end pruning removed is told against it
-        if p.deadend:
-            self._value = np.full(4 * h * w, UNKNOWN) if self.exact else np.zeros(4 * h * w)
-        else:
-            # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
-            # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
-            self._value = wall_values(self._mask, self.exact)
+        self._mask, self._initial_mask = arrays["mask"], arrays["initial_mask"]
+        self._value = arrays["value"]
         self._lists, self._seen = arrays["lists"], arrays["seen"]
         self._agent_i32, self._agent_i64 = arrays["agent_i32"], arrays["agent_i64"]
         self._trail = arrays["trail"]
@@ -238,9 +238,11 @@ class Engine:
         actions (int32 least D, UNKNOWN where nothing is learned, in exact mode; else float64
         largest Q, 0 where nothing is learned) and (cells,) bool pruned (dead-end pruning removed
         an action into the cell)."""
+        from tmaze.engine import view_kernels  # a live view's kernel: loaded when first asked for
+
         best = np.empty(self._mask.size, self._value.dtype)
         pruned = np.zeros(self._mask.size, np.uint8)
-        self._view_kernels.cell_view(
+        view_kernels.cell_view(
             self._value, self._mask, self._initial_mask, best, pruned, self.width, self.exact
         )
         return best, pruned.view(bool)
@@ -270,6 +272,27 @@ class Engine:
 
 
 RUN_TABLES = ("run_i32", "run_i64", "run_f64")
+_STAND_IN_GRID = np.ones((1, 2), np.uint8)
+"""The maze of two cells whose engine loads the kernels (start 0, goal 1)."""
+
+
+def _initial_arrays(grid, start: int, goal: int, p: EngineParams) -> dict:
+    """The asynchronous engine's arrays (run_arrays), with its values and the mask that dead-end
+    pruning is told against."""
+    h, w = grid.shape
+    k = p.trail_length if p.replay else 1
+    arrays = run_arrays(grid, start, goal, p, STRIDE, p.start_mode == "frontier", k, False)
+    mask = arrays["mask"]
+    arrays["initial_mask"] = mask.copy()
+    if not p.deadend:
+        # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
+        # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
+        arrays["value"] = wall_values(mask, p.exact)
+    elif p.exact:
+        arrays["value"] = np.full(4 * h * w, UNKNOWN)
+    else:
+        arrays["value"] = np.zeros(4 * h * w)
+    return arrays
 
 
 def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_seen) -> dict:
