@@ -4,10 +4,11 @@ import os
 
 import numpy as np
 import pytest
-from helpers import DATA, PAPER_FILES
+from helpers import DATA, PAPER_FILES, TESTS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tmaze.core import maze as maze_module
 from tmaze.core.maze import MazeError, default_goal, dumps, from_grid, load, loads, save
 
 GRID5 = np.array(
@@ -183,6 +184,73 @@ def test_round_trip_paper_defaults_through_a_file(tmp_path, maze7):
     save(maze7, tmp_path / "m.txt")
     back = load(tmp_path / "m.txt")
     assert back.digest() == maze7.digest()
+
+
+# --------------------------------------------------------------------------------------------------
+# The row check's two ways: uniform rows at a glance, anything else line by line
+
+
+def _without_the_glance(call):
+    """`call()` with the uniform-rows check refused, so every row goes through _row_lengths."""
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(maze_module, "_uniform_rows", lambda cells, fmt: None)
+        return call()
+
+
+def _outcome(call):
+    try:
+        m = call()
+    except MazeError as e:
+        return str(e)
+    return m.grid.tobytes(), m.grid.shape, m.start, m.goal
+
+
+REPO_MAZES = sorted((TESTS.parent / "mazes").glob("*.txt"))
+
+
+@pytest.mark.parametrize("path", PAPER_FILES + REPO_MAZES, ids=lambda p: p.name)
+def test_shipped_mazes_take_the_glance_and_read_as_line_by_line(path):
+    data = path.read_bytes()
+    fmt = maze_module.detect_format(data)
+    cells = data.translate(None, b"\t ,") if fmt == "paper" else data
+    assert maze_module._uniform_rows(cells, fmt) is not None
+    direct = _outcome(lambda: load(path))
+    assert direct == _outcome(lambda: _without_the_glance(lambda: load(path)))
+    assert isinstance(direct, tuple)
+
+
+@st.composite
+def maze_texts(draw):
+    """Texts near the valid ones: either format, any separator and line end, with or without
+    the final newline, blank tails, and now and then a short, long, empty or blank row."""
+    h, w = draw(st.integers(1, 7)), draw(st.integers(1, 7))
+    grid = np.array(draw(st.lists(st.booleans(), min_size=h * w, max_size=h * w)), np.uint8)
+    grid = grid.reshape(h, w)
+    ascii_art = draw(st.booleans())
+    if ascii_art:
+        rows = ["".join(draw(st.sampled_from("# .SG")) if c else "#" for c in row) for row in grid]
+    else:
+        sep = draw(st.sampled_from(["", "\t", " ", ",", ", "]))
+        rows = [sep.join(str(c) for c in row) for row in grid]
+    damage = draw(st.sampled_from(["none"] * 4 + ["short", "long", "empty", "blank"]))
+    if damage != "none":
+        i = draw(st.integers(0, h - 1))
+        rows[i] = {
+            "short": rows[i][:-1],
+            "long": rows[i] + rows[i][-1],
+            "empty": "",
+            "blank": " " * len(rows[i]),
+        }[damage]
+    end = draw(st.sampled_from(["\n", "\r\n"]))
+    text = end.join(rows) + draw(st.sampled_from(["", end, end + end, end + "  " + end]))
+    return text.encode()
+
+
+@settings(max_examples=400, deadline=None)
+@given(maze_texts())
+def test_the_glance_and_the_line_by_line_check_read_every_text_alike(text):
+    read = lambda: loads(text, source="t")  # noqa: E731
+    assert _outcome(read) == _outcome(lambda: _without_the_glance(read))
 
 
 # --------------------------------------------------------------------------------------------------

@@ -213,6 +213,12 @@ def from_grid(
         raise TmazeTypeError(f"{source}: grid must be a 2-D array of 0 and 1") from None
     if g.ndim != 2 or g.shape[0] < 1 or g.shape[1] < 1:
         raise MazeError(f"{source}: a maze is a non-empty 2-D grid")
+    return _maze_of_own_grid(g, start, goal, source)
+
+
+def _maze_of_own_grid(g: np.ndarray, start: Cell | None, goal: Cell | None, source: str) -> Maze:
+    """from_grid's Maze of `g`, a new C-contiguous (H, W) uint8 array of 0 and 1 that no caller
+    holds (it is made read-only and kept, not copied)."""
     if not g.any():
         raise MazeError(f"{source}:1: the maze has no free cell")
     if start is None:
@@ -279,6 +285,26 @@ def _row_lengths(cells: bytes, fmt: str) -> tuple[np.ndarray, int]:
     counts = np.concatenate([nl, [len(cells)]]) - starts
     last = len(cells.rstrip(b" \n" if fmt == "ascii" else b"\n")) - 1  # the last cell that counts
     return counts, int(np.searchsorted(nl, last)) + 1
+
+
+def _uniform_rows(cells: bytes, fmt: str) -> tuple[int, int] | None:
+    """(rows, cells per row) when every line holds the same number of cells and the last line
+    is a maze row (what writers write); None otherwise, and _row_lengths tells the rest. A few
+    whole-buffer byte counts and one strided read, no per-byte array."""
+    width = cells.find(b"\n")
+    if width <= 0:
+        return None
+    newlines = cells.count(b"\n")
+    rows = newlines + (len(cells) != newlines * (width + 1))
+    if len(cells) != rows * (width + 1) - (rows > newlines):
+        return None
+    ends = np.frombuffer(cells, dtype=np.uint8, count=newlines * (width + 1))
+    if not (ends.reshape(newlines, width + 1)[:, width] == _NL).all():
+        return None
+    last = cells[(rows - 1) * (width + 1) :]
+    if not last.strip(b" \n" if fmt == "ascii" else b"\n"):
+        return None  # a blank last line: not a maze row
+    return rows, width
 
 
 def _cell_view(cells: bytes, n_rows: int, width: int) -> np.ndarray:
@@ -364,28 +390,32 @@ def loads(
     fmt = fmt or detect_format(data)
 
     paper = fmt == "paper"
-    if data.translate(None, _PAPER_BYTES if paper else _ASCII_BYTES):  # a byte not allowed
+    cells = data.translate(None, b"\t ,") if paper else data
+    if cells.translate(None, b"01\n" if paper else _ASCII_BYTES):  # a byte not allowed
         ok = (_PAPER_OK if paper else _ASCII_OK)[np.frombuffer(data, dtype=np.uint8)]
         allowed = "0, 1, tab, space, comma" if fmt == "paper" else "'#', ' ', '.', 'S', 'G', 'E'"
         raise _unknown_char(data, int(np.argmin(ok)), allowed, source, fmt)
 
-    cells = data.translate(None, b"\t ,") if paper else data
-    counts, n_rows = _row_lengths(cells, fmt)
-    inner_blank = np.flatnonzero(counts[:n_rows] == 0)
-    if inner_blank.size:
-        raise MazeError(f"{source}:{inner_blank[0] + 1}: empty line inside the maze")
-    counts = counts[:n_rows]
-    width = int(counts[0])
-    ragged = np.flatnonzero(counts != width)
-    if ragged.size:
-        i = int(ragged[0])
-        hint = ""
-        if fmt == "ascii":
-            hint = " (ASCII rows count every character, trailing spaces too)"
-        raise MazeError(
-            f"{source}:{i + 1}: ragged rows: line {i + 1} has {counts[i]} cells, "
-            f"line 1 has {width}{hint}"
-        )
+    shape = _uniform_rows(cells, fmt)
+    if shape is not None:
+        n_rows, width = shape
+    else:
+        counts, n_rows = _row_lengths(cells, fmt)
+        inner_blank = np.flatnonzero(counts[:n_rows] == 0)
+        if inner_blank.size:
+            raise MazeError(f"{source}:{inner_blank[0] + 1}: empty line inside the maze")
+        counts = counts[:n_rows]
+        width = int(counts[0])
+        ragged = np.flatnonzero(counts != width)
+        if ragged.size:
+            i = int(ragged[0])
+            hint = ""
+            if fmt == "ascii":
+                hint = " (ASCII rows count every character, trailing spaces too)"
+            raise MazeError(
+                f"{source}:{i + 1}: ragged rows: line {i + 1} has {counts[i]} cells, "
+                f"line 1 has {width}{hint}"
+            )
     if n_rows * width > max_cells:
         raise MazeError(
             f"{source}:{max_cells // width + 1}: the maze has {n_rows}x{width} = "
@@ -403,7 +433,7 @@ def loads(
         start = markers.get("S")
     if goal is None:
         goal = markers.get("G")
-    return from_grid(grid, start=start, goal=goal, source=source)
+    return _maze_of_own_grid(grid, start, goal, source)
 
 
 def load(
