@@ -682,13 +682,13 @@ def test_coverage_scans_are_taken_only_within_their_share(monkeypatch):
     from tmaze.learning import learner as learn_module
 
     scans = []
-    scan = Engine.valued_cells
+    scan = Engine.covered_cells
 
     def counted(engine):
         scans.append(1)
         return scan(engine)
 
-    monkeypatch.setattr(Engine, "valued_cells", counted)
+    monkeypatch.setattr(Engine, "covered_cells", counted)
     maze = load(DATA / "maze31x31.txt")
     config = make_config(heuristic="deadend", start="varied", episodes=3000, agents=4, seed=3)
 

@@ -8,11 +8,13 @@ CLI, parsing and metrics start instantly.
                 update, pruning, trail
   episodes      the episode protocol both engines share: run and agent structs, claim, start,
                 epsilon, a move's update with replay and frontier marks, episode end, greedy check
-  kernels       the asynchronous engine's scheduling (all threads on one run), its greedy walk
+  kernels       the asynchronous engine's scheduling (all threads on one run)
   packed_kernels  the packed engine's scheduling (one thread per run, agents in turn)
   advance       the one kernel both engines launch (imported lazily, as every kernel module)
   async_engine  Engine: N agents racing over one shared value array (numpy in, copies out)
   packed        PackedEngine: many independent runs per launch, reproducible (numpy side)
+  readings      the greedy path from a cell and the coverage of a learned state, one rule for
+                both engines (a run's path length and coverage %)
   view_kernels  one parallel pass reading the learned state for a live view (the TUI's frames)
   frontier, frontier_funcs   frontier starts: the buffer of cells next to the learned region
                 (numpy side) and the funcs that keep it and draw starts from it

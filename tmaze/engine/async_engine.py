@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmaze.core.metrics import MASK_BITS, UNKNOWN, initial_mask, scores
-from tmaze.engine import runtime
+from tmaze.engine import readings, runtime
 from tmaze.engine.frontier import Frontier, start_frontier
 from tmaze.engine.layout import (
     AGENT_I32_COLUMNS,
@@ -119,10 +119,10 @@ class Engine:
         if params.start_mode not in START_MODES:
             raise ValueError(f"start_mode must be one of {START_MODES}")
         runtime.init(params.threads)
-        from tmaze.engine import advance, kernels, view_kernels  # after init: they use taichi
+        from tmaze.engine import advance, view_kernels  # after init: they use taichi
 
         self._advance = advance.advance
-        self._kernels, self._view_kernels = kernels, view_kernels
+        self._view_kernels = view_kernels
         p = self.params = params
         h, w = grid.shape
         self.width, self.start, self.goal = w, start, goal
@@ -186,9 +186,7 @@ class Engine:
         nothing: the chunk, and the greedy walk and valued-cell count its results read, so that
         none compiles at the end of a run, outside the compile time a run reports."""
         self.run_chunk(0)
-        self.greedy_path(self.goal, 0)
-        if self.exact and not self._frontier.enabled:  # frontier starts count without it
-            self._kernels.count_valued(self._value, self._mask, self.goal)
+        readings.compile_readings(self.exact)
 
     def _counter(self, index: int) -> int:
         return int(self._run_i64[0, index * STRIDE])
@@ -231,7 +229,14 @@ class Engine:
         starts count them as they learn: no scan)."""
         if self._frontier.enabled:
             return self._frontier.valued_cells
-        return int(self._kernels.count_valued(self._value, self._mask, self.goal))
+        return self.covered_cells()
+
+    def covered_cells(self) -> int:
+        """Free cells but the goal whose greedy path reaches the goal, by tmaze.engine.readings'
+        rule: in exact mode the valued cells (frontier starts' count, else a parallel count), in
+        float mode a walk over the maze."""
+        counted = self._frontier.valued_cells if self._frontier.enabled else None
+        return readings.covered_cells(self._value, self._mask, self.goal, self.width, counted)
 
     def cell_view(self) -> tuple[np.ndarray, np.ndarray]:
         """For a live view, in one parallel pass: (cells,) the best value over the available
@@ -259,10 +264,10 @@ class Engine:
         most `max_moves` moves; it ends at the goal when the policy leads there."""
         if self._path is None or self._path.size != max_moves + 1:
             self._path = np.zeros(max_moves + 1, np.int32)
-        n = self._kernels.greedy_walk(
-            self._value, self._mask, self._path, start, self.goal, self.width, self.exact
+        path = readings.greedy_path(
+            self._value, self._mask, start, self.goal, self.width, self._path
         )
-        return self._path[:n].copy()
+        return path.copy()
 
     def agent_cells(self) -> np.ndarray:
         """Cell indices of the agents in an episode."""

@@ -1,6 +1,6 @@
 """The asynchronous engine's scheduling: agents racing over one shared value array and mask, all
 threads on one run. The episode protocol and the moves' updates are the shared funcs
-(tmaze.engine.episodes, tmaze.engine.funcs).
+(tmaze.engine.episodes, tmaze.engine.funcs); its readings are tmaze.engine.readings'.
 
 Imported lazily by tmaze.engine.async_engine (after runtime.init), never at package import.
 """
@@ -11,7 +11,6 @@ from tmaze.engine.episodes import (
     begin_episode,
     claim_episode,
     end_moves,
-    greedy_next,
     learn,
     load_agent,
     load_run,
@@ -24,7 +23,6 @@ from tmaze.engine.funcs import (
     cell,
     choose_action,
     epsilon_greedy,
-    is_valued,
     next_random,
     tie_bits,
     values4,
@@ -176,40 +174,3 @@ def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
                     ag,
                 )
                 i += n_workers
-
-
-@ti.kernel
-def count_valued(value: nd(dtype=i32, ndim=1), mask: nd(dtype=u8, ndim=1), goal_cell: i32) -> i64:
-    """Cells other than the goal with a learned available action (exact mode): in exact mode
-    these are exactly the cells whose greedy path reaches the goal."""
-    n = i64(0)
-    for s in range(mask.shape[0]):
-        if s != goal_cell and is_valued(value, mask, s, True, False):
-            n += 1
-    return n
-
-
-@ti.kernel
-def greedy_walk(
-    value: nd(),
-    mask: nd(dtype=u8, ndim=1),
-    path: nd(dtype=i32, ndim=1),
-    start_cell: i32,
-    goal_cell: i32,
-    width: i32,
-    exact: ti.template(),
-) -> i32:
-    """Follow the first best action from start_cell into `path` (start included) until the
-    goal, a cell without a valued action, or len(path) cells; returns the cells written."""
-    n = 0
-    for _ in range(1):  # one serial walk
-        s = start_cell
-        path[0] = s
-        n = 1
-        while s != goal_cell and n < path.shape[0]:
-            s = greedy_next(value, mask, s, width, exact)
-            if s < 0:
-                break
-            path[n] = s
-            n += 1
-    return n

@@ -31,7 +31,7 @@ from tmaze.core.config import (  # noqa: F401  (re-exported: the config's histor
     validate,
 )
 from tmaze.core.maze import Maze
-from tmaze.engine import Engine, EngineParams
+from tmaze.engine import Engine, EngineParams, readings
 from tmaze.learning.policy import Policy
 from tmaze.learning.run_stats import RunStats, finished_run  # noqa: F401  (re-exported)
 
@@ -286,9 +286,6 @@ class Learner:
         """(cells, 4) float: higher is better, -inf where nothing is learned."""
         return metrics.scores(engine.values(), engine.exact)
 
-    def _actions(self, engine) -> np.ndarray:
-        return metrics.greedy_actions(self._scores(engine), engine.mask())
-
     def _solved(self, engine) -> bool:
         """Q(start) has a value."""
         return engine.is_valued(self._start)
@@ -302,7 +299,7 @@ class Learner:
 
     def _walked_length(self, engine) -> int | None:
         path = engine.greedy_path(self._start, self.maze.free_cells)
-        return path.size - 1 if path[-1] == self._goal else None
+        return readings.path_length(path, self._goal)
 
     def _masked_scores(self, engine) -> np.ndarray:
         return metrics.masked_scores(self._scores(engine), engine.mask())
@@ -313,16 +310,11 @@ class Learner:
         maze, a _Reading."""
         if engine.exact and (valued is not None or engine.frontier_size() is not None):
             valued = engine.valued_cells() if valued is None else valued
-            return 100.0 * valued / (self.maze.free_cells - 1)
+            return readings.coverage_pct(valued, self.maze.free_cells)
         return self._scan.read(engine.moves(), self._learning_time_s, fresh)
 
     def _scanned_coverage_pct(self, engine) -> float:
-        if engine.exact:
-            # each greedy step goes to a strictly smaller D: a cell reaches the goal exactly when
-            # one of its available actions has a value (counted in a parallel kernel)
-            return 100.0 * engine.valued_cells() / (self.maze.free_cells - 1)
-        covered = metrics.covered_by_walk(self._actions(engine), self.maze.width, self._goal)
-        return metrics.coverage_pct(covered, self._grid, self._goal)
+        return readings.coverage_pct(engine.covered_cells(), self.maze.free_cells)
 
     def _progress(self, engine, stats, coverage: bool, snapshot: bool, done: bool) -> Progress:
         c = self.config

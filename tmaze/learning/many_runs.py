@@ -28,6 +28,7 @@ from tmaze.core.config import check_memory, memory_needed, resolve_agents
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import Maze
 from tmaze.core.metrics import scores
+from tmaze.engine import readings
 from tmaze.engine.packed import PackedEngine, PackedRun
 from tmaze.learning.learner import (
     LearnConfig,
@@ -111,10 +112,10 @@ def packed_run(
 
 
 def warm_up(threads: int, exact_modes) -> float:
-    """Start Taichi on `threads` threads (0 = all cores) and compile the packed kernel for each
-    of `exact_modes` (True: exact values, False: float) on a tiny run, before the sweep's mazes
-    exist (they may be made meanwhile in another process); returns the compile seconds. A PackedRuns
-    in this process then finds its kernels compiled."""
+    """Start Taichi on `threads` threads (0 = all cores) and compile the packed kernel and the
+    readings for each of `exact_modes` (True: exact values, False: float) on a tiny run, before
+    the sweep's mazes exist (they may be made meanwhile in another process); returns the compile
+    seconds. A PackedRuns in this process then finds its kernels compiled."""
     maze = Maze(np.pad(np.ones((1, 3), np.uint8), 1), (1, 1), (1, 3))
     seconds = 0.0
     for exact in sorted(set(exact_modes)):
@@ -122,6 +123,7 @@ def warm_up(threads: int, exact_modes) -> float:
         engine.add(packed_run(maze, LearnConfig(alpha=1.0 if exact else 0.5, agents=1)))
         t = time.perf_counter()
         engine.launch(0)
+        readings.compile_readings(exact)
         seconds += time.perf_counter() - t
     return seconds
 
@@ -223,6 +225,7 @@ class PackedRuns:
             if not self._compiled.get(engine.compiled()):
                 t = time.perf_counter()
                 engine.launch(0)
+                readings.compile_readings(engine.exact)  # what a finished run's outcome reads
                 self.compile_time_s += time.perf_counter() - t
                 self._compiled[engine.compiled()] = True
             per_round = engine.round_moves([s.run for s in self._slots])
@@ -282,7 +285,16 @@ class PackedRuns:
     def _finished(self, s: InFlight, reason: str) -> Finished:
         run, c, maze = s.run, s.config, s.job.maze
         value, mask = run.values(), run.mask.copy()
-        path_length, coverage = outcome(maze, value, mask, c.exact)
+        w = maze.width
+        path_length, coverage = readings.outcome(
+            value,
+            mask,
+            maze.start[0] * w + maze.start[1],
+            maze.goal[0] * w + maze.goal[1],
+            w,
+            maze.free_cells,
+            counted=run.valued_cells(),  # the exact mode's count, where the run keeps one
+        )
         result = finished_run(
             c,
             episodes=run.episodes_started(),
@@ -298,25 +310,6 @@ class PackedRuns:
             engine="packed",
         )
         return Finished(s.index, s.job, result, value, mask)
-
-
-def outcome(maze: Maze, value: np.ndarray, mask: np.ndarray, exact: bool):
-    """(greedy path length from the start or None, coverage %) of learned values, as the Learner
-    reports them: the path follows the first best action; in exact mode a cell is covered exactly
-    when one of its available actions has a value."""
-    w = maze.width
-    start = maze.start[0] * w + maze.start[1]
-    goal = maze.goal[0] * w + maze.goal[1]
-    actions = metrics.greedy_actions(scores(value, exact), mask)
-    if exact:
-        covered = actions >= 0
-    else:
-        covered = metrics.covered_by_walk(actions, w, goal)
-    coverage = metrics.coverage_pct(covered, np.asarray(maze.grid), goal)
-    if actions[start] < 0:
-        return None, coverage
-    path = metrics.greedy_path(actions, w, start, goal, maze.free_cells)
-    return (len(path) - 1 if path[-1] == goal else None), coverage
 
 
 class PackedLearner:
