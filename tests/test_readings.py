@@ -10,10 +10,11 @@ from helpers import DATA, learn, successor_distances
 from tmaze.core import metrics
 from tmaze.core.generate import generate
 from tmaze.core.maze import from_grid, load
-from tmaze.core.metrics import UNKNOWN, initial_mask
+from tmaze.core.metrics import MASK_BITS, UNKNOWN, initial_mask
 from tmaze.engine import readings
+from tmaze.engine.packed import PackedEngine
 from tmaze.learning.learner import make_config
-from tmaze.learning.many_runs import PackedRuns, RunRequest
+from tmaze.learning.many_runs import PackedRuns, RunRequest, packed_run
 
 
 def cell(maze, rc) -> int:
@@ -31,10 +32,28 @@ def numpy_outcome(maze, value, mask, exact: bool):
     return length, metrics.coverage_pct(covered, maze.grid, goal)
 
 
-def readings_outcome(maze, value, mask, counted=None):
-    w = maze.width
-    start, goal = cell(maze, maze.start), cell(maze, maze.goal)
-    return readings.outcome(value, mask, start, goal, w, maze.free_cells, counted)
+def readings_outcome(maze, value, mask):
+    """(path length or None, coverage %) of numpy arrays through tmaze.engine.readings."""
+    w, start, goal = maze.width, cell(maze, maze.start), cell(maze, maze.goal)
+    path = readings.greedy_path(
+        value, mask, start, goal, w, np.empty(maze.free_cells + 1, np.int32)
+    )
+    covered = readings.covered_cells(value, mask, goal, w)
+    return readings.path_length(path, goal), readings.coverage_pct(covered, maze.free_cells)
+
+
+def packed_outcome(maze, value, mask):
+    """The same through the packed engine's in-place reading of a run holding these arrays."""
+    config = make_config(alpha=1.0 if value.dtype == np.int32 else 0.5, agents=1)
+    run = packed_run(maze, config)
+    available = MASK_BITS[mask].ravel()
+    run.initial["value"] = np.where(available, value, run.initial["value"])  # walls stay walls
+    run.initial["mask"] = mask
+    engine = PackedEngine(1)
+    engine.add(packed_run(maze, config))  # another run first: this one's cells do not start at 0
+    engine.add(run)
+    ((length, covered),) = engine.outcomes([run])
+    return length, readings.coverage_pct(covered, maze.free_cells)
 
 
 LOOPY = generate(25, 25, "perfect", 4, braid=0.6)
@@ -58,6 +77,7 @@ def test_a_learners_result_is_the_packed_outcome_of_its_arrays(name):
     value, mask = learner.values().ravel(), learner.mask().ravel()
     expected = (r.path_length, r.coverage_pct)
     assert readings_outcome(LOOPY, value, mask) == expected
+    assert packed_outcome(LOOPY, value, mask) == expected
     assert numpy_outcome(LOOPY, value, mask, learner.exact) == expected
     engine = learner._started_engine()
     assert readings.coverage_pct(engine.covered_cells(), LOOPY.free_cells) == r.coverage_pct
@@ -72,6 +92,7 @@ def test_a_packed_runs_outcome_is_the_numpy_definitions_of_its_arrays(name):
     expected = (r.path_length, r.coverage_pct)
     assert numpy_outcome(LOOPY, done.value, done.mask, config.exact) == expected
     assert readings_outcome(LOOPY, done.value, done.mask) == expected
+    assert packed_outcome(LOOPY, done.value, done.mask) == expected
 
 
 @pytest.mark.parametrize("until", ["covered", "budget"])
@@ -128,6 +149,7 @@ def test_a_float_cycle_never_reaches_the_goal():
     expected = (None, 100.0 * 3 / (maze.free_cells - 1))  # (2,4), (2,5), (3,5)
     assert numpy_outcome(maze, value, mask, False) == expected
     assert readings_outcome(maze, value, mask) == expected
+    assert packed_outcome(maze, value, mask) == expected
     # and the walk itself: round the ring to the limit
     start, goal = cell(maze, maze.start), cell(maze, maze.goal)
     path = readings.greedy_path(value, mask, start, goal, maze.width, np.empty(20, np.int32))
@@ -136,10 +158,12 @@ def test_a_float_cycle_never_reaches_the_goal():
     value = value.reshape(-1, 4)
     value[cell(maze, (2, 3)), RIGHT] = 1.0
     assert readings_outcome(maze, value.ravel(), mask) == expected
+    assert packed_outcome(maze, value.ravel(), mask) == expected
     assert numpy_outcome(maze, value.ravel(), mask, False) == expected
     # right the better: the whole ring drains to the goal
     value[cell(maze, (2, 3)), RIGHT] = 2.0
     assert readings_outcome(maze, value.ravel(), mask) == (7, 100.0)
+    assert packed_outcome(maze, value.ravel(), mask) == (7, 100.0)
     assert numpy_outcome(maze, value.ravel(), mask, False) == (7, 100.0)
 
 
@@ -172,6 +196,8 @@ def test_random_values_with_ties_and_pruned_actions(exact):
         walked = metrics.greedy_path(actions, w, start, goal, maze.free_cells)
         assert readings.path_length(path, goal) == (len(walked) - 1 if walked[-1] == goal else None)
         assert list(path[: len(walked)]) == walked
+    # the start's path and the coverage alike through either engine's reading
+    assert packed_outcome(maze, value, mask) == readings_outcome(maze, value, mask)
     covered = metrics.covered_by_walk(actions, w, goal)
     reached = int(np.count_nonzero(covered[free])) - 1  # less the goal
     assert 0 < reached < free.size - 1

@@ -13,8 +13,8 @@ CLI, parsing and metrics start instantly.
   advance       the one kernel both engines launch (imported lazily, as every kernel module)
   async_engine  Engine: N agents racing over one shared value array (numpy in, copies out)
   packed        PackedEngine: many independent runs per launch, reproducible (numpy side)
-  readings      the greedy path from a cell and the coverage of a learned state, one rule for
-                both engines (a run's path length and coverage %)
+  readings, reading_kernels   the greedy path from a cell and the coverage of a learned state,
+                one rule for both engines (a run's path length and coverage %): numpy side, kernels
   view_kernels  one parallel pass reading the learned state for a live view (the TUI's frames)
   frontier, frontier_funcs   frontier starts: the buffer of cells next to the learned region
                 (numpy side) and the funcs that keep it and draw starts from it

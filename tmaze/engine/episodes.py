@@ -374,14 +374,23 @@ def learn(ag: ti.template(), a, s2, best2, b: ti.template(), run: ti.template(),
 def greedy_length(b: ti.template(), run: ti.template(), exact: ti.template()):
     """Moves of the greedy path from the start (first best action) to the goal, or -1 when it
     does not get there within the run's free cells."""
-    s = run.start
+    return greedy_moves(b.value, b.mask, run.start, run.goal, run.width, run.n_starts + 1, exact)
+
+
+@ti.func
+def greedy_moves(
+    value: ti.template(), mask: ti.template(), start, goal, width, limit, exact: ti.template()
+):
+    """Moves of the greedy path from `start` (first best action) to `goal`, or -1 when it does
+    not get there within `limit` moves (a cycle never does)."""
+    s = start
     n = 0
-    while s != run.goal and n <= run.n_starts:
-        s = greedy_next(b.value, b.mask, s, run.width, exact)
-        if s < 0:
-            n = run.n_starts + 1
+    while s != goal and n < limit:
+        s = greedy_next(value, mask, s, width, exact)
         n += 1
-    return ti.select(s == run.goal, n, -1)
+        if s < 0:
+            n = limit
+    return ti.select(s == goal, n, -1)
 
 
 @ti.func

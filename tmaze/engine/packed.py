@@ -173,10 +173,11 @@ class PackedEngine:
 
     def __init__(self, threads: int):
         runtime.init(threads)
-        from tmaze.engine import advance  # defines the kernel: taichi must be there
+        from tmaze.engine import advance, reading_kernels  # define kernels: taichi must be there
 
         self.threads = threads
         self._kernel = advance.advance
+        self._outcomes = reading_kernels.packed_outcomes
         self.runs: list = []
         """Row r of the buffers holds runs[r] (None once removed)."""
         self.flat: dict = {}
@@ -258,13 +259,31 @@ class PackedEngine:
 
     def launch(self, rounds: int) -> None:
         """Advance every run not done by up to `rounds` turns of each of its agents (rounds = 0
-        compiles and moves nothing)."""
+        compiles, the outcomes' kernel too, and moves nothing)."""
         if not self.flat:
             return
         live = sum(r is not None for r in self.runs)
         self._control[:] = 0, max(1, min(self.threads, live)), int(rounds)
         fl = self.flat
         self._kernel(*(fl[n] for n in _FIELDS), self._control, self.compiled())
+        if rounds == 0:
+            self.outcomes([])
+
+    def outcomes(self, runs) -> list[tuple[int | None, int]]:
+        """(greedy path moves from the start, None when it does not reach the goal; cells but
+        the goal whose greedy path reaches it) of each of `runs`, by tmaze.engine.readings'
+        rule, read in place in one launch. In exact mode a run that counts its valued cells
+        gives that count (equal by construction)."""
+        fl = self.flat
+        rows = np.array([r.row for r in runs], np.int32)
+        out = np.full((len(runs), 2), -1, np.int64)
+        if self.exact and len(runs):
+            tracked = (fl["run_i32"][rows, FLAGS] & TRACK) != 0
+            out[tracked, 1] = fl["run_i64"][rows[tracked], VALUED_CELLS]
+        largest = max((r.cells for r in runs), default=1) if not self.exact else 1
+        state = np.empty(largest, np.uint8)  # float mode's walk marks, zeroed per run
+        self._outcomes(fl["value"], fl["mask"], state, fl["run_i32"], rows, out, self.exact)
+        return [(None if moves < 0 else moves, covered) for moves, covered in out.tolist()]
 
     def compiled(self) -> Compiled:
         """What the next launch's kernel compiles in: the values' dtype, and the loop and checks

@@ -1,6 +1,8 @@
 """Readings of a learned state, one rule for both engines: the greedy path from a cell and the
-coverage. The asynchronous engine reads its own arrays through these (tmaze.engine.async_engine,
-and so the Learner); a finished packed run's copies go through the same (tmaze.learning.many_runs).
+coverage. The asynchronous engine reads its arrays through these functions (and so the Learner);
+the packed engine reads the runs that a launch finished in place, in one launch of the same
+funcs (PackedEngine.outcomes, for tmaze.learning.many_runs), and its `until optimal` check
+walks the same greedy path.
 
   greedy path   from a cell, follow the first best available action with a value (ties to the
                 lowest action index, tmaze.engine.episodes.greedy_next) until the goal, a cell
@@ -55,14 +57,6 @@ def coverage_pct(covered: int, free_cells: int) -> float:
     """% of the free cells other than the goal that are covered (0.0 when there are none)."""
     others = free_cells - 1
     return 100.0 * covered / others if others > 0 else 0.0
-
-
-def outcome(value, mask, start: int, goal: int, width: int, free_cells: int, counted=None):
-    """(greedy path length from `start` or None, coverage %) of learned values: what a finished
-    run reports (`counted` as for covered_cells)."""
-    path = greedy_path(value, mask, start, goal, width, np.empty(free_cells + 1, np.int32))
-    covered = covered_cells(value, mask, goal, width, counted)
-    return path_length(path, goal), coverage_pct(covered, free_cells)
 
 
 def compile_readings(exact: bool) -> None:

@@ -123,7 +123,6 @@ def warm_up(threads: int, exact_modes) -> float:
         engine.add(packed_run(maze, LearnConfig(alpha=1.0 if exact else 0.5, agents=1)))
         t = time.perf_counter()
         engine.launch(0)
-        readings.compile_readings(exact)
         seconds += time.perf_counter() - t
     return seconds
 
@@ -225,24 +224,34 @@ class PackedRuns:
             if not self._compiled.get(engine.compiled()):
                 t = time.perf_counter()
                 engine.launch(0)
-                readings.compile_readings(engine.exact)  # what a finished run's outcome reads
                 self.compile_time_s += time.perf_counter() - t
                 self._compiled[engine.compiled()] = True
             per_round = engine.round_moves([s.run for s in self._slots])
             rounds = int(np.clip(rate * self.chunk_s / per_round, 1, 2**30))
             rate = self._launch(engine, rounds, rate)
-            still = []
-            for s in self._slots:
-                reason = "cancelled" if self._cancelled else s.run.stop_reason() or s.timed_out()
-                if reason is None:
-                    still.append(s)
-                else:
-                    yield self._finished(s, reason)
-                    engine.remove(s.run)
-                    self._cells -= s.run.cells
-            self._slots = still
+            yield from self._end_runs(engine)
             if ticks:
                 yield None
+
+    def _end_runs(self, engine) -> Iterator[Finished]:
+        """Yield the Finished of every run in flight that ended (all of them once cancelled),
+        their outcomes read in one launch, and keep the others in flight; a cancel() during the
+        yields ends those too."""
+        cancelled = self._cancelled
+        ended, still = [], []
+        for s in self._slots:
+            reason = "cancelled" if cancelled else s.run.stop_reason() or s.timed_out()
+            (still if reason is None else ended).append((s, reason))
+        self._slots = [s for s, _ in still]
+        if not ended:
+            return
+        outcomes = engine.outcomes([s.run for s, _ in ended])
+        for (s, reason), (path_length, covered) in zip(ended, outcomes, strict=True):
+            yield self._finished(s, reason, path_length, covered)
+            engine.remove(s.run)
+            self._cells -= s.run.cells
+        if self._cancelled and not cancelled:
+            yield from self._end_runs(engine)
 
     def _room_for(self, job: RunRequest) -> bool:
         """Another run fits: fewer than `in_flight` runs, and their cells within CELLS_IN_FLIGHT
@@ -282,19 +291,11 @@ class PackedRuns:
         run = packed_run(m, c, self._shortest[key], self._reachable.get(key, 0))
         return InFlight(index, job, c, run, self._shortest[key])
 
-    def _finished(self, s: InFlight, reason: str) -> Finished:
+    def _finished(self, s: InFlight, reason: str, path_length, covered: int) -> Finished:
+        """The Finished of a run that ended, its outcome read (PackedEngine.outcomes)."""
         run, c, maze = s.run, s.config, s.job.maze
         value, mask = run.values(), run.mask.copy()
-        w = maze.width
-        path_length, coverage = readings.outcome(
-            value,
-            mask,
-            maze.start[0] * w + maze.start[1],
-            maze.goal[0] * w + maze.goal[1],
-            w,
-            maze.free_cells,
-            counted=run.valued_cells(),  # the exact mode's count, where the run keeps one
-        )
+        coverage = readings.coverage_pct(covered, maze.free_cells)
         result = finished_run(
             c,
             episodes=run.episodes_started(),
@@ -380,7 +381,7 @@ class PackedLearner:
         valued = run.valued_cells()
         if valued is None or not self.config.exact or self.maze.free_cells < 2:
             return None
-        return 100.0 * valued / (self.maze.free_cells - 1)
+        return readings.coverage_pct(valued, self.maze.free_cells)
 
     def result(self) -> RunStats:
         if self._done is None:
