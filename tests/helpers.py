@@ -119,6 +119,28 @@ def mask_reaches_goal(maze, mask):
     return seen
 
 
+def numpy_covered(actions, width: int, goal: int) -> np.ndarray:
+    """bool (cells,): the greedy path from the cell (`actions`: metrics.greedy_actions) reaches
+    the goal; numpy pointer doubling, the reference the engines' coverage walk is held to."""
+    from tmaze.core.maze import Action
+
+    cells = np.arange(actions.size)
+    step = np.array([a.cell_step(width) for a in Action])
+    nxt = np.where(actions >= 0, cells + step[np.maximum(actions, 0)], cells)
+    nxt[goal] = goal
+    for _ in range(max(1, int(np.ceil(np.log2(actions.size + 1))))):
+        nxt = nxt[nxt]
+    return nxt == goal
+
+
+def numpy_coverage_pct(covered, grid, goal: int) -> float:
+    """% of free cells other than the goal that are `covered`."""
+    free = np.asarray(grid, dtype=bool).ravel().copy()
+    free[goal] = False
+    n = int(free.sum())
+    return 100.0 * int(np.count_nonzero(covered & free)) / n if n else 0.0
+
+
 # --------------------------------------------------------------------------------------------------
 # The TUI under Textual's pilot
 

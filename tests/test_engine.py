@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import DATA, learn, mask_reaches_goal, successor_distances
+from helpers import DATA, learn, mask_reaches_goal, numpy_covered, successor_distances
 
 from tmaze.core import metrics
 from tmaze.core.generate import generate
@@ -304,7 +304,7 @@ class Invariants:
             assert np.all(value <= bound * (1 + 1e-12))
             valued = ((value > 0) & available).any(axis=1)
         actions = policy.actions()
-        walk = metrics.covered_by_walk(actions, self.maze.width, self.goal)
+        walk = numpy_covered(actions, self.maze.width, self.goal)
         # Q(start) > 0 implies the greedy path reaches the goal (each step to a strictly better
         # cell)
         assert progress.solved == bool(valued[self.start])

@@ -18,6 +18,8 @@ from helpers import (
     RECORD_CONTEXT_KEYS,
     learn,
     mask_reaches_goal,
+    numpy_coverage_pct,
+    numpy_covered,
     successor_distances,
 )
 
@@ -53,7 +55,7 @@ def expected_best_q(maze, config):
 
 def covered_by_walk(learner):
     m = learner.maze
-    return metrics.covered_by_walk(learner.policy().actions(), m.width, cell(m, m.goal))
+    return numpy_covered(learner.policy().actions(), m.width, cell(m, m.goal))
 
 
 def toward_goal_actions(maze):
@@ -505,11 +507,11 @@ def test_coverage_from_values_equals_coverage_from_walking_greedy_paths(index, o
     goal = cell(maze, maze.goal)
     events = 0
     for p in learner.run(chunk_s=0.0002, coverage=True):
-        walked = metrics.coverage_pct(covered_by_walk(learner), maze.grid, goal)
+        walked = numpy_coverage_pct(covered_by_walk(learner), maze.grid, goal)
         assert p.coverage_pct == walked
         events += 1
     assert events >= 2
-    assert learner.result().coverage_pct == metrics.coverage_pct(
+    assert learner.result().coverage_pct == numpy_coverage_pct(
         covered_by_walk(learner), maze.grid, goal
     )
 
@@ -706,7 +708,7 @@ def test_coverage_scans_are_taken_only_within_their_share(monkeypatch):
     learner, events = run()
     assert len(scans) == 2  # the first event's scan, then the result's
     assert {p.coverage_pct for p in events[:-1]} == {events[0].coverage_pct}
-    walked = metrics.coverage_pct(covered_by_walk(learner), maze.grid, cell(maze, maze.goal))
+    walked = numpy_coverage_pct(covered_by_walk(learner), maze.grid, cell(maze, maze.goal))
     assert learner.result().coverage_pct == events[-1].coverage_pct == walked
 
 

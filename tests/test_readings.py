@@ -5,7 +5,7 @@ the free cells but the goal), in exact and float mode."""
 
 import numpy as np
 import pytest
-from helpers import DATA, learn, successor_distances
+from helpers import DATA, learn, numpy_coverage_pct, numpy_covered, successor_distances
 
 from tmaze.core import metrics
 from tmaze.core.generate import generate
@@ -26,10 +26,10 @@ def numpy_outcome(maze, value, mask, exact: bool):
     at a repeated cell, coverage by pointer doubling over the greedy actions."""
     w, goal = maze.width, cell(maze, maze.goal)
     actions = metrics.greedy_actions(metrics.scores(value, exact), mask)
-    covered = metrics.covered_by_walk(actions, w, goal)
+    covered = numpy_covered(actions, w, goal)
     path = metrics.greedy_path(actions, w, cell(maze, maze.start), goal, maze.free_cells)
     length = len(path) - 1 if path[-1] == goal else None
-    return length, metrics.coverage_pct(covered, maze.grid, goal)
+    return length, numpy_coverage_pct(covered, maze.grid, goal)
 
 
 def readings_outcome(maze, value, mask):
@@ -198,7 +198,7 @@ def test_random_values_with_ties_and_pruned_actions(exact):
         assert list(path[: len(walked)]) == walked
     # the start's path and the coverage alike through either engine's reading
     assert packed_outcome(maze, value, mask) == readings_outcome(maze, value, mask)
-    covered = metrics.covered_by_walk(actions, w, goal)
+    covered = numpy_covered(actions, w, goal)
     reached = int(np.count_nonzero(covered[free])) - 1  # less the goal
     assert 0 < reached < free.size - 1
     from tmaze.engine import reading_kernels  # the walk's count, in either mode

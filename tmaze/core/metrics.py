@@ -199,7 +199,9 @@ def pruned_cells(grid: np.ndarray, mask: np.ndarray) -> np.ndarray:
 # --- greedy policy ---
 # A greedy policy is given as `actions`: for every cell index s, the Action of largest learned value
 # among the available ones, or -1 where no available action has a value yet. A greedy path follows
-# these actions and ends at the goal or at a cell without one.
+# these actions and ends at the goal or at a cell without one. A saved policy walks it here (numpy,
+# no Taichi); a run's path length and coverage are the engines' readings (tmaze.engine.readings),
+# by the same rule.
 
 
 MASK_BITS = (np.arange(16)[:, None] >> np.arange(4)) & 1 == 1
@@ -225,13 +227,6 @@ def greedy_actions(score: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return best
 
 
-def successors(actions: np.ndarray, width: int) -> np.ndarray:
-    """Cell reached by each cell's greedy action; the cell itself where it has none."""
-    cells = np.arange(actions.size)
-    step = np.array([a.cell_step(width) for a in Action])
-    return np.where(actions >= 0, cells + step[np.maximum(actions, 0)], cells)
-
-
 def greedy_path(actions: np.ndarray, width: int, start: int, goal: int, max_moves: int) -> list:
     """Cells of the greedy path from `start` (start included), at most `max_moves` moves; it ends at
     the goal when the policy leads there."""
@@ -250,21 +245,3 @@ def greedy_path(actions: np.ndarray, width: int, start: int, goal: int, max_move
         seen.add(s)
         path.append(s)
     return path
-
-
-def covered_by_walk(actions: np.ndarray, width: int, goal: int) -> np.ndarray:
-    """bool (cells,): the greedy path from the cell reaches the goal (pointer doubling: O(n log n),
-    no per-cell Python loop)."""
-    nxt = successors(actions, width)
-    nxt[goal] = goal
-    for _ in range(max(1, int(np.ceil(np.log2(actions.size + 1))))):
-        nxt = nxt[nxt]
-    return nxt == goal
-
-
-def coverage_pct(covered: np.ndarray, grid: np.ndarray, goal: int) -> float:
-    """% of free cells other than the goal that are covered."""
-    free = np.asarray(grid, dtype=bool).ravel().copy()
-    free[goal] = False
-    n = int(free.sum())
-    return 100.0 * int(np.count_nonzero(covered & free)) / n if n else 0.0
