@@ -1,5 +1,6 @@
 """Compare mode: the variants `--compare` makes, learners that run as they would alone (same maze
-and seed), every key acting on all panes, and the size the screen needs."""
+and seed), every key acting on all panes and as it acts in the single view, and the size the
+screen needs."""
 
 import asyncio
 
@@ -10,7 +11,10 @@ from tmaze.core.config import HEURISTICS
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import load
 from tmaze.learning.learner import Learner, make_config
+from tui.app import TmazeApp, make_app
 from tui.compare import CompareApp, parse_compare
+from tui.help import HelpScreen
+from tui.run_control import SPEEDS
 
 TIMEOUT_S = 180
 
@@ -153,3 +157,71 @@ def test_small_screens_shrink_the_mazes_or_say_the_size_needed(size, fits):
         assert all(scale.mode in ("half", "braille") for scale in scales)
     else:
         assert "at least 80x24" in text and "70x20" in text
+
+
+def single_view(autostart: bool, **overrides):
+    return make_app(maze21(), config(**overrides), show_timings=False, autostart=autostart)
+
+
+def compare_view(autostart: bool, **overrides):
+    variants = parse_compare("agents=1,2", config(**overrides))
+    return CompareApp(maze21(), variants, show_timings=False, autostart=autostart)
+
+
+def moves_shown(app) -> int:
+    """The moves of the frames shown so far (of every pane in compare mode)."""
+    progress = app.progress if isinstance(app.progress, list) else [app.progress]
+    return sum(p.moves for p in progress if p is not None)
+
+
+def test_compare_mode_binds_its_keys_as_the_single_view_does():
+    single = {b.action: (b.key, b.description, b.show) for b in TmazeApp.BINDINGS}
+    compare = [(b.action, (b.key, b.description, b.show)) for b in CompareApp.BINDINGS]
+    assert len(compare) == len(CompareApp.HELP_TEXT)  # every key it explains is bound
+    assert all(single[action] == key for action, key in compare)
+
+
+@pytest.mark.parametrize("make", [single_view, compare_view], ids=["single", "compare"])
+def test_each_run_key_acts_the_same_in_the_single_and_the_compare_view(make):
+    """Step, run/pause, faster/slower, restart and help move the same state the same way; a
+    step does nothing once the run is done, and space then starts it again."""
+
+    async def paused_run():
+        app = make(autostart=False, episodes=10**6)
+        async with app.run_test(size=(120, 40)) as pilot:
+            await pilot.pause(0.3)
+            assert app.state == "paused" and moves_shown(app) == 0
+            await pilot.press("s")
+            assert app.state == "paused" and not app.control.running
+            await wait_for(pilot, app, lambda: moves_shown(app) > 0, "the stepped chunk")
+            await pilot.press("space")
+            assert app.state == "running" and app.control.running
+            await pilot.press("space")
+            assert app.state == "paused" and not app.control.running
+            speed = app.speed
+            await pilot.press("minus")
+            assert app.speed == speed - 1
+            await pilot.press("plus", "plus", "plus", "plus")
+            assert app.speed == len(SPEEDS) - 1  # capped
+            generation = app.generation
+            await pilot.press("r")  # a new run, still paused
+            assert app.generation == generation + 1 and app.state == "paused"
+            await pilot.press("question_mark")
+            assert isinstance(app.screen, HelpScreen)
+            await pilot.press("escape")
+            assert not isinstance(app.screen, HelpScreen)
+
+    async def finished_run():
+        app = make(autostart=True, episodes=20)
+        async with app.run_test(size=(120, 40)) as pilot:
+            await wait_for(pilot, app, lambda: app.state == "done", "the end of the run")
+            assert not app.control.running
+            generation = app.generation
+            await pilot.press("s")  # nothing left to step
+            assert app.state == "done" and app.generation == generation
+            await pilot.press("space")  # runs again from scratch
+            assert app.generation == generation + 1
+            await wait_for(pilot, app, lambda: app.state == "done", "the run started again")
+
+    asyncio.run(asyncio.wait_for(paused_run(), TIMEOUT_S))
+    asyncio.run(asyncio.wait_for(finished_run(), TIMEOUT_S))

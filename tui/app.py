@@ -7,7 +7,6 @@ worker creates the Learner on its own thread and lets tui/run_control.py drive i
 worker generates or loads a new maze, so a big one never blocks the keys.
 """
 
-import asyncio
 import gc
 import os
 from collections.abc import Callable
@@ -24,22 +23,16 @@ from tmaze.core.config import HEURISTICS, STARTS, LearnConfig, validate
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import Maze
 from tmaze.learning.learner import Progress, RunStats
-from tui.help import HelpScreen
 from tui.inspector import CellInfo, Inspector, InspectorKeys
-from tui.keys import BINDINGS, HELP_TEXT
+from tui.keys import BINDINGS, HELP_TEXT, RunKeys
 from tui.layout import Layout, plan_layout
 from tui.maze_files import MazeFiles
 from tui.maze_maker import PRESTART_CELLS, MazeMaker
 from tui.maze_view import FrameRows, MazeView
 from tui.messages import Failed, Finished, Frame
 from tui.plots import REDRAW_S, SeriesPlot, redraw_in_turn
-from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
-from tui.terminal import (
-    colour_level,
-    exit_for_signal,
-    exit_on_signals,
-    remove_signal_handlers,
-)
+from tui.run_control import DEFAULT_SPEED, auto_fps, speed_text
+from tui.terminal import colour_level
 from tui.widgets import RunView, Stats, StatusLine, maze_name, summary
 
 # Textual replaces sys.stdout; taichi, imported later by the worker, would then log "Graphical
@@ -47,13 +40,7 @@ from tui.widgets import RunView, Stats, StatusLine, maze_name, summary
 os.environ.setdefault("TI_ENABLE_PYBUF", "0")
 
 
-def default_learner_factory(maze: Maze, config: LearnConfig, *, shortest: int | None):
-    from tmaze.learning.learner import Learner
-
-    return Learner(maze, config, shortest=shortest)
-
-
-class TmazeApp(InspectorKeys, MazeFiles, App):
+class TmazeApp(RunKeys, InspectorKeys, MazeFiles, App):
     """The live view of one Learner; restartable with another config or maze."""
 
     TITLE = "tmaze"
@@ -96,14 +83,10 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
         self.config = config
         self.ascii = ascii
         self.fps = fps
-        self.control = RunControl(running=autostart, speed=speed)
+        self.init_run_state(autostart=autostart, speed=speed, learner_factory=learner_factory)
         self.show_timings = show_timings
         self.kind = kind
         self.maze_seed = maze_seed
-        self.learner_factory = learner_factory or default_learner_factory
-        self.generation = 0
-        self.state = "paused"
-        """running, paused, done or error (what the status line says)."""
         self.loading: str | None = None
         """What the maze worker is doing (generating, loading), or None."""
         self.progress: Progress | None = None
@@ -118,16 +101,11 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
         self.maze_maker = MazeMaker()
         self._last_episode = 0
         self._last_moves = 0
-        self._signals: list[int] = []
         self.inspect_cell: tuple[int, int] | None = None
         """The inspector's cell (None: not inspecting); the worker thread reads it."""
         self.inspection: CellInfo | None = None
         self._distances: tuple[Maze, object] | None = None
         """(maze, its BFS distances), computed when the inspector first needs them."""
-
-    @property
-    def speed(self) -> int:
-        return self.control.speed
 
     # -- layout ------------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -155,9 +133,7 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
         yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
-        loop = asyncio.get_running_loop()
-        self.control.call_on_ui = loop.call_soon_threadsafe
-        self._signals = exit_on_signals(loop, self.exit_on_signal)
+        self.connect_control()
         if self.plots:
             self.set_interval(REDRAW_S / len(self.plots), redraw_in_turn([*self.plots.values()]))
         self.start_learning()
@@ -200,20 +176,13 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
                     lambda action=binding.action: self.run_action(action),
                 )
 
-    def help_rows(self) -> list[tuple[str, str]]:
-        return [(b.key_display or b.key, self.HELP_TEXT[b.action]) for b in self.BINDINGS]
-
     # -- the learner thread ------------------------------------------------------------------------
     def start_learning(self, rows: FrameRows | None = None) -> None:
         """(Re)start learning the maze with the config, dropping the old run. rows: the maze
         view's frame_rows(None, maze), if computed."""
-        self.generation += 1
+        self.begin_run()
         self.progress = self.result = self.learner = self.shortest = None
         self.frames = self._last_episode = self._last_moves = 0
-        self.control.new_run()
-        if self.state in ("done", "error"):
-            self.control.run()
-        self.state = "running" if self.control.running else "paused"
         if self.is_mounted:
             if self.inspect_cell is not None:  # the same cell on the new run, if it has one
                 r, c = self.inspect_cell
@@ -324,18 +293,14 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
     def on_finished(self, message: Finished) -> None:
         if message.generation == self.generation:
             self.result = message.result
-            self.state = "done"
-            self.control.pause()
-            self.refresh_stats()
+            self.end_run("done")
 
     def on_failed(self, message: Failed) -> None:
         if message.generation == self.generation:
-            self.state = "error"
-            self.control.pause()
             self.notify(
                 f"learning failed: {message.error}", title="error", severity="error", timeout=10
             )
-            self.refresh_stats()
+            self.end_run("error")
 
     def bar_total(self) -> int:
         """The bar counts episodes, or coverage % when learning runs until covered (as train's)."""
@@ -367,29 +332,7 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
         else:
             self.status.show(self.state)
 
-    # -- actions -----------------------------------------------------------------------------------
-    def action_toggle_run(self) -> None:
-        if self.state in ("done", "error"):
-            self.start_learning()
-            return
-        if self.control.running:
-            self.control.pause()
-            self.state = "paused"
-        else:
-            self.control.run()
-            self.state = "running"
-        self.refresh_stats()
-
-    def action_step(self) -> None:
-        if self.state in ("done", "error"):
-            return
-        self.control.step()
-        self.state = "paused"
-        self.refresh_stats()
-
-    def action_restart(self) -> None:
-        self.start_learning()
-
+    # -- actions (the run keys: tui/keys.py's RunKeys) ---------------------------------------------
     def restart_with(self, **changes) -> bool:
         try:
             config = replace(self.config, **changes)
@@ -423,14 +366,6 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
             extra = f" (heuristic {heuristic})" if heuristic != self.config.heuristic else ""
             self.notify(f"{start} start{extra}: learning restarted")
 
-    def action_faster(self) -> None:
-        self.control.faster()
-        self.refresh_stats()
-
-    def action_slower(self) -> None:
-        self.control.slower()
-        self.refresh_stats()
-
     def action_toggle_layer(self, layer: str) -> None:
         shown = self.view.toggle(layer)
         self.notify(f"{layer} {'shown' if shown else 'hidden'}", timeout=1.5)
@@ -439,18 +374,8 @@ class TmazeApp(InspectorKeys, MazeFiles, App):
         self.panel_shown = not self.panel_shown
         self.apply_layout()
 
-    def action_help(self) -> None:
-        self.push_screen(HelpScreen(self.help_rows()))
-
-    def exit_on_signal(self, status: int) -> None:
-        """SIGINT, SIGTERM or SIGHUP: leave through Textual's teardown, which restores the
-        terminal, with the signal's exit status."""
-        exit_for_signal(self, status)
-
     def on_unmount(self) -> None:
-        # Let the worker leave its wait loop; exclusive workers are cancelled with the app.
-        remove_signal_handlers(asyncio.get_running_loop(), self._signals)
-        self.control.pause()
+        self.disconnect_control()
         self.maze_maker.close()
 
 

@@ -7,7 +7,6 @@ in turn with the same time budget (RunControl.drive_many), so they share the cor
 act on all of them.
 """
 
-import asyncio
 import gc
 import os
 from dataclasses import fields, replace
@@ -15,7 +14,6 @@ from dataclasses import fields, replace
 from rich.text import Text
 from textual import events, work
 from textual.app import App, ComposeResult
-from textual.binding import Binding
 from textual.containers import Grid, Horizontal
 from textual.message import Message
 from textual.widgets import Footer, Static
@@ -26,24 +24,34 @@ from tmaze.core.config import HEURISTICS, STARTS, LearnConfig, validate
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import Maze
 from tmaze.learning.learner import Progress, RunStats
-from tui.help import HelpScreen
+from tui import keys
 from tui.maze_view import MazeView
 from tui.messages import Failed, Finished
 from tui.plots import REDRAW_S, CoveragePlot
-from tui.run_control import DEFAULT_SPEED, RunControl, auto_fps, speed_text
-from tui.terminal import (
-    colour_level,
-    exit_for_signal,
-    exit_on_signals,
-    remove_signal_handlers,
-)
-from tui.widgets import BAD, GOOD, LABEL_STYLE, si
+from tui.run_control import DEFAULT_SPEED, auto_fps, speed_text
+from tui.terminal import colour_level
+from tui.widgets import BAD, GOOD, LABEL_STYLE, STATES, si
 
 os.environ.setdefault("TI_ENABLE_PYBUF", "0")  # as tui/app.py: before taichi's import
 
 MIN_SIZE = (80, 24)
 """The smallest screen compare mode draws in (below it, it says so)."""
 MAX_VARIANTS = 4
+
+COMPARE_HELP_TEXT = {  # what each key does here: to every learner at once
+    "quit": "quit",
+    "help": "this help",
+    "toggle_run": "start or pause every learner",
+    "step": "one chunk of every learner, then pause",
+    "restart": "restart every learner from scratch",
+    "faster": "faster: larger chunks of moves between frames",
+    "slower": "slower: smaller chunks, down to slow motion",
+    "toggle_layer('heat')": "show or hide the value heat maps",
+    "toggle_layer('path')": "show or hide the greedy paths",
+    "toggle_layer('agents')": "show or hide the agents",
+}
+COMPARE_BINDINGS = [b for b in keys.BINDINGS if b.action in COMPARE_HELP_TEXT]
+"""The single view's keys that act on every pane here (the same keys, in the same order)."""
 
 
 def parse_compare(spec: str, config: LearnConfig) -> list[tuple[str, LearnConfig]]:
@@ -91,12 +99,6 @@ def parse_compare(spec: str, config: LearnConfig) -> list[tuple[str, LearnConfig
     return variants
 
 
-def default_learner_factory(maze: Maze, config: LearnConfig, *, shortest: int | None):
-    from tmaze.learning.learner import Learner
-
-    return Learner(maze, config, shortest=shortest)
-
-
 def pane_text(
     progress: Progress | None,
     result: RunStats | None,
@@ -142,7 +144,7 @@ class Pane(Horizontal):
     """
 
 
-class CompareApp(App):
+class CompareApp(keys.RunKeys, App):
     """Two to four learners of one maze, side by side; the keys act on all of them."""
 
     TITLE = "tmaze compare"
@@ -151,30 +153,8 @@ class CompareApp(App):
     #panes.one-row { grid-size: 2 1; }
     #too-small { width: 1fr; height: 1fr; content-align: center middle; }
     """
-    BINDINGS = [
-        Binding("q", "quit", "Quit"),
-        Binding("question_mark", "help", "Help", key_display="?"),
-        Binding("space", "toggle_run", "Run/Pause"),
-        Binding("s", "step", "Step"),
-        Binding("r", "restart", "Restart"),
-        Binding("plus,equals_sign", "faster", "Faster", key_display="+"),
-        Binding("minus", "slower", "Slower", key_display="-"),
-        Binding("m", "toggle_layer('heat')", "Heat"),
-        Binding("p", "toggle_layer('path')", "Path"),
-        Binding("a", "toggle_layer('agents')", "Agents", show=False),
-    ]
-    HELP_TEXT = {
-        "quit": "quit",
-        "help": "this help",
-        "toggle_run": "start or pause every learner",
-        "step": "one chunk of every learner, then pause",
-        "restart": "restart every learner from scratch",
-        "faster": "faster: larger chunks of moves between frames",
-        "slower": "slower: smaller chunks, down to slow motion",
-        "toggle_layer('heat')": "show or hide the value heat maps",
-        "toggle_layer('path')": "show or hide the greedy paths",
-        "toggle_layer('agents')": "show or hide the agents",
-    }
+    BINDINGS = COMPARE_BINDINGS
+    HELP_TEXT = COMPARE_HELP_TEXT
 
     def __init__(
         self,
@@ -196,20 +176,12 @@ class CompareApp(App):
         self.ascii = ascii
         self.fps = fps
         self.show_timings = show_timings
-        self.control = RunControl(running=autostart, speed=speed)
-        self.learner_factory = learner_factory or default_learner_factory
-        self.generation = 0
-        self.state = "paused"
+        self.init_run_state(autostart=autostart, speed=speed, learner_factory=learner_factory)
         self.shortest: int | None = None
         self.learners: list = []
         self.progress: list[Progress | None] = [None] * len(variants)
         self.results: list[RunStats | None] = [None] * len(variants)
-        self._signals: list[int] = []
         self._frozen = False
-
-    @property
-    def speed(self) -> int:
-        return self.control.speed
 
     def compose(self) -> ComposeResult:
         self.views = []
@@ -237,9 +209,7 @@ class CompareApp(App):
         yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
-        loop = asyncio.get_running_loop()
-        self.control.call_on_ui = loop.call_soon_threadsafe
-        self._signals = exit_on_signals(loop, self.exit_on_signal)
+        self.connect_control()
         if self.show_timings:
             self.set_interval(REDRAW_S, self.plot.redraw)
         self.start_learning()
@@ -264,21 +234,17 @@ class CompareApp(App):
 
     # -- learning ----------------------------------------------------------------------------------
     def start_learning(self) -> None:
-        self.generation += 1
+        self.begin_run()
         self.learners = []
         self.progress = [None] * len(self.variants)
         self.results = [None] * len(self.variants)
-        self.control.new_run()
-        if self.state in ("done", "error"):
-            self.control.run()
-        self.state = "running" if self.control.running else "paused"
         if self.is_mounted:
             for view in self.views:
                 view.set_maze(self.maze)
             self.plot.clear()
             self.apply_layout()
         self._learn(self.generation)
-        self.refresh_numbers()
+        self.refresh_stats()
 
     @work(thread=True, exclusive=True, group="learn", exit_on_error=False)
     def _learn(self, generation: int) -> None:
@@ -318,7 +284,7 @@ class CompareApp(App):
 
     def _set_shortest(self, shortest: int | None) -> None:
         self.shortest = shortest
-        self.refresh_numbers()
+        self.refresh_stats()
 
     def on_pane_frame(self, message: "PaneFrame") -> None:
         self.call_after_refresh(self.control.ui_drew)
@@ -333,27 +299,24 @@ class CompareApp(App):
             self.views[i].update_snapshot(p.snapshot, message.rows)
         if p.coverage_pct is not None:
             self.plot.append(i, p.episode, p.coverage_pct)
-        self.refresh_numbers(i)
+        self.refresh_stats(i)
 
     def on_pane_finished(self, message: "PaneFinished") -> None:
         if message.generation == self.generation:
             self.results[message.index] = message.result
-            self.refresh_numbers(message.index)
+            self.refresh_stats(message.index)
 
     def on_finished(self, message: Finished) -> None:
         if message.generation == self.generation:
-            self.state = "done"
-            self.control.pause()
-            self.refresh_numbers()
+            self.end_run("done")
 
     def on_failed(self, message: Failed) -> None:
         if message.generation == self.generation:
-            self.state = "error"
-            self.control.pause()
             self.notify(f"learning failed: {message.error}", severity="error", timeout=10)
-            self.refresh_numbers()
+            self.end_run("error")
 
-    def refresh_numbers(self, only: int | None = None) -> None:
+    def refresh_stats(self, only: int | None = None) -> None:
+        """The panes' numbers (only: of that pane), and the state and speed below them."""
         if not self.is_mounted:
             return
         for i, (_, config) in enumerate(self.variants):
@@ -367,55 +330,13 @@ class CompareApp(App):
                         self.show_timings,
                     )
                 )
-        state = {
-            "running": "▶ learning",
-            "paused": "⏸ paused (space: run, s: step)",
-            "done": "■ done",
-            "error": "✖ error (r: restart)",
-        }[self.state]
+        state = STATES[self.state][0]
         self.status.update(Text(f" {state} · speed {speed_text(self.speed)}", style="bold"))
 
-    # -- keys --------------------------------------------------------------------------------------
-    def action_toggle_run(self) -> None:
-        if self.state in ("done", "error"):
-            self.start_learning()
-            return
-        if self.control.running:
-            self.control.pause()
-            self.state = "paused"
-        else:
-            self.control.run()
-            self.state = "running"
-        self.refresh_numbers()
-
-    def action_step(self) -> None:
-        if self.state in ("done", "error"):
-            return
-        self.control.step()
-        self.state = "paused"
-        self.refresh_numbers()
-
-    def action_restart(self) -> None:
-        self.start_learning()
-
-    def action_faster(self) -> None:
-        self.control.faster()
-        self.refresh_numbers()
-
-    def action_slower(self) -> None:
-        self.control.slower()
-        self.refresh_numbers()
-
+    # -- keys (the run keys: tui/keys.py's RunKeys) ------------------------------------------------
     def action_toggle_layer(self, layer: str) -> None:
         for view in self.views:
             view.toggle(layer)
-
-    def action_help(self) -> None:
-        rows = [(b.key_display or b.key, self.HELP_TEXT[b.action]) for b in self.BINDINGS]
-        self.push_screen(HelpScreen(rows))
-
-    def exit_on_signal(self, status: int) -> None:
-        exit_for_signal(self, status)
 
     def summary(self) -> str:
         lines = []
@@ -432,8 +353,7 @@ class CompareApp(App):
         return "\n".join(lines)
 
     def on_unmount(self) -> None:
-        remove_signal_handlers(asyncio.get_running_loop(), self._signals)
-        self.control.pause()
+        self.disconnect_control()
 
 
 class PaneFrame(Message):

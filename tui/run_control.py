@@ -33,6 +33,13 @@ DRAW_WAIT_S = 0.25
 """The longest the worker waits for the UI to draw (a hidden or busy screen must not stall it)."""
 
 
+def default_learner_factory(maze, config, *, shortest: int | None):
+    """The Learner of one run (the apps take another factory for tests)."""
+    from tmaze.learning.learner import Learner
+
+    return Learner(maze, config, shortest=shortest)
+
+
 def auto_fps(cells: int) -> float:
     """20 frames/s, 10 for big mazes: each frame costs the learner a snapshot, which grows
     with the maze."""
