@@ -386,9 +386,9 @@ def scale_main(a) -> int:
 
     sizes = [int(x) for x in a.scale_sizes.split(",")]
     specs = bench.plan(("scale",), sizes=sizes, repeats=a.repeats)
+    from tmaze.batch import experiment_runs as pipeline
     from tmaze.batch.runner import SweepProgress
     from tmaze.core.progress import ProgressLine
-    from tmaze.experiments import pipeline
 
     records, _ = pipeline.run_specs(specs, progress=SweepProgress(ProgressLine("scale")))
     print(report.render_tables(records))

@@ -48,13 +48,12 @@ def worker(workload: str, engine: str, threads: int, agents: int) -> dict:
     except ImportError:  # a --baseline tree from before the layer folders
         from tmaze import bench
 
-    specs = bench.plan(
-        bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload], overrides=dict(threads=threads, agents=agents or None)
-    )
+    overrides = dict(threads=threads, agents=agents or None)
+    specs = bench.plan(bench.PAPER_EXPERIMENTS, sizes=WORKLOADS[workload], overrides=overrides)
     t, cpu = time.perf_counter(), cpu_seconds()
     try:
+        from tmaze.batch import experiment_runs as pipeline
         from tmaze.batch import run_payload
-        from tmaze.experiments import pipeline
     except ImportError:  # a --baseline tree from before the batch pipeline
         runner = bench.learn_tmaze if engine == "async" else None
         result = bench.sweep(specs, runner=runner)

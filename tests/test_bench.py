@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from helpers import DATA, ROOT
 
+from tmaze.batch import experiment_runs as pipeline
 from tmaze.batch import run_payload
 from tmaze.cli import main
 from tmaze.cli.bench_command import run_bench
@@ -20,7 +21,6 @@ from tmaze.core.maze import load
 from tmaze.core.metrics import bfs_distances
 from tmaze.experiments import numpy_reference as ref
 from tmaze.experiments import paper as bench
-from tmaze.experiments import pipeline
 from tmaze.records import record as rec
 from tmaze.records import report
 

@@ -178,8 +178,8 @@ LAYERS = {
     "records": 2,
     "learning": 3,
     "gym": 3,
-    "batch": 4,
-    "experiments": 5,
+    "experiments": 4,
+    "batch": 5,
     "cli": 6,
     "tui": 6,
 }

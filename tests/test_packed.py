@@ -297,8 +297,8 @@ def test_train_deterministic_refuses_a_time_limit(capsys):
 
 
 def bench_records(threads: int) -> list:
+    from tmaze.batch import experiment_runs as pipeline
     from tmaze.experiments import paper as bench
-    from tmaze.experiments import pipeline
 
     specs = bench.plan(
         ("heuristics", "init"),

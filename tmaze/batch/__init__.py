@@ -2,7 +2,9 @@
 
 One job per module:
 - jobs: a job and its job_id, lists of jobs, shards;
-- spec: parse and validate a spec, expand it into jobs;
+- spec: parse and validate a spec, expand it into jobs (spec_values: the checks of its values);
+- builtin: a spec naming a built-in experiment (tmaze.experiments.paper), and the one conversion of
+  planned runs into jobs; experiment_runs: those jobs run to memory (`tmaze bench`, figure3, ...);
 - results: the JSONL results file, its lock, its repair, reading it (for resume and report);
 - worker: running one job, wherever it runs (timeout, progress, failed records);
 - executors: serial, a local process pool, Dask; jobs in, records out as each ends;
@@ -20,7 +22,8 @@ from tmaze.batch.executors import run_dask, run_pool, run_serial, threads_per_wo
 from tmaze.batch.jobs import Job, Spec, job_id, list_jobs, parse_shard, pending_jobs, shard
 from tmaze.batch.results import ResultsFile, read_report, read_results
 from tmaze.batch.runner import Summary, SweepProgress, run_sweep
-from tmaze.batch.spec import MAX_JOBS, load_spec, parse_spec
+from tmaze.batch.spec import load_spec, parse_spec
+from tmaze.batch.spec_values import MAX_JOBS
 from tmaze.batch.status import format_status, sweep_status
 from tmaze.batch.stop import Stop
 from tmaze.batch.worker import Abandoned, failed_record, run_payload

@@ -38,12 +38,12 @@ def add_batch_parser(subparsers) -> None:
         "batch",
         help="run a sweep spec unattended: resumable, safe to interrupt",
         description="Run every job of a sweep spec (TOML, or JSON when named *.json): mazes x the "
-        "cross product of the [config] lists x repeats. Each finished job appends one "
-        "JSON line to the results file, fsynced, so a crash loses at most the "
-        "running jobs; running the same command again skips the jobs already "
-        "recorded. Progress goes to stderr (a bar on a terminal, plain lines in a "
-        "log), nothing to stdout. "
-        "SIGINT, SIGTERM and SIGHUP stop after writing what finished (exit 130, 143, "
+        "cross product of the [config] lists x repeats, or the runs of a built-in experiment "
+        '(`experiment = "heuristics"`: `tmaze bench --print-spec` writes one). Each finished '
+        "job appends one JSON line to the results file, fsynced, so a crash loses at most the "
+        "running jobs; running the same command again skips the jobs already recorded. "
+        "Progress goes to stderr (a bar on a terminal, plain lines in a log), nothing to "
+        "stdout. SIGINT, SIGTERM and SIGHUP stop after writing what finished (exit 130, 143, "
         "129; a SIGHUP ignored by nohup stays ignored); exit 1 when some job failed, 0 when "
         "all succeeded. --detach runs it in a session of its own and returns at once.",
         examples="""
@@ -56,6 +56,7 @@ def add_batch_parser(subparsers) -> None:
   tmaze batch sweep.toml --hosts lab1,lab2,alice@lab3:2222
   tmaze batch sweep.toml --hosts-file hosts.txt --detach
   tmaze batch sweep.toml --scheduler tcp://10.0.0.5:8786
+  tmaze bench --sizes 10:55 --print-spec > sizes.toml && tmaze batch sizes.toml --workers 2
 """,
     )
     p.add_argument("spec", metavar="SPEC", help="sweep spec file (TOML; JSON when named *.json)")

@@ -39,6 +39,7 @@ def add_bench_parser(subparsers) -> None:
   tmaze bench --experiment heuristics --sizes 7,17,27 --repeats 1 --reference
   tmaze bench --agents 8 --figures figs/        # many agents per run; figures in moves
   tmaze bench --figures figs/ --figures-time --log-scale   # the figures in seconds
+  tmaze bench --sizes 10:55 --print-spec > sizes.toml && tmaze batch sizes.toml --hosts lab1,lab2
 """,
     )
     p.add_argument(
@@ -82,7 +83,11 @@ def add_bench_parser(subparsers) -> None:
         "maze per size and repeat)",
     )
     add_learn_arguments(p)
-    o = p.add_argument_group("output")
+    _add_output_options(p.add_argument_group("output"))
+    _set_bench_defaults(p)
+
+
+def _add_output_options(o) -> None:
     o.add_argument(
         "--json",
         metavar="FILE",
@@ -107,7 +112,12 @@ def add_bench_parser(subparsers) -> None:
     o.add_argument("--no-plot", dest="plot", action="store_false", help="tables only")
     add_figure_options(o)
     o.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
-    _set_bench_defaults(p)
+    o.add_argument(
+        "--print-spec",
+        action="store_true",
+        help="print these runs as a sweep spec (TOML) on stdout and run nothing: `tmaze batch "
+        "SPEC` runs the same jobs into the same records, resumable, sharded or on --hosts",
+    )
 
 
 def _set_bench_defaults(p) -> None:
@@ -130,6 +140,8 @@ def cmd_bench(args) -> int:
         raise TmazeError("--sizes and --mazes exclude each other (the files have their sizes)")
     check_figure_options(args)
     overrides = learn_overrides(args)
+    if args.print_spec:
+        return print_spec(args, overrides)
     return run_bench(
         experiments,
         sizes=sizes,
@@ -151,6 +163,28 @@ def cmd_bench(args) -> int:
     )
 
 
+def print_spec(args, overrides) -> int:
+    """`--print-spec`: the spec of these runs (tmaze.batch.builtin), checked by parsing it."""
+    import os
+
+    from tmaze.batch import builtin
+
+    text = builtin.spec_text(
+        args.experiment,
+        sizes=args.sizes,
+        repeats=args.repeats,
+        seed=args.seed or 0,
+        kind=args.kind,
+        same_maze=args.same_maze or None,
+        maze_folder=os.path.abspath(args.mazes) if args.mazes else None,
+        preset=args.preset,
+        overrides=overrides,
+    )
+    sys.stdout.write(text)
+    sys.stdout.flush()
+    return 0
+
+
 def run_bench(
     experiments,
     json_path=None,
@@ -167,10 +201,11 @@ def run_bench(
     and the "reproduced?" block of the paper's findings. Returns the exit status (130 after a
     Ctrl-C, 143 after SIGTERM, 129 after SIGHUP, with the finished runs kept and written).
     `plan_args` are tmaze.experiments.paper.plan's, plus `run_job` and `reference_cap` for
-    tmaze.experiments.pipeline.run_specs."""
+    tmaze.batch.experiment_runs.run_specs."""
+    from tmaze.batch import experiment_runs
     from tmaze.batch.runner import SweepProgress
     from tmaze.core.progress import ProgressLine
-    from tmaze.experiments import findings, pipeline
+    from tmaze.experiments import findings
     from tmaze.experiments import paper as bench
     from tmaze.records import record as rec
     from tmaze.records import report
@@ -180,7 +215,7 @@ def run_bench(
     reference_cap = plan_args.pop("reference_cap", None)
     specs = bench.plan(experiments, **plan_args)
     t0 = time.monotonic()
-    records, summary = pipeline.run_specs(
+    records, summary = experiment_runs.run_specs(
         specs,
         progress=SweepProgress(ProgressLine("bench", quiet=quiet)),
         reference_cap=reference_cap,

@@ -6,7 +6,7 @@ Two experiments (the paper's Tables I and II; docs/algorithm.md):
 * `init`: the paper's Figure 4. Fixed vs varied start, Table II; time and coverage % vs size.
 
 `plan` lists a sweep's runs as RunSpecs (experiment, variant, size, repeat, seeds, config), the
-built-in specs that tmaze.experiments.pipeline turns into batch jobs and runs. Mazes are the
+built-in specs that tmaze.batch.experiment_runs turns into batch jobs and runs. Mazes are the
 `paper` kind of tmaze.core.generate (what made the figures), square, with a seed derived from (base
 seed, size, repeat), so every machine learns the same mazes; every variant of a (size, repeat)
 learns the same maze with the same learning seed.

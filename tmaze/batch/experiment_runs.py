@@ -1,12 +1,14 @@
-"""The paper's experiments through the batch pipeline: planned runs -> batch jobs -> the batch
-executors -> records, with the batch progress line.
+"""The built-in experiments run to memory (`tmaze bench`, and the API's run_experiment, figure3,
+figure4 and scale): planned runs -> batch jobs -> the batch executors -> records, with the batch
+progress line.
 
-`run_specs(plan(...))` turns each planned run (tmaze.experiments.paper.RunSpec) into the
-tmaze.batch.Job that `tmaze batch` would run for the same maze and config, and runs the jobs
-through the same executors: the packed engine in this process when every job allows it, else one
-after the other in this process. Records come back in plan order, with the fields bench records
-have always had (experiment, variant, row, size, repeat, impl), to memory; `tmaze bench` writes
-them to --json / --csv and draws its tables from them with the report code.
+`run_specs(plan(...))` turns each planned run (tmaze.experiments.paper.RunSpec) into the job
+`tmaze batch` runs for a spec naming the experiment (tmaze.batch.builtin.make_jobs), and runs the
+jobs through the same executors: the packed engine in this process when every job allows it, else
+one after the other in this process. Records come back in plan order, the same records a `tmaze
+batch` run of the experiment's spec writes (job_id, experiment, variant, row, size, repeat,
+impl, status beside the run's own); `tmaze bench` writes them to --json / --csv and draws its
+tables from them with the report code.
 
 With many mazes, a child process makes them (and their BFS) while this one starts Taichi and
 compiles the packed kernel.
@@ -17,7 +19,7 @@ from dataclasses import replace
 
 from tmaze.batch import executors
 from tmaze.batch import packed_jobs as packed
-from tmaze.batch.jobs import Job, job_id
+from tmaze.batch.builtin import make_jobs, spec_labels
 from tmaze.batch.runner import Summary, SweepProgress
 from tmaze.batch.stop import Stop
 from tmaze.core import metrics
@@ -28,37 +30,6 @@ from tmaze.experiments.maze_prep import prepare
 from tmaze.experiments.paper import plan
 from tmaze.learning.many_runs import unpackable, warm_up
 from tmaze.records import record as rec
-
-
-def spec_labels(spec) -> dict:
-    """The fields a bench record has beside the run's own."""
-    return dict(
-        experiment=spec.experiment,
-        variant=spec.variant,
-        row=spec.row,
-        size=spec.size,
-        repeat=spec.repeat,
-    )
-
-
-def make_jobs(specs, mazes) -> list[Job]:
-    """The batch job of each planned run; `mazes[spec.maze_key()]` is (maze, meta, shortest)."""
-    jobs = []
-    for spec in specs:
-        maze, meta, _ = mazes[spec.maze_key()]
-        jobs.append(
-            Job(
-                job_id(meta["digest"], spec.config),
-                maze,
-                meta,
-                spec.config,
-                repeat=spec.repeat,
-                varied={"variant": spec.variant, "size": spec.row},
-                experiment=spec.experiment,
-                labels=dict(spec_labels(spec), impl="tmaze"),
-            )
-        )
-    return jobs
 
 
 def reference_record(spec, maze, meta, move_cap) -> dict:
