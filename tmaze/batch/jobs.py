@@ -8,8 +8,9 @@ execution setting). Shards split jobs by job_id alone, so every host agrees on t
 import hashlib
 import json
 import os
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 
+from tmaze.core.config import config_dict
 from tmaze.core.errors import TmazeError
 
 
@@ -58,7 +59,7 @@ class Job:
 
     def payload(self, threads: int | None = None) -> dict:
         """What a worker needs, as plain data (numpy array, dicts): no engine objects."""
-        config = asdict(self.config)
+        config = config_dict(self.config)
         if threads is not None and not config["threads"]:
             config["threads"] = int(threads)
         return {
@@ -104,7 +105,7 @@ class Spec:
 def job_id(maze_digest: str, config) -> str:
     """A stable name for (maze, config): 16 hex digits of a SHA-256 over canonical JSON. `threads`
     is not part of it (an execution setting; see the module docstring)."""
-    condition = {k: v for k, v in asdict(config).items() if k != "threads"}
+    condition = {k: v for k, v in config_dict(config).items() if k != "threads"}
     text = json.dumps({"maze": maze_digest, "config": condition}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -238,10 +238,16 @@ taken from the host, so a config names the same run on any machine (8 fills 2 co
 the last long episodes of a run leave a thread idle)."""
 
 
+def config_dict(config: LearnConfig) -> dict:
+    """The fields as a dict: a shallow copy, for every value is plain (asdict would deep-copy each
+    one, for every job and record of a sweep)."""
+    return {f.name: getattr(config, f.name) for f in fields(config)}
+
+
 def resolve_agents(config: LearnConfig) -> LearnConfig:
     """The config with `agents = 0` made AUTO_AGENTS: the part of `resolve` that a job's identity
     may depend on (threads are an execution setting)."""
-    return replace(config, agents=config.agents or AUTO_AGENTS)
+    return config if config.agents else replace(config, agents=AUTO_AGENTS)
 
 
 def resolve(config: LearnConfig) -> LearnConfig:

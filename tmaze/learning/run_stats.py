@@ -3,7 +3,7 @@ place a finished run becomes one (tmaze.learning.learner's Learner, tmaze.learni
 
 from dataclasses import dataclass, field, fields
 
-from tmaze.core.config import LearnConfig
+from tmaze.core.config import LearnConfig, config_dict
 
 
 @dataclass(frozen=True)
@@ -34,10 +34,9 @@ class RunStats:
     anywhere)."""
 
     def to_record(self) -> dict:
-        # shallow: every field, the config's included, is a plain value (asdict would deep-copy
-        # every one, for every record of a sweep)
+        # shallow: every field, the config's included, is a plain value
         record = {f.name: getattr(self, f.name) for f in fields(self)}
-        record["config"] = {f.name: getattr(self.config, f.name) for f in fields(self.config)}
+        record["config"] = config_dict(self.config)
         record["seed"] = self.config.seed
         return record
 
