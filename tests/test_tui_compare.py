@@ -113,7 +113,7 @@ def test_four_learners_side_by_side_learn_as_each_would_alone():
 
 def test_pause_and_step_act_on_every_pane():
     maze = maze21()
-    variants = parse_compare("agents=1,2", config(episodes=10**6))
+    variants = parse_compare("agents=1,2", config(episodes=10**9))
 
     async def run():
         app = CompareApp(maze, variants, show_timings=False, autostart=False)
@@ -187,7 +187,7 @@ def test_each_run_key_acts_the_same_in_the_single_and_the_compare_view(make):
     step does nothing once the run is done, and space then starts it again."""
 
     async def paused_run():
-        app = make(autostart=False, episodes=10**6)
+        app = make(autostart=False, episodes=10**9)
         async with app.run_test(size=(120, 40)) as pilot:
             await pilot.pause(0.3)
             assert app.state == "paused" and moves_shown(app) == 0
