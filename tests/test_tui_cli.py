@@ -178,6 +178,7 @@ def test_big_maze_in_tmux_is_braille_cell_for_cell():
 def captured_app(monkeypatch):
     """Pretend to have a terminal and capture the app `tmaze tui` would run."""
     import tui.app
+    import tui.compare
 
     seen = {}
 
@@ -187,6 +188,7 @@ def captured_app(monkeypatch):
     monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)
     monkeypatch.setattr(sys.stdin, "isatty", lambda: True, raising=False)
     monkeypatch.setattr(tui.app.TmazeApp, "run", fake_run)
+    monkeypatch.setattr(tui.compare.CompareApp, "run", fake_run)
     return seen
 
 
@@ -221,6 +223,37 @@ def test_training_options_reach_the_app(captured_app):
     )
     assert app.ascii and not app.control.running and app.speed == 1
     assert app.maze.height == 15
+
+
+def test_compare_mode_gets_the_single_views_display_options(captured_app, capsys, monkeypatch):
+    """--ascii, --paused, --speed and --fps reach compare mode as they reach the single view;
+    after the screen closes compare mode says of each variant whether it finished, the single
+    view says nothing without a finished run."""
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)  # capsys' stdout
+    shown = ["--ascii", "--paused", "--speed", "2", "--fps", "5"]
+    maze = str(DATA / "maze15x15.txt")
+    apps = []
+    for extra in ([], ["--compare", "agents=1,2"]):
+        assert main(["tui", maze, *shown, *extra]) == 0
+        apps.append(captured_app["app"])
+    single, compare = apps
+    assert type(compare).__name__ == "CompareApp" and len(compare.variants) == 2
+    for app in apps:
+        assert app.ascii and not app.control.running and app.speed == 1 and app.fps == 5.0
+    assert compare.colours == single.colours
+    lines = capsys.readouterr().out.splitlines()
+    assert lines == [f"{maze} [agents 1]: no finished run", f"{maze} [agents 2]: no finished run"]
+
+
+def test_generate_and_tui_offer_the_generators_kinds_with_one_default():
+    from tmaze.cli import build_parser
+    from tmaze.core.generate import KINDS
+
+    commands = build_parser()._subparsers._group_actions[0].choices
+    for name in ("generate", "tui"):
+        (kind,) = [a for a in commands[name]._actions if a.dest == "kind"]
+        assert tuple(kind.choices) == KINDS and kind.default == "perfect"
+        assert kind.help.endswith("(default: perfect)")
 
 
 def test_without_a_maze_a_generated_one(captured_app):

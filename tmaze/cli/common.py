@@ -91,21 +91,15 @@ def maze_size(text: str) -> tuple[int, int]:
 
 
 def add_maze_arguments(parser: argparse.ArgumentParser, required: bool = True) -> None:
-    """MAZE, --format, --start-cell, --goal-cell, --max-cells: for every command reading a maze."""
-    from tmaze.core.maze import DEFAULT_MAX_CELLS
-
-    if required:
-        parser.add_argument(
-            "maze", metavar="MAZE", help="maze file (paper 0/1 format or ASCII art)"
-        )
-    else:
-        parser.add_argument(
-            "maze",
-            metavar="MAZE",
-            nargs="?",
-            default=None,
-            help="maze file (paper 0/1 format or ASCII art)",
-        )
+    """MAZE, --format, --start-cell, --goal-cell, --max-cells: for every command reading a maze.
+    required=False: MAZE may be left out (None)."""
+    parser.add_argument(
+        "maze",
+        metavar="MAZE",
+        nargs=None if required else "?",
+        default=None,
+        help="maze file (paper 0/1 format or ASCII art)",
+    )
     g = parser.add_argument_group("maze options")
     g.add_argument(
         "--format",
@@ -127,12 +121,30 @@ def add_maze_arguments(parser: argparse.ArgumentParser, required: bool = True) -
         default=None,
         help="goal cell (default: G/E marker, else H-2,W-2 stepping up-left until free)",
     )
-    g.add_argument(
+    add_max_cells_argument(g, "mazes")
+
+
+def add_max_cells_argument(group, refused: str) -> None:
+    """--max-cells, the one bound on a maze's cells for loading and generating; `refused` says
+    what it refuses ("mazes", "to generate mazes")."""
+    from tmaze.core.maze import DEFAULT_MAX_CELLS
+
+    group.add_argument(
         "--max-cells",
         type=positive_int,
         metavar="N",
         default=DEFAULT_MAX_CELLS,
-        help=f"refuse mazes with more cells (default: {DEFAULT_MAX_CELLS})",
+        help=f"refuse {refused} with more cells (default: {DEFAULT_MAX_CELLS})",
+    )
+
+
+def add_kind_argument(group, what: str, default: str = "perfect") -> None:
+    """--kind, the generator of the mazes a command makes (tmaze.core.generate.KINDS); `what`
+    begins its help, which ends with the default."""
+    from tmaze.core.generate import KINDS
+
+    group.add_argument(
+        "--kind", choices=KINDS, default=default, help=f"{what} (default: {default})"
     )
 
 
@@ -236,10 +248,6 @@ def require_learnable(maze, config) -> None:
     check_memory(config, maze.height * maze.width)
     if config.start == "fixed" and metrics.shortest_path_length(maze) is None:
         raise TmazeError(f"{maze.source}: the start {maze.start} cannot reach the goal {maze.goal}")
-
-
-# The tui command's name for it (kept so cli/tui_command.py needs no change).
-require_reachable_goal = require_learnable
 
 
 # ------------------------------------------------------------------------------------------------

@@ -3,19 +3,19 @@
 import sys
 
 from tmaze.cli.common import (
+    add_kind_argument,
+    add_max_cells_argument,
     add_maze_arguments,
     declare_paths,
     load_maze,
     make_subparser,
     maze_size,
     parse_cell,
-    positive_int,
     seed_int,
     warn,
 )
 from tmaze.core.errors import TmazeError
 from tmaze.core.io import strict_json
-from tmaze.core.maze import DEFAULT_MAX_CELLS
 
 
 def add_info_parser(subparsers) -> None:
@@ -116,19 +116,8 @@ def add_generate_parser(subparsers) -> None:
     p.add_argument(
         "--seed", type=seed_int, default=0, help="random seed, 0 .. 2**64-1 (default: 0)"
     )
-    p.add_argument(
-        "--max-cells",
-        type=positive_int,
-        metavar="N",
-        default=DEFAULT_MAX_CELLS,
-        help=f"refuse to generate mazes with more cells (default: {DEFAULT_MAX_CELLS})",
-    )
-    p.add_argument(
-        "--kind",
-        choices=("perfect", "paper"),
-        default="perfect",
-        help="generator (default: perfect)",
-    )
+    add_max_cells_argument(p, "to generate mazes")
+    add_kind_argument(p, "generator")
     p.add_argument(
         "--braid",
         type=float,

@@ -4,6 +4,7 @@ import os
 import sys
 
 from tmaze.cli.common import (
+    add_kind_argument,
     add_learn_arguments,
     add_maze_arguments,
     config_from_args,
@@ -11,7 +12,7 @@ from tmaze.cli.common import (
     load_maze,
     make_subparser,
     maze_size,
-    require_reachable_goal,
+    require_learnable,
 )
 from tmaze.core.errors import TmazeError
 
@@ -52,12 +53,7 @@ def add_tui_parser(subparsers) -> None:
         metavar="SIZE",
         help="N or HxW of the generated maze when no MAZE is given, and of `n` (default: 21)",
     )
-    t.add_argument(
-        "--kind",
-        choices=("perfect", "paper"),
-        default="perfect",
-        help="generator of the generated maze and of `n` (default: perfect)",
-    )
+    add_kind_argument(t, "generator of the generated maze and of `n`")
     t.add_argument(
         "--maze-seed",
         type=int,
@@ -127,9 +123,9 @@ def cmd_tui(args) -> int:
 
         variants = parse_compare(args.compare, config)
         for _, variant in variants:
-            require_reachable_goal(maze, variant)
+            require_learnable(maze, variant)
     else:
-        require_reachable_goal(maze, config)
+        require_learnable(maze, config)
     from tui.app import make_app
     from tui.run_control import DEFAULT_SPEED, SPEEDS
     from tui.terminal import colour_level, under_web_driver
@@ -152,34 +148,18 @@ def cmd_tui(args) -> int:
     colours = colour_level()
     if colours == "mono":
         os.environ.setdefault("NO_COLOR", "1")  # a terminal without colours: Textual's greys too
+    options = dict(
+        ascii=args.ascii, colours=colours, autostart=not args.paused, speed=speed, fps=args.fps
+    )
     if variants is not None:
         from tui.compare import CompareApp
 
-        app = CompareApp(
-            maze,
-            variants,
-            ascii=args.ascii,
-            colours=colours,
-            autostart=not args.paused,
-            speed=speed,
-            fps=args.fps,
-        )
-        app.run()
-        if not under_web_driver():  # (there stdout is the browser's channel)
-            print(app.summary())
-        return int(app.return_code or 0)
-    app = make_app(
-        maze,
-        config,
-        ascii=args.ascii,
-        colours=colours,
-        autostart=not args.paused,
-        speed=speed,
-        fps=args.fps,
-        kind=args.kind,
-        maze_seed=args.maze_seed,
-    )
+        app = CompareApp(maze, variants, **options)
+    else:
+        app = make_app(maze, config, kind=args.kind, maze_seed=args.maze_seed, **options)
     app.run()
-    if app.result is not None and not under_web_driver():
+    # compare mode says of every variant whether it finished; the single view only of a result
+    said = variants is not None or app.result is not None
+    if said and not under_web_driver():  # (there stdout is the browser's channel)
         print(app.summary())
     return int(app.return_code or 0)
