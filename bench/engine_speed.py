@@ -24,7 +24,10 @@ the tables show medians over --repeats rounds.
 `--scale` runs the scale benchmark instead: seconds to full coverage of perfect mazes
 of growing size with and without replay (tmaze/experiments/paper.py's `scale` experiment), next to
 scale_replay.c in the same run:
-`bench/engine_speed.py --scale --scale-sizes 101,201,401 --repeats 1`.
+`bench/engine_speed.py --scale --scale-sizes 101,201,401 --repeats 1`. `--scale-engines
+async,packed` runs the sweep twice: as the experiment defines it (a 120 s learning time limit:
+the asynchronous engine, all threads on one run after the other) and without the time limit (the
+packed engine: one thread per run, the threads filled with runs), with each sweep's wall time.
 """
 
 import argparse
@@ -324,6 +327,12 @@ def main(argv=None) -> int:
         help="the scale benchmark instead (seconds to full coverage vs size)",
     )
     p.add_argument("--scale-sizes", default="101,201,401", help="for --scale (default 101,201,401)")
+    p.add_argument(
+        "--scale-engines",
+        default="async",
+        help="for --scale: async (the experiment's 120 s time limit), packed (no time limit: every "
+        "run to full coverage, one thread each), or async,packed (default async)",
+    )
     a = p.parse_args(argv)
     if a.worker:
         return worker(a.worker)
@@ -381,17 +390,28 @@ C_SCALE_AGENTS, C_SCALE_EPS = 64, 0.3
 def scale_main(a) -> int:
     """Seconds to full coverage vs size: tmaze's `scale` experiment (plain vs replay) and
     scale_replay.c (REPLAY 0 and 2) in the same run."""
+    from tmaze.batch import experiment_runs as pipeline
+    from tmaze.batch.runner import SweepProgress
+    from tmaze.core.progress import ProgressLine
     from tmaze.experiments import paper as bench
     from tmaze.records import report
 
     sizes = [int(x) for x in a.scale_sizes.split(",")]
-    specs = bench.plan(("scale",), sizes=sizes, repeats=a.repeats)
-    from tmaze.batch import experiment_runs as pipeline
-    from tmaze.batch.runner import SweepProgress
-    from tmaze.core.progress import ProgressLine
-
-    records, _ = pipeline.run_specs(specs, progress=SweepProgress(ProgressLine("scale")))
-    print(report.render_tables(records))
+    records = []
+    for engine in a.scale_engines.split(","):
+        overrides = dict(time_limit_s=0.0) if engine == "packed" else {}
+        specs = bench.plan(("scale",), sizes=sizes, repeats=a.repeats, overrides=overrides)
+        t = time.perf_counter()
+        runs, _ = pipeline.run_specs(specs, progress=SweepProgress(ProgressLine("scale")))
+        wall = time.perf_counter() - t
+        learning = sum(r["learning_time_s"] for r in runs)
+        engines = ", ".join(sorted({r["engine"] for r in runs}))
+        print(report.render_tables(runs))
+        print(
+            f"{engine}: {len(runs)} runs on the {engines} engine in {wall:.1f} s of wall time "
+            f"({learning:.1f} s of learning in all), load average {os.getloadavg()[0]:.1f}\n"
+        )
+        records += runs
     c_runs = []
     if not a.no_c:
         problem = c_reference.available()

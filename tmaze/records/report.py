@@ -332,11 +332,11 @@ def _heading(exp, g) -> str:
     def config(key) -> str:
         return values(lambda r: r["config"][key])
 
+    threads = values(lambda r: r.get("threads") or r["config"]["threads"] or "all")
     return (
         f"{_title(exp)}: {config('episodes')} episodes, {config('max_moves')} max moves, decay "
         f"{config('decay')}, gamma {config('gamma')}, ties {config('tie_break')}, "
-        f"{values(lambda r: r.get('threads') or r['config']['threads'] or 'all')} threads; "
-        f"{protocol_text(g)}"
+        f"{threads} thread{'' if threads == '1' else 's'}; {protocol_text(g)}"
     )
 
 
