@@ -449,3 +449,20 @@ def test_a_fifo_or_folder_beside_the_results_is_refused_not_waited_on(tmp_path, 
             os.rmdir(tmp_path / name)
         else:
             os.unlink(tmp_path / name)
+
+
+@pytest.mark.timeout(30)
+def test_a_fifo_as_the_pidfile_or_log_is_not_waited_on_at_the_end(tmp_path, monkeypatch):
+    from tmaze.batch import detach
+
+    pidfile, log = tmp_path / "results.pid", tmp_path / "results.log"
+    os.mkfifo(pidfile)
+    os.mkfifo(log)
+    monkeypatch.setenv("TMAZE_PIDFILE", str(pidfile))
+    with detach.pidfile_of_this_process():
+        pass
+    assert pidfile.exists()  # not the sweep's pid: left as it is, and nothing blocked
+    assert detach._tail(log) == ""
+    log.unlink()
+    log.write_text("one\ntwo\n" + "x" * 10_000 + "\nthree\nfour\n")
+    assert detach._tail(log, 2) == "three / four"

@@ -29,6 +29,7 @@ import sys
 import time
 
 from tmaze.core.errors import TmazeError
+from tmaze.core.io import open_regular, read_regular
 
 READY_WAIT_S = 60.0
 """How long --detach waits for the child to load the spec and open the results file before it
@@ -45,10 +46,11 @@ def log_and_pid_paths(output) -> tuple[str, str]:
 
 
 def _tail(path, lines: int = 3) -> str:
-    try:
-        with open(path, "rb") as f:
-            text = f.read()[-4000:].decode("utf-8", "replace")
-    except OSError:
+    try:  # a regular file only: a FIFO in its place must not hang the hand-over
+        with open_regular(path, what="log") as f:
+            f.seek(max(0, os.fstat(f.fileno()).st_size - 4000))
+            text = f.read(4000).decode("utf-8", "replace")
+    except (OSError, TmazeError):
         return ""
     return " / ".join(text.strip().splitlines()[-lines:])
 
@@ -193,9 +195,8 @@ class Handover:
 
 
 def _remove_pidfile(path: str, pid: int) -> None:
-    with contextlib.suppress(OSError, ValueError):
-        with open(path) as f:
-            mine = int(f.read().strip() or 0) == pid
+    with contextlib.suppress(OSError, ValueError):  # TmazeError is a ValueError
+        mine = int(read_regular(path, 64, "pidfile").strip() or 0) == pid
         if mine:
             os.unlink(path)
 
