@@ -102,6 +102,37 @@ def test_fuzz_json_specs_expand_or_are_refused_with_one_line(tmp_path, data):
     _check(tmp_path, path)
 
 
+experiment_specs = st.fixed_dictionaries(
+    {
+        "experiment": st.one_of(st.sampled_from(["heuristics", "init", "all", "scale"]), values),
+        "sizes": st.one_of(st.sampled_from(["5:9:2", "7", [5, 7], "9:5", 4, "x", []]), values),
+        "repeats": st.one_of(st.integers(0, 2), values),
+    },
+    optional={
+        "seed": values,
+        "kind": values,
+        "same_maze": values,
+        "maze_folder": st.one_of(st.just("."), values),
+        "config": st.dictionaries(st.sampled_from(CONFIG_KEYS), values, max_size=3),
+        "name": values,
+        "timeout_s": values,
+    },
+).map(lambda d: {**d, "config": {"episodes": 20, "max_moves": 100, **d.get("config", {})}})
+
+
+@settings(
+    max_examples=100,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+@given(data=experiment_specs)
+def test_fuzz_experiment_specs_expand_or_are_refused_with_one_line(tmp_path, data):
+    shutil.copy(MAZE7, tmp_path / "m.txt")
+    path = tmp_path / "sweep.json"
+    path.write_text(json.dumps(data))
+    _check(tmp_path, path)
+
+
 @settings(
     max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
