@@ -4,6 +4,8 @@ UI loop (no Textual, no Taichi)."""
 import threading
 from dataclasses import dataclass
 
+import pytest
+
 from tui import run_control
 from tui.run_control import RunControl
 
@@ -72,7 +74,9 @@ def test_drive_asks_the_ui_before_every_chunk_and_every_posted_frame():
     assert log == ["ui", "chunk", "ui", "post"] * 3
 
 
-def test_a_chunk_is_dropped_when_a_new_maze_comes_while_the_worker_waits():
+@pytest.mark.parametrize("learners", [1, 2])
+def test_a_chunk_is_dropped_when_a_new_maze_comes_while_the_worker_waits(learners):
+    """drive (one learner) and drive_many (compare mode) alike."""
     control = RunControl()
     log, cancelled = [], threading.Event()
 
@@ -83,13 +87,14 @@ def test_a_chunk_is_dropped_when_a_new_maze_comes_while_the_worker_waits():
         callback()
 
     control.call_on_ui = ui_call
-    ended = control.drive(
-        FakeLearner(log, chunks=3),
+    ended = control.drive_many(
+        [FakeLearner(log, chunks=3) for _ in range(learners)],
         fps=1e9,
-        post=lambda progress: log.append("post"),
+        post=lambda i, progress: log.append("post"),
         cancelled=cancelled.is_set,
     )
-    assert not ended and log == ["ui", "cancel"]  # no chunk of the run about to be dropped
+    # no chunk of the run about to be dropped
+    assert not ended and log == ["ui"] + ["cancel"] * learners
 
 
 class NamedLearner(FakeLearner):

@@ -173,49 +173,9 @@ class RunControl:
         """Run the learner chunk by chunk as the keys say, calling post(progress) for each frame
         (at most fps a second, always for a step, a pause and the last one); True when the run
         ended, False when cancelled."""
-        chunks = learner.run(chunk_s=SPEEDS[self.speed][0], coverage=True, snapshot=True)
-        frame_s = 1.0 / fps
-        last_post = 0.0
-        pending = None  # the newest progress not shown yet
-        shown = None  # the last progress posted
-
-        def repost() -> None:
-            if shown is not None:
-                post(shown)
-
-        try:
-            while True:
-                if pending is not None and not self._go.is_set():
-                    post(pending)  # show where it paused
-                    shown, pending = pending, None
-                go, single = self._wait_turn(cancelled, repost)
-                if not go:
-                    learner.cancel()
-                    return False
-                self._drawn.wait(DRAW_WAIT_S)
-                chunk_s, pause_s = SPEEDS[self.speed]
-                # Coverage and a snapshot cost milliseconds: only for chunks that end a frame.
-                due = single or time.monotonic() + chunk_s >= last_post + frame_s
-                learner.chunk_s = chunk_s
-                learner.want_coverage = learner.want_snapshot = due
-                self.wait_for_ui()
-                if self._suspended.is_set() and not single:
-                    continue  # a new maze came while waiting: this run is about to be dropped
-                progress = next(chunks, None)
-                if progress is None:
-                    return True
-                if due or progress.done:
-                    self._drawn.clear()
-                    self.wait_for_ui()  # post computes the frame's rows: numpy over the maze
-                    post(progress)
-                    last_post, pending, shown = time.monotonic(), None, progress
-                else:
-                    pending = progress
-                if progress.done:
-                    return True
-                time.sleep(pause_s)  # the UI thread gets the GIL
-        finally:
-            chunks.close()
+        return self.drive_many(
+            [learner], fps=fps, post=lambda _, progress: post(progress), cancelled=cancelled
+        )
 
     def drive_many(
         self,
@@ -225,18 +185,18 @@ class RunControl:
         post: Callable[[int, Progress], None],
         cancelled: Callable[[], bool],
     ) -> bool:
-        """Compare mode: run several learners on this one thread, one chunk of each in turn with
-        the same time budget, so each gets the same share of the cores whatever its speed. The
-        keys act on all of them (a step is one chunk of each). post(i, progress) as `drive`'s
-        post, per learner; True when every run ended, False when cancelled."""
+        """`drive` for several learners on this one thread (compare mode): one chunk of each in
+        turn with the same time budget, so each gets the same share of the cores whatever its
+        speed. The keys act on all of them (a step is one chunk of each). post(i, progress) for
+        learner i's frames; True when every run ended, False when cancelled."""
         runs = [
             learner.run(chunk_s=SPEEDS[self.speed][0], coverage=True, snapshot=True)
             for learner in learners
         ]
         frame_s = 1.0 / fps
         last_post = [0.0] * len(runs)
-        pending: list[Progress | None] = [None] * len(runs)
-        shown: list[Progress | None] = [None] * len(runs)
+        pending: list[Progress | None] = [None] * len(runs)  # the newest progress not shown yet
+        shown: list[Progress | None] = [None] * len(runs)  # the last progress posted
         active = list(range(len(runs)))
 
         def repost() -> None:
@@ -258,28 +218,32 @@ class RunControl:
                     return False
                 self._drawn.wait(DRAW_WAIT_S)
                 chunk_s, pause_s = SPEEDS[self.speed]
-                if self._suspended.is_set() and not single:
-                    continue
+                dropped = False
                 for i in list(active):
                     learner = learners[i]
+                    # Coverage and a snapshot cost milliseconds: only for chunks that end a frame.
                     due = single or time.monotonic() + chunk_s >= last_post[i] + frame_s
                     learner.chunk_s = chunk_s
                     learner.want_coverage = learner.want_snapshot = due
                     self.wait_for_ui()
+                    if self._suspended.is_set() and not single:
+                        dropped = True  # a new maze came while waiting: the run is to be dropped
+                        break
                     progress = next(runs[i], None)
                     if progress is None:
                         active.remove(i)
                         continue
                     if due or progress.done:
                         self._drawn.clear()
-                        self.wait_for_ui()
+                        self.wait_for_ui()  # post computes the frame's rows: numpy over the maze
                         post(i, progress)
                         last_post[i], pending[i], shown[i] = time.monotonic(), None, progress
                     else:
                         pending[i] = progress
                     if progress.done:
                         active.remove(i)
-                time.sleep(pause_s)
+                if active and not dropped:
+                    time.sleep(pause_s)  # the UI thread gets the GIL
             return True
         finally:
             for run in runs:
