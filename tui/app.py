@@ -32,7 +32,7 @@ from tui.maze_view import FrameRows, MazeView
 from tui.messages import Failed, Finished, Frame
 from tui.plots import REDRAW_S, SeriesPlot, redraw_in_turn
 from tui.run_control import DEFAULT_SPEED, auto_fps, speed_text
-from tui.terminal import colour_level
+from tui.terminal import app_colours
 from tui.widgets import RunView, Stats, StatusLine, maze_name, summary
 
 # Textual replaces sys.stdout; taichi, imported later by the worker, would then log "Graphical
@@ -77,8 +77,7 @@ class TmazeApp(RunKeys, InspectorKeys, MazeFiles, App):
         kind, maze_seed: the generator of `n`; learner_factory(maze, config, shortest=...) -> a
         Learner (tests may wrap it)."""
         super().__init__()
-        # Textual takes NO_COLOR out of the environment it keeps: its own reading first.
-        self.colours = colours or ("mono" if self.no_color else colour_level())
+        self.colours = app_colours(self, colours)
         self.maze = maze
         self.config = config
         self.ascii = ascii

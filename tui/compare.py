@@ -29,7 +29,7 @@ from tui.maze_view import MazeView
 from tui.messages import Failed, Finished
 from tui.plots import REDRAW_S, CoveragePlot
 from tui.run_control import DEFAULT_SPEED, auto_fps, speed_text
-from tui.terminal import colour_level
+from tui.terminal import app_colours
 from tui.widgets import BAD, GOOD, LABEL_STYLE, STATES, si
 
 os.environ.setdefault("TI_ENABLE_PYBUF", "0")  # as tui/app.py: before taichi's import
@@ -170,7 +170,7 @@ class CompareApp(keys.RunKeys, App):
         learner_factory=None,
     ) -> None:
         super().__init__()
-        self.colours = colours or ("mono" if self.no_color else colour_level())
+        self.colours = app_colours(self, colours)
         self.maze = maze
         self.variants = variants
         self.ascii = ascii

@@ -18,6 +18,13 @@ SIGNAL_EXITS = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
 """The exit status of `tmaze tui` ended by each signal (128 + its number, the shell's rule)."""
 
 
+def app_colours(app, asked: str | None) -> str:
+    """The colours an app draws with: `asked` if given, else "mono" where the app saw NO_COLOR
+    (Textual takes it out of the environment it keeps: the app's own reading first), else the
+    terminal's colour_level."""
+    return asked or ("mono" if app.no_color else colour_level())
+
+
 def colour_level(environ: Mapping[str, str] | None = None) -> str:
     """The colours to draw with, from NO_COLOR, COLORTERM and TERM (as rich, which Textual draws
     through, reads them: TERM=xterm without COLORTERM gets 16 colours)."""
