@@ -14,6 +14,7 @@ from tmaze.learning.learner import Learner, make_config
 from tui.app import TmazeApp, make_app
 from tui.compare import CompareApp, parse_compare
 from tui.help import HelpScreen
+from tui.messages import Frame
 from tui.run_control import SPEEDS
 
 TIMEOUT_S = 180
@@ -157,6 +158,21 @@ def test_small_screens_shrink_the_mazes_or_say_the_size_needed(size, fits):
         assert all(scale.mode in ("half", "braille") for scale in scales)
     else:
         assert "at least 80x24" in text and "70x20" in text
+
+
+def test_a_queued_frame_gives_way_only_to_the_next_frame_of_its_own_pane_and_run():
+    """Textual drops a queued message when message.can_replace(the one after it) holds."""
+
+    class Step:  # what can_replace reads of a Progress
+        def __init__(self, done: bool) -> None:
+            self.done = done
+
+    queued = Frame(1, Step(done=False), index=0)
+    assert queued.can_replace(Frame(1, Step(done=False), index=0))
+    assert not queued.can_replace(Frame(1, Step(done=False), index=1))  # another pane's
+    assert not queued.can_replace(Frame(2, Step(done=False), index=0))  # a restarted run's
+    last = Frame(1, Step(done=True), index=0)
+    assert not last.can_replace(Frame(1, Step(done=False), index=0))  # always shown
 
 
 def single_view(autostart: bool, **overrides):

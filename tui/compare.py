@@ -26,7 +26,7 @@ from tmaze.core.maze import Maze
 from tmaze.learning.learner import Progress, RunStats
 from tui import keys
 from tui.maze_view import MazeView
-from tui.messages import Failed, Finished
+from tui.messages import Failed, Finished, Frame
 from tui.plots import REDRAW_S, CoveragePlot
 from tui.run_control import DEFAULT_SPEED, auto_fps, speed_text
 from tui.terminal import app_colours
@@ -267,7 +267,7 @@ class CompareApp(keys.RunKeys, App):
                     rows = None
                     if progress.snapshot is not None:
                         rows = self.views[i].frame_rows(progress.snapshot, maze)
-                    self.post_message(PaneFrame(generation, i, progress, rows))
+                    self.post_message(Frame(generation, progress, rows, index=i))
                     if progress.done:
                         self.post_message(PaneFinished(generation, i, learners[i].result()))
 
@@ -286,7 +286,7 @@ class CompareApp(keys.RunKeys, App):
         self.shortest = shortest
         self.refresh_stats()
 
-    def on_pane_frame(self, message: "PaneFrame") -> None:
+    def on_frame(self, message: Frame) -> None:
         self.call_after_refresh(self.control.ui_drew)
         if message.generation != self.generation:
             return
@@ -356,23 +356,9 @@ class CompareApp(keys.RunKeys, App):
         self.disconnect_control()
 
 
-class PaneFrame(Message):
-    """A frame of variant `index` (as tui.messages.Frame, which a newer one may replace)."""
-
-    def __init__(self, generation: int, index: int, progress: Progress, rows=None) -> None:
-        super().__init__()
-        self.generation, self.index, self.progress, self.rows = generation, index, progress, rows
-
-    def can_replace(self, message: Message) -> bool:
-        return (
-            isinstance(message, PaneFrame)
-            and message.index == self.index
-            and message.generation == self.generation
-            and not self.progress.done
-        )
-
-
 class PaneFinished(Message):
+    """The run of variant `index` ended with `result` (Finished then says that all have)."""
+
     def __init__(self, generation: int, index: int, result: RunStats) -> None:
         super().__init__()
         self.generation, self.index, self.result = generation, index, result

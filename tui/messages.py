@@ -8,7 +8,7 @@ from tui.maze_view import FrameRows
 
 
 class Frame(Message):
-    """One progress event of the learner (with its snapshot) for the UI, and the maze view's
+    """One progress event of a learner (with its snapshot) for the UI, and the maze view's
     terminal rows of that snapshot (computed on the worker thread) when it has one."""
 
     def __init__(
@@ -17,6 +17,7 @@ class Frame(Message):
         progress: Progress,
         rows: FrameRows | None = None,
         inspection=None,
+        index: int = 0,
     ) -> None:
         super().__init__()
         self.generation = generation
@@ -24,12 +25,16 @@ class Frame(Message):
         self.rows = rows
         self.inspection = inspection
         """The inspector's CellInfo at this frame (made on the worker thread), or None."""
+        self.index = index
+        """Which learner (compare mode's variant; 0 in the single view)."""
 
     def can_replace(self, message: Message) -> bool:
-        # A newer frame of the same run supersedes this one; the final frame is never dropped.
+        # A newer frame of the same run and learner supersedes this one; the final frame is
+        # never dropped.
         return (
             isinstance(message, Frame)
             and message.generation == self.generation
+            and message.index == self.index
             and not self.progress.done
         )
 
