@@ -1,6 +1,7 @@
 """Taichi as tmaze starts it: the frontend's short source positions keep compile errors useful, and
 its source lookups read once still tell class kernels from plain ones."""
 
+import json
 import os
 import subprocess
 import sys
@@ -89,3 +90,25 @@ def test_thread_counts_past_the_cap_are_refused():
     for bad in (0, MAX_THREADS + 1):
         with pytest.raises(TmazeError, match=f"1..{MAX_THREADS}"):
             check_threads(bad)
+
+
+@pytest.mark.slow
+def test_a_command_that_ends_without_teardown_still_writes_taichis_offline_cache(tmp_path):
+    """`tmaze train` ends through runtime.exit_now (no interpreter teardown): its output is
+    complete and the kernels it compiled are in the cache, where the next run finds them all."""
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path))
+    maze = os.path.join(os.path.dirname(__file__), "data", "maze7x7.txt")
+    cache = tmp_path / "taichi" / "ticache"
+    counts = []
+    for _ in range(2):
+        proc = subprocess.run(
+            [sys.executable, "-m", "tmaze.cli", "train", maze, "--json", "-q", "--seed", "3"],
+            capture_output=True,
+            text=True,
+            env=env,
+        )
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads(proc.stdout)["solved"] is True
+        counts.append(len(list(cache.glob("*.tic"))))
+    assert counts[0] > 0
+    assert counts[1] == counts[0]  # nothing compiled afresh: every kernel came from the cache

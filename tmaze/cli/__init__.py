@@ -205,5 +205,9 @@ def _silence(stream) -> None:
 
 
 def entry() -> None:
-    """The console script."""
-    sys.exit(main())
+    """The console script (a process that ran Taichi ends through tmaze.engine.runtime.exit_now)."""
+    from tmaze.engine import runtime
+
+    status = main()
+    runtime.exit_now(status)
+    sys.exit(status)

@@ -205,6 +205,27 @@ def ensure(threads: int = 1):
     return init(threads) if _threads is None else taichi()
 
 
+def exit_now(status: int) -> None:
+    """End a command's process that started Taichi without the interpreter's teardown, which
+    then mostly runs Taichi's and LLVM's destructors; returns at once when Taichi did not start or
+    Python threads still run. What a normal exit does first is done: the output flushed (a
+    failing flush returns, for the caller's normal exit to report), the atexit handlers run, and
+    Taichi's program ended, which writes newly compiled kernels to its offline cache."""
+    import atexit
+    import threading
+
+    if _ti is None or threading.active_count() > 1:
+        return
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        return
+    atexit._run_exitfuncs()
+    _ti.reset()
+    os._exit(status)
+
+
 def threads() -> int | None:
     """Threads of the current init (None before the first)."""
     return _threads
