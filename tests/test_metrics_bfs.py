@@ -67,6 +67,11 @@ def test_bfs_matches_brute_force(grid, data):
         d = bfs(grid, goal)
         assert d.dtype == np.int32 and d.shape == grid.shape
         assert np.array_equal(d, expected)
+    # the walk that keeps only the start's distance and the count, from any start
+    start = tuple(
+        int(x) for x in np.unravel_index(data.draw(st.integers(0, grid.size - 1)), grid.shape)
+    )
+    assert compiled_bfs().reach(grid, goal, start) == (expected[start], int((expected >= 0).sum()))
 
 
 @settings(max_examples=200, deadline=None)
@@ -150,6 +155,27 @@ def test_the_compiled_bfs_equals_the_python_walk_on_random_mazes(seed):
         got = compiled_bfs().distances(grid, goal)
         assert got.dtype == np.int32 and got.shape == grid.shape
         assert np.array_equal(got, expected), (h, w, goal)
+        for start in (
+            [goal, *map(tuple, free[rng.integers(len(free), size=3)])] if len(free) else []
+        ):
+            start = (int(start[0]), int(start[1]))
+            counts = (int(expected[start]), int((expected >= 0).sum()))
+            assert compiled_bfs().reach(grid, goal, start) == counts, (h, w, goal, start)
+
+
+def test_a_run_s_reach_is_the_distances_shortest_path_and_reachable_share():
+    # both sides of PYTHON_BFS_CELLS: the Python walk's distances and the compiled count walk
+    rng = np.random.default_rng(7)
+    for h, w in ((31, 31), (513, 600), (600, 513)):
+        grid = random_grid(rng, h, w)
+        free = np.argwhere(grid)
+        goal, start = (tuple(int(x) for x in free[i]) for i in rng.integers(len(free), size=2))
+        if goal == start:
+            continue
+        m = from_grid(grid, start=start, goal=goal)
+        d = metrics._bfs_python(m.grid, m.goal)
+        expected = (metrics.shortest_path_length(m, d), metrics.reachable_pct(m, d))
+        assert metrics.reach(m) == expected, (h, w)
 
 
 def test_a_small_maze_s_bfs_imports_neither_scipy_nor_taichi():

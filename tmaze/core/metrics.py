@@ -89,6 +89,18 @@ def shortest_path_length(maze: Maze, distances: np.ndarray | None = None) -> int
     return None if steps < 0 else steps
 
 
+def reach(maze: Maze) -> tuple[int | None, float]:
+    """(shortest_path_length, reachable_pct) of the maze by one BFS that keeps no distances (on
+    big mazes a byte a cell and the queue; tmaze.engine.bfs.reach)."""
+    if maze.grid.size <= PYTHON_BFS_CELLS:
+        d = _bfs_python(maze.grid, maze.goal)
+        return shortest_path_length(maze, d), reachable_pct(maze, d)
+    from tmaze.engine import bfs
+
+    steps, reached = bfs.reach(maze.grid, maze.goal, maze.start)
+    return (None if steps < 0 else steps), _reachable_pct(maze, reached)
+
+
 def reachable_mask(maze: Maze, distances: np.ndarray | None = None) -> np.ndarray:
     """bool (H, W): free cells from which the goal can be reached (the goal included)."""
     d = bfs_distances(maze.grid, maze.goal) if distances is None else distances
@@ -97,10 +109,15 @@ def reachable_mask(maze: Maze, distances: np.ndarray | None = None) -> np.ndarra
 
 def reachable_pct(maze: Maze, distances: np.ndarray | None = None) -> float:
     """% of free cells other than the goal that can reach the goal (100.0 when there are none)."""
-    others = maze.free_cells - 1
-    if others <= 0:
+    if maze.free_cells <= 1:
         return 100.0
-    return 100.0 * (int(reachable_mask(maze, distances).sum()) - 1) / others
+    return _reachable_pct(maze, int(reachable_mask(maze, distances).sum()))
+
+
+def _reachable_pct(maze: Maze, reached: int) -> float:
+    """reachable_pct from the free cells that reach the goal, the goal included."""
+    others = maze.free_cells - 1
+    return 100.0 * (reached - 1) / others if others > 0 else 100.0
 
 
 def free_neighbours(grid: np.ndarray) -> np.ndarray:

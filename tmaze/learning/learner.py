@@ -191,12 +191,9 @@ class Learner:
         self._scan = _Reading(lambda: self._scanned_coverage_pct(engine), cells)
         if self._shortest == "bfs" or c.until == "covered":
             # one BFS for both the shortest path and the coverage `until covered` waits for
-            dist = metrics.bfs_distances(self._grid, self.maze.goal)
+            shortest, self._reachable_pct = metrics.reach(self.maze)
             if self._shortest == "bfs":
-                self._shortest = metrics.shortest_path_length(self.maze, dist)
-            if c.until == "covered":
-                self._reachable_pct = metrics.reachable_pct(self.maze, dist)
-            del dist
+                self._shortest = shortest
 
         moves_per_agent = max(1, 20_000 // c.agents)  # first chunk small; then sized by wall time
         rate = 20e6  # moves/s until chunks long enough to time say better (a low guess)
