@@ -186,7 +186,7 @@ class Engine:
         nothing: the chunk, and the greedy walk and valued-cell count its results read, so that
         none compiles at the end of a run, outside the compile time a run reports."""
         self.run_chunk(0)
-        readings.compile_readings(self.exact)
+        readings.compile_readings(self.exact, counted=self._frontier.enabled)
 
     def _counter(self, index: int) -> int:
         return int(self._run_i64[0, index * STRIDE])
