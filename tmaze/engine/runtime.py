@@ -8,6 +8,8 @@ from Taichi's offline cache, on their next launch.
 
 import contextlib
 import functools
+import importlib.abc
+import importlib.machinery
 import io
 import linecache
 import os
@@ -38,10 +40,13 @@ def taichi():
         # filter over the real one (tmaze.cli.safe_streams).
         os.environ.setdefault("TI_ENABLE_PYBUF", "0")
         usable_cache_folders(os.environ)
-        import taichi
-
+        finder = _QuickerSourceLookups()
+        sys.meta_path.insert(0, finder)
+        try:
+            import taichi
+        finally:
+            sys.meta_path.remove(finder)
         _short_source_positions()
-        _cached_source_lookups()
         _ti = taichi
     return _ti
 
@@ -65,14 +70,36 @@ def _short_source_positions():
     context.get_pos_info = get_pos_info
 
 
-def _cached_source_lookups():
-    """Taichi's frontend reads a function's source through `inspect` (a tokenizer pass over the
+class _QuickerSourceLookups(importlib.abc.MetaPathFinder):
+    """Installed while Taichi is imported: patches taichi.lang.kernel_impl as soon as it has run,
+    before the rest of Taichi decorates its own functions with it.
+
+    Taichi's frontend reads a function's source through `inspect` (a tokenizer pass over the
     function) each time it compiles a call of it, though the text cannot change within a
     process, and each decorator tells whether it sits in a class through
-    `inspect.getframeinfo`, a pass over the source module. Read each function's source once, and
-    the decorator's line from `linecache` (the line getframeinfo finds)."""
-    from taichi.lang import kernel_impl
+    `inspect.getframeinfo`, which looks for the frame's module among all loaded ones. The patch
+    reads each function's source once, and the decorator's line from `linecache` (the line
+    getframeinfo finds)."""
 
+    NAME = "taichi.lang.kernel_impl"
+
+    def find_spec(self, name, path, target=None):
+        if name != self.NAME:
+            return None
+        spec = importlib.machinery.PathFinder.find_spec(name, path)
+        run = getattr(spec.loader, "exec_module", None) if spec is not None else None
+        if run is None:
+            return spec
+
+        def exec_module(module):
+            run(module)
+            _patch_source_lookups(module)
+
+        spec.loader.exec_module = exec_module
+        return spec
+
+
+def _patch_source_lookups(kernel_impl) -> None:
     patterns = getattr(kernel_impl, "_KERNEL_CLASS_STACKFRAME_STMT_RES", None)
     needed = ("getsourcelines", "getsourcefile", "_inside_class")
     if patterns is None or not all(hasattr(kernel_impl, name) for name in needed):
