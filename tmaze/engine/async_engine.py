@@ -308,12 +308,17 @@ def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_s
     `stride` apart); offsets into the flat buffers are 0."""
     h, w = grid.shape
     cells = h * w
-    # the free cells but the goal, with no cell-sized index array (2 GB at 16001 x 16001)
-    starts = np.flatnonzero(np.asarray(grid).ravel())
-    starts = starts[starts != goal].astype(np.int32)
+    # the free cells but the goal (in increasing order), with no cell-sized index array (2 GB
+    # at 16001 x 16001): the free cells' indices are copied into the list on either side of it
+    free = np.flatnonzero(np.asarray(grid).ravel())
+    at = int(np.searchsorted(free, goal))
+    n_starts = free.size - (at < free.size and free[at] == goal)
+    lists = np.empty(n_starts + (cells if track else 0), np.int32)
+    lists[:at] = free[:at]
+    lists[at:n_starts] = free[free.size - (n_starts - at) :]
+    lists[n_starts:] = -1
+    del free
     mask = initial_mask(grid)
-    lists = np.full(starts.size + (cells if track else 0), -1, np.int32)
-    lists[: starts.size] = starts
     seen = np.zeros(cells if track or all_seen else 1, np.uint8)
     agent_i32 = np.zeros((p.agents, AGENT_I32_COLUMNS), np.int32)
     agent_i32[:, POS] = start
@@ -322,12 +327,12 @@ def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_s
     agent_i64[:, RNG] = agent_seeds(p.seed, p.agents).view(np.int64)
     run_i32 = np.zeros((1, RUN_I32_COLUMNS), np.int32)
     columns = [N_STARTS, N_AGENTS, WIDTH, START, GOAL, CELLS, START_MODE, TRAIL_K]
-    run_i32[0, columns] = (starts.size, p.agents, w, start, goal, cells, 0, trail_k)
+    run_i32[0, columns] = (n_starts, p.agents, w, start, goal, cells, 0, trail_k)
     run_i32[0, START_MODE] = START_MODES.index(p.start_mode)
     run_i64 = np.zeros((1, RUN_I64_COLUMNS * stride), np.int64)
     run_i64[0, [EPISODES * stride, MAX_MOVES * stride]] = p.episodes, p.max_moves
     if track:
-        first = start_frontier(seen, lists[starts.size :], mask, goal, w)
+        first = start_frontier(seen, lists[n_starts:], mask, goal, w)
         run_i64[0, FRONTIER_LEN * stride] = first
     run_f64 = np.zeros((1, RUN_F64_COLUMNS), np.float64)
     run_f64[0, [GAMMA, ALPHA, REWARD, EPS_MIN, EPS_MAX, DECAY]] = (
