@@ -15,6 +15,8 @@ import linecache
 import os
 import sys
 import tempfile
+import textwrap
+import types
 
 from tmaze.core.errors import EnvironmentFailure, TmazeError
 from tmaze.core.limits import MAX_THREADS
@@ -76,10 +78,10 @@ class _QuickerSourceLookups(importlib.abc.MetaPathFinder):
 
     Taichi's frontend reads a function's source through `inspect` (a tokenizer pass over the
     function) each time it compiles a call of it, though the text cannot change within a
-    process, and each decorator tells whether it sits in a class through
-    `inspect.getframeinfo`, which looks for the frame's module among all loaded ones. The patch
-    reads each function's source once, and the decorator's line from `linecache` (the line
-    getframeinfo finds)."""
+    process (and reflows every line of it with `textwrap`), and each decorator tells whether it
+    sits in a class through `inspect.getframeinfo`, which looks for the frame's module among all
+    loaded ones. The patch reads and reflows each function's source once, and the decorator's
+    line from `linecache` (the line getframeinfo finds)."""
 
     NAME = "taichi.lang.kernel_impl"
 
@@ -116,6 +118,10 @@ def _patch_source_lookups(kernel_impl) -> None:
     kernel_impl.getsourcelines = functools.cache(kernel_impl.getsourcelines)
     kernel_impl.getsourcefile = functools.cache(kernel_impl.getsourcefile)
     kernel_impl._inside_class = _inside_class
+    if getattr(kernel_impl, "textwrap", None) is textwrap:  # reflows each source line it reads
+        kernel_impl.textwrap = types.SimpleNamespace(
+            fill=functools.cache(textwrap.fill), dedent=functools.cache(textwrap.dedent)
+        )
 
 
 def usable_cache_folders(environ) -> None:
