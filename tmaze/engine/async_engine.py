@@ -183,10 +183,11 @@ class Engine:
 
     def compile(self) -> None:
         """Compile (or load from Taichi's offline cache) the kernels a run launches, moving
-        nothing: the chunk, and the greedy walk and valued-cell count its results read, so that
-        none compiles at the end of a run, outside the compile time a run reports."""
+        nothing: the chunk, and the readings its results take (the greedy walk, the coverage
+        count), so that none compiles at the end of a run, outside the compile time a run
+        reports."""
         self.run_chunk(0)
-        readings.compile_readings(self.exact)
+        readings.compile_readings(self.exact, counted=self._frontier.enabled)
 
     def _counter(self, index: int) -> int:
         return int(self._run_i64[0, index * STRIDE])

@@ -59,13 +59,15 @@ def coverage_pct(covered: int, free_cells: int) -> float:
     return 100.0 * covered / others if others > 0 else 0.0
 
 
-def compile_readings(exact: bool) -> None:
+def compile_readings(exact: bool, counted: bool = False) -> None:
     """Compile (or load from Taichi's offline cache) the readings' kernels for one value mode,
-    on a one-cell state with no action, so that no reading compiles inside a timed run."""
+    on a one-cell state with no action, so that no reading compiles inside a timed run;
+    `counted`: the run counts its valued cells, so exact coverage needs no kernel."""
     value = np.zeros(4, np.int32 if exact else np.float64)
     mask = np.zeros(1, np.uint8)
     greedy_path(value, mask, 0, 0, 1, np.empty(1, np.int32))
-    covered_cells(value, mask, 0, 1)
+    if not (exact and counted):
+        covered_cells(value, mask, 0, 1)
 
 
 def _kernels():
