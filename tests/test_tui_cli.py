@@ -1,6 +1,7 @@
 """`tmaze tui` from the command line: refusal without a terminal, bad input before the screen
 opens, and a smoke test of the installed command in a real terminal (tmux)."""
 
+import itertools
 import os
 import re
 import shutil
@@ -297,10 +298,14 @@ def plain_environment() -> dict[str, str]:
 
 
 class Tmux:
-    """One tmux server with one session running `command` in a cols x rows terminal."""
+    """One tmux server with one session running `command` in a cols x rows terminal. Each has a
+    socket of its own: a server just told to exit may still hold the last one's socket."""
+
+    servers = itertools.count()
 
     def __init__(self, name: str, command: str, cols: int, rows: int, env=None) -> None:
-        self.tmux = ["tmux", "-L", f"tmaze-{name}-{os.getpid()}", "-f", "/dev/null"]
+        socket = f"tmaze-{name}-{os.getpid()}-{next(self.servers)}"
+        self.tmux = ["tmux", "-L", socket, "-f", "/dev/null"]
         subprocess.run(
             [*self.tmux, "new-session", "-d", "-s", "t", "-x", str(cols), "-y", str(rows)]
             + [command],
