@@ -28,6 +28,7 @@ from tmaze.core.config import check_memory, memory_needed, resolve_agents
 from tmaze.core.errors import TmazeError
 from tmaze.core.maze import Maze
 from tmaze.core.metrics import scores
+from tmaze.engine import readings
 from tmaze.engine.packed import PackedEngine, PackedRun
 from tmaze.learning.learner import (
     LearnConfig,
@@ -111,10 +112,10 @@ def packed_run(
 
 
 def warm_up(threads: int, exact_modes) -> float:
-    """Start Taichi on `threads` threads (0 = all cores) and compile the packed kernel for each
-    of `exact_modes` (True: exact values, False: float) on a tiny run, before the sweep's mazes
-    exist (they may be made meanwhile in another process); returns the compile seconds. A PackedRuns
-    in this process then finds its kernels compiled."""
+    """Start Taichi on `threads` threads (0 = all cores) and compile the packed kernel and the
+    readings for each of `exact_modes` (True: exact values, False: float) on a tiny run, before
+    the sweep's mazes exist (they may be made meanwhile in another process); returns the compile
+    seconds. A PackedRuns in this process then finds its kernels compiled."""
     maze = Maze(np.pad(np.ones((1, 3), np.uint8), 1), (1, 1), (1, 3))
     seconds = 0.0
     for exact in sorted(set(exact_modes)):
@@ -228,18 +229,29 @@ class PackedRuns:
             per_round = engine.round_moves([s.run for s in self._slots])
             rounds = int(np.clip(rate * self.chunk_s / per_round, 1, 2**30))
             rate = self._launch(engine, rounds, rate)
-            still = []
-            for s in self._slots:
-                reason = "cancelled" if self._cancelled else s.run.stop_reason() or s.timed_out()
-                if reason is None:
-                    still.append(s)
-                else:
-                    yield self._finished(s, reason)
-                    engine.remove(s.run)
-                    self._cells -= s.run.cells
-            self._slots = still
+            yield from self._end_runs(engine)
             if ticks:
                 yield None
+
+    def _end_runs(self, engine) -> Iterator[Finished]:
+        """Yield the Finished of every run in flight that ended (all of them once cancelled),
+        their outcomes read in one launch, and keep the others in flight; a cancel() during the
+        yields ends those too."""
+        cancelled = self._cancelled
+        ended, still = [], []
+        for s in self._slots:
+            reason = "cancelled" if cancelled else s.run.stop_reason() or s.timed_out()
+            (still if reason is None else ended).append((s, reason))
+        self._slots = [s for s, _ in still]
+        if not ended:
+            return
+        outcomes = engine.outcomes([s.run for s, _ in ended])
+        for (s, reason), (path_length, covered) in zip(ended, outcomes, strict=True):
+            yield self._finished(s, reason, path_length, covered)
+            engine.remove(s.run)
+            self._cells -= s.run.cells
+        if self._cancelled and not cancelled:
+            yield from self._end_runs(engine)
 
     def _room_for(self, job: RunRequest) -> bool:
         """Another run fits: fewer than `in_flight` runs, and their cells within CELLS_IN_FLIGHT
@@ -279,10 +291,11 @@ class PackedRuns:
         run = packed_run(m, c, self._shortest[key], self._reachable.get(key, 0))
         return InFlight(index, job, c, run, self._shortest[key])
 
-    def _finished(self, s: InFlight, reason: str) -> Finished:
+    def _finished(self, s: InFlight, reason: str, path_length, covered: int) -> Finished:
+        """The Finished of a run that ended, its outcome read (PackedEngine.outcomes)."""
         run, c, maze = s.run, s.config, s.job.maze
         value, mask = run.values(), run.mask.copy()
-        path_length, coverage = outcome(maze, value, mask, c.exact)
+        coverage = readings.coverage_pct(covered, maze.free_cells)
         result = finished_run(
             c,
             episodes=run.episodes_started(),
@@ -298,25 +311,6 @@ class PackedRuns:
             engine="packed",
         )
         return Finished(s.index, s.job, result, value, mask)
-
-
-def outcome(maze: Maze, value: np.ndarray, mask: np.ndarray, exact: bool):
-    """(greedy path length from the start or None, coverage %) of learned values, as the Learner
-    reports them: the path follows the first best action; in exact mode a cell is covered exactly
-    when one of its available actions has a value."""
-    w = maze.width
-    start = maze.start[0] * w + maze.start[1]
-    goal = maze.goal[0] * w + maze.goal[1]
-    actions = metrics.greedy_actions(scores(value, exact), mask)
-    if exact:
-        covered = actions >= 0
-    else:
-        covered = metrics.covered_by_walk(actions, w, goal)
-    coverage = metrics.coverage_pct(covered, np.asarray(maze.grid), goal)
-    if actions[start] < 0:
-        return None, coverage
-    path = metrics.greedy_path(actions, w, start, goal, maze.free_cells)
-    return (len(path) - 1 if path[-1] == goal else None), coverage
 
 
 class PackedLearner:
@@ -387,7 +381,7 @@ class PackedLearner:
         valued = run.valued_cells()
         if valued is None or not self.config.exact or self.maze.free_cells < 2:
             return None
-        return 100.0 * valued / (self.maze.free_cells - 1)
+        return readings.coverage_pct(valued, self.maze.free_cells)
 
     def result(self) -> RunStats:
         if self._done is None:
