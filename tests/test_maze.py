@@ -5,7 +5,7 @@ import os
 import numpy as np
 import pytest
 from helpers import DATA, PAPER_FILES, TESTS
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tmaze.core import maze as maze_module
@@ -248,6 +248,9 @@ def maze_texts(draw):
 
 @settings(max_examples=400, deadline=None)
 @given(maze_texts())
+@example(b"#####\n#S G#\n     \n")  # a blank last line as wide as the rows: not a row
+@example(b"#####\n#S G#\n     ")
+@example(b"01\n10\n\n")
 def test_the_glance_and_the_line_by_line_check_read_every_text_alike(text):
     read = lambda: loads(text, source="t")  # noqa: E731
     assert _outcome(read) == _outcome(lambda: _without_the_glance(read))

@@ -221,8 +221,7 @@ def _maze_of_own_grid(g: np.ndarray, start: Cell | None, goal: Cell | None, sour
     holds (it is made read-only and kept, not copied)."""
     if not g.any():
         raise MazeError(f"{source}:1: the maze has no free cell")
-    if start is None:
-        start = (1, 1)
+    start = (1, 1) if start is None else start
     if goal is None:
         goal = default_goal(g)
         if goal is None:
@@ -288,23 +287,15 @@ def _row_lengths(cells: bytes, fmt: str) -> tuple[np.ndarray, int]:
 
 
 def _uniform_rows(cells: bytes, fmt: str) -> tuple[int, int] | None:
-    """(rows, cells per row) when every line holds the same number of cells and the last line
-    is a maze row (what writers write); None otherwise, and _row_lengths tells the rest. A few
-    whole-buffer byte counts and one strided read, no per-byte array."""
-    width = cells.find(b"\n")
-    if width <= 0:
-        return None
-    newlines = cells.count(b"\n")
+    """(rows, cells per row) when every line holds as many cells and the last line is a maze row
+    (what writers write), from byte counts and one strided read; None: _row_lengths tells."""
+    width, newlines = cells.find(b"\n"), cells.count(b"\n")
     rows = newlines + (len(cells) != newlines * (width + 1))
-    if len(cells) != rows * (width + 1) - (rows > newlines):
+    if width <= 0 or len(cells) != rows * (width + 1) - (rows > newlines):
         return None
-    ends = np.frombuffer(cells, dtype=np.uint8, count=newlines * (width + 1))
-    if not (ends.reshape(newlines, width + 1)[:, width] == _NL).all():
-        return None
-    last = cells[(rows - 1) * (width + 1) :]
-    if not last.strip(b" \n" if fmt == "ascii" else b"\n"):
-        return None  # a blank last line: not a maze row
-    return rows, width
+    ends = np.frombuffer(cells, np.uint8, count=newlines * (width + 1))[width :: width + 1]
+    last = cells[(rows - 1) * (width + 1) :].strip(b" \n" if fmt == "ascii" else b"\n")
+    return (rows, width) if last and (ends == _NL).all() else None  # a blank last line: no row
 
 
 def _cell_view(cells: bytes, n_rows: int, width: int) -> np.ndarray:
@@ -409,9 +400,7 @@ def loads(
         ragged = np.flatnonzero(counts != width)
         if ragged.size:
             i = int(ragged[0])
-            hint = ""
-            if fmt == "ascii":
-                hint = " (ASCII rows count every character, trailing spaces too)"
+            hint = " (ASCII rows count trailing spaces too)" if fmt == "ascii" else ""
             raise MazeError(
                 f"{source}:{i + 1}: ragged rows: line {i + 1} has {counts[i]} cells, "
                 f"line 1 has {width}{hint}"
@@ -423,16 +412,12 @@ def loads(
         )
 
     view = _cell_view(cells, n_rows, width)
-    markers: dict[str, Cell] = {}
     if paper:
-        grid = view - np.uint8(ord("0"))
+        grid, markers = view - np.uint8(ord("0")), {}
     else:
-        grid = _ASCII_FREE_T[view].view(np.uint8)
-        markers = _markers(cells, width, source)
-    if start is None:
-        start = markers.get("S")
-    if goal is None:
-        goal = markers.get("G")
+        grid, markers = _ASCII_FREE_T[view].view(np.uint8), _markers(cells, width, source)
+    start = markers.get("S") if start is None else start
+    goal = markers.get("G") if goal is None else goal
     return _maze_of_own_grid(grid, start, goal, source)
 
 
