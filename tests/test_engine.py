@@ -403,3 +403,39 @@ def test_concurrent_pruning_never_disconnects_a_cell_from_the_goal(maze, agents)
     assert reaches[reachable & ~pruned].all()
     assert reaches[reachable].all()
     assert learner.result().optimal
+
+
+@pytest.mark.parametrize("block", [1, 5, 7, 64])
+def test_the_start_list_is_the_free_cells_but_the_goal_whatever_the_search_block(
+    monkeypatch, block
+):
+    """run_arrays finds the free cells a block of cells at a time: with the goal first, last, on
+    a block's edge or anywhere, the list holds every free cell but the goal in increasing order
+    (and with frontier starts a buffer of a slot per cell after them)."""
+    from tmaze.engine import async_engine
+
+    monkeypatch.setattr(async_engine, "START_BLOCK", block)
+    rng = np.random.default_rng(block)
+    params = EngineParams(
+        agents=2,
+        threads=1,
+        seed=1,
+        episodes=1,
+        max_moves=1,
+        gamma=0.9,
+        alpha=1.0,
+        reward=100.0,
+        eps_min=0.05,
+        eps_max=1.0,
+        decay=0.001,
+    )
+    for h, w in ((1, 2), (3, 7), (9, 9), (12, 5)):
+        grid = (rng.random((h, w)) < 0.7).astype(np.uint8)
+        grid.ravel()[[0, -1]] = 1
+        free = np.flatnonzero(grid)
+        for goal in {int(free[0]), int(free[-1]), int(free[rng.integers(free.size)])}:
+            expected = free[free != goal]
+            for track in (False, True):
+                lists = async_engine.run_arrays(grid, 0, goal, params, 1, track, 1, False)["lists"]
+                assert np.array_equal(lists[: expected.size], expected)
+                assert lists.size == expected.size + h * w * track

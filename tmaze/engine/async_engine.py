@@ -122,9 +122,11 @@ class Engine:
             raise ValueError(f"start_mode must be one of {START_MODES}")
         p = self.params = params
         # The arrays are whole-maze numpy work, which lets other threads run; Taichi's start and
-        # the loading of the kernels hold the GIL. A thread builds the arrays meanwhile, and the
-        # kernels load on a stand-in's arrays (kernels over ndarrays compile once for all shapes).
-        with ThreadPoolExecutor(1) as pool:
+        # the loading of the kernels hold the GIL. Two threads build the arrays meanwhile (the
+        # values, the largest, apart), and the kernels load on a stand-in's arrays (kernels over
+        # ndarrays compile once for all shapes).
+        with ThreadPoolExecutor(2) as pool:
+            filling = pool.submit(_unlearned_values, 4 * grid.size, p.exact) if p.deadend else None
             building = pool.submit(_initial_arrays, grid, start, goal, p)
             runtime.init(p.threads)
             from tmaze.engine import advance  # after init: it uses taichi
@@ -132,6 +134,8 @@ class Engine:
             if load:
                 Engine(_STAND_IN_GRID, 0, 1, p, load=False).compile()
             arrays = building.result()
+            if filling is not None:
+                arrays["value"] = filling.result()
         self._advance = advance.advance
         self.width, self.start, self.goal = grid.shape[1], start, goal
         self.exact = p.exact
@@ -278,14 +282,15 @@ class Engine:
 
 
 RUN_TABLES = ("run_i32", "run_i64", "run_f64")
+START_BLOCK = 1 << 22
+"""Cells a block of run_arrays' search for free cells spans (its indices: 32 MiB of int64)."""
 _STAND_IN_GRID = np.ones((1, 2), np.uint8)
 """The maze of two cells whose engine loads the kernels (start 0, goal 1)."""
 
 
 def _initial_arrays(grid, start: int, goal: int, p: EngineParams) -> dict:
-    """The asynchronous engine's arrays (run_arrays), with its values and the mask that dead-end
-    pruning is told against."""
-    h, w = grid.shape
+    """The asynchronous engine's arrays (run_arrays), with the mask that dead-end pruning is told
+    against, and without dead-end pruning its values."""
     k = p.trail_length if p.replay else 1
     arrays = run_arrays(grid, start, goal, p, STRIDE, p.start_mode == "frontier", k, False)
     mask = arrays["mask"]
@@ -294,10 +299,6 @@ def _initial_arrays(grid, start: int, goal: int, p: EngineParams) -> dict:
         # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
         # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
         arrays["value"] = wall_values(mask, p.exact)
-    elif p.exact:
-        arrays["value"] = np.full(4 * h * w, UNKNOWN)
-    else:
-        arrays["value"] = np.zeros(4 * h * w)
     return arrays
 
 
@@ -309,16 +310,19 @@ def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_s
     `stride` apart); offsets into the flat buffers are 0."""
     h, w = grid.shape
     cells = h * w
-    # the free cells but the goal (in increasing order), with no cell-sized index array (2 GB
-    # at 16001 x 16001): the free cells' indices are copied into the list on either side of it
-    free = np.flatnonzero(np.asarray(grid).ravel())
-    at = int(np.searchsorted(free, goal))
-    n_starts = free.size - (at < free.size and free[at] == goal)
+    # the free cells but the goal, in increasing order, found a block of cells at a time: no
+    # cell-sized index array (2 GB at 16001 x 16001)
+    flat = np.asarray(grid).ravel()
+    n_starts = int(np.count_nonzero(flat)) - bool(flat[goal])
     lists = np.empty(n_starts + (cells if track else 0), np.int32)
-    lists[:at] = free[:at]
-    lists[at:n_starts] = free[free.size - (n_starts - at) :]
+    n = 0
+    for lo in range(0, cells, START_BLOCK):
+        found = np.flatnonzero(flat[lo : lo + START_BLOCK]) + lo
+        if lo <= goal < lo + START_BLOCK:
+            found = found[found != goal]
+        lists[n : n + found.size] = found
+        n += found.size
     lists[n_starts:] = -1
-    del free
     mask = initial_mask(grid)
     seen = np.zeros(cells if track or all_seen else 1, np.uint8)
     agent_i32 = np.zeros((p.agents, AGENT_I32_COLUMNS), np.int32)
@@ -355,6 +359,11 @@ def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_s
         "run_i64": run_i64,
         "run_f64": run_f64,
     }
+
+
+def _unlearned_values(n: int, exact: bool) -> np.ndarray:
+    """`n` values of nothing learned: UNKNOWN, or 0.0."""
+    return np.full(n, UNKNOWN) if exact else np.zeros(n)
 
 
 def wall_values(mask: np.ndarray, exact: bool) -> np.ndarray:
