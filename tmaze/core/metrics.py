@@ -170,14 +170,18 @@ UNKNOWN = np.int32(2**30)
 def initial_mask(grid) -> np.ndarray:
     """(cells,) uint8: bit a of cell s set when Action a leads into a free cell (off the grid is
     wall)."""
-    free = np.asarray(grid) != 0
-    h, w = free.shape
-    bits = np.zeros((h, w), np.uint8)
+    free = (np.asarray(grid) != 0).view(np.uint8)
+    bits = np.zeros(free.shape, np.uint8)
+    shifted = np.empty(free.shape, np.uint8)  # one buffer for every action (no temporaries)
     # each action's bit from the neighbour that way, by slices (a sweep makes one per run)
-    bits[1:, :] |= free[:-1, :].view(np.uint8) << np.uint8(Action.UP)
-    bits[:-1, :] |= free[1:, :].view(np.uint8) << np.uint8(Action.DOWN)
-    bits[:, 1:] |= free[:, :-1].view(np.uint8) << np.uint8(Action.LEFT)
-    bits[:, :-1] |= free[:, 1:].view(np.uint8) << np.uint8(Action.RIGHT)
+    for action, into, of in (
+        (Action.UP, np.s_[1:, :], np.s_[:-1, :]),
+        (Action.DOWN, np.s_[:-1, :], np.s_[1:, :]),
+        (Action.LEFT, np.s_[:, 1:], np.s_[:, :-1]),
+        (Action.RIGHT, np.s_[:, :-1], np.s_[:, 1:]),
+    ):
+        np.left_shift(free[of], np.uint8(action), out=shifted[into])
+        bits[into] |= shifted[into]
     bits *= free
     return bits.ravel()
 
