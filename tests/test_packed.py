@@ -288,6 +288,20 @@ def test_train_deterministic_with_replay_and_frontier_is_the_same_for_any_thread
     assert out[0]["config"]["replay"] == "respawn" and out[0]["config"]["start"] == "frontier"
 
 
+def test_a_deterministic_run_reports_progress_between_its_launches():
+    """PackedLearner.run: progress after each launch of about chunk_s seconds (what `tmaze train
+    --deterministic` shows while a long run learns), then the result."""
+    from tmaze.learning.many_runs import PackedLearner
+
+    maze = generate(101, 101, kind="perfect", seed=2)
+    c = make_config("table1", heuristic="deadend", start="varied", episodes=20_000, seed=1)
+    learner = PackedLearner(maze, c)
+    events = list(learner.run(chunk_s=0.001, coverage=True))
+    assert len(events) > 2 and not any(e.done for e in events[:-1]) and events[-1].done
+    assert [e.moves for e in events] == sorted(e.moves for e in events)
+    assert events[-1].moves == learner.result().moves > events[0].moves
+
+
 def test_train_deterministic_refuses_a_time_limit(capsys):
     from tmaze.cli import main
 

@@ -168,7 +168,7 @@ class PackedRuns:
             biggest = max(self.jobs, key=lambda j: memory_needed(j.config, j.maze.grid.size))
             check_memory(biggest.config, biggest.maze.grid.size)
         self.threads = threads or os.cpu_count() or 1
-        self.in_flight = in_flight or 64 * self.threads
+        self.max_in_flight = in_flight or 64 * self.threads
         self.chunk_s = chunk_s
         self.compile_time_s = 0.0
         """Compilation (or loading from Taichi's cache) of every group, once."""
@@ -259,7 +259,7 @@ class PackedRuns:
         if not self._slots:
             return True
         fits = self._cells + job.maze.grid.size <= CELLS_IN_FLIGHT
-        return len(self._slots) < self.in_flight and fits
+        return len(self._slots) < self.max_in_flight and fits
 
     def _launch(self, engine, rounds: int, rate: float) -> float:
         """One launch over the slots in flight; shares its thread time out among the runs by the
