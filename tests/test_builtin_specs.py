@@ -109,7 +109,7 @@ def test_print_spec_keeps_the_folder_of_maze_files_wherever_the_spec_goes(tmp_pa
         ('experiment = "init"\nrepeats = 0', "repeats: must be an integer >= 1"),
         ('experiment = "init"\nseed = -1', "seed: must be an integer >= 0"),
         ('experiment = "init"\nsizes = "3:4"', "mazes are at least 5x5"),
-        ('experiment = "init"\nkind = "braid"', "kind: must be one of paper, perfect"),
+        ('experiment = "init"\nkind = "braid"', "kind: must be one of perfect, paper"),
         ('experiment = "init"\nsame_maze = 1', "same_maze: must be true or false"),
         ('experiment = "init"\nseeds = [1]', "seeds: unknown key"),
         ('experiment = "init"\n[mazes]\nfiles = ["x"]', "mazes: unknown key"),

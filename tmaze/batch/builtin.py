@@ -36,6 +36,7 @@ from tmaze.batch.spec_values import (
 )
 from tmaze.core.config import resolve_agents
 from tmaze.core.errors import TmazeError
+from tmaze.core.generate import KINDS
 from tmaze.experiments import paper
 from tmaze.experiments.maze_prep import make_maze, maze_meta
 
@@ -52,7 +53,6 @@ EXPERIMENT_KEYS = (
     "hosts",
     "config",
 )
-KINDS = ("paper", "perfect")
 
 
 def spec_labels(spec) -> dict:
