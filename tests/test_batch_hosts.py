@@ -502,14 +502,19 @@ def test_a_host_killed_mid_sweep_loses_only_its_running_jobs(lab, tmp_path):
     assert code == 0, err
     pid = int((tmp_path / "results.pid").read_text())
 
+    seen = {}
+
     def both_busy():
-        status = _status(lab, spec)
+        # one status, read once: a job a second apart can end between two reads
+        status = seen["status"] = _status(lab, spec)
         assert status["state"] in ("running", "not started"), status
         hosts = {h["host"]: h for h in status.get("hosts") or []}
-        return set(hosts) == {"lab1", "lab2"} and all(h["running"] for h in hosts.values())
+        running = {job["host"] for job in status.get("running") or []}
+        busy = all(h["running"] for h in hosts.values())
+        return set(hosts) == {"lab1", "lab2"} and busy and running == {"lab1", "lab2"}
 
     wait_until(both_busy, timeout=180, what="a job running on each host")
-    status = _status(lab, spec)
+    status = seen["status"]
     assert [h["workers"] for h in status["hosts"]] == [1, 1]
     assert {job["host"] for job in status["running"]} == {"lab1", "lab2"}
     code, text, _ = lab.run(["batch", spec, "--status"], timeout=60)
