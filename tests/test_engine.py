@@ -207,18 +207,17 @@ def test_chunking_does_not_change_the_run(moves_per_call):
 @pytest.mark.parametrize(
     "options",
     [
-        dict(),
-        dict(heuristic="deadend", start="varied"),
-        dict(replay="respawn", start="varied"),
+        dict(max_moves=200),
+        dict(heuristic="deadend", start="varied", max_moves=30),
+        dict(replay="respawn", start="varied", max_moves=200),
     ],
     ids=["default", "deadend-varied", "respawn"],
 )
 def test_default_mode_runs_exactly_the_episode_budget(agents, episodes, options):
-    """Whatever N: exactly `episodes` episodes end (max_moves 200: both ways of ending occur)."""
+    """Whatever N: exactly `episodes` episodes end (max_moves such that both ways of ending
+    occur)."""
     maze = load(DATA / "maze11x11.txt")
-    learner = learn(
-        maze, agents=agents, episodes=episodes, max_moves=200, decay=0.01, seed=agents, **options
-    )
+    learner = learn(maze, agents=agents, episodes=episodes, decay=0.01, seed=agents, **options)
     r = learner.result()
     stats = learner._engine.stats()
     assert r.stop_reason == "budget"
@@ -227,7 +226,7 @@ def test_default_mode_runs_exactly_the_episode_budget(agents, episodes, options)
     if options.get("replay", "off") == "off":
         assert stats.reached_goal + stats.at_max_moves == episodes
         assert 0 < stats.at_max_moves < episodes
-    assert 0 < r.moves <= episodes * 200
+    assert 0 < r.moves <= episodes * options["max_moves"]
 
 
 def test_zero_episodes_moves_nothing():

@@ -96,9 +96,11 @@ def test_an_empty_frontier_with_cells_left_stops_the_run_and_says_so(until, reas
     reachable = 5 * 7 - 1
     assert r.coverage_pct == pytest.approx(100.0 * reachable / (maze.free_cells - 1))
     assert progress[-1].done
-    # every cell that can reach the goal has its value; the others have none
+    # every cell that can reach the goal has a value, the length of a path the agents walked (so
+    # at least its distance; the run stops once all have one, not once they are shortest); the
+    # others have none
     d, b = bfs(maze), best_d(learner)
-    assert np.array_equal(b[d > 0], d[d > 0] - 1)
+    assert np.all(b[d > 0] < UNKNOWN) and np.all(b[d > 0] >= d[d > 0] - 1)
     assert np.all(b[others(maze) & (d < 0)] == UNKNOWN)
 
 
@@ -131,7 +133,7 @@ def test_the_frontier_stop_is_printed_by_train(tmp_path, capsys):
 def test_frontier_buffer_is_exactly_the_unvalued_cells_next_to_valued_ones():
     # The engine keeps the frontier incrementally; after each chunk it must equal the definition
     # computed here from the values alone.
-    maze = generate(101, 101, kind="perfect", seed=2, braid=0.3)
+    maze = generate(201, 201, kind="perfect", seed=2, braid=0.3)
     learner = Learner(
         maze,
         make_config(**FRONTIER, heuristic="deadend", until="covered", episodes=10**9),

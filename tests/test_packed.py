@@ -1,6 +1,6 @@
-"""The packed engine and the PackedRuns API: a one-agent packed run is the one-agent, one-thread
-async run; a run's result is the same alone or packed with others, on any thread count; invariants
-with many agents; stop reasons."""
+"""The packed engine and the PackedRuns API: a packed run is the one-thread async run of the same
+agents, move for move; a run's result is the same alone or packed with others, on any thread
+count; invariants with many agents; stop reasons."""
 
 from dataclasses import asdict, replace
 
@@ -43,11 +43,8 @@ CASES = [
 ]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(map(str, c.values())))
-def test_one_agent_packed_run_is_the_one_thread_async_run(case):
-    maze = load(DATA / "maze15x15.txt")
-    config = make_config("table2", episodes=150, agents=1, threads=1, seed=11, **case)
+def assert_same_run(maze, config):
+    """The packed run of `config` is the one-thread async run (the Learner's), move for move."""
     learner = Learner(maze, config)
     for _ in learner.run():
         pass
@@ -66,11 +63,13 @@ def test_one_agent_packed_run_is_the_one_thread_async_run(case):
     ):
         assert getattr(got, name) == getattr(expected, name), name
     # equal values for every action left; a pruned action's value is never read again and the
-    # packed engine forgets it (its value becomes a wall, so a cell's values give its actions)
+    # packed engine forgets it (its value becomes a wall, so a cell's values give its actions;
+    # a replay may write it once more)
     assert np.array_equal(done.mask, learner.mask().ravel())
     left = ((done.mask[:, None] >> np.arange(4, dtype=np.uint8)) & 1).ravel() == 1
     assert np.array_equal(done.value[left], learner.values().ravel()[left])
-    assert np.all(done.value[~left] == (UNKNOWN if config.exact else 0.0))
+    if config.replay == "off":
+        assert np.all(done.value[~left] == (UNKNOWN if config.exact else 0.0))
     assert got.stop_reason == expected.stop_reason
 
 
@@ -83,25 +82,23 @@ NEW_CASES = [
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("agents", [1, 3, 8])
+@pytest.mark.parametrize("case", CASES, ids=lambda c: "-".join(map(str, c.values())))
+def test_the_packed_run_is_the_one_thread_async_run(case, agents):
+    # one thread: the async engine's one worker moves its agents in the packed run's turns, and
+    # the Learner's chunks are whole turns
+    config = make_config("table2", episodes=150, agents=agents, threads=1, seed=11, **case)
+    assert_same_run(load(DATA / "maze15x15.txt"), config)
+
+
+@pytest.mark.parametrize("agents", [1, 3, 8])
 @pytest.mark.parametrize("case", NEW_CASES, ids=lambda c: "-".join(map(str, c.values())))
-def test_replay_and_frontier_runs_of_one_agent_are_the_one_thread_async_run(case):
-    # one agent: the packed run's moves are the async run's, move for move. Frontier starts
-    # draw from a buffer compacted at other points (between the async engine's chunks, after each
-    # round of the packed run's turns): the same kind of result, not the same moves.
+def test_replay_and_frontier_runs_are_the_one_thread_async_run(case, agents):
+    # frontier starts too: the worker compacts its frontier segment after each round, as the
+    # packed run compacts its buffer
     maze = generate(13, 13, kind="perfect", seed=4)
-    config = make_config("table2", episodes=60, agents=1, threads=1, seed=3, **case)
-    learner = Learner(maze, config)
-    for _ in learner.run(chunk_s=1e9):
-        pass
-    expected = learner.result()
-    (done,) = run_all([RunRequest(maze, config)])
-    if case["start"] != "frontier":
-        assert done.result.moves == expected.moves
-        assert done.result.coverage_pct == expected.coverage_pct
-        assert done.result.solved == expected.solved
-    else:
-        assert done.result.coverage_pct > 90 and expected.coverage_pct > 90
-    assert done.result.stop_reason == expected.stop_reason == "budget"
+    config = make_config("table2", episodes=60, agents=agents, threads=1, seed=3, **case)
+    assert_same_run(maze, config)
 
 
 @pytest.mark.parametrize("until", ["optimal", "covered"])

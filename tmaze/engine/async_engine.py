@@ -18,6 +18,8 @@ from tmaze.engine.layout import (
     ALPHA,
     AT_MAX_MOVES,
     CELLS,
+    CLAIM_END,
+    CLAIM_NEXT,
     DECAY,
     EPISODES,
     EPISODES_ENDED,
@@ -37,6 +39,7 @@ from tmaze.engine.layout import (
     PHASE,
     POS,
     PRUNED,
+    QUANTUM,
     REACHED_GOAL,
     REWARD,
     RNG,
@@ -51,8 +54,10 @@ from tmaze.engine.layout import (
     TRAIL_K,
     WALL,
     WIDTH,
+    WORKER_COLUMNS,
     WORKERS,
     Compiled,
+    worker_column,
 )
 
 
@@ -146,10 +151,11 @@ class Engine:
         self._agent_i32, self._agent_i64 = arrays["agent_i32"], arrays["agent_i64"]
         self._trail = arrays["trail"]
         self._run_i32, self._run_i64, self._run_f64 = (arrays[n] for n in RUN_TABLES)
-        self._run_i32[0, WORKERS] = max(1, min(p.agents, p.threads))
+        self._workers = workers(p, grid.size)
+        self._run_i32[0, WORKERS] = self._workers
         n_starts = int(self._run_i32[0, N_STARTS])
         self._frontier = Frontier(
-            self._seen, self._lists[n_starts:], self._run_i64[0], STRIDE, frontier
+            self._seen, self._lists[n_starts:], self._run_i64[0], STRIDE, frontier, self._workers
         )
         self._control = np.zeros(1, np.int64)
         self._path = None
@@ -164,6 +170,11 @@ class Engine:
             respawn=p.respawn,
             track=frontier,
         )
+
+    turn_moves = QUANTUM
+    """Moves of an agent's turn before the next agent of its worker moves: a chunk of whole turns
+    ends where a packed run's round does, so a one-worker run is the packed run, move for move
+    (but for the greedy heuristic's stop, seen a few moves later)."""
 
     def run_chunk(self, moves_per_agent: int) -> None:
         """Advance every agent by up to `moves_per_agent` moves (0 compiles and does nothing)."""
@@ -196,13 +207,21 @@ class Engine:
     def _counter(self, index: int) -> int:
         return int(self._run_i64[0, index * STRIDE])
 
+    def _episodes_claimed(self) -> int:
+        """The run's counter less the indices its workers claimed and have not handed out."""
+        unused = sum(
+            self._counter(worker_column(w, CLAIM_END)) - self._counter(worker_column(w, CLAIM_NEXT))
+            for w in range(self._workers)
+        )
+        return self._counter(NEXT_EPISODE) - unused
+
     def moves(self) -> int:
         """Moves so far (cheaper than stats() where only this is needed)."""
         return self._counter(MOVES)
 
     def stats(self) -> EngineStats:
         return EngineStats(
-            episodes_claimed=self._counter(NEXT_EPISODE),
+            episodes_claimed=self._episodes_claimed(),
             moves=self._counter(MOVES),
             episodes_ended=self._counter(EPISODES_ENDED),
             reached_goal=self._counter(REACHED_GOAL),
@@ -264,7 +283,7 @@ class Engine:
 
     def frontier_cells(self) -> np.ndarray:
         """Frontier starts: the cells on the frontier after the last chunk (a copy)."""
-        return self._frontier.cells[: self._frontier.live].copy()
+        return self._frontier.cells()
 
     def greedy_path(self, start: int, max_moves: int) -> np.ndarray:
         """Cells of the greedy path from `start` (first best action, ties to the lowest index), at
@@ -288,11 +307,22 @@ _STAND_IN_GRID = np.ones((1, 2), np.uint8)
 """The maze of two cells whose engine loads the kernels (start 0, goal 1)."""
 
 
+def workers(p: EngineParams, cells: int) -> int:
+    """The asynchronous engine's workers: a thread each, at most one per agent, and with frontier
+    starts no more than leave room in the kernels' int32 indices for a frontier segment of the
+    maze's `cells` each (7 at 16001 x 16001)."""
+    n = max(1, min(p.agents, p.threads))
+    if p.start_mode == "frontier":
+        n = max(1, min(n, (2**31 - 1) // cells - 1))
+    return n
+
+
 def _initial_arrays(grid, start: int, goal: int, p: EngineParams) -> dict:
     """The asynchronous engine's arrays (run_arrays), with the mask that dead-end pruning is told
     against, and without dead-end pruning its values."""
     k = p.trail_length if p.replay else 1
-    arrays = run_arrays(grid, start, goal, p, STRIDE, p.start_mode == "frontier", k, False)
+    track = p.start_mode == "frontier"
+    arrays = run_arrays(grid, start, goal, p, STRIDE, track, k, False, workers(p, grid.size))
     mask = arrays["mask"]
     arrays["initial_mask"] = mask.copy()
     if not p.deadend:
@@ -302,19 +332,24 @@ def _initial_arrays(grid, start: int, goal: int, p: EngineParams) -> dict:
     return arrays
 
 
-def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_seen) -> dict:
+def run_arrays(
+    grid, start, goal, p: EngineParams, stride, track, trail_k, all_seen, workers=0
+) -> dict:
     """A run's initial arrays but its values (tmaze.engine.layout), both engines' layout: mask,
-    lists (the start cells: free cells but the goal; then with `track` the frontier buffer), seen
+    lists (the start cells: free cells but the goal; then with `track` the frontier buffer, a
+    segment of the run's cells per worker, zeros: pages only the entries written take), seen
     (frontier flags: every cell's with `track` or `all_seen`, else a placeholder), agent_i32,
     agent_i64, trail (`trail_k` moves per agent) and the run's row of each table (its counters
-    `stride` apart); offsets into the flat buffers are 0."""
+    `stride` apart; with `workers`, the asynchronous engine's, their columns after the run's);
+    offsets into the flat buffers are 0."""
     h, w = grid.shape
     cells = h * w
     # the free cells but the goal, in increasing order, found a block of cells at a time: no
     # cell-sized index array (2 GB at 16001 x 16001)
     flat = np.asarray(grid).ravel()
     n_starts = int(np.count_nonzero(flat)) - bool(flat[goal])
-    lists = np.empty(n_starts + (cells if track else 0), np.int32)
+    segments = max(1, workers)
+    lists = np.zeros(n_starts + (segments * cells if track else 0), np.int32)
     n = 0
     for lo in range(0, cells, START_BLOCK):
         found = np.flatnonzero(flat[lo : lo + START_BLOCK]) + lo
@@ -322,7 +357,6 @@ def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_s
             found = found[found != goal]
         lists[n : n + found.size] = found
         n += found.size
-    lists[n_starts:] = -1
     mask = initial_mask(grid)
     seen = np.zeros(cells if track or all_seen else 1, np.uint8)
     agent_i32 = np.zeros((p.agents, AGENT_I32_COLUMNS), np.int32)
@@ -334,7 +368,7 @@ def run_arrays(grid, start, goal, p: EngineParams, stride, track, trail_k, all_s
     columns = [N_STARTS, N_AGENTS, WIDTH, START, GOAL, CELLS, START_MODE, TRAIL_K]
     run_i32[0, columns] = (n_starts, p.agents, w, start, goal, cells, 0, trail_k)
     run_i32[0, START_MODE] = START_MODES.index(p.start_mode)
-    run_i64 = np.zeros((1, RUN_I64_COLUMNS * stride), np.int64)
+    run_i64 = np.zeros((1, (RUN_I64_COLUMNS + WORKER_COLUMNS * workers) * stride), np.int64)
     run_i64[0, [EPISODES * stride, MAX_MOVES * stride]] = p.episodes, p.max_moves
     if track:
         first = start_frontier(seen, lists[n_starts:], mask, goal, w)

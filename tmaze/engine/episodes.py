@@ -67,6 +67,7 @@ from tmaze.engine.layout import (
     TRAIL_OFF,
     VARIED,
     WIDTH,
+    WORKERS,
 )
 
 ti = runtime.taichi()
@@ -79,6 +80,7 @@ Arrays = namedtuple(
 take them as one template argument."""
 
 Agent = ti.types.struct(
+    w=i32,
     s=i32,
     prev=i32,
     phase=i32,
@@ -94,9 +96,11 @@ Agent = ti.types.struct(
     reached=i64,
     maxed=i64,
     pruned=i64,
+    valued=i64,
 )
-"""One agent's state in registers while a thread moves it (cells as global indices; tb: where its
-trail begins), and its counts since it was loaded."""
+"""One agent's state in registers while a thread moves it (w: its worker, whose frontier
+segment it appends to; cells as global indices; tb: where its trail begins), and its counts since
+it was loaded."""
 
 RunParams = ti.types.struct(
     row=i32,
@@ -105,6 +109,7 @@ RunParams = ti.types.struct(
     start=i32,
     goal=i32,
     width=i32,
+    workers=i32,
     offsets=ti.types.vector(4, i32),
     flags=i32,
     start_mode=i32,
@@ -145,6 +150,7 @@ def load_run(b: ti.template(), r, m: ti.template()):
         start=start,
         goal=base + b.run_i32[r, GOAL],
         width=b.run_i32[r, WIDTH],
+        workers=ti.max(1, b.run_i32[r, WORKERS]),
         offsets=ti.Vector([step(a, b.run_i32[r, WIDTH]) for a in ti.static(range(4))]),
         flags=flags,
         start_mode=b.run_i32[r, START_MODE],
@@ -187,6 +193,7 @@ def load_agent(i, b: ti.template(), run: ti.template()):
     """Agent i (a global row) of the run, cells as global indices, counts zero."""
     prev = b.agent_i32[i, PREV]
     return Agent(
+        w=(i - run.agent_at) % run.workers,
         s=run.base + b.agent_i32[i, POS],
         prev=ti.select(prev >= 0, run.base + prev, -1),
         phase=b.agent_i32[i, PHASE],
@@ -202,6 +209,7 @@ def load_agent(i, b: ti.template(), run: ti.template()):
         reached=0,
         maxed=0,
         pruned=0,
+        valued=0,
     )
 
 
@@ -219,22 +227,20 @@ def store_agent(i, ag: ti.template(), b: ti.template(), run: ti.template()):
     b.agent_i64[i, THR] = ti.cast(ag.thr, i64)
 
 
+Counts = ti.types.struct(moves=i64, ended=i64, reached=i64, maxed=i64, pruned=i64, valued=i64)
+"""A thread's sums of its agents' counts (an asynchronous worker's, added to the run's counters
+once per launch: the other workers write the same cache lines)."""
+
+
 @ti.func
-def add_counts(
-    moves: ti.template(),
-    ended: ti.template(),
-    reached: ti.template(),
-    maxed: ti.template(),
-    pruned: ti.template(),
-    ag: ti.template(),
-):
-    """Add the agent's counts since its load to the run's: atomically (the asynchronous engine's
-    threads share its counters; on a packed run's registers an atomic add is an add)."""
-    ti.atomic_add(moves, ag.moves)
-    ti.atomic_add(ended, ag.ended)
-    ti.atomic_add(reached, ag.reached)
-    ti.atomic_add(maxed, ag.maxed)
-    ti.atomic_add(pruned, ag.pruned)
+def add_counts(t: ti.template(), ag: ti.template()):
+    """Add the agent's counts since its load to t (Counts, or a packed run's Tally)."""
+    t.moves += ag.moves
+    t.ended += ag.ended
+    t.reached += ag.reached
+    t.maxed += ag.maxed
+    t.pruned += ag.pruned
+    t.valued += ag.valued
 
 
 @ti.func
@@ -258,7 +264,7 @@ def episode_start(ag: ti.template(), b: ti.template(), run: ti.template(), m: ti
         s = run.base + b.lists[run.starts_at + pick]
     elif ti.static(m.track or m.extras):  # compiled in where frontier runs may be
         if mode == FRONTIER:
-            s = frontier_start(ag.z, b, run, m)
+            s = frontier_start(ag.z, ag.w, b, run, m)
     return s
 
 
@@ -332,7 +338,7 @@ def mark_trail(ag: ti.template(), b: ti.template(), run: ti.template(), m: ti.te
     """After a replay: every cell of the replayed moves has a value now."""
     for j in range(ag.tlen):
         sj, _ = trail_cell(b.trail, run.trail_k, ag, j)
-        mark_valued(sj, b, run, m)
+        mark_valued(sj, ag, b, run, m)
 
 
 @ti.func
@@ -353,7 +359,7 @@ def learn(ag: ti.template(), a, s2, best2, b: ti.template(), run: ti.template(),
             else:
                 valued = learns(b.value[sa], False)
             if valued:
-                mark_valued(ag.s, b, run, m)
+                mark_valued(ag.s, ag, b, run, m)
     if ti.static(m.exact and (m.per_run or m.replay)):
         if switch(m.replay, run, REPLAY, m):
             if learns(t, True):

@@ -7,22 +7,25 @@ comes from the learner's own values, never from BFS, and is kept incrementally:
 
   seen[s]    u8 flags: VALUED once some action of s has a value (the goal from the outset),
              QUEUED once s has been appended to the buffer (a cell is appended at most once)
-  buffer     i32 cells: the agent whose update first values a cell appends that cell's unvalued
-             neighbours with an action into it (an atomic counter gives the slot)
-  counts     the run's FRONTIER_LEN (entries in the buffer) and VALUED_CELLS (cells but the goal
-             flagged VALUED) counters (tmaze.engine.layout)
+  buffer     i32 cells, one segment of a run's cells per worker of the asynchronous engine (a
+             packed run has one): the agent whose update first values a cell appends that
+             cell's unvalued neighbours with an action into it to its own worker's segment, so
+             only that worker's thread writes a segment and its count
+  counts     the run's VALUED_CELLS (cells but the goal flagged VALUED) counter and each
+             segment's entry count (tmaze.engine.layout.frontier_length_column)
 
-Between the asynchronous engine's chunks, `compact()` drops the entries valued meanwhile: the
-buffer is then exactly the frontier, and an empty one means no cell can learn anything more (what
-is left cannot reach the goal). Until then an episode may meet an entry valued during the chunk:
-it tries others first. The packed engine compacts in its kernel, after every round of its agents'
-turns (a point of the run's own schedule, so its result stays one). Numpy only: the kernels' side
+An episode starts at a cell drawn from its worker's segment, or from the other workers' when that
+one is empty. Each worker compacts its own segment after every round of its agents' turns (the
+packed engine's run likewise, a point of the run's own schedule, so its result stays one), and
+between the asynchronous engine's chunks `compact()` drops the entries valued meanwhile from every
+segment: the buffer is then exactly the frontier, and an empty one means no cell can learn
+anything more (what is left cannot reach the goal). Numpy only: the kernels' side
 is tmaze.engine.frontier_funcs.
 """
 
 import numpy as np
 
-from tmaze.engine.layout import FRONTIER_LEN, VALUED_CELLS
+from tmaze.engine.layout import VALUED_CELLS, frontier_length_column
 
 VALUED, QUEUED = 1, 2
 WINDOW = 64
@@ -56,24 +59,40 @@ def start_frontier(seen: np.ndarray, buffer: np.ndarray, mask, goal: int, width:
 class Frontier:
     """The frontier of the asynchronous engine's run, started (start_frontier) when `enabled`:
     `seen` (a 1-element placeholder when the start mode is not frontier: the kernels take it
-    either way), `buffer` (a view of the run's frontier buffer) and the run's counters `counts`
-    (a view of its run_i64 row, `stride` apart)."""
+    either way), `buffer` (a view of the run's frontier buffer: `segments` segments of
+    `capacity` slots, one per worker) and the run's counters `counts` (a view of its run_i64 row,
+    `stride` apart)."""
 
-    def __init__(self, seen, buffer, counts, stride: int, enabled: bool):
+    def __init__(self, seen, buffer, counts, stride: int, enabled: bool, segments: int = 1):
         self.enabled = enabled
-        self.seen, self.cells, self.counts, self.stride = seen, buffer, counts, stride
-        self.live = int(counts[FRONTIER_LEN * stride])
+        self.seen, self.counts, self.stride = seen, counts, stride
+        self.capacity = buffer.size // segments if enabled else 0
+        self.segments = [
+            buffer[w * self.capacity : (w + 1) * self.capacity] for w in range(segments)
+        ]
+        self.columns = [frontier_length_column(w) * stride for w in range(segments)]
+        self.live = sum(int(counts[c]) for c in self.columns)
 
     def compact(self) -> int:
-        """Drop the entries valued since the last call (between chunks: no kernel runs); returns
-        the frontier's size."""
-        n = int(self.counts[FRONTIER_LEN * self.stride])
-        entries = self.cells[:n]
-        live = entries[(self.seen[entries] & VALUED) == 0]
-        self.cells[: live.size] = live
-        self.cells[live.size : n] = -1  # a start drawing a slot being appended skips it
-        self.counts[FRONTIER_LEN * self.stride] = self.live = int(live.size)
+        """Drop the entries valued since the last call from every segment (between chunks: no
+        kernel is appending); returns the frontier's size."""
+        self.live = 0
+        for segment, column in zip(self.segments, self.columns, strict=True):
+            n = int(self.counts[column])
+            entries = segment[:n]
+            live = entries[(self.seen[entries] & VALUED) == 0]
+            segment[: live.size] = live
+            segment[live.size : n] = -1
+            self.counts[column] = live.size
+            self.live += int(live.size)
         return self.live
+
+    def cells(self) -> np.ndarray:
+        """The cells in the segments (after compact: the frontier), a copy."""
+        parts = [
+            seg[: int(self.counts[c])] for seg, c in zip(self.segments, self.columns, strict=True)
+        ]
+        return np.concatenate(parts) if parts else np.zeros(0, np.int32)
 
     @property
     def valued_cells(self) -> int:

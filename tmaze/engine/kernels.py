@@ -7,9 +7,9 @@ Imported lazily by tmaze.engine.async_engine (after runtime.init), never at pack
 
 from tmaze.engine import runtime
 from tmaze.engine.episodes import (
+    Counts,
     add_counts,
     begin_episode,
-    claim_episode,
     end_moves,
     learn,
     load_agent,
@@ -18,6 +18,7 @@ from tmaze.engine.episodes import (
     start_valued,
     store_agent,
 )
+from tmaze.engine.frontier_funcs import compact_frontier
 from tmaze.engine.funcs import (
     best_of,
     cell,
@@ -30,6 +31,9 @@ from tmaze.engine.funcs import (
 from tmaze.engine.layout import (
     AT_MAX_MOVES,
     BLOCK,
+    CLAIM_BLOCK,
+    CLAIM_END,
+    CLAIM_NEXT,
     EPISODES_ENDED,
     FINISHED,
     FLOAT_WALL,
@@ -38,19 +42,20 @@ from tmaze.engine.layout import (
     NEEDS_EPISODE,
     NEXT_EPISODE,
     PRUNED,
+    QUANTUM,
     REACHED_GOAL,
+    RUN_I64_COLUMNS,
     STOP,
     STOPPED_GREEDY,
+    VALUED_CELLS,
     WALL,
+    WORKER_COLUMNS,
     WORKERS,
 )
 
 ti = runtime.taichi()
 i32, i64, u8, u64, f64 = ti.i32, ti.i64, ti.u8, ti.u64, ti.f64
 nd = ti.types.ndarray
-
-STOP_CHECK = 256
-"""Moves between two reads of the stop flag (greedy heuristic only; a power of two)."""
 
 
 @ti.func
@@ -115,21 +120,15 @@ def move(ag: ti.template(), b: ti.template(), run: ti.template(), m: ti.template
 
 @ti.func
 def run_episode(ag: ti.template(), budget, b: ti.template(), run: ti.template(), m: ti.template()):
-    """Move until the episode ends or the chunk's budget is spent. Only the greedy heuristic
-    sets the stop flag, so only it reads the flag, every STOP_CHECK moves: episodes still in
-    flight are abandoned (one agent sees its own stop when it claims its next episode).
-    The loop counts one number, the episode's moves, up to where the first of the two limits
-    (max_moves, the chunk's budget) falls."""
+    """Move until the episode ends or the turn's budget is spent. The loop counts one number,
+    the episode's moves, up to where the first of the two limits (max_moves, the budget)
+    falls. Only the greedy heuristic sets the stop flag, once an episode ends."""
     k0 = ag.k
     limit = k0 + ti.min(run.max_moves - k0, budget - ag.moves)
     ended = False
     v = values4(b.value, ag.s)  # then each move hands the next one its cell's values
     best = best_of(v, m.exact)
     while ag.k < limit:
-        if ti.static(m.greedy):
-            if (ag.k & (STOP_CHECK - 1)) == 0 and b.run_i64[0, STOP * m.stride] != 0:
-                ag.phase = FINISHED
-                break
         ended, v2, best2 = move(ag, b, run, m, v, best)
         v, best = v2, best2
         if ended:
@@ -143,9 +142,30 @@ def run_episode(ag: ti.template(), budget, b: ti.template(), run: ti.template(),
 
 
 @ti.func
+def claim_from_block(b: ti.template(), worker, stopped, run: ti.template(), m: ti.template()):
+    """The worker's next episode index (claim_episode's budget rule): from its block, claiming
+    the next CLAIM_BLOCK indices from the run's counter when the block is spent."""
+    S = ti.static(m.stride)
+    at = (RUN_I64_COLUMNS + WORKER_COLUMNS * worker) * S
+    e = i64(run.episodes)
+    if not stopped:
+        nxt = b.run_i64[0, at + CLAIM_NEXT * S]
+        if nxt >= b.run_i64[0, at + CLAIM_END * S]:
+            nxt = ti.atomic_add(b.run_i64[0, NEXT_EPISODE * S], i64(CLAIM_BLOCK))
+            b.run_i64[0, at + CLAIM_END * S] = nxt + CLAIM_BLOCK
+        b.run_i64[0, at + CLAIM_NEXT * S] = nxt + 1
+        e = ti.min(nxt, run.episodes)
+    return e
+
+
+@ti.func
 def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
-    """Advance every agent of the run (row 0) by up to control[0] moves; worker w runs agents w,
-    w + workers, ... (the outermost loop of tmaze.engine.advance's kernel)."""
+    """Advance every agent of the run (row 0) by up to control[0] moves (the outermost loop of
+    tmaze.engine.advance's kernel). Worker w holds agents w, w + workers, ... and moves them as a
+    packed run's agents move: in rounds, each agent a turn of QUANTUM moves, so a walk lost among
+    unvalued cells meets the values the other agents' replays bring (with frontier starts half
+    the moves of one agent after the other). With frontier starts the worker compacts its own
+    segment after every round."""
     n_workers = b.run_i32[0, WORKERS]
     S = ti.static(m.stride)
     for w in range(n_workers * BLOCK):
@@ -153,24 +173,41 @@ def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
             # the run's parameters as locals of the worker (registers), not reread through the
             # arrays after every store
             run = load_run(b, 0, m)
-            moves_budget = control[0]
-            i = w // BLOCK
-            while i < b.run_i32[0, N_AGENTS]:
-                ag = load_agent(i, b, run)
-                while ag.moves < moves_budget and ag.phase != FINISHED:
-                    if ag.phase == NEEDS_EPISODE:
-                        stopped = b.run_i64[0, STOP * S] != 0
-                        e = claim_episode(b.run_i64[0, NEXT_EPISODE * S], stopped, run.episodes)
-                        begin_episode(ag, e, b, run, m, ti.static(m.start_mode))
-                    else:
-                        run_episode(ag, moves_budget, b, run, m)
-                store_agent(i, ag, b, run)
-                add_counts(
-                    b.run_i64[0, MOVES * S],
-                    b.run_i64[0, EPISODES_ENDED * S],
-                    b.run_i64[0, REACHED_GOAL * S],
-                    b.run_i64[0, AT_MAX_MOVES * S],
-                    b.run_i64[0, PRUNED * S],
-                    ag,
-                )
-                i += n_workers
+            worker = w // BLOCK
+            n_agents = b.run_i32[0, N_AGENTS]
+            # the worker's counts, added to the run's once per launch (the other workers write
+            # the same cache lines)
+            t = Counts(moves=0, ended=0, reached=0, maxed=0, pruned=0, valued=0)
+            left = control[0]
+            running = True
+            while left > 0 and running:
+                quota = ti.min(left, i64(QUANTUM))
+                running = False
+                i = worker
+                while i < n_agents:
+                    ag = load_agent(i, b, run)
+                    while ag.moves < quota and ag.phase != FINISHED:
+                        stopped = False
+                        if ti.static(m.greedy):  # only the greedy heuristic stops a run here
+                            stopped = b.run_i64[0, STOP * S] != 0
+                        if ag.phase == NEEDS_EPISODE:
+                            e = claim_from_block(b, worker, stopped, run, m)
+                            begin_episode(ag, e, b, run, m, ti.static(m.start_mode))
+                        elif stopped:
+                            ag.phase = FINISHED  # episodes in flight are abandoned
+                        else:
+                            run_episode(ag, quota, b, run, m)
+                    store_agent(i, ag, b, run)
+                    add_counts(t, ag)
+                    if ag.phase != FINISHED:
+                        running = True
+                    i += n_workers
+                if ti.static(m.track):
+                    compact_frontier(worker, b, run, m)
+                left -= quota
+            ti.atomic_add(b.run_i64[0, MOVES * S], t.moves)
+            ti.atomic_add(b.run_i64[0, EPISODES_ENDED * S], t.ended)
+            ti.atomic_add(b.run_i64[0, REACHED_GOAL * S], t.reached)
+            ti.atomic_add(b.run_i64[0, AT_MAX_MOVES * S], t.maxed)
+            ti.atomic_add(b.run_i64[0, PRUNED * S], t.pruned)
+            ti.atomic_add(b.run_i64[0, VALUED_CELLS * S], t.valued)

@@ -38,6 +38,15 @@ RUN_I32_COLUMNS = 15
 NEXT_EPISODE, MOVES, EPISODES_ENDED, PRUNED, STOP, AT_MAX_MOVES, REACHED_GOAL, DONE = range(8)
 FRONTIER_LEN, VALUED_CELLS, EPISODES, MAX_MOVES, COVER_TARGET = range(8, 13)
 RUN_I64_COLUMNS = 13
+# then, in the asynchronous engine's row, WORKER_COLUMNS columns per worker (only that worker's
+# thread writes them): its block of claimed episode indices [CLAIM_NEXT, CLAIM_END) and the
+# entries of its frontier segment (the first worker's: FRONTIER_LEN)
+CLAIM_NEXT, CLAIM_END, SEGMENT_LEN = range(3)
+WORKER_COLUMNS = 3
+CLAIM_BLOCK = 64
+"""Episode indices an asynchronous worker claims from the run's counter at a time (one atomic on
+a cache line every worker writes per CLAIM_BLOCK episodes); it hands them to its agents in order,
+so one worker's agents run the episodes of one counter."""
 # run_f64 columns
 GAMMA, ALPHA, REWARD, EPS_MIN, EPS_MAX, DECAY = range(6)
 RUN_F64_COLUMNS = 6
@@ -59,6 +68,18 @@ STOP_REASONS = {
     STOPPED_COVERED: "covered",
     STOPPED_FRONTIER: "frontier_empty",
 }
+
+
+def worker_column(w: int, k: int) -> int:
+    """run_i64's column (before the stride) of worker w's column k."""
+    return RUN_I64_COLUMNS + WORKER_COLUMNS * w + k
+
+
+def frontier_length_column(w: int) -> int:
+    """run_i64's column (before the stride) of worker w's frontier entry count: FRONTIER_LEN for
+    the first (a packed run's only one), then its SEGMENT_LEN."""
+    return FRONTIER_LEN if w == 0 else worker_column(w, SEGMENT_LEN)
+
 
 STRIDE = 8
 """The asynchronous engine's counters sit 64 bytes apart: the stop flag is read every move, the

@@ -54,7 +54,14 @@ ti = runtime.taichi()
 i32, i64 = ti.i32, ti.i64
 
 Tally = ti.types.struct(
-    next_episode=i64, stop=i64, moves=i64, ended=i64, reached=i64, maxed=i64, pruned=i64
+    next_episode=i64,
+    stop=i64,
+    moves=i64,
+    ended=i64,
+    reached=i64,
+    maxed=i64,
+    pruned=i64,
+    valued=i64,
 )
 """A run's counters while its thread holds it, in registers (only that thread reads or writes
 them; written back when it lets the run go: runs of other threads share cache lines)."""
@@ -70,6 +77,7 @@ def load_tally(r, run_i64: ti.template()):
         reached=run_i64[r, REACHED_GOAL],
         maxed=run_i64[r, AT_MAX_MOVES],
         pruned=run_i64[r, PRUNED],
+        valued=run_i64[r, VALUED_CELLS],
     )
 
 
@@ -82,6 +90,7 @@ def store_tally(r, t: ti.template(), run_i64: ti.template()):
     run_i64[r, REACHED_GOAL] = t.reached
     run_i64[r, AT_MAX_MOVES] = t.maxed
     run_i64[r, PRUNED] = t.pruned
+    run_i64[r, VALUED_CELLS] = t.valued
 
 
 @ti.func
@@ -180,7 +189,7 @@ def agent_turn(i, t: ti.template(), b: ti.template(), run: ti.template(), m: ti.
                     if episodes.start_valued(b, run, m.exact):
                         t.stop = STOPPED_GREEDY
     episodes.store_agent(i, ag, b, run)
-    episodes.add_counts(t.moves, t.ended, t.reached, t.maxed, t.pruned, ag)
+    episodes.add_counts(t, ag)
     return ti.cast(ag.phase != FINISHED, i32)
 
 
@@ -190,8 +199,8 @@ def round_end(t: ti.template(), b: ti.template(), run: ti.template(), m: ti.temp
     reach the goal has a value), an empty frontier (what is left cannot reach the goal), until
     optimal (the greedy path is a shortest one)."""
     if run.flags & TRACK:
-        live = compact_frontier(b, run, m)
-        valued = b.run_i64[run.row, VALUED_CELLS]
+        live = compact_frontier(0, b, run, m)
+        valued = t.valued
         if run.flags & STOP_COVERED and valued >= run.cover_target:
             t.stop = STOPPED_COVERED
         elif run.start_mode == FRONTIER and live == 0 and valued < run.n_starts:

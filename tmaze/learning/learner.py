@@ -195,7 +195,8 @@ class Learner:
             if self._shortest == "bfs":
                 self._shortest = shortest
 
-        moves_per_agent = max(1, 20_000 // c.agents)  # first chunk small; then sized by wall time
+        turn = engine.turn_moves  # chunks of whole turns: a one-thread run is the packed run
+        moves_per_agent = whole_turns(20_000 // c.agents, turn)  # small; then sized by wall time
         rate = 20e6  # moves/s until chunks long enough to time say better (a low guess)
         while True:
             t = time.perf_counter()
@@ -226,6 +227,7 @@ class Learner:
                 # per cell still without a value), so a run stops close to its full coverage
                 left = 16 * (self.maze.free_cells - 1 - engine.valued_cells())
                 moves_per_agent = min(moves_per_agent, max(64, left // max(1, stats.running)))
+            moves_per_agent = whole_turns(moves_per_agent, turn)
             self._learning_time_s += chunk_time_s  # the stop rules see this chunk's time too
             reason = self._stop_reason(engine, stats)
             self._learning_time_s += time.perf_counter() - t - chunk_time_s
@@ -426,3 +428,8 @@ def epsilon(config: LearnConfig, episode: int) -> float:
     """Exploration rate of global episode `episode` (the paper's Algorithm 2)."""
     c = config
     return c.eps_min + (c.eps_max - c.eps_min) * float(np.exp(-c.decay * episode))
+
+
+def whole_turns(moves: int, turn: int) -> int:
+    """`moves` per agent rounded up to whole turns of `turn` moves (at least one)."""
+    return max(1, -(-moves // turn)) * turn
