@@ -8,7 +8,8 @@ engine one per run. Its cells, agents, start cells and trail are slices of flat 
 
   value[slot(s, a)]  the values (tmaze.engine.funcs), s a global cell index: BASE + r * W + c
   mask[s], seen[s]   actions left; frontier flags (tmaze.engine.frontier)
-  lists              per run its start cells, then its frontier buffer (cells local to the run)
+  lists              per run its start cells, then its frontier buffer (cells local to the run; in
+                     the asynchronous engine a segment of the run's cells per worker)
   agent_i32/_i64     one row per agent
   trail              TRAIL_K moves per agent of a run that replays
 
@@ -91,7 +92,8 @@ over n_workers * BLOCK iterations and only every BLOCK-th one does work (with 51
 often shared one thread: measured)."""
 
 QUANTUM = 64
-"""Moves a packed run's agent takes per turn before the next agent: part of a run's semantics."""
+"""Moves an agent takes per turn before the next agent of its run (packed) or its worker
+(asynchronous) moves: part of a run's semantics."""
 
 START_MODES = ("fixed", "varied", "frontier")
 """Where an episode starts (kernel code = index): the maze's start, uniform over the start cells,
