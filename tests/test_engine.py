@@ -217,7 +217,9 @@ def test_default_mode_runs_exactly_the_episode_budget(agents, episodes, options)
     """Whatever N: exactly `episodes` episodes end (max_moves such that both ways of ending
     occur)."""
     maze = load(DATA / "maze11x11.txt")
-    learner = learn(maze, agents=agents, episodes=episodes, decay=0.01, seed=agents, **options)
+    learner = learn(
+        maze, agents=agents, threads=2, episodes=episodes, decay=0.01, seed=agents, **options
+    )
     r = learner.result()
     stats = learner._engine.stats()
     assert r.stop_reason == "budget"

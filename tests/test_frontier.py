@@ -131,13 +131,13 @@ def test_the_frontier_stop_is_printed_by_train(tmp_path, capsys):
 
 
 def test_frontier_buffer_is_exactly_the_unvalued_cells_next_to_valued_ones():
-    # The engine keeps the frontier incrementally; after each chunk it must equal the definition
-    # computed here from the values alone.
+    # The engine keeps the frontier incrementally, a segment per worker thread; after each chunk
+    # their entries must be the definition computed here from the values alone.
     maze = generate(201, 201, kind="perfect", seed=2, braid=0.3)
-    learner = Learner(
-        maze,
-        make_config(**FRONTIER, heuristic="deadend", until="covered", episodes=10**9),
+    config = make_config(
+        **FRONTIER, heuristic="deadend", until="covered", episodes=10**9, threads=2
     )
+    learner = Learner(maze, config)
     h, w = maze.grid.shape
     goal = maze.goal[0] * w + maze.goal[1]
     checked = 0
@@ -149,7 +149,8 @@ def test_frontier_buffer_is_exactly_the_unvalued_cells_next_to_valued_ones():
         bits = ((mask[:, None] >> np.arange(4)) & 1).astype(bool)
         into_valued = (bits & valued[np.clip(nxt, 0, h * w - 1)]).any(axis=1)
         expected = set(np.flatnonzero(~valued & into_valued).tolist())
-        assert set(learner._engine.frontier_cells().tolist()) == expected
+        cells = learner._engine.frontier_cells()
+        assert cells.size == len(expected) and set(cells.tolist()) == expected  # each cell once
         checked += 1
     assert checked > 3
 
@@ -172,3 +173,23 @@ def test_initial_frontier_is_the_goal_s_neighbours():
         if 0 <= goal + d < mask.size and mask[goal + d] >> (a ^ 1) & 1
     }
     assert set(learner._engine.frontier_cells().tolist()) == into_goal
+
+
+@pytest.mark.parametrize(
+    ("threads", "agents", "cells", "expected"),
+    [
+        (2, 8, 4001 * 4001, 2),
+        (8, 3, 4001 * 4001, 3),
+        (64, 64, 16001 * 16001, 7),
+        (64, 64, 2**31, 1),
+    ],
+)
+def test_frontier_segments_leave_the_kernels_indices_in_int32(threads, agents, cells, expected):
+    # a worker a thread (at most one per agent), each with a frontier segment of the maze's cells:
+    # no more workers than keep the buffer's last index below 2^31
+    from tmaze.engine.async_engine import workers
+    from tmaze.learning.learner import engine_params
+
+    params = engine_params(make_config(**FRONTIER, threads=threads, agents=agents))
+    assert workers(params, cells) == expected
+    assert (workers(params, cells) + 1) * cells < 2**31 or expected == 1
