@@ -449,19 +449,20 @@ def test_exact_mode_learns_a_101x101_perfect_maze_with_respawn_and_no_pruning():
 
 @pytest.mark.parametrize("index", [1, 2, 3], ids=SMALL_IDS[1:])
 def test_replay_never_changes_a_converged_value(index):
-    """Varied start, 3000 episodes: with replay off and trail, every action's D is exactly the BFS
-    distance of the cell it leads to. With respawn no D is ever below that either, and the greedy
-    path from the start carries exactly the same values; on a perfect maze every cell's best D is
-    the same as without replay. (On mazes with loops respawn can leave cells off the start's path
-    valued through a longer way round for many episodes: an episode ends at the first valued cell,
-    so the shorter way is seldom tried. Not converged, but never wrong.)"""
+    """Varied start, 3000 episodes, one thread (a reproducible run): with replay off and trail,
+    every action's D is exactly the BFS distance of the cell it leads to. With respawn no D is
+    ever below that either, and the greedy path from the start carries exactly the same values;
+    on a perfect maze every cell's best D is the same as without replay. (On mazes with loops
+    respawn can leave cells off the start's path valued through a longer way round for many
+    episodes: an episode ends at the first valued cell, so the shorter way is seldom tried. Not
+    converged, but never wrong.)"""
     maze = SMALL[index]
     truth = successor_distances(maze)
     exists = truth >= 0
     exists[cell(maze, maze.goal)] = False
     values = {}
     for replay in ("off", "trail", "respawn"):
-        learner = learn(maze, start="varied", episodes=3000, replay=replay, seed=7)
+        learner = learn(maze, start="varied", episodes=3000, replay=replay, seed=7, threads=1)
         r = learner.result()
         assert r.coverage_pct == 100.0 and r.optimal
         values[replay] = learner.policy().value.reshape(-1, 4)

@@ -99,8 +99,8 @@ Agent = ti.types.struct(
     valued=i64,
 )
 """One agent's state in registers while a thread moves it (w: its worker, whose frontier
-segment it appends to; cells as global indices; tb: where its trail begins), and its counts since
-it was loaded."""
+segment it appends to, set by the asynchronous engine's schedule; cells as global indices; tb:
+where its trail begins), and its counts since it was loaded."""
 
 RunParams = ti.types.struct(
     row=i32,
@@ -193,7 +193,7 @@ def load_agent(i, b: ti.template(), run: ti.template()):
     """Agent i (a global row) of the run, cells as global indices, counts zero."""
     prev = b.agent_i32[i, PREV]
     return Agent(
-        w=(i - run.agent_at) % run.workers,
+        w=0,
         s=run.base + b.agent_i32[i, POS],
         prev=ti.select(prev >= 0, run.base + prev, -1),
         phase=b.agent_i32[i, PHASE],

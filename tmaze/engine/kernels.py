@@ -179,13 +179,19 @@ def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
             # the same cache lines)
             t = Counts(moves=0, ended=0, reached=0, maxed=0, pruned=0, valued=0)
             left = control[0]
+            # a worker of one agent moves it for the whole launch, its turns one after the other
+            # (with frontier starts they end in the worker's compactions)
+            turn = left
+            if n_agents > n_workers or ti.static(m.track):
+                turn = i64(QUANTUM)
             running = True
             while left > 0 and running:
-                quota = ti.min(left, i64(QUANTUM))
+                quota = ti.min(left, turn)
                 running = False
                 i = worker
                 while i < n_agents:
                     ag = load_agent(i, b, run)
+                    ag.w = worker
                     while ag.moves < quota and ag.phase != FINISHED:
                         stopped = False
                         if ti.static(m.greedy):  # only the greedy heuristic stops a run here
