@@ -180,9 +180,10 @@ def schedule(b: ti.template(), control: ti.template(), m: ti.template()):
             t = Counts(moves=0, ended=0, reached=0, maxed=0, pruned=0, valued=0)
             left = control[0]
             # a worker of one agent moves it for the whole launch, its turns one after the other
-            # (with frontier starts they end in the worker's compactions)
+            # (but where a turn's end does something: frontier starts compact the worker's
+            # segment, and under the greedy heuristic each turn starts with the stop flag read)
             turn = left
-            if n_agents > n_workers or ti.static(m.track):
+            if n_agents > n_workers or ti.static(m.track or m.greedy):
                 turn = i64(QUANTUM)
             running = True
             while left > 0 and running:
