@@ -59,17 +59,15 @@ def start_frontier(seen: np.ndarray, buffer: np.ndarray, mask, goal: int, width:
 class Frontier:
     """The frontier of the asynchronous engine's run, started (start_frontier) when `enabled`:
     `seen` (a 1-element placeholder when the start mode is not frontier: the kernels take it
-    either way), `buffer` (a view of the run's frontier buffer: `segments` segments of
-    `capacity` slots, one per worker) and the run's counters `counts` (a view of its run_i64 row,
+    either way), `buffer` (a view of the run's frontier buffer: `segments` equal
+    segments, one per worker) and the run's counters `counts` (a view of its run_i64 row,
     `stride` apart)."""
 
     def __init__(self, seen, buffer, counts, stride: int, enabled: bool, segments: int = 1):
         self.enabled = enabled
         self.seen, self.counts, self.stride = seen, counts, stride
-        self.capacity = buffer.size // segments if enabled else 0
-        self.segments = [
-            buffer[w * self.capacity : (w + 1) * self.capacity] for w in range(segments)
-        ]
+        capacity = buffer.size // segments if enabled else 0
+        self.segments = [buffer[w * capacity : (w + 1) * capacity] for w in range(segments)]
         self.columns = [frontier_length_column(w) * stride for w in range(segments)]
         self.live = sum(int(counts[c]) for c in self.columns)
 
@@ -92,7 +90,7 @@ class Frontier:
         parts = [
             seg[: int(self.counts[c])] for seg, c in zip(self.segments, self.columns, strict=True)
         ]
-        return np.concatenate(parts) if parts else np.zeros(0, np.int32)
+        return np.concatenate(parts)
 
     @property
     def valued_cells(self) -> int:

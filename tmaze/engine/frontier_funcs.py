@@ -18,10 +18,15 @@ i32, i64, u8, u64 = ti.i32, ti.i64, ti.u8, ti.u64
 
 
 @ti.func
+def worker_column(w, k, m: ti.template()):
+    """run_i64's column of worker w's column k (tmaze.engine.layout.worker_column, strided)."""
+    return (RUN_I64_COLUMNS + WORKER_COLUMNS * w + k) * m.stride
+
+
+@ti.func
 def length_column(w, m: ti.template()):
     """run_i64's column of worker w's entry count (tmaze.engine.layout.frontier_length_column)."""
-    later = RUN_I64_COLUMNS + WORKER_COLUMNS * w + SEGMENT_LEN
-    return ti.select(w == 0, FRONTIER_LEN, later) * m.stride
+    return ti.select(w == 0, FRONTIER_LEN * m.stride, worker_column(w, SEGMENT_LEN, m))
 
 
 @ti.func

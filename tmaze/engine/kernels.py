@@ -18,7 +18,7 @@ from tmaze.engine.episodes import (
     start_valued,
     store_agent,
 )
-from tmaze.engine.frontier_funcs import compact_frontier
+from tmaze.engine.frontier_funcs import compact_frontier, worker_column
 from tmaze.engine.funcs import (
     best_of,
     cell,
@@ -44,12 +44,10 @@ from tmaze.engine.layout import (
     PRUNED,
     QUANTUM,
     REACHED_GOAL,
-    RUN_I64_COLUMNS,
     STOP,
     STOPPED_GREEDY,
     VALUED_CELLS,
     WALL,
-    WORKER_COLUMNS,
     WORKERS,
 )
 
@@ -145,15 +143,15 @@ def run_episode(ag: ti.template(), budget, b: ti.template(), run: ti.template(),
 def claim_from_block(b: ti.template(), worker, stopped, run: ti.template(), m: ti.template()):
     """The worker's next episode index (claim_episode's budget rule): from its block, claiming
     the next CLAIM_BLOCK indices from the run's counter when the block is spent."""
-    S = ti.static(m.stride)
-    at = (RUN_I64_COLUMNS + WORKER_COLUMNS * worker) * S
+    next_at = worker_column(worker, CLAIM_NEXT, m)
+    end_at = worker_column(worker, CLAIM_END, m)
     e = i64(run.episodes)
     if not stopped:
-        nxt = b.run_i64[0, at + CLAIM_NEXT * S]
-        if nxt >= b.run_i64[0, at + CLAIM_END * S]:
-            nxt = ti.atomic_add(b.run_i64[0, NEXT_EPISODE * S], i64(CLAIM_BLOCK))
-            b.run_i64[0, at + CLAIM_END * S] = nxt + CLAIM_BLOCK
-        b.run_i64[0, at + CLAIM_NEXT * S] = nxt + 1
+        nxt = b.run_i64[0, next_at]
+        if nxt >= b.run_i64[0, end_at]:
+            nxt = ti.atomic_add(b.run_i64[0, NEXT_EPISODE * m.stride], i64(CLAIM_BLOCK))
+            b.run_i64[0, end_at] = nxt + CLAIM_BLOCK
+        b.run_i64[0, next_at] = nxt + 1
         e = ti.min(nxt, run.episodes)
     return e
 
