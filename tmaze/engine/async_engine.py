@@ -126,13 +126,14 @@ class Engine:
         if params.start_mode not in START_MODES:
             raise ValueError(f"start_mode must be one of {START_MODES}")
         p = self.params = params
+        self._workers = workers(p, grid.size)
         # The arrays are whole-maze numpy work, which lets other threads run; Taichi's start and
         # the loading of the kernels hold the GIL. Two threads build the arrays meanwhile (the
         # values, the largest, apart), and the kernels load on a stand-in's arrays (kernels over
         # ndarrays compile once for all shapes).
         with ThreadPoolExecutor(2) as pool:
             filling = pool.submit(_unlearned_values, 4 * grid.size, p.exact) if p.deadend else None
-            building = pool.submit(_initial_arrays, grid, start, goal, p)
+            building = pool.submit(_initial_arrays, grid, start, goal, p, self._workers)
             runtime.init(p.threads)
             from tmaze.engine import advance  # after init: it uses taichi
 
@@ -151,7 +152,6 @@ class Engine:
         self._agent_i32, self._agent_i64 = arrays["agent_i32"], arrays["agent_i64"]
         self._trail = arrays["trail"]
         self._run_i32, self._run_i64, self._run_f64 = (arrays[n] for n in RUN_TABLES)
-        self._workers = workers(p, grid.size)
         self._run_i32[0, WORKERS] = self._workers
         n_starts = int(self._run_i32[0, N_STARTS])
         self._frontier = Frontier(
@@ -317,12 +317,12 @@ def workers(p: EngineParams, cells: int) -> int:
     return n
 
 
-def _initial_arrays(grid, start: int, goal: int, p: EngineParams) -> dict:
+def _initial_arrays(grid, start: int, goal: int, p: EngineParams, n_workers: int) -> dict:
     """The asynchronous engine's arrays (run_arrays), with the mask that dead-end pruning is told
     against, and without dead-end pruning its values."""
     k = p.trail_length if p.replay else 1
     track = p.start_mode == "frontier"
-    arrays = run_arrays(grid, start, goal, p, STRIDE, track, k, False, workers(p, grid.size))
+    arrays = run_arrays(grid, start, goal, p, STRIDE, track, k, False, n_workers)
     mask = arrays["mask"]
     arrays["initial_mask"] = mask.copy()
     if not p.deadend:
