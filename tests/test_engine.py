@@ -440,3 +440,44 @@ def test_the_start_list_is_the_free_cells_but_the_goal_whatever_the_search_block
                 lists = async_engine.run_arrays(grid, 0, goal, params, 1, track, 1, False)["lists"]
                 assert np.array_equal(lists[: expected.size], expected)
                 assert lists.size == expected.size + h * w * track
+
+
+@pytest.mark.parametrize("alpha", [1.0, 0.5], ids=["exact", "float"])
+def test_a_new_runs_values_are_zero_pages_read_as_not_learned(alpha):
+    """With dead-end pruning a new run's values are zeros, what fresh memory holds (nothing fills
+    them: a page is touched only when agents learn into it), and they read as not learned:
+    UNKNOWN in exact mode, 0 in float mode. What the agents learn reads back as D (0 for a move
+    into the goal, never below) or Q in (0, reward]."""
+    maze = load(DATA / "maze15x15.txt")
+    w = maze.width
+    params = EngineParams(
+        agents=1,
+        threads=1,
+        seed=3,
+        episodes=50,
+        max_moves=1000,
+        gamma=0.9,
+        alpha=alpha,
+        reward=100.0,
+        eps_min=0.05,
+        eps_max=1.0,
+        decay=0.001,
+        deadend=True,
+    )
+    goal = maze.goal[0] * w + maze.goal[1]
+    engine = Engine(maze.grid, maze.start[0] * w + maze.start[1], goal, params)
+    assert not engine._value.any()
+    assert np.all(engine.values() == (UNKNOWN if alpha == 1.0 else 0.0))
+    engine.run_chunk(50_000)
+    value = engine.values().reshape(-1, 4)
+    learned = value < UNKNOWN if alpha == 1.0 else value > 0
+    assert learned.any()
+    # the actions into the goal from its free neighbours
+    into = [(s, a) for a, s in enumerate((goal + w, goal - w, goal + 1, goal - 1))]
+    into = [(s, a) for s, a in into if maze.grid.ravel()[s]]
+    if alpha == 1.0:
+        assert value[learned].min() == 0
+        assert all(value[s, a] in (0, UNKNOWN) for s, a in into)
+        assert any(value[s, a] == 0 for s, a in into)
+    else:
+        assert value.max() <= params.reward

@@ -12,6 +12,7 @@ from tmaze.core.generate import generate
 from tmaze.core.maze import from_grid, load
 from tmaze.core.metrics import MASK_BITS, UNKNOWN, initial_mask
 from tmaze.engine import readings
+from tmaze.engine.layout import stored
 from tmaze.engine.packed import PackedEngine
 from tmaze.learning.learner import make_config
 from tmaze.learning.many_runs import PackedRuns, RunRequest, packed_run
@@ -32,8 +33,14 @@ def numpy_outcome(maze, value, mask, exact: bool):
     return length, numpy_coverage_pct(covered, maze.grid, goal)
 
 
+def as_stored(value):
+    """Values as the engines store them: exact D less UNKNOWN (tmaze.engine.layout.stored)."""
+    return stored(value) if value.dtype == np.int32 else value
+
+
 def readings_outcome(maze, value, mask):
     """(path length or None, coverage %) of numpy arrays through tmaze.engine.readings."""
+    value = as_stored(value)
     w, start, goal = maze.width, cell(maze, maze.start), cell(maze, maze.goal)
     path = readings.greedy_path(
         value, mask, start, goal, w, np.empty(maze.free_cells + 1, np.int32)
@@ -44,6 +51,7 @@ def readings_outcome(maze, value, mask):
 
 def packed_outcome(maze, value, mask):
     """The same through the packed engine's in-place reading of a run holding these arrays."""
+    value = as_stored(value)
     config = make_config(alpha=1.0 if value.dtype == np.int32 else 0.5, agents=1)
     run = packed_run(maze, config)
     available = MASK_BITS[mask].ravel()
@@ -105,7 +113,7 @@ def test_a_packed_frontier_runs_count_of_valued_cells_is_the_scan(until):
     (done,) = PackedRuns([RunRequest(maze, config)], threads=1).run()
     r = done.result
     goal = cell(maze, maze.goal)
-    scanned = readings.covered_cells(done.value, done.mask, goal, maze.width)
+    scanned = readings.covered_cells(as_stored(done.value), done.mask, goal, maze.width)
     assert readings.coverage_pct(scanned, maze.free_cells) == r.coverage_pct
     assert numpy_outcome(maze, done.value, done.mask, True) == (r.path_length, r.coverage_pct)
 
@@ -191,8 +199,9 @@ def test_random_values_with_ties_and_pruned_actions(exact):
     value = value.ravel()
     actions = metrics.greedy_actions(metrics.scores(value, exact), mask)
     free = np.flatnonzero(maze.grid.ravel())
+    raw = as_stored(value)
     for start in free:
-        path = readings.greedy_path(value, mask, start, goal, w, np.empty(free.size + 1, np.int32))
+        path = readings.greedy_path(raw, mask, start, goal, w, np.empty(free.size + 1, np.int32))
         walked = metrics.greedy_path(actions, w, start, goal, maze.free_cells)
         assert readings.path_length(path, goal) == (len(walked) - 1 if walked[-1] == goal else None)
         assert list(path[: len(walked)]) == walked
@@ -204,7 +213,7 @@ def test_random_values_with_ties_and_pruned_actions(exact):
     from tmaze.engine import reading_kernels  # the walk's count, in either mode
 
     state = np.zeros(cells, np.uint8)
-    assert reading_kernels.count_covered(value, mask, state, goal, w, exact) == reached
+    assert reading_kernels.count_covered(raw, mask, state, goal, w, exact) == reached
     if not exact:
         assert readings.covered_cells(value, mask, goal, w) == reached
 
@@ -215,7 +224,7 @@ def test_in_exact_mode_the_valued_cells_are_the_cells_whose_walk_reaches_the_goa
     learner = learn(LOOPY, episodes=40, start="varied", agents=4, threads=2, seed=9)
     from tmaze.engine import reading_kernels
 
-    value, mask = learner.values().ravel(), learner.mask().ravel()
+    value, mask = as_stored(learner.values().ravel()), learner.mask().ravel()
     goal = cell(LOOPY, LOOPY.goal)
     state = np.zeros(mask.size, np.uint8)
     walked = reading_kernels.count_covered(value, mask, state, goal, LOOPY.width, True)

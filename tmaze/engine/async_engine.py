@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tmaze.core.metrics import MASK_BITS, UNKNOWN, initial_mask, scores
+from tmaze.core.metrics import MASK_BITS, initial_mask, scores
 from tmaze.engine import readings, runtime
 from tmaze.engine.frontier import Frontier, start_frontier
 from tmaze.engine.layout import (
@@ -52,11 +52,13 @@ from tmaze.engine.layout import (
     STOP,
     STRIDE,
     TRAIL_K,
+    UNLEARNED,
     WALL,
     WIDTH,
     WORKER_COLUMNS,
     WORKERS,
     Compiled,
+    reported,
     worker_column,
 )
 
@@ -128,11 +130,9 @@ class Engine:
         p = self.params = params
         self._workers = workers(p, grid.size)
         # The arrays are whole-maze numpy work, which lets other threads run; Taichi's start and
-        # the loading of the kernels hold the GIL. Two threads build the arrays meanwhile (the
-        # values, the largest, apart), and the kernels load on a stand-in's arrays (kernels over
-        # ndarrays compile once for all shapes).
-        with ThreadPoolExecutor(2) as pool:
-            filling = pool.submit(_unlearned_values, 4 * grid.size, p.exact) if p.deadend else None
+        # the loading of the kernels hold the GIL. A thread builds the arrays meanwhile, and the
+        # kernels load on a stand-in's arrays (kernels over ndarrays compile once for all shapes).
+        with ThreadPoolExecutor(1) as pool:
             building = pool.submit(_initial_arrays, grid, start, goal, p, self._workers)
             runtime.init(p.threads)
             from tmaze.engine import advance  # after init: it uses taichi
@@ -140,8 +140,6 @@ class Engine:
             if load:
                 Engine(_STAND_IN_GRID, 0, 1, p, load=False).compile()
             arrays = building.result()
-            if filling is not None:
-                arrays["value"] = filling.result()
         self._advance = advance.advance
         self.width, self.start, self.goal = grid.shape[1], start, goal
         self.exact = p.exact
@@ -234,9 +232,7 @@ class Engine:
     def values(self) -> np.ndarray:
         """(cells * 4,) copy of the values: int32 D in exact mode (UNKNOWN where not learned),
         float64 Q otherwise (0 where not learned)."""
-        if self.exact:
-            return np.minimum(self._value, UNKNOWN)
-        return np.maximum(self._value, 0.0)
+        return reported(self._value, self.exact)
 
     def mask(self) -> np.ndarray:
         """(cells,) uint8 copy of the action mask."""
@@ -244,7 +240,7 @@ class Engine:
 
     def is_valued(self, cell: int) -> bool:
         """Some available action at `cell` has a learned value (reads only that cell)."""
-        row = scores(self._value[4 * cell : 4 * cell + 4], self.exact)[0]
+        row = scores(reported(self._value[4 * cell : 4 * cell + 4], self.exact), self.exact)[0]
         bits = (int(self._mask[cell]) >> np.arange(4)) & 1
         return bool(np.isfinite(row[bits.astype(bool)]).any())
 
@@ -274,7 +270,7 @@ class Engine:
         view_kernels.cell_view(
             self._value, self._mask, self._initial_mask, best, pruned, self.width, self.exact
         )
-        return best, pruned.view(bool)
+        return reported(best, self.exact), pruned.view(bool)
 
     def frontier_size(self) -> int | None:
         """Frontier starts: cells on the frontier after the last chunk (0: nothing reachable is
@@ -325,7 +321,9 @@ def _initial_arrays(grid, start: int, goal: int, p: EngineParams, n_workers: int
     arrays = run_arrays(grid, start, goal, p, STRIDE, track, k, False, n_workers)
     mask = arrays["mask"]
     arrays["initial_mask"] = mask.copy()
-    if not p.deadend:
+    if p.deadend:
+        arrays["value"] = np.zeros(4 * grid.size, np.int32 if p.exact else np.float64)
+    else:
         # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
         # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
         arrays["value"] = wall_values(mask, p.exact)
@@ -395,20 +393,15 @@ def run_arrays(
     }
 
 
-def _unlearned_values(n: int, exact: bool) -> np.ndarray:
-    """`n` values of nothing learned: UNKNOWN, or 0.0."""
-    return np.full(n, UNKNOWN) if exact else np.zeros(n)
-
-
 def wall_values(mask: np.ndarray, exact: bool) -> np.ndarray:
-    """Initial values of cells with these masks: not learned (UNKNOWN, or 0.0) for an action, the
+    """Initial values of cells with these masks: not learned (UNLEARNED, or 0.0) for an action, the
     wall value for a non-action. One lookup per cell of its mask's four values (a new big
     maze waits for it)."""
     return _WALL_VALUES[exact][mask].ravel()
 
 
 _WALL_VALUES = {
-    True: np.where(MASK_BITS, UNKNOWN, WALL).astype(np.int32),
+    True: np.where(MASK_BITS, UNLEARNED, WALL).astype(np.int32),
     False: np.where(MASK_BITS, 0.0, FLOAT_WALL),
 }
 """wall_values' (16, 4) table of each mask's four values, exact and float."""

@@ -4,9 +4,10 @@ Representation (cell index s = r * W + c; action codes of tmaze.core.maze.Action
   mask[s]           u8, bit a set while action a exists (it leads into a free cell and was not
                     pruned)
   value[slot(s, a)] exact mode (learning rate 1): i32 D = moves to the goal after taking a,
-                    UNKNOWN if not learned; Q = reward * gamma^D exactly, so a larger Q is a
-                    smaller D and the Bellman update max is an atomic min. Float mode (alpha < 1):
-                    f64 Q itself (eq. 1).
+                    stored as D - UNKNOWN (layout.UNLEARNED, 0, if not learned: a new run's
+                    values are zeros); Q = reward * gamma^D exactly, so a larger Q is a smaller D
+                    and the Bellman update max is an atomic min. Float mode (alpha < 1): f64 Q
+                    itself (eq. 1), 0 if not learned.
   Values of removed actions are never read (every max looks at the mask first). Without pruning
   the mask never changes: non-actions then hold layout.WALL (FLOAT_WALL), so a cell's four values
   alone give its mask and one cache line serves a step (`cell`, `walls`). `slot` is the one place
@@ -23,13 +24,11 @@ tests/test_frontier.py (replay and frontier starts).
 """
 
 from tmaze.core.maze import Action
-from tmaze.core.metrics import UNKNOWN
 from tmaze.engine import runtime
-from tmaze.engine.layout import FLOAT_WALL, WALL
+from tmaze.engine.layout import FLOAT_WALL, GOAL_D, UNLEARNED, WALL
 
 ti = runtime.taichi()
 i32, u8, u64, f64 = ti.i32, ti.u8, ti.u64, ti.f64
-BIG = int(UNKNOWN)
 GOLDEN = 0x9E3779B97F4A7C15
 """splitmix64's increment: agent streams are z, z + GOLDEN, z + 2 GOLDEN, ... hashed."""
 
@@ -128,7 +127,7 @@ def wall_bits(v, exact: ti.template()):
 def masked4(value: ti.template(), s, bits, exact: ti.template()):
     """The four action values at s, a sentinel worse than any value where an action is not
     available (they share a cache line: reading and selecting beats branching per action)."""
-    worst = BIG + 1 if ti.static(exact) else -1.0
+    worst = UNLEARNED + 1 if ti.static(exact) else -1.0
     return ti.Vector(
         [ti.select((bits >> a) & 1, value[slot(s, a)], worst) for a in ti.static(range(4))]
     )
@@ -163,11 +162,11 @@ def cell(value: ti.template(), mask: ti.template(), s, exact: ti.template(), wal
 def best_value(
     value: ti.template(), mask: ti.template(), s, exact: ti.template(), walls: ti.template()
 ):
-    """max Q over the actions available at s: min D (UNKNOWN if none) or max Q (0 if none)."""
+    """max Q over the actions available at s: min D (UNLEARNED if none) or max Q (0 if none)."""
     v, _ = cell(value, mask, s, exact, walls)
     best = best_of(v, exact)
     if ti.static(exact):
-        best = ti.min(best, BIG)
+        best = ti.min(best, UNLEARNED)
     else:
         best = ti.max(best, 0.0)
     return best
@@ -180,7 +179,7 @@ def is_valued(
     """Some available action at s has a learned value (Q > 0)."""
     known = False
     if ti.static(exact):
-        known = best_value(value, mask, s, True, walls) < BIG
+        known = best_value(value, mask, s, True, walls) < UNLEARNED
     else:
         known = best_value(value, mask, s, False, walls) > 0.0
     return known
@@ -251,13 +250,13 @@ def choose_action(v, bits, r, thr, exact: ti.template(), ties):
 @ti.func
 def target(best2, s2, run: ti.template(), exact: ti.template()):
     """The Bellman target of a move into s2 whose (masked) values' best is best2. Exact: as D, 0
-    into the goal, else 1 + min D(s2), or UNKNOWN (the sentinels of unknown and unavailable values
-    are at least UNKNOWN, so one min with UNKNOWN after the + 1 maps them all to UNKNOWN). Float:
-    r + gamma max Q(s2), max over the available actions (0 when none has a value)."""
-    t = 0 if ti.static(exact) else 0.0
+    into the goal, else 1 + min D(s2), or UNLEARNED (the sentinels of unknown and unavailable
+    values are at least UNLEARNED, so one min with UNLEARNED after the + 1 maps them all to it).
+    Float: r + gamma max Q(s2), max over the available actions (0 when none has a value)."""
+    t = GOAL_D if ti.static(exact) else 0.0
     if ti.static(exact):
         if s2 != run.goal:
-            t = ti.min(best2 + 1, BIG)
+            t = ti.min(best2 + 1, UNLEARNED)
     else:
         if s2 == run.goal:
             t = run.reward
@@ -286,7 +285,7 @@ def learns(t, exact: ti.template()):
     """A target that gives a value."""
     ok = False
     if ti.static(exact):
-        ok = t < BIG
+        ok = t < UNLEARNED
     else:
         ok = t > 0.0
     return ok

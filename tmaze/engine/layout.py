@@ -20,6 +20,8 @@ row is at k * stride: Compiled.stride says which.
 
 from typing import NamedTuple
 
+import numpy as np
+
 from tmaze.core.metrics import UNKNOWN
 
 # agent_i32 columns
@@ -100,12 +102,32 @@ START_MODES = ("fixed", "varied", "frontier")
 or next to the learned region (tmaze.engine.frontier)."""
 FIXED, VARIED, FRONTIER = range(3)
 
-WALL = int(UNKNOWN) + 1
+UNLEARNED = 0
+"""Exact mode's values as the engines store them: D - UNKNOWN (tmaze.core.metrics), so a value
+not learned is 0 and a new run's values are zero pages that nothing fills: a page is touched only
+when agents learn into it (the values of an 8001 x 8001 maze are 1 GB). The order of D and its
+differences are kept, so the kernels' min and + 1 work on stored values as on D."""
+GOAL_D = -int(UNKNOWN)
+"""D = 0 (the value of a move into the goal), stored."""
+WALL = UNLEARNED + 1
 """Exact mode without pruning (the mask never changes): the value of a non-action, worse than any
 learned or unknown one, so a cell's four values alone give its mask and one cache line serves a
 step."""
 FLOAT_WALL = -1.0
-"""The same in float mode (every Q is >= 0)."""
+"""The same in float mode (every Q is >= 0; 0 is not learned)."""
+
+
+def stored(d: np.ndarray) -> np.ndarray:
+    """Exact D values (UNKNOWN where not learned) as the engines store them."""
+    return np.minimum(np.asarray(d, np.int32), UNKNOWN) - UNKNOWN
+
+
+def reported(raw: np.ndarray, exact: bool) -> np.ndarray:
+    """Stored values as the engines report them, walls (non-actions, pruned ones) as not
+    learned: int32 D, UNKNOWN where not learned; or float Q, 0 where not learned."""
+    if exact:
+        return np.minimum(raw, UNLEARNED) + UNKNOWN
+    return np.maximum(raw, 0.0)
 
 
 class Compiled(NamedTuple):

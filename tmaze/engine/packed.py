@@ -19,7 +19,6 @@ is made.
 
 import numpy as np
 
-from tmaze.core.metrics import UNKNOWN
 from tmaze.engine import runtime
 from tmaze.engine.async_engine import EngineParams, run_arrays, wall_values
 from tmaze.engine.layout import (
@@ -52,6 +51,7 @@ from tmaze.engine.layout import (
     TRAIL_OFF,
     VALUED_CELLS,
     Compiled,
+    reported,
 )
 
 UNTIL_FLAGS = {"budget": 0, "solved": STOP_SOLVED, "optimal": STOP_OPTIMAL, "covered": STOP_COVERED}
@@ -141,7 +141,7 @@ class PackedRun:
         at = self.engine.flat["run_i32"][self.row, BASE] + first
         n = self.cells - first if cells is None else cells
         raw = self.engine.flat["value"][4 * at : 4 * (at + n)]
-        return np.minimum(raw, UNKNOWN) if self.exact else np.maximum(raw, 0.0)
+        return reported(raw, self.exact)
 
     @property
     def mask(self) -> np.ndarray:
