@@ -4,7 +4,7 @@ the BFS, the learning, the record), printed as a Markdown table.
 
 The command runs in a child `python -c` process, as the console script would run it; the
 interpreter's start before the first stamp and the exit after the last are measured from outside
-(the process's wall time against its last stamp). The arrays are built in threads beside Taichi's
+(the process's wall time against its last stamp). The arrays are built in a thread beside Taichi's
 start, so rows overlap: each says when the step began and how long it took.
 
 Run: .venv/bin/python bench/train_phases.py MAZE [tmaze train options...]

@@ -96,6 +96,27 @@ def test_shape_metrics_match_brute_force(grid):
     assert metrics.is_perfect(grid) == (connected and edges == len(free) - 1)
 
 
+@settings(max_examples=200, deadline=None)
+@given(grids, st.sampled_from([1, 2, 3, 5, 8, 1 << 22]))
+def test_the_initial_mask_is_each_cells_free_neighbours_whatever_the_block(grid, block):
+    """initial_mask works a block of rows at a time: with blocks of one row, of a few rows or
+    partial rows, or the whole grid, bit a of a free cell is set exactly when Action a leads
+    into a free cell (walls have no bits)."""
+    h, w = grid.shape
+    expected = np.zeros((h, w), np.uint8)
+    for r, c in np.argwhere(grid):
+        for a, (dr, dc) in enumerate(((-1, 0), (1, 0), (0, -1), (0, 1))):
+            if 0 <= r + dr < h and 0 <= c + dc < w and grid[r + dr, c + dc]:
+                expected[r, c] |= 1 << a
+    old = metrics.MASK_BLOCK_CELLS
+    try:
+        metrics.MASK_BLOCK_CELLS = block
+        got = metrics.initial_mask(grid * np.uint8(3))  # any nonzero byte is free
+    finally:
+        metrics.MASK_BLOCK_CELLS = old
+    assert got.dtype == np.uint8 and np.array_equal(got, expected.ravel())
+
+
 def test_path_length_and_reachability_on_a_split_maze():
     grid = np.array(
         [

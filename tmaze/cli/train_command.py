@@ -84,10 +84,12 @@ def cmd_train(args) -> int:
         learner.cancel()
 
     previous = {sig: signal.signal(sig, interrupted) for sig in (signal.SIGINT, signal.SIGTERM)}
-    # with --until covered the bar shows coverage (cheap to count in exact mode), else episodes
+    # with --until covered the bar shows coverage (cheap to count in exact mode), else episodes;
+    # with no bar the progress events take no readings (a big maze's greedy walk is millions of
+    # moves), and the result takes its own
     covered = config.until == "covered"
     try:
-        for p in learner.run(chunk_s=0.1, coverage=covered):
+        for p in learner.run(chunk_s=0.1, coverage=covered and not args.quiet):
             fraction = (
                 (p.coverage_pct or 0.0) / 100 if covered else p.episode / max(1, p.episodes_total)
             )

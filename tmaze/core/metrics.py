@@ -170,20 +170,36 @@ UNKNOWN = np.int32(2**30)
 def initial_mask(grid) -> np.ndarray:
     """(cells,) uint8: bit a of cell s set when Action a leads into a free cell (off the grid is
     wall)."""
-    free = (np.asarray(grid) != 0).view(np.uint8)
-    bits = np.zeros(free.shape, np.uint8)
-    shifted = np.empty(free.shape, np.uint8)  # one buffer for every action (no temporaries)
-    # each action's bit from the neighbour that way, by slices (a sweep makes one per run)
-    for action, into, of in (
-        (Action.UP, np.s_[1:, :], np.s_[:-1, :]),
-        (Action.DOWN, np.s_[:-1, :], np.s_[1:, :]),
-        (Action.LEFT, np.s_[:, 1:], np.s_[:, :-1]),
-        (Action.RIGHT, np.s_[:, :-1], np.s_[:, 1:]),
-    ):
-        np.left_shift(free[of], np.uint8(action), out=shifted[into])
-        bits[into] |= shifted[into]
-    bits *= free
+    grid = np.asarray(grid)
+    h, w = grid.shape
+    bits = np.empty((h, w), np.uint8)
+    # a block of rows at a time, its rows and their neighbours' as 0/1 bytes: the temporaries
+    # stay in the last-level cache and the maze-sized output is written once (a new big maze
+    # waits for this)
+    rows = max(1, MASK_BLOCK_CELLS // max(w, 1))
+    for r0 in range(0, h, rows):
+        r1 = min(h, r0 + rows)
+        lo = max(r0 - 1, 0)
+        free = (grid[lo : r1 + 1] != 0).view(np.uint8)  # rows lo .. r1 (r1 itself if on the grid)
+        own = free[r0 - lo : r0 - lo + r1 - r0]
+        out = bits[r0:r1]
+        np.left_shift(own[:, 1:], np.uint8(Action.RIGHT), out=out[:, :-1])  # into the next column
+        out[:, -1] = 0
+        out[:, 1:] |= own[:, :-1] << np.uint8(Action.LEFT)
+        if r0 > 0:
+            out |= free[: r1 - r0]  # Action.UP is bit 0: the row above
+        else:
+            out[1:] |= free[: r1 - r0 - 1]
+        below = free[r0 - lo + 1 :]  # the rows below, one short at the grid's last row
+        out[: below.shape[0]] |= below << np.uint8(Action.DOWN)
+        out *= own
     return bits.ravel()
+
+
+MASK_BLOCK_CELLS = 1 << 22
+"""Cells of a block of rows in initial_mask: 4 MB buffers stay in the last-level cache, and few
+blocks mean few numpy calls (the engine builds its arrays in a thread beside Taichi's start,
+which holds the GIL: each call waits for it)."""
 
 
 def scores(value: np.ndarray, exact: bool) -> np.ndarray:

@@ -343,14 +343,15 @@ def run_arrays(
     h, w = grid.shape
     cells = h * w
     # the free cells but the goal, in increasing order, found a block of cells at a time: no
-    # cell-sized index array (2 GB at 16001 x 16001)
+    # cell-sized index array (2 GB at 16001 x 16001); nonzero of a bool block (several times
+    # faster than of the uint8 grid)
     flat = np.asarray(grid).ravel()
     n_starts = int(np.count_nonzero(flat)) - bool(flat[goal])
     segments = max(1, workers)
     lists = np.zeros(n_starts + (segments * cells if track else 0), np.int32)
     n = 0
     for lo in range(0, cells, START_BLOCK):
-        found = np.flatnonzero(flat[lo : lo + START_BLOCK]) + lo
+        found = np.flatnonzero(flat[lo : lo + START_BLOCK] != 0) + lo
         if lo <= goal < lo + START_BLOCK:
             found = found[found != goal]
         lists[n : n + found.size] = found
