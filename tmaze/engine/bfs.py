@@ -6,8 +6,10 @@ a ring of walls (-2 a wall, -1 a free cell not reached yet, so one read tells bo
 free cells, 4 bytes a cell each and nothing else. Serial on purpose: a perfect maze's BFS has as
 many levels as its longest path (millions from 4001 x 4001 up), so a level-synchronous parallel
 BFS would launch millions of tiny steps. `reach` is the same walk for a run's two numbers (the
-start's distance and how many cells reach the goal): a byte a cell marks what is still to visit,
-and the walk counts levels instead of storing every distance. Taichi is imported with this module
+start's distance and how many cells reach the goal): a bit a cell marks what is still to visit,
+the queue wraps round a small ring (a level of a maze is narrow), and the walk counts levels
+instead of storing every distance, so at 16001 x 16001 it needs 32 MB, not the 768 MB of a byte
+grid and a slot per cell. Taichi is imported with this module
 and, if nothing in the process did yet, initialised with one thread when a walk is asked for.
 """
 
@@ -59,38 +61,71 @@ def distances(grid: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
 
 @ti.kernel
 def _reach_walk(
-    open_cells: nd(dtype=u8, ndim=1),
-    queue: nd(dtype=i32, ndim=1),
+    open_bits: nd(dtype=u8, ndim=1),
+    ring: nd(dtype=i32, ndim=1),
     found: nd(dtype=i64, ndim=1),
     goal: i32,
     start: i32,
     width: i32,
 ):
-    """open_cells: the padded grid (`width` with its ring), 1 a free cell not queued yet; the
-    goal is free. The walk of _walk, each cell closed as it is queued; found: [the level at which
-    `start` is queued (-1: never), the cells queued]."""
-    open_cells[goal] = 0
-    queue[0] = goal
+    """open_bits: the padded grid (`width` with its ring) as bits, bit t % 8 of byte t // 8 set
+    for a free cell not queued yet; the goal is free. The walk of _walk, each cell closed as it is
+    queued, in a queue that wraps round `ring` (a power of two long); found: [the level at which
+    `start` is queued (-1: never), the cells queued, or -1 if the queue outgrew the ring]. No
+    branch on what a neighbour is: a maze's walls and free cells alternate unpredictably, and a
+    misprediction costs more than the unconditional writes."""
+    wrap = ring.shape[0] - 1
+    open_bits[goal >> 3] = open_bits[goal >> 3] & ti.cast(~(1 << (goal & 7)), u8)
+    ring[0] = goal
     head, tail = i64(0), i64(1)
     level, level_end = i64(0), i64(1)  # the queue holds levels in turn: level ends before level_end
     at_start = i64(-1)
     if goal == start:
         at_start = 0
     while head < tail:
+        if tail - head + 4 > wrap:  # four more might overwrite the queue's head
+            tail = -1
+            break
         if head == level_end:
             level += 1
             level_end = tail
-        s = queue[head]
+        s = ring[head & wrap]
         head += 1
-        for t in ti.static((-width, width, -1, 1)):  # the ring: no bounds to check
-            if open_cells[s + t] == 1:
-                open_cells[s + t] = 0
-                if s + t == start:
-                    at_start = level + 1
-                queue[tail] = s + t
-                tail += 1
+        for d in ti.static((-width, width, -1, 1)):  # the ring of walls: no bounds to check
+            t = s + d
+            byte = open_bits[t >> 3]
+            bit = ti.cast(1 << (t & 7), u8)
+            is_open = ti.cast((byte & bit) != 0, i64)
+            open_bits[t >> 3] = byte & ~bit
+            at_start = ti.select((t == start) & (is_open == 1), level + 1, at_start)
+            ring[tail & wrap] = t  # a slot past the queue's end unless t is open
+            tail += is_open
     found[0] = at_start
     found[1] = tail
+
+
+RING = 1 << 16
+"""Entries of reach's queue (256 KB): a BFS level of a perfect maze is a few dozen cells (under
+100 at 16001 x 16001), an open room's a few times its side; a maze whose queue outgrows it is
+walked again with a queue of a slot per free cell."""
+BITS_BLOCK_ROWS = 1 << 10
+"""Padded rows per block of _open_bits (a multiple of 8: each block is whole bytes)."""
+
+
+def _open_bits(grid: np.ndarray) -> np.ndarray:
+    """The free cells of `grid` padded with a ring of walls, as bits (little-endian in each byte),
+    built a block of rows at a time: 1 bit a cell instead of a padded byte grid (32 MB, not 256
+    MB, at 16001 x 16001)."""
+    h, w = grid.shape
+    blocks = []
+    for r0 in range(0, h + 2, BITS_BLOCK_ROWS):  # padded rows r0 .. r1 - 1
+        r1 = min(h + 2, r0 + BITS_BLOCK_ROWS)
+        block = np.zeros((r1 - r0, w + 2), bool)
+        lo, hi = max(r0, 1), min(r1, h + 1)  # its rows of the grid, padded numbering
+        if lo < hi:
+            np.not_equal(grid[lo - 1 : hi - 1], 0, out=block[lo - r0 : hi - r0, 1:-1])
+        blocks.append(np.packbits(block, bitorder="little"))
+    return np.concatenate(blocks)
 
 
 def reach(grid: np.ndarray, goal: tuple[int, int], start: tuple[int, int]) -> tuple[int, int]:
@@ -98,13 +133,17 @@ def reach(grid: np.ndarray, goal: tuple[int, int], start: tuple[int, int]) -> tu
     the goal included, 0 when it is a wall): what distances() tells of these two, by one walk."""
     grid = np.asarray(grid)
     h, w = grid.shape
-    open_cells = np.zeros((h + 2, w + 2), np.uint8)
-    np.not_equal(grid, 0, out=open_cells[1:-1, 1:-1], casting="unsafe")
-    if not open_cells[goal[0] + 1, goal[1] + 1]:
+    if not grid[goal]:
         return -1, 0
     runtime.ensure(1)
-    queue = np.empty(int(np.count_nonzero(open_cells)), np.int32)
-    found = np.zeros(2, np.int64)
     cell = lambda rc: (rc[0] + 1) * (w + 2) + rc[1] + 1  # noqa: E731
-    _reach_walk(open_cells.ravel(), queue, found, cell(goal), cell(start), w + 2)
-    return int(found[0]), int(found[1])
+    found = np.zeros(2, np.int64)
+    size = RING
+    while True:
+        _reach_walk(
+            _open_bits(grid), np.empty(size, np.int32), found, cell(goal), cell(start), w + 2
+        )
+        if found[1] >= 0:
+            return int(found[0]), int(found[1])
+        # a slot per free cell, and the four past the end: a queue that cannot outgrow it
+        size = 1 << int(np.count_nonzero(grid) + 5).bit_length()
