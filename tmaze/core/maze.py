@@ -132,7 +132,7 @@ class Maze:
         """A stable hash of the grid, start and goal (hex): what a saved policy is tied to."""
         h = hashlib.sha256()
         h.update(f"{self.height}x{self.width};{self.start};{self.goal};".encode())
-        h.update(np.ascontiguousarray(self.grid, dtype=np.uint8).tobytes())
+        h.update(np.ascontiguousarray(self.grid, dtype=np.uint8))  # its buffer: no copy
         return h.hexdigest()[:16]
 
 
