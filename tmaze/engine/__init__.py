@@ -21,6 +21,7 @@ CLI, parsing and metrics start instantly.
   carve         the maze generators' walks and braid as serial kernels (big mazes of
                 tmaze.core.generate)
   bfs           BFS distances as one serial kernel (big mazes of tmaze.core.metrics)
+  pages         a big array's memory pages mapped in a background thread (a new run's values)
 """
 
 from tmaze.engine.async_engine import Engine, EngineParams, EngineStats, agent_seeds

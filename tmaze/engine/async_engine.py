@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmaze.core.metrics import MASK_BITS, initial_mask, scores
-from tmaze.engine import readings, runtime
+from tmaze.engine import pages, readings, runtime
 from tmaze.engine.frontier import Frontier, start_frontier
 from tmaze.engine.layout import (
     AGENT_I32_COLUMNS,
@@ -323,6 +323,7 @@ def _initial_arrays(grid, start: int, goal: int, p: EngineParams, n_workers: int
     arrays["initial_mask"] = mask.copy()
     if p.deadend:
         arrays["value"] = np.zeros(4 * grid.size, np.int32 if p.exact else np.float64)
+        pages.populate(arrays["value"])  # mapped beside Taichi's start, not by the agents
     else:
         # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
         # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
