@@ -19,8 +19,9 @@ MADV_POPULATE_WRITE = 23
 """Linux's madvise advice (uapi asm-generic/mman-common.h)."""
 MIN_BYTES = 64 << 20
 """Smaller arrays are left to the agents: their pages are few, and a thread would cost more."""
-STEP_BYTES = 64 << 20
-"""Bytes a madvise call maps: the thread ends soon after its array's last user lets it go."""
+STEP_BYTES = 8 << 20
+"""Bytes a madvise call maps: each call holds the process's memory-map lock (shared), which any
+allocation of fresh memory in another thread then waits for (a few milliseconds, not tens)."""
 PAGE = 4096
 
 
