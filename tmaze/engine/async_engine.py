@@ -144,7 +144,7 @@ class Engine:
         self.width, self.start, self.goal = grid.shape[1], start, goal
         self.exact = p.exact
         frontier = p.start_mode == "frontier"
-        self._mask, self._initial_mask = arrays["mask"], arrays["initial_mask"]
+        self._mask, self._grid, self._initial_mask = arrays["mask"], grid, None
         self._value = arrays["value"]
         self._lists, self._seen = arrays["lists"], arrays["seen"]
         self._agent_i32, self._agent_i64 = arrays["agent_i32"], arrays["agent_i64"]
@@ -267,6 +267,8 @@ class Engine:
 
         best = np.empty(self._mask.size, self._value.dtype)
         pruned = np.zeros(self._mask.size, np.uint8)
+        if self._initial_mask is None:  # what pruning started from, made when a view asks
+            self._initial_mask = initial_mask(self._grid) if self.params.deadend else self._mask
         view_kernels.cell_view(
             self._value, self._mask, self._initial_mask, best, pruned, self.width, self.exact
         )
@@ -314,13 +316,11 @@ def workers(p: EngineParams, cells: int) -> int:
 
 
 def _initial_arrays(grid, start: int, goal: int, p: EngineParams, n_workers: int) -> dict:
-    """The asynchronous engine's arrays (run_arrays), with the mask that dead-end pruning is told
-    against, and without dead-end pruning its values."""
+    """The asynchronous engine's arrays (run_arrays) and values."""
     k = p.trail_length if p.replay else 1
     track = p.start_mode == "frontier"
     arrays = run_arrays(grid, start, goal, p, STRIDE, track, k, False, n_workers)
     mask = arrays["mask"]
-    arrays["initial_mask"] = mask.copy()
     if p.deadend:
         arrays["value"] = np.zeros(4 * grid.size, np.int32 if p.exact else np.float64)
         pages.populate(arrays["value"])  # mapped beside Taichi's start, not by the agents
