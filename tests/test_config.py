@@ -109,8 +109,8 @@ def test_the_memory_estimate_counts_the_frontier_and_the_bfs():
     fixed, frontier = make_config(start="fixed"), make_config(start="frontier")
     # a frontier run holds a state byte and a 4-byte buffer slot a cell on top
     assert memory_needed(frontier, cells) - memory_needed(fixed, cells) == 5 * cells
-    # the grid, 16-byte exact values, two masks, start list and path, the BFS beside them
-    assert memory_needed(fixed, cells) >= 36 * cells
+    # the grid, 16-byte exact values, two masks, start list and path, the BFS's bits beside them
+    assert memory_needed(fixed, cells) >= 28 * cells
     # float mode: 32-byte values, and coverage read through numpy copies of them
     assert memory_needed(make_config(start="fixed", alpha=0.5), cells) >= 130 * cells
 

@@ -262,10 +262,11 @@ def memory_needed(config: LearnConfig, cells: int) -> int:
     masks, start list, greedy path, frontier and agents, and beside them the BFS of the shortest
     path or, in float mode, the numpy reading of coverage."""
     c = resolve(config)
-    # values, the mask and the initial one, the start list, the greedy path
+    # values, the mask and the one pruning started from (a live view's), the start list, the
+    # greedy path
     engine = 4 * (4 if c.exact else 8) + 1 + 1 + 4 + 4
     frontier = 1 + 4 if c.start == "frontier" else 0  # a state byte and a buffer slot a cell
-    bfs = 4 + 4 + 1  # distances, queue, free flags
+    bfs = 1  # a big maze's walk: a bit a cell (rounded up) and a queue of fixed size
     # float mode reads coverage through numpy (the result does, at least once): float64 copies
     # and scores of every action, greedy actions and successors, beside the engine (90 bytes a
     # cell measured)
