@@ -337,15 +337,14 @@ def _initial_arrays(grid, start: int, goal: int, p: EngineParams, n_workers: int
     """The asynchronous engine's arrays (run_arrays) and values."""
     k = p.trail_length if p.replay else 1
     track = p.start_mode == "frontier"
-    arrays = run_arrays(grid, start, goal, p, STRIDE, track, k, False, n_workers)
-    mask = arrays["mask"]
+    value = None
     if p.deadend:
-        arrays["value"] = np.zeros(4 * grid.size, np.int32 if p.exact else np.float64)
-        pages.populate(arrays["value"])  # mapped beside Taichi's start, not by the agents
-    else:
-        # the mask never changes: non-actions hold a wall value, so the kernels read a cell's
-        # mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
-        arrays["value"] = wall_values(mask, p.exact)
+        value = np.zeros(4 * grid.size, np.int32 if p.exact else np.float64)
+        pages.populate(value)  # mapped from now on, beside Taichi's start, not by the agents
+    arrays = run_arrays(grid, start, goal, p, STRIDE, track, k, False, n_workers)
+    # without pruning the mask never changes: non-actions hold a wall value, so the kernels read
+    # a cell's mask from its values (one cache line per step); callers still see UNKNOWN / 0 there
+    arrays["value"] = wall_values(arrays["mask"], p.exact) if value is None else value
     return arrays
 
 
