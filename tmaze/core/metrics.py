@@ -91,7 +91,7 @@ def shortest_path_length(maze: Maze, distances: np.ndarray | None = None) -> int
 
 def reach(maze: Maze) -> tuple[int | None, float]:
     """(shortest_path_length, reachable_pct) of the maze by one BFS that keeps no distances (on
-    big mazes a byte a cell and the queue; tmaze.engine.bfs.reach)."""
+    big mazes a bit a cell and a small queue; tmaze.engine.bfs.reach)."""
     if maze.grid.size <= PYTHON_BFS_CELLS:
         d = _bfs_python(maze.grid, maze.goal)
         return shortest_path_length(maze, d), reachable_pct(maze, d)
