@@ -406,6 +406,14 @@ def test_concurrent_pruning_never_disconnects_a_cell_from_the_goal(maze, agents)
     assert learner.result().optimal
 
 
+def short_run(**changes) -> EngineParams:
+    """EngineParams of a short run (2 agents on one thread, one episode of one move, the paper's
+    gamma and epsilon schedule), with `changes`."""
+    base = dict(agents=2, threads=1, seed=1, episodes=1, max_moves=1, gamma=0.9, alpha=1.0)
+    base |= dict(reward=100.0, eps_min=0.05, eps_max=1.0, decay=0.001)
+    return EngineParams(**(base | changes))
+
+
 @pytest.mark.parametrize("block", [1, 5, 7, 64])
 def test_the_start_list_is_the_free_cells_but_the_goal_whatever_the_search_block(
     monkeypatch, block
@@ -417,19 +425,7 @@ def test_the_start_list_is_the_free_cells_but_the_goal_whatever_the_search_block
 
     monkeypatch.setattr(async_engine, "START_BLOCK", block)
     rng = np.random.default_rng(block)
-    params = EngineParams(
-        agents=2,
-        threads=1,
-        seed=1,
-        episodes=1,
-        max_moves=1,
-        gamma=0.9,
-        alpha=1.0,
-        reward=100.0,
-        eps_min=0.05,
-        eps_max=1.0,
-        decay=0.001,
-    )
+    params = short_run()
     for h, w in ((1, 2), (3, 7), (9, 9), (12, 5)):
         grid = (rng.random((h, w)) < 0.7).astype(np.uint8)
         grid.ravel()[[0, -1]] = 1
@@ -450,20 +446,7 @@ def test_a_new_runs_values_are_zero_pages_read_as_not_learned(alpha):
     into the goal, never below) or Q in (0, reward]."""
     maze = load(DATA / "maze15x15.txt")
     w = maze.width
-    params = EngineParams(
-        agents=1,
-        threads=1,
-        seed=3,
-        episodes=50,
-        max_moves=1000,
-        gamma=0.9,
-        alpha=alpha,
-        reward=100.0,
-        eps_min=0.05,
-        eps_max=1.0,
-        decay=0.001,
-        deadend=True,
-    )
+    params = short_run(agents=1, seed=3, episodes=50, max_moves=1000, alpha=alpha, deadend=True)
     goal = maze.goal[0] * w + maze.goal[1]
     engine = Engine(maze.grid, maze.start[0] * w + maze.start[1], goal, params)
     assert not engine._value.any()
@@ -492,19 +475,7 @@ def test_building_an_engine_leaves_the_interpreters_switch_interval_as_it_was(mo
 
     maze = load(DATA / "maze7x7.txt")
     w = maze.width
-    params = EngineParams(
-        agents=2,
-        threads=1,
-        seed=1,
-        episodes=2,
-        max_moves=10,
-        gamma=0.9,
-        alpha=1.0,
-        reward=100.0,
-        eps_min=0.05,
-        eps_max=1.0,
-        decay=0.001,
-    )
+    params = short_run(episodes=2, max_moves=10)
     cells = maze.start[0] * w + maze.start[1], maze.goal[0] * w + maze.goal[1]
     seen = []
     build = async_engine._initial_arrays
