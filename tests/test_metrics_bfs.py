@@ -184,20 +184,21 @@ def test_the_compiled_bfs_equals_the_python_walk_on_random_mazes(seed):
             assert compiled_bfs().reach(grid, goal, start) == counts, (h, w, goal, start)
 
 
-@pytest.mark.parametrize("ring, block_rows", [(8, 8), (16, 24), (1 << 16, 8)])
-def test_reach_with_a_queue_that_outgrows_its_ring_walks_again_and_agrees(
-    monkeypatch, ring, block_rows
+@pytest.mark.parametrize("slots, block_rows", [(8, 8), (16, 24), (1 << 16, 8)])
+def test_reach_with_a_queue_that_outgrows_its_slots_walks_again_and_agrees(
+    monkeypatch, slots, block_rows
 ):
-    """reach's queue wraps round a ring and its bits are built a block of rows at a time: with
-    rings too small for open rooms (the walk starts again with a slot per free cell) and blocks
-    of a few rows, it still equals the Python walk, and the small rings did start again."""
+    """reach's queue wraps round a few slots and its bits are built a block of rows at a time:
+    with queues too small for open rooms (the walk starts again with a slot per free cell) and
+    blocks of a few rows, it still equals the Python walk, and the small queues did start
+    again."""
     bfs = compiled_bfs()
-    monkeypatch.setattr(bfs, "RING", ring)
+    monkeypatch.setattr(bfs, "QUEUE_SLOTS", slots)
     monkeypatch.setattr(bfs, "BITS_BLOCK_ROWS", block_rows)
     walks = []
     walk = bfs._reach_walk
     monkeypatch.setattr(bfs, "_reach_walk", lambda *a: walks.append(a[1].size) or walk(*a))
-    rng = np.random.default_rng(ring + block_rows)
+    rng = np.random.default_rng(slots + block_rows)
     restarted = 0
     for h, w in [(1, 1), (2, 9), (9, 2), (40, 40), (7, 130), (130, 7), (61, 77)]:
         grid = random_grid(rng, h, w)
@@ -207,9 +208,9 @@ def test_reach_with_a_queue_that_outgrows_its_ring_walks_again_and_agrees(
         expected = metrics._bfs_python(grid, goal)
         walks.clear()
         assert bfs.reach(grid, goal, start) == (int(expected[start]), int((expected >= 0).sum()))
-        assert walks[0] == ring and len(walks) <= 2
+        assert walks[0] == slots and len(walks) <= 2
         restarted += len(walks) == 2
-    assert (restarted > 0) == (ring < 1 << 16)
+    assert (restarted > 0) == (slots < 1 << 16)
 
 
 def test_a_run_s_reach_is_the_distances_shortest_path_and_reachable_share():

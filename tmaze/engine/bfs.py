@@ -7,10 +7,10 @@ free cells, 4 bytes a cell each and nothing else. Serial on purpose: a perfect m
 many levels as its longest path (millions from 4001 x 4001 up), so a level-synchronous parallel
 BFS would launch millions of tiny steps. `reach` is the same walk for a run's two numbers (the
 start's distance and how many cells reach the goal): a bit a cell marks what is still to visit,
-the queue wraps round a small ring (a level of a maze is narrow), and the walk counts levels
+the queue wraps round a few slots (a level of a maze is narrow), and the walk counts levels
 instead of storing every distance, so at 16001 x 16001 it needs 32 MB, not the 768 MB of a byte
-grid and a slot per cell. Taichi is imported with this module
-and, if nothing in the process did yet, initialised with one thread when a walk is asked for.
+grid and a slot per cell. Taichi is imported with this module and, if nothing in the process did
+yet, initialised with one thread when a walk is asked for.
 """
 
 import numpy as np
@@ -62,7 +62,7 @@ def distances(grid: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
 @ti.kernel
 def _reach_walk(
     open_bits: nd(dtype=u8, ndim=1),
-    ring: nd(dtype=i32, ndim=1),
+    queue: nd(dtype=i32, ndim=1),
     found: nd(dtype=i64, ndim=1),
     goal: i32,
     start: i32,
@@ -70,13 +70,13 @@ def _reach_walk(
 ):
     """open_bits: the padded grid (`width` with its ring) as bits, bit t % 8 of byte t // 8 set
     for a free cell not queued yet; the goal is free. The walk of _walk, each cell closed as it is
-    queued, in a queue that wraps round `ring` (a power of two long); found: [the level at which
-    `start` is queued (-1: never), the cells queued, or -1 if the queue outgrew the ring]. No
+    queued, in a `queue` that wraps round (a power of two long); found: [the level at which
+    `start` is queued (-1: never), the cells queued, or -1 if the queue outgrew its slots]. No
     branch on what a neighbour is: a maze's walls and free cells alternate unpredictably, and a
     misprediction costs more than the unconditional writes."""
-    wrap = ring.shape[0] - 1
+    wrap = queue.shape[0] - 1
     open_bits[goal >> 3] = open_bits[goal >> 3] & ti.cast(~(1 << (goal & 7)), u8)
-    ring[0] = goal
+    queue[0] = goal
     head, tail = i64(0), i64(1)
     level, level_end = i64(0), i64(1)  # the queue holds levels in turn: level ends before level_end
     at_start = i64(-1)
@@ -89,7 +89,7 @@ def _reach_walk(
         if head == level_end:
             level += 1
             level_end = tail
-        s = ring[head & wrap]
+        s = queue[head & wrap]
         head += 1
         for d in ti.static((-width, width, -1, 1)):  # the ring of walls: no bounds to check
             t = s + d
@@ -98,16 +98,16 @@ def _reach_walk(
             is_open = ti.cast((byte & bit) != 0, i64)
             open_bits[t >> 3] = byte & ~bit
             at_start = ti.select((t == start) & (is_open == 1), level + 1, at_start)
-            ring[tail & wrap] = t  # a slot past the queue's end unless t is open
+            queue[tail & wrap] = t  # a slot past the queue's end unless t is open
             tail += is_open
     found[0] = at_start
     found[1] = tail
 
 
-RING = 1 << 16
-"""Entries of reach's queue (256 KB): a BFS level of a perfect maze is a few dozen cells (under
-100 at 16001 x 16001), an open room's a few times its side; a maze whose queue outgrows it is
-walked again with a queue of a slot per free cell."""
+QUEUE_SLOTS = 1 << 16
+"""Slots of reach's queue (256 KB): a BFS level of a perfect maze is a few dozen cells (under 100
+at 16001 x 16001), an open room's a few times its side; a maze whose queue outgrows them is
+walked again with a slot per free cell."""
 BITS_BLOCK_ROWS = 1 << 10
 """Padded rows per block of _open_bits (a multiple of 8: each block is whole bytes)."""
 
@@ -138,7 +138,7 @@ def reach(grid: np.ndarray, goal: tuple[int, int], start: tuple[int, int]) -> tu
     runtime.ensure(1)
     cell = lambda rc: (rc[0] + 1) * (w + 2) + rc[1] + 1  # noqa: E731
     found = np.zeros(2, np.int64)
-    size = RING
+    size = QUEUE_SLOTS
     while True:
         _reach_walk(
             _open_bits(grid), np.empty(size, np.int32), found, cell(goal), cell(start), w + 2

@@ -104,9 +104,9 @@ FIXED, VARIED, FRONTIER = range(3)
 
 UNLEARNED = 0
 """Exact mode's values as the engines store them: D - UNKNOWN (tmaze.core.metrics), so a value
-not learned is 0 and a new run's values are zero pages that nothing fills: a page is touched only
-when agents learn into it (the values of an 8001 x 8001 maze are 1 GB). The order of D and its
-differences are kept, so the kernels' min and + 1 work on stored values as on D."""
+not learned is 0 and a new run's values are zero pages that nothing fills (the values of an 8001
+x 8001 maze are 1 GB; tmaze.engine.pages maps their pages beside Taichi's start). The order of D
+and its differences are kept, so the kernels' min and + 1 work on stored values as on D."""
 GOAL_D = -int(UNKNOWN)
 """D = 0 (the value of a move into the goal), stored."""
 WALL = UNLEARNED + 1
