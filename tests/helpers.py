@@ -99,24 +99,30 @@ def successor_distances(maze):
     return np.where(bits, d[np.clip(nxt, 0, h * w - 1)], -1)
 
 
-def mask_reaches_goal(maze, mask):
-    """(cells,) bool: the goal can be reached from the cell through the actions left in `mask` (a
-    reverse BFS from the goal over the mask's edges; off-grid moves are never in a mask)."""
+def mask_distances(maze, mask):
+    """(cells,) int: moves from the cell to the goal through the actions left in `mask`, -1 where
+    it cannot reach it (a reverse BFS from the goal over the mask's edges; off-grid moves are
+    never in a mask)."""
     h, w = maze.grid.shape
     mask = np.asarray(mask).ravel()
     goal = maze.goal[0] * w + maze.goal[1]
     step = (-w, w, -1, 1)
-    seen = np.zeros(h * w, bool)
-    seen[goal] = True
+    dist = np.full(h * w, -1)
+    dist[goal] = 0
     queue = deque([goal])
     while queue:
         t = queue.popleft()
         for a in range(4):
             s = t - step[a]  # s --a--> t
-            if 0 <= s < h * w and not seen[s] and mask[s] >> a & 1:
-                seen[s] = True
+            if 0 <= s < h * w and dist[s] < 0 and mask[s] >> a & 1:
+                dist[s] = dist[t] + 1
                 queue.append(s)
-    return seen
+    return dist
+
+
+def mask_reaches_goal(maze, mask):
+    """(cells,) bool: the goal can be reached from the cell through the actions left in `mask`."""
+    return mask_distances(maze, mask) >= 0
 
 
 def numpy_covered(actions, width: int, goal: int) -> np.ndarray:

@@ -6,7 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from helpers import DATA, learn, mask_reaches_goal, numpy_covered, successor_distances
+from helpers import (
+    DATA,
+    learn,
+    mask_distances,
+    mask_reaches_goal,
+    numpy_covered,
+    successor_distances,
+)
 
 from tmaze.core import metrics
 from tmaze.core.generate import generate
@@ -392,18 +399,21 @@ def test_invariants_hold_after_every_chunk_with_many_agents(name, options):
 def test_concurrent_pruning_never_disconnects_a_cell_from_the_goal(maze, agents):
     """Many agents pruning at once (varied start, every branch visited): every cell that reached the
     goal in the full maze still reaches it through the remaining actions, pruned cells included
-    (pruning removes the action into a dead end, never the dead end's own way out)."""
+    (pruning removes the action into a dead end, never the dead end's own way out), and a shortest
+    path from the start is left whole (it never enters a dead end)."""
     learner = learn(
         maze, agents=agents, heuristic="deadend", start="varied", episodes=4000, seed=agents
     )
     mask = learner.policy().mask.ravel()
     reachable = (metrics.bfs_distances(maze.grid, maze.goal) >= 0).ravel()
-    reaches = mask_reaches_goal(maze, mask)
+    distances = mask_distances(maze, mask)
+    reaches = distances >= 0
     pruned = pruned_cells(maze.grid, mask).ravel()
     assert pruned.any()
     assert reaches[reachable & ~pruned].all()
     assert reaches[reachable].all()
-    assert learner.result().optimal
+    start = maze.start[0] * maze.width + maze.start[1]
+    assert distances[start] == metrics.shortest_path_length(maze)
 
 
 def short_run(**changes) -> EngineParams:
