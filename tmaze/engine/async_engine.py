@@ -4,8 +4,6 @@ Every array is a numpy array owned by the Engine and passed to the kernels (zero
 callers get copies. Taichi is imported and initialised when the first Engine is made.
 """
 
-import contextlib
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -134,9 +132,7 @@ class Engine:
         # The arrays are whole-maze numpy work, which lets other threads run; Taichi's start and
         # the loading of the kernels hold the GIL. A thread builds the arrays meanwhile, and the
         # kernels load on a stand-in's arrays (kernels over ndarrays compile once for all shapes).
-        # Each of the thread's numpy calls waits for the GIL, which Taichi's frontend (Python)
-        # hands over once a switch interval: a shorter one meanwhile keeps those waits short.
-        with _switch_interval(SWITCH_INTERVAL_S), ThreadPoolExecutor(1) as pool:
+        with ThreadPoolExecutor(1) as pool:
             building = pool.submit(_initial_arrays, grid, start, goal, p, self._workers)
             runtime.init(p.threads)
             from tmaze.engine import advance  # after init: it uses taichi
@@ -300,20 +296,6 @@ class Engine:
     def agent_cells(self) -> np.ndarray:
         """Cell indices of the agents in an episode."""
         return self._agent_i32[self._agent_i32[:, PHASE] == IN_EPISODE, POS].copy()
-
-
-SWITCH_INTERVAL_S = 0.0005
-"""The interpreter's switch interval while an Engine is built (Python's default: 5 ms)."""
-
-
-@contextlib.contextmanager
-def _switch_interval(seconds: float):
-    before = sys.getswitchinterval()
-    sys.setswitchinterval(seconds)
-    try:
-        yield
-    finally:
-        sys.setswitchinterval(before)
 
 
 RUN_TABLES = ("run_i32", "run_i64", "run_f64")
