@@ -450,8 +450,8 @@ def test_the_start_list_is_the_free_cells_but_the_goal_whatever_the_search_block
 
 @pytest.mark.parametrize("alpha", [1.0, 0.5], ids=["exact", "float"])
 def test_a_new_runs_values_are_zero_pages_read_as_not_learned(alpha):
-    """With dead-end pruning a new run's values are zeros, what fresh memory holds (nothing fills
-    them: a page is touched only when agents learn into it), and they read as not learned:
+    """With dead-end pruning a new run's values are zeros, what fresh memory holds (nothing writes
+    them before the agents: tmaze.engine.pages only maps their pages), and they read as not learned:
     UNKNOWN in exact mode, 0 in float mode. What the agents learn reads back as D (0 for a move
     into the goal, never below) or Q in (0, reward]."""
     maze = load(DATA / "maze15x15.txt")
