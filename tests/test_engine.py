@@ -474,3 +474,49 @@ def test_a_new_runs_values_are_zero_pages_read_as_not_learned(alpha):
         assert any(value[s, a] == 0 for s, a in into)
     else:
         assert value.max() <= params.reward
+
+
+def test_building_an_engine_leaves_the_interpreters_switch_interval_as_it_was(monkeypatch):
+    """The Engine shortens the switch interval while its arrays' thread and Taichi's start share
+    the GIL, also when the build fails, and gives the interval back afterwards."""
+    import sys
+
+    from tmaze.engine import async_engine
+
+    maze = load(DATA / "maze7x7.txt")
+    w = maze.width
+    params = short_run(episodes=2, max_moves=10)
+    cells = maze.start[0] * w + maze.start[1], maze.goal[0] * w + maze.goal[1]
+    seen = []
+    build = async_engine._initial_arrays
+
+    def watched(*a):
+        seen.append(sys.getswitchinterval())
+        return build(*a)
+
+    monkeypatch.setattr(async_engine, "_initial_arrays", watched)
+    before = sys.getswitchinterval()
+    Engine(maze.grid, *cells, params)
+    assert seen[0] == async_engine.SWITCH_INTERVAL_S != before
+    assert sys.getswitchinterval() == before
+    monkeypatch.setattr(async_engine, "_initial_arrays", lambda *a: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        Engine(maze.grid, *cells, params)
+    assert sys.getswitchinterval() == before
+
+
+def test_engines_built_at_once_give_the_switch_interval_back_when_the_last_ends():
+    """Builds overlapping in time (a compare view builds two engines in two threads) keep the
+    short interval until the last one ends, then give back the interval from before the first."""
+    import sys
+
+    from tmaze.engine.async_engine import SWITCH_INTERVAL_S, _short_switch_interval
+
+    before = sys.getswitchinterval()
+    first, second = _short_switch_interval(), _short_switch_interval()
+    first.__enter__()
+    second.__enter__()
+    first.__exit__(None, None, None)
+    assert sys.getswitchinterval() == SWITCH_INTERVAL_S
+    second.__exit__(None, None, None)
+    assert sys.getswitchinterval() == before

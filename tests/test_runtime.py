@@ -112,3 +112,58 @@ def test_a_command_that_ends_without_teardown_still_writes_taichis_offline_cache
         counts.append(len(list(cache.glob("*.tic"))))
     assert counts[0] > 0
     assert counts[1] == counts[0]  # nothing compiled afresh: every kernel came from the cache
+
+
+def test_kernels_compile_one_at_a_time_when_two_threads_compile_at_once(monkeypatch):
+    """Two threads compiling kernels at once (a live view's readings beside its learner) take
+    turns: CPython 3.11's ast.parse, which Taichi's frontend runs on every function it compiles,
+    is not safe in two threads at once ("AST constructor recursion depth mismatch")."""
+    import threading
+    import time
+
+    from taichi.lang import kernel_impl
+
+    from tmaze.engine import runtime
+
+    ti = runtime.ensure()
+
+    @ti.kernel
+    def materialize() -> ti.i32:  # Taichi's runtime starts on the thread that started Taichi
+        return 1
+
+    materialize()
+    parse = kernel_impl._get_tree_and_ctx
+    inside, most = [0], [0]
+
+    def slow_parse(*args, **kwargs):
+        inside[0] += 1
+        most[0] = max(most[0], inside[0])
+        time.sleep(0.05)  # long enough for the other thread to start its compile
+        inside[0] -= 1
+        return parse(*args, **kwargs)
+
+    monkeypatch.setattr(kernel_impl, "_get_tree_and_ctx", slow_parse)
+
+    @ti.func
+    def doubled(x):
+        return 2 * x
+
+    @ti.kernel
+    def first(x: ti.i32) -> ti.i32:
+        return doubled(x) + 1
+
+    @ti.kernel
+    def second(x: ti.i32) -> ti.i32:
+        return doubled(doubled(x))
+
+    results = {}
+    threads = [
+        threading.Thread(target=lambda k=k: results.setdefault(k.__name__, k(5)))
+        for k in (first, second)
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results == {"first": 11, "second": 20}
+    assert most[0] == 1

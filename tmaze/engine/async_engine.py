@@ -4,6 +4,9 @@ Every array is a numpy array owned by the Engine and passed to the kernels (zero
 callers get copies. Taichi is imported and initialised when the first Engine is made.
 """
 
+import contextlib
+import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -132,7 +135,9 @@ class Engine:
         # The arrays are whole-maze numpy work, which lets other threads run; Taichi's start and
         # the loading of the kernels hold the GIL. A thread builds the arrays meanwhile, and the
         # kernels load on a stand-in's arrays (kernels over ndarrays compile once for all shapes).
-        with ThreadPoolExecutor(1) as pool:
+        # Each of the thread's numpy calls waits for the GIL, which Taichi's frontend (Python)
+        # hands over once a switch interval: a shorter one meanwhile keeps those waits short.
+        with _short_switch_interval(), ThreadPoolExecutor(1) as pool:
             building = pool.submit(_initial_arrays, grid, start, goal, p, self._workers)
             runtime.init(p.threads)
             from tmaze.engine import advance  # after init: it uses taichi
@@ -296,6 +301,31 @@ class Engine:
     def agent_cells(self) -> np.ndarray:
         """Cell indices of the agents in an episode."""
         return self._agent_i32[self._agent_i32[:, PHASE] == IN_EPISODE, POS].copy()
+
+
+SWITCH_INTERVAL_S = 0.0005
+"""The interpreter's switch interval while an Engine is built (Python's default: 5 ms)."""
+_switching = threading.Lock()
+_builds = [0, None]
+"""Engines being built now, and the switch interval from before the first of them."""
+
+
+@contextlib.contextmanager
+def _short_switch_interval():
+    """SWITCH_INTERVAL_S while any Engine is built (engines built at once in two threads, as a
+    compare view does, give the interval back when the last ends)."""
+    with _switching:
+        if _builds[0] == 0:
+            _builds[1] = sys.getswitchinterval()
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
+        _builds[0] += 1
+    try:
+        yield
+    finally:
+        with _switching:
+            _builds[0] -= 1
+            if _builds[0] == 0:
+                sys.setswitchinterval(_builds[1])
 
 
 RUN_TABLES = ("run_i32", "run_i64", "run_f64")

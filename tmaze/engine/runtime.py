@@ -16,6 +16,7 @@ import os
 import sys
 import tempfile
 import textwrap
+import threading
 import types
 
 from tmaze.core.errors import EnvironmentFailure, TmazeError
@@ -49,6 +50,7 @@ def taichi():
         finally:
             sys.meta_path.remove(finder)
         _short_source_positions()
+        _one_compile_at_a_time()
         _ti = taichi
     return _ti
 
@@ -70,6 +72,31 @@ def _short_source_positions():
         return f'File "{self.file}", line {line}, in {self.func.func.__name__}:\n{source}\n'
 
     context.get_pos_info = get_pos_info
+
+
+_COMPILING = threading.Lock()
+"""Held while a kernel compiles (Taichi's frontend; see _one_compile_at_a_time)."""
+
+
+def _one_compile_at_a_time():
+    """Kernels compile one at a time in the process. Taichi's frontend parses each function's
+    source with `ast.parse`, and CPython 3.11's conversion of a parsed tree keeps its recursion
+    depth for the whole interpreter: two threads compiling at once (a live view's readings
+    beside its learner) can meet "SystemError: AST constructor recursion depth mismatch"."""
+    from taichi.lang import kernel_impl
+
+    kernel = getattr(kernel_impl, "Kernel", None)
+    materialize = getattr(kernel, "materialize", None)
+    if materialize is None or getattr(materialize, "serialized", False):
+        return  # another Taichi, or done already
+
+    @functools.wraps(materialize)
+    def serialized(self, *args, **kwargs):
+        with _COMPILING:
+            return materialize(self, *args, **kwargs)
+
+    serialized.serialized = True
+    kernel.materialize = serialized
 
 
 class _QuickerSourceLookups(importlib.abc.MetaPathFinder):
