@@ -52,6 +52,7 @@ for module, attr, label in [
     ("tmaze.engine.async_engine", "_initial_arrays", "  the arrays (thread)"),
     ("tmaze.engine.async_engine", "Engine.compile", "  load the kernels (stand-in)"),
     ("tmaze.core.metrics", "reach", "BFS: shortest path, reachable cells"),
+    ("tmaze.engine.bfs_child", "ReachInChild.result", "BFS in a child: waiting for its numbers"),
     ("tmaze.learning.learner", "Learner._make_result", "result"),
     ("tmaze.records.record", "make_record", "JSON record (maze digest)"),
 ]:

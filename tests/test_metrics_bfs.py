@@ -12,6 +12,7 @@ from hypothesis.extra.numpy import arrays
 from tmaze.core import metrics
 from tmaze.core.generate import generate
 from tmaze.core.maze import from_grid
+from tmaze.engine import grid_bits
 
 
 def compiled_bfs():
@@ -194,7 +195,7 @@ def test_reach_with_a_queue_that_outgrows_its_slots_walks_again_and_agrees(
     again."""
     bfs = compiled_bfs()
     monkeypatch.setattr(bfs, "QUEUE_SLOTS", slots)
-    monkeypatch.setattr(bfs, "BITS_BLOCK_ROWS", block_rows)
+    monkeypatch.setattr(grid_bits, "BITS_BLOCK_ROWS", block_rows)
     walks = []
     walk = bfs._reach_walk
     monkeypatch.setattr(bfs, "_reach_walk", lambda *a: walks.append(a[1].size) or walk(*a))

@@ -97,7 +97,11 @@ def reach(maze: Maze) -> tuple[int | None, float]:
         return shortest_path_length(maze, d), reachable_pct(maze, d)
     from tmaze.engine import bfs
 
-    steps, reached = bfs.reach(maze.grid, maze.goal, maze.start)
+    return reach_of_walk(maze, *bfs.reach(maze.grid, maze.goal, maze.start))
+
+
+def reach_of_walk(maze: Maze, steps: int, reached: int) -> tuple[int | None, float]:
+    """reach's numbers from the compiled walk's (tmaze.engine.bfs.reach: moves or -1, cells)."""
     return (None if steps < 0 else steps), _reachable_pct(maze, reached)
 
 

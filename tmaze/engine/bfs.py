@@ -16,6 +16,7 @@ yet, initialised with one thread when a walk is asked for.
 import numpy as np
 
 from tmaze.engine import runtime
+from tmaze.engine.grid_bits import open_bits
 
 ti = runtime.taichi()
 i32, i64 = ti.i32, ti.i64
@@ -108,42 +109,29 @@ QUEUE_SLOTS = 1 << 16
 """Slots of reach's queue (256 KB): a BFS level of a perfect maze is a few dozen cells (under 100
 at 16001 x 16001), an open room's a few times its side; a maze whose queue outgrows them is
 walked again with a slot per free cell."""
-BITS_BLOCK_ROWS = 1 << 10
-"""Padded rows per block of _open_bits (a multiple of 8: each block is whole bytes)."""
-
-
-def _open_bits(grid: np.ndarray) -> np.ndarray:
-    """The free cells of `grid` padded with a ring of walls, as bits (little-endian in each byte),
-    built a block of rows at a time: 1 bit a cell instead of a padded byte grid (32 MB, not 256
-    MB, at 16001 x 16001)."""
-    h, w = grid.shape
-    blocks = []
-    for r0 in range(0, h + 2, BITS_BLOCK_ROWS):  # padded rows r0 .. r1 - 1
-        r1 = min(h + 2, r0 + BITS_BLOCK_ROWS)
-        block = np.zeros((r1 - r0, w + 2), bool)
-        lo, hi = max(r0, 1), min(r1, h + 1)  # its rows of the grid, padded numbering
-        if lo < hi:
-            np.not_equal(grid[lo - 1 : hi - 1], 0, out=block[lo - r0 : hi - r0, 1:-1])
-        blocks.append(np.packbits(block, bitorder="little"))
-    return np.concatenate(blocks)
 
 
 def reach(grid: np.ndarray, goal: tuple[int, int], start: tuple[int, int]) -> tuple[int, int]:
     """(moves from `start` to `goal`, -1 when it cannot reach it; free cells that reach `goal`,
     the goal included, 0 when it is a wall): what distances() tells of these two, by one walk."""
     grid = np.asarray(grid)
-    h, w = grid.shape
     if not grid[goal]:
         return -1, 0
+    return reach_of_bits(open_bits(grid), grid.shape[1], goal, start)
+
+
+def reach_of_bits(bits: np.ndarray, width: int, goal: tuple[int, int], start: tuple[int, int]):
+    """reach() of the maze whose free cells, `width` a row, are `bits` (metrics.open_bits; the
+    goal free); `bits` is left as it was."""
     runtime.ensure(1)
-    cell = lambda rc: (rc[0] + 1) * (w + 2) + rc[1] + 1  # noqa: E731
+    padded = width + 2
+    goal_cell, start_cell = ((r + 1) * padded + c + 1 for r, c in (goal, start))
     found = np.zeros(2, np.int64)
     size = QUEUE_SLOTS
     while True:
-        _reach_walk(
-            _open_bits(grid), np.empty(size, np.int32), found, cell(goal), cell(start), w + 2
-        )
+        _reach_walk(bits.copy(), np.empty(size, np.int32), found, goal_cell, start_cell, padded)
         if found[1] >= 0:
             return int(found[0]), int(found[1])
         # a slot per free cell, and the four past the end: a queue that cannot outgrow it
-        size = 1 << int(np.count_nonzero(grid) + 5).bit_length()
+        free = int(np.unpackbits(bits).sum(dtype=np.int64))
+        size = 1 << (free + 5).bit_length()

@@ -259,6 +259,11 @@ def init(threads: int):
     return ti
 
 
+def started() -> bool:
+    """Taichi runs in this process (init has been called)."""
+    return _threads is not None
+
+
 def ensure(threads: int = 1):
     """Taichi running: init with `threads` unless something in the process did already (a serial
     kernel, a walk or a BFS, needs one thread; a run that started more keeps them)."""

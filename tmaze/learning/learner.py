@@ -7,6 +7,7 @@ steps by asking for one, and cancels with `cancel()` (the generator then ends af
 chunk). When `run()` is exhausted, `result()` holds the final RunStats.
 """
 
+import contextlib
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -31,7 +32,8 @@ from tmaze.core.config import (  # noqa: F401  (re-exported: the config's histor
     validate,
 )
 from tmaze.core.maze import Maze
-from tmaze.engine import Engine, EngineParams, readings
+from tmaze.engine import Engine, EngineParams, readings, runtime
+from tmaze.engine.bfs_child import ReachInChild
 from tmaze.learning.policy import Policy
 from tmaze.learning.run_stats import RunStats, finished_run  # noqa: F401  (re-exported)
 
@@ -104,6 +106,10 @@ def engine_params(config: LearnConfig) -> EngineParams:
     )
 
 
+CHILD_BFS_CELLS = 1 << 25
+"""From this many cells (5793 x 5793) a run's BFS walks in a child process beside the engine's
+build: there its Taichi start (about 0.5 s) is shorter than the walk it takes off the command's
+path (0.5 s at 8001 x 8001, growing with the maze)."""
 CHECK_SHARE = 0.02
 """Readings that cost a pass over a big maze (the greedy path's walk; coverage by a scan where
 frontier starts do not count it) are taken again, for progress events, only while such readings
@@ -182,18 +188,24 @@ class Learner:
         # when a frame is due (a snapshot's cost grows with the maze).
         self.chunk_s, self.want_coverage, self.want_snapshot = chunk_s, coverage, snapshot
         t0 = time.perf_counter()
-        engine = Engine(self._grid, self._start, self._goal, engine_params(c))
-        engine.compile()
-        self._engine = engine
-        self._compile_time_s = time.perf_counter() - t0
+        # one BFS for both the shortest path and the coverage `until covered` waits for
+        wanted = self._shortest == "bfs" or c.until == "covered"
+        with self._bfs_beside_build(wanted) as child:
+            engine = Engine(self._grid, self._start, self._goal, engine_params(c))
+            engine.compile()
+            self._engine = engine
+            self._compile_time_s = time.perf_counter() - t0
+            if wanted:
+                shortest, self._reachable_pct = (
+                    metrics.reach(self.maze)
+                    if child is None
+                    else metrics.reach_of_walk(self.maze, *child.result())
+                )
+                if self._shortest == "bfs":
+                    self._shortest = shortest
         cells = self.maze.height * self.maze.width
         self._walk = _Reading(lambda: self._walked_length(engine), cells)
         self._scan = _Reading(lambda: self._scanned_coverage_pct(engine), cells)
-        if self._shortest == "bfs" or c.until == "covered":
-            # one BFS for both the shortest path and the coverage `until covered` waits for
-            shortest, self._reachable_pct = metrics.reach(self.maze)
-            if self._shortest == "bfs":
-                self._shortest = shortest
 
         turn = engine.turn_moves  # chunks of whole turns: a one-thread run is the packed run
         moves_per_agent = whole_turns(20_000 // c.agents, turn)  # small; then sized by wall time
@@ -243,6 +255,15 @@ class Learner:
                 yield progress
                 return
             yield progress
+
+    def _bfs_beside_build(self, wanted: bool):
+        """The BFS walked in a child process while the engine is built (tmaze.engine.bfs_child),
+        for a maze of CHILD_BFS_CELLS and more whose build starts Taichi (a build that does not is
+        shorter than the child's own start); else None: walked here, after the build."""
+        big = self.maze.height * self.maze.width >= CHILD_BFS_CELLS
+        if not (wanted and big and not runtime.started()):
+            return contextlib.nullcontext()
+        return ReachInChild(self.maze.grid, self.maze.goal, self.maze.start)
 
     def result(self) -> RunStats:
         if self._result is None:
