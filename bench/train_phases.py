@@ -1,6 +1,6 @@
 """Where one `tmaze train` process spends its wall time: time stamps around the steps of the
 command (reading the maze, Taichi's import and start, the kernels' loading, the engine's arrays,
-the BFS, the learning, the record), printed as a Markdown table.
+the BFS or the wait for a child process's, the learning, the record), as a Markdown table.
 
 The command runs in a child `python -c` process, as the console script would run it; the
 interpreter's start before the first stamp and the exit after the last are measured from outside
@@ -52,11 +52,28 @@ for module, attr, label in [
     ("tmaze.engine.async_engine", "_initial_arrays", "  the arrays (thread)"),
     ("tmaze.engine.async_engine", "Engine.compile", "  load the kernels (stand-in)"),
     ("tmaze.core.metrics", "reach", "BFS: shortest path, reachable cells"),
-    ("tmaze.engine.bfs_child", "ReachInChild.result", "BFS in a child: waiting for its numbers"),
     ("tmaze.learning.learner", "Learner._make_result", "result"),
     ("tmaze.records.record", "make_record", "JSON record (maze digest)"),
 ]:
     stamp(module, attr, label)
+from tmaze.core import background
+
+start_child = background.start
+
+def timed_child(fn, *args):
+    later = start_child(fn, *args)
+
+    def waited():
+        t = time.perf_counter()
+        try:
+            return later()
+        finally:
+            waited_s = time.perf_counter() - t
+            stamps.append((f"{fn.__name__} in a child process: the wait", t - T0, waited_s))
+
+    return waited
+
+background.start = timed_child
 walks = []
 greedy = async_engine.Engine.greedy_path
 

@@ -1,6 +1,7 @@
 """A function run in a child process while this one goes on: a sweep's mazes and shortest paths
-are made there while this process starts Taichi and compiles its kernel (both single-threaded
-Python, so another core makes the mazes meanwhile).
+are made there while this process starts Taichi and compiles its kernel, and so is a big maze's
+BFS while a run's engine is first built (both single-threaded Python, so another core does the
+work meanwhile).
 
     later = background.start(fn, *args)
     ...                      # other work here

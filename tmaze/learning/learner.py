@@ -7,14 +7,13 @@ steps by asking for one, and cancels with `cancel()` (the generator then ends af
 chunk). When `run()` is exhausted, `result()` holds the final RunStats.
 """
 
-import contextlib
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
-from tmaze.core import metrics
+from tmaze.core import background, metrics
 from tmaze.core.args import instance_arg
 from tmaze.core.config import (  # noqa: F401  (re-exported: the config's historical home)
     CHOICES,
@@ -33,7 +32,7 @@ from tmaze.core.config import (  # noqa: F401  (re-exported: the config's histor
 )
 from tmaze.core.maze import Maze
 from tmaze.engine import Engine, EngineParams, readings, runtime
-from tmaze.engine.bfs_child import ReachInChild
+from tmaze.engine.grid_bits import open_bits
 from tmaze.learning.policy import Policy
 from tmaze.learning.run_stats import RunStats, finished_run  # noqa: F401  (re-exported)
 
@@ -190,19 +189,19 @@ class Learner:
         t0 = time.perf_counter()
         # one BFS for both the shortest path and the coverage `until covered` waits for
         wanted = self._shortest == "bfs" or c.until == "covered"
-        with self._bfs_beside_build(wanted) as child:
-            engine = Engine(self._grid, self._start, self._goal, engine_params(c))
-            engine.compile()
-            self._engine = engine
-            self._compile_time_s = time.perf_counter() - t0
-            if wanted:
-                shortest, self._reachable_pct = (
-                    metrics.reach(self.maze)
-                    if child is None
-                    else metrics.reach_of_walk(self.maze, *child.result())
-                )
-                if self._shortest == "bfs":
-                    self._shortest = shortest
+        walked = self._bfs_beside_build() if wanted else None
+        engine = Engine(self._grid, self._start, self._goal, engine_params(c))
+        engine.compile()
+        self._engine = engine
+        self._compile_time_s = time.perf_counter() - t0
+        if wanted:
+            shortest, self._reachable_pct = (
+                metrics.reach(self.maze)
+                if walked is None
+                else metrics.reach_of_walk(self.maze, *walked())
+            )
+            if self._shortest == "bfs":
+                self._shortest = shortest
         cells = self.maze.height * self.maze.width
         self._walk = _Reading(lambda: self._walked_length(engine), cells)
         self._scan = _Reading(lambda: self._scanned_coverage_pct(engine), cells)
@@ -256,14 +255,18 @@ class Learner:
                 return
             yield progress
 
-    def _bfs_beside_build(self, wanted: bool):
-        """The BFS walked in a child process while the engine is built (tmaze.engine.bfs_child),
-        for a maze of CHILD_BFS_CELLS and more whose build starts Taichi (a build that does not is
-        shorter than the child's own start); else None: walked here, after the build."""
-        big = self.maze.height * self.maze.width >= CHILD_BFS_CELLS
-        if not (wanted and big and not runtime.started()):
-            return contextlib.nullcontext()
-        return ReachInChild(self.maze.grid, self.maze.goal, self.maze.start)
+    def _bfs_beside_build(self):
+        """The BFS walked in a child process while the engine is built, for a maze of
+        CHILD_BFS_CELLS and more whose build starts Taichi (a build that does not is shorter than
+        the child's own start): a function that waits for its numbers (bfs.reach_of_bits'), or
+        None: walked here, after the build. The child gets the free cells' bits (8 MB at 8001 x
+        8001), not the grid."""
+        m = self.maze
+        if m.height * m.width < CHILD_BFS_CELLS or runtime.started() or not m.grid[m.goal]:
+            return None
+        from tmaze.engine import bfs
+
+        return background.start(bfs.reach_of_bits, open_bits(m.grid), m.width, m.goal, m.start)
 
     def result(self) -> RunStats:
         if self._result is None:

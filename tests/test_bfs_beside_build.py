@@ -1,0 +1,74 @@
+"""A big maze's BFS walked in a child process while a run's engine is first built
+(tmaze.core.background, tmaze.learning.learner.CHILD_BFS_CELLS): the child's numbers are the walk's
+here, and a run that uses one stops and reports as a run without."""
+
+import numpy as np
+import pytest
+
+from tmaze.core import background, metrics
+from tmaze.core.generate import generate
+from tmaze.core.maze import from_grid
+from tmaze.engine import bfs, runtime
+from tmaze.engine.grid_bits import open_bits
+from tmaze.learning import learner as learning
+from tmaze.learning.learner import Learner, make_config
+
+
+def test_the_walk_of_a_mazes_bits_in_a_child_is_the_walk_here():
+    rng = np.random.default_rng(7)
+    cases = []
+    for h, w in [(1, 2), (9, 130), (61, 77), (200, 150)]:
+        grid = (rng.random((h, w)) < 0.6).astype(np.uint8)
+        grid[0, 0] = grid[-1, -1] = 1
+        free = [tuple(int(x) for x in rc) for rc in np.argwhere(grid)]
+        goal, start = (free[i] for i in rng.integers(len(free), size=2))
+        cases.append((grid, goal, start))
+    maze = generate(301, 301, seed=3)
+    cases.append((maze.grid, maze.goal, maze.start))
+    found = [bfs.reach(*case) for case in cases]
+    assert any(steps == -1 for steps, _ in found)  # a start cut off from the goal among them
+    walks = [
+        background.start(bfs.reach_of_bits, open_bits(g), g.shape[1], goal, start)
+        for g, goal, start in cases
+    ]
+    assert [walked() for walked in walks] == found
+
+
+def test_a_run_whose_bfs_walks_in_a_child_stops_and_reports_as_without(monkeypatch):
+    """A maze with cells cut off from the goal: `until covered` waits for the reachable share
+    the walk tells, not for 100 %, and the shortest path and coverage reported are the walk's,
+    wherever it ran."""
+    maze = generate(61, 61, seed=4)
+    grid = np.zeros((61, 64), np.uint8)
+    grid[:, :61] = maze.grid
+    grid[:5, 63] = 1  # a strip behind two walls: it cannot reach the goal
+    maze = from_grid(grid, start=maze.start, goal=maze.goal)
+    config = make_config(
+        heuristic="deadend",
+        start="frontier",
+        replay="respawn",
+        episodes=10**5,
+        max_moves=500,
+        threads=1,
+        agents=4,
+        seed=5,
+        until="covered",
+    )
+
+    def result():
+        run = Learner(maze, config)
+        for _ in run.run():
+            pass
+        r = run.result()
+        return r.stop_reason, r.shortest_path_length, r.coverage_pct, r.path_length, r.optimal
+
+    here = result()
+    assert here[0] == "covered" and here[2] < 100.0 and here[4]
+    started = []
+    start = background.start
+    monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
+    monkeypatch.setattr(runtime, "started", lambda: False)
+    monkeypatch.setattr(background, "start", lambda fn, *a: started.append(fn) or start(fn, *a))
+    monkeypatch.setattr(metrics, "reach", lambda m: pytest.fail("walked after the build"))
+    assert result() == here
+    assert started == [bfs.reach_of_bits]
