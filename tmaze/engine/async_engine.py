@@ -329,8 +329,10 @@ def _short_switch_interval():
 
 
 RUN_TABLES = ("run_i32", "run_i64", "run_f64")
-START_BLOCK = 1 << 22
-"""Cells a block of run_arrays' search for free cells spans (its indices: 32 MiB of int64)."""
+START_BLOCK = 1 << 18
+"""Cells a block of run_arrays' search for free cells spans: its indices, 2 MiB of int64, stay in
+the cache and the allocator's heap (blocks of 4 M cells made 32 MiB of fresh memory each, and
+run_arrays took 0.46-0.72 s at 8001 x 8001 instead of 0.22-0.32)."""
 _STAND_IN_GRID = np.ones((1, 2), np.uint8)
 """The maze of two cells whose engine loads the kernels (start 0, goal 1)."""
 
@@ -381,7 +383,8 @@ def run_arrays(
     lists = np.zeros(n_starts + (segments * cells if track else 0), np.int32)
     n = 0
     for lo in range(0, cells, START_BLOCK):
-        found = np.flatnonzero(flat[lo : lo + START_BLOCK] != 0) + lo
+        found = np.flatnonzero(flat[lo : lo + START_BLOCK] != 0)
+        found += lo
         if lo <= goal < lo + START_BLOCK:
             found = found[found != goal]
         lists[n : n + found.size] = found
