@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tmaze.core import background, metrics
+from tmaze.core.errors import EnvironmentFailure
 from tmaze.core.generate import generate
 from tmaze.core.maze import from_grid
 from tmaze.engine import bfs, runtime
@@ -72,3 +73,24 @@ def test_a_run_whose_bfs_walks_in_a_child_stops_and_reports_as_without(monkeypat
     monkeypatch.setattr(metrics, "reach", lambda m: pytest.fail("walked after the build"))
     assert result() == here
     assert started == [bfs.reach_of_bits]
+
+
+def test_a_child_that_cannot_start_taichi_leaves_the_walk_to_the_run(monkeypatch):
+    """The child's own trouble (its Taichi start failing for want of memory) is not the run's:
+    the run walks the maze itself, after its build."""
+    maze = generate(41, 41, seed=6)
+    config = make_config(heuristic="deadend", episodes=50, max_moves=300, threads=1, seed=1)
+
+    def failed(fn, *args):
+        def walked():
+            raise EnvironmentFailure("Taichi could not start: out of memory")
+
+        return walked
+
+    monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
+    monkeypatch.setattr(runtime, "started", lambda: False)
+    monkeypatch.setattr(background, "start", failed)
+    run = Learner(maze, config)
+    for _ in run.run():
+        pass
+    assert run.result().shortest_path_length == metrics.shortest_path_length(maze)

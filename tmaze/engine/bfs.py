@@ -121,7 +121,7 @@ def reach(grid: np.ndarray, goal: tuple[int, int], start: tuple[int, int]) -> tu
 
 
 def reach_of_bits(bits: np.ndarray, width: int, goal: tuple[int, int], start: tuple[int, int]):
-    """reach() of the maze whose free cells, `width` a row, are `bits` (metrics.open_bits; the
+    """reach() of the maze whose free cells, `width` a row, are `bits` (grid_bits.open_bits; the
     goal free); `bits` is left as it was."""
     runtime.ensure(1)
     padded = width + 2

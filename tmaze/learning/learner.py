@@ -30,6 +30,7 @@ from tmaze.core.config import (  # noqa: F401  (re-exported: the config's histor
     resolve,
     validate,
 )
+from tmaze.core.errors import EnvironmentFailure
 from tmaze.core.maze import Maze
 from tmaze.engine import Engine, EngineParams, readings, runtime
 from tmaze.engine.grid_bits import open_bits
@@ -107,8 +108,9 @@ def engine_params(config: LearnConfig) -> EngineParams:
 
 CHILD_BFS_CELLS = 1 << 25
 """From this many cells (5793 x 5793) a run's BFS walks in a child process beside the engine's
-build: there its Taichi start (about 0.5 s) is shorter than the walk it takes off the command's
-path (0.5 s at 8001 x 8001, growing with the maze)."""
+build, on the core the build leaves idle (0.5 s of walk off the command's path at 8001 x 8001);
+the child's own start, about 0.5 s, is as long as the whole build of a smaller maze's, and at
+4001 x 4001 a child gained nothing (bench/README.md)."""
 CHECK_SHARE = 0.02
 """Readings that cost a pass over a big maze (the greedy path's walk; coverage by a scan where
 frontier starts do not count it) are taken again, for progress events, only while such readings
@@ -198,7 +200,7 @@ class Learner:
             shortest, self._reachable_pct = (
                 metrics.reach(self.maze)
                 if walked is None
-                else metrics.reach_of_walk(self.maze, *walked())
+                else metrics.reach_of_walk(self.maze, *self._numbers_of(walked))
             )
             if self._shortest == "bfs":
                 self._shortest = shortest
@@ -267,6 +269,16 @@ class Learner:
         from tmaze.engine import bfs
 
         return background.start(bfs.reach_of_bits, open_bits(m.grid), m.width, m.goal, m.start)
+
+    def _numbers_of(self, walked) -> tuple[int, int]:
+        """The child's walk's numbers, or this process's walk's when the child could not walk
+        (its own Taichi start failing for want of memory, say: this process's has not)."""
+        try:
+            return walked()
+        except (EnvironmentFailure, MemoryError):
+            from tmaze.engine import bfs
+
+            return bfs.reach(self.maze.grid, self.maze.goal, self.maze.start)
 
     def result(self) -> RunStats:
         if self._result is None:
