@@ -114,56 +114,113 @@ def test_a_command_that_ends_without_teardown_still_writes_taichis_offline_cache
     assert counts[1] == counts[0]  # nothing compiled afresh: every kernel came from the cache
 
 
-def test_kernels_compile_one_at_a_time_when_two_threads_compile_at_once(monkeypatch):
-    """Two threads compiling kernels at once (a live view's readings beside its learner) take
-    turns: CPython 3.11's ast.parse, which Taichi's frontend runs on every function it compiles,
-    is not safe in two threads at once ("AST constructor recursion depth mismatch")."""
+def test_two_threads_parse_python_one_at_a_time_once_taichi_is_imported(monkeypatch):
+    """A kernel compiling in one thread (Taichi's frontend parses its functions) and Textual
+    parsing an action's arguments in another (ast.literal_eval) take turns: CPython 3.11's
+    ast.parse is not safe in two threads at once ("AST constructor recursion depth mismatch")."""
+    import ast
     import threading
     import time
-
-    from taichi.lang import kernel_impl
 
     from tmaze.engine import runtime
 
     ti = runtime.ensure()
+    assert ast.parse.one_at_a_time
+    parse = runtime._ast_parse
+    inside, most = [0], [0]
+
+    def slow_parse(*args, **kwargs):
+        inside[0] += 1
+        most[0] = max(most[0], inside[0])
+        time.sleep(0.05)  # long enough for the other thread to start its parse
+        inside[0] -= 1
+        return parse(*args, **kwargs)
+
+    monkeypatch.setattr(runtime, "_ast_parse", slow_parse)
 
     @ti.kernel
     def materialize() -> ti.i32:  # Taichi's runtime starts on the thread that started Taichi
         return 1
 
     materialize()
-    parse = kernel_impl._get_tree_and_ctx
-    inside, most = [0], [0]
-
-    def slow_parse(*args, **kwargs):
-        inside[0] += 1
-        most[0] = max(most[0], inside[0])
-        time.sleep(0.05)  # long enough for the other thread to start its compile
-        inside[0] -= 1
-        return parse(*args, **kwargs)
-
-    monkeypatch.setattr(kernel_impl, "_get_tree_and_ctx", slow_parse)
 
     @ti.func
     def doubled(x):
         return 2 * x
 
     @ti.kernel
-    def first(x: ti.i32) -> ti.i32:
-        return doubled(x) + 1
-
-    @ti.kernel
-    def second(x: ti.i32) -> ti.i32:
-        return doubled(doubled(x))
+    def compiled(x: ti.i32) -> ti.i32:
+        return doubled(doubled(x)) + 1
 
     results = {}
     threads = [
-        threading.Thread(target=lambda k=k: results.setdefault(k.__name__, k(5)))
-        for k in (first, second)
+        threading.Thread(target=lambda: results.setdefault("kernel", compiled(5))),
+        threading.Thread(target=lambda: results.setdefault("args", ast.literal_eval("(1, 'a')"))),
     ]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    assert results == {"first": 11, "second": 20}
+    assert results == {"kernel": 21, "args": (1, "a")}
     assert most[0] == 1
+
+
+RACE = """
+import ast, sys, threading
+sys.setswitchinterval(1e-6)
+sys.path.insert(0, sys.argv[1])
+from tmaze.engine import runtime
+runtime.ensure()
+import race_kernels
+
+class Finalized:  # garbage whose finalizer runs Python code in the middle of a parse's allocations
+    def __del__(self):
+        sum(range(50))
+
+def cycle():
+    a, b = Finalized(), Finalized()
+    a.b, b.a = b, a
+
+stop, errors = False, []
+
+def evaluate():
+    while not stop:
+        cycle()
+        try:
+            ast.literal_eval("(1, 'a', [2, 3], {'k': (4, 5)})")
+        except SystemError as e:
+            errors.append(e)
+
+thread = threading.Thread(target=evaluate)
+thread.start()
+for i in range(KERNELS):
+    try:
+        getattr(race_kernels, f"k{i}")(1)
+    except Exception as e:
+        errors.append(e)
+stop = True
+thread.join()
+print(len(errors), repr(errors[:1]))
+"""
+KERNELS = 80
+
+
+def test_kernels_compile_while_another_thread_parses_without_the_ast_race(tmp_path):
+    """What the lock is for, end to end: kernels compiling while another thread evaluates
+    literals, with finalizers running in the middle of the parses and a switch interval of a
+    microsecond. Without the lock this met "AST constructor recursion depth mismatch" in every
+    run tried (1-6 of these 80 compiles)."""
+    kernels = "from tmaze.engine import runtime\nti = runtime.taichi()\n"
+    for i in range(KERNELS):
+        kernels += (
+            f"\n@ti.func\ndef f{i}(x):\n    y = x\n    for j in ti.static(range(3)):\n"
+            f"        y = y * {i} + j\n    return y\n\n"
+            f"@ti.kernel\ndef k{i}(x: ti.i32) -> ti.i32:\n    return f{i}(f{i}(x)) + f{i}(x)\n"
+        )
+    (tmp_path / "race_kernels.py").write_text(kernels)
+    script = RACE.replace("KERNELS", str(KERNELS))
+    proc = subprocess.run(
+        [sys.executable, "-c", script, str(tmp_path)], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split()[0] == "0", proc.stdout

@@ -6,6 +6,7 @@ engine, after `init(threads)`. Taichi resets every kernel on a re-init, so they 
 from Taichi's offline cache, on their next launch.
 """
 
+import ast
 import contextlib
 import functools
 import importlib.abc
@@ -50,7 +51,7 @@ def taichi():
         finally:
             sys.meta_path.remove(finder)
         _short_source_positions()
-        _one_compile_at_a_time()
+        _one_parse_at_a_time()
         _ti = taichi
     return _ti
 
@@ -74,29 +75,29 @@ def _short_source_positions():
     context.get_pos_info = get_pos_info
 
 
-_COMPILING = threading.Lock()
-"""Held while a kernel compiles (Taichi's frontend; see _one_compile_at_a_time)."""
+_PARSING = threading.RLock()
+"""Held while ast.parse runs (see _one_parse_at_a_time)."""
+_ast_parse = ast.parse
+"""The standard library's ast.parse, which the process's ast.parse calls under _PARSING."""
 
 
-def _one_compile_at_a_time():
-    """Kernels compile one at a time in the process. Taichi's frontend parses each function's
-    source with `ast.parse`, and CPython 3.11's conversion of a parsed tree keeps its recursion
-    depth for the whole interpreter: two threads compiling at once (a live view's readings
-    beside its learner) can meet "SystemError: AST constructor recursion depth mismatch"."""
-    from taichi.lang import kernel_impl
+def _one_parse_at_a_time():
+    """ast.parse runs one call at a time in the process. CPython 3.11 keeps the recursion depth
+    of its conversion of a parsed tree to Python objects in state all threads share, so two
+    threads parsing at once can fail with "SystemError: AST constructor recursion depth
+    mismatch": Taichi's frontend parses every function of a kernel it compiles (in a live view's
+    learner thread), Textual parses an action's arguments with ast.literal_eval (in the UI's),
+    Python's tracebacks parse the lines they underline."""
+    if getattr(ast.parse, "one_at_a_time", False):
+        return
 
-    kernel = getattr(kernel_impl, "Kernel", None)
-    materialize = getattr(kernel, "materialize", None)
-    if materialize is None or getattr(materialize, "serialized", False):
-        return  # another Taichi, or done already
+    @functools.wraps(_ast_parse)
+    def parse(*args, **kwargs):
+        with _PARSING:
+            return _ast_parse(*args, **kwargs)
 
-    @functools.wraps(materialize)
-    def serialized(self, *args, **kwargs):
-        with _COMPILING:
-            return materialize(self, *args, **kwargs)
-
-    serialized.serialized = True
-    kernel.materialize = serialized
+    parse.one_at_a_time = True
+    ast.parse = parse  # ast.literal_eval and every module calling ast.parse look it up here
 
 
 class _QuickerSourceLookups(importlib.abc.MetaPathFinder):
