@@ -224,3 +224,24 @@ def test_kernels_compile_while_another_thread_parses_without_the_ast_race(tmp_pa
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split()[0] == "0", proc.stdout
+
+
+def test_taichi_starts_in_a_deleted_working_directory_and_leaves_it_as_it_was(tmp_path):
+    """ti.init saves the working directory by name and goes back to it: a deleted one made it
+    fail with a traceback. It starts, and the process is still in its deleted directory."""
+    script = """
+import os, sys
+os.chdir(sys.argv[1])
+os.rmdir(sys.argv[1])
+from tmaze.engine import runtime
+runtime.init(1)
+try:
+    os.getcwd()
+except FileNotFoundError:
+    print("still in the deleted directory")
+"""
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    proc = subprocess.run([sys.executable, "-c", script, str(gone)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "still in the deleted directory"

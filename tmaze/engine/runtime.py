@@ -237,6 +237,25 @@ def _start_failure():
         raise EnvironmentFailure(f"Taichi could not start: {str(e).splitlines()[-1]}") from None
 
 
+@contextlib.contextmanager
+def _named_cwd():
+    """A working directory with a name for the block: ti.init saves it by name and goes back to
+    it, which fails (FileNotFoundError) when it has been deleted. Then the block runs in / and
+    the deleted one is the process's again after it, as before."""
+    try:
+        os.getcwd()
+    except FileNotFoundError:
+        here = os.open(".", os.O_RDONLY)
+        try:
+            os.chdir(os.sep)
+            yield
+        finally:
+            os.fchdir(here)
+            os.close(here)
+        return
+    yield
+
+
 def init(threads: int):
     """Init Taichi on the CPU with `threads` threads, unless it already runs with that many (the
     thread count is fixed per init); returns the taichi module. A thread count that cannot start
@@ -248,7 +267,7 @@ def init(threads: int):
         if _threads is not None:
             ti.reset()
         # ti.init prints "[Taichi] Starting on arch" with a bare print: keep stdout clean for --json
-        with contextlib.redirect_stdout(io.StringIO()), _start_failure():
+        with contextlib.redirect_stdout(io.StringIO()), _start_failure(), _named_cwd():
             ti.init(
                 arch=ti.cpu,
                 cpu_max_num_threads=threads,
