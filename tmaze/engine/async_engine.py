@@ -329,10 +329,12 @@ def _short_switch_interval():
 
 
 RUN_TABLES = ("run_i32", "run_i64", "run_f64")
-START_BLOCK = 1 << 18
-"""Cells a block of run_arrays' search for free cells spans: its indices, 2 MiB of int64, stay in
-the cache and the allocator's heap (blocks of 4 M cells made 32 MiB of fresh memory each, and
-run_arrays took 0.46-0.72 s at 8001 x 8001 instead of 0.22-0.32)."""
+START_BLOCK = 1 << 21
+"""Cells a block of run_arrays' search for free cells spans. Its indices, 16 MiB of int64, come
+back from the allocator's heap block after block: 4 M cells made 32 MiB, which glibc maps fresh
+each time (run_arrays 0.46-0.72 s at 8001 x 8001 against 0.24). Smaller blocks are faster alone
+(256 K cells: 0.18 s) but beside Taichi's start each block's numpy calls wait for the GIL: the
+engine's build took 1.34 s against 1.15 (medians of 7)."""
 _STAND_IN_GRID = np.ones((1, 2), np.uint8)
 """The maze of two cells whose engine loads the kernels (start 0, goal 1)."""
 
