@@ -1,6 +1,7 @@
 """A big maze's BFS walked in a child process while a run's engine is first built
 (tmaze.core.background, tmaze.learning.learner.CHILD_BFS_CELLS): the child's numbers are the walk's
-here, and a run that uses one stops and reports as a run without."""
+here, a run that uses one stops and reports as a run without, and a child that cannot start
+Taichi leaves the walk to the run."""
 
 import numpy as np
 import pytest
