@@ -266,7 +266,7 @@ class Learner:
         m = self.maze
         if m.height * m.width < CHILD_BFS_CELLS or runtime.started() or not m.grid[m.goal]:
             return None
-        from tmaze.engine import bfs
+        from tmaze.engine import bfs  # imports Taichi here, before the build's arrays' thread
 
         return background.start(bfs.reach_of_bits, open_bits(m.grid), m.width, m.goal, m.start)
 
