@@ -132,6 +132,11 @@ def reach_of_bits(bits: np.ndarray, width: int, goal: tuple[int, int], start: tu
         _reach_walk(bits.copy(), np.empty(size, np.int32), found, goal_cell, start_cell, padded)
         if found[1] >= 0:
             return int(found[0]), int(found[1])
-        # a slot per free cell, and the four past the end: a queue that cannot outgrow it
-        free = int(np.unpackbits(bits).sum(dtype=np.int64))
+        # a slot per free cell, and the four past the end: a queue that cannot outgrow it (the
+        # free cells counted a byte of bits at a time, not unpacked to a byte a cell)
+        free = int(_ONES[bits].sum(dtype=np.int64))
         size = 1 << (free + 5).bit_length()
+
+
+_ONES = np.array([bin(b).count("1") for b in range(256)], np.uint8)
+"""The bits set in each byte value."""

@@ -4,8 +4,8 @@ A new run's values are zero pages (tmaze.engine.layout.UNLEARNED): nothing fills
 first write to a page makes the kernel map it, which in a virtual machine costs about a second a
 GB. Left to the agents, that cost lands inside the learning, on every thread at once. Here a
 thread asks Linux to map the pages (madvise MADV_POPULATE_WRITE, Linux 5.14+: the pages keep
-what they hold, so the agents may write them meanwhile) while Taichi starts, the kernels load and
-the BFS runs, with a core to spare. The call goes through ctypes, which lets other threads run.
+what they hold, so the agents may write them meanwhile) while Taichi starts and the kernels load,
+with a core to spare. The call goes through ctypes, which lets other threads run.
 Elsewhere, or where the kernel refuses, nothing happens: the agents' writes map the pages.
 """
 
