@@ -2,6 +2,7 @@
 mazes of a bench sweep made that way."""
 
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -23,9 +24,16 @@ def test_a_child_re_raises_what_the_function_raised():
         later()
 
 
+def test_ready_says_whether_calling_waits_for_the_child():
+    later = background.start(time.sleep, 0.3)
+    assert not later.ready()  # the child's interpreter alone takes longer to start
+    assert later() is None and later.ready()
+
+
 def test_without_a_child_the_result_is_made_here(monkeypatch):
     monkeypatch.setattr(sys, "executable", "/nonexistent/python")
-    assert background.start(divmod, 7, 2)() == (3, 1)
+    later = background.start(divmod, 7, 2)
+    assert later.ready() and later() == (3, 1)
 
 
 def test_mazes_made_in_a_child_are_the_ones_made_here():

@@ -36,44 +36,93 @@ def test_the_walk_of_a_mazes_bits_in_a_child_is_the_walk_here():
     assert [walked() for walked in walks] == found
 
 
-def test_a_run_whose_bfs_walks_in_a_child_stops_and_reports_as_without(monkeypatch):
-    """A maze with cells cut off from the goal: `until covered` waits for the reachable share
-    the walk tells, not for 100 %, and the shortest path and coverage reported are the walk's,
-    wherever it ran."""
-    maze = generate(61, 61, seed=4)
-    grid = np.zeros((61, 64), np.uint8)
-    grid[:, :61] = maze.grid
-    grid[:5, 63] = 1  # a strip behind two walls: it cannot reach the goal
-    maze = from_grid(grid, start=maze.start, goal=maze.goal)
+def _cut_off_maze():
+    """A perfect maze and a strip behind two walls, which cannot reach the goal."""
+    maze = generate(201, 201, seed=4)  # learned in several chunks
+    grid = np.zeros((201, 204), np.uint8)
+    grid[:, :201] = maze.grid
+    grid[:, 203] = 1
+    return from_grid(grid, start=maze.start, goal=maze.goal)
+
+
+def _outcome(maze, until: str, events: list | None = None):
+    """A one-thread frontier run's stop reason, shortest path, coverage, path and optimality;
+    `events` gets a None per progress event."""
     config = make_config(
         heuristic="deadend",
         start="frontier",
         replay="respawn",
-        episodes=10**5,
+        episodes=10**7,
         max_moves=500,
         threads=1,
         agents=4,
         seed=5,
-        until="covered",
+        until=until,
     )
+    run = Learner(maze, config)
+    for _ in run.run():
+        if events is not None:
+            events.append(None)
+    r = run.result()
+    return r.stop_reason, r.shortest_path_length, r.coverage_pct, r.path_length, r.optimal
 
-    def result():
-        run = Learner(maze, config)
-        for _ in run.run():
-            pass
-        r = run.result()
-        return r.stop_reason, r.shortest_path_length, r.coverage_pct, r.path_length, r.optimal
 
-    here = result()
+def _bfs_in_child(monkeypatch, start):
+    """Runs of this test take their BFS numbers from `start`(fn, *args), as a big maze's do."""
+    monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
+    monkeypatch.setattr(runtime, "started", lambda: False)
+    monkeypatch.setattr(background, "start", start)
+    monkeypatch.setattr(metrics, "reach", lambda m: pytest.fail("walked after the build"))
+
+
+def test_a_run_whose_bfs_walks_in_a_child_stops_and_reports_as_without(monkeypatch):
+    """A maze with cells cut off from the goal: `until covered` waits for the reachable share
+    the walk tells, not for 100 %, and the shortest path and coverage reported are the walk's,
+    wherever it ran."""
+    maze = _cut_off_maze()
+    here = _outcome(maze, "covered")
     assert here[0] == "covered" and here[2] < 100.0 and here[4]
     started = []
     start = background.start
-    monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
-    monkeypatch.setattr(runtime, "started", lambda: False)
-    monkeypatch.setattr(background, "start", lambda fn, *a: started.append(fn) or start(fn, *a))
-    monkeypatch.setattr(metrics, "reach", lambda m: pytest.fail("walked after the build"))
-    assert result() == here
+    _bfs_in_child(monkeypatch, lambda fn, *a: started.append(fn) or start(fn, *a))
+    assert _outcome(maze, "covered") == here
     assert started == [bfs.reach_of_bits]
+
+
+class _SlowChild:
+    """A background.Later whose child answers only after `polls` calls of ready() (never:
+    None); each wait records how many progress events the run had given by then."""
+
+    def __init__(self, fn, args, polls, events, waits):
+        self._later = background.Later(fn, args, None)
+        self._polls, self._events, self._waits = polls, events, waits
+
+    def ready(self):
+        if self._polls is None:
+            return False
+        self._polls -= 1
+        return self._polls < 0
+
+    def __call__(self):
+        self._waits.append(len(self._events))
+        return self._later()
+
+
+@pytest.mark.parametrize(
+    "until, polls", [("covered", None), ("optimal", 3)], ids=["never-ready", "late"]
+)
+def test_the_learning_goes_on_while_the_child_walks(monkeypatch, until, polls):
+    """The learning starts without the child's numbers; a run stops only as it would with them
+    (covered at the reachable share, not at the frontier's end; optimal once known), and a run
+    whose child never answered waits for it only as it stops."""
+    maze = _cut_off_maze()
+    here = _outcome(maze, until)
+    events, waits = [], []
+    _bfs_in_child(monkeypatch, lambda fn, *a: _SlowChild(fn, a, polls, events, waits))
+    assert _outcome(maze, until, events) == here
+    assert len(waits) == 1 and waits[0] >= 1  # asked for after a progress event at least
+    if polls is None:
+        assert waits[0] == len(events) - 1  # as the run stopped, before its last event
 
 
 def test_a_child_that_cannot_start_taichi_leaves_the_walk_to_the_run(monkeypatch):
@@ -86,7 +135,7 @@ def test_a_child_that_cannot_start_taichi_leaves_the_walk_to_the_run(monkeypatch
         def walked():
             raise EnvironmentFailure("Taichi could not start: out of memory")
 
-        return walked
+        return background.Later(walked, (), None)
 
     monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
     monkeypatch.setattr(runtime, "started", lambda: False)

@@ -5,6 +5,7 @@ work meanwhile).
 
     later = background.start(fn, *args)
     ...                      # other work here
+    later.ready()            # has the child answered? (never waits)
     result = later()         # waits for the child; re-raises what fn raised
 
 The child is a fresh interpreter (`python -m tmaze.core.background`) fed (fn, args) as a pickle on
@@ -20,8 +21,8 @@ import sys
 import threading
 
 
-def start(fn, *args):
-    """fn(*args) in a child process; returns a function that waits for the result. fn must be
+def start(fn, *args) -> "Later":
+    """fn(*args) in a child process; returns a Later that waits for the result. fn must be
     importable by name, args and result picklable. When no child can start or it fails, the
     result is computed in this process when asked."""
     payload = pickle.dumps((fn, args), protocol=pickle.HIGHEST_PROTOCOL)
@@ -35,23 +36,41 @@ def start(fn, *args):
             env=env,
         )
     except OSError:  # no processes here (limits, a sandbox)
-        return lambda: fn(*args)
-    out = {}
-    # the pipe takes 64 KB at a time: a thread feeds it and collects the answer
-    talk = threading.Thread(target=lambda: out.update(answer=proc.communicate(payload)[0]))
-    talk.start()
+        return Later(fn, args, None)
+    return Later(fn, args, proc, payload)
 
-    def result():
-        talk.join()
+
+class Later:
+    """fn(*args), made by the child process `proc` (None: made here, when called)."""
+
+    def __init__(self, fn, args, proc, payload=b""):
+        self._fn, self._args = fn, args
+        self._out = {}
+        self._talk = None
+        if proc is not None:
+            # the pipe takes 64 KB at a time: a thread feeds it and collects the answer
+            def talk():
+                self._out["answer"] = proc.communicate(payload)[0]
+
+            self._talk = threading.Thread(target=talk)
+            self._talk.start()
+
+    def ready(self) -> bool:
+        """Calling waits for no child: it has answered or died, or there is none (the call
+        then makes the result here)."""
+        return self._talk is None or not self._talk.is_alive()
+
+    def __call__(self):
+        if self._talk is None:
+            return self._fn(*self._args)
+        self._talk.join()
         try:
-            ok, value = pickle.loads(out["answer"])
+            ok, value = pickle.loads(self._out["answer"])
         except (KeyError, EOFError, pickle.UnpicklingError):  # the child died or said nothing
-            return fn(*args)
+            return self._fn(*self._args)
         if not ok:
             raise value
         return value
-
-    return result
 
 
 def _child() -> None:

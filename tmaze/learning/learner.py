@@ -172,6 +172,7 @@ class Learner:
         self._learning_time_s = 0.0
         self._compile_time_s = 0.0
         self._reachable_pct = None
+        self._walking = None
 
     # -- driving -------------------------------------------------------------------------------
 
@@ -196,14 +197,10 @@ class Learner:
         engine.compile()
         self._engine = engine
         self._compile_time_s = time.perf_counter() - t0
-        if wanted:
-            shortest, self._reachable_pct = (
-                metrics.reach(self.maze)
-                if walked is None
-                else metrics.reach_of_walk(self.maze, *self._numbers_of(walked))
-            )
-            if self._shortest == "bfs":
-                self._shortest = shortest
+        if wanted and walked is None:
+            self._take_reach(metrics.reach(self.maze))
+        self._walking = walked  # the child's numbers are taken in once they are (_reach_known)
+        self._reach_known(wait=False)
         cells = self.maze.height * self.maze.width
         self._walk = _Reading(lambda: self._walked_length(engine), cells)
         self._scan = _Reading(lambda: self._scanned_coverage_pct(engine), cells)
@@ -260,15 +257,29 @@ class Learner:
     def _bfs_beside_build(self):
         """The BFS walked in a child process while the engine is built, for a maze of
         CHILD_BFS_CELLS and more whose build starts Taichi (a build that does not is shorter than
-        the child's own start): a function that waits for its numbers (bfs.reach_of_bits'), or
-        None: walked here, after the build. The child gets the free cells' bits (8 MB at 8001 x
-        8001), not the grid."""
+        the child's own start): a background.Later of its numbers (bfs.reach_of_bits'), or None:
+        walked here, after the build. The child gets the free cells' bits (8 MB at 8001 x 8001),
+        not the grid."""
         m = self.maze
         if m.height * m.width < CHILD_BFS_CELLS or runtime.started() or not m.grid[m.goal]:
             return None
         from tmaze.engine import bfs  # imports Taichi here, before the build's arrays' thread
 
         return background.start(bfs.reach_of_bits, open_bits(m.grid), m.width, m.goal, m.start)
+
+    def _reach_known(self, wait: bool) -> bool:
+        """The BFS's numbers are in: the child's are taken in once it has answered, or (`wait`)
+        when it has not yet. The learning does not wait for them: only a stop rule that needs
+        them does (_stop_reason), and the result."""
+        if self._walking is not None and (wait or self._walking.ready()):
+            walked, self._walking = self._walking, None
+            self._take_reach(metrics.reach_of_walk(self.maze, *self._numbers_of(walked)))
+        return self._walking is None
+
+    def _take_reach(self, numbers: tuple[int | None, float]) -> None:
+        shortest, self._reachable_pct = numbers
+        if self._shortest == "bfs":
+            self._shortest = shortest
 
     def _numbers_of(self, walked) -> tuple[int, int]:
         """The child's walk's numbers, or this process's walk's when the child could not walk
@@ -288,6 +299,17 @@ class Learner:
     # -- reading the learned state ---------------------------------------------------------------
 
     def _stop_reason(self, engine, stats) -> str | None:
+        known = self._reach_known(wait=False)
+        reason = self._first_stop(engine, stats, known)
+        if reason is not None and not known:
+            # the run stops: whether it is covered or optimal by now needs the BFS's numbers
+            self._reach_known(wait=True)
+            reason = self._first_stop(engine, stats, True)
+        return reason
+
+    def _first_stop(self, engine, stats, reach_known: bool) -> str | None:
+        """The first stop rule that holds; without the BFS's numbers (`reach_known` False) a
+        run is covered only at 100 % and never optimal."""
         c = self.config
         if stats.stopped:
             return "greedy"
@@ -295,11 +317,11 @@ class Learner:
             return "budget"
         if c.until == "solved" and self._solved(engine):
             return "solved"
-        if c.until == "optimal" and self._path_length(engine) == self._shortest:
+        if c.until == "optimal" and reach_known and self._path_length(engine) == self._shortest:
             return "optimal"
         # exact coverage only grows: a reading from a few chunks ago can only stop a run late
         if c.until == "covered" and self._coverage_pct(engine, fresh=not c.exact) >= (
-            self._most_coverage()
+            self._most_coverage() if reach_known else 100.0
         ):
             return "covered"
         if engine.frontier_size() == 0 and self._coverage_pct(engine) < 100.0:
@@ -399,6 +421,7 @@ class Learner:
 
     def _make_result(self, engine, reason: str, last: Progress) -> RunStats:
         """The result from the last Progress (which carries coverage and the path length)."""
+        self._reach_known(wait=True)
         return finished_run(
             self.config,
             episodes=last.episode,
