@@ -191,9 +191,11 @@ def test_round_trip_paper_defaults_through_a_file(tmp_path, maze7):
 
 
 def _without_the_glance(call):
-    """`call()` with the uniform-rows check refused, so every row goes through _row_lengths."""
+    """`call()` with the uniform-rows check and the writer's layout refused, so every row goes
+    through _row_lengths."""
     with pytest.MonkeyPatch.context() as m:
         m.setattr(maze_module, "_uniform_rows", lambda cells, fmt: None)
+        m.setattr(maze_module, "_savetxt_grid", lambda data: None)
         return call()
 
 
@@ -256,6 +258,42 @@ def test_the_glance_and_the_line_by_line_check_read_every_text_alike(text):
     assert _outcome(read) == _outcome(lambda: _without_the_glance(read))
 
 
+@st.composite
+def savetxt_texts(draw):
+    """The writer's layout (a cell, a separator, ..., a newline), with now and then one byte
+    changed: another separator, a CR, a byte that is no cell, no last newline."""
+    h, w = draw(st.integers(1, 6)), draw(st.integers(1, 6))
+    grid = np.array(draw(st.lists(st.booleans(), min_size=h * w, max_size=h * w)), np.uint8)
+    sep = draw(st.sampled_from(["\t", " ", ","]))
+    text = bytearray(
+        "".join(sep.join(str(c) for c in row) + "\n" for row in grid.reshape(h, w)).encode()
+    )
+    if draw(st.booleans()):
+        text[draw(st.integers(0, len(text) - 1))] = ord(draw(st.sampled_from("\t ,\r\n012#S.")))
+    if draw(st.integers(0, 5)) == 0:
+        text = text[:-1]
+    return bytes(text)
+
+
+@settings(max_examples=400, deadline=None)
+@given(savetxt_texts())
+@example(b"0\n1\n")
+@example(b"1\t0\n0,1\n")  # two separators
+def test_the_writers_layout_reads_as_the_general_parse_reads_it(text):
+    read = lambda: loads(text, source="t")  # noqa: E731
+    assert _outcome(read) == _outcome(lambda: _without_the_glance(read))
+
+
+def test_the_writers_own_text_is_read_in_its_layout():
+    """What dumps writes (and numpy.savetxt) takes the strided reading, not the general parse."""
+    grid = (np.random.default_rng(3).random((9, 14)) < 0.5).astype(np.uint8)
+    grid[1, 1] = grid[7, 12] = 1
+    text = dumps(from_grid(grid, start=(1, 1), goal=(7, 12))).encode()
+    for sep in b"\t ,":
+        read = maze_module._savetxt_grid(text.replace(b"\t", bytes([sep])))
+        assert read is not None and np.array_equal(read, grid)
+
+
 # --------------------------------------------------------------------------------------------------
 # Bad input: one line naming file and line
 
@@ -285,6 +323,7 @@ BAD = [
     (b"#####\n#S S#\n#  G#\n#####\n", {}, 2, "a second S marker in column 4"),
     (b"#####\n#S G#\n# E #\n#####\n", {}, 3, "a second goal (G or E) marker in column 3"),
     (b"00000\n01110\n01110\n01110\n00000\n", {"max_cells": 12}, 3, "more than --max-cells 12"),
+    (b"0\t0\t0\n0\t1\t0\n0\t1\t0\n0\t0\t0\n", {"max_cells": 7}, 3, "more than --max-cells 7"),
 ]
 
 

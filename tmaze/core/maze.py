@@ -271,9 +271,10 @@ def _unknown_char(data: bytes, pos: int, allowed: str, source: str, fmt: str) ->
     )
 
 
-# Parsing works on `cells`: the text with paper separators deleted, so that every byte but a newline
-# is one cell. Whole-buffer bytes methods (translate, find, count) and one numpy view do the work:
-# no per-byte temporaries, so a 32 MB file costs little more than itself and its grid in memory.
+# A paper text in the writer's layout is read in place (_savetxt_grid). Any other text is parsed
+# from `cells`: the text with paper separators deleted, so that every byte but a newline is one
+# cell. Whole-buffer bytes methods (translate, find, count) and one numpy view do the work: no
+# per-byte temporaries, so a 32 MB file costs little more than itself and its grid in memory.
 
 
 def _row_lengths(cells: bytes, fmt: str) -> tuple[np.ndarray, int]:
@@ -331,6 +332,50 @@ def _markers(cells: bytes, width: int, source: str) -> dict[str, Cell]:
     return markers
 
 
+def _savetxt_grid(data: bytes) -> np.ndarray | None:
+    """The grid of a paper text laid out as the writer and numpy.savetxt lay it out: on every
+    line each cell followed by one separator (tab, space or comma, the same throughout), the
+    last by a newline. None when the text is not so laid out: the general parse then reads it,
+    and names any problem.
+
+    Each cell and the byte after it are read as one little-endian 16-bit number, the cell's
+    "0" or "1" plus 256 times that byte: one subtraction of the expected pair tells the cell's
+    value, and anything but the expected bytes gives more than 1 (no copy of the text without
+    its separators, a block of rows at a time)."""
+    line = data.find(b"\n") + 1
+    if line < 2 or line % 2 or len(data) % line:
+        return None
+    rows, width = len(data) // line, line // 2
+    sep = data[1]
+    if width > 1 and sep not in (_TAB, _SPACE, _COMMA):
+        return None
+    zero = np.full(width, sep * 256 + ord("0"), np.uint16)
+    zero[-1] = _NL * 256 + ord("0")
+    pairs = np.frombuffer(data, "<u2").reshape(rows, width)
+    grid = np.empty((rows, width), np.uint8)
+    block = max(1, PARSE_BLOCK_BYTES // line)
+    step = np.empty((min(block, rows), width), np.uint16)
+    for r in range(0, rows, block):
+        d = step[: min(block, rows - r)]
+        np.subtract(pairs[r : r + block], zero, out=d)  # wraps below the expected pair
+        if d.max() > 1:
+            return None
+        grid[r : r + block] = d
+    return grid
+
+
+PARSE_BLOCK_BYTES = 1 << 22
+"""Bytes of text _savetxt_grid checks at a time: its comparison's temporary stays in the cache."""
+
+
+def _check_cells(n_rows: int, width: int, max_cells: int, source: str) -> None:
+    if n_rows * width > max_cells:
+        raise MazeError(
+            f"{source}:{max_cells // width + 1}: the maze has {n_rows}x{width} = "
+            f"{n_rows * width} cells, more than --max-cells {max_cells}"
+        )
+
+
 def detect_format(data: bytes) -> str:
     """'paper' when the text has a 0 or 1 and no '#', else 'ascii' (see the module docstring)."""
     if b"#" not in data and (b"0" in data or b"1" in data):
@@ -361,6 +406,10 @@ def loads(
         data = data[3:]
     if not data or data.isspace():  # (no stripped copy of a big file)
         raise MazeError(f"{source}:1: empty file: no maze rows")
+    grid = _savetxt_grid(data) if fmt in (None, "paper") else None
+    if grid is not None:
+        _check_cells(*grid.shape, max_cells, source)
+        return _maze_of_own_grid(grid, start, goal, source)
     try:
         if not data.isascii():  # (decoding to check makes a copy: only when it can fail)
             data.decode("utf-8")
@@ -405,12 +454,7 @@ def loads(
                 f"{source}:{i + 1}: ragged rows: line {i + 1} has {counts[i]} cells, "
                 f"line 1 has {width}{hint}"
             )
-    if n_rows * width > max_cells:
-        raise MazeError(
-            f"{source}:{max_cells // width + 1}: the maze has {n_rows}x{width} = "
-            f"{n_rows * width} cells, more than --max-cells {max_cells}"
-        )
-
+    _check_cells(n_rows, width, max_cells, source)
     view = _cell_view(cells, n_rows, width)
     if paper:
         grid, markers = view - np.uint8(ord("0")), {}
