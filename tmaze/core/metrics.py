@@ -175,27 +175,24 @@ def initial_mask(grid) -> np.ndarray:
     """(cells,) uint8: bit a of cell s set when Action a leads into a free cell (off the grid is
     wall)."""
     grid = np.asarray(grid)
+    if grid.dtype != np.uint8 or grid.max(initial=0) > 1:  # any nonzero cell is free
+        grid = (grid != 0).view(np.uint8)
     h, w = grid.shape
     bits = np.empty((h, w), np.uint8)
-    # a block of rows at a time, its rows and their neighbours' as 0/1 bytes: the temporaries
-    # stay in the last-level cache and the maze-sized output is written once (a new big maze
-    # waits for this)
+    # each neighbour's 0/1 byte times its action's bit, added (the bits are distinct), a block
+    # of rows at a time: the temporaries stay in the last-level cache and the maze-sized output
+    # is written once (a new big maze waits for this)
     rows = max(1, MASK_BLOCK_CELLS // max(w, 1))
     for r0 in range(0, h, rows):
         r1 = min(h, r0 + rows)
-        lo = max(r0 - 1, 0)
-        free = (grid[lo : r1 + 1] != 0).view(np.uint8)  # rows lo .. r1 (r1 itself if on the grid)
-        own = free[r0 - lo : r0 - lo + r1 - r0]
-        out = bits[r0:r1]
-        np.left_shift(own[:, 1:], np.uint8(Action.RIGHT), out=out[:, :-1])  # into the next column
+        own, out = grid[r0:r1], bits[r0:r1]
+        np.multiply(own[:, 1:], np.uint8(1 << Action.RIGHT), out=out[:, :-1])
         out[:, -1] = 0
-        out[:, 1:] |= own[:, :-1] << np.uint8(Action.LEFT)
-        if r0 > 0:
-            out |= free[: r1 - r0]  # Action.UP is bit 0: the row above
-        else:
-            out[1:] |= free[: r1 - r0 - 1]
-        below = free[r0 - lo + 1 :]  # the rows below, one short at the grid's last row
-        out[: below.shape[0]] |= below << np.uint8(Action.DOWN)
+        out[:, 1:] += own[:, :-1] * np.uint8(1 << Action.LEFT)
+        above = grid[max(r0 - 1, 0) : r1 - 1]  # one short at the grid's first row
+        out[r1 - r0 - above.shape[0] :] += above * np.uint8(1 << Action.UP)
+        below = grid[r0 + 1 : r1 + 1]  # one short at its last
+        out[: below.shape[0]] += below * np.uint8(1 << Action.DOWN)
         out *= own
     return bits.ravel()
 
