@@ -3,13 +3,16 @@
 here, a run that uses one stops and reports as a run without, and a child that cannot start
 Taichi leaves the walk to the run."""
 
+import json
+
 import numpy as np
 import pytest
+from helpers import run
 
 from tmaze.core import background, metrics
 from tmaze.core.errors import EnvironmentFailure
 from tmaze.core.generate import generate
-from tmaze.core.maze import from_grid
+from tmaze.core.maze import from_grid, save
 from tmaze.engine import bfs, runtime
 from tmaze.engine.grid_bits import open_bits
 from tmaze.learning import learner as learning
@@ -144,3 +147,21 @@ def test_a_child_that_cannot_start_taichi_leaves_the_walk_to_the_run(monkeypatch
     for _ in run.run():
         pass
     assert run.result().shortest_path_length == metrics.shortest_path_length(maze)
+
+
+def test_train_starts_the_bfs_child_before_it_reads_the_maze(monkeypatch, tmp_path, capsys):
+    """`tmaze train` on a big file starts the child first (tmaze.core.background.prepare), and
+    the run's walk is the one that child makes: no second child, the same numbers."""
+    maze = generate(41, 41, seed=2)
+    path = tmp_path / "m.txt"
+    save(maze, path)
+    spawned = []
+    spawn = background._spawn
+    monkeypatch.setattr(background, "_spawn", lambda *warm: spawned.append(warm) or spawn(*warm))
+    monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
+    monkeypatch.setattr(runtime, "started", lambda: False)
+    monkeypatch.setattr(metrics, "reach", lambda m: pytest.fail("walked after the build"))
+    code, out, _ = run(["train", path, "--episodes", "200", "--json", "-q"], capsys)
+    assert code == 0 and spawned == [("tmaze.engine.bfs:warm",)]
+    assert background._prepared is None  # taken by the run
+    assert json.loads(out)["shortest_path_length"] == metrics.shortest_path_length(maze)

@@ -1,5 +1,6 @@
 """`tmaze train`: learn a maze headless and print a summary or one JSON result."""
 
+import contextlib
 import os
 
 from tmaze.cli.common import (
@@ -61,11 +62,16 @@ def cmd_train(args) -> int:
     import signal
 
     from tmaze.core.progress import ProgressLine
+    from tmaze.learning import learner as learning
     from tmaze.learning import policy as policies
     from tmaze.learning.learner import Learner
     from tmaze.learning.many_runs import PackedLearner
     from tmaze.records.record import make_record
 
+    if not args.deterministic:
+        with contextlib.suppress(OSError):  # (reading the maze then says what is wrong)
+            # the writer's paper layout: two bytes a cell
+            learning.prepare_bfs_child(os.stat(args.maze).st_size // 2)
     maze = load_maze(args)
     config = config_from_args(args)
     require_learnable(maze, config)

@@ -12,32 +12,65 @@ The child is a fresh interpreter (`python -m tmaze.core.background`) fed (fn, ar
 stdin: never a fork (this process may hold Taichi's threads), and unlike multiprocessing's spawn
 it does not re-run the caller's main script (a script without a __main__ guard would run its
 sweep again in the child).
+
+A caller that knows a child will be wanted can start it ahead, before it has the arguments:
+`prepare("module:function")` starts the next start()'s child now and has it run that function
+(say, start Taichi) while this process goes on.
 """
 
+import atexit
+import importlib
 import os
 import pickle
 import subprocess
 import sys
 import threading
 
+_prepared: subprocess.Popen | None = None
+"""The child prepare() started, until a start() takes it."""
+
+
+def prepare(warm: str) -> None:
+    """Start the next start()'s child now; it runs `warm` ("module:function", no arguments)
+    and then waits for its call. A child that is never called ends with this process."""
+    global _prepared
+    if _prepared is None:
+        _prepared = _spawn(warm)
+
 
 def start(fn, *args) -> "Later":
-    """fn(*args) in a child process; returns a Later that waits for the result. fn must be
-    importable by name, args and result picklable. When no child can start or it fails, the
-    result is computed in this process when asked."""
+    """fn(*args) in a child process (the prepared one, if any); returns a Later that waits for
+    the result. fn must be importable by name, args and result picklable. When no child can
+    start or it fails, the result is computed in this process when asked."""
+    global _prepared
     payload = pickle.dumps((fn, args), protocol=pickle.HIGHEST_PROTOCOL)
+    proc, _prepared = _prepared, None
+    if proc is None or proc.poll() is not None:  # none prepared, or it died warming up
+        proc = _spawn()
+    if proc is None:
+        return Later(fn, args, None)
+    return Later(fn, args, proc, payload)
+
+
+def _spawn(*warm: str) -> subprocess.Popen | None:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
     try:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "tmaze.core.background"],
+        return subprocess.Popen(
+            [sys.executable, "-m", "tmaze.core.background", *warm],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             env=env,
         )
     except OSError:  # no processes here (limits, a sandbox)
-        return Later(fn, args, None)
-    return Later(fn, args, proc, payload)
+        return None
+
+
+@atexit.register
+def _end_unused() -> None:
+    if _prepared is not None:
+        _prepared.kill()
+        _prepared.wait()
 
 
 class Later:
@@ -74,7 +107,16 @@ class Later:
 
 
 def _child() -> None:
-    fn, args = pickle.load(sys.stdin.buffer)
+    if len(sys.argv) > 1:
+        module, name = sys.argv[1].split(":")
+        try:
+            getattr(importlib.import_module(module), name)()
+        except Exception:  # noqa: BLE001 (the call meets the same trouble and hands it over)
+            pass
+    try:
+        fn, args = pickle.load(sys.stdin.buffer)
+    except EOFError:  # prepared, and never called
+        return
     try:
         answer = (True, fn(*args))
     except Exception as e:  # noqa: BLE001 (handed to the parent, which raises it)

@@ -140,3 +140,9 @@ def reach_of_bits(bits: np.ndarray, width: int, goal: tuple[int, int], start: tu
 
 _ONES = np.array([bin(b).count("1") for b in range(256)], np.uint8)
 """The bits set in each byte value."""
+
+
+def warm() -> None:
+    """Taichi started and the walk loaded (on a maze of one cell): what a child prepared to walk
+    a big maze does while its parent parses it (tmaze.core.background.prepare)."""
+    reach_of_bits(open_bits(np.ones((1, 1), np.uint8)), 1, (0, 0), (0, 0))

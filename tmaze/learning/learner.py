@@ -111,6 +111,16 @@ CHILD_BFS_CELLS = 1 << 25
 build, on the core the build leaves idle (0.5 s of walk off the command's path at 8001 x 8001);
 the child's own start, about 0.5 s, is as long as the whole build of a smaller maze's, and at
 4001 x 4001 a child gained nothing (bench/README.md)."""
+
+
+def prepare_bfs_child(cells: int) -> None:
+    """Start the BFS child of a run on a maze of about `cells` cells now, before the maze is
+    read: its own start (the interpreter, Taichi, the walk's kernel; 0.6 s) then runs while this
+    process reads the maze and not beside the engine's build. Nothing below CHILD_BFS_CELLS."""
+    if cells >= CHILD_BFS_CELLS and not runtime.started():
+        background.prepare("tmaze.engine.bfs:warm")
+
+
 CHECK_SHARE = 0.02
 """Readings that cost a pass over a big maze (the greedy path's walk; coverage by a scan where
 frontier starts do not count it) are taken again, for progress events, only while such readings
