@@ -1,5 +1,5 @@
 """A big maze's BFS walked in a child process while a run's engine is first built
-(tmaze.core.background, tmaze.learning.learner.CHILD_BFS_CELLS): the child's numbers are the walk's
+(tmaze.core.background, tmaze.learning.reach.CHILD_BFS_CELLS): the child's numbers are the walk's
 here, a run that uses one stops and reports as a run without, and a child that cannot start
 Taichi leaves the walk to the run."""
 
@@ -15,7 +15,7 @@ from tmaze.core.generate import generate
 from tmaze.core.maze import from_grid, save
 from tmaze.engine import bfs, runtime
 from tmaze.engine.grid_bits import open_bits
-from tmaze.learning import learner as learning
+from tmaze.learning import reach
 from tmaze.learning.learner import Learner, make_config
 
 
@@ -72,7 +72,7 @@ def _outcome(maze, until: str, events: list | None = None):
 
 def _bfs_in_child(monkeypatch, start):
     """Runs of this test take their BFS numbers from `start`(fn, *args), as a big maze's do."""
-    monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
+    monkeypatch.setattr(reach, "CHILD_BFS_CELLS", 0)
     monkeypatch.setattr(runtime, "started", lambda: False)
     monkeypatch.setattr(background, "start", start)
     monkeypatch.setattr(metrics, "reach", lambda m: pytest.fail("walked after the build"))
@@ -140,7 +140,7 @@ def test_a_child_that_cannot_start_taichi_leaves_the_walk_to_the_run(monkeypatch
 
         return background.Later(walked, (), None)
 
-    monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
+    monkeypatch.setattr(reach, "CHILD_BFS_CELLS", 0)
     monkeypatch.setattr(runtime, "started", lambda: False)
     monkeypatch.setattr(background, "start", failed)
     run = Learner(maze, config)
@@ -158,7 +158,7 @@ def test_train_starts_the_bfs_child_before_it_reads_the_maze(monkeypatch, tmp_pa
     spawned = []
     spawn = background._spawn
     monkeypatch.setattr(background, "_spawn", lambda *warm: spawned.append(warm) or spawn(*warm))
-    monkeypatch.setattr(learning, "CHILD_BFS_CELLS", 0)
+    monkeypatch.setattr(reach, "CHILD_BFS_CELLS", 0)
     monkeypatch.setattr(runtime, "started", lambda: False)
     monkeypatch.setattr(metrics, "reach", lambda m: pytest.fail("walked after the build"))
     code, out, _ = run(["train", path, "--episodes", "200", "--json", "-q"], capsys)

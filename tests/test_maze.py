@@ -9,6 +9,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tmaze.core import maze as maze_module
+from tmaze.core import maze_text
 from tmaze.core.maze import MazeError, default_goal, dumps, from_grid, load, loads, save
 
 GRID5 = np.array(
@@ -192,10 +193,10 @@ def test_round_trip_paper_defaults_through_a_file(tmp_path, maze7):
 
 def _without_the_glance(call):
     """`call()` with the uniform-rows check and the writer's layout refused, so every row goes
-    through _row_lengths."""
+    through row_lengths."""
     with pytest.MonkeyPatch.context() as m:
-        m.setattr(maze_module, "_uniform_rows", lambda cells, fmt: None)
-        m.setattr(maze_module, "_savetxt_grid", lambda data: None)
+        m.setattr(maze_text, "uniform_rows", lambda cells, fmt: None)
+        m.setattr(maze_text, "savetxt_grid", lambda data: None)
         return call()
 
 
@@ -215,7 +216,7 @@ def test_shipped_mazes_take_the_glance_and_read_as_line_by_line(path):
     data = path.read_bytes()
     fmt = maze_module.detect_format(data)
     cells = data.translate(None, b"\t ,") if fmt == "paper" else data
-    assert maze_module._uniform_rows(cells, fmt) is not None
+    assert maze_text.uniform_rows(cells, fmt) is not None
     direct = _outcome(lambda: load(path))
     assert direct == _outcome(lambda: _without_the_glance(lambda: load(path)))
     assert isinstance(direct, tuple)
@@ -290,7 +291,7 @@ def test_the_writers_own_text_is_read_in_its_layout():
     grid[1, 1] = grid[7, 12] = 1
     text = dumps(from_grid(grid, start=(1, 1), goal=(7, 12))).encode()
     for sep in b"\t ,":
-        read = maze_module._savetxt_grid(text.replace(b"\t", bytes([sep])))
+        read = maze_text.savetxt_grid(text.replace(b"\t", bytes([sep])))
         assert read is not None and np.array_equal(read, grid)
 
 

@@ -62,8 +62,8 @@ def cmd_train(args) -> int:
     import signal
 
     from tmaze.core.progress import ProgressLine
-    from tmaze.learning import learner as learning
     from tmaze.learning import policy as policies
+    from tmaze.learning import reach
     from tmaze.learning.learner import Learner
     from tmaze.learning.many_runs import PackedLearner
     from tmaze.records.record import make_record
@@ -71,7 +71,7 @@ def cmd_train(args) -> int:
     if not args.deterministic:
         with contextlib.suppress(OSError):  # (reading the maze then says what is wrong)
             # the writer's paper layout: two bytes a cell
-            learning.prepare_bfs_child(os.stat(args.maze).st_size // 2)
+            reach.prepare_child(os.stat(args.maze).st_size // 2)
     maze = load_maze(args)
     config = config_from_args(args)
     require_learnable(maze, config)

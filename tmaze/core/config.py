@@ -267,7 +267,7 @@ def memory_needed(config: LearnConfig, cells: int) -> int:
     engine = 4 * (4 if c.exact else 8) + 1 + 1 + 4 + 4
     frontier = 1 + 4 if c.start == "frontier" else 0  # a state byte and a buffer slot a cell
     # a big maze's walk: a bit a cell (rounded up) and a queue of fixed size; from
-    # learner.CHILD_BFS_CELLS up in a child process, which gets a copy of the bits
+    # reach.CHILD_BFS_CELLS up in a child process, which gets a copy of the bits
     bfs = 1
     # float mode reads coverage through numpy (the result does, at least once): float64 copies
     # and scores of every action, greedy actions and successors, beside the engine (90 bytes a

@@ -48,6 +48,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from tmaze.core import maze_text
 from tmaze.core.args import choice_arg, instance_arg, int_arg, path_arg
 from tmaze.core.errors import TmazeError, TmazeTypeError
 from tmaze.core.limits import DEFAULT_MAX_CELLS, MAZE_FILE_BYTES_PER_CELL
@@ -236,27 +237,6 @@ def _maze_of_own_grid(g: np.ndarray, start: Cell | None, goal: Cell | None, sour
 # ------------------------------------------------------------------------------------------------
 # Reading
 
-_NL, _CR, _TAB, _SPACE, _COMMA = 10, 13, 9, 32, 44
-_ASCII_FREE = b" .SGE"
-
-
-def _byte_table(chars: bytes) -> np.ndarray:
-    t = np.zeros(256, dtype=bool)
-    t[list(chars)] = True
-    return t
-
-
-_PAPER_BYTES = b"01\t ,\n"
-_ASCII_BYTES = b"#" + _ASCII_FREE + b"\n"
-_PAPER_OK = _byte_table(_PAPER_BYTES)
-_ASCII_OK = _byte_table(_ASCII_BYTES)
-_ASCII_FREE_T = _byte_table(_ASCII_FREE)
-
-
-def _line_of(data: bytes, pos: int) -> int:
-    """1-based line number of byte offset `pos`."""
-    return data.count(b"\n", 0, pos) + 1
-
 
 def _unknown_char(data: bytes, pos: int, allowed: str, source: str, fmt: str) -> MazeError:
     """The error for the byte at `pos`: names line, column (in characters) and the character."""
@@ -266,45 +246,9 @@ def _unknown_char(data: bytes, pos: int, allowed: str, source: str, fmt: str) ->
     col = len(data[line_start:pos].decode("utf-8"))  # characters before it
     ch = line[col]
     return MazeError(
-        f"{source}:{_line_of(data, pos)}: unknown character {ch!r} in column {col + 1} "
+        f"{source}:{maze_text.line_of(data, pos)}: unknown character {ch!r} in column {col + 1} "
         f"({fmt} format allows {allowed})"
     )
-
-
-# A paper text in the writer's layout is read in place (_savetxt_grid). Any other text is parsed
-# from `cells`: the text with paper separators deleted, so that every byte but a newline is one
-# cell. Whole-buffer bytes methods (translate, find, count) and one numpy view do the work: no
-# per-byte temporaries, so a 32 MB file costs little more than itself and its grid in memory.
-
-
-def _row_lengths(cells: bytes, fmt: str) -> tuple[np.ndarray, int]:
-    """(cells per line, number of maze rows): lines after the last non-blank one are dropped
-    (blank: empty once separators are gone; for ascii, spaces only)."""
-    nl = np.flatnonzero(np.frombuffer(cells, dtype=np.uint8) == _NL)
-    starts = np.concatenate([[0], nl + 1])
-    counts = np.concatenate([nl, [len(cells)]]) - starts
-    last = len(cells.rstrip(b" \n" if fmt == "ascii" else b"\n")) - 1  # the last cell that counts
-    return counts, int(np.searchsorted(nl, last)) + 1
-
-
-def _uniform_rows(cells: bytes, fmt: str) -> tuple[int, int] | None:
-    """(rows, cells per row) when every line holds as many cells and the last line is a maze row
-    (what writers write), from byte counts and one strided read; None: _row_lengths tells."""
-    width, newlines = cells.find(b"\n"), cells.count(b"\n")
-    rows = newlines + (len(cells) != newlines * (width + 1))
-    if width <= 0 or len(cells) != rows * (width + 1) - (rows > newlines):
-        return None
-    ends = np.frombuffer(cells, np.uint8, count=newlines * (width + 1))[width :: width + 1]
-    last = cells[(rows - 1) * (width + 1) :].strip(b" \n" if fmt == "ascii" else b"\n")
-    return (rows, width) if last and (ends == _NL).all() else None  # a blank last line: no row
-
-
-def _cell_view(cells: bytes, n_rows: int, width: int) -> np.ndarray:
-    """(n_rows, width) uint8 view of the cell bytes, once every row is known to hold `width`."""
-    need = n_rows * (width + 1)
-    if len(cells) < need:  # the last row has no newline
-        cells += b"\n"
-    return np.frombuffer(cells, dtype=np.uint8, count=need).reshape(n_rows, width + 1)[:, :width]
 
 
 def _markers(cells: bytes, width: int, source: str) -> dict[str, Cell]:
@@ -330,42 +274,6 @@ def _markers(cells: bytes, width: int, source: str) -> dict[str, Cell]:
         if hits:
             markers[name] = hits[0]
     return markers
-
-
-def _savetxt_grid(data: bytes) -> np.ndarray | None:
-    """The grid of a paper text laid out as the writer and numpy.savetxt lay it out: on every
-    line each cell followed by one separator (tab, space or comma, the same throughout), the
-    last by a newline. None when the text is not so laid out: the general parse then reads it,
-    and names any problem.
-
-    Each cell and the byte after it are read as one little-endian 16-bit number, the cell's
-    "0" or "1" plus 256 times that byte: one subtraction of the expected pair tells the cell's
-    value, and anything but the expected bytes gives more than 1 (no copy of the text without
-    its separators, a block of rows at a time)."""
-    line = data.find(b"\n") + 1
-    if line < 2 or line % 2 or len(data) % line:
-        return None
-    rows, width = len(data) // line, line // 2
-    sep = data[1]
-    if width > 1 and sep not in (_TAB, _SPACE, _COMMA):
-        return None
-    zero = np.full(width, sep * 256 + ord("0"), np.uint16)
-    zero[-1] = _NL * 256 + ord("0")
-    pairs = np.frombuffer(data, "<u2").reshape(rows, width)
-    grid = np.empty((rows, width), np.uint8)
-    block = max(1, PARSE_BLOCK_BYTES // line)
-    step = np.empty((min(block, rows), width), np.uint16)
-    for r in range(0, rows, block):
-        d = step[: min(block, rows - r)]
-        np.subtract(pairs[r : r + block], zero, out=d)  # wraps below the expected pair
-        if d.max() > 1:
-            return None
-        grid[r : r + block] = d
-    return grid
-
-
-PARSE_BLOCK_BYTES = 1 << 22
-"""Bytes of text _savetxt_grid checks at a time: its comparison's temporary stays in the cache."""
 
 
 def _check_cells(n_rows: int, width: int, max_cells: int, source: str) -> None:
@@ -406,7 +314,7 @@ def loads(
         data = data[3:]
     if not data or data.isspace():  # (no stripped copy of a big file)
         raise MazeError(f"{source}:1: empty file: no maze rows")
-    grid = _savetxt_grid(data) if fmt in (None, "paper") else None
+    grid = maze_text.savetxt_grid(data) if fmt in (None, "paper") else None
     if grid is not None:
         _check_cells(*grid.shape, max_cells, source)
         return _maze_of_own_grid(grid, start, goal, source)
@@ -415,13 +323,13 @@ def loads(
             data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise MazeError(
-            f"{source}:{_line_of(data, e.start)}: not UTF-8 text "
+            f"{source}:{maze_text.line_of(data, e.start)}: not UTF-8 text "
             f"(byte 0x{data[e.start]:02x}); is this a maze file?"
         ) from None
     nul = data.find(b"\x00")
     if nul >= 0:
         raise MazeError(
-            f"{source}:{_line_of(data, nul)}: binary data (NUL byte); is this a maze file?"
+            f"{source}:{maze_text.line_of(data, nul)}: binary data (NUL byte); is this a maze file?"
         )
     if b"\r" in data:
         data = data.replace(b"\r\n", b"\n")
@@ -431,16 +339,18 @@ def loads(
 
     paper = fmt == "paper"
     cells = data.translate(None, b"\t ,") if paper else data
-    if cells.translate(None, b"01\n" if paper else _ASCII_BYTES):  # a byte not allowed
-        ok = (_PAPER_OK if paper else _ASCII_OK)[np.frombuffer(data, dtype=np.uint8)]
+    if cells.translate(None, b"01\n" if paper else maze_text.ASCII_BYTES):  # a byte not allowed
+        ok = (maze_text.PAPER_OK if paper else maze_text.ASCII_OK)[
+            np.frombuffer(data, dtype=np.uint8)
+        ]
         allowed = "0, 1, tab, space, comma" if fmt == "paper" else "'#', ' ', '.', 'S', 'G', 'E'"
         raise _unknown_char(data, int(np.argmin(ok)), allowed, source, fmt)
 
-    shape = _uniform_rows(cells, fmt)
+    shape = maze_text.uniform_rows(cells, fmt)
     if shape is not None:
         n_rows, width = shape
     else:
-        counts, n_rows = _row_lengths(cells, fmt)
+        counts, n_rows = maze_text.row_lengths(cells, fmt)
         inner_blank = np.flatnonzero(counts[:n_rows] == 0)
         if inner_blank.size:
             raise MazeError(f"{source}:{inner_blank[0] + 1}: empty line inside the maze")
@@ -455,11 +365,11 @@ def loads(
                 f"line 1 has {width}{hint}"
             )
     _check_cells(n_rows, width, max_cells, source)
-    view = _cell_view(cells, n_rows, width)
+    view = maze_text.cell_view(cells, n_rows, width)
     if paper:
         grid, markers = view - np.uint8(ord("0")), {}
     else:
-        grid, markers = _ASCII_FREE_T[view].view(np.uint8), _markers(cells, width, source)
+        grid, markers = maze_text.ASCII_FREE_T[view].view(np.uint8), _markers(cells, width, source)
     start = markers.get("S") if start is None else start
     goal = markers.get("G") if goal is None else goal
     return _maze_of_own_grid(grid, start, goal, source)
@@ -522,12 +432,12 @@ def _text_bytes(maze: Maze, fmt: str) -> bytes:
     g = np.asarray(maze.grid, dtype=np.uint8)
     h, w = g.shape
     if fmt == "paper":
-        out = np.full((h, 2 * w), _TAB, dtype=np.uint8)
+        out = np.full((h, 2 * w), maze_text.TAB, dtype=np.uint8)
         out[:, 0::2] = g + ord("0")
-        out[:, -1] = _NL
+        out[:, -1] = maze_text.NL
     elif fmt == "ascii":
-        out = np.full((h, w + 1), _NL, dtype=np.uint8)
-        cells = np.where(g != 0, _SPACE, ord("#")).astype(np.uint8)
+        out = np.full((h, w + 1), maze_text.NL, dtype=np.uint8)
+        cells = np.where(g != 0, maze_text.SPACE, ord("#")).astype(np.uint8)
         cells[:, -1][g[:, -1] != 0] = ord(".")  # no trailing spaces (see the module docstring)
         cells[maze.start] = ord("S")
         cells[maze.goal] = ord("G")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tmaze.core import background, metrics
+from tmaze.core import metrics
 from tmaze.core.args import instance_arg
 from tmaze.core.config import (  # noqa: F401  (re-exported: the config's historical home)
     CHOICES,
@@ -30,11 +30,10 @@ from tmaze.core.config import (  # noqa: F401  (re-exported: the config's histor
     resolve,
     validate,
 )
-from tmaze.core.errors import EnvironmentFailure
 from tmaze.core.maze import Maze
-from tmaze.engine import Engine, EngineParams, readings, runtime
-from tmaze.engine.grid_bits import open_bits
+from tmaze.engine import Engine, EngineParams, readings
 from tmaze.learning.policy import Policy
+from tmaze.learning.reach import Reach
 from tmaze.learning.run_stats import RunStats, finished_run  # noqa: F401  (re-exported)
 
 
@@ -106,21 +105,6 @@ def engine_params(config: LearnConfig) -> EngineParams:
     )
 
 
-CHILD_BFS_CELLS = 1 << 25
-"""From this many cells (5793 x 5793) a run's BFS walks in a child process beside the engine's
-build, on the core the build leaves idle (0.5 s of walk off the command's path at 8001 x 8001);
-the child's own start, about 0.5 s, is as long as the whole build of a smaller maze's, and at
-4001 x 4001 a child gained nothing (bench/README.md)."""
-
-
-def prepare_bfs_child(cells: int) -> None:
-    """Start the BFS child of a run on a maze of about `cells` cells now, before the maze is
-    read: its own start (the interpreter, Taichi, the walk's kernel; 0.6 s) then runs while this
-    process reads the maze and not beside the engine's build. Nothing below CHILD_BFS_CELLS."""
-    if cells >= CHILD_BFS_CELLS and not runtime.started():
-        background.prepare("tmaze.engine.bfs:warm")
-
-
 CHECK_SHARE = 0.02
 """Readings that cost a pass over a big maze (the greedy path's walk; coverage by a scan where
 frontier starts do not count it) are taken again, for progress events, only while such readings
@@ -181,8 +165,7 @@ class Learner:
         self._shortest = shortest
         self._learning_time_s = 0.0
         self._compile_time_s = 0.0
-        self._reachable_pct = None
-        self._walking = None
+        self._reach = None
 
     # -- driving -------------------------------------------------------------------------------
 
@@ -201,15 +184,13 @@ class Learner:
         self.chunk_s, self.want_coverage, self.want_snapshot = chunk_s, coverage, snapshot
         t0 = time.perf_counter()
         # one BFS for both the shortest path and the coverage `until covered` waits for
-        wanted = self._shortest == "bfs" or c.until == "covered"
-        walked = self._bfs_beside_build() if wanted else None
+        if self._shortest == "bfs" or c.until == "covered":
+            self._reach = Reach(self.maze)
+            self._reach.begin()  # in a child beside the build (a big maze), or here after it
         engine = Engine(self._grid, self._start, self._goal, engine_params(c))
         engine.compile()
         self._engine = engine
         self._compile_time_s = time.perf_counter() - t0
-        if wanted and walked is None:
-            self._take_reach(metrics.reach(self.maze))
-        self._walking = walked  # the child's numbers are taken in once they are (_reach_known)
         self._reach_known(wait=False)
         cells = self.maze.height * self.maze.width
         self._walk = _Reading(lambda: self._walked_length(engine), cells)
@@ -264,49 +245,21 @@ class Learner:
                 return
             yield progress
 
-    def _bfs_beside_build(self):
-        """The BFS walked in a child process while the engine is built, for a maze of
-        CHILD_BFS_CELLS and more whose build starts Taichi (a build that does not is shorter than
-        the child's own start): a background.Later of its numbers (bfs.reach_of_bits'), or None:
-        walked here, after the build. The child gets the free cells' bits (8 MB at 8001 x 8001),
-        not the grid."""
-        m = self.maze
-        if m.height * m.width < CHILD_BFS_CELLS or runtime.started() or not m.grid[m.goal]:
-            return None
-        from tmaze.engine import bfs  # imports Taichi here, before the build's arrays' thread
-
-        return background.start(bfs.reach_of_bits, open_bits(m.grid), m.width, m.goal, m.start)
-
-    def _reach_known(self, wait: bool) -> bool:
-        """The BFS's numbers are in: the child's are taken in once it has answered, or (`wait`)
-        when it has not yet. The learning does not wait for them: only a stop rule that needs
-        them does (_stop_reason), and the result."""
-        if self._walking is not None and (wait or self._walking.ready()):
-            walked, self._walking = self._walking, None
-            self._take_reach(metrics.reach_of_walk(self.maze, *self._numbers_of(walked)))
-        return self._walking is None
-
-    def _take_reach(self, numbers: tuple[int | None, float]) -> None:
-        shortest, self._reachable_pct = numbers
-        if self._shortest == "bfs":
-            self._shortest = shortest
-
-    def _numbers_of(self, walked) -> tuple[int, int]:
-        """The child's walk's numbers, or this process's walk's when the child could not walk
-        (its own Taichi start failing for want of memory, say: this process's has not)."""
-        try:
-            return walked()
-        except (EnvironmentFailure, MemoryError):
-            from tmaze.engine import bfs
-
-            return bfs.reach(self.maze.grid, self.maze.goal, self.maze.start)
-
     def result(self) -> RunStats:
         if self._result is None:
             raise RuntimeError("result() before run() finished")
         return self._result
 
     # -- reading the learned state ---------------------------------------------------------------
+
+    def _reach_known(self, wait: bool) -> bool:
+        """The BFS's numbers are in, or not needed (Reach.known). The learning does not wait for
+        a child's: only a stop rule that needs them does (_stop_reason), and the result."""
+        if self._reach is None or not self._reach.known(wait):
+            return self._reach is None
+        if self._shortest == "bfs":
+            self._shortest = self._reach.shortest
+        return True
 
     def _stop_reason(self, engine, stats) -> str | None:
         known = self._reach_known(wait=False)
@@ -345,9 +298,7 @@ class Learner:
     def _most_coverage(self) -> float:
         """The coverage once every cell that can reach the goal does (100 % unless some cells are
         cut off from it): what `until covered` waits for."""
-        if self._reachable_pct is None:
-            self._reachable_pct = metrics.reachable_pct(self.maze)
-        return self._reachable_pct
+        return self._reach.reachable_pct
 
     def _scores(self, engine) -> np.ndarray:
         """(cells, 4) float: higher is better, -inf where nothing is learned."""
