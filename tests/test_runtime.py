@@ -245,3 +245,39 @@ except FileNotFoundError:
     proc = subprocess.run([sys.executable, "-c", script, str(gone)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "still in the deleted directory"
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_a_signal_during_taichis_import_is_delivered_after_it(sig):
+    """Taichi's import runs bare `except:` and fallbacks: a Ctrl-C or the CLI's SIGTERM handler
+    raising in the middle of it was lost or came out as an unrelated error. The signal arrives
+    here in the middle of the import, and its handler's exception comes out once Taichi is in."""
+    script = f"""
+import importlib.abc, os, signal, sys
+
+class Stopped(Exception):
+    pass
+
+def stop(signum, frame):
+    raise Stopped
+
+signal.signal(signal.SIGTERM, stop)  # as the CLI's, which raises Terminated
+
+class SignalMidImport(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name == "taichi.lang.impl":
+            os.kill(os.getpid(), signal.{sig})
+        return None
+
+sys.meta_path.insert(0, SignalMidImport())
+from tmaze.engine import runtime
+try:
+    runtime.taichi()
+except (KeyboardInterrupt, Stopped) as e:
+    print(type(e).__name__, "taichi.lang.impl" in sys.modules)
+print(runtime.taichi().__name__, signal.getsignal(signal.SIGTERM) is stop)
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    caught = "KeyboardInterrupt" if sig == "SIGINT" else "Stopped"
+    assert proc.stdout.split("\n")[:2] == [f"{caught} True", "taichi True"], proc.stdout

@@ -14,6 +14,7 @@ import importlib.machinery
 import io
 import linecache
 import os
+import signal
 import sys
 import tempfile
 import textwrap
@@ -47,13 +48,37 @@ def taichi():
         finder = _QuickerSourceLookups()
         sys.meta_path.insert(0, finder)
         try:
-            import taichi
+            with _signals_held():
+                import taichi
         finally:
             sys.meta_path.remove(finder)
         _short_source_positions()
         _one_parse_at_a_time()
         _ti = taichi
     return _ti
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM that arrive in the block are delivered after it. Taichi's import runs
+    code with bare `except:` and fallbacks: the exception a handler raises there (Ctrl-C's
+    KeyboardInterrupt, the CLI's Terminated) was lost, or came out as an unrelated error. Only
+    the main thread takes signals; elsewhere the block runs as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = []
+    previous = {
+        sig: signal.signal(sig, lambda signum, frame: held.append(signum))
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_DFL if handler is None else handler)
+        for sig in dict.fromkeys(held):
+            signal.raise_signal(sig)
 
 
 def _short_source_positions():
