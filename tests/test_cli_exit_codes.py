@@ -173,6 +173,27 @@ def test_ctrl_c_exits_130(monkeypatch, capsys):
     assert "Traceback" not in err
 
 
+def test_ctrl_c_while_the_command_line_loads_exits_130_in_one_line():
+    """The console script's own import of the CLI's modules (numpy's among them): as later, one
+    line and 130, not a traceback."""
+    script = """
+import importlib.abc, os, signal, sys
+
+class CtrlC(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name == "tmaze.cli.common":
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, CtrlC())
+sys.argv = ["tmaze", "--version"]
+from tmaze.__main__ import main
+main()
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert (proc.returncode, proc.stderr, proc.stdout) == (130, "tmaze: interrupted\n", "")
+
+
 def test_real_bugs_keep_their_traceback(monkeypatch):
     def broken(*a, **k):
         raise ZeroDivisionError("a bug")

@@ -1,5 +1,18 @@
-"""`python -m tmaze`: the same as the `tmaze` console script."""
+"""`python -m tmaze` and the `tmaze` console script (pyproject.toml's project.scripts)."""
 
-from tmaze.cli import entry
+import sys
 
-entry()
+
+def main() -> None:
+    """Run the command line. A Ctrl-C while its modules load (numpy's import, say) ends as one
+    later does: one line, exit 130, no traceback."""
+    try:
+        from tmaze.cli import entry
+    except KeyboardInterrupt:
+        sys.stderr.write("tmaze: interrupted\n")
+        raise SystemExit(130) from None
+    entry()
+
+
+if __name__ == "__main__":
+    main()

@@ -205,7 +205,8 @@ def _silence(stream) -> None:
 
 
 def entry() -> None:
-    """The console script (a process that ran Taichi ends through tmaze.engine.runtime.exit_now)."""
+    """The console script once its modules are in (tmaze.__main__): main(), and a process that ran
+    Taichi ends through tmaze.engine.runtime.exit_now."""
     from tmaze.engine import runtime
 
     status = main()

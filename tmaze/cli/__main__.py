@@ -1,5 +1,5 @@
 """`python -m tmaze.cli`: the same as the `tmaze` console script."""
 
-from tmaze.cli import entry
+from tmaze.__main__ import main
 
-entry()
+main()
