@@ -1,6 +1,7 @@
 """Where one `tmaze train` process spends its wall time: time stamps around the steps of the
 command (reading the maze, Taichi's import and start, the kernels' loading, the engine's arrays,
-the BFS or the wait for a child process's, the learning, the record), as a Markdown table.
+the BFS, or a child process's: when the learning found it answered, and any wait for it; the
+learning, the record), as a Markdown table.
 
 The command runs in a child `python -c` process, as the console script would run it; the
 interpreter's start before the first stamp and the exit after the last are measured from outside
@@ -52,28 +53,33 @@ for module, attr, label in [
     ("tmaze.engine.async_engine", "_initial_arrays", "  the arrays (thread)"),
     ("tmaze.engine.async_engine", "Engine.compile", "  load the kernels (stand-in)"),
     ("tmaze.core.metrics", "reach", "BFS: shortest path, reachable cells"),
+    ("tmaze.core.background", "prepare", "the BFS child started, before the maze is read"),
     ("tmaze.learning.learner", "Learner._make_result", "result"),
     ("tmaze.records.record", "make_record", "JSON record (maze digest)"),
 ]:
     stamp(module, attr, label)
 from tmaze.core import background
 
-start_child = background.start
+call_child = background.Later.__call__
+seen_ready = background.Later.ready
 
-def timed_child(fn, *args):
-    later = start_child(fn, *args)
+def waited(self):
+    t = time.perf_counter()
+    try:
+        return call_child(self)
+    finally:
+        waited_s = time.perf_counter() - t
+        stamps.append((f"{self._fn.__name__} in a child process: the wait", t - T0, waited_s))
 
-    def waited():
-        t = time.perf_counter()
-        try:
-            return later()
-        finally:
-            waited_s = time.perf_counter() - t
-            stamps.append((f"{fn.__name__} in a child process: the wait", t - T0, waited_s))
+def ready(self):
+    answered = seen_ready(self)
+    if answered and not getattr(self, "stamped", False):
+        self.stamped = True
+        stamps.append((f"{self._fn.__name__} in a child process: answered by", time.perf_counter() - T0, 0.0))
+    return answered
 
-    return waited
-
-background.start = timed_child
+background.Later.__call__ = waited
+background.Later.ready = ready
 walks = []
 greedy = async_engine.Engine.greedy_path
 
