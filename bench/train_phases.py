@@ -75,7 +75,8 @@ def ready(self):
     answered = seen_ready(self)
     if answered and not getattr(self, "stamped", False):
         self.stamped = True
-        stamps.append((f"{self._fn.__name__} in a child process: answered by", time.perf_counter() - T0, 0.0))
+        label = f"{self._fn.__name__} in a child process: answered by"
+        stamps.append((label, time.perf_counter() - T0, 0.0))
     return answered
 
 background.Later.__call__ = waited
