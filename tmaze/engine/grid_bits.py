@@ -1,5 +1,5 @@
 """A grid's free cells as bits: what the compiled BFS visits (tmaze.engine.bfs); numpy only, so a
-run makes them for a child process's BFS before Taichi starts (tmaze.learning.learner)."""
+run makes them for a child process's BFS before Taichi starts (tmaze.learning.reach)."""
 
 import numpy as np
 

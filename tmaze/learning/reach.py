@@ -59,16 +59,13 @@ class Reach:
             self.shortest, self.reachable_pct = metrics.reach(self.maze)
         elif self._walking is not None and (wait or self._walking.ready()):
             walked, self._walking = self._walking, None
-            numbers = metrics.reach_of_walk(self.maze, *self._numbers_of(walked))
-            self.shortest, self.reachable_pct = numbers
+            self.shortest, self.reachable_pct = self._numbers_of(walked)
         return self.reachable_pct is not None
 
-    def _numbers_of(self, walked) -> tuple[int, int]:
+    def _numbers_of(self, walked) -> tuple[int | None, float]:
         """The child's walk's numbers, or this process's walk's when the child could not walk
         (its own Taichi start failing for want of memory, say: this process's has not)."""
         try:
-            return walked()
+            return metrics.reach_of_walk(self.maze, *walked())
         except (EnvironmentFailure, MemoryError):
-            from tmaze.engine import bfs
-
-            return bfs.reach(self.maze.grid, self.maze.goal, self.maze.start)
+            return metrics.reach(self.maze)
