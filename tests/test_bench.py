@@ -420,6 +420,67 @@ def _script(name):
         sys.path.remove(str(ROOT / "bench"))
 
 
+def _record(moves, learning_s, optimal=True, stop="covered"):
+    """The fields of a `tmaze train --json` record frontier_scale's table reads."""
+    return dict(
+        maze=dict(free_cells=100),
+        moves=moves,
+        learning_time_s=learning_s,
+        moves_per_s=moves / learning_s,
+        coverage_pct=100.0,
+        optimal=optimal,
+        stop_reason=stop,
+    )
+
+
+def test_frontier_scale_row_gives_medians_of_the_repeats():
+    scale = _script("frontier_scale")
+    done = [(_record(900, 2.0), 3.0, 50.0), (_record(700, 1.0), 2.0, 70.0)]
+    done.append((_record(800, 4.0, optimal=False), 5.0, 60.0))
+    cells = [c.strip() for c in scale.row(21, "frontier", done).strip("|").split("|")]
+    # size, free cells, variant, coverage, optimal; learning, wall, ratio; moves, a cell, rate, RSS
+    assert cells[:5] == ["21", "100", "frontier", "100.0", "2 of 3"]
+    assert cells[5:8] == ["2.0", "3.0", "1.50 (1.25-2.00)"]  # ratios 1.5, 2.0, 1.25
+    assert cells[8:] == ["800", "8.0", "0.0", "60"]
+    one = scale.row(21, "frontier", done[:1])
+    assert "| 1.50 |" in one and "| yes |" in one  # one run: no range
+
+
+@pytest.mark.slow
+def test_frontier_scale_runs_each_size_the_repeats_asked(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "frontier_scale.py")]
+        + ["--sizes", "21,31", "--only", "frontier", "--repeats", "2"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = [x for x in proc.stdout.splitlines() if x.startswith("| 21 ") or x.startswith("| 31 ")]
+    assert [r.split("|")[1].strip() for r in rows] == ["21", "31"]
+    assert all("| frontier | 100.0 | yes |" in r for r in rows)
+    assert proc.stderr.count("frontier: wall") == 4  # a progress line a run
+
+
+def test_cold_memory_reads_the_balloons_free_page_reporting(tmp_path):
+    cold = _script("cold_memory")
+    assert cold.free_page_reporting(tmp_path / "none") == "unknown"
+    (tmp_path / "virtio0").mkdir()
+    (tmp_path / "virtio0" / "device").write_text("0x0001\n")  # a network card
+    (tmp_path / "virtio0" / "features").write_text("1" * 64 + "\n")
+    assert cold.free_page_reporting(tmp_path) == "no"
+    balloon = tmp_path / "virtio1"
+    balloon.mkdir()
+    (balloon / "device").write_text("0x0005\n")
+    (balloon / "features").write_text("0110010" + "0" * 57 + "\n")  # bit 5: free page reporting
+    assert cold.free_page_reporting(tmp_path) == "yes"
+    (balloon / "features").write_text("0110000" + "0" * 57 + "\n")
+    assert cold.free_page_reporting(tmp_path) == "no"
+
+
 def test_c_reference_says_when_missing(tmp_path, monkeypatch):
     cref = _script("c_reference")
     monkeypatch.setenv("TMAZE_SHARED", str(tmp_path))
