@@ -2,6 +2,7 @@
 
 import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -173,25 +174,37 @@ def test_ctrl_c_exits_130(monkeypatch, capsys):
     assert "Traceback" not in err
 
 
-def test_ctrl_c_while_the_command_line_loads_exits_130_in_one_line():
-    """The console script's own import of the CLI's modules (numpy's among them): as later, one
-    line and 130, not a traceback."""
-    script = """
-import importlib.abc, os, signal, sys
+@pytest.mark.parametrize(
+    "module",
+    ["tmaze.cli.common", "tmaze.engine.runtime", "tmaze.core.generate"],
+    ids=["cli", "entry", "parser"],
+)
+@pytest.mark.parametrize(
+    "signum, status, line",
+    [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")],
+    ids=["INT", "TERM"],
+)
+def test_a_signal_while_the_command_line_loads_exits_in_one_line(module, signum, status, line):
+    """Outside a command: the console script's own imports (the CLI's modules, numpy's among
+    them, then what its entry loads before main) and the parser's (the generator's kinds). A
+    Ctrl-C or SIGTERM there ends as inside, one line and 130 or 143, not a traceback or a silent
+    death."""
+    script = f"""
+import importlib.abc, os, sys
 
-class CtrlC(importlib.abc.MetaPathFinder):
+class Signal(importlib.abc.MetaPathFinder):
     def find_spec(self, name, path, target=None):
-        if name == "tmaze.cli.common":
-            os.kill(os.getpid(), signal.SIGINT)
+        if name == {module!r}:
+            os.kill(os.getpid(), {int(signum)})
         return None
 
-sys.meta_path.insert(0, CtrlC())
+sys.meta_path.insert(0, Signal())
 sys.argv = ["tmaze", "--version"]
 from tmaze.__main__ import main
 main()
 """
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
-    assert (proc.returncode, proc.stderr, proc.stdout) == (130, "tmaze: interrupted\n", "")
+    assert (proc.returncode, proc.stderr, proc.stdout) == (status, f"tmaze: {line}\n", "")
 
 
 def test_real_bugs_keep_their_traceback(monkeypatch):
