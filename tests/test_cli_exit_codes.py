@@ -131,10 +131,31 @@ def test_info_json_matches_the_metrics(capsys):
     assert info["shortest_path_length"] == metrics.shortest_path_length(m)
     assert info["free_cells"] == m.free_cells
     assert info["dead_ends"] == metrics.dead_ends(m.grid)
-    assert info["perfect"] is True
+    assert (info["perfect"], info["parts"], info["loops"]) == (True, 1, 0)
     assert info["start"] == [1, 1] and info["goal"] == [5, 5]
     assert info["reachable_pct"] == 100.0
     assert (info["height"], info["width"]) == (7, 7)
+
+
+@pytest.mark.parametrize(
+    "rows, shape, parts, loops",
+    [
+        (["#######", "#S.#.##", "####.G#", "#######"], "no loops, in 2 separate parts", 2, 0),
+        (["#####", "#S..#", "#...#", "##.G#", "#####"], "has loops (3 independent)", 1, 3),
+        (["######", "#S.#.#", "#..#G#", "######"], "has loops (1 independent), in 2", 2, 1),
+    ],
+    ids=["two-trees", "loops", "loops-and-parts"],
+)
+def test_info_says_what_the_maze_graph_is(tmp_path, capsys, rows, shape, parts, loops):
+    """A maze in two parts is not a maze with loops: the shape line says which it is."""
+    path = tmp_path / "m.txt"
+    path.write_text("\n".join(rows) + "\n")
+    code, out, _ = run(["info", str(path)], capsys)
+    (line,) = [x for x in out.splitlines() if x.startswith("shape:")]
+    assert code == 0 and line.split(":", 1)[1].strip().startswith(shape)
+    code, out, _ = run(["info", str(path), "--json"], capsys)
+    info = json.loads(out)
+    assert (info["perfect"], info["parts"], info["loops"]) == (False, parts, loops)
 
 
 def test_info_json_unreachable_start_is_null_and_warns(files, capsys):

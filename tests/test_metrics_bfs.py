@@ -83,17 +83,22 @@ def test_shape_metrics_match_brute_force(grid):
     assert metrics.dead_ends(grid) == sum(len(v) == 1 for v in nb.values())
     edges = sum(len(v) for v in nb.values()) // 2
     assert metrics.edge_count(grid) == edges
-    # Connected by flood fill.
-    seen = set()
-    if free:
-        stack = [free[0]]
+    # Parts by flood fill from each cell not yet seen.
+    seen, parts = set(), 0
+    for first in free:
+        if first in seen:
+            continue
+        parts += 1
+        stack = [first]
         while stack:
             cell = stack.pop()
             if cell not in seen:
                 seen.add(cell)
                 stack.extend(nb[cell])
-    connected = bool(free) and len(seen) == len(free)
+    connected = parts == 1
+    assert metrics.components(grid) == parts
     assert metrics.is_connected(grid) == connected
+    assert metrics.graph_shape(grid) == (parts, edges - len(free) + parts)
     assert metrics.is_perfect(grid) == (connected and edges == len(free) - 1)
 
 

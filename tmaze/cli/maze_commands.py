@@ -25,8 +25,8 @@ def add_info_parser(subparsers) -> None:
         help="describe a maze: size, start, goal, shortest path, loops",
         description="Describe a maze file: size, free cells, dead ends, start, goal, the shortest "
         "path length (BFS), the share of free cells that can reach the goal, and whether "
-        "the maze is perfect (a tree) or has loops. Warns when the start cannot reach "
-        "the goal.",
+        "the maze is perfect (a tree), has loops or is in separate parts. Warns when the start "
+        "cannot reach the goal.",
         examples="""
   tmaze info mazes/maze21.txt
   tmaze info mazes/maze21.txt --json
@@ -45,6 +45,7 @@ def maze_info(maze) -> dict:
 
     dist = metrics.bfs_distances(maze.grid, maze.goal)  # once: the slow part on a big maze
     spl = metrics.shortest_path_length(maze, dist)
+    shape = metrics.graph_shape(maze.grid)
     return {
         "maze": maze.source,
         "height": maze.height,
@@ -56,7 +57,9 @@ def maze_info(maze) -> dict:
         "goal": list(maze.goal),
         "shortest_path_length": spl,
         "reachable_pct": metrics.reachable_pct(maze, dist),
-        "perfect": metrics.is_perfect(maze.grid),
+        "perfect": shape.perfect,
+        "parts": shape.parts,
+        "loops": shape.loops,
         "digest": maze.digest(),
     }
 
@@ -72,7 +75,6 @@ def cmd_info(args) -> int:
         print(strict_json(info))
         return 0
     spl = info["shortest_path_length"]
-    shape = "perfect (a tree: one path between any two cells)" if info["perfect"] else "has loops"
     rows = [
         ("maze", info["maze"]),
         ("size", f"{info['height']} x {info['width']} ({info['cells']} cells)"),
@@ -85,12 +87,22 @@ def cmd_info(args) -> int:
             "none: the start cannot reach the goal" if spl is None else f"{spl} moves",
         ),
         ("reach the goal", f"{info['reachable_pct']:.1f} % of free cells"),
-        ("shape", shape),
+        ("shape", shape(info)),
         ("digest", info["digest"]),
     ]
     for key, value in rows:
         print(f"{key + ':':16}{value}")
     return 0
+
+
+def shape(info: dict) -> str:
+    """What maze_info says the maze graph is: a tree, with loops, in separate parts."""
+    if info["perfect"]:
+        return "perfect (a tree: one path between any two cells)"
+    loops = f"has loops ({info['loops']:,} independent)" if info["loops"] else "no loops"
+    if info["parts"] == 1:
+        return loops
+    return f"{loops}, in {info['parts']:,} separate parts (not every cell reaches every other)"
 
 
 def add_generate_parser(subparsers) -> None:

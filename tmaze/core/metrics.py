@@ -7,6 +7,8 @@ coverage are measured against. Moves follow tmaze.core.maze.Action: up/down/left
 cells; off the grid is wall.
 """
 
+from typing import NamedTuple
+
 import numpy as np
 
 from tmaze.core.maze import Action, Cell, Maze
@@ -144,21 +146,39 @@ def edge_count(grid: np.ndarray) -> int:
     )
 
 
+def components(grid: np.ndarray) -> int:
+    """Connected parts of the free cells (4-neighbour moves; 0 without free cells)."""
+    from scipy.ndimage import label
+
+    return int(label(np.asarray(grid) != 0)[1])  # label's default structure: the 4 neighbours
+
+
 def is_connected(grid: np.ndarray) -> bool:
     """True when every free cell can reach every other (and there is at least one)."""
-    from scipy.sparse.csgraph import connected_components
+    return components(grid) == 1
 
-    _, adj = _free_graph(grid)
-    if adj.shape[0] == 0:
-        return False
-    n, _ = connected_components(adj, directed=True, connection="strong")  # adj is symmetric
-    return n == 1
+
+class GraphShape(NamedTuple):
+    """What the maze graph is: its connected parts and independent loops (the cycle rank, edges
+    - free cells + parts: 0 when every part is a tree, however many parts there are)."""
+
+    parts: int
+    loops: int
+
+    @property
+    def perfect(self) -> bool:
+        """A tree: one part, no loops."""
+        return self.parts == 1 and self.loops == 0
+
+
+def graph_shape(grid: np.ndarray) -> GraphShape:
+    parts = components(grid)
+    return GraphShape(parts, edge_count(grid) - int(np.count_nonzero(grid)) + parts)
 
 
 def is_perfect(grid: np.ndarray) -> bool:
-    """A perfect maze is a tree: free cells connected and edges == free cells - 1 (no loops)."""
-    free = int(np.count_nonzero(grid))
-    return free > 0 and edge_count(grid) == free - 1 and is_connected(grid)
+    """A perfect maze is a tree: free cells connected and no loops."""
+    return graph_shape(grid).perfect
 
 
 # --- value encoding ---
