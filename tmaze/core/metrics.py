@@ -17,34 +17,6 @@ from tmaze.core.maze import Action, Cell, Maze
 # parsers import tmaze.learning.learner, which imports this module) must start fast.
 
 
-def _free_graph(grid: np.ndarray):
-    """The free cells as an undirected graph: (index of each cell, -1 for walls; CSR adjacency)."""
-    from scipy.sparse import csr_matrix
-
-    free = np.asarray(grid) != 0
-    h, w = free.shape
-    n = int(free.sum())
-    index = np.full((h + 2, w + 2), -1, dtype=np.int32)  # a wall ring: off the grid is wall
-    index[1:-1, 1:-1][free] = np.arange(n, dtype=np.int32)
-    # Row k of `nbrs` lists free cell k's neighbours (up, left, right, down; -1 = none). Built
-    # straight into CSR form (no sort), which matters at 10 M cells.
-    nbrs = np.stack(
-        [
-            index[:-2, 1:-1][free],
-            index[1:-1, :-2][free],
-            index[1:-1, 2:][free],
-            index[2:, 1:-1][free],
-        ],
-        axis=1,
-    )
-    has = nbrs >= 0
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(has.sum(axis=1), out=indptr[1:])
-    indices = nbrs[has]
-    adj = csr_matrix((np.ones(indices.size, dtype=np.int8), indices, indptr), shape=(n, n))
-    return index[1:-1, 1:-1], adj
-
-
 PYTHON_BFS_CELLS = 1 << 18
 """Up to this many cells (512 x 512) bfs_distances walks in Python, which ends before
 importing and starting Taichi would, which a sweep's maze maker and a small maze's `tmaze
