@@ -402,6 +402,28 @@ def batch_payload_threads(job, threads):
 # Progress
 
 
+def test_the_time_left_counts_the_running_jobs_progress(tmp_path, monkeypatch):
+    """Jobs that run side by side end together: with both at 90 % after 90 s, the first one's
+    end leaves seconds, not the 90 s that jobs done alone would say."""
+    spec = batch.load_spec(write_spec(tmp_path, SPEC))
+    first, second = spec.jobs[:2]
+    now = [1000.0]
+    monkeypatch.setattr("tmaze.batch.runner.time.monotonic", lambda: now[0])
+    r = batch.SweepProgress(ProgressLine("tmaze batch", stream=io.StringIO(), tty=False))
+    r.start(2)
+    assert r.eta_s() is None  # no progress yet
+    now[0] += 60
+    r.job_progress(first, 0.5)
+    r.job_progress(second, 0.5)
+    assert r.eta_s() == pytest.approx(60.0)  # half-way after 60 s
+    now[0] += 30
+    r.job_progress(second, 0.9)
+    r.job_done(first, {"status": "ok", "learning_time_s": 90.0, "solved": True})
+    assert r.eta_s() == pytest.approx(90 * 0.05 / 0.95)
+    r.job_done(second, {"status": "ok", "learning_time_s": 90.0, "solved": True})
+    assert r.eta_s() is None  # done
+
+
 def test_progress_plain_lines_in_a_log_and_a_bar_on_a_terminal(tmp_path):
     spec = batch.load_spec(write_spec(tmp_path, SPEC))
     job = spec.jobs[0]

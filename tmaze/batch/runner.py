@@ -67,9 +67,13 @@ class SweepProgress:
         self.line.message(text, always=always)
 
     def eta_s(self) -> float | None:
-        if not 0 < self.done < self.total:
+        """Seconds left at the pace so far, counting the running jobs' share of their budgets: a
+        packed sweep's jobs run side by side and end together, so jobs done alone would say a
+        sweep nearly at its end has most of it left. None before any progress, and at the end."""
+        fraction = self._fraction()
+        if not 0 < fraction < 1 or self.done >= self.total:
             return None
-        return (time.monotonic() - self.t0) / self.done * (self.total - self.done)
+        return (time.monotonic() - self.t0) * (1 - fraction) / fraction
 
     def _timing(self) -> str:
         text = f"elapsed {clock(time.monotonic() - self.t0)}"
