@@ -156,6 +156,26 @@ def test_syntax_errors_name_file_and_line(tmp_path):
         batch.load_spec(path)
 
 
+@pytest.mark.parametrize(
+    "name, text",
+    [
+        ("s.json", '{"a": ' * 100_000 + "1" + "}" * 100_000),  # past the parser's recursion
+        ("s.json", '{"mazes": {"files": ["mazes/m7.txt"]}, "x": ' + "[" * 70 + "]" * 70 + "}"),
+        ("s.toml", "x = " + "[" * 100_000 + "]" * 100_000),
+        (
+            "s.toml",
+            '[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\nepisodes = ' + "[" * 70 + "]" * 70,
+        ),
+    ],
+    ids=["json-past-recursion", "json-70", "toml-past-recursion", "toml-70"],
+)
+def test_deep_nesting_is_refused_naming_the_file(tmp_path, name, text):
+    path = write_spec(tmp_path, text, name=name)
+    with pytest.raises(TmazeError) as e:
+        batch.load_spec(path)
+    assert str(e.value) == f"{path}: nested deeper than 64 levels"
+
+
 def test_bad_spec_through_the_cli_exits_2_and_runs_nothing(tmp_path, capsys):
     path = write_spec(tmp_path, SPEC.replace("episodes = 30", "episodes = -1"))
     assert main(["batch", str(path)]) == 2

@@ -53,6 +53,7 @@ from tmaze.batch.spec_values import (
 from tmaze.core.errors import TmazeError
 from tmaze.core.io import read_regular
 from tmaze.core.limits import MAX_RUNS, MAX_SPEC_BYTES
+from tmaze.records.record import MAX_DEPTH, too_deep
 
 try:
     import tomllib
@@ -76,9 +77,11 @@ GENERATE_KINDS = ("perfect", "paper")
 
 
 def read_spec_file(path) -> dict:
-    """The spec's data: TOML, or JSON when the name ends in .json. Syntax errors name FILE:LINE."""
+    """The spec's data: TOML, or JSON when the name ends in .json. Syntax errors name FILE:LINE;
+    nesting deeper than MAX_DEPTH is refused, as in results files."""
     path = os.fspath(path)
     data = read_regular(path, MAX_SPEC_BYTES, "sweep spec")  # no FIFO, device or folder
+    deep = f"{path}: nested deeper than {MAX_DEPTH} levels"
     if path.endswith(".json"):
         try:
             spec = json.loads(data.decode("utf-8"))
@@ -86,13 +89,19 @@ def read_spec_file(path) -> dict:
             raise TmazeError(f"{path}: not UTF-8 text") from None
         except json.JSONDecodeError as e:
             raise TmazeError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
+        except RecursionError:
+            raise TmazeError(deep) from None
         if not isinstance(spec, dict):
             raise TmazeError(f"{path}:1: a spec is a JSON object, not {type(spec).__name__}")
+        if too_deep(spec):
+            raise TmazeError(deep)
         return spec
     try:
-        return tomllib.loads(data.decode("utf-8"))
+        spec = tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise TmazeError(f"{path}: not UTF-8 text") from None
+    except RecursionError:
+        raise TmazeError(deep) from None
     except tomllib.TOMLDecodeError as e:
         # tomllib puts the position in the message: "... (at line 3, column 9)".
         message = str(e)
@@ -102,6 +111,9 @@ def read_spec_file(path) -> dict:
             message = message.rsplit(" (at line ", 1)[0]
         where = f"{path}:{line}" if line else path
         raise TmazeError(f"{where}: not valid TOML: {message}") from None
+    if too_deep(spec):
+        raise TmazeError(deep)
+    return spec
 
 
 def load_spec(path, output=None) -> Spec:

@@ -262,7 +262,9 @@ def read_bytes(path, what: str = "results file") -> bytes:
     return read_regular(path, MAX_RESULTS_BYTES, what)
 
 
-def _too_deep(value) -> bool:
+def too_deep(value) -> bool:
+    """Whether lists and dicts in `value` nest deeper than MAX_DEPTH (walked without recursion, so
+    any depth a parser returns is safe to check)."""
     stack = [(value, 1)]
     while stack:
         item, depth = stack.pop()
@@ -292,7 +294,7 @@ def parse_json(text: str | bytes):
         raise ValueError(f"not valid JSON: {e.msg}") from None
     except RecursionError:
         raise ValueError(f"JSON nested deeper than {MAX_DEPTH} levels") from None
-    if _too_deep(value):
+    if too_deep(value):
         raise ValueError(f"JSON nested deeper than {MAX_DEPTH} levels")
     return value
 
