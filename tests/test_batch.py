@@ -176,6 +176,20 @@ def test_deep_nesting_is_refused_naming_the_file(tmp_path, name, text):
     assert str(e.value) == f"{path}: nested deeper than 64 levels"
 
 
+@pytest.mark.parametrize(
+    "name, text",
+    [
+        ("s.toml", 'repeats = 2\n[mazes]\nfiles = ["mazes/m7.txt"]\n'),
+        ("s.json", '{"repeats": 2, "mazes": {"files": ["mazes/m7.txt"]}}'),
+    ],
+    ids=["toml", "json"],
+)
+def test_a_utf8_byte_order_mark_is_skipped_as_in_maze_files(tmp_path, name, text):
+    path = write_spec(tmp_path, "", name=name)
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert [job.config.seed for job in batch.load_spec(path).jobs] == [0, 1]
+
+
 def test_bad_spec_through_the_cli_exits_2_and_runs_nothing(tmp_path, capsys):
     path = write_spec(tmp_path, SPEC.replace("episodes = 30", "episodes = -1"))
     assert main(["batch", str(path)]) == 2

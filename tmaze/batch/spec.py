@@ -77,16 +77,19 @@ GENERATE_KINDS = ("perfect", "paper")
 
 
 def read_spec_file(path) -> dict:
-    """The spec's data: TOML, or JSON when the name ends in .json. Syntax errors name FILE:LINE;
-    nesting deeper than MAX_DEPTH is refused, as in results files."""
+    """The spec's data: TOML, or JSON when the name ends in .json, after a UTF-8 byte-order mark if
+    there is one (as in maze files). Syntax errors name FILE:LINE; nesting deeper than MAX_DEPTH
+    is refused, as in results files."""
     path = os.fspath(path)
     data = read_regular(path, MAX_SPEC_BYTES, "sweep spec")  # no FIFO, device or folder
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise TmazeError(f"{path}: not UTF-8 text") from None
     deep = f"{path}: nested deeper than {MAX_DEPTH} levels"
     if path.endswith(".json"):
         try:
-            spec = json.loads(data.decode("utf-8"))
-        except UnicodeDecodeError:
-            raise TmazeError(f"{path}: not UTF-8 text") from None
+            spec = json.loads(text)
         except json.JSONDecodeError as e:
             raise TmazeError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
         except RecursionError:
@@ -97,9 +100,7 @@ def read_spec_file(path) -> dict:
             raise TmazeError(deep)
         return spec
     try:
-        spec = tomllib.loads(data.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise TmazeError(f"{path}: not UTF-8 text") from None
+        spec = tomllib.loads(text)
     except RecursionError:
         raise TmazeError(deep) from None
     except tomllib.TOMLDecodeError as e:
