@@ -190,6 +190,21 @@ def test_a_utf8_byte_order_mark_is_skipped_as_in_maze_files(tmp_path, name, text
     assert [job.config.seed for job in batch.load_spec(path).jobs] == [0, 1]
 
 
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ('{"repeats": 1, "mazes": {"files": ["mazes/m7.txt"]}, "repeats": 2}', "repeats"),
+        ('{"mazes": {"files": ["mazes/m7.txt"]}, "config": {"gamma": 0.9, "gamma": 0.5}}', "gamma"),
+    ],
+    ids=["top", "nested"],
+)
+def test_a_key_given_twice_in_a_json_spec_is_refused_as_in_toml(tmp_path, text, key):
+    path = write_spec(tmp_path, text, name="s.json")
+    with pytest.raises(TmazeError) as e:
+        batch.load_spec(path)
+    assert str(e.value) == f"{path}: key {key!r} given twice in one object"
+
+
 def test_bad_spec_through_the_cli_exits_2_and_runs_nothing(tmp_path, capsys):
     path = write_spec(tmp_path, SPEC.replace("episodes = 30", "episodes = -1"))
     assert main(["batch", str(path)]) == 2

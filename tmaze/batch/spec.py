@@ -31,6 +31,7 @@ start cannot reach (as `tmaze train` refuses it), an output folder that does not
 MAX_JOBS jobs.
 """
 
+import functools
 import glob
 import itertools
 import json
@@ -76,10 +77,21 @@ GENERATE_KEYS = ("sizes", "kind", "seed", "braid")
 GENERATE_KINDS = ("perfect", "paper")
 
 
+def _json_object(path, pairs) -> dict:
+    """A JSON object of a spec: a key given twice is refused, as TOML refuses it (json.loads alone
+    would keep the last value without a word)."""
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise TmazeError(f"{path}: key {key!r} given twice in one object")
+        out[key] = value
+    return out
+
+
 def read_spec_file(path) -> dict:
     """The spec's data: TOML, or JSON when the name ends in .json, after a UTF-8 byte-order mark if
-    there is one (as in maze files). Syntax errors name FILE:LINE; nesting deeper than MAX_DEPTH
-    is refused, as in results files."""
+    there is one (as in maze files). Syntax errors name FILE:LINE; a key given twice in a JSON
+    object and nesting deeper than MAX_DEPTH are refused (the latter as in results files)."""
     path = os.fspath(path)
     data = read_regular(path, MAX_SPEC_BYTES, "sweep spec")  # no FIFO, device or folder
     try:
@@ -89,7 +101,7 @@ def read_spec_file(path) -> dict:
     deep = f"{path}: nested deeper than {MAX_DEPTH} levels"
     if path.endswith(".json"):
         try:
-            spec = json.loads(text)
+            spec = json.loads(text, object_pairs_hook=functools.partial(_json_object, path))
         except json.JSONDecodeError as e:
             raise TmazeError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
         except RecursionError:
