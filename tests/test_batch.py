@@ -121,6 +121,7 @@ BAD_SPECS = [
     ('repeats = 0\n[mazes]\nfiles = ["mazes/m7.txt"]', "repeats"),
     ('repeats = 2\nseeds = [1]\n[mazes]\nfiles = ["mazes/m7.txt"]', "seeds"),
     ('seeds = [1, -2]\n[mazes]\nfiles = ["mazes/m7.txt"]', "seeds"),
+    ('seeds = [18446744073709551616]\n[mazes]\nfiles = ["mazes/m7.txt"]', "seeds"),  # 2**64
     ('output = 3\n[mazes]\nfiles = ["mazes/m7.txt"]', "output"),
     ("repeats = 1", "mazes"),
     ('[mazes]\nfile = ["mazes/m7.txt"]', "mazes.file"),

@@ -51,6 +51,7 @@ from tmaze.batch.spec_values import (
     size_list,
     timeout_seconds,
 )
+from tmaze.core.config import INT_RANGES
 from tmaze.core.errors import TmazeError
 from tmaze.core.io import read_regular
 from tmaze.core.limits import MAX_RUNS, MAX_SPEC_BYTES
@@ -144,9 +145,10 @@ def _seeds(path, spec: dict) -> list[int]:
         seeds = spec["seeds"]
         if not isinstance(seeds, list) or not seeds:
             fail(path, "seeds", "must be a non-empty list of integers >= 0")
+        lo, hi = INT_RANGES["seed"]  # checked here so the error names `seeds`, not config
         for s in seeds:
-            if not is_int(s) or s < 0:
-                fail(path, "seeds", f"must be integers >= 0, not {s!r}")
+            if not is_int(s) or not lo <= s <= hi:
+                fail(path, "seeds", f"must be integers in {lo}..{hi}, not {s!r}")
         if len(set(seeds)) != len(seeds):
             fail(path, "seeds", "lists a seed twice")
         return list(seeds)
