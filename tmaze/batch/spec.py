@@ -250,7 +250,10 @@ def _generated_mazes(path, generate) -> list[tuple[object, dict]]:
             fail(path, key + ".braid", f"must be a number in 0..1, not {braid!r}")
         for size in sizes:
             for seed in seeds:
-                maze = make_maze(size, size, kind=kind, seed=seed, braid=float(braid))
+                try:
+                    maze = make_maze(size, size, kind=kind, seed=seed, braid=float(braid))
+                except TmazeError as e:  # the generator's own range (a seed past 2**64 - 1)
+                    fail(path, key, str(e))
                 generator = kind if not braid else f"{kind} braid={float(braid):g}"
                 out.append((maze, maze_info(maze, generator=generator, seed=seed)))
     return out
