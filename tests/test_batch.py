@@ -207,6 +207,25 @@ def test_a_key_given_twice_in_a_json_spec_is_refused_as_in_toml(tmp_path, text, 
     assert str(e.value) == f"{path}: key {key!r} given twice in one object"
 
 
+LONG = "9" * 5000  # more digits than int() reads (sys.get_int_max_str_digits, 4300 by default)
+
+
+@pytest.mark.parametrize(
+    "name, text, line",
+    [
+        ("s.toml", f'[mazes]\nfiles = ["mazes/m7.txt"]\n[config]\nepisodes = {LONG}\n', 4),
+        ("s.json", f'{{"mazes": {{"files": ["mazes/m7.txt"]}},\n"repeats": {LONG}}}', 2),
+        ("s.toml", f'name = "x"\nseeds = [1,\n  -{LONG}]\n', 3),
+    ],
+    ids=["toml", "json", "toml-in-a-list"],
+)
+def test_an_integer_too_long_to_read_is_refused_naming_its_line(tmp_path, name, text, line):
+    path = write_spec(tmp_path, text, name=name)
+    with pytest.raises(TmazeError) as e:
+        batch.load_spec(path)
+    assert str(e.value) == f"{path}:{line}: a number of 5000 digits (integers have at most 4300)"
+
+
 def test_bad_spec_through_the_cli_exits_2_and_runs_nothing(tmp_path, capsys):
     path = write_spec(tmp_path, SPEC.replace("episodes = 30", "episodes = -1"))
     assert main(["batch", str(path)]) == 2

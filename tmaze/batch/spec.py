@@ -37,6 +37,8 @@ import itertools
 import json
 import math
 import os
+import re
+import sys
 
 from tmaze.batch.jobs import Job, Spec, job_id
 from tmaze.batch.spec_values import (
@@ -89,33 +91,45 @@ def _json_object(path, pairs) -> dict:
     return out
 
 
+_DIGITS = re.compile(r"[0-9][0-9_]*")
+
+
+def _long_integer(path, text, error) -> TmazeError:
+    """The error for an integer of more digits than int() reads (sys.get_int_max_str_digits):
+    the parsers raise a bare ValueError, without a position, so the line is the first such run
+    of digits."""
+    limit = sys.get_int_max_str_digits()
+    run = next((m for m in _DIGITS.finditer(text) if len(m.group().replace("_", "")) > limit), None)
+    if run is None:
+        return TmazeError(f"{path}: {error}")
+    line = text.count("\n", 0, run.start()) + 1
+    digits = len(run.group().replace("_", ""))
+    return TmazeError(f"{path}:{line}: a number of {digits} digits (integers have at most {limit})")
+
+
 def read_spec_file(path) -> dict:
     """The spec's data: TOML, or JSON when the name ends in .json, after a UTF-8 byte-order mark if
     there is one (as in maze files). Syntax errors name FILE:LINE; a key given twice in a JSON
-    object and nesting deeper than MAX_DEPTH are refused (the latter as in results files)."""
+    object, an integer too long to read and nesting deeper than MAX_DEPTH are refused (the last as
+    in results files)."""
     path = os.fspath(path)
     data = read_regular(path, MAX_SPEC_BYTES, "sweep spec")  # no FIFO, device or folder
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise TmazeError(f"{path}: not UTF-8 text") from None
+    is_json = path.endswith(".json")
+    if is_json:
+        parse = functools.partial(
+            json.loads, object_pairs_hook=functools.partial(_json_object, path)
+        )
+    else:
+        parse = tomllib.loads
     deep = f"{path}: nested deeper than {MAX_DEPTH} levels"
-    if path.endswith(".json"):
-        try:
-            spec = json.loads(text, object_pairs_hook=functools.partial(_json_object, path))
-        except json.JSONDecodeError as e:
-            raise TmazeError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
-        except RecursionError:
-            raise TmazeError(deep) from None
-        if not isinstance(spec, dict):
-            raise TmazeError(f"{path}:1: a spec is a JSON object, not {type(spec).__name__}")
-        if too_deep(spec):
-            raise TmazeError(deep)
-        return spec
     try:
-        spec = tomllib.loads(text)
-    except RecursionError:
-        raise TmazeError(deep) from None
+        spec = parse(text)
+    except json.JSONDecodeError as e:
+        raise TmazeError(f"{path}:{e.lineno}: not valid JSON: {e.msg}") from None
     except tomllib.TOMLDecodeError as e:
         # tomllib puts the position in the message: "... (at line 3, column 9)".
         message = str(e)
@@ -125,6 +139,14 @@ def read_spec_file(path) -> dict:
             message = message.rsplit(" (at line ", 1)[0]
         where = f"{path}:{line}" if line else path
         raise TmazeError(f"{where}: not valid TOML: {message}") from None
+    except RecursionError:
+        raise TmazeError(deep) from None
+    except TmazeError:  # a key given twice (_json_object)
+        raise
+    except ValueError as e:  # int() refused a number's digits (the parsers' one other ValueError)
+        raise _long_integer(path, text, e) from None
+    if is_json and not isinstance(spec, dict):
+        raise TmazeError(f"{path}:1: a spec is a JSON object, not {type(spec).__name__}")
     if too_deep(spec):
         raise TmazeError(deep)
     return spec
