@@ -132,7 +132,7 @@ BAD_SPECS = [
     ('[mazes]\ngenerate = { kind = "paper" }', "mazes.generate.sizes"),
     ('[mazes]\ngenerate = { sizes = [9], kind = "prim" }', "mazes.generate.kind"),
     ("[mazes]\ngenerate = { sizes = [9], seed = -1 }", "mazes.generate.seed"),
-    ("[mazes]\ngenerate = { sizes = [9], seed = 18446744073709551616 }", "mazes.generate"),
+    ("[mazes]\ngenerate = { sizes = [9], seed = 18446744073709551616 }", "mazes.generate.seed"),
     ("[mazes]\ngenerate = { sizes = [9], braid = 2 }", "mazes.generate.braid"),
     ("[mazes]\ngenerate = { sizes = [9], size = 3 }", "mazes.generate.size"),
     ('[[mazes.generate]]\nsizes = [9]\n[[mazes.generate]]\nsizes = "x"', "mazes.generate[1].sizes"),

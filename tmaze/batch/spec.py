@@ -265,17 +265,19 @@ def _generated_mazes(path, generate) -> list[tuple[object, dict]]:
             fail(path, key + ".kind", f"must be one of {', '.join(GENERATE_KINDS)}, not {kind!r}")
         seeds = table.get("seed", 0)
         seeds = seeds if isinstance(seeds, list) else [seeds]
-        if not seeds or not all(is_int(s) and s >= 0 for s in seeds):
-            fail(path, key + ".seed", f"must be an integer >= 0 or a list of them, not {seeds!r}")
+        lo, hi = INT_RANGES["seed"]  # the generator's seeds are the learner's
+        if not seeds or not all(is_int(s) and lo <= s <= hi for s in seeds):
+            fail(
+                path,
+                key + ".seed",
+                f"must be an integer in {lo}..{hi} or a list of them, not {seeds!r}",
+            )
         braid = table.get("braid", 0.0)
         if isinstance(braid, bool) or not isinstance(braid, (int, float)) or not 0 <= braid <= 1:
             fail(path, key + ".braid", f"must be a number in 0..1, not {braid!r}")
         for size in sizes:
             for seed in seeds:
-                try:
-                    maze = make_maze(size, size, kind=kind, seed=seed, braid=float(braid))
-                except TmazeError as e:  # the generator's own range (a seed past 2**64 - 1)
-                    fail(path, key, str(e))
+                maze = make_maze(size, size, kind=kind, seed=seed, braid=float(braid))
                 generator = kind if not braid else f"{kind} braid={float(braid):g}"
                 out.append((maze, maze_info(maze, generator=generator, seed=seed)))
     return out
