@@ -4,6 +4,7 @@ warning line; headings and labels give only values the records have; files it ca
 refused in one line without a hint of options report does not have."""
 
 import json
+import re
 
 import pytest
 from helpers import MAZE7, quiet
@@ -68,6 +69,36 @@ def test_one_config_keeps_plain_columns_and_no_warning(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert err == ""
     assert "30 episodes" in out and "2 repeats per cell" in out and "episodes=" not in out
+
+
+@pytest.mark.parametrize(
+    "pattern, new, problem",
+    [
+        (r'"moves": \d+', '"moves": ' + "9" * 400, "moves must fit in 64 bits"),
+        (
+            '"status": "ok"',
+            '"status": "maybe"',
+            "status of a run's record must be 'ok', not 'maybe'",
+        ),
+    ],
+)
+def test_a_record_report_cannot_take_is_one_line(tmp_path, capsys, pattern, new, problem):
+    """A number too big for a float, or a status that is neither a run's nor a failure's: every
+    output refuses the record in one line naming the file and line, exit 2."""
+    (tmp_path / "m7.txt").write_text(MAZE7.read_text())
+    path = tmp_path / "sweep.toml"
+    path.write_text(SPEC.replace("EPISODES", "30"))
+    batch.run_sweep(batch.load_spec(path), progress=quiet())
+    results = tmp_path / "results.jsonl"
+    lines = results.read_text().splitlines(keepends=True)
+    lines[1], replaced = re.subn(pattern, new, lines[1])
+    assert replaced == 1
+    results.write_text("".join(lines))
+    for output in (["--json"], ["--csv"], ["--no-plot"]):
+        assert main(["report", str(results), *output]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and err.count("\n") == 1
+        assert err.startswith(f"tmaze: error: {results}:2: {problem}")
 
 
 def test_a_label_frozen_in_a_record_that_its_config_denies_is_not_shown(edited_sweep, capsys):

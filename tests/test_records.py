@@ -1,6 +1,7 @@
 """The result record: built from a RunStats, validated, written and read back (no taichi needed)."""
 
 import json
+import re
 from dataclasses import asdict, fields
 
 import numpy as np
@@ -98,6 +99,20 @@ def test_record_from_dict_with_numpy_values(maze):
         (lambda r: r["config"].update(agents="8"), "config.agents must be int"),
         (lambda r: r["maze"].pop("digest"), "maze.digest must be str"),
         (lambda r: r.pop("machine"), "machine must be an object"),
+        (
+            lambda r: r.update(moves=10**400),
+            "moves must fit in 64 bits, not an integer of 1329 bits",
+        ),
+        (lambda r: r.update(moves=2**63), f"moves must be at most {2**63 - 1}"),
+        (lambda r: r.update(learning_time_s=10**400), "learning_time_s must fit in 64 bits"),
+        (lambda r: r.update(learning_time_s=float("inf")), "learning_time_s must be a finite"),
+        (lambda r: r.update(moves_per_s=float("nan")), "moves_per_s must be a finite number"),
+        (lambda r: r["config"].update(gamma=float("inf")), "config.gamma must be a finite"),
+        (lambda r: r["config"].update(agents=-(2**70)), "config.agents must fit in 64 bits"),
+        (lambda r: r["maze"].update(height=2**64), "maze.height must fit in 64 bits"),
+        (lambda r: r.update(size=10**30), "size must fit in 64 bits"),
+        (lambda r: r.update(status="maybe"), "status of a run's record must be 'ok', not 'maybe'"),
+        (lambda r: r.update(status="failed"), "status of a run's record must be 'ok'"),
     ],
 )
 def test_validate_rejects(maze, change, message):
@@ -110,6 +125,29 @@ def test_validate_rejects(maze, change, message):
 def test_null_path_length_is_valid(maze):
     r = rec.make_record(maze, make_result(solved=False, path_length=None, optimal=False))
     rec.validate_record(r)
+
+
+def test_a_seed_of_64_bits_and_status_ok_are_valid(maze):
+    r = rec.make_record(maze, make_result(), status="ok")
+    r["seed"] = r["config"]["seed"] = 2**64 - 1  # the generators' seeds are u64
+    rec.validate_record(r)
+
+
+def test_read_records_refuses_numbers_a_float_cannot_hold(tmp_path, maze):
+    """JSON has no bound on numbers: an integer of 400 digits, or 1e400 (read as inf), is one
+    line naming the file, the line and the key."""
+    good = json.dumps(rec.make_record(maze, make_result()))
+    path = tmp_path / "runs.jsonl"
+    for text, message in [
+        ('"moves": ' + "9" * 400, "runs.jsonl:2: moves must fit in 64 bits"),
+        ('"learning_time_s": 1e400', "runs.jsonl:2: learning_time_s must be a finite number"),
+    ]:
+        key = text.split(":")[0]
+        bad = re.sub(key + r": [^,]+", text, good)
+        assert bad != good
+        path.write_text(good + "\n" + bad + "\n")
+        with pytest.raises(TmazeError, match=message):
+            rec.read_records(path)
 
 
 @pytest.mark.parametrize("name", ["runs.json", "runs.jsonl"])

@@ -20,6 +20,7 @@ import errno
 import functools
 import io
 import json
+import math
 import os
 import platform
 import socket
@@ -27,7 +28,7 @@ import time
 from dataclasses import asdict, fields, is_dataclass
 
 from tmaze import __version__
-from tmaze.core.config import LearnConfig
+from tmaze.core.config import I64_MAX, LearnConfig
 from tmaze.core.errors import TmazeError
 
 SCHEMA = 1
@@ -167,8 +168,28 @@ def _names(allowed) -> str:
     return " or ".join("null" if t is None else t.__name__ for t in allowed)
 
 
+def _shown(value) -> str:
+    # JSON has no bound on an integer's digits: the message names its size, not its digits
+    if type(value) is int and value.bit_length() > 64:
+        return f"an integer of {value.bit_length()} bits"
+    return repr(value)
+
+
+def _require(name: str, value, allowed) -> None:
+    """RecordError unless `value` has one of the `allowed` types (None: null) and, when a number,
+    is one the tables can take: a finite float, or an integer of 64 bits (signed, or unsigned as
+    a seed is)."""
+    if not _type_ok(value, allowed):
+        raise RecordError(f"{name} must be {_names(allowed)}, not {_shown(value)}")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise RecordError(f"{name} must be a finite number, not {value!r}")
+    if type(value) is int and not -(2**63) <= value < 2**64:
+        raise RecordError(f"{name} must fit in 64 bits, not {_shown(value)}")
+
+
 def validate_record(record) -> None:
-    """Raise RecordError("problem") unless `record` follows the schema (extra keys are allowed)."""
+    """Raise RecordError("problem") unless `record` follows the schema (extra keys are allowed):
+    every checked number finite and of 64 bits, the counts within i64."""
     if not isinstance(record, dict):
         raise RecordError(f"a record is a JSON object, not {type(record).__name__}")
     if record.get("schema") != SCHEMA:
@@ -178,11 +199,12 @@ def validate_record(record) -> None:
     for key, allowed in METRICS.items():
         if key not in record:
             raise RecordError(f"missing key {key!r}")
-        if not _type_ok(record[key], allowed):
-            raise RecordError(f"{key} must be {_names(allowed)}, not {record[key]!r}")
+        _require(key, record[key], allowed)
     for key in ("episodes", "moves", "pruned_actions"):
         if record[key] < 0:
             raise RecordError(f"{key} must be >= 0, not {record[key]}")
+        if record[key] > I64_MAX:  # the kernels count in i64
+            raise RecordError(f"{key} must be at most {I64_MAX}, not {_shown(record[key])}")
     if record["learning_time_s"] < 0 or record["compile_time_s"] < 0:
         raise RecordError("times must be >= 0")
     if not 0.0 <= record["coverage_pct"] <= 100.0:
@@ -195,24 +217,23 @@ def validate_record(record) -> None:
             raise RecordError(f"config lacks {f.name!r}")
         kind = _TYPES.get(f.type, f.type) if isinstance(f.type, str) else f.type
         allowed = _NUMBER if kind is float else (kind,)
-        if not _type_ok(config[f.name], allowed):
-            raise RecordError(f"config.{f.name} must be {_names(allowed)}, not {config[f.name]!r}")
-    if not _type_ok(record.get("seed"), (int,)):
-        raise RecordError(f"seed must be int, not {record.get('seed')!r}")
+        _require(f"config.{f.name}", config[f.name], allowed)
+    _require("seed", record.get("seed"), (int,))
     maze = record.get("maze")
     if not isinstance(maze, dict):
         raise RecordError("maze must be an object (source, height, width, free_cells, digest)")
     for key, allowed in MAZE_KEYS.items():
-        if not _type_ok(maze.get(key), allowed):
-            raise RecordError(f"maze.{key} must be {_names(allowed)}, not {maze.get(key)!r}")
+        _require(f"maze.{key}", maze.get(key), allowed)
     if not isinstance(record.get("machine"), dict):
         raise RecordError("machine must be an object")
     for key in TEXT_LABELS:  # the table's labels, when present
         if record.get(key) is not None and not isinstance(record[key], str):
             raise RecordError(f"{key} must be a string, not {record[key]!r}")
     for key in ("size", "repeat"):
-        if record.get(key) is not None and not _type_ok(record[key], (int,)):
-            raise RecordError(f"{key} must be int, not {record[key]!r}")
+        if record.get(key) is not None:
+            _require(key, record[key], (int,))
+    if record.get("status") not in (None, "ok"):  # a failed job's record holds no results
+        raise RecordError(f"status of a run's record must be 'ok', not {record['status']!r}")
 
 
 TEXT_LABELS = ("experiment", "variant", "row", "impl", "job_id", "status")
