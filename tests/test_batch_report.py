@@ -71,6 +71,23 @@ def test_one_config_keeps_plain_columns_and_no_warning(tmp_path, capsys):
     assert "30 episodes" in out and "2 repeats per cell" in out and "episodes=" not in out
 
 
+def test_the_heading_names_the_maze_files_learned(tmp_path, capsys):
+    """A sweep of one maze file: the heading names the file, one repeat or two, never "a maze per
+    size and repeat" (the records have no generator)."""
+    (tmp_path / "m7.txt").write_text(MAZE7.read_text())
+    path = tmp_path / "sweep.toml"
+    for repeats in (1, 2):
+        path.write_text(
+            SPEC.replace("EPISODES", "30").replace("repeats = 2", f"repeats = {repeats}")
+        )
+        (tmp_path / "results.jsonl").unlink(missing_ok=True)
+        batch.run_sweep(batch.load_spec(path), progress=quiet())
+        assert main(["report", str(tmp_path / "results.jsonl"), "--no-plot"]) == 0
+        heading = capsys.readouterr().out.splitlines()[0]
+        plural = "s" * (repeats > 1)
+        assert heading.endswith(f"; 2 agents, {repeats} repeat{plural} per cell, maze m7.txt")
+
+
 @pytest.mark.parametrize(
     "pattern, new, problem",
     [

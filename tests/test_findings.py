@@ -215,8 +215,8 @@ def test_a_broken_order_and_a_small_speedup_are_crossed_with_their_numbers(maze7
     assert not by_id["fig3-greedy-speedup"]["reproduced"]
     assert by_id["fig3-greedy-speedup"]["numbers"].startswith("2.50x")
     assert by_id["growth"]["reproduced"]  # every curve rises from 7 to 9
-    # one maze file stands for every size here: the protocol says so
-    made = "8 agents, 2 repeats per cell, one maze per size, learned every repeat"
+    # one maze file stands for every size here: the protocol names it
+    made = f"8 agents, 2 repeats per cell, maze {maze7.source}"
     assert block["protocol"] == {"heuristics": made}
     text = findings.render_findings(block)
     assert f"({made})" in text.splitlines()[0]

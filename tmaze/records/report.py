@@ -279,28 +279,33 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'s' * (n != 1)}"
 
 
+def _given_name(maze: dict) -> str | None:
+    """A maze's name unless it was generated: its file's path, or the source of a caller's grid."""
+    return None if "generator" in maze else str(maze.get("path") or maze["source"])
+
+
 def protocol(g) -> dict:
     """How a group's tmaze runs were made, from their records: agents per run, repeats per cell,
-    and which mazes (a maze per size and repeat, one maze per size learned every repeat, or the
-    user's files). Tables, figures and the reproduced block name it."""
+    and which mazes (generated: a maze per size and repeat, or one maze per size learned every
+    repeat; the others by name). Tables, figures and the reproduced block name it."""
     tm = _tmaze_runs(g)
-    agents = sorted({r["config"]["agents"] for r in tm})
-    counts = [len(rs) for k, rs in g["cells"].items() if k[2] == "tmaze"]
-    repeats = max(counts, default=0)
-    mazes_per_row = {
-        len({r["maze"]["digest"] for r in rs if "digest" in r["maze"]})
-        for k, rs in g["cells"].items()
-        if k[2] == "tmaze"
-    }
+    cells = [rs for k, rs in g["cells"].items() if k[2] == "tmaze"]
+    counts = [len(rs) for rs in cells]
+    given = sorted({_given_name(r["maze"]) for r in tm} - {None})  # the same maze every repeat
+    made = [[r["maze"]["digest"] for r in rs if "generator" in r["maze"]] for rs in cells]
+    made = [digests for digests in made if digests]
+    mazes = "a maze per size and repeat"
+    if min(map(len, made), default=0) > 1 and {len(set(d)) for d in made} == {1}:
+        mazes = "one maze per size, learned every repeat"
     if not has_size_axis(g):
         mazes = "the maze files given"
-    elif min(counts, default=0) > 1 and mazes_per_row == {1}:
-        mazes = "one maze per size, learned every repeat"
-    else:
-        mazes = "a maze per size and repeat"
+    elif given:
+        listed = ", ".join(one_line(n) for n in given[:3]) + (", ..." if len(given) > 3 else "")
+        named = f"maze{'s' * (len(given) > 1)} {listed}"
+        mazes = f"{mazes}, {named}" if made else named
     return {
-        "agents": agents,
-        "repeats": repeats,
+        "agents": sorted({r["config"]["agents"] for r in tm}),
+        "repeats": max(counts, default=0),
         "fewest_repeats": min(counts, default=0),
         "mazes": mazes,
     }
