@@ -5,6 +5,7 @@ refused in one line without a hint of options report does not have."""
 
 import json
 import re
+import sys
 
 import pytest
 from helpers import MAZE7, quiet
@@ -116,6 +117,21 @@ def test_a_record_report_cannot_take_is_one_line(tmp_path, capsys, pattern, new,
         out, err = capsys.readouterr()
         assert out == "" and err.count("\n") == 1
         assert err.startswith(f"tmaze: error: {results}:2: {problem}")
+
+
+def test_plots_are_coloured_on_a_terminal_unless_no_color(tmp_path, capsys, monkeypatch):
+    (tmp_path / "m7.txt").write_text(MAZE7.read_text())
+    path = tmp_path / "sweep.toml"
+    path.write_text(SPEC.replace("EPISODES", "30"))
+    batch.run_sweep(batch.load_spec(path), progress=quiet())
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)  # capsys' stdout
+    monkeypatch.delenv("NO_COLOR", raising=False)
+    assert main(["report", str(tmp_path / "results.jsonl")]) == 0
+    assert "\x1b[" in capsys.readouterr().out
+    monkeypatch.setenv("NO_COLOR", "1")
+    assert main(["report", str(tmp_path / "results.jsonl")]) == 0
+    out = capsys.readouterr().out
+    assert "learning time vs size" in out and "\x1b[" not in out
 
 
 def test_a_label_frozen_in_a_record_that_its_config_denies_is_not_shown(edited_sweep, capsys):

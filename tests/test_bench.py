@@ -6,6 +6,7 @@ import importlib.util
 import io
 import json
 import re
+import sys
 import time
 
 import numpy as np
@@ -216,6 +217,19 @@ def test_tiny_sweep_plot(tiny_sweep):
     records = rec.read_records(folder / "runs.json")
     assert report.render_tables(records) in text
     assert report.render_plots(records) in text
+
+
+def test_bench_plots_are_coloured_on_a_terminal_unless_no_color(capsys, monkeypatch):
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)  # capsys' stdout
+    argv = ["bench", "--experiment", "init", "--sizes", "7,9", "--repeats", "1"]
+    argv += ["--episodes", "20", "--max-moves", "300", "-q"]
+    monkeypatch.delenv("NO_COLOR", raising=False)
+    assert main(argv) == 0
+    assert "\x1b[" in capsys.readouterr().out
+    monkeypatch.setenv("NO_COLOR", "1")
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "coverage vs size" in out and "\x1b[" not in out
 
 
 def test_a_packed_sweep_reports_its_launch_and_compile_time_once():

@@ -253,6 +253,19 @@ def test_solve_draws_the_path(policy_file, capsys):
     assert code == 0 and "\x1b[" in out
 
 
+def test_solve_colours_a_terminal_unless_no_color(policy_file, capsys, monkeypatch):
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)  # capsys' stdout
+    monkeypatch.delenv("NO_COLOR", raising=False)
+    code, out, _ = run(["solve", MAZE11, "--policy", policy_file], capsys)
+    assert code == 0 and "\x1b[" in out
+    for value in ("1", ""):  # present is enough, as the TUI reads it
+        monkeypatch.setenv("NO_COLOR", value)
+        code, out, _ = run(["solve", MAZE11, "--policy", policy_file], capsys)
+        assert code == 0 and "\x1b[" not in out and "path: 24 moves" in out
+    code, out, _ = run(["solve", MAZE11, "--policy", policy_file, "--color", "always"], capsys)
+    assert code == 0 and "\x1b[" in out  # asked for: NO_COLOR names only the default
+
+
 def test_solve_json(policy_file, capsys):
     code, out, _ = run(
         ["solve", MAZE11, "--policy", policy_file, "--json", "--from", "5,5"], capsys

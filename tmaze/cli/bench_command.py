@@ -9,6 +9,7 @@ from tmaze.cli.common import (
     learn_overrides,
     make_subparser,
     positive_int,
+    use_color,
 )
 from tmaze.cli.figure_options import (
     add_figure_options,
@@ -229,7 +230,7 @@ def run_bench(
     write_requested_figures(figures_dir, records, log=log_scale, time=figures_time)
     text = report.render_tables(records)
     if plot and records:
-        text += "\n" + report.render_plots(records, color=out.isatty(), log=log_scale)
+        text += "\n" + report.render_plots(records, color=use_color(out), log=log_scale)
     block = findings.paper_findings(records)
     if block["findings"]:
         text += "\n" + findings.render_findings(block, findings.can_encode(out, "\u2714\u2718"))

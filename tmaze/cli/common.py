@@ -2,6 +2,7 @@
 
 import argparse
 import math
+import os
 import sys
 from dataclasses import dataclass
 
@@ -15,6 +16,15 @@ def warn(message: str) -> None:
     from tmaze.cli.safe_streams import one_line
 
     print(f"{PROG}: warning: {one_line(message)}", file=sys.stderr)
+
+
+def use_color(stream, choice: str = "auto") -> bool:
+    """Whether to write ANSI colours to `stream`: as `choice` says ("always", "never"), and on
+    "auto" when it is a terminal and NO_COLOR is not set (present is enough, as
+    tui.terminal.colour_level reads it)."""
+    if choice != "auto":
+        return choice == "always"
+    return "NO_COLOR" not in os.environ and stream.isatty()
 
 
 def make_subparser(subparsers, name: str, help: str, description: str, examples: str):

@@ -12,6 +12,7 @@ from tmaze.cli.common import (
     maze_size,
     parse_cell,
     seed_int,
+    use_color,
     warn,
 )
 from tmaze.core.errors import TmazeError
@@ -196,7 +197,7 @@ def add_solve_parser(subparsers) -> None:
         "--color",
         choices=("auto", "always", "never"),
         default="auto",
-        help="colour the drawing (default: auto, on a terminal)",
+        help="colour the drawing (default: auto, on a terminal unless NO_COLOR is set)",
     )
     declare_paths(p, inputs=(("maze", "maze file"), ("policy", "policy file")))
     p.set_defaults(func=cmd_solve)
@@ -234,8 +235,7 @@ def cmd_solve(args) -> int:
             )
         )
     else:
-        color = args.color == "always" or (args.color == "auto" and sys.stdout.isatty())
-        print(draw_path(maze, path, color))
+        print(draw_path(maze, path, use_color(sys.stdout, args.color)))
         if reached:
             verdict = (
                 "optimal" if length == shortest else f"{length - shortest} longer than shortest"

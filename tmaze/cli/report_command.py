@@ -3,7 +3,7 @@
 import sys
 
 from tmaze.cli import figure_options
-from tmaze.cli.common import declare_paths, make_subparser, warn
+from tmaze.cli.common import declare_paths, make_subparser, use_color, warn
 from tmaze.core.errors import TmazeError
 
 
@@ -90,7 +90,7 @@ def cmd_report(args) -> int:
         return 0
     text = report.render_tables(records)
     if not args.no_plot:
-        plots = report.render_plots(records, color=sys.stdout.isatty(), log=args.log_scale)
+        plots = report.render_plots(records, color=use_color(sys.stdout), log=args.log_scale)
         if plots:
             text += "\n" + plots
     if block["findings"]:
