@@ -152,6 +152,31 @@ def test_a_reused_pid_is_not_a_running_writer(tmp_path, capsys):
         assert "is gone" in capsys.readouterr().out
 
 
+def test_a_writer_on_another_host_is_a_claim_not_a_running_sweep(tmp_path, capsys):
+    """Another host's process cannot be checked from here: its old claim of running is given as
+    a claim with its age, never as running, and the counts say finished once all is recorded."""
+    path = write_spec(tmp_path, SPEC)
+    spec = batch.load_spec(path)
+    batch.run_sweep(batch.shard(spec, 1, 2), run_job=fake_ok, progress=quiet())
+    claim = {"state": "running", "pid": 4242, "host": "lab9", "updated": time.time() - 3600 * 50}
+    claim["running"] = [{"job_id": "a", "job": "m7.txt default"}]
+    status_file = beside(spec.output, ".status.json")
+    with open(status_file, "w") as f:
+        json.dump(claim, f)
+    status = status_of(path, capsys)
+    assert status["state"] == "unknown" and status["todo"] > 0 and status["running"] == []
+    assert status["reason"].startswith("the sweep on lab9 said it was running, last heard")
+    assert "50:00:0" in status["reason"] and "may have stopped" in status["reason"]
+    assert main(["batch", str(path), "--status"]) == 0
+    text = capsys.readouterr().out
+    assert "state unknown: the sweep on lab9" in text and "running:" not in text
+    batch.run_sweep(spec, run_job=fake_ok, progress=quiet())  # the rest, here
+    with open(status_file, "w") as f:
+        json.dump(claim, f)
+    status = status_of(path, capsys)
+    assert (status["state"], status["todo"], status["host"]) == ("finished", 0, "lab9")
+
+
 def test_a_live_pid_without_the_results_lock_is_not_a_running_writer(tmp_path, capsys):
     """A status file without a start token (hand-made, or an older tmaze's) naming a live
     process: no process holds the results file's lock, so no sweep writes it."""

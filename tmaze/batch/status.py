@@ -6,9 +6,10 @@ never taken from a file on trust:
 - running: the status file beside the results (tmaze.batch.results.write_status) says a sweep
   runs and its writer is alive: the results file's lock is held (read from /proc/locks, never
   taken) and the pid is the same process, with the same start token (tmaze.batch.process), so
-  a pid the kernel has handed to another process does not count. A writer on another host
-  cannot be checked from here; its claim is shown as it is, with its age.
+  a pid the kernel has handed to another process does not count.
 - finished: no job of the spec is left to do (failed ones count as done with).
+- unknown: jobs are left and the status file says a sweep on another host runs: that host's
+  process cannot be checked from here, so its claim is given as a claim, with its age.
 - died: the status file says running but its writer is gone (SIGKILL, a reboot).
 - not started: nothing of the spec is recorded and no sweep has written a status.
 - stopped: jobs are left and no sweep runs; `reason` says what the last sweep said (a signal, an
@@ -90,10 +91,10 @@ def writer_status(raw) -> dict | None:
 
 
 def sweep_status(spec: Spec) -> dict:
-    """jobs, done, failed, todo, state (running, finished, stopped, died, not started), reason
-    (why a sweep with jobs left is not running, or None), and the last writer's pid and host;
-    while running: the running jobs and eta_s (and hosts, for a sweep over SSH: each one's
-    workers, the jobs this run did there and the jobs running there)."""
+    """jobs, done, failed, todo, state (running, finished, unknown, stopped, died, not started),
+    reason (why a sweep with jobs left is not running or not known to be, or None), and the last
+    writer's pid and host; while running: the running jobs and eta_s (and hosts, for a sweep
+    over SSH: each one's workers, the jobs this run did there and the jobs running there)."""
     records = read_results(spec.output)
     ids = {j.job_id for j in spec.jobs}
     outcome = {}
@@ -128,24 +129,31 @@ def sweep_status(spec: Spec) -> dict:
     claims_running = writer is not None and writer["state"] == "running"
     # alive: the results file's lock is held (where /proc/locks tells) and the pid is the
     # writer's own process (the same start token), not one that was given its pid later
-    alive = claims_running and (
-        not here
-        or (lock_held(spec.output) is not False and is_running(writer["pid"], writer["token"]))
+    alive = (
+        claims_running
+        and here
+        and lock_held(spec.output) is not False
+        and is_running(writer["pid"], writer["token"])
     )
     if alive:
         out["state"] = "running"
         out["running"] = writer["running"]
         if writer["hosts"]:
             out["hosts"] = writer["hosts"]
-        if not here:
-            age = time.time() - writer["updated"] if writer["updated"] is not None else None
-            heard = f"last heard from {clock(max(0.0, age))} ago" if age is not None else "unheard"
-            out["reason"] = f"on another host: not checked from here ({heard})"
         if writer["eta_s"] is not None and writer["updated"] is not None:
             out["eta_s"] = max(0.0, writer["eta_s"] - max(0.0, time.time() - writer["updated"]))
         return out
     if todo == 0:
         out["state"] = "finished"
+        return out
+    if claims_running and not here:  # its process cannot be checked from here
+        age = time.time() - writer["updated"] if writer["updated"] is not None else None
+        heard = f", last heard from {clock(max(0.0, age))} ago" if age is not None else ""
+        out["state"] = "unknown"
+        out["reason"] = (
+            f"the sweep on {writer['host']} said it was running{heard}; it may have stopped (a "
+            "writer on another host is not checked from here)"
+        )
         return out
     if claims_running:
         out["state"] = "died"  # killed (SIGKILL, a reboot) before it could say so
@@ -188,6 +196,8 @@ def format_status(status: dict) -> str:
                 f"  host {host['host']}: {workers} worker{'' if workers == 1 else 's'}, "
                 f"{host['done']} done there, {host['running']} running"
             )
+    elif state == "unknown":
+        lines.append(f"state unknown: {reason}")
     elif state == "died":
         lines.append(
             f"not running: the writer (pid {status['pid']} on {status['host']}) is gone; "
