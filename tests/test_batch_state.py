@@ -152,6 +152,28 @@ def test_a_reused_pid_is_not_a_running_writer(tmp_path, capsys):
         assert "is gone" in capsys.readouterr().out
 
 
+def test_a_running_sweeps_time_left_is_never_an_estimate_run_out(tmp_path, capsys):
+    """The writer said 100 s left: a minute later 40 s are left; once the 100 s have passed while
+    it still runs, no time left is given rather than "about 0:00:00 left"."""
+    path = write_spec(tmp_path, SPEC)
+    spec = batch.load_spec(path)
+    batch.run_sweep(batch.shard(spec, 1, 2), run_job=fake_ok, progress=quiet())
+    status_path = beside(spec.output, ".status.json")
+    written = json.loads(open(status_path).read())
+    if written["token"] is None:
+        pytest.skip("no /proc here: a pid's start time cannot be read")
+    with batch.ResultsFile(spec.output) as lock:
+        lock.take_lock()  # as the writer holds it while it runs
+        for ago, left in ((60, 40), (130, None)):
+            with open(status_path, "w") as f:
+                json.dump(dict(written, state="running", eta_s=100, updated=time.time() - ago), f)
+            status = status_of(path, capsys)
+            assert status["state"] == "running"
+            assert status["eta_s"] == (pytest.approx(left, abs=5) if left else None)
+            main(["batch", str(path), "--status"])
+            assert ("left" in capsys.readouterr().out) == bool(left)
+
+
 def test_a_writer_on_another_host_is_a_claim_not_a_running_sweep(tmp_path, capsys):
     """Another host's process cannot be checked from here: its old claim of running is given as
     a claim with its age, never as running, and the counts say finished once all is recorded."""

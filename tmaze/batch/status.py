@@ -141,7 +141,9 @@ def sweep_status(spec: Spec) -> dict:
         if writer["hosts"]:
             out["hosts"] = writer["hosts"]
         if writer["eta_s"] is not None and writer["updated"] is not None:
-            out["eta_s"] = max(0.0, writer["eta_s"] - max(0.0, time.time() - writer["updated"]))
+            left = writer["eta_s"] - max(0.0, time.time() - writer["updated"])
+            # an estimate run out while jobs still run says nothing true of the time left
+            out["eta_s"] = left if left > 0 else None
         return out
     if todo == 0:
         out["state"] = "finished"
