@@ -134,7 +134,9 @@ def test_the_status_file_and_the_lock_live_beside_the_real_file(tmp_path):
         (b"[" * 100_000 + b"]" * 100_000, "nested deeper than"),
         (b'{"a": ' * 100 + b"1" + b"}" * 100, "nested deeper than"),
         (b'{"job_id": "a", "x": NaN}', "NaN is not JSON"),
+        (b'{"job_id": "a", "x": -' + b"9" * 5000 + b"}", "line 1: an integer of 5000 digits"),
     ],
+    ids=["int", "list", "second-line", "deep-list", "deep-object", "nan", "long-int"],
 )
 def test_report_refuses_non_objects_and_over_deep_json_with_one_line(
     tmp_path, capsys, line, problem

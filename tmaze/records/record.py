@@ -24,6 +24,7 @@ import math
 import os
 import platform
 import socket
+import sys
 import time
 from dataclasses import asdict, fields, is_dataclass
 
@@ -300,15 +301,22 @@ def too_deep(value) -> bool:
 
 def parse_json(text: str | bytes):
     """The value of a JSON text, or raise ValueError with a short reason (bad JSON, not UTF-8,
-    nested deeper than MAX_DEPTH, NaN or Infinity)."""
+    nested deeper than MAX_DEPTH, NaN or Infinity, an integer too long to read)."""
 
     def refuse(word):
         raise ValueError(f"{word} is not JSON")
 
+    def integer(digits):
+        # int() refuses more digits than this (a guard against quadratic conversion), with
+        # advice meant for programmers
+        if len(digits.lstrip("-")) > sys.get_int_max_str_digits():
+            raise ValueError(f"an integer of {len(digits.lstrip('-'))} digits")
+        return int(digits)
+
     try:
         if isinstance(text, bytes):
             text = text.decode("utf-8")
-        value = json.loads(text, parse_constant=refuse)
+        value = json.loads(text, parse_constant=refuse, parse_int=integer)
     except UnicodeDecodeError:
         raise ValueError("not UTF-8 text") from None
     except json.JSONDecodeError as e:
