@@ -103,6 +103,21 @@ def test_scheduler_without_dask_is_refused_before_anything_is_written(tmp_path, 
     assert list((tmp_path / "out").iterdir()) == []  # no results file, no lock
 
 
+@pytest.mark.parametrize("address", ["foo", "tcp://", "tcp://[::1", "", "tcp://127.0.0.1:99999"])
+def test_a_malformed_scheduler_address_is_refused_before_anything_is_written(
+    tmp_path, capsys, address
+):
+    """Not checked at once, Dask's Client raises ValueError once the sweep runs (a traceback,
+    exit 1), and its half-made client hangs the exit for 20 s."""
+    pytest.importorskip("distributed", reason="the cluster extra is not installed")
+    path = write_spec(tmp_path, SPEC)
+    assert main(["batch", str(path), "--scheduler", address]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"tmaze: error: --scheduler {address!r}: not a Dask scheduler address")
+    assert err.count("\n") == 1
+    assert list((tmp_path / "out").iterdir()) == []  # no results file, no lock
+
+
 def test_a_spec_crossing_too_many_jobs_is_refused_before_expanding(tmp_path):
     with pytest.raises(TmazeError, match="repeats: 1000000000 repeats is more than 100000 jobs"):
         batch.load_spec(write_spec(tmp_path, SPEC.replace("repeats = 2", "repeats = 1000000000")))

@@ -65,7 +65,7 @@ def test_a_sweep_ended_by_an_error_is_stopped_with_the_error(tmp_path, capsys, m
         yield  # a generator, as run_dask is
 
     monkeypatch.setattr(batch.executors, "run_dask", unreachable)
-    monkeypatch.setattr(batch.executors, "require_dask", lambda: None)
+    monkeypatch.setattr(batch.executors, "check_scheduler", lambda address: None)
     path = write_spec(tmp_path, SPEC)
     assert main(["batch", str(path), "--scheduler", "tcp://127.0.0.1:9", "-q"]) == 1
     err = capsys.readouterr().err

@@ -223,6 +223,27 @@ def require_dask() -> None:
         raise TmazeError("--scheduler needs Dask: pip install 'tmaze[cluster]'") from None
 
 
+def check_scheduler(address: str) -> None:
+    """Refuse --scheduler at once (before anything is planned or written) when Dask is missing or
+    the address is not one a client can connect to: Dask's Client raises ValueError for it only
+    once the sweep runs, and its half-made client then hangs the exit."""
+    require_dask()
+    from distributed.comm.addressing import get_address_host_port
+
+    try:
+        host, port = get_address_host_port(address)
+        problem = None if host else "no host"
+        if not 0 < port < 65536:
+            problem = f"port {port} is outside 1..65535"
+    except ValueError as e:
+        problem = str(e)
+    if problem:
+        raise TmazeError(
+            f"--scheduler {address!r}: not a Dask scheduler address ({problem}); "
+            "expected tcp://HOST:PORT"
+        )
+
+
 RESULT_WAIT_S = 5.0
 """How long the Dask executor waits to fetch a finished batch's results before polling again."""
 
@@ -267,7 +288,7 @@ def run_dask(
     distributed Security) is the client's TLS; `on_worker(job, name)` hears which worker runs
     each job, and which ran it just before it is yielded; `resources` are the Dask worker
     resources each batch takes."""
-    require_dask()
+    check_scheduler(scheduler)
     from distributed import Client
 
     try:

@@ -176,10 +176,10 @@ def _load(args):
 
     from tmaze import batch
 
-    if args.scheduler:
-        from tmaze.batch.executors import require_dask
+    if args.scheduler is not None:  # `--scheduler ''` is a mistake, not "no scheduler"
+        from tmaze.batch.executors import check_scheduler
 
-        require_dask()  # before anything is planned or written
+        check_scheduler(args.scheduler)  # before anything is planned or written
     if args.json and not args.status:
         raise TmazeError("--json goes with --status")
     spec = batch.load_spec(args.spec, output=args.output)
