@@ -118,6 +118,14 @@ def test_a_malformed_scheduler_address_is_refused_before_anything_is_written(
     assert list((tmp_path / "out").iterdir()) == []  # no results file, no lock
 
 
+def test_threads_past_the_cap_are_refused_before_any_job_runs(tmp_path, capsys):
+    """Not refused at once, every job fails on them and is recorded as failed."""
+    path = write_spec(tmp_path, SPEC)
+    assert main(["batch", str(path), "--threads", "99999"]) == 2
+    assert capsys.readouterr().err == "tmaze: error: --threads must be in 1..1024, not 99999\n"
+    assert list((tmp_path / "out").iterdir()) == []  # no results file, no lock
+
+
 def test_a_spec_crossing_too_many_jobs_is_refused_before_expanding(tmp_path):
     with pytest.raises(TmazeError, match="repeats: 1000000000 repeats is more than 100000 jobs"):
         batch.load_spec(write_spec(tmp_path, SPEC.replace("repeats = 2", "repeats = 1000000000")))

@@ -180,6 +180,10 @@ def _load(args):
         from tmaze.batch.executors import check_scheduler
 
         check_scheduler(args.scheduler)  # before anything is planned or written
+    if args.threads is not None:
+        from tmaze.engine.runtime import check_threads
+
+        check_threads(args.threads)  # else every job fails on it, each recorded as failed
     if args.json and not args.status:
         raise TmazeError("--json goes with --status")
     spec = batch.load_spec(args.spec, output=args.output)
