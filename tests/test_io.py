@@ -33,6 +33,16 @@ def test_atomic_write_text_and_bytes(tmp_path):
     assert path.stat().st_mode & 0o777 == 0o666 & ~umask
 
 
+def test_atomic_write_takes_any_name_the_file_system_takes(tmp_path):
+    """The temporary file beside the target (`.NAME.` and mkstemp's part) fits the name limit
+    too: a name of the limit's length is written, and twice (a replace), with no temporary left."""
+    path = tmp_path / ("y" * os.pathconf(tmp_path, "PC_NAME_MAX"))
+    atomic_write(path, b"one")
+    atomic_write(path, b"two")
+    assert path.read_bytes() == b"two"
+    assert os.listdir(tmp_path) == [path.name]
+
+
 def test_a_replaced_file_keeps_its_permissions(tmp_path):
     path = tmp_path / "f.txt"
     path.write_text("old")

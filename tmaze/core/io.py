@@ -25,6 +25,7 @@ exist".
 
 import contextlib
 import errno
+import hashlib
 import json
 import os
 import stat
@@ -141,6 +142,28 @@ def real_target(path) -> str:
         return os.path.realpath(os.fspath(path))
     except OSError:  # a part of it cannot be looked at (/proc/1/fd/0 without the right): as is
         return os.path.abspath(os.fspath(path))
+
+
+def fitting_name(folder: str, name: str, end: str = "", room: int = 0) -> str:
+    """`name + end`, or when that is past the name limit of `folder`'s file system (less `room`
+    bytes kept for a caller's own additions), `name` cut short, then `~`, a digest of the whole
+    `name`, and `end`: a name made from a valid one (a dot before it, a suffix after) stays
+    valid, and distinct names stay distinct."""
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):  # no such folder yet, or no pathconf here
+        limit = 255
+    limit -= room
+    if len(os.fsencode(name + end)) <= limit:
+        return name + end
+    tail = f"~{hashlib.sha256(os.fsencode(name)).hexdigest()[:16]}{end}"
+    while name and len(os.fsencode(name + tail)) > limit:
+        name = name[:-1]  # by characters, never through a multibyte one
+    return name + tail
+
+
+_MKSTEMP_ROOM = len("12345678.tmp")
+"""Bytes that mkstemp adds after atomic_open's prefix: its 8 random characters and `.tmp`."""
 
 
 def _probe(folder: str, name: str, make=tempfile.mkstemp) -> None:
@@ -277,7 +300,8 @@ def atomic_open(path, mode: str = "w", encoding: str | None = "utf-8") -> Iterat
     if not os.path.isdir(folder):
         raise TmazeError(f"{name}: cannot write: {_not_a_folder(folder)}")
     try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + base + ".", suffix=".tmp")
+        prefix = fitting_name(folder, "." + base, ".", room=_MKSTEMP_ROOM)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=prefix, suffix=".tmp")
     except OSError as e:
         raise _os_error(name, e, f"create files in {folder}") from None
     try:
