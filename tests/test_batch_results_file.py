@@ -125,6 +125,28 @@ def test_the_status_file_and_the_lock_live_beside_the_real_file(tmp_path):
     assert (tmp_path / "out" / ".results.jsonl.lock").exists()
 
 
+def test_a_name_at_the_limit_gets_its_lock_and_status_with_shorter_names(tmp_path):
+    """`.NAME.lock` and `.NAME.status.json` of a results file whose own name is as long as the
+    file system allows: shortened, distinct for names that differ only at the end, and the lock
+    still refuses a second writer."""
+    from helpers import SPEC, fake_ok, quiet, write_spec
+
+    from tmaze.batch.results import beside, read_status
+
+    stem = "x" * (os.pathconf(tmp_path, "PC_NAME_MAX") - len(".jsonl") - 1)
+    path = tmp_path / f"{stem}a.jsonl"
+    spec = batch.load_spec(write_spec(tmp_path, SPEC), output=str(path))
+    summary = batch.run_sweep(spec, run_job=fake_ok, progress=quiet())
+    assert (summary.ran, summary.failed) == (12, 0)
+    assert read_status(path)["state"] == "finished"
+    lock = beside(path, ".lock")
+    assert os.path.exists(lock) and lock != beside(tmp_path / f"{stem}b.jsonl", ".lock")
+    with ResultsFile(path) as first:
+        first.open()
+        with pytest.raises(TmazeError, match="another tmaze batch is writing it"):
+            ResultsFile(path).open()
+
+
 @pytest.mark.parametrize(
     "line, problem",
     [

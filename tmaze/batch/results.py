@@ -11,7 +11,7 @@ at most the running jobs and can only tear the last line. Opening it:
 
 The lock (`.NAME.lock`) and the status file (`.NAME.status.json`, which `--status` reads while the
 sweep runs) are named after the real file, so a second writer through another name or a symlink
-is refused too.
+is refused too; a NAME too long for them is shortened with a digest of it (`beside`).
 """
 
 import contextlib
@@ -35,9 +35,13 @@ from tmaze.records.record import (
 
 
 def beside(path, suffix: str) -> str:
-    """`.NAME<suffix>` next to the real file `path` names (through symlinks)."""
+    """`.NAME<suffix>` next to the real file `path` names (through symlinks); when that is past the
+    file system's name limit, NAME is cut short and followed by a digest of the whole of it
+    (tmaze.core.io.fitting_name)."""
+    from tmaze.core.io import fitting_name
+
     folder, name = os.path.split(os.path.realpath(os.fspath(path)))
-    return os.path.join(folder, f".{name}{suffix}")
+    return os.path.join(folder, fitting_name(folder, f".{name}", suffix))
 
 
 @dataclass
