@@ -1,7 +1,8 @@
 """The results file under hostile input and faults :
 someone's file is refused and left untouched, a record missing its newline is kept, only a truly
 torn tail is removed (kept beside the file), repairs go through symlinks to the real file, one
-writer whatever the name, strict JSON, report merges and deduplicates. Ends with fuzz tests."""
+writer whatever the name (a symlink, a hard link), strict JSON, report merges and deduplicates.
+Ends with fuzz tests."""
 
 import json
 import math
@@ -113,6 +114,23 @@ def test_one_writer_whatever_the_name_symlink_or_relative(tmp_path, monkeypatch)
         for other in (link, "r.jsonl", "./r.jsonl"):
             with pytest.raises(TmazeError, match="another tmaze batch is writing it"):
                 ResultsFile(other).open()
+
+
+@pytest.mark.parametrize("torn", [b"", b'{"job_id": "c", "sta'], ids=["as-is", "repaired"])
+def test_one_writer_through_a_hard_link_too(tmp_path, torn):
+    """The lock file is named after one name; the writer also locks the file itself, and after
+    a repair (a rename) the new file it appends to."""
+    real = tmp_path / "r.jsonl"
+    real.write_bytes(A + torn)
+    with ResultsFile(real) as first:
+        first.open()
+        hard = tmp_path / "hard.jsonl"
+        os.link(real, hard)
+        with pytest.raises(TmazeError, match="another tmaze batch is writing it"):
+            ResultsFile(hard).open()
+        assert not (tmp_path / ".hard.jsonl.lock").exists()  # the refused writer's, removed
+        first.append({"job_id": "d", "status": "ok"})
+    assert open_results(hard) == ["a", "d"]
 
 
 def test_the_status_file_and_the_lock_live_beside_the_real_file(tmp_path):

@@ -11,7 +11,9 @@ at most the running jobs and can only tear the last line. Opening it:
 
 The lock (`.NAME.lock`) and the status file (`.NAME.status.json`, which `--status` reads while the
 sweep runs) are named after the real file, so a second writer through another name or a symlink
-is refused too; a NAME too long for them is shortened with a digest of it (`beside`).
+is refused too; a NAME too long for them is shortened with a digest of it (`beside`). The writer
+also holds an flock on the results file itself, taken before it reads or repairs anything, which
+refuses a second writer through a hard link.
 """
 
 import contextlib
@@ -210,6 +212,20 @@ def _fsync_dir(folder: str) -> None:
             os.close(fd)
 
 
+def _try_flock(fd: int) -> bool:
+    """Take an exclusive flock on `fd` without waiting; False when another holds it (True where
+    there are no flocks: not POSIX)."""
+    try:
+        import fcntl
+    except ImportError:
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return False
+    return True
+
+
 class ResultsFile:
     """The JSONL results of a sweep, opened for appending by one writer (an exclusive lock).
 
@@ -232,6 +248,7 @@ class ResultsFile:
         from tmaze.core.io import atomic_write
 
         self.take_lock()
+        self._file = self._open_locked()  # before reading: a second writer repairs nothing
         try:
             contents = read_contents(self.path)
         except TmazeError:  # someone's file, left untouched: and no lock file left beside it
@@ -245,18 +262,35 @@ class ResultsFile:
                 r for r in records if not (r.get("status") == "failed" and r["job_id"] in drop)
             ]
             atomic_write(os.path.realpath(self.path), b"".join(jsonl_line(r) for r in records))
+        if not os.path.samestat(os.fstat(self._file.fileno()), os.stat(self.path)):
+            # rewritten by a rename: append to the new file, locked before the old is let go
+            old, self._file = self._file, self._open_locked()
+            old.close()
+        return records
+
+    def _open_locked(self):
+        """The results file, opened for appending, with an flock held on it. The lock file is
+        named after one name of the file: this lock refuses a second writer through another
+        name of it (a hard link)."""
         existed = os.path.exists(self.path)
         try:
-            self._file = os.fdopen(open_for_append(self.path), "ab", buffering=0)
+            file = os.fdopen(open_for_append(self.path), "ab", buffering=0)
         except OSError as e:
             raise _write_error(self.path, e, "cannot write") from None
         if not existed:
             _fsync_dir(os.path.dirname(os.path.realpath(self.path)))  # the new name is durable
-        return records
+        if not _try_flock(file.fileno()):
+            file.close()
+            self._remove_new_lock()
+            raise TmazeError(
+                f"{self.path}: another tmaze batch is writing it (through another name: "
+                "a hard link)"
+            )
+        return file
 
     def take_lock(self) -> None:
         try:
-            import fcntl
+            import fcntl  # noqa: F401  (only whether flocks exist here)
         except ImportError:  # not POSIX: no lock, single writer is the user's business
             return
         lock_path = beside(self.path, ".lock")
@@ -267,9 +301,7 @@ class ResultsFile:
             self._lock = os.fdopen(open_for_append(lock_path), "a")
         except OSError as e:
             raise _write_error(lock_path, e, "cannot create lock file") from None
-        try:
-            fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        if not _try_flock(self._lock.fileno()):
             self._lock.close()
             self._lock = None
             raise TmazeError(
