@@ -124,6 +124,10 @@ def test_threads_past_the_cap_are_refused_before_any_job_runs(tmp_path, capsys):
     assert main(["batch", str(path), "--threads", "99999"]) == 2
     assert capsys.readouterr().err == "tmaze: error: --threads must be in 1..1024, not 99999\n"
     assert list((tmp_path / "out").iterdir()) == []  # no results file, no lock
+    spec = batch.load_spec(path)  # the Python API alike: a ValueError, nothing written
+    with pytest.raises(ValueError, match="threads must be in 1..1024, not 99999"):
+        batch.run_sweep(spec, threads=99999, progress=quiet())
+    assert list((tmp_path / "out").iterdir()) == []
 
 
 def test_a_spec_crossing_too_many_jobs_is_refused_before_expanding(tmp_path):

@@ -282,6 +282,10 @@ def run_sweep(
     the results file's lock handed over by a starting command (tmaze.batch.detach), and
     `on_open()` is called once the results file is open and locked. `hosts` (a
     tmaze.batch.ssh_cluster.Plan) runs the jobs on a Dask cluster over SSH started for them."""
+    if threads:  # else every job fails on it, each recorded as failed
+        from tmaze.engine.runtime import check_threads
+
+        check_threads(threads)
     # the packed engine stands in for the default job runner only (not for one a caller replaced)
     default_runner = run_job is None and executors.run_payload is worker.run_payload
     run_job = run_job or executors.run_payload
