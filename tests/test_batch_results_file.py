@@ -73,6 +73,17 @@ def test_only_a_torn_tail_is_removed_and_its_bytes_are_kept_beside(tmp_path, cap
     assert (tmp_path / ".r.jsonl.torn").read_bytes() == torn + b"\n"
 
 
+def test_a_record_of_an_unknown_status_is_refused_as_report_refuses_it(tmp_path):
+    """Done ('ok') and to run again ('failed') are the statuses a sweep writes: a record with
+    another is not counted as done by batch while report refuses it."""
+    path = tmp_path / "r.jsonl"
+    content = A + b'{"job_id": "b", "status": "maybe"}\n'
+    path.write_bytes(content)
+    with pytest.raises(TmazeError, match=r"r.jsonl:2: status must be 'ok' or 'failed', not 'may"):
+        open_results(path)
+    assert path.read_bytes() == content
+
+
 def test_a_torn_first_write_is_torn_not_someone_elses_file(tmp_path):
     path = tmp_path / "r.jsonl"
     path.write_bytes(b'{"job_id": "a", "st')

@@ -109,6 +109,10 @@ def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
         record = parse_record(raw, f"{path}:{lineno}")
         if require_job_id and not isinstance(record.get("job_id"), str):
             raise TmazeError(f"{path}:{lineno}: not a batch record (no job_id)")
+        if record.get("status") not in (None, "ok", "failed"):  # done, or to run again
+            raise TmazeError(
+                f"{path}:{lineno}: status must be 'ok' or 'failed', not {record['status']!r}"
+            )
         out.records.append(record)
         kept.append(raw)
     out.kept = b"".join(raw + b"\n" for raw in kept)
