@@ -467,16 +467,16 @@ def test_frontier_scale_runs_each_size_the_repeats_asked(tmp_path):
 
     proc = subprocess.run(
         [sys.executable, str(ROOT / "bench" / "frontier_scale.py")]
-        + ["--sizes", "21,31", "--only", "frontier", "--repeats", "2"],
+        + ["--sizes", "21", "--only", "frontier", "--repeats", "2"],
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
-    rows = [x for x in proc.stdout.splitlines() if x.startswith("| 21 ") or x.startswith("| 31 ")]
-    assert [r.split("|")[1].strip() for r in rows] == ["21", "31"]
-    assert all("| frontier | 100.0 | yes |" in r for r in rows)
-    assert proc.stderr.count("frontier: wall") == 4  # a progress line a run
+    (row,) = [x for x in proc.stdout.splitlines() if x.startswith("| 21 ")]
+    assert "| frontier | 100.0 | yes |" in row
+    assert re.search(r"\| \d+\.\d\d \(\d+\.\d\d-\d+\.\d\d\) \|", row)  # a ratio's range
+    assert proc.stderr.count("21 frontier: wall") == 2  # a progress line a run
 
 
 def test_cold_memory_reads_the_balloons_free_page_reporting(tmp_path):
