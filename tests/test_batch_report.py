@@ -96,7 +96,7 @@ def test_the_heading_names_the_maze_files_learned(tmp_path, capsys):
         (
             '"status": "ok"',
             '"status": "maybe"',
-            "status of a run's record must be 'ok', not 'maybe'",
+            "status must be ok or failed, not 'maybe'",  # the results file's own check
         ),
     ],
 )

@@ -79,7 +79,7 @@ def test_a_record_of_an_unknown_status_is_refused_as_report_refuses_it(tmp_path)
     path = tmp_path / "r.jsonl"
     content = A + b'{"job_id": "b", "status": "maybe"}\n'
     path.write_bytes(content)
-    with pytest.raises(TmazeError, match=r"r.jsonl:2: status must be 'ok' or 'failed', not 'may"):
+    with pytest.raises(TmazeError, match=r"r.jsonl:2: status must be ok or failed, not 'maybe'"):
         open_results(path)
     assert path.read_bytes() == content
 

@@ -1,13 +1,11 @@
 """The results file of a sweep: JSON Lines, one record per finished job, one writer at a time.
 
 `ResultsFile` appends one line per finished job (one write, flushed and fsynced), so a crash loses
-at most the running jobs and can only tear the last line. Opening it:
-- refuses a file that is not a tmaze results file (no line of it is a record with a job_id),
-  leaving it untouched;
-- keeps a last record whose newline is missing (the newline is restored);
-- removes only a truly torn tail (bytes that are not a whole record after the last record), and
-  keeps those bytes beside the file in `.NAME.torn`;
-- repairs the real file when the name is a symlink, never the link itself.
+at most the running jobs and can only tear the last line. Opening it refuses a file that is not a
+tmaze results file (no line of it is a record with a job_id), leaving it untouched; keeps a last
+record whose newline is missing (restoring the newline); removes only a truly torn tail (bytes
+that are not a whole record after the last record), keeping them beside the file in
+`.NAME.torn`; and repairs the real file when the name is a symlink, never the link itself.
 
 The lock (`.NAME.lock`) and the status file (`.NAME.status.json`, which `--status` reads while the
 sweep runs) are named after the real file, so a second writer through another name or a symlink
@@ -68,8 +66,7 @@ def _is_record(raw: bytes, require_job_id: bool) -> bool:
 
 
 def _not_results(path, problem: str, for_batch: bool) -> TmazeError:
-    """Someone else's file: `tmaze batch` leaves it untouched and can be given another -o FILE
-    (`tmaze report`, which writes nothing and has no -o, just says what it is)."""
+    """Someone else's file: batch leaves it untouched (give another -o FILE); report says so."""
     hint = "; left untouched: give another -o FILE" if for_batch else ""
     return TmazeError(f"{path}: not a tmaze results file ({problem}){hint}")
 
@@ -109,10 +106,9 @@ def scan(path, data: bytes, require_job_id: bool = True) -> Contents:
         record = parse_record(raw, f"{path}:{lineno}")
         if require_job_id and not isinstance(record.get("job_id"), str):
             raise TmazeError(f"{path}:{lineno}: not a batch record (no job_id)")
-        if record.get("status") not in (None, "ok", "failed"):  # done, or to run again
-            raise TmazeError(
-                f"{path}:{lineno}: status must be 'ok' or 'failed', not {record['status']!r}"
-            )
+        status = record.get("status")
+        if status not in (None, "ok", "failed"):  # done, or to run again
+            raise TmazeError(f"{path}:{lineno}: status must be ok or failed, not {status!r}")
         out.records.append(record)
         kept.append(raw)
     out.kept = b"".join(raw + b"\n" for raw in kept)
