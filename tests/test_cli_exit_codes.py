@@ -103,6 +103,9 @@ CASES = [
     (["bench", "--sizes", "7:1000000000000"], 2, "err", "more than --max-cells"),
     (["bench", "--json", "{NODIR}"], 2, "err", "tmaze: error: {NODIR}: cannot write"),
     ([], 2, "err", "usage: tmaze"),
+    (["train", "{M7}", "--gamma", "nan"], 2, "err", "--gamma: expected a finite number, not 'nan'"),
+    (["train", "{M7}", "--epsiodes", "3"], 2, "err", "(did you mean '--episodes'?)"),
+    (["generate"], 2, "err", "required: SIZE (see `tmaze generate --help`)"),
 ]
 
 
@@ -113,8 +116,8 @@ def test_cli_table(files, capsys, argv, code, stream, text):
     assert got == code, (out, err)
     assert text.format(**files) in (out if stream == "out" else err)
     assert "Traceback" not in err
-    if code == 2 and "error:" in err:
-        assert len(err.strip().splitlines()) == 1 or err.startswith("usage:")
+    if code == 2 and "error:" in err:  # argparse's usage errors too: one line, no usage block
+        assert len(err.strip().splitlines()) == 1 and err.startswith("tmaze: error: ")
     assert not files["OUT"].exists()
 
 

@@ -42,13 +42,17 @@ COMMANDS = [
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with a "did you mean" on a mistyped choice (argparse 3.12+ does this for some)."""
+    """argparse whose usage errors are one line, as every other error of the CLI, with a "did you
+    mean" on a mistyped choice (argparse 3.12+ does this for some)."""
 
     def error(self, message):
         m = re.match(r"argument .*: invalid choice: '([^']*)' \(choose from (.*)\)$", message)
         if m and "did you mean" not in message:
             message += did_you_mean(m.group(1), re.findall(r"'([^']*)'", m.group(2)))
-        super().error(message)
+        if "did you mean" not in message:
+            message += f" (see `{self.prog} --help`)"
+        # argparse's own prints the whole usage first: a dozen lines around the one that matters
+        self.exit(2, f"{PROG}: error: {message}\n")
 
     def _print_message(self, message, file=None):
         # argparse swallows OSError here: `tmaze --help > /dev/full` would exit 0 having printed
