@@ -498,6 +498,30 @@ async def test_every_footer_binding_does_what_it_says(tmp_path):
 
 
 @sync
+async def test_the_policy_is_not_saved_over_the_maze_file(tmp_path):
+    """`w` refuses the maze's own file (by name or through a symlink), as `tmaze train --save`
+    does: the file is still the maze afterwards."""
+    maze_file = tmp_path / "m7.txt"
+    maze_file.write_text((DATA / "maze7x7.txt").read_text())
+    (tmp_path / "link.npz").symlink_to(maze_file)
+    app = make_app(load(maze_file), tiny_config(), autostart=True)
+    async with app.run_test(size=SIZE) as pilot:
+        await wait_for(pilot, app, lambda: app.state == "done", "the learning")
+        for target in (maze_file, tmp_path / "link.npz"):
+            await pilot.press("w")
+            app.screen.query_one("#path").value = str(target)
+            await pilot.press("enter")
+
+            def refused():
+                return any("would overwrite the maze file" in n.message for n in app._notifications)
+
+            await wait_for(pilot, app, refused, "the refusal")
+            app._notifications.clear()
+        await pilot.press("q")
+    assert load(maze_file).grid.shape == (7, 7)
+
+
+@sync
 async def test_open_a_bad_file_is_a_notification(tmp_path):
     bad = tmp_path / "bad.txt"
     bad.write_text("#####\n#S x#\n#####\n")

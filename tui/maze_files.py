@@ -87,8 +87,11 @@ class MazeFiles:
         if not path or self.learner is None:
             return
         try:
+            from tmaze.core.io import check_distinct
             from tmaze.learning import policy as policy_module
 
+            if Path(self.maze.source).exists():  # as `tmaze train --save` refuses its maze file
+                check_distinct([("maze file", self.maze.source)], [("policy file", path)])
             policy_module.save(self.learner.policy(), path)
         except (TmazeError, OSError, RuntimeError) as error:  # RuntimeError: not started yet
             self.notify(str(error), title="cannot save", severity="error", timeout=8)
