@@ -27,6 +27,15 @@ def test_refuses_without_a_terminal(capsys):
     assert "ssh -t" in err and "tmaze train" in err
 
 
+@pytest.mark.parametrize("stream", ["stdin", "stdout", "stderr"])
+def test_refuses_unless_every_standard_stream_is_a_terminal(monkeypatch, capsys, stream):
+    """Textual draws on stderr: `tmaze tui M 2>log` would fill the log with escape codes."""
+    for name in ("stdin", "stdout", "stderr"):
+        monkeypatch.setattr(getattr(sys, name), "isatty", lambda n=name: n != stream, raising=False)
+    assert main(["tui", str(DATA / "maze7x7.txt")]) == 2
+    assert "needs a terminal" in capsys.readouterr().err
+
+
 def test_installed_command_in_a_pipe_writes_no_escape_codes():
     run = subprocess.run(
         [TMAZE, "tui"], capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL
@@ -186,8 +195,8 @@ def captured_app(monkeypatch):
     def fake_run(app, *args, **kwargs):
         seen["app"] = app
 
-    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)
-    monkeypatch.setattr(sys.stdin, "isatty", lambda: True, raising=False)
+    for stream in (sys.stdin, sys.stdout, sys.stderr):
+        monkeypatch.setattr(stream, "isatty", lambda: True, raising=False)
     monkeypatch.setattr(tui.app.TmazeApp, "run", fake_run)
     monkeypatch.setattr(tui.compare.CompareApp, "run", fake_run)
     return seen
@@ -230,7 +239,8 @@ def test_compare_mode_gets_the_single_views_display_options(captured_app, capsys
     """--ascii, --paused, --speed and --fps reach compare mode as they reach the single view;
     after the screen closes compare mode says of each variant whether it finished, the single
     view says nothing without a finished run."""
-    monkeypatch.setattr(sys.stdout, "isatty", lambda: True, raising=False)  # capsys' stdout
+    for stream in (sys.stdout, sys.stderr):  # capsys' streams
+        monkeypatch.setattr(stream, "isatty", lambda: True, raising=False)
     shown = ["--ascii", "--paused", "--speed", "2", "--fps", "5"]
     maze = str(DATA / "maze15x15.txt")
     apps = []

@@ -139,10 +139,11 @@ def cmd_tui(args) -> int:
         from tui.serve import serve
 
         return serve(getattr(args, "argv", sys.argv[1:]), args.host, args.port)
-    if not (sys.stdout.isatty() and sys.stdin.isatty()) and not under_web_driver():
-        # Textual would write escape codes into the pipe and exit 0.
+    streams = (sys.stdin, sys.stdout, sys.stderr)  # Textual draws on stderr, reads stdin
+    if not all(s is not None and s.isatty() for s in streams) and not under_web_driver():
+        # Textual would write escape codes into the pipe or the log, and exit 0.
         raise TmazeError(
-            "tmaze tui needs a terminal (stdin and stdout are not both a TTY): "
+            "tmaze tui needs a terminal (stdin, stdout and stderr are not all a TTY): "
             "use ssh -t, or tmaze train for headless runs"
         )
     colours = colour_level()
