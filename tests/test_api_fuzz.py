@@ -112,6 +112,32 @@ def policy():
     return tmaze.train(M7, episodes=50, agents=1, threads=1, seed=1).policy
 
 
+@pytest.fixture(scope="module")
+def learner():
+    learner = tmaze.Learner(M7, tmaze.make_config(episodes=50, agents=1, threads=1, seed=1))
+    list(learner.run())
+    return learner
+
+
+@FUZZ
+@given(CELLS)
+def test_a_learners_greedy_path_starts_at_a_free_cell_or_is_refused(learner, cell):
+    path = refused(learner.greedy_path_from, cell)
+    if path is not None:
+        assert tuple(path[0]) == tuple(cell) and M7.grid[tuple(path[0])] == 1
+        assert ((0 <= path) & (path < M7.grid.shape)).all()
+
+
+def test_a_learners_greedy_path_refuses_a_cell_off_the_maze_by_name(learner):
+    for cell in ((-1, -1), (10**6, 10**6), (10**30, 1)):
+        with pytest.raises(TmazeError, match=r"cell \(.*\) is outside"):
+            learner.greedy_path_from(cell)
+    with pytest.raises(TmazeError, match=r"cell \(0,0\) is on a wall"):
+        learner.greedy_path_from((0, 0))
+    with pytest.raises(TmazeTypeError, match="cell must be a"):
+        learner.greedy_path_from((1.5, 1))
+
+
 def test_the_examples_of_bad_arguments():
     with pytest.raises(TmazeTypeError, match="config must be a tmaze.LearnConfig.*preset='table1'"):
         tmaze.train(M7, config="table1")

@@ -30,7 +30,7 @@ from tmaze.core.config import (  # noqa: F401  (re-exported: the config's histor
     resolve,
     validate,
 )
-from tmaze.core.maze import Maze
+from tmaze.core.maze import Maze, free_cell
 from tmaze.engine import Engine, EngineParams, readings
 from tmaze.learning.policy import Policy
 from tmaze.learning.reach import Reach
@@ -423,9 +423,11 @@ class Learner:
     def greedy_path_from(self, cell: tuple[int, int]) -> np.ndarray:
         """(L, 2) int32 row, col of the greedy path from `cell`, by the snapshot's rule (first
         best available action); it ends at the goal when the policy leads there. Call it on the
-        thread that runs the learner (it shares the engine's path buffer)."""
+        thread that runs the learner (it shares the engine's path buffer). `cell` must be a free
+        cell of the maze (TmazeError, TmazeTypeError otherwise)."""
+        r, c = free_cell("cell", cell, self.maze.grid, self.maze.source)
         w = self.maze.width
-        path = self._started_engine().greedy_path(cell[0] * w + cell[1], self.maze.free_cells)
+        path = self._started_engine().greedy_path(r * w + c, self.maze.free_cells)
         return np.stack([path // w, path % w], axis=1).astype(np.int32)
 
     def policy(self) -> Policy:
