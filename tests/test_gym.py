@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from helpers import DATA, ROOT
 
-from tmaze.core.errors import TmazeError
+from tmaze.core.errors import TmazeError, TmazeTypeError
 from tmaze.core.maze import load
 from tmaze.core.metrics import bfs_distances
 
@@ -100,6 +100,23 @@ def test_varied_starts_follow_the_seed():
     again = [env.reset(seed=s)[1]["cell"] for s in range(8)]
     assert first == again and len(set(first)) > 1
     assert tmaze.gym.MazeEnv(load(MAZE7)).maze.goal not in first
+
+
+def test_a_numpy_integer_seed_is_the_same_seed():
+    env = tmaze.gym.MazeEnv(load(MAZE7), start="varied")
+    cells = [env.reset(seed=seed)[1]["cell"] for seed in (3, np.int64(3), np.uint64(3))]
+    assert cells[0] == cells[1] == cells[2]
+    with pytest.raises(TmazeTypeError, match="seed must be an integer"):
+        env.reset(seed=np.float64(3))
+
+
+@pytest.mark.parametrize("action", [True, False, np.True_, np.False_])
+def test_a_bool_is_not_an_action(action):
+    env = tmaze.gym.MazeEnv(load(MAZE7))
+    env.reset(seed=0)
+    with pytest.raises(TmazeTypeError, match="action must be an integer"):
+        env.step(action)
+    assert env.cell == load(MAZE7).start and env.step(np.int64(1))[4]["moves"] == 1
 
 
 def test_render_modes():

@@ -139,8 +139,8 @@ class MazeEnv(gymnasium.Env):
     # -- the Gymnasium interface ------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if seed is not None:
-            _integer_arg("seed", seed, 0, 2**64 - 1)
+        if seed is not None:  # Gymnasium's seeding takes only a Python int: numpy's converted
+            seed = _integer_arg("seed", seed, 0, 2**64 - 1)
         if options is not None and not isinstance(options, dict):
             raise TmazeTypeError(
                 f"{ENV_ID}: reset options must be a dict (or None), not {options!r}"
@@ -168,6 +168,8 @@ class MazeEnv(gymnasium.Env):
             raise TmazeError(
                 f"{ENV_ID}: the episode has ended ({self._ended}); call reset() before step()"
             )
+        if isinstance(action, (bool, np.bool_)):  # Discrete(4) takes True, an int, for 1
+            raise TmazeTypeError(f"{ENV_ID}: action must be an integer, not {action!r}")
         if not self.action_space.contains(action):
             raise TmazeError(f"{ENV_ID}: action {action!r} is not one of 0, 1, 2, 3")
         dr, dc = STEPS[int(action)]
