@@ -159,6 +159,30 @@ def test_the_examples_of_bad_arguments():
         tmaze.figure3(repeats=10**9)
 
 
+@pytest.mark.parametrize("shortest", ["x", "BFS", -5, 0, True, 1.5, 10**30, M7.free_cells])
+def test_a_learner_refuses_a_wrong_shortest_by_name(shortest):
+    with pytest.raises(TmazeError, match="Learner: shortest must be"):
+        tmaze.Learner(M7, LearnConfig(), shortest=shortest)
+
+
+def test_a_learners_shortest_is_the_one_its_result_reports():
+    bfs = tmaze.train(M7, episodes=5, agents=1, threads=1).shortest_path_length
+    config = tmaze.make_config(episodes=2000, agents=1, threads=1, seed=1, until="optimal")
+    for shortest, expected in ((None, None), ("bfs", bfs), (np.int64(bfs), bfs)):
+        learner = tmaze.Learner(M7, config, shortest=shortest)
+        list(learner.run())
+        found = learner.result().shortest_path_length
+        assert found == expected and type(found) is type(expected)
+    assert learner.result().stop_reason == "optimal"
+
+
+@pytest.mark.parametrize("chunk_s", [math.nan, math.inf, -0.05, 0, "x", True, None])
+def test_a_learners_run_refuses_a_wrong_chunk_s_by_name(chunk_s):
+    learner = tmaze.Learner(M7, tmaze.make_config(episodes=5, agents=1, threads=1))
+    with pytest.raises(TmazeError, match="Learner.run: chunk_s must be"):
+        next(learner.run(chunk_s=chunk_s))
+
+
 # -- generate and the experiments' plan ----------------------------------------------------------
 
 

@@ -27,7 +27,6 @@ Rendering: `render_mode="ansi"` gives text (`#` wall, `G` goal, `A` the agent); 
 nothing here imports Taichi.
 """
 
-import math
 import numbers
 import os
 
@@ -41,6 +40,7 @@ except ImportError as e:  # the optional extra is missing: say how to get it
         'tmaze.gym needs gymnasium, which is not installed: pip install "tmaze[gym]"'
     ) from e
 
+from tmaze.core.args import number_arg
 from tmaze.core.config import LearnConfig
 from tmaze.core.errors import TmazeError, TmazeTypeError
 from tmaze.core.limits import MAX_IMAGE_BYTES
@@ -77,11 +77,7 @@ def _integer_arg(name: str, value, lo: int, hi: int) -> int:
 
 def _finite_arg(name: str, value) -> float:
     """`value` as a finite float; TmazeTypeError for a non-number, TmazeError for nan or inf."""
-    if not isinstance(value, numbers.Real) or isinstance(value, bool):
-        raise TmazeTypeError(f"{ENV_ID}: {name} must be a number, not {value!r}")
-    if not math.isfinite(value):
-        raise TmazeError(f"{ENV_ID}: {name} must be a finite number, not {value!r}")
-    return float(value)
+    return number_arg(ENV_ID, name, value)
 
 
 class MazeEnv(gymnasium.Env):

@@ -3,6 +3,7 @@ TypeError) for the wrong type or TmazeError (a ValueError) for a wrong value, wi
 the function and the argument. Never a bare AttributeError, KeyError or IndexError from deep
 inside for a caller's mistake."""
 
+import math
 import numbers
 import os
 
@@ -28,6 +29,17 @@ def int_arg(where: str, name: str, value, lo: int, hi: int | None = None) -> int
         bound = f"{lo}..{hi}" if hi is not None else f">= {lo}"
         raise TmazeError(f"{where}: {name} must be {bound}, not {value}")
     return int(value)
+
+
+def number_arg(where: str, name: str, value, positive: bool = False) -> float:
+    """A finite real number (numpy's too; not a bool), > 0 when `positive`, as a float."""
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        raise TmazeTypeError(f"{where}: {name} must be a number, not {value!r}")
+    if not math.isfinite(value):
+        raise TmazeError(f"{where}: {name} must be a finite number, not {value!r}")
+    if positive and not value > 0:
+        raise TmazeError(f"{where}: {name} must be > 0, not {value!r}")
+    return float(value)
 
 
 def choice_arg(where: str, name: str, value, choices, allow_none: bool = False):

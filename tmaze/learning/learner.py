@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tmaze.core import metrics
-from tmaze.core.args import instance_arg
+from tmaze.core.args import choice_arg, instance_arg, int_arg, number_arg
 from tmaze.core.config import (  # noqa: F401  (re-exported: the config's historical home)
     CHOICES,
     HEURISTICS,
@@ -145,9 +145,13 @@ class Learner:
 
     def __init__(self, maze: Maze, config: LearnConfig, *, shortest: int | None | str = "bfs"):
         """shortest: the maze's BFS shortest path length if the caller knows it (None: the goal
-        is out of reach); by default a BFS here (seconds of a 1001 x 1001 maze)."""
+        is out of reach); by default ("bfs") a BFS here (seconds of a 1001 x 1001 maze)."""
         instance_arg("Learner", "maze", maze, Maze, "a tmaze.Maze")
         instance_arg("Learner", "config", config, LearnConfig, "a tmaze.LearnConfig")
+        if isinstance(shortest, str):
+            choice_arg("Learner", "shortest", shortest, ("bfs",))
+        elif shortest is not None:  # a path from the start to another cell, visiting each once
+            shortest = int_arg("Learner", "shortest", shortest, 1, maze.free_cells - 1)
         validate(config)
         check_memory(config, maze.height * maze.width)  # before any array: --agents 10**9 in bench
         self.maze = maze
@@ -178,6 +182,7 @@ class Learner:
     ) -> Iterator[Progress]:
         """Learn, yielding a Progress after every chunk of about `chunk_s` seconds; the last one has
         done=True and `result()` is then set."""
+        chunk_s = number_arg("Learner.run", "chunk_s", chunk_s, positive=True)
         c = self.config
         # The TUI changes these between chunks: its speed keys, and coverage and snapshots only
         # when a frame is due (a snapshot's cost grows with the maze).
