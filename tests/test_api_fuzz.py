@@ -3,6 +3,7 @@ call either works or raises ValueError or TypeError (tmaze's TmazeError, TmazeTy
 one-line message naming the argument; never AttributeError, IndexError, KeyError, MemoryError or
 OverflowError, and never a result built on a bad argument."""
 
+import dataclasses
 import functools
 import math
 
@@ -181,6 +182,29 @@ def test_a_learners_run_refuses_a_wrong_chunk_s_by_name(chunk_s):
     learner = tmaze.Learner(M7, tmaze.make_config(episodes=5, agents=1, threads=1))
     with pytest.raises(TmazeError, match="Learner.run: chunk_s must be"):
         next(learner.run(chunk_s=chunk_s))
+
+
+def test_a_hand_built_policy_is_checked_against_its_fields(policy):
+    with pytest.raises(TmazeTypeError, match="Policy.save: path must be a file path"):
+        policy.save(None)
+    wrong = {
+        "value must be a numpy array of int32, not float32": {
+            "value": policy.value.astype(np.float32)
+        },
+        "value must be a numpy array of int32, not list": {"value": policy.value.tolist()},
+        "mask must be a numpy array of uint8, not int64": {"mask": policy.mask.astype(np.int64)},
+        "exact must be a bool": {"exact": 1},
+        "maze_digest must be a str": {"maze_digest": None},
+        "config must be a tmaze.LearnConfig": {"config": {}},
+        r"mask must be \(H, W\) and value \(H, W, 4\)": {"mask": policy.mask[:, :3].copy()},
+    }
+    for message, fields in wrong.items():
+        with pytest.raises(TmazeError, match=f"Policy: {message}"):
+            dataclasses.replace(policy, **fields)
+    assert policy.exact  # (the value dtype above is the exact mode's)
+    through_walls = dataclasses.replace(policy, mask=np.full_like(policy.mask, 0xF))
+    with pytest.raises(TmazeError, match="mask allows moves into walls"):
+        through_walls.path(M7)
 
 
 # -- generate and the experiments' plan ----------------------------------------------------------

@@ -35,6 +35,27 @@ class Policy:
     maze_digest: str
     config: LearnConfig
 
+    def __post_init__(self):
+        """The fields as load gives them (its dtypes, a value of the mask's shape by 4 actions):
+        TmazeTypeError or TmazeError naming the field otherwise."""
+        instance_arg("Policy", "exact", self.exact, (bool, np.bool_), "a bool")
+        instance_arg("Policy", "maze_digest", self.maze_digest, str, "a str")
+        instance_arg("Policy", "config", self.config, LearnConfig, "a tmaze.LearnConfig")
+        for name, array, dtype in (
+            ("mask", self.mask, np.uint8),
+            ("value", self.value, np.int32 if self.exact else np.float64),
+        ):
+            if not isinstance(array, np.ndarray) or array.dtype != dtype:
+                found = array.dtype if isinstance(array, np.ndarray) else type(array).__name__
+                raise TmazeTypeError(
+                    f"Policy: {name} must be a numpy array of {np.dtype(dtype)}, not {found}"
+                )
+        if self.mask.ndim != 2 or self.value.shape != (*self.mask.shape, 4):
+            raise TmazeError(
+                f"Policy: mask must be (H, W) and value (H, W, 4), not {self.mask.shape} and "
+                f"{self.value.shape}"
+            )
+
     def actions(self) -> np.ndarray:
         """Greedy action per cell index (-1 where nothing is learned)."""
         return metrics.greedy_actions(
@@ -51,6 +72,8 @@ class Policy:
                 f"Policy.path: the policy is for a {self.mask.shape[0]}x{self.mask.shape[1]} "
                 f"maze, not {maze.height}x{maze.width}"
             )
+        if not _mask_fits(self.mask, maze):  # else the path would walk through walls
+            raise TmazeError("Policy.path: the policy's action mask allows moves into walls")
         start = maze.start if start is None else free_cell("start", start, maze.grid, maze.source)
         w = maze.width
         cells = metrics.greedy_path(
@@ -74,6 +97,7 @@ class Policy:
 
 def save(policy: Policy, path) -> None:
     """Write atomically (nothing half-written on interruption; see tmaze.core.io)."""
+    path = path_arg("Policy.save", "path", path)
     with io.atomic_open(path, "wb") as f:
         np.savez_compressed(
             f,
@@ -146,10 +170,15 @@ def load(path, maze: Maze) -> Policy:
         raise TmazeError(
             f"{name}: not a readable tmaze policy file ({e.__class__.__name__})"
         ) from None
-    if (mask & ~initial_mask(maze.grid).reshape(h, w)).any():
+    if not _mask_fits(mask, maze):
         raise TmazeError(f"{name}: the action mask allows moves into walls of this maze")
     config = _config(name, config_text)
     return Policy(value=value, mask=mask, exact=exact, maze_digest=digest, config=config)
+
+
+def _mask_fits(mask: np.ndarray, maze: Maze) -> bool:
+    """The (H, W) action mask allows no move into a wall of `maze` or off its grid."""
+    return not (mask & ~initial_mask(maze.grid).reshape(mask.shape)).any()
 
 
 def _max_bytes(h: int, w: int) -> int:
