@@ -281,3 +281,32 @@ print(runtime.taichi().__name__, signal.getsignal(signal.SIGTERM) is stop)
     assert proc.returncode == 0, proc.stderr
     caught = "KeyboardInterrupt" if sig == "SIGINT" else "Stopped"
     assert proc.stdout.split("\n")[:2] == [f"{caught} True", "taichi True"], proc.stdout
+
+
+STARTS_FROM_THREADS = """
+import sys, threading
+from tmaze.engine import runtime
+start, started = threading.Barrier(4), []
+
+def begin(i):
+    start.wait()
+    (runtime.init if i % 2 else runtime.ensure)(2)
+    started.append(runtime.threads())
+
+threads = [threading.Thread(target=begin, args=(i,)) for i in range(4)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+print(started, sys.stdout is sys.__stdout__)
+"""
+
+
+def test_taichi_started_from_several_threads_at_once_starts_once():
+    """One ti.init (a second at once failed with "Only one instance at a time"), and sys.stdout,
+    which each init redirects for its start, is the process's again."""
+    proc = subprocess.run(
+        [sys.executable, "-c", STARTS_FROM_THREADS], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0 and "Only one instance" not in proc.stderr, proc.stderr
+    assert proc.stdout == "[2, 2, 2, 2] True\n"

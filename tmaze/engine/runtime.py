@@ -1,4 +1,5 @@
-"""Taichi for the whole process: imported quietly, initialised once per thread count.
+"""Taichi for the whole process: imported quietly, initialised once per thread count, one start
+at a time whatever thread asks.
 
 Kernel modules of this package get the taichi module from `taichi()` at their import (it does not
 init, so they may define kernels at module level) and are imported lazily, by whoever makes an
@@ -26,6 +27,10 @@ from tmaze.core.limits import MAX_THREADS
 
 _ti = None
 _threads = None
+_STARTING = threading.RLock()
+"""Held while Taichi is imported, started or restarted: one runtime per process, which a second
+ti.init from another thread at once would end under the first's kernels (and redirect_stdout,
+process-wide, would leave sys.stdout swapped)."""
 
 THREAD_STACK_BYTES = 8 * 2**20
 """A thread's stack when RLIMIT_STACK does not say (glibc takes that limit as the default)."""
@@ -37,24 +42,25 @@ its runtime, with room."""
 def taichi():
     """The taichi module, imported without its banner or its network version check."""
     global _ti
-    if _ti is None:
-        os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
-        os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
-        # Taichi takes any sys.stdout but the process's own for a notebook's, says so on stderr
-        # and wraps every kernel launch; tmaze's kernels never print, and the CLI's stdout is a
-        # filter over the real one (tmaze.cli.safe_streams).
-        os.environ.setdefault("TI_ENABLE_PYBUF", "0")
-        usable_cache_folders(os.environ)
-        finder = _QuickerSourceLookups()
-        sys.meta_path.insert(0, finder)
-        try:
-            with _signals_held():
-                import taichi
-        finally:
-            sys.meta_path.remove(finder)
-        _short_source_positions()
-        _one_parse_at_a_time()
-        _ti = taichi
+    with _STARTING:
+        if _ti is None:
+            os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+            os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
+            # Taichi takes any sys.stdout but the process's own for a notebook's, says so on stderr
+            # and wraps every kernel launch; tmaze's kernels never print, and the CLI's stdout is a
+            # filter over the real one (tmaze.cli.safe_streams).
+            os.environ.setdefault("TI_ENABLE_PYBUF", "0")
+            usable_cache_folders(os.environ)
+            finder = _QuickerSourceLookups()
+            sys.meta_path.insert(0, finder)
+            try:
+                with _signals_held():
+                    import taichi
+            finally:
+                sys.meta_path.remove(finder)
+            _short_source_positions()
+            _one_parse_at_a_time()
+            _ti = taichi
     return _ti
 
 
@@ -286,21 +292,22 @@ def init(threads: int):
     thread count is fixed per init); returns the taichi module. A thread count that cannot start
     is refused first (check_threads)."""
     global _threads
-    ti = taichi()
-    if _threads != threads:
-        check_threads(threads)
-        if _threads is not None:
-            ti.reset()
-        # ti.init prints "[Taichi] Starting on arch" with a bare print: keep stdout clean for --json
-        with contextlib.redirect_stdout(io.StringIO()), _start_failure(), _named_cwd():
-            ti.init(
-                arch=ti.cpu,
-                cpu_max_num_threads=threads,
-                default_ip=ti.i32,
-                default_fp=ti.f64,
-                log_level=ti.ERROR,
-            )
-        _threads = threads
+    with _STARTING:
+        ti = taichi()
+        if _threads != threads:
+            check_threads(threads)
+            if _threads is not None:
+                ti.reset()
+            # ti.init prints "[Taichi] Starting on arch" with a bare print: stdout clean for --json
+            with contextlib.redirect_stdout(io.StringIO()), _start_failure(), _named_cwd():
+                ti.init(
+                    arch=ti.cpu,
+                    cpu_max_num_threads=threads,
+                    default_ip=ti.i32,
+                    default_fp=ti.f64,
+                    log_level=ti.ERROR,
+                )
+            _threads = threads
     return ti
 
 
@@ -312,7 +319,8 @@ def started() -> bool:
 def ensure(threads: int = 1):
     """Taichi running: init with `threads` unless something in the process did already (a serial
     kernel, a walk or a BFS, needs one thread; a run that started more keeps them)."""
-    return init(threads) if _threads is None else taichi()
+    with _STARTING:  # another thread's init may be under way: its thread count stands
+        return init(threads) if _threads is None else taichi()
 
 
 def exit_now(status: int) -> None:
