@@ -148,6 +148,36 @@ def test_the_python_pages_gymnasium_block_runs_as_pasted():
     assert "at the goal: True" in out and "reward 100.0" in out
 
 
+TRAINS_FROM_THREADS = f"""
+import threading
+import tmaze
+
+maze = tmaze.load_maze({str(DATA / "maze7x7.txt")!r})
+start, results = threading.Barrier(4), {{}}
+
+def train(i):
+    start.wait()  # all at once: the first calls start Taichi together
+    try:
+        results[i] = tmaze.train(maze, episodes=200, seed=i, threads=1).solved
+    except Exception as e:
+        results[i] = f"{{type(e).__name__}}: {{e}}"
+
+threads = [threading.Thread(target=train, args=(i,)) for i in range(4)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+print(sorted(results.items()), tmaze.train(maze, episodes=100, threads=1).solved)
+"""
+
+
+def test_train_from_several_threads_at_once_runs_every_call():
+    """Each thread's call learns (Taichi started once, kernels compiled one call at a time), the
+    process's Taichi and stdout still work for the next call."""
+    out = _run_block(TRAINS_FROM_THREADS)
+    assert out == "[(0, True), (1, True), (2, True), (3, True)] True\n"
+
+
 @pytest.mark.parametrize(
     "call",
     [

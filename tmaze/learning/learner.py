@@ -140,7 +140,10 @@ class _Reading:
 class Learner:
     """Learns one maze with one config: construct, iterate `run()`, then read `result()`.
 
-    The Taichi engine is created when `run()` starts, on the thread that iterates it.
+    The Taichi engine is created when `run()` starts, on the thread that iterates it. Drive
+    learners from one thread at a time (several in turn on one thread is fine): kernels compile
+    through Taichi's process-wide state, which two threads compiling at once corrupt (tmaze.train
+    runs its calls one at a time for this).
     """
 
     def __init__(self, maze: Maze, config: LearnConfig, *, shortest: int | None | str = "bfs"):

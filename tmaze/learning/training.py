@@ -6,6 +6,7 @@ and the Q values. `drive` is the loop shared with the bench sweep.
 """
 
 import os
+import threading
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -94,6 +95,13 @@ def drive(learner: Learner, on_progress=None, chunk_s: float = 0.5) -> RunStats:
     return learner.result()
 
 
+_ONE_RUN_AT_A_TIME = threading.RLock()
+"""Held by a train call while its learner runs. Taichi is one runtime per process: its frontend
+compiles a kernel through process-wide state (two threads compiling at once fail with "Kernels
+cannot call other kernels"), and a run on another thread count restarts it under the other
+runs' kernels. Re-entrant: an on_progress that trains runs inside its caller's turn."""
+
+
 def train(
     maze,
     config: LearnConfig | None = None,
@@ -107,7 +115,8 @@ def train(
     The config is `config`, or `preset` ("table1" or "table2", the paper's tables; LearnConfig's
     defaults otherwise), with `options` (any LearnConfig field: heuristic="deadend", seed=3, ...)
     on top. `on_progress(Progress)` is called after every chunk of learning. Bad options raise
-    TmazeError with a one-line message."""
+    TmazeError with a one-line message. Calls from several threads run one at a time (Taichi is
+    one runtime per process)."""
     if not isinstance(maze, Maze):
         if not isinstance(maze, (str, os.PathLike)):
             raise TmazeTypeError(
@@ -127,13 +136,9 @@ def train(
         raise TmazeError("train: give a config or a preset, not both")
     elif options:
         config = make_config(None, **{**asdict(config), **options})
-    learner = Learner(maze, config)
-    stats = drive(learner, on_progress)
-    policy = learner.policy()
-    return Result(
-        maze=maze,
-        stats=stats,
-        policy=policy,
-        q=learner.q_values(),
-        path=policy.path(maze, maze.start),
-    )
+    with _ONE_RUN_AT_A_TIME:
+        learner = Learner(maze, config)
+        stats = drive(learner, on_progress)
+        policy = learner.policy()
+        q = learner.q_values()
+    return Result(maze=maze, stats=stats, policy=policy, q=q, path=policy.path(maze, maze.start))
