@@ -2,6 +2,8 @@
 no-terminal check that lets only Textual's web driver through, and the page in headless Chromium
 (Debian's chromium, driven by Playwright through executable_path)."""
 
+import asyncio
+import json
 import os
 import shlex
 import shutil
@@ -12,11 +14,11 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import DATA, ROOT
+from helpers import DATA, ROOT, headless, kill_group
 
 from tmaze.cli import main
 from tui import serve as serve_module
-from tui.serve import app_command, is_loopback
+from tui.serve import LOOPBACK, app_command, is_loopback
 from tui.terminal import WEB_DRIVER
 
 TMAZE = str(Path(sys.executable).with_name("tmaze"))
@@ -25,8 +27,17 @@ TMAZE = str(Path(sys.executable).with_name("tmaze"))
 def test_the_browser_runs_the_command_line_less_the_servers_options():
     argv = ["tui", "maze.txt", "--serve", "--port", "9000", "--host=0.0.0.0", "--agents", "4"]
     command = shlex.split(app_command(argv))
-    assert command == [sys.executable, "-m", "tmaze.cli", "tui", "maze.txt", "--agents", "4"]
-    assert shlex.split(app_command(["tui", "--port=1", "--serve"]))[3:] == ["tui"]
+    assert command == [
+        "exec",
+        sys.executable,
+        "-m",
+        "tmaze.cli",
+        "tui",
+        "maze.txt",
+        "--agents",
+        "4",
+    ]
+    assert shlex.split(app_command(["tui", "--port=1", "--serve"]))[4:] == ["tui"]
 
 
 @pytest.mark.parametrize(
@@ -40,7 +51,9 @@ def test_loopback_addresses(host, loopback):
 
 @pytest.fixture
 def fake_server(monkeypatch):
-    textual_serve = pytest.importorskip("textual_serve.server", reason="the extra web")
+    pytest.importorskip("textual_serve.server", reason="the extra web")
+    import tui.web_server
+
     seen = {}
 
     class Server:
@@ -50,7 +63,7 @@ def fake_server(monkeypatch):
         def serve(self):
             seen["served"] = True
 
-    monkeypatch.setattr(textual_serve, "Server", Server)
+    monkeypatch.setattr(tui.web_server, "TmazeServer", Server)
     return seen
 
 
@@ -175,3 +188,179 @@ def test_the_served_app_in_headless_chromium_shows_the_maze_in_colour():
         server.terminate()
         server.wait(20)
     assert colours > 2
+
+
+# A stand-in for the app under textual-serve: it says it is ready, sends its pid and starting size,
+# then echoes every meta packet the server sends it (resize, quit, ...) back as data, which the
+# server forwards to the browser. "stubborn" ignores quit and SIGTERM, as an app stuck in its loop.
+FAKE_APP = r"""
+import json, os, signal, sys
+def send(payload):
+    sys.stdout.buffer.write(b"D" + len(payload).to_bytes(4, "big") + payload)
+    sys.stdout.buffer.flush()
+stubborn = sys.argv[1:] == ["stubborn"]
+if stubborn:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+sys.stdout.buffer.write(b"__GANGLION__\n")
+size = [int(os.environ[k]) for k in ("COLUMNS", "ROWS")]
+send(json.dumps({"pid": os.getpid(), "size": size}).encode())
+while header := sys.stdin.buffer.read(5):
+    payload = sys.stdin.buffer.read(int.from_bytes(header[1:], "big"))
+    if header[:1] == b"M":
+        send(payload)
+        if json.loads(payload)["type"] == "quit" and not stubborn:
+            break
+"""
+
+
+def fake_app_command(*args: str) -> str:
+    return shlex.join(["exec", sys.executable, "-c", FAKE_APP, *args])
+
+
+async def in_process_server(command: str):
+    """(runner, base URL) of tui.web_server's server for `command` on a free loopback port."""
+    from aiohttp import web
+
+    from tui.web_server import TmazeServer
+
+    runner = web.AppRunner(await TmazeServer(command, host=LOOPBACK)._make_app())
+    await runner.setup()
+    site = web.TCPSite(runner, LOOPBACK, 0)
+    await site.start()
+    port = site._server.sockets[0].getsockname()[1]
+    return runner, f"http://{LOOPBACK}:{port}"
+
+
+async def next_data(ws) -> dict:
+    """The next thing the fake app sent, as a dict (the server forwards app data as bytes)."""
+    import aiohttp
+
+    while True:
+        message = await ws.receive(timeout=30)
+        assert message.type == aiohttp.WSMsgType.BINARY, message
+        return json.loads(message.data)
+
+
+def run_async(coroutine):
+    return asyncio.run(asyncio.wait_for(coroutine, 60))
+
+
+def process_alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_a_browser_cannot_ask_for_a_screen_larger_than_the_maximum():
+    pytest.importorskip("textual_serve", reason="textual-serve (the extra web)")
+    from tui.web_server import MAX_COLUMNS, MAX_ROWS
+
+    async def scenario():
+        import aiohttp
+
+        runner, url = await in_process_server(fake_app_command())
+        try:
+            async with aiohttp.ClientSession() as session:
+                ws = await session.ws_connect(f"{url}/ws?width=100000&height=7")
+                sizes = [tuple((await next_data(ws))["size"])]
+                for width, height in [(10**9, 10**9), (0, -5), (120, 40)]:
+                    await ws.send_json(["resize", {"width": width, "height": height}])
+                    resize = await next_data(ws)
+                    sizes.append((resize["width"], resize["height"]))
+                await ws.close()
+        finally:
+            await runner.cleanup()
+        return sizes
+
+    assert run_async(scenario()) == [(MAX_COLUMNS, 7), (MAX_COLUMNS, MAX_ROWS), (1, 1), (120, 40)]
+
+
+def test_an_app_that_does_not_quit_is_killed_when_its_socket_closes(monkeypatch):
+    pytest.importorskip("textual_serve", reason="textual-serve (the extra web)")
+    import tui.web_server
+
+    monkeypatch.setattr(tui.web_server, "APP_EXIT_GRACE_S", 0.5)
+
+    async def scenario():
+        import aiohttp
+
+        runner, url = await in_process_server(fake_app_command("stubborn"))
+        try:
+            async with aiohttp.ClientSession() as session:
+                ws = await session.ws_connect(f"{url}/ws")
+                pid = (await next_data(ws))["pid"]
+                await ws.close()
+            deadline = time.monotonic() + 10
+            while process_alive(pid) and time.monotonic() < deadline:
+                await asyncio.sleep(0.1)
+            return pid, process_alive(pid)
+        finally:
+            await runner.cleanup()
+
+    pid, alive = run_async(scenario())
+    assert not alive, f"app process {pid} outlived its socket"
+
+
+def start_real_server(maze: str = "mazes/maze7.txt"):
+    """(Popen, port) of `tmaze tui MAZE --serve` in its own session, listening."""
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k not in ("NO_COLOR", "TEXTUAL_DRIVER")}
+    server = headless(["tui", maze, "--serve", "--port", port], cwd=ROOT, env=env, text=True)
+    wait_for_port(port, server)
+    return server, port
+
+
+def descendants(pid: int) -> list[int]:
+    """The processes under `pid` (its apps and what they started)."""
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as children:
+            pids = [int(child) for child in children.read().split()]
+    except FileNotFoundError:
+        return []
+    return pids + [grandchild for child in pids for grandchild in descendants(child)]
+
+
+def rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/statm") as statm:
+        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+async def open_app(port: int):
+    """(session, websocket) of a browser whose app has drawn its first screen."""
+    import aiohttp
+
+    session = aiohttp.ClientSession()
+    ws = await session.ws_connect(f"http://{LOOPBACK}:{port}/ws?width=100&height=30")
+    while (await ws.receive(timeout=60)).type != aiohttp.WSMsgType.BINARY:
+        pass
+    return session, ws
+
+
+@pytest.mark.slow
+def test_a_huge_resize_leaves_the_real_app_bounded_and_it_ends_with_its_socket():
+    pytest.importorskip("textual_serve", reason="textual-serve (the extra web)")
+    server, port = start_real_server()
+
+    async def scenario():
+        session, ws = await open_app(port)
+        apps = descendants(server.pid)
+        await ws.send_json(["resize", {"width": 100000, "height": 100000}])
+        sizes = []
+        for _ in range(2):  # unclamped, the app grew by ~90 MB/s from here, without end
+            await asyncio.sleep(2.5)
+            sizes.append(max(rss_mb(pid) for pid in apps))
+        await ws.close()
+        await session.close()
+        deadline = time.monotonic() + 10
+        while any(map(process_alive, apps)) and time.monotonic() < deadline:
+            await asyncio.sleep(0.1)
+        return sizes, any(map(process_alive, apps))
+
+    try:
+        (early, late), alive = run_async(scenario())
+    finally:
+        kill_group(server)
+    assert late - early < 50 and late < 400, f"the app grew from {early:.0f} to {late:.0f} MB"
+    assert not alive, "the app outlived its socket"

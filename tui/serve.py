@@ -1,7 +1,7 @@
 """`tmaze tui ... --serve`: the same app in a web browser, through textual-serve (the optional
-extra `web`). The server runs the command again, without --serve, for every browser that presses
-the page's Start button, under Textual's web driver (tui/terminal.py lets that one through the
-no-terminal check)."""
+extra `web`; tui/web_server.py holds its server). The server runs the command again, without
+--serve, for every browser that presses the page's Start button, under Textual's web driver
+(tui/terminal.py lets that one through the no-terminal check)."""
 
 import ipaddress
 import shlex
@@ -16,8 +16,9 @@ SERVE_OPTIONS = {"--serve": 0, "--port": 1, "--host": 1}
 
 
 def app_command(argv: list[str]) -> str:
-    """The shell command that runs the app in the browser: this Python, `-m tmaze.cli`, and the
-    command line less the server's options."""
+    """The shell command that runs the app in the browser: `exec` (so the process textual-serve
+    starts is the app, not a shell, and killing it ends the app), this Python, `-m tmaze.cli`, and
+    the command line less the server's options."""
     kept, skip = [], 0
     for arg in argv:
         if skip:
@@ -28,7 +29,7 @@ def app_command(argv: list[str]) -> str:
             skip = SERVE_OPTIONS[name] if "=" not in arg else 0
             continue
         kept.append(arg)
-    return shlex.join([sys.executable, "-m", "tmaze.cli", *kept])
+    return "exec " + shlex.join([sys.executable, "-m", "tmaze.cli", *kept])
 
 
 def is_loopback(host: str) -> bool:
@@ -55,7 +56,7 @@ def check_port(host: str, port: int) -> None:
 def serve(argv: list[str], host: str, port: int) -> int:
     """Serve the app on host:port until interrupted (Ctrl-C): exit 0."""
     try:
-        from textual_serve.server import Server
+        import textual_serve.server  # noqa: F401 (tui.web_server needs it)
     except ImportError:
         raise TmazeError(
             "--serve needs textual-serve: pip install 'tmaze[web]' (the optional extra web)"
@@ -66,5 +67,7 @@ def serve(argv: list[str], host: str, port: int) -> int:
             f"tmaze: warning: serving on {host}:{port}: anyone who can reach it can run the app",
             file=sys.stderr,
         )
-    Server(app_command(argv), host=host, port=port, title="tmaze").serve()
+    from tui.web_server import TmazeServer
+
+    TmazeServer(app_command(argv), host=host, port=port, title="tmaze").serve()
     return 0
