@@ -277,6 +277,42 @@ def test_a_browser_cannot_ask_for_a_screen_larger_than_the_maximum():
     assert run_async(scenario()) == [(MAX_COLUMNS, 7), (MAX_COLUMNS, MAX_ROWS), (1, 1), (120, 40)]
 
 
+def test_a_request_to_ws_that_is_no_websocket_gets_400_and_bad_messages_are_ignored(caplog):
+    pytest.importorskip("textual_serve", reason="textual-serve (the extra web)")
+
+    async def scenario():
+        import aiohttp
+
+        runner, url = await in_process_server(fake_app_command())
+        try:
+            async with aiohttp.ClientSession() as session:
+                async with session.get(f"{url}/ws") as response:
+                    plain = response.status
+                ws = await session.ws_connect(f"{url}/ws")
+                await next_data(ws)
+                bad = ["not json", "[]", "{}", '["resize"]', '["stdin", 5]', "[1, 2]"]
+                bad += ['["resize", {"width": "x", "height": "y"}]', '["resize", {"width": 9}]']
+                for text in bad:
+                    await ws.send_str(text)
+                await ws.send_json(["resize", {"width": 81, "height": 25}])
+                first = await next_data(ws)  # the app got none of the bad ones
+                await ws.send_json(["ping", "still here"])
+                pong = await ws.receive_json(timeout=30)
+                await ws.close()
+        finally:
+            await runner.cleanup()
+        return plain, first, pong
+
+    with caplog.at_level("INFO", logger="textual-serve"):
+        plain, first, pong = run_async(scenario())
+    assert plain == 400
+    assert first == {"type": "resize", "width": 81, "height": 25}
+    assert pong == ["pong", "still here"]
+    records = [r for r in caplog.records if r.name == "textual-serve"]
+    assert [r.levelname for r in records] == ["WARNING"]  # one line for the socket's bad ones
+    assert "not json" in records[0].getMessage() and records[0].exc_info is None
+
+
 def test_an_app_that_does_not_quit_is_killed_when_its_socket_closes(monkeypatch):
     pytest.importorskip("textual_serve", reason="textual-serve (the extra web)")
     import tui.web_server

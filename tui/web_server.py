@@ -1,11 +1,12 @@
 """textual-serve's Server with the limits a browser's messages need (imported only once the
-optional extra web is known to be there): sizes clamped, and every app process ended when its
-socket closes."""
+optional extra web is known to be there): sizes clamped, malformed messages ignored, a request to
+/ws that is not a websocket answered 400, and every app process ended when its socket closes."""
 
 import asyncio
+import json
 import logging
 
-from aiohttp import web
+from aiohttp import WSMsgType, web
 from textual_serve.app_service import AppService
 from textual_serve.server import Server, to_int
 
@@ -23,6 +24,26 @@ APP_EXIT_GRACE_S = 3.0
 
 def clamp_size(width: int, height: int) -> tuple[int, int]:
     return max(1, min(width, MAX_COLUMNS)), max(1, min(height, MAX_ROWS))
+
+
+def read_message(text: str) -> tuple[str, object] | None:
+    """(type, data) of a browser's message, a resize's data as (width, height); None for one
+    that is not the page's protocol (["stdin", str], ["resize", {"width": int, "height": int}],
+    ["ping", data], ["blur"], ["focus"])."""
+    try:
+        envelope = json.loads(text)
+    except ValueError:
+        return None
+    if not (isinstance(envelope, list) and envelope and isinstance(envelope[0], str)):
+        return None
+    type_, data = envelope[0], (envelope[1] if len(envelope) > 1 else None)
+    if (type_ == "stdin" and isinstance(data, str)) or type_ in ("ping", "blur", "focus"):
+        return type_, data
+    if type_ == "resize" and isinstance(data, dict):
+        size = data.get("width"), data.get("height")
+        if all(isinstance(n, int) and not isinstance(n, bool) for n in size):
+            return type_, size
+    return None
 
 
 class BoundedAppService(AppService):
@@ -50,9 +71,37 @@ class BoundedAppService(AppService):
 
 
 class TmazeServer(Server):
-    async def handle_websocket(self, request: web.Request) -> web.WebSocketResponse:
-        """Server.handle_websocket, with BoundedAppService."""
+    async def _process_messages(
+        self, websocket: web.WebSocketResponse, app_service: AppService
+    ) -> None:
+        warned = False
+        async for message in websocket:
+            if message.type != WSMsgType.TEXT:
+                continue
+            read = read_message(message.data)
+            if read is None:
+                if not warned:  # once a socket: a client sending nothing else cannot flood the log
+                    log.warning("ignoring a malformed message from a browser: %.60r", message.data)
+                    warned = True
+                continue
+            type_, data = read
+            if type_ == "stdin":
+                await app_service.send_bytes(data.encode("utf-8"))
+            elif type_ == "resize":
+                await app_service.set_terminal_size(*data)
+            elif type_ == "ping":
+                await websocket.send_json(["pong", data])
+            elif type_ == "blur":
+                await app_service.blur()
+            elif type_ == "focus":
+                await app_service.focus()
+
+    async def handle_websocket(self, request: web.Request) -> web.StreamResponse:
+        """Server.handle_websocket, with BoundedAppService, and a 400 for a request that is
+        not a websocket's."""
         websocket = web.WebSocketResponse(heartbeat=15)
+        if not websocket.can_prepare(request).ok:
+            return web.Response(status=400, text="/ws takes a websocket (the page at / opens it)\n")
         width = to_int(request.query.get("width", "80"), 80)
         height = to_int(request.query.get("height", "24"), 24)
         app_service = None
@@ -70,8 +119,8 @@ class TmazeServer(Server):
             await self._process_messages(websocket, app_service)
         except asyncio.CancelledError:
             await websocket.close()
-        except Exception as error:
-            log.exception(error)
+        except Exception as error:  # one line: rich's traceback would show the request's headers
+            log.error("websocket: %s: %s", type(error).__name__, error)
         finally:
             if app_service is not None:
                 await app_service.stop()
