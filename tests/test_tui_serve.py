@@ -7,6 +7,7 @@ import json
 import os
 import shlex
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -57,6 +58,8 @@ def fake_server(monkeypatch):
     seen = {}
 
     class Server:
+        signum = None
+
         def __init__(self, command, host, port, title):
             seen.update(command=command, host=host, port=port)
 
@@ -400,3 +403,38 @@ def test_a_huge_resize_leaves_the_real_app_bounded_and_it_ends_with_its_socket()
         kill_group(server)
     assert late - early < 50 and late < 400, f"the app grew from {early:.0f} to {late:.0f} MB"
     assert not alive, "the app outlived its socket"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "signum, status, said, with_app",
+    [(signal.SIGTERM, 143, "terminated", True), (signal.SIGINT, 130, "interrupted", False)]
+    + [(signal.SIGHUP, 129, "hung up", True)],
+)
+def test_a_signal_ends_the_server_and_its_apps_promptly_with_its_status(
+    signum, status, said, with_app
+):
+    pytest.importorskip("textual_serve", reason="textual-serve (the extra web)")
+    server, port = start_real_server()
+
+    async def scenario():
+        session, ws = (await open_app(port)) if with_app else (None, None)
+        apps = descendants(server.pid)
+        started = time.monotonic()
+        server.send_signal(signum)
+        while server.poll() is None and time.monotonic() < started + 20:
+            await asyncio.sleep(0.05)
+        took = time.monotonic() - started
+        if session is not None:
+            await session.close()
+        return apps, took
+
+    try:
+        apps, took = run_async(scenario())
+        out, err = server.communicate(timeout=10)
+    finally:
+        kill_group(server)
+    assert (server.returncode, err) == (status, f"tmaze: {said}\n")
+    assert took < 5, f"the server took {took:.1f} s to stop"
+    assert bool(apps) == with_app and not any(process_alive(pid) for pid in apps)
+    assert "Traceback" not in out and "Exception ignored" not in out

@@ -5,10 +5,11 @@ extra `web`; tui/web_server.py holds its server). The server runs the command ag
 
 import ipaddress
 import shlex
+import signal
 import socket
 import sys
 
-from tmaze.core.errors import TmazeError
+from tmaze.core.errors import Terminated, TmazeError
 
 LOOPBACK = "127.0.0.1"
 SERVE_OPTIONS = {"--serve": 0, "--port": 1, "--host": 1}
@@ -54,7 +55,9 @@ def check_port(host: str, port: int) -> None:
 
 
 def serve(argv: list[str], host: str, port: int) -> int:
-    """Serve the app on host:port until interrupted (Ctrl-C): exit 0."""
+    """Serve the app on host:port until a signal ends it, then raise what the CLI turns into
+    its one line and exit status: KeyboardInterrupt for SIGINT, Terminated for SIGTERM and
+    SIGHUP (the apps have ended by then)."""
     try:
         import textual_serve.server  # noqa: F401 (tui.web_server needs it)
     except ImportError:
@@ -69,5 +72,10 @@ def serve(argv: list[str], host: str, port: int) -> int:
         )
     from tui.web_server import TmazeServer
 
-    TmazeServer(app_command(argv), host=host, port=port, title="tmaze").serve()
+    server = TmazeServer(app_command(argv), host=host, port=port, title="tmaze")
+    server.serve()
+    if server.signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    if server.signum is not None:
+        raise Terminated(server.signum)
     return 0

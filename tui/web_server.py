@@ -1,12 +1,14 @@
 """textual-serve's Server with the limits a browser's messages need (imported only once the
 optional extra web is known to be there): sizes clamped, malformed messages ignored, a request to
-/ws that is not a websocket answered 400, and every app process ended when its socket closes."""
+/ws that is not a websocket answered 400, and every app process ended when its socket closes or
+the server stops, which it does on SIGINT, SIGTERM and SIGHUP, remembering which."""
 
 import asyncio
 import json
 import logging
+import signal
 
-from aiohttp import WSMsgType, web
+from aiohttp import WSCloseCode, WSMsgType, web
 from textual_serve.app_service import AppService
 from textual_serve.server import Server, to_int
 
@@ -20,6 +22,8 @@ CPU, deaf to the quit and to SIGTERM."""
 
 APP_EXIT_GRACE_S = 3.0
 """How long an app has to quit when asked before its process is killed."""
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def clamp_size(width: int, height: int) -> tuple[int, int]:
@@ -71,6 +75,44 @@ class BoundedAppService(AppService):
 
 
 class TmazeServer(Server):
+    """The server; `signum` is the signal that stopped it, if one did."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.signum: int | None = None
+        self._websockets: set[web.WebSocketResponse] = set()
+
+    def serve(self, debug: bool = False) -> None:
+        """Serve until a signal (Server.serve, with the signal kept and SIGHUP handled too)."""
+        self.debug = debug
+        self.initialize_logging()
+        loop = asyncio.new_event_loop()
+        for signum in STOP_SIGNALS:
+            if signum == signal.SIGHUP and signal.getsignal(signum) is signal.SIG_IGN:
+                continue  # nohup: stays ignored
+            loop.add_signal_handler(signum, self.stop_for, signum)
+        web.run_app(
+            self._make_app(),
+            host=self.host,
+            port=self.port,
+            handle_signals=False,
+            loop=loop,
+            print=lambda *args: None,
+        )
+
+    def stop_for(self, signum: int) -> None:
+        if self.signum is None:  # a second signal would break off the shutdown of the apps
+            self.signum = signum
+            raise web.GracefulExit()
+
+    async def on_shutdown(self, app: web.Application) -> None:
+        # aiohttp waits for open websockets' handlers; closing them ends their apps now
+        sockets = list(self._websockets)
+        await asyncio.gather(
+            *(ws.close(code=WSCloseCode.GOING_AWAY, message=b"server stopped") for ws in sockets),
+            return_exceptions=True,
+        )
+
     async def _process_messages(
         self, websocket: web.WebSocketResponse, app_service: AppService
     ) -> None:
@@ -105,6 +147,7 @@ class TmazeServer(Server):
         width = to_int(request.query.get("width", "80"), 80)
         height = to_int(request.query.get("height", "24"), 24)
         app_service = None
+        self._websockets.add(websocket)
         try:
             await websocket.prepare(request)
             app_service = BoundedAppService(
@@ -122,6 +165,7 @@ class TmazeServer(Server):
         except Exception as error:  # one line: rich's traceback would show the request's headers
             log.error("websocket: %s: %s", type(error).__name__, error)
         finally:
+            self._websockets.discard(websocket)
             if app_service is not None:
                 await app_service.stop()
         return websocket
